@@ -1,0 +1,283 @@
+"""Problem files: typed, strict, in user units; converted to SI once, here.
+
+A problem file is YAML in millimetres, degrees, newtons and N·m, with the
+unit in every key name.  Pydantic checks types, ranges and unknown keys;
+the checks that relate keys to each other (list lengths, limit order,
+locked angles inside limits) follow with explicit key paths.  Every error
+is raised as one :class:`~finger_opt.errors.ConfigError` line naming the
+key path, e.g. ``finger.links_mm[1]: must be > 0``.
+
+Defaults live in the model fields below and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..errors import ConfigError, format_path
+from ..model.design import FingerDesign
+from .yaml_io import load_yaml, parse_yaml
+
+MM = 1e-3
+DEG = math.pi / 180.0
+
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+Number = float
+PerJoint = Union[float, list[float]]
+
+
+class FingerSpec(BaseModel):
+    """``finger:`` — one finger's design and placement (user units)."""
+
+    model_config = _STRICT
+
+    base_mm: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    flexion: Literal["ccw", "cw"] = "ccw"
+    links_mm: list[float] = Field(min_length=1)
+    pad_radius_mm: float = Field(gt=0)
+    joint_limits_deg: list[list[float]]
+    pulley_radii_mm: list[float]
+    stiffness_Nm_per_rad: PerJoint
+    preload_deg: list[float]
+    damping_Nms_per_rad: PerJoint = 0.0
+    brake_limit_Nm: Optional[list[float]] = None
+
+
+class ObjectSpec(BaseModel):
+    """``object:`` — the circular object (planar section of a sphere or cylinder)."""
+
+    model_config = _STRICT
+
+    radius_mm: float = Field(gt=0)
+    center_mm: list[float] = Field(min_length=2, max_length=2)
+
+
+class ProblemSpec(BaseModel):
+    """The whole problem file."""
+
+    model_config = _STRICT
+
+    name: str = ""
+    finger: FingerSpec
+    tendon_N: float = Field(ge=0)
+    object: ObjectSpec
+    locked_deg: Optional[list[Optional[float]]] = None
+
+
+# ---- error translation -------------------------------------------------------------------------
+def _message(err: dict) -> str:
+    kind, ctx = err["type"], err.get("ctx", {})
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']:g}"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']:g}"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']:g}"
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required key is missing"
+    if kind in ("float_type", "int_type", "float_parsing"):
+        return f"must be a number, not {type(err.get('input')).__name__}"
+    if kind == "finite_number":
+        return "must be a finite number"
+    if kind == "list_type":
+        return f"must be a list, not {type(err.get('input')).__name__}"
+    if kind == "too_short":
+        exp = ctx.get("min_length")
+        return f"must have at least {exp} item{'s' if exp != 1 else ''}, got {ctx.get('actual_length')}"
+    if kind == "too_long":
+        return f"must have at most {ctx.get('max_length')} items, got {ctx.get('actual_length')}"
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected')}"
+    if kind == "string_type":
+        return "must be a string"
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        return f"must be a mapping of keys, not {type(err.get('input')).__name__}"
+    return err["msg"]
+
+
+def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:
+    """Field names of the model that owns the key at ``loc`` (for 'unknown key' hints)."""
+    cur: Any = model
+    for part in loc[:-1]:
+        if isinstance(cur, type) and issubclass(cur, BaseModel) and isinstance(part, str):
+            f = cur.model_fields.get(part)
+            if f is None:
+                return None
+            cur = f.annotation
+            # unwrap Optional[...] and list[...]
+            for _ in range(3):
+                args = getattr(cur, "__args__", None)
+                if args and not (isinstance(cur, type) and issubclass(cur, BaseModel)):
+                    cands = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+                    cur = cands[0] if cands else args[0]
+        elif isinstance(part, int):
+            continue
+        else:
+            return None
+    if isinstance(cur, type) and issubclass(cur, BaseModel):
+        return list(cur.model_fields)
+    return None
+
+
+def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> ConfigError:
+    errs = exc.errors(include_url=False)
+    # Union members show up as extra location parts ('float', 'list[float]'); keep
+    # the most specific error whose location is a real key path.
+    def clean(loc):
+        return tuple(p for p in loc if isinstance(p, int) or not ("[" in p or p in ("float", "int", "str", "bool")))
+    err = errs[0]
+    loc = clean(err["loc"])
+    msg = _message(err)
+    if err["type"] == "extra_forbidden":
+        keys = _valid_keys(model, err["loc"])
+        if keys:
+            msg += f" (valid keys: {', '.join(keys)})"
+    return ConfigError(format_path(prefix + loc), msg)
+
+
+# ---- the validated problem ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem in SI units.
+
+    Attributes
+    ----------
+    name : str
+    design : FingerDesign
+    tendon : float
+        Tendon tension [N].
+    object_center : ndarray, shape (2,)
+        [m]
+    object_radius : float
+        [m]
+    locked : ndarray, shape (n,)
+        Locked joint angles [rad], NaN for free joints.
+    spec : ProblemSpec
+        The file as validated, in user units (for echoing back).
+    source : str
+        Where the problem came from.
+    """
+
+    name: str
+    design: FingerDesign
+    tendon: float
+    object_center: np.ndarray
+    object_radius: float
+    locked: np.ndarray
+    spec: ProblemSpec
+    source: str = ""
+
+
+def _per_joint(value, n: int, path: str) -> list[float]:
+    if isinstance(value, list):
+        if len(value) != n:
+            raise ConfigError(path, f"must have {n} items (one per joint, as links_mm), got {len(value)}")
+        return value
+    return [value] * n
+
+
+def _check_lengths(lst, n: int, path: str):
+    if len(lst) != n:
+        raise ConfigError(path, f"must have {n} items (one per joint, as links_mm), got {len(lst)}")
+
+
+def _finger_design(f: FingerSpec, prefix: str = "finger") -> FingerDesign:
+    n = len(f.links_mm)
+    for i, v in enumerate(f.links_mm):
+        if not v > 0:
+            raise ConfigError(f"{prefix}.links_mm[{i}]", "must be > 0")
+    _check_lengths(f.joint_limits_deg, n, f"{prefix}.joint_limits_deg")
+    for i, pair in enumerate(f.joint_limits_deg):
+        if len(pair) != 2:
+            raise ConfigError(f"{prefix}.joint_limits_deg[{i}]", f"must be [lower, upper], got {len(pair)} items")
+        if pair[0] > pair[1]:
+            raise ConfigError(f"{prefix}.joint_limits_deg[{i}]",
+                              f"lower limit {pair[0]:g} is above upper limit {pair[1]:g}")
+    _check_lengths(f.pulley_radii_mm, n, f"{prefix}.pulley_radii_mm")
+    for i, v in enumerate(f.pulley_radii_mm):
+        if not v > 0:
+            raise ConfigError(f"{prefix}.pulley_radii_mm[{i}]", "must be > 0")
+    stiff = _per_joint(f.stiffness_Nm_per_rad, n, f"{prefix}.stiffness_Nm_per_rad")
+    for i, v in enumerate(stiff):
+        if not v > 0:
+            sub = f"[{i}]" if isinstance(f.stiffness_Nm_per_rad, list) else ""
+            raise ConfigError(f"{prefix}.stiffness_Nm_per_rad{sub}", "must be > 0")
+    _check_lengths(f.preload_deg, n, f"{prefix}.preload_deg")
+    damp = _per_joint(f.damping_Nms_per_rad, n, f"{prefix}.damping_Nms_per_rad")
+    for i, v in enumerate(damp):
+        if v < 0:
+            sub = f"[{i}]" if isinstance(f.damping_Nms_per_rad, list) else ""
+            raise ConfigError(f"{prefix}.damping_Nms_per_rad{sub}", "must be >= 0")
+    brake = None
+    if f.brake_limit_Nm is not None:
+        _check_lengths(f.brake_limit_Nm, n, f"{prefix}.brake_limit_Nm")
+        for i, v in enumerate(f.brake_limit_Nm):
+            if v < 0:
+                raise ConfigError(f"{prefix}.brake_limit_Nm[{i}]", "must be >= 0")
+        brake = np.array(f.brake_limit_Nm)
+    return FingerDesign(
+        links=np.array(f.links_mm) * MM,
+        pad_radius=f.pad_radius_mm * MM,
+        joint_limits=np.array(f.joint_limits_deg) * DEG,
+        pulley_radii=np.array(f.pulley_radii_mm) * MM,
+        stiffness=np.array(stiff),
+        preload=np.array(f.preload_deg) * DEG,
+        damping=np.array(damp),
+        brake_limit=brake,
+        base=np.array(f.base_mm) * MM,
+        flexion=f.flexion,
+    )
+
+
+def parse_problem(data: Any, source: str = "") -> Problem:
+    """Validate a parsed problem mapping and convert it to SI.
+
+    Raises
+    ------
+    ConfigError
+        With the key path of the first problem found.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
+    try:
+        spec = ProblemSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _first_error(exc, ProblemSpec) from None
+    design = _finger_design(spec.finger)
+    n = design.n
+    locked = np.full(n, np.nan)
+    if spec.locked_deg is not None:
+        _check_lengths(spec.locked_deg, n, "locked_deg")
+        for i, v in enumerate(spec.locked_deg):
+            if v is None:
+                continue
+            lo, hi = spec.finger.joint_limits_deg[i]
+            if not lo <= v <= hi:
+                raise ConfigError(f"locked_deg[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
+            locked[i] = v * DEG
+    return Problem(
+        name=spec.name or (Path(source).stem if source else ""),
+        design=design, tendon=float(spec.tendon_N),
+        object_center=np.array(spec.object.center_mm) * MM,
+        object_radius=spec.object.radius_mm * MM,
+        locked=locked, spec=spec, source=source,
+    )
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read, validate and convert a problem file (see :func:`parse_problem`)."""
+    return parse_problem(load_yaml(path), str(path))
+
+
+def problem_from_text(text: str, source: str = "<string>") -> Problem:
+    """Parse a problem from YAML text (tests, notebooks)."""
+    return parse_problem(parse_yaml(text, source), source)

@@ -1,0 +1,42 @@
+"""Exceptions that separate a user's mistake from a bug.
+
+A :class:`ConfigError` is raised for anything wrong in a problem file or in
+arguments a user typed; the CLI prints ``str(err)`` (one line, naming the key
+path) and exits with status 2.  Everything else is a bug and keeps its
+traceback.
+"""
+
+from __future__ import annotations
+
+
+class FingerOptError(Exception):
+    """Base class of finger-opt's own exceptions."""
+
+
+class ConfigError(FingerOptError):
+    """Invalid user input, reported as ``path: message`` on one line.
+
+    Parameters
+    ----------
+    path : str
+        Key path in the problem file, e.g. ``finger.links_mm[1]``; empty for
+        errors about the file as a whole.
+    message : str
+        What is wrong, phrased as a requirement (``must be > 0``).
+    """
+
+    def __init__(self, path: str, message: str):
+        self.path = path
+        self.message = message
+        super().__init__(f"{path}: {message}" if path else message)
+
+
+def format_path(loc) -> str:
+    """Join a location tuple ``('finger', 'links_mm', 1)`` as ``finger.links_mm[1]``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out

@@ -1,0 +1,7 @@
+"""The finger model: kinematics (phalanx), transmission (pulley), springs, contact geometry."""
+
+from .design import FingerDesign, design_vector, design_size, design_slices
+from .finger import FingerFunctions, finger_functions
+
+__all__ = ["FingerDesign", "design_vector", "design_size", "design_slices",
+           "FingerFunctions", "finger_functions"]

@@ -1,0 +1,1 @@
+"""Presentation: tables, JSON and drawings of analysis results (compute happens elsewhere)."""

@@ -1,0 +1,73 @@
+"""Drawings of fingers, objects and contact forces (matplotlib; draw only, never compute)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.design import FingerDesign, design_vector
+from ..model.finger import finger_functions
+
+
+def finger_outline(design: FingerDesign, q: np.ndarray) -> np.ndarray:
+    """Joint positions of the finger at posture q, shape (n+1, 2) [m]."""
+    fns = finger_functions(design.n)
+    return np.asarray(fns.joint_positions(q, design_vector(design))).T
+
+
+def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=1e3, label=None):
+    """Draw the capsule phalanges of ``design`` at ``q`` onto ``ax`` (in mm by default)."""
+    from matplotlib.patches import Circle, Polygon
+
+    pts = finger_outline(design, np.asarray(q, float)) * scale
+    rho = design.pad_radius * scale
+    for i in range(design.n):
+        a, b = pts[i], pts[i + 1]
+        d = b - a
+        nrm = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12) * rho
+        poly = Polygon([a + nrm, b + nrm, b - nrm, a - nrm], closed=True, fc=color, ec="none",
+                       alpha=alpha, label=label if i == 0 else None)
+        ax.add_patch(poly)
+        ax.add_patch(Circle(a, rho, fc=color, ec="none", alpha=alpha))
+        ax.add_patch(Circle(b, rho, fc=color, ec="none", alpha=alpha))
+    ax.plot(pts[:, 0], pts[:, 1], "-o", color="k", lw=1, ms=3)
+    return pts
+
+
+def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
+    """Finger, object, palm and contact forces to scale; forces drawn in mm per N."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(6.4, 6.4))
+    c = np.asarray(center) * 1e3
+    R = radius * 1e3
+    ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
+    q = eq.q if eq.converged else design.open_posture
+    pts = draw_finger(ax, design, q, label="finger" if eq.converged else "finger (open; no solution)")
+    span = np.concatenate([pts, [c + R, c - R]])
+    lo, hi = span.min(axis=0) - 25, span.max(axis=0) + 25
+    ax.axhspan(min(lo[1], -10), 0, color="0.85", zorder=0)
+    ax.text(lo[0] + 3, -6, "palm", fontsize=8, color="0.4")
+    if eq.converged and eq.contacts:
+        fmax = max(c_.normal_force for c_ in eq.contacts) or 1.0
+        arrow_len = 0.5 * R
+        for ct in eq.contacts:
+            p = ct.point * 1e3
+            f = ct.force_on_object / fmax * arrow_len
+            ax.annotate("", xy=p + f, xytext=p, arrowprops=dict(arrowstyle="->", color="tab:red", lw=2))
+            ax.text(*(p + f), f" {ct.normal_force:.2f} N", color="tab:red", fontsize=9)
+    ax.set_xlim(min(lo[0], -10), hi[0])
+    ax.set_ylim(min(lo[1], -10), hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    qtxt = ", ".join(f"{v:.1f}°" for v in np.degrees(eq.q)) if eq.converged else eq.reason
+    ax.set_title(f"{title}\nq = ({qtxt})" if title else f"q = ({qtxt})", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    from ..io import atomic_savefig
+    atomic_savefig(fig, path)
+    plt.close(fig)

@@ -1,0 +1,750 @@
+"""Quasi-static finger–object equilibrium with frictionless contact.
+
+The object is fixed in space and the tendon tension is given.  An equilibrium
+is a constrained minimum of the potential of :mod:`.potential` subject to the
+joint limits (and locked joints) and non-penetration of every phalanx; its
+multipliers are the contact normal forces and the joint-stop torques.
+
+Which equilibrium
+-----------------
+Where several equilibria exist the answer is the one the finger reaches by
+closing from its open posture (spring rest angles clipped to the limits)
+while the tendon tension rises quasi-statically from zero (IJRR 2014 §4.5).
+The solver follows that path:
+
+1. **Free closing, exact.**  Until the first contact the equilibrium is the
+   separable box-constrained minimum ``q(f) = clip(p + f r / k, lo, hi)``.
+   This path is sampled densely between the tension at which the first joint
+   leaves its lower stop and the one at which the last reaches its upper stop
+   (so a sample step moves the finger by a small fraction of the object and
+   pad size and cannot jump over an object), and the first contact is located
+   by bisection.
+2. **Wrapping, by continuation.**  From the first contact the tension is raised
+   to its final value in ``continuation_steps`` increments (closer together at
+   the start, where the posture changes fastest).  At each increment the
+   penalised potential is minimised by a projected Newton method with an Armijo
+   line search and a trust region on the joint step, starting from the previous
+   equilibrium.  Being a descent method with bounded steps it cannot climb out
+   of the basin it starts in, so it settles where the dissipative quasi-static
+   finger would — including a snap to another branch when the current one
+   ends (a contact slipping off the fingertip).
+3. **Polish, exact.**  The contacts with (near-)zero gap and the joints at a
+   stop define an active set; Newton's method on the KKT equations with these
+   as equalities gives the exact equilibrium.  Contacts with negative force
+   are released, penetrating ones added, stops with the wrong torque sign
+   freed, until the active set is consistent.
+4. **Proof.**  Every answer is checked: normal forces ≥ 0, no penetration
+   beyond ``penetration_tol``, joints inside their limits, stop torques of the
+   right sign, the reduced Hessian positive semi-definite (a local minimum,
+   not a saddle), and the eq. 25 residual — evaluated by the independent
+   :func:`~finger_opt.statics.residual.statics_function` — below
+   ``residual_tol``.  Anything else is reported as not converged, with the
+   reason; it is never returned as an answer.
+
+Everything is vectorised over a batch of problems (object positions, designs
+of the same phalanx count, tensions) so that fields and sweeps pay the Python
+overhead once per iteration, not once per point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..model.design import FingerDesign, design_vector
+from ..model.finger import finger_functions, mapped
+from .potential import solver_functions
+from .residual import statics_function
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Tolerances and iteration limits of the equilibrium solver (SI units).
+
+    Attributes
+    ----------
+    kappa : float
+        Penalty stiffness of the descent stage [N/m]; penetrations there are
+        about force/kappa, removed by the polish.
+    free_path_samples : int
+        Samples of the contact-free closing path.
+    bisection_steps : int
+        Bisection steps locating the first contact on that path.
+    continuation_steps : int
+        Tension increments from first contact to the final tension.
+    max_newton : int
+        Projected-Newton iterations per increment.
+    trust_radius : float
+        Largest joint change per Newton iteration [rad]; keeps the descent
+        close to the physical (gradient-flow) path.
+    line_search_steps : int
+        Step lengths 1, 1/2, ..., 2^-(steps-1) tried at once by the line search.
+    polish_radius : float
+        Largest joint change the exact polish may make to the descent
+        solution [rad]; a larger one means the active set guessed from the
+        penalty solution was wrong, and the point is reported as failed
+        rather than accepted from another basin.
+    grad_tol : float
+        Projected-gradient tolerance of the descent at the final tension [N·m].
+    level_grad_tol : float
+        The same at intermediate tensions, which only have to keep the finger
+        in the right basin [N·m].
+    active_gap : float
+        Gap below which a contact enters the polish's active set [m].
+    max_polish : int
+        Active-set corrections in the polish.
+    residual_tol : float
+        Largest accepted eq. 25 residual [N·m].
+    penetration_tol : float
+        Largest accepted penetration [m].
+    force_tol : float
+        Largest accepted negative normal force or wrong-sign stop torque [N, N·m].
+    hessian_tol : float
+        Smallest accepted eigenvalue of the reduced Hessian [N·m/rad].
+    """
+
+    kappa: float = 3e4
+    free_path_samples: int = 96
+    bisection_steps: int = 5
+    continuation_steps: int = 4
+    max_newton: int = 60
+    trust_radius: float = 0.1
+    line_search_steps: int = 12
+    polish_radius: float = 0.02
+    grad_tol: float = 1e-9
+    level_grad_tol: float = 1e-6
+    active_gap: float = 1e-4
+    max_polish: int = 8
+    residual_tol: float = 1e-9
+    penetration_tol: float = 1e-9
+    force_tol: float = 1e-9
+    hessian_tol: float = 1e-9
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One active finger–object contact.
+
+    Attributes
+    ----------
+    phalanx : int
+        1 = proximal.  A contact exactly at the joint between phalanges ``i``
+        and ``i+1`` is reported once, on phalanx ``i`` with ``region='joint'``.
+    point : ndarray, shape (2,)
+        Contact point in the palm frame [m].
+    normal : ndarray, shape (2,)
+        Unit normal from the finger into the object.
+    normal_force : float
+        Normal force magnitude [N] (≥ 0).
+    u, v : float
+        Contact point in the phalanx frame [m] (eq. 9).
+    region : {'pad', 'inboard end', 'outboard end', 'joint'}
+        Where on the capsule the contact lies.
+    """
+
+    phalanx: int
+    point: np.ndarray
+    normal: np.ndarray
+    normal_force: float
+    u: float
+    v: float
+    region: str
+
+    @property
+    def force_on_object(self) -> np.ndarray:
+        """Force the finger applies on the object at this contact [N], shape (2,)."""
+        return self.normal_force * self.normal
+
+
+@dataclass
+class Equilibrium:
+    """A solved (or failed) equilibrium of one finger against one object.
+
+    Attributes
+    ----------
+    converged : bool
+        True only if every check of the module docstring passed.
+    reason : str
+        Empty when converged; otherwise why not (or why the point is invalid).
+    valid : bool
+        False when the object overlaps the palm or the open finger (not solved).
+    q : ndarray, shape (n,)
+        Joint angles [rad] (NaN when not converged).
+    tendon : float
+        Tendon tension [N].
+    contacts : list of Contact
+    force_on_object : ndarray, shape (2,)
+        Resultant force of the finger on the object [N].
+    joint_limit_torque : ndarray, shape (n,)
+        Holding torque of each joint stop in eq. 25's sense [N·m]
+        (positive at an upper stop); 0 for joints off their stops.
+    at_limit : list of {'lower', 'upper', None}
+    brake_torque : ndarray, shape (n,)
+        Holding torque of each locked joint's brake, eq. 25 [N·m]; 0 elsewhere.
+    locked : ndarray of bool, shape (n,)
+    brake_holds : ndarray of bool or None
+        For locked joints with a brake limit: |brake torque| ≤ limit.
+    residual : float
+        max |eq. 25 residual| [N·m].
+    min_gap : float
+        Smallest phalanx–object gap [m] (negative = penetration).
+    min_reduced_eig : float
+        Smallest eigenvalue of the reduced Hessian [N·m/rad] (≥ 0: local minimum).
+    iterations : int
+        Newton iterations spent on this point (descent and polish).
+    """
+
+    converged: bool
+    reason: str
+    valid: bool
+    q: np.ndarray
+    tendon: float
+    contacts: list[Contact] = field(default_factory=list)
+    force_on_object: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    joint_limit_torque: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    at_limit: list = field(default_factory=list)
+    brake_torque: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    locked: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    brake_holds: np.ndarray | None = None
+    residual: float = float("nan")
+    min_gap: float = float("nan")
+    min_reduced_eig: float = float("nan")
+    iterations: int = 0
+
+
+@dataclass
+class BatchEquilibrium:
+    """Equilibria of a batch of N problems, as arrays (shapes in brackets).
+
+    ``q`` (N, n) [rad]; ``lam`` (N, n) normal force per phalanx [N];
+    ``active`` (N, n) contact flags; ``hold`` (N, n) eq.-25 holding torques of
+    stops and brakes [N·m]; ``bound`` (N, n) −1 lower stop, +1 upper stop, 0 off,
+    2 locked; ``converged``, ``valid`` (N,); ``reason`` list of N strings;
+    ``residual``, ``min_gap``, ``min_reduced_eig`` (N,); ``force_on_object``
+    (N, 2) [N]; ``normal`` (N, 2, n); ``point`` (N, 2, n) [m]; ``u``, ``v``,
+    ``t`` (N, n); ``iterations`` (N,).
+    """
+
+    q: np.ndarray
+    lam: np.ndarray
+    active: np.ndarray
+    hold: np.ndarray
+    bound: np.ndarray
+    converged: np.ndarray
+    valid: np.ndarray
+    reason: list
+    residual: np.ndarray
+    min_gap: np.ndarray
+    min_reduced_eig: np.ndarray
+    force_on_object: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    t: np.ndarray
+    tendon: np.ndarray
+    iterations: np.ndarray
+    brake_limit: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.converged)
+
+    def point_result(self, k: int) -> Equilibrium:
+        """The k-th problem as an :class:`Equilibrium`."""
+        n = self.q.shape[1]
+        locked = self.bound[k] == 2
+        if not self.converged[k]:
+            return Equilibrium(converged=False, reason=self.reason[k], valid=bool(self.valid[k]),
+                               q=np.full(n, np.nan), tendon=float(self.tendon[k]),
+                               joint_limit_torque=np.full(n, np.nan),
+                               at_limit=[None] * n, brake_torque=np.full(n, np.nan),
+                               locked=locked, residual=float(self.residual[k]),
+                               min_gap=float(self.min_gap[k]), iterations=int(self.iterations[k]))
+        contacts = []
+        for j in np.flatnonzero(self.active[k]):
+            t = self.t[k, j]
+            if t <= 0.0:
+                region = "inboard end"
+            elif t >= 1.0:
+                region = "joint" if (j + 1 < n and self.active_merged(k, j)) else "outboard end"
+            else:
+                region = "pad"
+            contacts.append(Contact(phalanx=int(j + 1), point=self.point[k, :, j].copy(),
+                                    normal=self.normal[k, :, j].copy(),
+                                    normal_force=float(self.lam[k, j]), u=float(self.u[k, j]),
+                                    v=float(self.v[k, j]), region=region))
+        at_limit = [{-1: "lower", 1: "upper"}.get(int(b)) for b in self.bound[k]]
+        limit_t = np.where(np.abs(self.bound[k]) == 1, self.hold[k], 0.0)
+        brake_t = np.where(locked, self.hold[k], 0.0)
+        holds = None
+        if self.brake_limit is not None and locked.any():
+            holds = np.where(locked, np.abs(brake_t) <= self.brake_limit[k] + 1e-12, True)
+        return Equilibrium(converged=True, reason="", valid=True, q=self.q[k].copy(),
+                           tendon=float(self.tendon[k]), contacts=contacts,
+                           force_on_object=self.force_on_object[k].copy(),
+                           joint_limit_torque=limit_t, at_limit=at_limit, brake_torque=brake_t,
+                           locked=locked, brake_holds=holds, residual=float(self.residual[k]),
+                           min_gap=float(self.min_gap[k]),
+                           min_reduced_eig=float(self.min_reduced_eig[k]),
+                           iterations=int(self.iterations[k]))
+
+    def active_merged(self, k: int, j: int) -> bool:
+        """Whether the contact on phalanx j+1 (0-based j) also touches phalanx j+2 at their joint."""
+        return bool(self.merged[k, j]) if hasattr(self, "merged") else False
+
+
+# ---------------------------------------------------------------------------------------------
+class _Evaluator:
+    """Batched evaluation of the solver Functions for a fixed batch size N."""
+
+    def __init__(self, n: int, count: int, design_cols: np.ndarray, obj_cols: np.ndarray,
+                 tendon: np.ndarray, kappa: float, line_search: int):
+        self.n, self.N = n, count
+        fs = solver_functions(n)
+        self._pdata = mapped(fs["penalty_data"], count)
+        self._pval = mapped(fs["penalty_value"], count * line_search)
+        self._kkt = mapped(fs["kkt_data"], count)
+        self._gaps = fs["free_gaps"]
+        self._gaps_n = mapped(fs["free_gaps"], count)
+        # Constant inputs are converted to DM once: CasADi's conversion of numpy
+        # arguments costs more than evaluating these small Functions.
+        self.D_np = design_cols  # (D, N)
+        self.D = ca.DM(design_cols)
+        self.O = ca.DM(obj_cols)     # (3, N)
+        self.ls = line_search
+        self.D_ls = ca.DM(np.tile(design_cols, (1, line_search)))
+        self.O_ls = ca.DM(np.tile(obj_cols, (1, line_search)))
+        self.kappa = ca.DM(kappa)
+        self.set_tendon(tendon)
+
+    def set_tendon(self, tendon: np.ndarray):
+        f = np.asarray(tendon, float).reshape(1, -1)
+        self.F = ca.DM(f)
+        self.F_ls = ca.DM(np.tile(f, (1, self.ls)))
+
+    def _mat(self, dm) -> np.ndarray:
+        # map output (n, n*N) -> (N, n, n)
+        return dm.full().reshape(self.n, self.N, self.n).transpose(1, 0, 2)
+
+    def penalty_data(self, q):
+        val, gV, gap, dgap, hL = self._pdata(ca.DM(q.T), self.D, self.O, self.F, self.kappa)
+        return (val.full().ravel(), gV.full().T, gap.full().T, self._mat(dgap), self._mat(hL))
+
+    def penalty_values(self, qs, alphas_count=None):
+        # qs: (ls, N, n) -> values (ls, N)
+        cols = qs.reshape(-1, self.n).T
+        val = self._pval(ca.DM(cols), self.D_ls, self.O_ls, self.F_ls, self.kappa)
+        return val.full().reshape(self.ls, self.N)
+
+    def kkt(self, q, lam):
+        gV, gap, dgap, hL, t = self._kkt(ca.DM(q.T), ca.DM(lam.T), self.D, self.O, self.F)
+        return (gV.full().T, gap.full().T, self._mat(dgap), self._mat(hL), t.full().T)
+
+    def gaps(self, q):
+        """Gaps (N, n) at postures q (N, n) of this batch."""
+        return self._gaps_n(ca.DM(q.T), self.D, self.O).full().T
+
+    def gaps_many(self, qs, D, O):
+        # qs (M, n) with matching design/object columns; maps on the fly (cached by M)
+        fn = mapped(self._gaps, qs.shape[0])
+        return fn(ca.DM(qs.T), ca.DM(D), ca.DM(O)).full().T
+
+
+def _free_path(design_cols, k, p, r, lo, hi, free, fixed_q, f):
+    """Contact-free equilibrium at tension(s) f: clip(p + f r/k) on free joints."""
+    q = np.clip(p + f[..., None] * r / k, lo, hi)
+    return np.where(free, q, fixed_q)
+
+
+def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptions | None = None,
+                     progress=None) -> BatchEquilibrium:
+    """Solve a batch of finger–object equilibria.
+
+    Parameters
+    ----------
+    designs : FingerDesign or sequence of FingerDesign
+        One design for all problems, or one per problem (same phalanx count).
+    objects : array_like, shape (N, 3) or (3,)
+        Object ``[centre_x, centre_y, radius]`` per problem [m].
+    tendon : float or array_like, shape (N,)
+        Tendon tension [N].
+    locked : array_like, shape (n,) or (N, n), optional
+        Locked joint angles [rad], NaN for free joints.
+    options : SolverOptions, optional
+    progress : callable, optional
+        Called with a fraction in [0, 1] as the continuation advances.
+
+    Returns
+    -------
+    BatchEquilibrium
+    """
+    opt = options or SolverOptions()
+    objects = np.atleast_2d(np.asarray(objects, float))
+    N = objects.shape[0]
+    if isinstance(designs, FingerDesign):
+        designs = [designs]
+    designs = list(designs)
+    n = designs[0].n
+    if any(d.n != n for d in designs):
+        raise ValueError("all designs of a batch must have the same number of phalanges")
+    if len(designs) == 1 and N > 1:
+        dv = np.tile(design_vector(designs[0]), (N, 1))
+        lo = np.tile(designs[0].lower, (N, 1))
+        hi = np.tile(designs[0].upper, (N, 1))
+        blim = None if designs[0].brake_limit is None else np.tile(designs[0].brake_limit, (N, 1))
+    else:
+        if len(designs) != N:
+            raise ValueError(f"got {len(designs)} designs for {N} objects")
+        dv = np.stack([design_vector(d) for d in designs])
+        lo = np.stack([d.lower for d in designs])
+        hi = np.stack([d.upper for d in designs])
+        blim = (None if any(d.brake_limit is None for d in designs)
+                else np.stack([d.brake_limit for d in designs]))
+    f_final = np.broadcast_to(np.asarray(tendon, float), (N,)).copy()
+    lk = np.full((N, n), np.nan) if locked is None else np.broadcast_to(
+        np.asarray(locked, float), (N, n)).copy()
+    is_locked = ~np.isnan(lk)
+    lo_eff = np.where(is_locked, lk, lo)
+    hi_eff = np.where(is_locked, lk, hi)
+    fixed = is_locked | (lo_eff >= hi_eff)
+    kk = dv[:, 2 * n:3 * n]
+    pp = dv[:, 3 * n:4 * n]
+    rr = dv[:, n:2 * n]
+    free = ~fixed
+
+    D, O = dv.T.copy(), objects.T.copy()
+    ls_alphas = 0.5 ** np.arange(opt.line_search_steps)
+    ev = _Evaluator(n, N, D, O, f_final, opt.kappa, len(ls_alphas) - 1)
+
+    reason = [""] * N
+    valid = np.ones(N, bool)
+    # --- validity: palm and open posture -------------------------------------------------
+    palm = objects[:, 1] - objects[:, 2]
+    q_open = np.where(is_locked, lk, np.clip(pp, lo, hi))
+    g_open = ev.gaps(q_open)
+    for k in range(N):
+        if palm[k] < 0:
+            valid[k], reason[k] = False, "object overlaps the palm"
+        elif np.min(g_open[k]) < 0:
+            valid[k], reason[k] = False, "object overlaps the open finger"
+
+    # --- 1. free closing path --------------------------------------------------------------
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_lo = np.where(free, (lo_eff - pp) * kk / rr, np.inf)   # leaves lower stop
+        f_hi = np.where(free, (hi_eff - pp) * kk / rr, -np.inf)  # reaches upper stop
+    f_start = np.clip(np.min(np.where(free, np.maximum(f_lo, 0), np.inf), axis=1), 0, None)
+    f_start = np.where(np.isfinite(f_start), f_start, 0.0)
+    f_end = np.minimum(f_final, np.maximum(np.max(f_hi, axis=1), f_start))
+    f_start = np.minimum(f_start, f_end)
+    M = opt.free_path_samples
+    s = np.linspace(0.0, 1.0, M)
+    f_samp = f_start[:, None] + (f_end - f_start)[:, None] * s[None, :]   # (N, M)
+    q_samp = _free_path(None, kk[:, None], pp[:, None], rr[:, None], lo_eff[:, None],
+                        hi_eff[:, None], free[:, None], lk[:, None], f_samp)  # (N, M, n)
+    g_samp = ev.gaps_many(q_samp.reshape(N * M, n), np.repeat(D, M, axis=1),
+                          np.repeat(O, M, axis=1)).reshape(N, M, n).min(axis=2)
+    touching = g_samp < 0
+    hit = touching.any(axis=1) & valid
+    first = np.where(hit, np.argmax(touching, axis=1), M - 1)
+    f_a = np.where(hit, f_samp[np.arange(N), np.maximum(first - 1, 0)], f_final)
+    f_b = np.where(hit, f_samp[np.arange(N), first], f_final)
+    for _ in range(opt.bisection_steps):
+        f_m = 0.5 * (f_a + f_b)
+        q_m = _free_path(None, kk, pp, rr, lo_eff, hi_eff, free, lk, f_m)
+        g_m = ev.gaps(q_m).min(axis=1)
+        inside = g_m < 0
+        f_b = np.where(hit & inside, f_m, f_b)
+        f_a = np.where(hit & ~inside, f_m, f_a)
+    q = _free_path(None, kk, pp, rr, lo_eff, hi_eff, free, lk, np.where(hit, f_a, f_final))
+    q = np.where(valid[:, None], q, q_open)
+
+    # --- 2. continuation in tension --------------------------------------------------------
+    iters = np.zeros(N, int)
+    failed = np.zeros(N, bool)
+    S = opt.continuation_steps
+    levels = (np.arange(1, S + 1) / S) ** 2
+    work = hit.copy()
+    for li, lev in enumerate(levels):
+        if not work.any():
+            break
+        f_lev = np.where(work, f_a + (f_final - f_a) * lev, f_final)
+        ev.set_tendon(f_lev)
+        tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
+        q, it, bad = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, ls_alphas, tol)
+        iters += it
+        failed |= bad & work
+        if progress is not None:
+            progress((li + 1) / len(levels))
+    ev.set_tendon(f_final)
+
+    # --- 3. polish -------------------------------------------------------------------------
+    res = _polish(ev, q, lo_eff, hi_eff, fixed, is_locked, valid, opt)
+    q, lam, active, hold, bound, ok, why, merged, pit = res
+    iters += pit
+    converged = valid & ok
+    for k in range(N):
+        if valid[k] and not ok[k]:
+            reason[k] = why[k] or "polish did not converge"
+
+    # --- 4. proof --------------------------------------------------------------------------
+    fns = finger_functions(n)
+    geo = mapped(fns.phalanx_gaps, N)(q.T, D, O)
+    gap, t, normal, point, uu, vv, phi = (np.asarray(x) for x in geo)
+    gap, t, uu, vv, phi = gap.T, t.T, uu.T, vv.T, phi.T
+    normal = normal.reshape(2, N, n).transpose(1, 0, 2)
+    point = point.reshape(2, N, n).transpose(1, 0, 2)
+    f_c = np.zeros((N, 2 * n))
+    f_c[:, 0::2] = np.where(active, lam, 0.0)
+    tau_lim = np.where(np.abs(bound) == 1, hold, 0.0)
+    tau_brk = np.where(bound == 2, hold, 0.0)
+    resid = np.asarray(mapped(statics_function(n), N)(
+        q.T, D, uu.T, vv.T, phi.T, f_c.T, f_final.reshape(1, -1), tau_brk.T, tau_lim.T)).T
+    resid_max = np.max(np.abs(resid), axis=1)
+    min_gap = gap.min(axis=1)
+    eig = _reduced_min_eig(ev, q, lam, active, bound, opt)
+    for k in range(N):
+        if not converged[k]:
+            continue
+        if not np.isfinite(resid_max[k]) or resid_max[k] > opt.residual_tol:
+            converged[k], reason[k] = False, f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
+        elif min_gap[k] < -opt.penetration_tol:
+            converged[k], reason[k] = False, f"penetration {-min_gap[k]:.2e} m above tolerance"
+        elif eig[k] < -opt.hessian_tol:
+            converged[k], reason[k] = False, "saddle point: not a stable equilibrium"
+    force = np.einsum("kij,kj->ki", normal, np.where(active, lam, 0.0))
+    out = BatchEquilibrium(q=q, lam=np.where(active, lam, 0.0), active=active, hold=hold,
+                           bound=bound, converged=converged, valid=valid, reason=reason,
+                           residual=resid_max, min_gap=min_gap, min_reduced_eig=eig,
+                           force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t,
+                           tendon=f_final, iterations=iters, brake_limit=blim)
+    out.merged = merged
+    return out
+
+
+def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions, alphas,
+                      grad_tol: float):
+    """Minimise the penalised potential over the box, for the points flagged in ``work``.
+
+    Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
+    that predicts which contacts a step closes, a trust region on the joint
+    step and an Armijo test.  The full step is taken optimistically and
+    checked with the data the next iteration needs anyway; only points whose
+    full step fails run a backtracking line search (all step lengths in one
+    batched call).  This keeps the common case to one Function call per
+    iteration.
+    """
+    N, n = q.shape
+    done = ~work
+    iters = np.zeros(N, int)
+    bad = np.zeros(N, bool)
+    eye = np.eye(n)
+    eps = 1e-12
+    kdiag = ev.D_np[2 * n:3 * n].T  # spring stiffness = Hessian of V (diagonal), (N, n)
+    kappa = opt.kappa
+    data = ev.penalty_data(q)
+    prev = None  # (q, val, G, d) of the last accepted point, to test the optimistic step
+    for _ in range(opt.max_newton):
+        val, gV, gap, A, HL = data
+        pen = np.minimum(gap, 0.0)
+        G = gV + kappa * np.einsum("kji,kj->ki", A, pen)
+        if prev is not None:
+            q0, val0, G0, d0 = prev
+            armijo = val <= val0 + 1e-4 * np.einsum("kj,kj->k", G0, q - q0)
+            fail = ~armijo & ~done
+            if fail.any():
+                cand = np.clip(q0[None] + alphas[1:, None, None] * d0[None], lo[None], hi[None])
+                vals = ev.penalty_values(cand[:, :, :], alphas_count=len(alphas) - 1)
+                ok = vals <= val0[None] + 1e-4 * np.einsum("kj,akj->ak", G0, cand - q0[None])
+                ok_any = ok.any(axis=0)
+                pick = np.argmin(np.where(ok, vals, np.inf), axis=0)
+                q_ls = cand[pick, np.arange(N)]
+                # No step length decreases the potential: we are at the floor of
+                # floating-point precision.  Keep the last point; the polish and
+                # the final checks decide whether it is good enough.
+                stuck = fail & ~ok_any
+                q = np.where(fail[:, None], np.where(stuck[:, None], q0, q_ls), q)
+                bad |= stuck & (np.max(np.abs(np.where(fixed, 0, G0)), axis=1) > 1e-6)
+                done |= stuck
+                data = ev.penalty_data(q)
+                val, gV, gap, A, HL = data
+                pen = np.minimum(gap, 0.0)
+                G = gV + kappa * np.einsum("kji,kj->ki", A, pen)
+        bind = fixed | ((q <= lo + eps) & (G > 0)) | ((q >= hi - eps) & (G < 0))
+        pg = np.where(bind, 0.0, G)
+        done |= np.max(np.abs(pg), axis=1) <= grad_tol
+        if done.all():
+            break
+        # Exact model curvature where it is safely convex on the free joints,
+        # Gauss-Newton (springs only) where it is not.
+        free_m = ~bind
+        Hf = np.where(free_m[:, :, None] & free_m[:, None, :], HL, eye * kdiag[:, :, None])
+        convex = np.linalg.eigvalsh(Hf)[:, 0] > 1e-3 * kdiag.min(axis=1)
+        Hbase = np.where(convex[:, None, None], HL, eye * kdiag[:, :, None])
+        # Newton step on the piecewise-quadratic model of the penalised potential,
+        #   m(d) = gVᵀd + ½ dᵀ H d + ½κ Σ min(0, g + A d)²,
+        # found by semi-smooth Newton on the model (its active set settles in a
+        # few passes).  Predicting which contacts the step will close is what
+        # lets one step land on the object instead of overshooting.
+        mask = bind[:, :, None] | bind[:, None, :]
+        S = gap < 0
+        for _inner in range(n + 2):
+            As = A * S[:, :, None]
+            Hm = kappa * np.einsum("kji,kjl->kil", As, As) + Hbase
+            rhs = -(gV + kappa * np.einsum("kji,kj->ki", As, gap))
+            Hr = np.where(mask, 0.0, Hm) + eye * bind[:, :, None]
+            d = np.linalg.solve(Hr, np.where(bind, 0.0, rhs)[:, :, None])[:, :, 0]
+            S_new = gap + np.einsum("kji,ki->kj", A, d) < 0
+            if (S_new == S).all():
+                break
+            S = S_new
+        d = np.where(bind | done[:, None], 0.0, d)
+        step = np.max(np.abs(d), axis=1)
+        d *= np.minimum(1.0, opt.trust_radius / np.maximum(step, 1e-300))[:, None]
+        prev = (q, val, G, d)
+        q = np.clip(q + d, lo, hi)
+        iters += ~done
+        data = ev.penalty_data(q)
+    bad |= ~done
+    return q, iters, bad
+
+
+def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions):
+    """Exact KKT solve on the active set suggested by the penalty solution."""
+    N, n = q.shape
+    gV, gap, dgap, hL, t = ev.kkt(q, np.zeros((N, n)))
+    active = (gap < opt.active_gap) & valid[:, None]
+    lam = np.where(active, opt.kappa * np.maximum(-gap, 0.0), 0.0)
+    tol_b = 1e-12
+    at_lo = (np.abs(q - lo) <= tol_b) & ~fixed
+    at_hi = (np.abs(q - hi) <= tol_b) & ~fixed
+    bound_set = fixed | at_lo | at_hi
+    bound_val = np.where(at_hi, hi, np.where(at_lo | fixed, np.where(fixed, lo, lo), q))
+    q_descent = q.copy()
+    ok = np.zeros(N, bool)
+    why = [""] * N
+    merged = np.zeros((N, n), bool)
+    iters = np.zeros(N, int)
+    eye = np.eye(n)
+    hold = np.zeros((N, n))
+    for _round in range(opt.max_polish):
+        # A contact exactly at the joint between phalanges j and j+1 is one contact
+        # touching both capsules' end caps: their gap functions coincide there, so
+        # keep it on phalanx j only, or the KKT matrix is singular.
+        _, gap, dgap, hL, t = ev.kkt(q, lam)
+        merged[:] = False
+        for j in range(n - 1):
+            dup = active[:, j] & active[:, j + 1] & (t[:, j] >= 1.0) & (t[:, j + 1] <= 0.0)
+            merged[:, j] |= dup
+            active[:, j + 1] &= ~dup
+            lam[:, j] += np.where(dup, lam[:, j + 1], 0.0)
+            lam[:, j + 1] = np.where(dup, 0.0, lam[:, j + 1])
+        newton_ok = np.zeros(N, bool)
+        for _it in range(30):
+            gV, gap, dgap, hL, t = ev.kkt(q, lam)
+            iters += 1
+            stat = gV - np.einsum("kji,kj->ki", dgap, lam)
+            Fq = np.where(bound_set, q - bound_val, stat)
+            Fl = np.where(active, gap, lam)
+            F = np.concatenate([Fq, Fl], axis=1)
+            scale = np.maximum(1.0, np.abs(gV).max(axis=1))
+            conv = (np.max(np.abs(Fq), axis=1) <= 1e-14 * scale) & (np.max(np.abs(Fl), axis=1) <= 1e-15 * np.maximum(1.0, np.abs(lam).max(axis=1)))
+            newton_ok = conv
+            if conv.all():
+                break
+            Jqq = np.where(bound_set[:, :, None], eye[None], hL)
+            Jql = np.where(bound_set[:, :, None], 0.0, -dgap.transpose(0, 2, 1))
+            Jlq = np.where(active[:, :, None], dgap, 0.0)
+            Jll = np.where(active[:, :, None], 0.0, eye[None])
+            Jm = np.concatenate([np.concatenate([Jqq, Jql], axis=2),
+                                 np.concatenate([Jlq, Jll], axis=2)], axis=1)
+            try:
+                dz = np.linalg.solve(Jm, -F[:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError:
+                dz = np.stack([np.linalg.lstsq(Jm[k], -F[k], rcond=None)[0] for k in range(N)])
+            dz = np.where(np.isfinite(dz), dz, 0.0)
+            q = q + np.where(conv[:, None], 0.0, dz[:, :n])
+            lam = lam + np.where(conv[:, None], 0.0, dz[:, n:])
+        gV, gap, dgap, hL, t = ev.kkt(q, lam)
+        stat = gV - np.einsum("kji,kj->ki", dgap, lam)
+        hold = np.where(bound_set, -stat, 0.0)
+        # --- consistency of the active set --------------------------------------------
+        neg = active & (lam < -opt.force_tol)
+        pen = ~active & (gap < -opt.penetration_tol) & valid[:, None]
+        wrong_lo = at_lo & (hold > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
+        wrong_hi = at_hi & (hold < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
+        out_lo = ~bound_set & (q < lo - 1e-12)
+        out_hi = ~bound_set & (q > hi + 1e-12)
+        consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
+        near = np.max(np.abs(q - q_descent), axis=1) <= opt.polish_radius
+        ok = consistent & newton_ok & near & valid
+        if (ok | ~valid).all():
+            break
+        change = ~ok & valid
+        ch = change[:, None]
+        # release the most negative contact / stop first: one change at a time avoids cycling
+        active = np.where(ch & neg, False, active)
+        lam = np.where(ch & neg, 0.0, lam)
+        active = np.where(ch & pen, True, active)
+        at_lo = np.where(ch & wrong_lo, False, at_lo) | (ch & out_lo)
+        at_hi = np.where(ch & wrong_hi, False, at_hi) | (ch & out_hi)
+        bound_set = fixed | at_lo | at_hi
+        bound_val = np.where(at_hi, hi, lo)
+        q = np.clip(q, lo, hi)
+    near = np.max(np.abs(q - q_descent), axis=1) <= opt.polish_radius
+    for k in range(N):
+        if valid[k] and not ok[k]:
+            why[k] = ("exact solve left the basin of the descent solution" if not near[k]
+                      else "no consistent active set (contacts and joint stops) found")
+    bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
+    return q, lam, active, hold, bound, ok, why, merged, iters
+
+
+def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) -> np.ndarray:
+    """Smallest eigenvalue of the Lagrangian Hessian on the tangent space of the active set."""
+    N, n = q.shape
+    _, _, dgap, hL, _ = ev.kkt(q, np.where(active, lam, 0.0))
+    out = np.full(N, np.inf)
+    for k in range(N):
+        free = bound[k] == 0
+        if not free.any():
+            continue
+        strong = active[k] & (lam[k] > opt.force_tol)
+        A = dgap[k][np.ix_(strong, free)]
+        H = hL[k][np.ix_(free, free)]
+        if A.shape[0]:
+            _, sv, vt = np.linalg.svd(A)
+            rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max())))
+            Z = vt[rank:].T
+        else:
+            Z = np.eye(int(free.sum()))
+        if Z.shape[1] == 0:
+            continue
+        out[k] = float(np.linalg.eigvalsh(Z.T @ H @ Z).min())
+    return out
+
+
+def solve_equilibrium(design: FingerDesign, object_center, object_radius: float, tendon: float,
+                      locked=None, options: SolverOptions | None = None) -> Equilibrium:
+    """Solve one finger–object equilibrium.
+
+    Parameters
+    ----------
+    design : FingerDesign
+    object_center : array_like, shape (2,)
+        Object centre in the palm frame [m].
+    object_radius : float
+        [m]
+    tendon : float
+        Tendon tension [N].
+    locked : array_like, shape (n,), optional
+        Locked joint angles [rad], NaN for free joints.
+
+    Returns
+    -------
+    Equilibrium
+    """
+    obj = np.array([[object_center[0], object_center[1], object_radius]], float)
+    batch = solve_equilibria(design, obj, tendon, locked=locked, options=options)
+    return batch.point_result(0)

@@ -1,0 +1,87 @@
+"""The potential whose constrained minima are the frictionless equilibria.
+
+With frictionless contacts, a constant tendon tension ``f_t`` and an object
+fixed in space the finger is conservative:
+
+    V(q) = ½ Σ k_i (q_i − p_i)² − f_t · l(q),     l = tendon travel (eq. 18)
+
+and an equilibrium is a minimum of ``V`` subject to the joint limits and
+``g_i(q) ≥ 0`` (no penetration).  Its KKT conditions are eq. 25 with the
+contact multipliers as normal forces and the bound multipliers as the
+joint-stop torques.  The solver works with
+
+* a quadratic exterior penalty ``Φ = V + ½ κ Σ min(0, g_i)²`` (smooth, C¹),
+  minimised by projected Newton over the box of joint limits — a descent
+  method, so from the previous equilibrium it falls into the same basin the
+  physical (dissipative) finger would;
+* the exact KKT system with the active contacts as equalities, to polish
+  the penalty answer to machine precision.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+
+from ..model.contact import OBJECT_SIZE, phalanx_gaps
+from ..model.design import design_size
+from ..model.pulley import tendon_length
+from ..model.spring import spring_energy
+
+
+def potential(q: ca.SX, d: ca.SX, f_t: ca.SX, n: int) -> ca.SX:
+    """``V(q)`` [J]: spring energy minus tendon work."""
+    return spring_energy(q, d, n) - f_t * tendon_length(q, d, n)
+
+
+@lru_cache(maxsize=None)
+def solver_functions(n: int) -> dict[str, ca.Function]:
+    """Functions the equilibrium solver evaluates (batched with ``map``).
+
+    ``penalty_data(q, design, object, f_tendon, kappa) -> value, grad_V (n), gap (n), dgap (n, n), hess_L (n, n)``
+        Penalised potential, the gradient of the unpenalised potential, the
+        gaps, their Jacobian and the Lagrangian Hessian at the penalty's
+        multipliers ``λ = κ max(0, −g)``: what the solver needs to build its
+        piecewise-quadratic model of the penalised potential.
+    ``penalty_value(q, design, object, f_tendon, kappa) -> value``
+        For the line search.
+    ``kkt_data(q, lam, design, object, f_tendon) -> grad_V (n), gap (n), dgap (n, n), hess_L (n, n), t (n)``
+        Pieces of the exact KKT system of ``min V s.t. g ≥ 0``:
+        ``hess_L = ∇²V − Σ λ_i ∇²g_i``.
+    ``free_gaps(q, design, object) -> gap (n)``
+        Gaps alone, for sampling the contact-free closing path.
+    """
+    q = ca.SX.sym("q", n)
+    d = ca.SX.sym("design", design_size(n))
+    obj = ca.SX.sym("object", OBJECT_SIZE)
+    f_t = ca.SX.sym("f_tendon")
+    kappa = ca.SX.sym("kappa")
+    lam = ca.SX.sym("lam", n)
+    V = potential(q, d, f_t, n)
+    g = phalanx_gaps(q, d, obj, n)
+    gap = g["gap"]
+    dgap = ca.jacobian(gap, q)
+    pen = ca.fmin(gap, 0)
+    value = V + kappa * ca.dot(pen, pen) / 2
+    grad_V = ca.gradient(V, q)
+    lag = V - ca.dot(lam, gap)
+    hess_L = ca.hessian(lag, q)[0]
+    # The penalty's own multiplier estimate λ = κ·max(0, −g): the curvature of
+    # the constraints weighted by it is what keeps full Newton steps along a
+    # curved contact surface acceptable (without it they are rejected).
+    hess_curv = ca.substitute(hess_L, lam, -kappa * pen)
+    return {
+        "penalty_data": ca.Function("penalty_data", [q, d, obj, f_t, kappa],
+                                    [value, grad_V, gap, dgap, hess_curv],
+                                    ["q", "design", "object", "f_tendon", "kappa"],
+                                    ["value", "grad_V", "gap", "dgap", "hess_L"]),
+        "penalty_value": ca.Function("penalty_value", [q, d, obj, f_t, kappa], [value],
+                                     ["q", "design", "object", "f_tendon", "kappa"], ["value"]),
+        "kkt_data": ca.Function("kkt_data", [q, lam, d, obj, f_t],
+                                [grad_V, gap, dgap, hess_L, g["t"]],
+                                ["q", "lam", "design", "object", "f_tendon"],
+                                ["grad_V", "gap", "dgap", "hess_L", "t"]),
+        "free_gaps": ca.Function("free_gaps", [q, d, obj], [gap],
+                                 ["q", "design", "object"], ["gap"]),
+    }

@@ -1,0 +1,61 @@
+"""The static equilibrium of eq. 25 (IJRR 2014 §4.3) as a named Function.
+
+    J_contactᵀ ᴬRᶜ f_contact + K (q − q_p) + τ_brake + τ_limit = J_trᵀ f_tendon
+
+* ``f_contact`` stacks, per phalanx, the (normal, tangential) components of
+  the force the finger applies **on the object**, in the contact frame of
+  :func:`finger_opt.model.phalanx.build_kinematics` (normal at angle ``phi``
+  from the phalanx axis, tangent the normal turned −90°, i.e. towards the
+  fingertip on the pad).  This is the sign the paper uses in §4.4, where the
+  force on the sphere is (−1.66, −1.18) N.
+* ``τ_brake`` and ``τ_limit`` are holding torques in the same sense as the
+  paper's ``t_brake``: the torque a brake or a joint stop takes up, positive
+  when it resists flexion (a joint at its upper stop has τ_limit ≥ 0, at its
+  lower stop τ_limit ≤ 0).  The torque the stop applies to the phalanx is
+  ``−τ_limit``.
+
+The residual is computed from the contact Jacobian of the material contact
+points (Kane's partial velocities), independently of the gap gradients the
+equilibrium solver uses, so evaluating it is a genuine check of a solution.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+
+from ..model.design import design_size
+from ..model.phalanx import absolute_angles, material_points, phalanx_axes, unpack
+from ..model.pulley import tendon_length
+from ..model.spring import spring_torque
+
+
+@lru_cache(maxsize=None)
+def statics_function(n: int) -> ca.Function:
+    """``statics(q, design, u, v, phi, f_contact, f_tendon, tau_brake, tau_limit) -> residual``.
+
+    Shapes: q, u, v, phi, tau_brake, tau_limit (n,); f_contact (2n,); f_tendon
+    scalar; residual (n,) [N·m].  ``(u_i, v_i)`` locate the contact on phalanx
+    ``i`` in its frame [m]; a phalanx without contact has zero force there.
+    """
+    q = ca.SX.sym("q", n)
+    d = ca.SX.sym("design", design_size(n))
+    u, v, phi = ca.SX.sym("u", n), ca.SX.sym("v", n), ca.SX.sym("phi", n)
+    f_c = ca.SX.sym("f_contact", 2 * n)
+    f_t = ca.SX.sym("f_tendon")
+    tau_b, tau_l = ca.SX.sym("tau_brake", n), ca.SX.sym("tau_limit", n)
+    p = unpack(d, n)
+    J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
+    blocks = []
+    for i, th in enumerate(absolute_angles(q)):
+        ax, ay = phalanx_axes(th, p["mirror"])
+        normal = ca.cos(phi[i]) * ax + ca.sin(phi[i]) * ay
+        blocks.append(ca.horzcat(normal, ca.sin(phi[i]) * ax - ca.cos(phi[i]) * ay))
+    R = ca.diagcat(*blocks)
+    J_tr = ca.jacobian(tendon_length(q, d, n), q)
+    res = J.T @ (R @ f_c) + spring_torque(q, d, n) + tau_b + tau_l - J_tr.T * f_t
+    return ca.Function(
+        "statics", [q, d, u, v, phi, f_c, f_t, tau_b, tau_l], [res],
+        ["q", "design", "u", "v", "phi", "f_contact", "f_tendon", "tau_brake", "tau_limit"],
+        ["residual"])
