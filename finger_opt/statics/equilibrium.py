@@ -83,7 +83,8 @@ class SolverOptions:
         Step lengths 1, 1/2, ..., 2^-(steps-1) tried at once by the line search.
     polish_radius : float
         Largest joint change the exact polish may make to the descent
-        solution [rad]; a larger one means the active set guessed from the
+        solution [rad] (raised to five times the penetration over the
+        shortest link where the penalty penetration is larger); a larger one means the active set guessed from the
         penalty solution was wrong, and the point is reported as failed
         rather than accepted from another basin.
     grad_tol : float
@@ -622,6 +623,11 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
     bound_set = fixed | at_lo | at_hi
     bound_val = np.where(at_hi, hi, np.where(at_lo | fixed, np.where(fixed, lo, lo), q))
     q_descent = q.copy()
+    # The penalty solution sits about force/κ inside the object; on a short
+    # phalanx that is a sizeable angle, so the radius the exact solve may move
+    # scales with the penetration over the shortest link.
+    links_min = ev.D_np[0:n].min(axis=0)
+    radius = np.maximum(opt.polish_radius, 5.0 * np.maximum(-gap.min(axis=1), 0.0) / links_min)
     ok = np.zeros(N, bool)
     why = [""] * N
     merged = np.zeros((N, n), bool)
@@ -677,7 +683,7 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         out_lo = ~bound_set & (q < lo - 1e-12)
         out_hi = ~bound_set & (q > hi + 1e-12)
         consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
-        near = np.max(np.abs(q - q_descent), axis=1) <= opt.polish_radius
+        near = np.max(np.abs(q - q_descent), axis=1) <= radius
         ok = consistent & newton_ok & near & valid
         if (ok | ~valid).all():
             break
@@ -692,7 +698,7 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         bound_set = fixed | at_lo | at_hi
         bound_val = np.where(at_hi, hi, lo)
         q = np.clip(q, lo, hi)
-    near = np.max(np.abs(q - q_descent), axis=1) <= opt.polish_radius
+    near = np.max(np.abs(q - q_descent), axis=1) <= radius
     for k in range(N):
         if valid[k] and not ok[k]:
             why[k] = ("exact solve left the basin of the descent solution" if not near[k]

@@ -1,0 +1,30 @@
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from finger_opt.model.design import FingerDesign
+
+ROOT = Path(__file__).resolve().parents[1]
+MM, DEG = 1e-3, math.pi / 180
+
+
+def sri_design(**over) -> FingerDesign:
+    """Table 3 of IJRR 2014 in SI, base at (33, 0) mm."""
+    kw = dict(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
+              joint_limits=np.array([[0, 120], [-20, 100], [0, 100]]) * DEG,
+              pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
+              preload=np.array([-40, -60, -40]) * DEG, base=[33 * MM, 0.0])
+    kw.update(over)
+    return FingerDesign(**kw)
+
+
+@pytest.fixture
+def sri():
+    return sri_design()
+
+
+@pytest.fixture
+def root():
+    return ROOT
