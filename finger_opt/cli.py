@@ -37,11 +37,30 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message}\n")
 
 
+_PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _check_plot_path(path: str, option: str) -> None:
+    """Reject a plot path matplotlib cannot write before any work is done."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.suffix.lower() not in _PLOT_SUFFIXES:
+        raise ConfigError(option, f"must end in one of {', '.join(_PLOT_SUFFIXES)}, got {path!r}")
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(option, f"{parent} is a file, not a folder")
+            break
+
+
 def _cmd_equilibrium(args) -> int:
     from .config.problem import load_problem
     from .report.equilibrium import equilibrium_table, equilibrium_to_dict
     from .statics.equilibrium import solve_equilibrium
 
+    if args.plot:
+        _check_plot_path(args.plot, "--plot")
     prob = load_problem(args.problem)
     eq = solve_equilibrium(prob.design, prob.object_center, prob.object_radius, prob.tendon,
                            locked=prob.locked)
@@ -85,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ConfigError as exc:
         print(f"finger-opt: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"finger-opt: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("finger-opt: interrupted", file=sys.stderr)

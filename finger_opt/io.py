@@ -8,8 +8,17 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import tempfile
 from pathlib import Path
+
+
+def _umask_mode() -> int:
+    # mkstemp creates files readable by the owner only; give finished output the
+    # permissions an ordinary open() would (0666 less the umask).
+    mask = os.umask(0)
+    os.umask(mask)
+    return (stat.S_IRUSR | stat.S_IWUSR | stat.S_IRGRP | stat.S_IWGRP | stat.S_IROTH | stat.S_IWOTH) & ~mask
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -22,6 +31,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -41,6 +51,7 @@ def atomic_savefig(fig, path: str | Path, **kwargs) -> None:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=kwargs.pop("dpi", 130), **kwargs)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -28,3 +28,12 @@ def sri():
 @pytest.fixture
 def root():
     return ROOT
+
+
+# Deterministic property tests: CI must not turn red on a new random draw.  The
+# exploratory profile (`--hypothesis-profile explore`) draws afresh and more.
+from hypothesis import settings as _hs
+
+_hs.register_profile("ci", derandomize=True, print_blob=True)
+_hs.register_profile("explore", max_examples=500, derandomize=False)
+_hs.load_profile("ci")

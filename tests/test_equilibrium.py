@@ -254,3 +254,16 @@ def test_properties_random_designs(p, seed):
         assert abs(g[c.phalanx - 1]) <= 1e-9      # complementarity: force only where touching
     assert np.all(eq.q >= d.lower - 1e-12) and np.all(eq.q <= d.upper + 1e-12)
     _assert_local_minimum(d, obj, p["f"], eq, np.random.default_rng(seed))
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation: a 20/10 mm finger with 4 mm pads at 40 N "
+                   "presses ~1 mm into the object in the penalty stage and the exact polish finds no "
+                   "consistent active set; reported as not converged (never as an answer)")
+def test_known_limitation_tiny_finger_high_tension():
+    d = FingerDesign(links=np.array([20, 10]) * MM, pad_radius=4 * MM,
+                     joint_limits=np.array([[0, 120], [-20, 100]]) * DEG,
+                     pulley_radii=np.array([12, 12 * 0.30078125]) * MM, stiffness=0.0234375,
+                     preload=np.full(2, -38) * DEG, base=[0.033, 0])
+    eq = solve_equilibrium(d, [0, 44 * MM], 24 * MM, 40.0)
+    assert not eq.valid or np.isnan(eq.q).all() or eq.converged
+    assert eq.converged

@@ -134,7 +134,9 @@ def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = (
     # the most specific error whose location is a real key path.
     def clean(loc):
         return tuple(p for p in loc if isinstance(p, int) or not ("[" in p or p in ("float", "int", "str", "bool")))
-    err = errs[0]
+    # A number-or-list field reports one error per union member; the one that
+    # reaches deepest (an index into the list) is the one the user needs.
+    err = max(errs, key=lambda e: len(clean(e["loc"])))
     loc = clean(err["loc"])
     msg = _message(err)
     if err["type"] == "extra_forbidden":

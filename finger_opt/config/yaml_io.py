@@ -33,19 +33,30 @@ _Loader.add_implicit_resolver(
 )
 
 
-def _check_duplicates(node: yaml.Node, loc: tuple) -> None:
+def _check_duplicates(node: yaml.Node, loc: tuple, visiting: set | None = None) -> None:
+    visiting = set() if visiting is None else visiting
+    if id(node) in visiting:
+        raise ConfigError(format_path(loc), "recursive YAML alias")
     if isinstance(node, yaml.MappingNode):
+        visiting.add(id(node))
         seen: set = set()
         for key_node, value_node in node.value:
-            key = key_node.value
+            if not isinstance(key_node, yaml.ScalarNode):
+                line = key_node.start_mark.line + 1
+                raise ConfigError(format_path(loc), f"mapping keys must be plain names (line {line})")
+            key = (key_node.tag, key_node.value)
+            name = str(key_node.value)
             if key in seen:
                 line = key_node.start_mark.line + 1
-                raise ConfigError(format_path(loc + (key,)), f"duplicate key (line {line})")
+                raise ConfigError(format_path(loc + (name,)), f"duplicate key (line {line})")
             seen.add(key)
-            _check_duplicates(value_node, loc + (key,))
+            _check_duplicates(value_node, loc + (name,), visiting)
+        visiting.discard(id(node))
     elif isinstance(node, yaml.SequenceNode):
+        visiting.add(id(node))
         for i, item in enumerate(node.value):
-            _check_duplicates(item, loc + (i,))
+            _check_duplicates(item, loc + (i,), visiting)
+        visiting.discard(id(node))
 
 
 def parse_yaml(text: str, source: str = "<string>") -> Any:

@@ -693,8 +693,16 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         active = np.where(ch & neg, False, active)
         lam = np.where(ch & neg, 0.0, lam)
         active = np.where(ch & pen, True, active)
-        at_lo = np.where(ch & wrong_lo, False, at_lo) | (ch & out_lo)
-        at_hi = np.where(ch & wrong_hi, False, at_hi) | (ch & out_hi)
+        # Newton cannot converge when stops and contacts together over-determine
+        # the posture (the penalty solution pressed a stop-held finger into the
+        # object): the exact equilibrium then has the finger just off its stops,
+        # so release the stop that holds least (one per round) and let the bound
+        # checks put it back if it was needed after all.
+        held = (at_lo | at_hi) & ~fixed
+        weakest = np.argmin(np.where(held, np.abs(hold), np.inf), axis=1)
+        stall = (change & ~newton_ok & held.any(axis=1))[:, None] & (np.arange(n)[None] == weakest[:, None])
+        at_lo = np.where((ch & wrong_lo) | stall, False, at_lo) | (ch & out_lo)
+        at_hi = np.where((ch & wrong_hi) | stall, False, at_hi) | (ch & out_hi)
         bound_set = fixed | at_lo | at_hi
         bound_val = np.where(at_hi, hi, lo)
         q = np.clip(q, lo, hi)
