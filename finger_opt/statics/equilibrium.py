@@ -225,7 +225,8 @@ class BatchEquilibrium:
     2 locked; ``converged``, ``valid`` (N,); ``reason`` list of N strings;
     ``residual``, ``min_gap``, ``min_reduced_eig`` (N,); ``force_on_object``
     (N, 2) [N]; ``normal`` (N, 2, n); ``point`` (N, 2, n) [m]; ``u``, ``v``,
-    ``t`` (N, n); ``iterations`` (N,).
+    ``t`` (N, n); ``iterations`` (N,); ``merged`` (N, n) contact on phalanx j also
+    touching phalanx j+1 at their shared joint.
     """
 
     q: np.ndarray
@@ -247,6 +248,7 @@ class BatchEquilibrium:
     t: np.ndarray
     tendon: np.ndarray
     iterations: np.ndarray
+    merged: np.ndarray
     brake_limit: np.ndarray | None = None
 
     def __len__(self) -> int:
@@ -293,7 +295,7 @@ class BatchEquilibrium:
 
     def active_merged(self, k: int, j: int) -> bool:
         """Whether the contact on phalanx j+1 (0-based j) also touches phalanx j+2 at their joint."""
-        return bool(self.merged[k, j]) if hasattr(self, "merged") else False
+        return bool(self.merged[k, j])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -353,7 +355,7 @@ class _Evaluator:
         return fn(ca.DM(qs.T), ca.DM(D), ca.DM(O)).full().T
 
 
-def _free_path(design_cols, k, p, r, lo, hi, free, fixed_q, f):
+def _free_path(k, p, r, lo, hi, free, fixed_q, f):
     """Contact-free equilibrium at tension(s) f: clip(p + f r/k) on free joints."""
     q = np.clip(p + f[..., None] * r / k, lo, hi)
     return np.where(free, q, fixed_q)
@@ -442,7 +444,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     M = opt.free_path_samples
     s = np.linspace(0.0, 1.0, M)
     f_samp = f_start[:, None] + (f_end - f_start)[:, None] * s[None, :]   # (N, M)
-    q_samp = _free_path(None, kk[:, None], pp[:, None], rr[:, None], lo_eff[:, None],
+    q_samp = _free_path(kk[:, None], pp[:, None], rr[:, None], lo_eff[:, None],
                         hi_eff[:, None], free[:, None], lk[:, None], f_samp)  # (N, M, n)
     g_samp = ev.gaps_many(q_samp.reshape(N * M, n), np.repeat(D, M, axis=1),
                           np.repeat(O, M, axis=1)).reshape(N, M, n).min(axis=2)
@@ -453,17 +455,16 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     f_b = np.where(hit, f_samp[np.arange(N), first], f_final)
     for _ in range(opt.bisection_steps):
         f_m = 0.5 * (f_a + f_b)
-        q_m = _free_path(None, kk, pp, rr, lo_eff, hi_eff, free, lk, f_m)
+        q_m = _free_path(kk, pp, rr, lo_eff, hi_eff, free, lk, f_m)
         g_m = ev.gaps(q_m).min(axis=1)
         inside = g_m < 0
         f_b = np.where(hit & inside, f_m, f_b)
         f_a = np.where(hit & ~inside, f_m, f_a)
-    q = _free_path(None, kk, pp, rr, lo_eff, hi_eff, free, lk, np.where(hit, f_a, f_final))
+    q = _free_path(kk, pp, rr, lo_eff, hi_eff, free, lk, np.where(hit, f_a, f_final))
     q = np.where(valid[:, None], q, q_open)
 
     # --- 2. continuation in tension --------------------------------------------------------
     iters = np.zeros(N, int)
-    failed = np.zeros(N, bool)
     S = opt.continuation_steps
     levels = (np.arange(1, S + 1) / S) ** 2
     work = hit.copy()
@@ -473,9 +474,8 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         f_lev = np.where(work, f_a + (f_final - f_a) * lev, f_final)
         ev.set_tendon(f_lev)
         tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
-        q, it, bad = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, ls_alphas, tol)
+        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, ls_alphas, tol)
         iters += it
-        failed |= bad & work
         if progress is not None:
             progress((li + 1) / len(levels))
     ev.set_tendon(f_final)
@@ -519,8 +519,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
                            bound=bound, converged=converged, valid=valid, reason=reason,
                            residual=resid_max, min_gap=min_gap, min_reduced_eig=eig,
                            force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t,
-                           tendon=f_final, iterations=iters, brake_limit=blim)
-    out.merged = merged
+                           tendon=f_final, iterations=iters, merged=merged, brake_limit=blim)
     return out
 
 
