@@ -46,6 +46,23 @@ def phalanx_axes(theta: ca.SX, mirror: ca.SX) -> tuple[ca.SX, ca.SX]:
     return ax, ay
 
 
+def contact_rotation(q: ca.SX, d: ca.SX, phi: ca.SX, n: int) -> ca.SX:
+    """Block-diagonal ᴬRᶜ (2n, 2n): contact-frame (normal, tangential) → palm frame.
+
+    The normal of the contact on phalanx ``i`` makes angle ``phi_i`` with its
+    ``a_x``; the tangent is the normal turned −90° (towards the fingertip on
+    the pad, where ``phi = 90°``).
+    """
+    p = unpack(d, n)
+    blocks = []
+    for i, th in enumerate(absolute_angles(q)):
+        ax, ay = phalanx_axes(th, p["mirror"])
+        normal = ca.cos(phi[i]) * ax + ca.sin(phi[i]) * ay
+        tangent = ca.sin(phi[i]) * ax - ca.cos(phi[i]) * ay
+        blocks.append(ca.horzcat(normal, tangent))
+    return ca.diagcat(*blocks)
+
+
 def joint_positions(q: ca.SX, d: ca.SX, n: int) -> list[ca.SX]:
     """Joint positions ``[J_0 (base), J_1, ..., J_n (fingertip)]``, each 2×1 [m] (eqs. 6–8)."""
     p = unpack(d, n)
@@ -93,14 +110,7 @@ def build_kinematics(n: int) -> dict[str, ca.Function]:
     pts = material_points(q, d, u, v, n)
     pts_stacked = ca.vertcat(*pts)
     J = ca.jacobian(pts_stacked, q)
-    p = unpack(d, n)
-    blocks = []
-    for i, th in enumerate(absolute_angles(q)):
-        ax, ay = phalanx_axes(th, p["mirror"])
-        normal = ca.cos(phi[i]) * ax + ca.sin(phi[i]) * ay
-        tangent = ca.sin(phi[i]) * ax - ca.cos(phi[i]) * ay
-        blocks.append(ca.horzcat(normal, tangent))
-    R = ca.diagcat(*blocks)
+    R = contact_rotation(q, d, phi, n)
     return {
         "joint_positions": ca.Function("joint_positions", [q, d], [joints],
                                        ["q", "design"], ["joints"]),

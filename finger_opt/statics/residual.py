@@ -26,7 +26,7 @@ from functools import lru_cache
 import casadi as ca
 
 from ..model.design import design_size
-from ..model.phalanx import absolute_angles, material_points, phalanx_axes, unpack
+from ..model.phalanx import contact_rotation, material_points
 from ..model.pulley import tendon_length
 from ..model.spring import spring_torque
 
@@ -45,14 +45,8 @@ def statics_function(n: int) -> ca.Function:
     f_c = ca.SX.sym("f_contact", 2 * n)
     f_t = ca.SX.sym("f_tendon")
     tau_b, tau_l = ca.SX.sym("tau_brake", n), ca.SX.sym("tau_limit", n)
-    p = unpack(d, n)
     J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
-    blocks = []
-    for i, th in enumerate(absolute_angles(q)):
-        ax, ay = phalanx_axes(th, p["mirror"])
-        normal = ca.cos(phi[i]) * ax + ca.sin(phi[i]) * ay
-        blocks.append(ca.horzcat(normal, ca.sin(phi[i]) * ax - ca.cos(phi[i]) * ay))
-    R = ca.diagcat(*blocks)
+    R = contact_rotation(q, d, phi, n)
     J_tr = ca.jacobian(tendon_length(q, d, n), q)
     res = J.T @ (R @ f_c) + spring_torque(q, d, n) + tau_b + tau_l - J_tr.T * f_t
     return ca.Function(
