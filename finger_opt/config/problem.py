@@ -29,7 +29,6 @@ DEG = math.pi / 180.0
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
-Number = float
 PerJoint = Union[float, list[float]]
 
 

@@ -335,7 +335,7 @@ class _Evaluator:
         val, gV, gap, dgap, hL = self._pdata(ca.DM(q.T), self.D, self.O, self.F, self.kappa)
         return (val.full().ravel(), gV.full().T, gap.full().T, self._mat(dgap), self._mat(hL))
 
-    def penalty_values(self, qs, alphas_count=None):
+    def penalty_values(self, qs):
         # qs: (ls, N, n) -> values (ls, N)
         cols = qs.reshape(-1, self.n).T
         val = self._pval(ca.DM(cols), self.D_ls, self.O_ls, self.F_ls, self.kappa)
@@ -555,7 +555,7 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
             fail = ~armijo & ~done
             if fail.any():
                 cand = np.clip(q0[None] + alphas[1:, None, None] * d0[None], lo[None], hi[None])
-                vals = ev.penalty_values(cand[:, :, :], alphas_count=len(alphas) - 1)
+                vals = ev.penalty_values(cand)
                 ok = vals <= val0[None] + 1e-4 * np.einsum("kj,akj->ak", G0, cand - q0[None])
                 ok_any = ok.any(axis=0)
                 pick = np.argmin(np.where(ok, vals, np.inf), axis=0)
