@@ -256,14 +256,17 @@ def test_properties_random_designs(p, seed):
     _assert_local_minimum(d, obj, p["f"], eq, np.random.default_rng(seed))
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation: a 20/10 mm finger with 4 mm pads at 40 N "
-                   "presses ~1 mm into the object in the penalty stage and the exact polish finds no "
-                   "consistent active set; reported as not converged (never as an answer)")
-def test_known_limitation_tiny_finger_high_tension():
+def test_small_finger_high_tension_stiffens_the_penalty():
+    """A 20/10 mm finger with 4 mm pads at 40 N presses ~1 mm into the object at the
+    default penalty stiffness — far more than the polish can be trusted to remove —
+    so the solver raises κ before polishing and still finds the exact equilibrium."""
     d = FingerDesign(links=np.array([20, 10]) * MM, pad_radius=4 * MM,
                      joint_limits=np.array([[0, 120], [-20, 100]]) * DEG,
                      pulley_radii=np.array([12, 12 * 0.30078125]) * MM, stiffness=0.0234375,
                      preload=np.full(2, -38) * DEG, base=[0.033, 0])
     eq = solve_equilibrium(d, [0, 44 * MM], 24 * MM, 40.0)
-    assert not eq.valid or np.isnan(eq.q).all() or eq.converged
-    assert eq.converged
+    assert eq.converged, eq.reason
+    assert eq.residual <= 1e-9 and eq.min_gap >= -1e-9
+    assert [c.phalanx for c in eq.contacts] == [2]
+    # the contact force balances the tendon: ~0.48 N·m at the proximal joint over ~20 mm
+    assert 15.0 < eq.contacts[0].normal_force < 35.0

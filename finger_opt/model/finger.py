@@ -48,17 +48,24 @@ def finger_functions(n: int) -> FingerFunctions:
     return FingerFunctions(n=n, **fns)
 
 
-_MAPPED: dict[tuple[str, int], ca.Function] = {}
+_MAPPED: dict[tuple[str, int, int], ca.Function] = {}
 
 
-def mapped(fn: ca.Function, count: int) -> ca.Function:
-    """``fn.map(count)``, cached: building a map is far dearer than calling it."""
+def mapped(fn: ca.Function, count: int, threads: int = 1) -> ca.Function:
+    """``fn.map(count)``, cached: building a map is far dearer than calling it.
+
+    With ``threads > 1`` the map evaluates its points on that many threads
+    (CasADi's ``thread`` parallelisation); worth it only for large batches of
+    a compiled Function, so small maps stay serial.
+    """
     if count == 1:
         return fn
-    key = (fn.name() + str(id(fn)), count)
+    threads = threads if count >= 64 else 1
+    key = (fn.name() + str(id(fn)), count, threads)
     out = _MAPPED.get(key)
     if out is None:
         if len(_MAPPED) > 256:
             _MAPPED.clear()
-        out = _MAPPED[key] = fn.map(count)
+        out = _MAPPED[key] = (fn.map(count, "thread", threads) if threads > 1
+                              else fn.map(count))
     return out

@@ -42,12 +42,18 @@ The solver follows that path:
    reason; it is never returned as an answer.
 
 Everything is vectorised over a batch of problems (object positions, designs
-of the same phalanx count, tensions) so that fields and sweeps pay the Python
-overhead once per iteration, not once per point.
+of the same phalanx count, tensions).  The inner loops — blocks of descent
+iterations, blocks of KKT Newton steps, the free-path scan — are compiled
+symbolic Functions (:mod:`.kernels`) evaluated only on the points still
+working, so a field or a sweep pays the Python overhead once per block, not
+once per point or iteration.  Where the penalty penetration at the final
+tension is deeper than ``max_penalty_penetration`` of the shortest link, κ is
+raised tenfold and the descent repeated before the polish.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -55,7 +61,7 @@ import numpy as np
 
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import finger_functions, mapped
-from .potential import solver_functions
+from . import kernels
 from .residual import statics_function
 
 
@@ -68,6 +74,14 @@ class SolverOptions:
     kappa : float
         Penalty stiffness of the descent stage [N/m]; penetrations there are
         about force/kappa, removed by the polish.
+    max_penalty_penetration : float
+        Largest penalty penetration, as a fraction of the shortest link, that
+        the polish is trusted to remove.  Where the descent at the final
+        tension penetrates deeper (a small finger pulled hard), κ is raised
+        tenfold and the descent repeated from there, up to ``kappa_rounds``
+        times: with a deep penetration the contacts and stops suggested by the
+        penalty solution need not be those of the exact equilibrium.
+    kappa_rounds : int
     free_path_samples : int
         Samples of the contact-free closing path.
     bisection_steps : int
@@ -79,6 +93,8 @@ class SolverOptions:
     trust_radius : float
         Largest joint change per Newton iteration [rad]; keeps the descent
         close to the physical (gradient-flow) path.
+    newton_block : int
+        Descent iterations per compiled kernel call (see :mod:`.kernels`).
     line_search_steps : int
         Step lengths 1, 1/2, ..., 2^-(steps-1) tried at once by the line search.
     polish_radius : float
@@ -104,9 +120,18 @@ class SolverOptions:
         Largest accepted negative normal force or wrong-sign stop torque [N, N·m].
     hessian_tol : float
         Smallest accepted eigenvalue of the reduced Hessian [N·m/rad].
+    polish_block : int
+        KKT Newton steps per compiled kernel call; the polish allows
+        ``polish_calls`` calls per active-set round.
+    polish_calls : int
+    threads : int
+        Threads over which large batches are evaluated (default: the
+        machine's cores, at most 8).
     """
 
     kappa: float = 3e4
+    max_penalty_penetration: float = 2e-3
+    kappa_rounds: int = 3
     free_path_samples: int = 96
     bisection_steps: int = 5
     continuation_steps: int = 4
@@ -122,6 +147,10 @@ class SolverOptions:
     penetration_tol: float = 1e-9
     force_tol: float = 1e-9
     hessian_tol: float = 1e-9
+    newton_block: int = 4
+    polish_block: int = 5
+    polish_calls: int = 6
+    threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
 
 
 @dataclass(frozen=True)
@@ -299,60 +328,94 @@ class BatchEquilibrium:
 
 
 # ---------------------------------------------------------------------------------------------
-class _Evaluator:
-    """Batched evaluation of the solver Functions for a fixed batch size N."""
+def _bucket(count: int) -> int:
+    """Batch size a kernel is mapped to: ``count`` rounded up to one of eight sizes per
+    octave (at most 12.5 % padding, and few distinct maps to build)."""
+    if count <= 8:
+        return max(count, 1)
+    step = 1 << max((count - 1).bit_length() - 3, 0)
+    return -(-count // step) * step
 
-    def __init__(self, n: int, count: int, design_cols: np.ndarray, obj_cols: np.ndarray,
-                 tendon: np.ndarray, kappa: float, line_search: int):
-        self.n, self.N = n, count
-        fs = solver_functions(n)
-        self._pdata = mapped(fs["penalty_data"], count)
-        self._pval = mapped(fs["penalty_value"], count * line_search)
-        self._kkt = mapped(fs["kkt_data"], count)
-        self._gaps = fs["free_gaps"]
-        self._gaps_n = mapped(fs["free_gaps"], count)
-        # Constant inputs are converted to DM once: CasADi's conversion of numpy
-        # arguments costs more than evaluating these small Functions.
+
+class _Evaluator:
+    """Batched evaluation of the compiled solver kernels on subsets of a batch of N problems.
+
+    Each call takes the indices of the problems still working, pads them to a
+    power-of-two bucket (so only a handful of mapped Functions are ever built)
+    and evaluates the kernel on that subset only: a point that has converged
+    costs nothing more.
+    """
+
+    def __init__(self, n: int, design_cols: np.ndarray, obj_cols: np.ndarray,
+                 tendon: np.ndarray, opt: "SolverOptions"):
+        self.n, self.N = n, design_cols.shape[1]
+        self.opt = opt
         self.D_np = design_cols  # (D, N)
-        self.D = ca.DM(design_cols)
-        self.O = ca.DM(obj_cols)     # (3, N)
-        self.ls = line_search
-        self.D_ls = ca.DM(np.tile(design_cols, (1, line_search)))
-        self.O_ls = ca.DM(np.tile(obj_cols, (1, line_search)))
-        self.kappa = ca.DM(kappa)
+        self.O_np = obj_cols     # (3, N)
+        self._descent = kernels.descent_block(n, opt.newton_block, opt.line_search_steps)
+        self._polish = kernels.polish_block(n, opt.polish_block)
+        self._kkt = kernels.kkt_kernel(n)
+        self._gaps = kernels.gaps_kernel(n)
+        self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
+        self.kappa = np.full(self.N, opt.kappa)
         self.set_tendon(tendon)
 
     def set_tendon(self, tendon: np.ndarray):
-        f = np.asarray(tendon, float).reshape(1, -1)
-        self.F = ca.DM(f)
-        self.F_ls = ca.DM(np.tile(f, (1, self.ls)))
+        self.F = np.broadcast_to(np.asarray(tendon, float), (self.N,)).reshape(1, -1)
 
-    def _mat(self, dm) -> np.ndarray:
-        # map output (n, n*N) -> (N, n, n)
-        return dm.full().reshape(self.n, self.N, self.n).transpose(1, 0, 2)
+    def _call(self, kernel: "kernels.Packed", idx: np.ndarray, cols: list[np.ndarray]) -> list[np.ndarray]:
+        """Evaluate a packed kernel on inputs ``cols`` (each (rows, len(idx))), padded to a bucket.
 
-    def penalty_data(self, q):
-        val, gV, gap, dgap, hL = self._pdata(ca.DM(q.T), self.D, self.O, self.F, self.kappa)
-        return (val.full().ravel(), gV.full().T, gap.full().T, self._mat(dgap), self._mat(hL))
+        Returns each output as an array (len(idx), *shape).
+        """
+        m = idx.size
+        size = _bucket(m)
+        z = np.concatenate([np.asarray(c, float).reshape(-1, m) for c in cols], axis=0)
+        if size > m:
+            z = np.concatenate([z, np.repeat(z[:, :1], size - m, axis=1)], axis=1)
+        y = mapped(kernel.fn, size, threads=self.opt.threads)(z)
+        return kernel.split(np.asarray(y)[:, :m])
 
-    def penalty_values(self, qs):
-        # qs: (ls, N, n) -> values (ls, N)
-        cols = qs.reshape(-1, self.n).T
-        val = self._pval(ca.DM(cols), self.D_ls, self.O_ls, self.F_ls, self.kappa)
-        return val.full().reshape(self.ls, self.N)
+    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float):
+        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n)."""
+        m = idx.size
+        o = self.opt
+        cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
+                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx],
+                self.kappa[idx].reshape(1, -1), np.full((1, m), grad_tol), np.full((1, m), o.trust_radius)]
+        qn, dn, st, it = self._call(self._descent, idx, cols)
+        return qn, dn > 0.5, st > 0.5, it.astype(int)
 
-    def kkt(self, q, lam):
-        gV, gap, dgap, hL, t = self._kkt(ca.DM(q.T), ca.DM(lam.T), self.D, self.O, self.F)
-        return (gV.full().T, gap.full().T, self._mat(dgap), self._mat(hL), t.full().T)
+    def polish(self, idx, q, lam, active, bound, bound_q):
+        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
+        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
+                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx]]
+        qn, ln, conv = self._call(self._polish, idx, cols)
+        return qn, ln, conv > 0.5
+
+    def kkt(self, q, lam, idx=None):
+        """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
+        (default: the whole batch)."""
+        idx = np.arange(self.N) if idx is None else idx
+        return tuple(self._call(self._kkt, idx, [q.T, lam.T, self.D_np[:, idx], self.O_np[:, idx],
+                                                 self.F[:, idx]]))
+
+    def first_contact(self, f_start, f_end, lo, hi, locked_q, free):
+        """``hit`` (N,) and the tension just before first contact (N,) on the free path."""
+        idx = np.arange(self.N)
+        cols = [f_start.reshape(1, -1), f_end.reshape(1, -1), self.D_np, self.O_np, lo.T, hi.T,
+                np.nan_to_num(locked_q).T, free.T.astype(float)]
+        hit, f = self._call(self._first, idx, cols)
+        return hit > 0.5, f
 
     def gaps(self, q):
         """Gaps (N, n) at postures q (N, n) of this batch."""
-        return self._gaps_n(ca.DM(q.T), self.D, self.O).full().T
+        return self.gaps_many(q, self.D_np, self.O_np)
 
     def gaps_many(self, qs, D, O):
-        # qs (M, n) with matching design/object columns; maps on the fly (cached by M)
-        fn = mapped(self._gaps, qs.shape[0])
-        return fn(ca.DM(qs.T), ca.DM(D), ca.DM(O)).full().T
+        """Gaps (M, n) at postures qs (M, n) with design and object columns D, O (·, M)."""
+        idx = np.arange(qs.shape[0])
+        return self._call(self._gaps, idx, [qs.T, D, O])[0]
 
 
 def _free_path(k, p, r, lo, hi, free, fixed_q, f):
@@ -418,8 +481,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     free = ~fixed
 
     D, O = dv.T.copy(), objects.T.copy()
-    ls_alphas = 0.5 ** np.arange(opt.line_search_steps)
-    ev = _Evaluator(n, N, D, O, f_final, opt.kappa, len(ls_alphas) - 1)
+    ev = _Evaluator(n, D, O, f_final, opt)
 
     reason = [""] * N
     valid = np.ones(N, bool)
@@ -441,25 +503,9 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     f_start = np.where(np.isfinite(f_start), f_start, 0.0)
     f_end = np.minimum(f_final, np.maximum(np.max(f_hi, axis=1), f_start))
     f_start = np.minimum(f_start, f_end)
-    M = opt.free_path_samples
-    s = np.linspace(0.0, 1.0, M)
-    f_samp = f_start[:, None] + (f_end - f_start)[:, None] * s[None, :]   # (N, M)
-    q_samp = _free_path(kk[:, None], pp[:, None], rr[:, None], lo_eff[:, None],
-                        hi_eff[:, None], free[:, None], lk[:, None], f_samp)  # (N, M, n)
-    g_samp = ev.gaps_many(q_samp.reshape(N * M, n), np.repeat(D, M, axis=1),
-                          np.repeat(O, M, axis=1)).reshape(N, M, n).min(axis=2)
-    touching = g_samp < 0
-    hit = touching.any(axis=1) & valid
-    first = np.where(hit, np.argmax(touching, axis=1), M - 1)
-    f_a = np.where(hit, f_samp[np.arange(N), np.maximum(first - 1, 0)], f_final)
-    f_b = np.where(hit, f_samp[np.arange(N), first], f_final)
-    for _ in range(opt.bisection_steps):
-        f_m = 0.5 * (f_a + f_b)
-        q_m = _free_path(kk, pp, rr, lo_eff, hi_eff, free, lk, f_m)
-        g_m = ev.gaps(q_m).min(axis=1)
-        inside = g_m < 0
-        f_b = np.where(hit & inside, f_m, f_b)
-        f_a = np.where(hit & ~inside, f_m, f_a)
+    hit, f_touch = ev.first_contact(f_start, f_end, lo_eff, hi_eff, lk, free)
+    hit &= valid
+    f_a = np.where(hit, f_touch, f_final)
     q = _free_path(kk, pp, rr, lo_eff, hi_eff, free, lk, np.where(hit, f_a, f_final))
     q = np.where(valid[:, None], q, q_open)
 
@@ -474,11 +520,20 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         f_lev = np.where(work, f_a + (f_final - f_a) * lev, f_final)
         ev.set_tendon(f_lev)
         tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
-        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, ls_alphas, tol)
+        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, tol)
         iters += it
         if progress is not None:
             progress((li + 1) / len(levels))
     ev.set_tendon(f_final)
+    # Deep penalty penetration (small finger, high tension): stiffen the penalty.
+    links_min = D[0:n].min(axis=0)
+    for _ in range(opt.kappa_rounds):
+        deep = work & (-ev.gaps(q).min(axis=1) > opt.max_penalty_penetration * links_min)
+        if not deep.any():
+            break
+        ev.kappa = np.where(deep, 10.0 * ev.kappa, ev.kappa)
+        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, deep, opt, opt.grad_tol)
+        iters += it
 
     # --- 3. polish -------------------------------------------------------------------------
     res = _polish(ev, q, lo_eff, hi_eff, fixed, is_locked, valid, opt)
@@ -523,89 +578,35 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     return out
 
 
-def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions, alphas,
+def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
                       grad_tol: float):
     """Minimise the penalised potential over the box, for the points flagged in ``work``.
 
     Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
     that predicts which contacts a step closes, a trust region on the joint
-    step and an Armijo test.  The full step is taken optimistically and
-    checked with the data the next iteration needs anyway; only points whose
-    full step fails run a backtracking line search (all step lengths in one
-    batched call).  This keeps the common case to one Function call per
-    iteration.
+    step and an Armijo line search (:func:`.kernels.descent_block`), in blocks
+    of ``newton_block`` iterations on the points not yet converged.
+
+    Returns
+    -------
+    q : ndarray, shape (N, n)
+    iterations : ndarray of int, shape (N,)
+    failed : ndarray of bool, shape (N,)
+        The descent stalled with a large gradient or ran out of iterations.
     """
     N, n = q.shape
+    q = q.copy()
     done = ~work
     iters = np.zeros(N, int)
     bad = np.zeros(N, bool)
-    eye = np.eye(n)
-    eps = 1e-12
-    kdiag = ev.D_np[2 * n:3 * n].T  # spring stiffness = Hessian of V (diagonal), (N, n)
-    kappa = opt.kappa
-    data = ev.penalty_data(q)
-    prev = None  # (q, val, G, d) of the last accepted point, to test the optimistic step
-    for _ in range(opt.max_newton):
-        val, gV, gap, A, HL = data
-        pen = np.minimum(gap, 0.0)
-        G = gV + kappa * np.einsum("kji,kj->ki", A, pen)
-        if prev is not None:
-            q0, val0, G0, d0 = prev
-            armijo = val <= val0 + 1e-4 * np.einsum("kj,kj->k", G0, q - q0)
-            fail = ~armijo & ~done
-            if fail.any():
-                cand = np.clip(q0[None] + alphas[1:, None, None] * d0[None], lo[None], hi[None])
-                vals = ev.penalty_values(cand)
-                ok = vals <= val0[None] + 1e-4 * np.einsum("kj,akj->ak", G0, cand - q0[None])
-                ok_any = ok.any(axis=0)
-                pick = np.argmin(np.where(ok, vals, np.inf), axis=0)
-                q_ls = cand[pick, np.arange(N)]
-                # No step length decreases the potential: we are at the floor of
-                # floating-point precision.  Keep the last point; the polish and
-                # the final checks decide whether it is good enough.
-                stuck = fail & ~ok_any
-                q = np.where(fail[:, None], np.where(stuck[:, None], q0, q_ls), q)
-                bad |= stuck & (np.max(np.abs(np.where(fixed, 0, G0)), axis=1) > 1e-6)
-                done |= stuck
-                data = ev.penalty_data(q)
-                val, gV, gap, A, HL = data
-                pen = np.minimum(gap, 0.0)
-                G = gV + kappa * np.einsum("kji,kj->ki", A, pen)
-        bind = fixed | ((q <= lo + eps) & (G > 0)) | ((q >= hi - eps) & (G < 0))
-        pg = np.where(bind, 0.0, G)
-        done |= np.max(np.abs(pg), axis=1) <= grad_tol
-        if done.all():
+    for _ in range(-(-opt.max_newton // opt.newton_block)):
+        idx = np.flatnonzero(~done)
+        if idx.size == 0:
             break
-        # Exact model curvature where it is safely convex on the free joints,
-        # Gauss-Newton (springs only) where it is not.
-        free_m = ~bind
-        Hf = np.where(free_m[:, :, None] & free_m[:, None, :], HL, eye * kdiag[:, :, None])
-        convex = np.linalg.eigvalsh(Hf)[:, 0] > 1e-3 * kdiag.min(axis=1)
-        Hbase = np.where(convex[:, None, None], HL, eye * kdiag[:, :, None])
-        # Newton step on the piecewise-quadratic model of the penalised potential,
-        #   m(d) = gVᵀd + ½ dᵀ H d + ½κ Σ min(0, g + A d)²,
-        # found by semi-smooth Newton on the model (its active set settles in a
-        # few passes).  Predicting which contacts the step will close is what
-        # lets one step land on the object instead of overshooting.
-        mask = bind[:, :, None] | bind[:, None, :]
-        S = gap < 0
-        for _inner in range(n + 2):
-            As = A * S[:, :, None]
-            Hm = kappa * np.einsum("kji,kjl->kil", As, As) + Hbase
-            rhs = -(gV + kappa * np.einsum("kji,kj->ki", As, gap))
-            Hr = np.where(mask, 0.0, Hm) + eye * bind[:, :, None]
-            d = np.linalg.solve(Hr, np.where(bind, 0.0, rhs)[:, :, None])[:, :, 0]
-            S_new = gap + np.einsum("kji,ki->kj", A, d) < 0
-            if (S_new == S).all():
-                break
-            S = S_new
-        d = np.where(bind | done[:, None], 0.0, d)
-        step = np.max(np.abs(d), axis=1)
-        d *= np.minimum(1.0, opt.trust_radius / np.maximum(step, 1e-300))[:, None]
-        prev = (q, val, G, d)
-        q = np.clip(q + d, lo, hi)
-        iters += ~done
-        data = ev.penalty_data(q)
+        qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
+                                       grad_tol)
+        q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
+        bad[idx] |= stuck
     bad |= ~done
     return q, iters, bad
 
@@ -615,7 +616,7 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
     N, n = q.shape
     gV, gap, dgap, hL, t = ev.kkt(q, np.zeros((N, n)))
     active = (gap < opt.active_gap) & valid[:, None]
-    lam = np.where(active, opt.kappa * np.maximum(-gap, 0.0), 0.0)
+    lam = np.where(active, ev.kappa[:, None] * np.maximum(-gap, 0.0), 0.0)
     tol_b = 1e-12
     at_lo = (np.abs(q - lo) <= tol_b) & ~fixed
     at_hi = (np.abs(q - hi) <= tol_b) & ~fixed
@@ -631,14 +632,22 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
     why = [""] * N
     merged = np.zeros((N, n), bool)
     iters = np.zeros(N, int)
-    eye = np.eye(n)
     hold = np.zeros((N, n))
+
+    def refresh(rows):
+        # KKT data of the points still being corrected; the others keep theirs.
+        if rows.size:
+            out = ev.kkt(q[rows], lam[rows], rows)
+            for arr, new in zip((gV, gap, dgap, hL, t), out):
+                arr[rows] = new
+
     for _round in range(opt.max_polish):
+        rows = np.flatnonzero(valid & ~ok)
         # A contact exactly at the joint between phalanges j and j+1 is one contact
         # touching both capsules' end caps: their gap functions coincide there, so
         # keep it on phalanx j only, or the KKT matrix is singular.
-        _, gap, dgap, hL, t = ev.kkt(q, lam)
-        merged[:] = False
+        refresh(rows)
+        merged &= active    # a merged contact stays merged while it is held
         for j in range(n - 1):
             dup = active[:, j] & active[:, j + 1] & (t[:, j] >= 1.0) & (t[:, j + 1] <= 0.0)
             merged[:, j] |= dup
@@ -646,34 +655,19 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             lam[:, j] += np.where(dup, lam[:, j + 1], 0.0)
             lam[:, j + 1] = np.where(dup, 0.0, lam[:, j + 1])
         newton_ok = np.zeros(N, bool)
-        for _it in range(30):
-            gV, gap, dgap, hL, t = ev.kkt(q, lam)
-            iters += 1
-            stat = gV - np.einsum("kji,kj->ki", dgap, lam)
-            Fq = np.where(bound_set, q - bound_val, stat)
-            Fl = np.where(active, gap, lam)
-            F = np.concatenate([Fq, Fl], axis=1)
-            scale = np.maximum(1.0, np.abs(gV).max(axis=1))
-            conv = (np.max(np.abs(Fq), axis=1) <= 1e-14 * scale) & (np.max(np.abs(Fl), axis=1) <= 1e-15 * np.maximum(1.0, np.abs(lam).max(axis=1)))
-            newton_ok = conv
-            if conv.all():
+        todo = valid & ~ok
+        for _call in range(opt.polish_calls):
+            idx = np.flatnonzero(todo & ~newton_ok)
+            if idx.size == 0:
                 break
-            Jqq = np.where(bound_set[:, :, None], eye[None], hL)
-            Jql = np.where(bound_set[:, :, None], 0.0, -dgap.transpose(0, 2, 1))
-            Jlq = np.where(active[:, :, None], dgap, 0.0)
-            Jll = np.where(active[:, :, None], 0.0, eye[None])
-            Jm = np.concatenate([np.concatenate([Jqq, Jql], axis=2),
-                                 np.concatenate([Jlq, Jll], axis=2)], axis=1)
-            try:
-                dz = np.linalg.solve(Jm, -F[:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:
-                dz = np.stack([np.linalg.lstsq(Jm[k], -F[k], rcond=None)[0] for k in range(N)])
-            dz = np.where(np.isfinite(dz), dz, 0.0)
-            q = q + np.where(conv[:, None], 0.0, dz[:, :n])
-            lam = lam + np.where(conv[:, None], 0.0, dz[:, n:])
-        gV, gap, dgap, hL, t = ev.kkt(q, lam)
+            qn, ln, conv = ev.polish(idx, q[idx], lam[idx], active[idx], bound_set[idx],
+                                     bound_val[idx])
+            q[idx], lam[idx], newton_ok[idx] = qn, ln, conv
+            iters[idx] += opt.polish_block
+        newton_ok |= ok
+        refresh(rows)
         stat = gV - np.einsum("kji,kj->ki", dgap, lam)
-        hold = np.where(bound_set, -stat, 0.0)
+        hold = np.where(ok[:, None], hold, np.where(bound_set, -stat, 0.0))
         # --- consistency of the active set --------------------------------------------
         neg = active & (lam < -opt.force_tol)
         pen = ~active & (gap < -opt.penetration_tol) & valid[:, None]
@@ -715,27 +709,32 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
 
 
 def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) -> np.ndarray:
-    """Smallest eigenvalue of the Lagrangian Hessian on the tangent space of the active set."""
+    """Smallest eigenvalue of the Lagrangian Hessian on the tangent space of the active set.
+
+    The tangent space is the null space of the strongly active contact
+    gradients and of the unit rows of the joints held at a stop or locked.  It
+    is taken from one batched SVD: with ``C = U Σ Vᵀ``, the rows of ``Vᵀ`` whose
+    singular value is (numerically) zero span it, and the Hessian in the full
+    ``V`` basis is made block-diagonal by replacing the range-space block with
+    a large multiple of the identity, so one batched ``eigvalsh`` gives the
+    smallest tangent-space eigenvalue of every point.  ``inf`` where the
+    tangent space is trivial.
+    """
     N, n = q.shape
     _, _, dgap, hL, _ = ev.kkt(q, np.where(active, lam, 0.0))
-    out = np.full(N, np.inf)
-    for k in range(N):
-        free = bound[k] == 0
-        if not free.any():
-            continue
-        strong = active[k] & (lam[k] > opt.force_tol)
-        A = dgap[k][np.ix_(strong, free)]
-        H = hL[k][np.ix_(free, free)]
-        if A.shape[0]:
-            _, sv, vt = np.linalg.svd(A)
-            rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max())))
-            Z = vt[rank:].T
-        else:
-            Z = np.eye(int(free.sum()))
-        if Z.shape[1] == 0:
-            continue
-        out[k] = float(np.linalg.eigvalsh(Z.T @ H @ Z).min())
-    return out
+    strong = active & (lam > opt.force_tol)
+    held = bound != 0
+    C = np.concatenate([np.where(strong[:, :, None], dgap, 0.0),
+                        np.where(held[:, :, None], np.eye(n)[None], 0.0)], axis=1)   # (N, 2n, n)
+    _, sv, vt = np.linalg.svd(np.nan_to_num(C))            # sv (N, n), vt (N, n, n)
+    null = sv <= 1e-12 * np.maximum(1.0, sv.max(axis=1, keepdims=True))
+    B = vt @ hL @ vt.transpose(0, 2, 1)
+    big = 1e6 * (1.0 + np.abs(hL).max(axis=(1, 2)))
+    both = null[:, :, None] & null[:, None, :]
+    B = np.where(both, B, 0.0) + np.where(~null, big[:, None], 0.0)[:, :, None] * np.eye(n)[None]
+    finite = np.isfinite(B).all(axis=(1, 2))   # failed points carry NaN postures
+    eig = np.linalg.eigvalsh(np.where(finite[:, None, None], B, 0.0))[:, 0]
+    return np.where(finite, np.where(null.any(axis=1), eig, np.inf), np.nan)
 
 
 def solve_equilibrium(design: FingerDesign, object_center, object_radius: float, tendon: float,

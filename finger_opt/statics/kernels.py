@@ -1,0 +1,314 @@
+"""The equilibrium solver's inner loops as single symbolic Functions.
+
+Each iteration of the descent (projected Newton on the penalised potential)
+and of the exact polish (Newton on the KKT equations) is a few hundred
+floating-point operations on a 3-phalanx finger.  Written in numpy over a
+batch, the Python and CasADi call overhead per iteration dwarfs that work, so
+the iterations themselves are built here as SX expressions — unrolled
+``iterations`` times, with the branch logic (binding joints, contact
+prediction, line-search choice, convergence) as ``if_else`` — and evaluated
+as one compiled Function call per block of iterations, ``map``-ped over the
+batch.  The algorithms are exactly those documented in
+:mod:`finger_opt.statics.equilibrium`; the only difference from a textbook
+implementation is that a converged point keeps its state through the rest of
+a block (``done`` masks every update).
+
+Convexity of the Newton model is tested by the pivots of an LDLᵀ
+factorisation (Sylvester's criterion) rather than an eigenvalue, which has no
+closed form; both accept exactly the positive-definite matrices, the pivot
+test with a margin ``1e-3·min k`` on each pivot.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compiled
+from ..model.contact import OBJECT_SIZE
+from ..model.design import design_size
+from .potential import solver_functions
+
+# Armijo sufficient-decrease constant of the line search.
+ARMIJO = 1e-4
+# Joints within this distance of a limit count as on it [rad].
+BOUND_EPS = 1e-12
+
+
+def _ldl_min_pivot_ok(H: ca.SX, n: int, threshold: ca.SX) -> ca.SX:
+    """1 where every LDLᵀ pivot of symmetric ``H`` (n×n) exceeds ``threshold``, else 0."""
+    L = [[None] * n for _ in range(n)]
+    D = []
+    ok = 1
+    for j in range(n):
+        dj = H[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
+        ok = ok * (dj > threshold)
+        # A failed pivot makes the answer 0 already; keep later divisions finite.
+        dj_safe = ca.if_else(dj > threshold, dj, 1)
+        D.append(dj_safe)
+        for i in range(j + 1, n):
+            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / dj_safe
+    return ok
+
+
+def _finite_or_zero(x: ca.SX) -> ca.SX:
+    # NaN compares false, so NaN and ±inf both become 0.
+    return ca.if_else(ca.fabs(x) < ca.inf, x, 0)
+
+
+class Packed:
+    """A Function with all inputs stacked into one column and all outputs into another.
+
+    CasADi's Python call costs tens of microseconds per argument (conversion
+    to and from ``DM``), more than a compiled kernel's work, so kernels take
+    and return one matrix each: column ``k`` of the input is problem ``k``'s
+    inputs stacked in order, and likewise for the outputs.
+
+    Attributes
+    ----------
+    fn : casadi.Function
+        ``fn(z) -> y`` with ``z`` (sum of input sizes, 1), compiled if possible.
+    in_sizes, out_shapes : list
+        Number of rows of each input; shape of each output.
+    """
+
+    def __init__(self, fn: ca.Function, scalars: tuple[str, ...] = (),
+                 matrices: tuple[str, ...] = ()):
+        ins = [ca.SX.sym(fn.name_in(i), fn.size_in(i)) for i in range(fn.n_in())]
+        outs = fn(*ins)
+        outs = outs if isinstance(outs, (list, tuple)) else [outs]
+        self.in_sizes = [int(x.numel()) for x in ins]
+        self.out_shapes = [tuple(o.shape) for o in outs]
+        # With one phalanx a scalar, a vector and a matrix all look 1×1; the names say which.
+        self.scalar = [fn.name_out(i) in scalars for i in range(fn.n_out())]
+        self.matrix = [fn.name_out(i) in matrices or shape[1] > 1
+                       for i, shape in enumerate(self.out_shapes)]
+        z = ca.vertcat(*[ca.vec(x) for x in ins])
+        y = ca.vertcat(*[ca.vec(o) for o in outs])
+        self.fn = compiled(ca.Function(fn.name(), [z], [y], ["z"], ["y"]))
+
+    def split(self, y: np.ndarray) -> list[np.ndarray]:
+        """Outputs from the stacked output ``y`` (rows, m): scalars (m,), vectors (m, rows),
+        matrices (m, rows, cols)."""
+        out, r = [], 0
+        m = y.shape[1]
+        for (rows, cols), scalar, matrix in zip(self.out_shapes, self.scalar, self.matrix):
+            block = y[r:r + rows * cols]
+            r += rows * cols
+            if scalar:
+                out.append(block[0])
+            elif not matrix:
+                out.append(block.T)
+            else:  # vec() is column-major: element (i, j) sits at row j*rows + i
+                out.append(block.reshape(cols, rows, m).transpose(2, 1, 0))
+        return out
+
+
+@lru_cache(maxsize=None)
+def descent_block(n: int, iterations: int, line_search: int) -> Packed:
+    """``iterations`` projected-Newton steps on the penalised potential, compiled.
+
+    ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
+    -> q_out, done_out, stuck, iterations``
+
+    ``q``, ``lo``, ``hi`` (n,) [rad]; ``fixed`` (n,) 1 for locked joints;
+    ``done`` 1 for a point that has already converged (left untouched);
+    ``kappa`` [N/m]; ``grad_tol`` projected-gradient tolerance [N·m]; ``trust``
+    largest joint step [rad].  ``stuck`` is 1 where no step length of the line
+    search decreased the potential while the projected gradient was still
+    above 1e-6 N·m (descent failed); ``iterations`` counts the steps taken.
+    """
+    fs = solver_functions(n)
+    q = ca.SX.sym("q", n)
+    lo = ca.SX.sym("lo", n)
+    hi = ca.SX.sym("hi", n)
+    fixed = ca.SX.sym("fixed", n)
+    done0 = ca.SX.sym("done")
+    d = ca.SX.sym("design", design_size(n))
+    obj = ca.SX.sym("object", OBJECT_SIZE)
+    f_t = ca.SX.sym("f_tendon")
+    kappa = ca.SX.sym("kappa")
+    grad_tol = ca.SX.sym("grad_tol")
+    trust = ca.SX.sym("trust")
+    k = d[2 * n:3 * n]
+    k_min = ca.mmin(k)
+    eye = ca.SX.eye(n)
+    alphas = [0.5 ** a for a in range(line_search)]
+
+    x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
+    for _ in range(iterations):
+        val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
+        pen = ca.fmin(gap, 0)
+        G = gV + kappa * ca.mtimes(A.T, pen)
+        bind = ca.fmax(fixed, ca.fmax((x <= lo + BOUND_EPS) * (G > 0), (x >= hi - BOUND_EPS) * (G < 0)))
+        free = 1 - bind
+        pg = free * G
+        done = ca.fmax(done, ca.mmax(ca.fabs(pg)) <= grad_tol)
+        # Exact model curvature where it is safely convex on the free joints,
+        # Gauss-Newton (springs only) where it is not.
+        ff = ca.mtimes(free, free.T)
+        Hf = ff * HL + (1 - ff) * ca.diag(k)
+        convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * k_min)
+        Hbase = ca.if_else(convex, HL, ca.diag(k))
+        # Newton step on the piecewise-quadratic model
+        #   m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²,
+        # by semi-smooth Newton on the model (its active set settles in a few passes).
+        mask = 1 - ff
+        S = gap < 0
+        step = ca.SX.zeros(n)
+        for _inner in range(n + 2):
+            As = A * ca.repmat(S, 1, n)
+            Hm = kappa * ca.mtimes(As.T, As) + Hbase
+            rhs = -(gV + kappa * ca.mtimes(As.T, gap))
+            Hr = (1 - mask) * Hm + ca.diag(bind)
+            step = ca.solve(Hr, free * rhs)
+            S = (gap + ca.mtimes(A, step)) < 0
+        step = _finite_or_zero(step) * free * (1 - done)
+        size = ca.mmax(ca.fabs(step))
+        step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
+        # Line search: the full step if it passes Armijo, else the lowest
+        # potential among the shorter steps that do.
+        best_q, best_v, found = x, ca.inf, ca.SX(0)
+        full_ok = None
+        for a in alphas:
+            cand = ca.fmin(ca.fmax(x + a * step, lo), hi)
+            v = fs["penalty_value"](cand, d, obj, f_t, kappa)
+            ok = v <= val + ARMIJO * ca.dot(G, cand - x)
+            if full_ok is None:
+                full_ok = ok
+                full_q = cand
+                continue
+            better = ok * (v < best_v)
+            best_q = ca.if_else(better, cand, best_q)
+            best_v = ca.if_else(better, v, best_v)
+            found = ca.fmax(found, ok)
+        new_q = ca.if_else(full_ok, full_q, best_q)
+        none = (1 - full_ok) * (1 - found) * (1 - done)
+        stuck = ca.fmax(stuck, none * (ca.mmax(ca.fabs(pg)) > 1e-6))
+        count = count + (1 - done)
+        x = ca.if_else(done, x, new_q)
+        done = ca.fmax(done, none)
+    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}",
+                     [q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust],
+                     [x, done, stuck, count],
+                     ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa",
+                      "grad_tol", "trust"], ["q_out", "done_out", "stuck", "iterations"])
+    return Packed(fn, scalars=("done_out", "stuck", "iterations"))
+
+
+@lru_cache(maxsize=None)
+def polish_block(n: int, iterations: int) -> Packed:
+    """``iterations`` Newton steps on the KKT equations of a given active set, compiled.
+
+    ``polish(q, lam, active, bound, bound_q, design, object, f_tendon) -> q_out, lam_out, converged``
+
+    ``active`` (n,) 1 for contacts held as equalities ``gap = 0`` (others have
+    ``lam = 0``); ``bound`` (n,) 1 for joints held at ``bound_q`` (stops and
+    locked joints).  Converged means the stationarity residual is below
+    1e-14 × max(1, |∇V|) and the constraint residual below 1e-15 × max(1, |λ|).
+    """
+    fs = solver_functions(n)
+    q = ca.SX.sym("q", n)
+    lam = ca.SX.sym("lam", n)
+    active = ca.SX.sym("active", n)
+    bound = ca.SX.sym("bound", n)
+    bound_q = ca.SX.sym("bound_q", n)
+    d = ca.SX.sym("design", design_size(n))
+    obj = ca.SX.sym("object", OBJECT_SIZE)
+    f_t = ca.SX.sym("f_tendon")
+    eye = ca.SX.eye(n)
+    x, lm, conv = q, lam, ca.SX(0)
+    for _ in range(iterations):
+        gV, gap, dgap, hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
+        stat = gV - ca.mtimes(dgap.T, lm)
+        Fq = ca.if_else(bound, x - bound_q, stat)
+        Fl = ca.if_else(active, gap, lm)
+        scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
+        conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
+            ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+        B = ca.repmat(bound, 1, n)
+        Ac = ca.repmat(active, 1, n)
+        Jqq = B * eye + (1 - B) * hL
+        Jql = -(1 - B) * dgap.T
+        Jlq = Ac * dgap
+        Jll = (1 - Ac) * eye
+        J = ca.vertcat(ca.horzcat(Jqq, Jql), ca.horzcat(Jlq, Jll))
+        dz = _finite_or_zero(ca.solve(J, -ca.vertcat(Fq, Fl))) * (1 - conv)
+        x = x + dz[:n]
+        lm = lm + dz[n:]
+    # Report convergence of the final iterate, not of the one before the last step.
+    gV, gap, dgap, _hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
+    stat = gV - ca.mtimes(dgap.T, lm)
+    Fq = ca.if_else(bound, x - bound_q, stat)
+    Fl = ca.if_else(active, gap, lm)
+    scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
+    conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
+        ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+    fn = ca.Function(f"polish_n{n}_i{iterations}", [q, lam, active, bound, bound_q, d, obj, f_t],
+                     [x, lm, conv],
+                     ["q", "lam", "active", "bound", "bound_q", "design", "object", "f_tendon"],
+                     ["q_out", "lam_out", "converged"])
+    return Packed(fn, scalars=("converged",))
+
+
+@lru_cache(maxsize=None)
+def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
+    """First contact along the exact contact-free closing path, compiled.
+
+    ``first_contact(f_start, f_end, design, object, lo, hi, locked_q, free) -> hit, f_touch``
+
+    The free path is ``q(f) = clip(p + f r / k, lo, hi)`` on free joints
+    (``locked_q`` on the others).  It is sampled at ``samples`` tensions from
+    ``f_start`` to ``f_end`` [N]; ``hit`` is 1 if some sample penetrates the
+    object, and then ``f_touch`` is the last tension before contact, refined by
+    ``bisection`` halvings of the bracketing sample interval (the finger at
+    ``f_touch`` is within one bracket of touching, and not penetrating).
+    """
+    fs = solver_functions(n)
+    f0 = ca.SX.sym("f_start")
+    f1 = ca.SX.sym("f_end")
+    d = ca.SX.sym("design", design_size(n))
+    obj = ca.SX.sym("object", OBJECT_SIZE)
+    lo = ca.SX.sym("lo", n)
+    hi = ca.SX.sym("hi", n)
+    lq = ca.SX.sym("locked_q", n)
+    free = ca.SX.sym("free", n)
+    r, k, p = d[n:2 * n], d[2 * n:3 * n], d[3 * n:4 * n]
+
+    def inside(f):
+        q = ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), lq)
+        return ca.mmin(fs["free_gaps"](q, d, obj)) < 0
+
+    hit, fa, fb = ca.SX(0), f1, f1
+    prev = f0
+    for j in range(samples):
+        f = f0 + (f1 - f0) * (j / max(samples - 1, 1))
+        first = (1 - hit) * inside(f)
+        fa = ca.if_else(first, prev, fa)
+        fb = ca.if_else(first, f, fb)
+        hit = ca.fmax(hit, first)
+        prev = f
+    for _ in range(bisection):
+        fm = (fa + fb) / 2
+        ins = inside(fm)
+        fb = ca.if_else(ins, fm, fb)
+        fa = ca.if_else(ins, fa, fm)
+    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}",
+                     [f0, f1, d, obj, lo, hi, lq, free], [hit, fa],
+                     ["f_start", "f_end", "design", "object", "lo", "hi", "locked_q", "free"],
+                     ["hit", "f_touch"])
+    return Packed(fn, scalars=("hit", "f_touch"))
+
+
+@lru_cache(maxsize=None)
+def gaps_kernel(n: int) -> Packed:
+    """Packed, compiled ``free_gaps(q, design, object) -> gap`` (n,) [m]."""
+    return Packed(solver_functions(n)["free_gaps"])
+
+
+@lru_cache(maxsize=None)
+def kkt_kernel(n: int) -> Packed:
+    """Packed, compiled ``kkt_data`` (see :func:`~finger_opt.statics.potential.solver_functions`)."""
+    return Packed(solver_functions(n)["kkt_data"], matrices=("dgap", "hess_L"))
