@@ -1,0 +1,83 @@
+"""Compiled solver kernels: same answers as CasADi's virtual machine, sound building blocks."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from finger_opt import codegen
+from finger_opt.model.design import design_vector
+from finger_opt.statics import kernels
+from finger_opt.statics.equilibrium import solve_equilibria, solve_equilibrium
+
+MM = 1e-3
+
+
+def test_compiled_matches_virtual_machine(tmp_path, monkeypatch):
+    monkeypatch.setenv("FINGER_OPT_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    fn = ca.Function("probe_fn", [x], [ca.vertcat(ca.sin(x[0]) * x[1], ca.fmax(x[2], 0) ** 2)])
+    fast = codegen.compiled(fn)
+    if not codegen.compile_enabled():
+        pytest.skip("no C compiler here")
+    assert fast.class_name() == "External"
+    assert list(tmp_path.glob("probe_fn_*.so"))
+    for z in np.random.default_rng(0).normal(size=(20, 3)):
+        np.testing.assert_allclose(np.asarray(fast(z)), np.asarray(fn(z)), rtol=1e-14, atol=1e-15)
+    # a second request is served from the cache
+    assert codegen.compiled(fn) is fast
+
+
+def test_compile_disabled_returns_function_unchanged(monkeypatch):
+    monkeypatch.setenv("FINGER_OPT_COMPILE", "0")
+    x = ca.SX.sym("x")
+    fn = ca.Function("probe_off", [x], [2 * x])
+    assert codegen.compiled(fn) is fn
+
+
+def test_descent_kernel_compiled_equals_vm(sri, monkeypatch):
+    """The compiled descent block and its VM evaluation agree to rounding."""
+    packed = kernels.descent_block(3, 2, 12)
+    monkeypatch.setenv("FINGER_OPT_COMPILE", "0")
+    vm = kernels.descent_block.__wrapped__(3, 2, 12).fn
+    z = np.r_[sri.open_posture + 0.4, sri.lower, sri.upper, np.zeros(3), 0.0, design_vector(sri),
+              0.0, 0.09, 0.02, 25.0, 3e4, 1e-9, 0.1]
+    np.testing.assert_allclose(np.asarray(packed.fn(z)), np.asarray(vm(z)), rtol=1e-10, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(min_value=1, max_value=5), st.integers(min_value=0, max_value=2**31 - 1))
+def test_ldl_pivot_test_is_positive_definiteness(n, seed):
+    """Sylvester's criterion by LDLᵀ pivots accepts exactly the positive-definite matrices."""
+    rng = np.random.default_rng(seed)
+    B = rng.normal(size=(n, n))
+    H = B @ B.T + rng.uniform(-2.0, 2.0) * np.eye(n)
+    Hs = ca.SX.sym("H", n, n)
+    ok = ca.Function("pd", [Hs], [kernels._ldl_min_pivot_ok(Hs, n, ca.SX(0.0))])
+    lam_min = np.linalg.eigvalsh(H)[0]
+    if abs(lam_min) < 1e-9:
+        return
+    assert bool(float(ok(H))) == (lam_min > 0)
+
+
+def test_packed_shapes_for_one_phalanx():
+    """With one phalanx, scalars, vectors and matrices are all 1×1: the names decide."""
+    k = kernels.kkt_kernel(1)
+    z = np.zeros((k.fn.size1_in(0), 4))
+    out = k.split(np.asarray(k.fn.map(4)(z)))
+    gV, gap, dgap, hL, t = out
+    assert gV.shape == (4, 1) and gap.shape == (4, 1) and dgap.shape == (4, 1, 1) and hL.shape == (4, 1, 1)
+
+
+def test_subset_evaluation_does_not_change_answers(sri):
+    """A batch where points finish at different times equals each point solved alone."""
+    objs = np.array([[0.0, 0.09, 0.02], [0.2, 0.2, 0.02], [-0.01, 0.07, 0.015], [0.0, 0.11, 0.03]])
+    batch = solve_equilibria(sri, objs, 25.0)
+    for k, o in enumerate(objs):
+        one = solve_equilibrium(sri, o[:2], o[2], 25.0)
+        assert one.converged == bool(batch.converged[k])
+        if one.converged:
+            np.testing.assert_allclose(batch.q[k], one.q, atol=1e-12)
