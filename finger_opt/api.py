@@ -5,20 +5,27 @@
     >>> eq = solve_equilibrium(prob.design, prob.object_center, prob.object_radius, prob.tendon)
 """
 
+from .analyses.brakes import (BrakeAnalysisError, BrakeCoefficients, BrakeRequirements, LoadCase,
+                              brake_coefficients, brake_requirements, brakes_for_problem)
 from .config.problem import Problem, load_problem, parse_problem, problem_from_text
 from .errors import ConfigError, FingerOptError
 from .model.design import FingerDesign, design_vector
+from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from .model.finger import FingerFunctions, finger_functions
+from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
 from .report.equilibrium import equilibrium_table, equilibrium_to_dict
 from .statics.equilibrium import (BatchEquilibrium, Contact, Equilibrium, SolverOptions,
                                   solve_equilibria, solve_equilibrium)
 from .statics.potential import solver_functions
-from .statics.residual import statics_function
+from .statics.residual import joint_load_function, statics_function
 
 __all__ = [
     "Problem", "load_problem", "parse_problem", "problem_from_text", "ConfigError",
     "FingerOptError", "FingerDesign", "design_vector", "FingerFunctions", "finger_functions",
     "equilibrium_table", "equilibrium_to_dict", "BatchEquilibrium", "Contact", "Equilibrium",
     "SolverOptions", "solve_equilibria", "solve_equilibrium", "solver_functions",
-    "statics_function",
+    "statics_function", "joint_load_function", "BrakeAnalysisError", "BrakeCoefficients",
+    "BrakeRequirements", "LoadCase", "brake_coefficients", "brake_requirements", "brakes_for_problem",
+    "BrakeSizing", "ElectrolaminateModel", "size_brake", "brakes_frame", "brakes_table",
+    "brakes_to_dict", "plot_gamma_curve",
 ]

@@ -20,12 +20,17 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..analyses.brakes import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY
+from ..model.brake import DEFAULT_MAX_LAYERS, DEFAULT_MAX_OUTER_DIAMETER, ElectrolaminateModel
 from ..errors import ConfigError, format_path
 from ..model.design import FingerDesign
 from .yaml_io import load_yaml, parse_yaml
 
 MM = 1e-3
+UM = 1e-6
 DEG = math.pi / 180.0
+# Defaults of the brake block are the brake model's own (finger_opt.model.brake).
+_EL = ElectrolaminateModel()
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
@@ -58,6 +63,76 @@ class ObjectSpec(BaseModel):
     center_mm: list[float] = Field(min_length=2, max_length=2)
 
 
+class ExtraForceSpec(BaseModel):
+    """An explicit extra force on the object at one contact (palm frame)."""
+
+    model_config = _STRICT
+
+    phalanx: int = Field(ge=1)
+    force_N: list[float] = Field(min_length=2, max_length=2)
+
+
+class LoadCaseSpec(BaseModel):
+    """``brakes.load_cases[i]`` — one grip load the locked finger must hold."""
+
+    model_config = _STRICT
+
+    gamma: float = Field(default=1.0, ge=0)
+    mu: float = Field(default=0.0, ge=0)
+    extra_forces: list[ExtraForceSpec] = []
+
+
+class CurveSpec(BaseModel):
+    """``brakes.gamma_curve`` — the γ range of the required-torque curve."""
+
+    model_config = _STRICT
+
+    start: float = Field(default=DEFAULT_CURVE[0], ge=0)
+    stop: float = Field(default=DEFAULT_CURVE[1], ge=0)
+    count: int = Field(default=DEFAULT_CURVE[2], ge=2, le=10001)
+
+
+class ElectrostaticSpec(BaseModel):
+    """Electrostatic clamping pressure ½ ε₀ ε_r (V/t)²."""
+
+    model_config = _STRICT
+
+    model: Literal["electrostatic"]
+    relative_permittivity: float = Field(default=_EL.relative_permittivity, gt=0)
+    voltage_V: float = Field(default=_EL.voltage, gt=0)
+    dielectric_thickness_um: float = Field(default=_EL.dielectric_thickness / UM, gt=0)
+
+
+class CalibratedSpec(BaseModel):
+    """A measured holding stress μ·p per interface."""
+
+    model_config = _STRICT
+
+    model: Literal["calibrated"]
+    holding_stress_kPa: float = Field(gt=0)
+
+
+class BrakesSpec(BaseModel):
+    """``brakes:`` — grip loads to hold and the electrolaminate brakes to size (see model.brake)."""
+
+    model_config = _STRICT
+
+    gamma: float = Field(default=DEFAULT_GAMMA, ge=0)
+    mu: float = Field(default=DEFAULT_MU, ge=0)
+    safety_factor: float = Field(default=DEFAULT_SAFETY, ge=1)
+    load_cases: list[LoadCaseSpec] = []
+    gamma_curve: CurveSpec = CurveSpec()
+    friction_coefficient: float = Field(default=_EL.friction_coefficient, gt=0)
+    pressure: Union[ElectrostaticSpec, CalibratedSpec] = Field(
+        default=ElectrostaticSpec(model="electrostatic"), discriminator="model")
+    inner_diameter_mm: float = Field(default=_EL.inner_diameter / MM, gt=0)
+    sheet_thickness_um: float = Field(default=_EL.sheet_thickness / UM, gt=0)
+    spacer_thickness_um: float = Field(default=_EL.spacer_thickness / UM, ge=0)
+    diameter_step_mm: float = Field(default=_EL.diameter_step / MM, gt=0)
+    max_outer_diameter_mm: PerJoint = DEFAULT_MAX_OUTER_DIAMETER / MM
+    max_layers: Union[int, list[int]] = DEFAULT_MAX_LAYERS
+
+
 class ProblemSpec(BaseModel):
     """The whole problem file."""
 
@@ -68,6 +143,7 @@ class ProblemSpec(BaseModel):
     tendon_N: float = Field(ge=0)
     object: ObjectSpec
     locked_deg: Optional[list[Optional[float]]] = None
+    brakes: Optional[BrakesSpec] = None
 
 
 # ---- error translation -------------------------------------------------------------------------
@@ -147,6 +223,31 @@ def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = (
 
 # ---- the validated problem ----------------------------------------------------------------------
 @dataclass(frozen=True)
+class BrakeSettings:
+    """The ``brakes:`` block in SI units.
+
+    Attributes
+    ----------
+    gamma, mu, safety_factor : float
+    load_cases : list of LoadCase
+    curve : tuple (start, stop, count)
+    model : ElectrolaminateModel
+    max_outer_diameter : ndarray, shape (n,)
+        [m]
+    max_layers : ndarray of int, shape (n,)
+    """
+
+    gamma: float
+    mu: float
+    safety_factor: float
+    load_cases: list
+    curve: tuple
+    model: Any
+    max_outer_diameter: np.ndarray
+    max_layers: np.ndarray
+
+
+@dataclass(frozen=True)
 class Problem:
     """A validated problem in SI units.
 
@@ -166,6 +267,8 @@ class Problem:
         The file as validated, in user units (for echoing back).
     source : str
         Where the problem came from.
+    brakes : BrakeSettings or None
+        The ``brakes:`` block, if present.
     """
 
     name: str
@@ -176,6 +279,7 @@ class Problem:
     locked: np.ndarray
     spec: ProblemSpec
     source: str = ""
+    brakes: Optional[BrakeSettings] = None
 
 
 def _per_joint(value, n: int, path: str) -> list[float]:
@@ -239,6 +343,53 @@ def _finger_design(f: FingerSpec, prefix: str = "finger") -> FingerDesign:
     )
 
 
+def _brake_settings(b: BrakesSpec, n: int) -> BrakeSettings:
+    # imported here: the config layer sits at the edge and builds library objects
+    from ..analyses.brakes import LoadCase
+
+    cases = []
+    for i, lc in enumerate(b.load_cases):
+        extra = {}
+        for j, ef in enumerate(lc.extra_forces):
+            path = f"brakes.load_cases[{i}].extra_forces[{j}].phalanx"
+            if ef.phalanx > n:
+                raise ConfigError(path, f"must be <= {n} (the finger has {n} phalanges)")
+            if ef.phalanx in extra:
+                raise ConfigError(path, f"phalanx {ef.phalanx} appears twice in this load case")
+            extra[ef.phalanx] = np.array(ef.force_N, float)
+        cases.append(LoadCase(gamma=lc.gamma, mu=lc.mu, extra_forces=extra))
+    if not b.gamma_curve.stop > b.gamma_curve.start:
+        raise ConfigError("brakes.gamma_curve.stop",
+                          f"must be > start ({b.gamma_curve.start:g}), got {b.gamma_curve.stop:g}")
+    od = _per_joint(b.max_outer_diameter_mm, n, "brakes.max_outer_diameter_mm")
+    for i, v in enumerate(od):
+        sub = f"[{i}]" if isinstance(b.max_outer_diameter_mm, list) else ""
+        if not v >= b.inner_diameter_mm + b.diameter_step_mm:
+            raise ConfigError(f"brakes.max_outer_diameter_mm{sub}",
+                              f"must be >= inner_diameter_mm + diameter_step_mm "
+                              f"({b.inner_diameter_mm + b.diameter_step_mm:g}), got {v:g}")
+    layers = _per_joint(b.max_layers, n, "brakes.max_layers")
+    for i, v in enumerate(layers):
+        if v < 1:
+            sub = f"[{i}]" if isinstance(b.max_layers, list) else ""
+            raise ConfigError(f"brakes.max_layers{sub}", "must be >= 1")
+    pr = b.pressure
+    common = dict(friction_coefficient=b.friction_coefficient, inner_diameter=b.inner_diameter_mm * MM,
+                  sheet_thickness=b.sheet_thickness_um * UM, spacer_thickness=b.spacer_thickness_um * UM,
+                  diameter_step=b.diameter_step_mm * MM)
+    if isinstance(pr, CalibratedSpec):
+        model = ElectrolaminateModel(pressure_model="calibrated",
+                                     holding_stress=pr.holding_stress_kPa * 1e3, **common)
+    else:
+        model = ElectrolaminateModel(relative_permittivity=pr.relative_permittivity,
+                                     voltage=pr.voltage_V,
+                                     dielectric_thickness=pr.dielectric_thickness_um * UM, **common)
+    return BrakeSettings(gamma=b.gamma, mu=b.mu, safety_factor=b.safety_factor, load_cases=cases,
+                         curve=(b.gamma_curve.start, b.gamma_curve.stop, b.gamma_curve.count),
+                         model=model, max_outer_diameter=np.array(od, float) * MM,
+                         max_layers=np.array(layers, int))
+
+
 def parse_problem(data: Any, source: str = "") -> Problem:
     """Validate a parsed problem mapping and convert it to SI.
 
@@ -265,12 +416,13 @@ def parse_problem(data: Any, source: str = "") -> Problem:
             if not lo <= v <= hi:
                 raise ConfigError(f"locked_deg[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
             locked[i] = v * DEG
+    brakes = None if spec.brakes is None else _brake_settings(spec.brakes, n)
     return Problem(
         name=spec.name or (Path(source).stem if source else ""),
         design=design, tendon=float(spec.tendon_N),
         object_center=np.array(spec.object.center_mm) * MM,
         object_radius=spec.object.radius_mm * MM,
-        locked=locked, spec=spec, source=source,
+        locked=locked, spec=spec, source=source, brakes=brakes,
     )
 
 

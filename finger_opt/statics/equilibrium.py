@@ -170,6 +170,8 @@ class Contact:
         Normal force magnitude [N] (≥ 0).
     u, v : float
         Contact point in the phalanx frame [m] (eq. 9).
+    phi : float
+        Angle of the normal from the phalanx's ``a_x`` [rad] (90° on the pad).
     region : {'pad', 'inboard end', 'outboard end', 'joint'}
         Where on the capsule the contact lies.
     """
@@ -180,6 +182,7 @@ class Contact:
     normal_force: float
     u: float
     v: float
+    phi: float
     region: str
 
     @property
@@ -254,7 +257,7 @@ class BatchEquilibrium:
     2 locked; ``converged``, ``valid`` (N,); ``reason`` list of N strings;
     ``residual``, ``min_gap``, ``min_reduced_eig`` (N,); ``force_on_object``
     (N, 2) [N]; ``normal`` (N, 2, n); ``point`` (N, 2, n) [m]; ``u``, ``v``,
-    ``t`` (N, n); ``iterations`` (N,); ``merged`` (N, n) contact on phalanx j also
+    ``t``, ``phi`` (N, n); ``iterations`` (N,); ``merged`` (N, n) contact on phalanx j also
     touching phalanx j+1 at their shared joint.
     """
 
@@ -275,6 +278,7 @@ class BatchEquilibrium:
     u: np.ndarray
     v: np.ndarray
     t: np.ndarray
+    phi: np.ndarray
     tendon: np.ndarray
     iterations: np.ndarray
     merged: np.ndarray
@@ -306,7 +310,8 @@ class BatchEquilibrium:
             contacts.append(Contact(phalanx=int(j + 1), point=self.point[k, :, j].copy(),
                                     normal=self.normal[k, :, j].copy(),
                                     normal_force=float(self.lam[k, j]), u=float(self.u[k, j]),
-                                    v=float(self.v[k, j]), region=region))
+                                    v=float(self.v[k, j]), phi=float(self.phi[k, j]),
+                                    region=region))
         at_limit = [{-1: "lower", 1: "upper"}.get(int(b)) for b in self.bound[k]]
         limit_t = np.where(np.abs(self.bound[k]) == 1, self.hold[k], 0.0)
         brake_t = np.where(locked, self.hold[k], 0.0)
@@ -573,7 +578,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     out = BatchEquilibrium(q=q, lam=np.where(active, lam, 0.0), active=active, hold=hold,
                            bound=bound, converged=converged, valid=valid, reason=reason,
                            residual=resid_max, min_gap=min_gap, min_reduced_eig=eig,
-                           force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t,
+                           force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t, phi=phi,
                            tendon=f_final, iterations=iters, merged=merged, brake_limit=blim)
     return out
 

@@ -53,3 +53,30 @@ def statics_function(n: int) -> ca.Function:
         "statics", [q, d, u, v, phi, f_c, f_t, tau_b, tau_l], [res],
         ["q", "design", "u", "v", "phi", "f_contact", "f_tendon", "tau_brake", "tau_limit"],
         ["residual"])
+
+
+@lru_cache(maxsize=None)
+def joint_load_function(n: int) -> ca.Function:
+    """``joint_load(q, design, u, v, phi, f_tendon) -> hold_free (n), JR (n, 2n)``.
+
+    Eq. 25 solved for the total holding torque of brakes and stops,
+
+        τ_hold = J_trᵀ f_tendon − K (q − q_p) − J_contactᵀ ᴬRᶜ f_contact
+               = hold_free − JR · f_contact,
+
+    split into the part without contact forces (tendon against springs) and
+    the map ``JR = J_contactᵀ ᴬRᶜ`` from contact-frame forces on the object
+    (normal, tangential per phalanx, as in :func:`statics_function`) to joint
+    torques.  The brake-sizing analysis builds the paper's eqs. 30–32 from
+    these two pieces.
+    """
+    q = ca.SX.sym("q", n)
+    d = ca.SX.sym("design", design_size(n))
+    u, v, phi = ca.SX.sym("u", n), ca.SX.sym("v", n), ca.SX.sym("phi", n)
+    f_t = ca.SX.sym("f_tendon")
+    J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
+    R = contact_rotation(q, d, phi, n)
+    J_tr = ca.jacobian(tendon_length(q, d, n), q)
+    hold_free = J_tr.T * f_t - spring_torque(q, d, n)
+    return ca.Function("joint_load", [q, d, u, v, phi, f_t], [hold_free, J.T @ R],
+                       ["q", "design", "u", "v", "phi", "f_tendon"], ["hold_free", "JR"])
