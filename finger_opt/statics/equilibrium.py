@@ -82,6 +82,8 @@ class SolverOptions:
         times: with a deep penetration the contacts and stops suggested by the
         penalty solution need not be those of the exact equilibrium.
     kappa_rounds : int
+        Also the number of times a point whose polish found no consistent
+        active set is retried with a tenfold stiffer penalty.
     free_path_samples : int
         Samples of the contact-free closing path.
     bisection_steps : int
@@ -109,7 +111,9 @@ class SolverOptions:
         The same at intermediate tensions, which only have to keep the finger
         in the right basin [N·m].
     active_gap : float
-        Gap below which a contact enters the polish's active set [m].
+        Largest gap at which a contact enters the polish's active set [m]; the
+        threshold is three times the deepest penalty penetration of the point,
+        capped by this.
     max_polish : int
         Active-set corrections in the polish.
     residual_tol : float
@@ -542,8 +546,28 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
 
     # --- 3. polish -------------------------------------------------------------------------
     res = _polish(ev, q, lo_eff, hi_eff, fixed, is_locked, valid, opt)
+    q_pen = q
     q, lam, active, hold, bound, ok, why, merged, pit = res
     iters += pit
+    # Where no consistent active set was found, the penalty solution was not
+    # accurate enough to tell a touching contact from a nearly touching one (or
+    # two contacts meeting at a joint): stiffen the penalty, descend again from
+    # the penalty solution and polish once more.
+    for _ in range(opt.kappa_rounds):
+        retry = valid & ~ok
+        if not retry.any():
+            break
+        ev.kappa = np.where(retry, 10.0 * ev.kappa, ev.kappa)
+        q2, it, _ = _projected_newton(ev, q_pen, lo_eff, hi_eff, fixed, retry, opt, opt.grad_tol)
+        iters += it
+        q_pen = np.where(retry[:, None], q2, q_pen)
+        res2 = _polish(ev, q_pen, lo_eff, hi_eff, fixed, is_locked, retry, opt)
+        iters += np.where(retry, res2[8], 0)
+        for arr, new in zip((q, lam, active, hold, bound), res2[:5]):
+            arr[retry] = new[retry]
+        merged[retry] = res2[7][retry]
+        ok = np.where(retry, res2[5], ok)
+        why = [res2[6][k] if retry[k] else why[k] for k in range(N)]
     converged = valid & ok
     for k in range(N):
         if valid[k] and not ok[k]:
@@ -620,8 +644,14 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
     """Exact KKT solve on the active set suggested by the penalty solution."""
     N, n = q.shape
     gV, gap, dgap, hL, t = ev.kkt(q, np.zeros((N, n)))
-    active = (gap < opt.active_gap) & valid[:, None]
+    # A contact belongs to the initial active set if it penetrates, or if its gap
+    # is within a few penalty penetrations of zero (the polish moves the finger by
+    # about that much); a contact clearly open in the penalty solution is open.
+    depth = np.maximum(-gap.min(axis=1), 0.0)
+    near_gap = np.minimum(opt.active_gap, np.maximum(3.0 * depth, opt.penetration_tol))
+    active = (gap < near_gap[:, None]) & valid[:, None]
     lam = np.where(active, ev.kappa[:, None] * np.maximum(-gap, 0.0), 0.0)
+    gap0, lam0 = gap.copy(), lam.copy()
     tol_b = 1e-12
     at_lo = (np.abs(q - lo) <= tol_b) & ~fixed
     at_hi = (np.abs(q - hi) <= tol_b) & ~fixed
@@ -701,6 +731,16 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         stall = (change & ~newton_ok & held.any(axis=1))[:, None] & (np.arange(n)[None] == weakest[:, None])
         at_lo = np.where((ch & wrong_lo) | stall, False, at_lo) | (ch & out_lo)
         at_hi = np.where((ch & wrong_hi) | stall, False, at_hi) | (ch & out_hi)
+        # Without a stop to release, a Newton failure means the contacts
+        # over-determine the posture (a contact that was open, though near, in the
+        # penalty solution was guessed active): release the contact that was most
+        # open there, and restart from the descent solution.
+        cstall = change & ~newton_ok & ~held.any(axis=1) & (active.sum(axis=1) > 1)
+        most_open = np.argmax(np.where(active, gap0, -np.inf), axis=1)
+        drop = cstall[:, None] & (np.arange(n)[None] == most_open[:, None])
+        active = active & ~drop
+        q = np.where(cstall[:, None], q_descent, q)
+        lam = np.where(cstall[:, None], np.where(active, lam0, 0.0), np.where(drop, 0.0, lam))
         bound_set = fixed | at_lo | at_hi
         bound_val = np.where(at_hi, hi, lo)
         q = np.clip(q, lo, hi)
