@@ -19,6 +19,8 @@ EPILOG_MAIN = """examples:
   finger-opt equilibrium problems/aukes2014_pinch.yaml --json
   finger-opt equilibrium problems/aukes2014_pinch.yaml --plot results/pinch.png
   finger-opt brakes problems/aukes2014_pinch.yaml --gamma 2 --mu 0.5 --out results/brakes
+  finger-opt field problems/aukes2014_spacing_33.yaml --out results/spacing33
+  finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
 """
 
 EPILOG_EQ = """The problem file gives the finger (mm, deg, N·m), the tendon tension (N) and
@@ -155,6 +157,125 @@ def _cmd_brakes(args) -> int:
     return 0
 
 
+EPILOG_FIELD = """Solves every finger of the hand at every grid point (object fixed), sums the
+forces, integrates the quasi-static object trajectories (eq. 33) and measures
+the acquisition region and the pull-in force.
+
+examples:
+  finger-opt field problems/aukes2014_spacing_33.yaml --out results/spacing33
+  finger-opt field problems/aukes2014_spacing_60.yaml --out results/spacing60 --goal grasp
+"""
+
+EPILOG_PULLOUT = """The object settles in the hand from object.center_mm (default: on the centre
+line touching the palm); then a force along each angle (0 = straight out of
+the palm, positive towards +x) grows until no equilibrium remains.
+
+examples:
+  finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
+  finger-opt pullout problems/aukes2014_spacing_33.yaml --lock-joints 2 --json
+"""
+
+
+def _float_list(text: str, option: str) -> list[float]:
+    out = []
+    for i, p in enumerate(text.split(",")):
+        try:
+            v = float(p)
+        except ValueError:
+            raise ConfigError(f"{option}[{i}]", f"must be a number, got {p.strip()!r}") from None
+        if v != v or abs(v) == float("inf"):
+            raise ConfigError(f"{option}[{i}]", "must be a finite number")
+        out.append(v)
+    return out
+
+
+def _out_dir(path: str, option: str = "--out"):
+    from pathlib import Path
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(option, f"{p} is a file, not a folder")
+    return p
+
+
+def _cmd_field(args) -> int:
+    from .analyses.acquisition import acquisition_region, pull_in
+    from .analyses.field import force_field
+    from .config.hand import load_hand_problem
+    from .report.field import field_summary, write_field_outputs
+
+    out = _out_dir(args.out)
+    hp = load_hand_problem(args.problem)
+    ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon)
+    acq = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force,
+                             refine=hp.refine if args.refine is None else args.refine,
+                             exact=hp.exact or args.exact, step=hp.step, max_steps=hp.max_steps,
+                             goal=args.goal or hp.goal)
+    pin = pull_in(hp.hand, ff, hp.object_center)
+    written = write_field_outputs(ff, acq, pin, hp.hand, out, hp.name, plots=not args.no_plots)
+    summ = field_summary(ff, acq, pin)
+    print(f"{hp.name}: {summ['n_points']} points ({summ['n_valid']} valid, {summ['n_failed']} failed) "
+          f"x {len(hp.hand)} fingers in {summ['solve_seconds']:.2f} s "
+          f"({summ['us_per_point_per_finger']:.0f} µs per point per finger)")
+    pi = summ["pull_in_N"]
+    print(f"pull-in at ({summ['pull_in_position_mm'][0]:.1f}, {summ['pull_in_position_mm'][1]:.1f}) mm: "
+          f"{'n/a' if pi is None else f'{pi:.3f} N'}; maximum over the field "
+          f"{summ['max_pull_in_N'] if summ['max_pull_in_N'] is None else round(summ['max_pull_in_N'], 3)} N "
+          f"at ({summ['max_pull_in_position_mm'][0]:.1f}, {summ['max_pull_in_position_mm'][1]:.1f}) mm")
+    over = summ["hull_overestimate"]
+    print(f"acquisition ({acq.goal_kind} goal): {summ['acquisition_area_mm2']:.0f} mm² "
+          f"(convex hull {summ['convex_hull_area_mm2']:.0f} mm²"
+          + (f", {over * 100:+.0f} %" if over is not None else "") + ")")
+    for w in written:
+        print(f"written {w}")
+    return 0
+
+
+def _cmd_pullout(args) -> int:
+    import numpy as np
+
+    from .analyses.pullout import pullout
+    from .config.hand import load_hand_problem
+    from .report.pullout import plot_pullout, pullout_to_dict
+
+    out = _out_dir(args.out) if args.out else None
+    hp = load_hand_problem(args.problem)
+    angles = np.radians(_float_list(args.angles_deg, "--angles-deg")) if args.angles_deg else hp.angles
+    lock = ([int(v) for v in _float_list(args.lock_joints, "--lock-joints")] if args.lock_joints
+            else hp.lock_joints)
+    nmax = max(f.n for f in hp.hand.fingers)
+    for i, j in enumerate(lock):
+        if not 1 <= j <= nmax:
+            raise ConfigError(f"--lock-joints[{i}]", f"must be a joint number 1..{nmax}")
+    results = [pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, angles,
+                       max_force=hp.max_force, tolerance=hp.force_tol)]
+    if lock:
+        results.append(pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, angles,
+                               lock_joints=lock, max_force=hp.max_force, tolerance=hp.force_tol))
+    data = pullout_to_dict(results, lock)
+    if out is not None:
+        from .io import atomic_write_json, atomic_write_text
+        out.mkdir(parents=True, exist_ok=True)
+        import pandas as pd
+        atomic_write_text(out / "pullout.csv", pd.concat([r.frame() for r in results]).to_csv(index=False))
+        atomic_write_json(out / "pullout.json", data)
+        plot_pullout(results, out / "pullout.png", title=f"{hp.name}: pullout force")
+    if args.json:
+        print(json.dumps(data))
+    else:
+        print(f"{hp.name}: frictionless pullout, object settled at "
+              f"({results[0].start[0] * 1e3:.1f}, {results[0].start[1] * 1e3:.1f}) mm")
+        head = f"{'angle [deg]':>11} {'free [N]':>10}" + (f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}" if lock else "")
+        print(head)
+        for a in range(len(angles)):
+            row = f"{np.degrees(angles[a]):>11.1f} {results[0].force[a]:>10.3f}"
+            if lock:
+                row += f" {results[1].force[a]:>16.3f}"
+            print(row)
+        if out is not None:
+            print(f"written {out / 'pullout.csv'}, {out / 'pullout.json'}, {out / 'pullout.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -188,6 +309,27 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     b.add_argument("--out", metavar="DIR", help="also write CSV tables and the torque-vs-gamma plot here")
     b.set_defaults(func=_cmd_brakes)
+    f = sub.add_parser("field", help="force field, acquisition region and pull-in of a hand",
+                       description="Force field of a hand over a grid of object positions, "
+                                   "quasi-static trajectories, acquisition region and pull-in.",
+                       epilog=EPILOG_FIELD, formatter_class=argparse.RawDescriptionHelpFormatter)
+    f.add_argument("problem", help="hand problem file (YAML, with a hand: block)")
+    f.add_argument("--out", required=True, metavar="DIR", help="write field.csv, summary.json and plots here")
+    f.add_argument("--no-plots", action="store_true", help="skip the plots")
+    f.add_argument("--goal", choices=["palm", "grasp"],
+                   help="acquired = at rest against the palm (default) or in any stable grasp")
+    f.add_argument("--refine", type=int, metavar="K", help="boundary refinement levels (default: the file's)")
+    f.add_argument("--exact", action="store_true", help="trajectories from exact equilibria (slow)")
+    f.set_defaults(func=_cmd_field)
+    po = sub.add_parser("pullout", help="frictionless pullout force per direction",
+                        description="Frictionless pullout force of a hand per pull direction (§4.6).",
+                        epilog=EPILOG_PULLOUT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    po.add_argument("problem", help="hand problem file (YAML, with a hand: block)")
+    po.add_argument("--angles-deg", metavar="A,B,..", help="pull directions (default: the file's pullout.angles_deg)")
+    po.add_argument("--lock-joints", metavar="J,..", help="also pull with these joints locked at the settled grasp")
+    po.add_argument("--json", action="store_true", help="print one JSON object")
+    po.add_argument("--out", metavar="DIR", help="also write pullout.csv, pullout.json and a polar plot")
+    po.set_defaults(func=_cmd_pullout)
     return p
 
 

@@ -37,13 +37,11 @@ _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=Fal
 PerJoint = Union[float, list[float]]
 
 
-class FingerSpec(BaseModel):
-    """``finger:`` — one finger's design and placement (user units)."""
+class FingerDesignSpec(BaseModel):
+    """A finger's design without its placement (``hand.finger``)."""
 
     model_config = _STRICT
 
-    base_mm: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
-    flexion: Literal["ccw", "cw"] = "ccw"
     links_mm: list[float] = Field(min_length=1)
     pad_radius_mm: float = Field(gt=0)
     joint_limits_deg: list[list[float]]
@@ -52,6 +50,13 @@ class FingerSpec(BaseModel):
     preload_deg: list[float]
     damping_Nms_per_rad: PerJoint = 0.0
     brake_limit_Nm: Optional[list[float]] = None
+
+
+class FingerSpec(FingerDesignSpec):
+    """``finger:`` — one finger's design and placement (user units)."""
+
+    base_mm: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    flexion: Literal["ccw", "cw"] = "ccw"
 
 
 class ObjectSpec(BaseModel):
@@ -295,7 +300,9 @@ def _check_lengths(lst, n: int, path: str):
         raise ConfigError(path, f"must have {n} items (one per joint, as links_mm), got {len(lst)}")
 
 
-def _finger_design(f: FingerSpec, prefix: str = "finger") -> FingerDesign:
+def _finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None,
+                   flexion: str | None = None) -> FingerDesign:
+    """SI design from a finger spec; ``base`` [mm] and ``flexion`` default to the spec's own."""
     n = len(f.links_mm)
     for i, v in enumerate(f.links_mm):
         if not v > 0:
@@ -338,8 +345,8 @@ def _finger_design(f: FingerSpec, prefix: str = "finger") -> FingerDesign:
         preload=np.array(f.preload_deg) * DEG,
         damping=np.array(damp),
         brake_limit=brake,
-        base=np.array(f.base_mm) * MM,
-        flexion=f.flexion,
+        base=np.array(base if base is not None else getattr(f, "base_mm", [0.0, 0.0])) * MM,
+        flexion=flexion or getattr(f, "flexion", "ccw"),
     )
 
 

@@ -1,0 +1,220 @@
+"""Force fields: the hand's resultant force on a fixed object over a grid of positions (§4.5).
+
+Every grid point is an exact equilibrium of every finger — the solver's own
+answer, with its tolerances and its branch choice (the finger closing from its
+open posture as the tension rises) — and the hand's force is the sum of its
+fingers' (superposition; finger-to-finger contact is out of scope, see
+:mod:`finger_opt.model.hand`).  A point where the object overlaps the palm or
+any open finger is invalid and not solved; a point where some finger's solve
+fails is recorded as failed, with the reason, and carries no force.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ..model.hand import Hand
+from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
+
+# Points per batched solve: large enough to amortise the per-call overhead,
+# small enough for a progress bar that moves and bounded memory.
+CHUNK = 2048
+
+
+@dataclass
+class HandForces:
+    """The hand's equilibria at M object positions.
+
+    Attributes
+    ----------
+    points : ndarray, shape (M, 2)
+        Object centres [m].
+    force : ndarray, shape (M, 2)
+        Resultant force of the hand on the object [N] (0 where not ok).
+    finger_force : ndarray, shape (F, M, 2)
+        Per finger [N].
+    contacts : ndarray of int, shape (F, M)
+        Active contacts per finger.
+    valid : ndarray of bool, shape (M,)
+        False where the object overlaps the palm or an open finger.
+    ok : ndarray of bool, shape (M,)
+        Valid and every finger converged.
+    reason : list of str
+        Empty where ok.
+    batches : list of BatchEquilibrium
+        Per finger, everything the solver returned.
+    """
+
+    points: np.ndarray
+    force: np.ndarray
+    finger_force: np.ndarray
+    contacts: np.ndarray
+    valid: np.ndarray
+    ok: np.ndarray
+    reason: list
+    batches: list
+
+
+def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None,
+                progress=None) -> HandForces:
+    """Solve every finger of ``hand`` against the object at each of ``points``.
+
+    Parameters
+    ----------
+    hand : Hand
+    points : array_like, shape (M, 2)
+        Object centres [m].
+    radius : float
+        Object radius [m].
+    tendon : float or array_like, shape (M,)
+        Tendon tension of every finger [N].
+    options : SolverOptions, optional
+    progress : callable, optional
+        Called with the number of point-solves just finished (for a progress bar).
+    """
+    pts = np.atleast_2d(np.asarray(points, float))
+    M = pts.shape[0]
+    F = len(hand)
+    obj = np.c_[pts, np.full(M, radius)]
+    ften = np.broadcast_to(np.asarray(tendon, float), (M,))
+    finger_force = np.zeros((F, M, 2))
+    contacts = np.zeros((F, M), int)
+    valid = np.ones(M, bool)
+    conv = np.ones(M, bool)
+    reason = [""] * M
+    batches = []
+    for fi, (design, lk) in enumerate(zip(hand.fingers, hand.locked)):
+        parts = []
+        for a in range(0, M, CHUNK):
+            b = min(M, a + CHUNK)
+            parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
+            if progress is not None:
+                progress(b - a)
+        batch = _concat(parts)
+        batches.append(batch)
+        finger_force[fi] = np.where(batch.converged[:, None], batch.force_on_object, 0.0)
+        contacts[fi] = np.where(batch.converged, batch.active.sum(axis=1), 0)
+        for k in np.flatnonzero(~batch.converged):
+            if not reason[k]:
+                reason[k] = f"finger {fi + 1}: {batch.reason[k]}"
+        valid &= batch.valid
+        conv &= batch.converged
+    ok = valid & conv
+    for k in range(M):
+        if ok[k]:
+            reason[k] = ""
+    force = np.where(ok[:, None], finger_force.sum(axis=0), 0.0)
+    finger_force = np.where(ok[None, :, None], finger_force, 0.0)
+    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, batches)
+
+
+def _concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
+    if len(parts) == 1:
+        return parts[0]
+    kw = {}
+    for name in BatchEquilibrium.__dataclass_fields__:
+        vals = [getattr(p, name) for p in parts]
+        if name == "reason":
+            kw[name] = [r for v in vals for r in v]
+        elif vals[0] is None:
+            kw[name] = None
+        else:
+            kw[name] = np.concatenate(vals, axis=0)
+    return BatchEquilibrium(**kw)
+
+
+@dataclass
+class ForceField:
+    """The hand's force on the object over a grid (arrays indexed [iy, ix]).
+
+    Attributes
+    ----------
+    xs, ys : ndarray, shape (Nx,), (Ny,)
+        Grid of object centres [m].
+    radius, tendon : float
+        [m], [N]
+    forces : HandForces
+        Flattened in row-major order (y outer, x inner).
+    seconds : float
+        Wall time of the solves.
+    """
+
+    xs: np.ndarray
+    ys: np.ndarray
+    radius: float
+    tendon: float
+    forces: HandForces
+    seconds: float
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.ys.size, self.xs.size)
+
+    def grid(self, a: np.ndarray) -> np.ndarray:
+        """Reshape a per-point array (M, ...) to the grid (Ny, Nx, ...)."""
+        return np.asarray(a).reshape(self.shape + np.asarray(a).shape[1:])
+
+    @property
+    def force(self) -> np.ndarray:
+        """(Ny, Nx, 2) [N]."""
+        return self.grid(self.forces.force)
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.grid(self.forces.valid)
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.grid(self.forces.ok)
+
+    def frame(self) -> pd.DataFrame:
+        """One row per grid point: ``x_mm, y_mm, valid, status, fx_N, fy_N``, per finger
+        ``finger{i}_fx_N, finger{i}_fy_N, finger{i}_contacts``, and ``reason``."""
+        h = self.forces
+        status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
+        df = pd.DataFrame({"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3,
+                           "valid": h.valid, "status": status,
+                           "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]})
+        for i in range(h.finger_force.shape[0]):
+            df[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
+            df[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
+            df[f"finger{i + 1}_contacts"] = h.contacts[i]
+        df["reason"] = h.reason
+        return df
+
+
+def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
+                options: SolverOptions | None = None, progress: bool | None = None) -> ForceField:
+    """The hand's force on the object at every point of the grid ``xs × ys``.
+
+    Parameters
+    ----------
+    hand : Hand
+    xs, ys : array_like
+        Object-centre coordinates [m].
+    radius, tendon : float
+        [m], [N]
+    options : SolverOptions, optional
+    progress : bool, optional
+        Show a progress bar with ETA (default: when the grid has over 2000 point-solves).
+    """
+    xs = np.asarray(xs, float)
+    ys = np.asarray(ys, float)
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.c_[X.ravel(), Y.ravel()]
+    total = pts.shape[0] * len(hand)
+    bar = None
+    if progress or (progress is None and total > 2000):
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="solve", desc="force field", leave=False)
+    t0 = time.perf_counter()
+    try:
+        hf = hand_forces(hand, pts, radius, tendon, options, progress=bar.update if bar else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    return ForceField(xs, ys, radius, tendon, hf, time.perf_counter() - t0)

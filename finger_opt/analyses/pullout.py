@@ -1,0 +1,277 @@
+"""Frictionless pullout forces (IJRR 2014 §4.6, Fig. 17).
+
+The object first settles in the hand: from the start position it follows
+eq. 33 (exact equilibria at every step) to rest.  Optionally some joints of
+every finger are then locked at their settled angles (brakes engaged).  An
+external force ``s·u(θ)`` is applied, ``u = (sin θ, cos θ)``: θ = 0 pulls
+straight out of the palm (+y), positive angles lean towards +x.  The object's
+equilibrium ``f_hand(x) + s u = 0`` (with the palm pushing back where the
+object rests on it) is followed as ``s`` grows, by damped Newton steps from
+the previous equilibrium with a finite-difference Jacobian of the exact
+``f_hand`` — or, where the force jumps (a locked finger with more contacts
+than free joints wedges the object, and its contact forces are then not
+unique), by following eq. 33 under the load until the object rests; the pullout force is the largest ``s`` for which a stable
+equilibrium still exists — the end of the branch, located by bisection to
+``tolerance``.  Every force evaluation is an exact equilibrium solve of every
+finger (batched over the pull directions and the difference stencil), not the
+interpolated field.
+
+Fingers follow the field's branch rule at each object position (closing
+from the open posture as the tension rises), so the hand has no memory of the
+pulling path; with friction it would (the frictional analysis handles that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..model.hand import Hand
+from ..statics.equilibrium import SolverOptions
+from .acquisition import ExactVelocity, integrate
+from .field import hand_forces
+
+FD_STEP = 2e-5       # m: central differences of f_hand (its curvature scale is millimetres)
+NEWTON_TOL = 1e-7    # N: equilibrium residual accepted
+TRUST = 2e-3         # m: largest Newton step
+MAX_NEWTON = 25
+
+
+@dataclass
+class PulloutResult:
+    """Pullout force per direction.
+
+    Attributes
+    ----------
+    angles : ndarray, shape (A,)
+        [rad]
+    force : ndarray, shape (A,)
+        Pullout force [N] (the largest load with an equilibrium; ``max_force``
+        if the branch never ended, flagged in ``reason``).
+    start : ndarray, shape (2,)
+        The settled object position the pulls start from [m].
+    locked : list of ndarray, shape (n_i,)
+        Locked angles per finger [rad] (NaN free).
+    paths : list of ndarray, shape (K_a, 3)
+        Equilibria along each pull: ``[s, x, y]`` [N, m, m].
+    reason : list of str
+        Why each branch ended.
+    evaluations : int
+        Hand-force evaluations (each one equilibrium solve per finger).
+    """
+
+    angles: np.ndarray
+    force: np.ndarray
+    start: np.ndarray
+    locked: list
+    paths: list
+    reason: list
+    evaluations: int = 0
+    hand: Hand = field(default=None, repr=False)
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame({"angle_deg": np.degrees(self.angles), "pullout_N": self.force,
+                             "locked": any(bool(np.isfinite(v).any()) for v in self.locked),
+                             "reason": self.reason})
+
+
+class _Forces:
+    """Exact hand forces with a counter (for the reports)."""
+
+    def __init__(self, hand, radius, tendon, options):
+        self.hand, self.radius, self.tendon, self.options = hand, radius, tendon, options
+        self.count = 0
+
+    def __call__(self, pts):
+        hf = hand_forces(self.hand, pts, self.radius, self.tendon, self.options)
+        self.count += pts.shape[0]
+        touching = hf.contacts.sum(axis=0) > 0
+        return np.where(hf.ok[:, None], hf.force, np.nan), hf.ok & touching
+
+
+def _newton(forces: _Forces, x0, s, u, R):
+    """Equilibria of ``f_hand(x) + s u`` (palm reaction allowed) from x0, batched over rows.
+
+    Returns (x, ok): ok only for converged, stable equilibria with the object touched.
+    """
+    x = x0.copy()
+    A = x.shape[0]
+    done = np.zeros(A, bool)
+    ok = np.zeros(A, bool)
+    alive = np.ones(A, bool)
+    h = FD_STEP
+    sten = np.array([[0, 0], [h, 0], [-h, 0], [0, h], [0, -h]])
+    for _ in range(MAX_NEWTON):
+        idx = np.flatnonzero(alive & ~done)
+        if idx.size == 0:
+            break
+        P = (x[idx, None, :] + sten[None]).reshape(-1, 2)
+        P[:, 1] = np.maximum(P[:, 1], R)     # the stencil stays out of the palm
+        Fv, touch = forces(P)
+        Fv = Fv.reshape(idx.size, 5, 2)
+        touch = touch.reshape(idx.size, 5)
+        G = Fv[:, 0] + s[idx, None] * u[idx]
+        dy_up = P.reshape(idx.size, 5, 2)[:, 3, 1] - P.reshape(idx.size, 5, 2)[:, 4, 1]
+        J = np.stack([(Fv[:, 1] - Fv[:, 2]) / (2 * h),
+                      (Fv[:, 3] - Fv[:, 4]) / np.maximum(dy_up, 1e-12)[:, None]], axis=2)
+        on_palm = x[idx, 1] <= R + 1e-12
+        pressed = on_palm & (G[:, 1] < 0)          # the palm pushes back: only x is free
+        res = np.where(pressed, np.abs(G[:, 0]), np.linalg.norm(G, axis=1))
+        lost = ~np.isfinite(res) | ~touch[:, 0]
+        alive[idx[lost]] = False
+        good = ~lost
+        conv = good & (res <= NEWTON_TOL * (1.0 + s[idx]))
+        # stability: the hand's stiffness (−J) must be positive definite on the free directions
+        Js = 0.5 * (J + J.transpose(0, 2, 1))
+        stable = np.where(pressed, J[:, 0, 0] < 0, np.all(np.linalg.eigvalsh(np.nan_to_num(Js)) < 0, axis=1))
+        done[idx[conv]] = True
+        ok[idx[conv & stable]] = True
+        alive[idx[conv & ~stable]] = False
+        step_idx = good & ~conv
+        with np.errstate(all="ignore"):
+            d2 = -np.linalg.solve(np.nan_to_num(J) + 1e-12 * np.eye(2)[None], G[:, :, None])[:, :, 0]
+            d1 = np.c_[-G[:, 0] / J[:, 0, 0], np.zeros(idx.size)]
+        d = np.where(pressed[:, None], d1, d2)
+        d = np.where(np.isfinite(d), d, 0.0)
+        size = np.linalg.norm(d, axis=1)
+        d *= np.minimum(1.0, TRUST / np.maximum(size, 1e-300))[:, None]
+        xi = x[idx] + d
+        xi[:, 1] = np.maximum(xi[:, 1], R)
+        x[idx[step_idx]] = xi[step_idx]
+    return x, ok & alive
+
+
+def _relax(forces: _Forces, x0, s, u, R, step=2.5e-4, max_steps=400):
+    """Fallback where Newton fails (a force jump: contacts over-determine a locked finger, so the
+    object is wedged): follow eq. 33 under each row's load to rest; ok = at rest and touched."""
+    tr = integrate(lambda pts: forces(pts)[0], x0, R, (-10.0, 10.0, R, 10.0), step,
+                   s[:, None] * u, max_steps=max_steps)
+    ok = tr.outcome == "rest"
+    if ok.any():
+        _, touch = forces(tr.end[ok])
+        ok[np.flatnonzero(ok)] = touch
+    return tr.end, ok
+
+
+def _equilibria(forces: _Forces, x0, s, u, R):
+    """Newton where the hand's force is smooth, relaxation where it is not."""
+    x, ok = _newton(forces, x0.copy(), s, u, R)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        xr, okr = _relax(forces, x0[bad], s[bad], u[bad], R)
+        x[bad], ok[bad] = xr, okr
+    return x, ok
+
+
+def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
+           step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
+    """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
+    vel = ExactVelocity(hand, radius, tendon, options)
+    big = 10.0
+    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step,
+                   max_steps=max_steps)
+    return tr.end[0], str(tr.outcome[0])
+
+
+def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints=(),
+            max_force: float = 200.0, tolerance: float = 0.01, options: SolverOptions | None = None,
+            method: str = "bisection", increment: float | None = None) -> PulloutResult:
+    """Pullout force along each direction in ``angles``.
+
+    Parameters
+    ----------
+    hand : Hand
+    radius, tendon : float
+        [m], [N]
+    start : array_like, shape (2,)
+        Where the object is put in the hand; it settles from there first [m].
+    angles : array_like
+        Pull directions [rad] (0 = +y, out of the palm; positive towards +x).
+    lock_joints : sequence of int
+        Joints (1-based) locked at their settled angles in every finger before pulling.
+    max_force : float
+        Search limit [N].
+    tolerance : float
+        Pullout force accuracy [N] (bisection).
+    method : {'bisection', 'incremental'}
+        ``bisection``: growing load steps, the branch end bracketed and bisected;
+        ``incremental``: the brute-force reference — fixed load steps of
+        ``increment`` until no equilibrium remains (accuracy = the increment).
+    """
+    angles = np.atleast_1d(np.asarray(angles, float))
+    x0, outcome = settle(hand, radius, tendon, start, options)
+    locked = [np.asarray(lk, float).copy() for lk in hand.locked]
+    h = hand
+    if lock_joints:
+        hf = hand_forces(hand, x0[None], radius, tendon, options)
+        new = []
+        for b, lk in zip(hf.batches, hand.locked):
+            q = b.q[0]
+            lk2 = np.asarray(lk, float).copy()
+            for j in lock_joints:
+                if j - 1 < lk2.size and np.isfinite(q[j - 1]):
+                    lk2[j - 1] = q[j - 1]
+            new.append(lk2)
+        h = hand.with_locked(new)
+        locked = new
+    forces = _Forces(h, radius, tendon, options)
+    A = angles.size
+    u = np.c_[np.sin(angles), np.cos(angles)]
+    x = np.tile(x0, (A, 1))
+    s_ok = np.zeros(A)
+    x_ok = x.copy()
+    paths = [[np.r_[0.0, x0]] for _ in range(A)]
+    reason = [""] * A
+    x, ok0 = _equilibria(forces, x.copy(), np.zeros(A), u, radius)
+    x_ok = x.copy()
+    if not ok0.any():
+        why = f"the object did not settle in a stable grasp (settling: {outcome})"
+        return PulloutResult(angles, np.zeros(A), x0, locked, [np.array(p) for p in paths],
+                             [why] * A, forces.count, h)
+    active = ok0.copy()
+    for a in np.flatnonzero(~ok0):
+        reason[a] = "no stable equilibrium at zero load"
+    if method == "incremental":
+        ds = np.full(A, increment or max(tolerance, 0.005 * max_force))
+        while active.any():
+            s_try = s_ok + ds
+            over = active & (s_try > max_force)
+            for a in np.flatnonzero(over):
+                reason[a] = f"still held at the search limit {max_force:g} N"
+            active &= ~over
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            xn, okn = _equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
+            for k, a in enumerate(idx):
+                if okn[k]:
+                    s_ok[a], x_ok[a] = s_try[a], xn[k]
+                    paths[a].append(np.r_[s_ok[a], xn[k]])
+                else:
+                    active[a] = False
+                    reason[a] = reason[a] or "no equilibrium beyond this load (branch ended)"
+    else:
+        ds = np.full(A, max(0.02 * max_force, 4 * tolerance))
+        s_fail = np.full(A, np.inf)
+        while active.any():
+            bracketed = np.isfinite(s_fail)
+            s_try = np.where(bracketed, 0.5 * (s_ok + s_fail), np.minimum(s_ok + ds, max_force))
+            idx = np.flatnonzero(active)
+            xn, okn = _equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
+            for k, a in enumerate(idx):
+                if okn[k]:
+                    s_ok[a], x_ok[a] = s_try[a], xn[k]
+                    paths[a].append(np.r_[s_ok[a], xn[k]])
+                    ds[a] *= 1.5
+                    if s_ok[a] >= max_force:
+                        active[a] = False
+                        reason[a] = f"still held at the search limit {max_force:g} N"
+                else:
+                    s_fail[a] = s_try[a]
+                if np.isfinite(s_fail[a]) and s_fail[a] - s_ok[a] <= tolerance:
+                    active[a] = False
+                    reason[a] = "no equilibrium beyond this load (branch ended)"
+    return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths],
+                         reason, forces.count, h)

@@ -1,0 +1,272 @@
+"""Hand problem files (``hand:`` instead of ``finger:``): fields, acquisition, pull-in, pullout.
+
+Same conventions as :mod:`finger_opt.config.problem`: user units in the key
+names, strict validation with one-line key-path errors, SI once, here.
+
+```yaml
+hand:
+  finger: {links_mm: [57, 40, 28], pad_radius_mm: 10, ...}   # design without base/flexion
+  base_spacing_mm: 33          # opposed pair: ccw at (+33, 0), cw at (-33, 0)
+  # or fingers: [{base_mm: [33, 0], flexion: ccw}, {base_mm: [-33, 0], flexion: cw}]
+  locked_deg: [null, 30, null] # optional, every finger (or per finger in fingers[i])
+tendon_N: 25
+object: {radius_mm: 45, center_mm: [0, 45]}   # centre optional: pull-in position, pullout start
+field: {x_mm: [-60, 60, 41], y_mm: [0, 150, 41]}
+acquisition: {goal_half_width_mm: 5, goal_gap_mm: 1, external_force_N: [0, 0], refine: 0}
+pullout: {angles_deg: [0, 15, 30, 45, 60], lock_joints: [2]}
+```
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+import numpy as np
+from pydantic import BaseModel, Field, ValidationError
+
+from ..errors import ConfigError
+from ..model.hand import Hand
+from .problem import (_STRICT, DEG, MM, FingerDesignSpec, _check_lengths, _finger_design,
+                      _first_error)
+from .yaml_io import load_yaml, parse_yaml
+
+
+class HandFingerSpec(BaseModel):
+    """``hand.fingers[i]`` — one finger's placement (and, optionally, its own design)."""
+
+    model_config = _STRICT
+
+    base_mm: list[float] = Field(min_length=2, max_length=2)
+    flexion: Literal["ccw", "cw"] = "ccw"
+    finger: Optional[FingerDesignSpec] = None
+    locked_deg: Optional[list[Optional[float]]] = None
+
+
+class HandSpec(BaseModel):
+    """``hand:`` — the fingers around the object."""
+
+    model_config = _STRICT
+
+    finger: Optional[FingerDesignSpec] = None
+    base_spacing_mm: Optional[float] = Field(default=None, gt=0)
+    fingers: Optional[list[HandFingerSpec]] = Field(default=None, min_length=1)
+    locked_deg: Optional[list[Optional[float]]] = None
+
+
+class HandObjectSpec(BaseModel):
+    """``object:`` of a hand problem; the centre is optional."""
+
+    model_config = _STRICT
+
+    radius_mm: float = Field(gt=0)
+    center_mm: Optional[list[float]] = Field(default=None, min_length=2, max_length=2)
+
+
+class FieldSpec(BaseModel):
+    """``field:`` — the grid of object positions, ``[start, stop, count]`` per axis."""
+
+    model_config = _STRICT
+
+    x_mm: list[float] = Field(default=[-60.0, 60.0, 41], min_length=3, max_length=3)
+    y_mm: list[float] = Field(default=[0.0, 150.0, 41], min_length=3, max_length=3)
+
+
+class AcquisitionSpec(BaseModel):
+    """``acquisition:`` — trajectories and the goal region."""
+
+    model_config = _STRICT
+
+    goal_half_width_mm: float = Field(default=5.0, gt=0)
+    goal_gap_mm: float = Field(default=1.0, gt=0)
+    external_force_N: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    goal: Literal["palm", "grasp"] = "palm"
+    refine: int = Field(default=0, ge=0, le=4)
+    exact: bool = False
+    step_mm: Optional[float] = Field(default=None, gt=0)
+    max_steps: int = Field(default=4000, ge=10)
+
+
+class PulloutSpec(BaseModel):
+    """``pullout:`` — pull directions and locked joints."""
+
+    model_config = _STRICT
+
+    angles_deg: list[float] = Field(default=[0.0, 15.0, 30.0, 45.0, 60.0], min_length=1)
+    lock_joints: list[int] = []
+    max_force_N: float = Field(default=200.0, gt=0)
+    tolerance_N: float = Field(default=0.01, gt=0)
+
+
+class HandProblemSpec(BaseModel):
+    """A hand problem file."""
+
+    model_config = _STRICT
+
+    name: str = ""
+    hand: HandSpec
+    tendon_N: float = Field(ge=0)
+    object: HandObjectSpec
+    field: FieldSpec = FieldSpec()
+    acquisition: AcquisitionSpec = AcquisitionSpec()
+    pullout: PulloutSpec = PulloutSpec()
+
+
+@dataclass(frozen=True)
+class HandProblem:
+    """A validated hand problem in SI units.
+
+    Attributes
+    ----------
+    name : str
+    hand : Hand
+    tendon : float
+        [N], the same for every finger.
+    object_radius : float
+        [m]
+    object_center : ndarray, shape (2,)
+        Pull-in position and pullout start [m]; default: on the centre line touching the palm.
+    xs, ys : ndarray
+        Field grid [m].
+    goal : {'palm', 'grasp'}
+        Acquired: at rest against the palm near the centre line, or in any stable grasp.
+    goal_half_width, goal_gap : float
+        Palm goal region: |x| ≤ half width, gap to the palm ≤ goal_gap [m].
+    external_force : ndarray, shape (2,)
+        Constant external force on the object during acquisition [N].
+    refine : int
+        Boundary refinement levels of the acquisition region.
+    exact : bool
+        Trajectories from exact equilibria instead of the interpolated field.
+    step : float or None
+        Trajectory step length [m] (default: a quarter of the grid spacing).
+    max_steps : int
+    angles : ndarray
+        Pullout directions [rad], 0 = straight out of the palm (+y), positive towards +x.
+    lock_joints : list of int
+        Joints (1-based) each finger locks at the settled grasp before pulling.
+    max_force, force_tol : float
+        Pullout search limit and tolerance [N].
+    spec : HandProblemSpec
+    source : str
+    """
+
+    name: str
+    hand: Hand
+    tendon: float
+    object_radius: float
+    object_center: np.ndarray
+    xs: np.ndarray
+    ys: np.ndarray
+    goal: str
+    goal_half_width: float
+    goal_gap: float
+    external_force: np.ndarray
+    refine: int
+    exact: bool
+    step: float | None
+    max_steps: int
+    angles: np.ndarray
+    lock_joints: list
+    max_force: float
+    force_tol: float
+    spec: HandProblemSpec
+    source: str = ""
+
+
+def _locked(values, design, path: str) -> np.ndarray:
+    n = design.n
+    out = np.full(n, np.nan)
+    if values is None:
+        return out
+    _check_lengths(values, n, path)
+    for i, v in enumerate(values):
+        if v is None:
+            continue
+        lo, hi = np.degrees(design.joint_limits[i])
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            raise ConfigError(f"{path}[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
+        out[i] = v * DEG
+    return out
+
+
+def _grid(values, path: str) -> np.ndarray:
+    start, stop, count = values
+    if count != int(count) or count < 2:
+        raise ConfigError(f"{path}[2]", f"must be a whole number of points >= 2, got {count:g}")
+    if not stop > start:
+        raise ConfigError(f"{path}[1]", f"must be > start ({start:g}), got {stop:g}")
+    return np.linspace(start, stop, int(count)) * MM
+
+
+def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
+    """Validate a parsed hand problem mapping and convert it to SI.
+
+    Raises
+    ------
+    ConfigError
+        With the key path of the first problem found.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
+    if "finger" in data and "hand" not in data:
+        raise ConfigError("hand", "required key is missing (this command takes a hand problem file; "
+                                  "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)")
+    try:
+        spec = HandProblemSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _first_error(exc, HandProblemSpec) from None
+    h = spec.hand
+    if h.fingers is None and h.base_spacing_mm is None:
+        raise ConfigError("hand", "give base_spacing_mm (an opposed pair) or fingers (a list of placements)")
+    if h.fingers is not None and h.base_spacing_mm is not None:
+        raise ConfigError("hand.base_spacing_mm", "give base_spacing_mm or fingers, not both")
+    placements = (h.fingers if h.fingers is not None else
+                  [HandFingerSpec(base_mm=[h.base_spacing_mm, 0.0], flexion="ccw"),
+                   HandFingerSpec(base_mm=[-h.base_spacing_mm, 0.0], flexion="cw")])
+    fingers, locked = [], []
+    for i, pl in enumerate(placements):
+        if pl.finger is None and h.finger is None:
+            raise ConfigError(f"hand.fingers[{i}].finger", "required key is missing (no hand.finger to default to)")
+        fspec = pl.finger if pl.finger is not None else h.finger
+        prefix = f"hand.fingers[{i}].finger" if pl.finger is not None else "hand.finger"
+        d = _finger_design(fspec, prefix, base=pl.base_mm, flexion=pl.flexion)
+        fingers.append(d)
+        if pl.locked_deg is not None:
+            locked.append(_locked(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
+        else:
+            locked.append(_locked(h.locked_deg, d, "hand.locked_deg"))
+    radius = spec.object.radius_mm * MM
+    center = (np.array([0.0, radius]) if spec.object.center_mm is None
+              else np.array(spec.object.center_mm) * MM)
+    if center[1] < radius - 1e-12:
+        raise ConfigError("object.center_mm[1]", f"must be >= radius_mm ({spec.object.radius_mm:g}): "
+                                                 "the object would overlap the palm")
+    xs = _grid(spec.field.x_mm, "field.x_mm")
+    ys = _grid(spec.field.y_mm, "field.y_mm")
+    nmax = max(f.n for f in fingers)
+    for j, jt in enumerate(spec.pullout.lock_joints):
+        if not 1 <= jt <= nmax:
+            raise ConfigError(f"pullout.lock_joints[{j}]", f"must be a joint number 1..{nmax}")
+    acq = spec.acquisition
+    return HandProblem(
+        name=spec.name or (Path(source).stem if source else ""),
+        hand=Hand(tuple(fingers), tuple(locked)), tendon=float(spec.tendon_N),
+        object_radius=radius, object_center=center, xs=xs, ys=ys,
+        goal=acq.goal, goal_half_width=acq.goal_half_width_mm * MM, goal_gap=acq.goal_gap_mm * MM,
+        external_force=np.array(acq.external_force_N, float), refine=acq.refine, exact=acq.exact,
+        step=None if acq.step_mm is None else acq.step_mm * MM, max_steps=acq.max_steps,
+        angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
+        max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
+        spec=spec, source=source)
+
+
+def load_hand_problem(path: str | Path) -> HandProblem:
+    """Read, validate and convert a hand problem file."""
+    return parse_hand_problem(load_yaml(path), str(path))
+
+
+def hand_problem_from_text(text: str, source: str = "<string>") -> HandProblem:
+    """Parse a hand problem from YAML text."""
+    return parse_hand_problem(parse_yaml(text, source), source)

@@ -1,0 +1,144 @@
+"""Views of force fields, acquisition regions and pullout: CSV, summary JSON, plots.
+
+Plot functions only draw; the numbers come from :mod:`finger_opt.analyses`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+from .draw import draw_finger
+
+MM = 1e3
+
+
+def field_summary(ff, acq, pin) -> dict:
+    """``summary.json`` of ``finger-opt field`` (mm², N, s)."""
+    h = ff.forces
+    return {
+        "n_points": int(h.points.shape[0]),
+        "n_valid": int(h.valid.sum()),
+        "n_ok": int(h.ok.sum()),
+        "n_failed": int((h.valid & ~h.ok).sum()),
+        "object_radius_mm": ff.radius * MM,
+        "tendon_N": ff.tendon,
+        "acquisition_area_mm2": acq.area * 1e6,
+        "acquisition_grid_area_mm2": acq.grid_area * 1e6,
+        "convex_hull_area_mm2": acq.hull_area * 1e6,
+        "hull_overestimate": (acq.hull_area / acq.area - 1.0) if acq.area > 0 else None,
+        "acquired_points": int(acq.acquired.sum()),
+        "goal_half_width_mm": acq.goal[0] * MM,
+        "goal_gap_mm": acq.goal[1] * MM,
+        "external_force_N": [float(v) for v in acq.external_force],
+        "exact_trajectories": bool(acq.exact),
+        "pull_in_N": None if not math.isfinite(pin.force) else pin.force,
+        "pull_in_position_mm": [float(v * MM) for v in pin.position],
+        "pull_in_resultant_N": [float(v) for v in pin.resultant],
+        "max_pull_in_N": None if not math.isfinite(pin.max_force) else pin.max_force,
+        "max_pull_in_position_mm": [float(v * MM) for v in pin.max_position],
+        "solve_seconds": ff.seconds,
+        "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * 1e6,
+    }
+
+
+def _axes(ff, hand, title, figsize=(6.6, 6.6)):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=figsize)
+    ax.set_aspect("equal")
+    ax.axhspan(-1e3, 0, color="0.85", zorder=0)
+    ax.axhline(0, color="0.3", lw=1)
+    for d in hand.fingers:
+        draw_finger(ax, d, d.open_posture, color="0.6", alpha=0.35)
+    ax.set_xlim(ff.xs[0] * MM - 10, ff.xs[-1] * MM + 10)
+    ax.set_ylim(-15, ff.ys[-1] * MM + 10)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(title, fontsize=10)
+    return fig, ax, plt
+
+
+def plot_field(ff, hand, path, title="", reference=None) -> None:
+    """Quiver of the resultant force over the grid, fingers open (grey) and at ``reference``.
+
+    ``reference``: (object centre (2,) [m], list of per-finger postures) drawn in colour.
+    """
+    fig, ax, plt = _axes(ff, hand, title or "resultant force on the object")
+    h = ff.forces
+    P = h.points * MM
+    ok = h.ok
+    F = h.force
+    mag = np.linalg.norm(F, axis=1)
+    touching = ok & (mag > 0)
+    q = ax.quiver(P[touching, 0], P[touching, 1], F[touching, 0], F[touching, 1], mag[touching],
+                  cmap="viridis", angles="xy", pivot="tail", width=0.003)
+    ax.plot(P[ok & ~touching, 0], P[ok & ~touching, 1], ".", color="0.6", ms=2, label="no contact")
+    ax.plot(P[h.valid & ~ok, 0], P[h.valid & ~ok, 1], "x", color="r", ms=4, label="solve failed")
+    fig.colorbar(q, ax=ax, shrink=0.7, label="|F| [N]")
+    if reference is not None:
+        c, qs = reference
+        for d, qq in zip(hand.fingers, qs):
+            if qq is not None and np.all(np.isfinite(qq)):
+                draw_finger(ax, d, qq, color="tab:blue", alpha=0.5)
+        from matplotlib.patches import Circle
+        ax.add_patch(Circle(np.asarray(c) * MM, ff.radius * MM, fc="none", ec="tab:blue", ls="--"))
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=150)
+    plt.close(fig)
+
+
+def plot_acquisition(acq, hand, path, title="", max_paths=400) -> None:
+    """Trajectories, acquired cells shaded, the convex hull outlined, the goal marked."""
+    from matplotlib.patches import Rectangle
+
+    ff = acq.field
+    fig, ax, plt = _axes(ff, hand, title or "acquisition region")
+    tr = acq.trajectories
+    n = len(tr.paths)
+    pick = np.arange(n) if n <= max_paths else np.linspace(0, n - 1, max_paths).astype(int)
+    for i in pick:
+        p = tr.paths[i] * MM
+        ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55",
+                lw=0.6, alpha=0.7)
+    for cx, cy, w, hgt, a in acq.cells:
+        if a:
+            ax.add_patch(Rectangle(((cx - w / 2) * MM, (cy - hgt / 2) * MM), w * MM, hgt * MM,
+                                   fc="gold", ec="none", alpha=0.55))
+    if len(acq.hull):
+        hv = np.vstack([acq.hull, acq.hull[:1]]) * MM
+        ax.plot(hv[:, 0], hv[:, 1], "--", color="darkorange", lw=1.2, label="convex hull (paper)")
+    hw, gap = acq.goal
+    R = ff.radius
+    ax.add_patch(Rectangle((-hw * MM, R * MM), 2 * hw * MM, gap * MM, fc="tab:green", ec="tab:green",
+                           alpha=0.8, label="goal (object centre)"))
+    ax.plot([], [], "-", color="tab:red", label="acquired trajectory")
+    ax.plot([], [], "-", color="0.55", label="other trajectory")
+    ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * 1e6:.0f} mm²"))
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=150)
+    plt.close(fig)
+
+
+def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = True) -> list[Path]:
+    """``field.csv``, ``summary.json`` and (optionally) ``field.png``, ``acquisition.png``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "field.csv", out / "summary.json"]
+    atomic_write_text(paths[0], ff.frame().to_csv(index=False))
+    summary = {"name": name, **field_summary(ff, acq, pin)}
+    atomic_write_json(paths[1], summary)
+    if plots:
+        ref_q = [b.q[0] if b.converged[0] else None for b in pin.forces.batches]
+        plot_field(ff, hand, out / "field.png", title=f"{name}: resultant force, {ff.tendon:g} N tendon",
+                   reference=(pin.position, ref_q))
+        plot_acquisition(acq, hand, out / "acquisition.png", title=f"{name}: acquisition")
+        paths += [out / "field.png", out / "acquisition.png"]
+    return paths
