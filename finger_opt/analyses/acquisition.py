@@ -16,7 +16,7 @@ halving the boundary error each level.  Beside it the paper's measure, the
 convex hull of the acquired start points, which includes every concavity and
 hole of the region and so overestimates it.
 
-Speed: trajectories use the field interpolated bilinearly (``scipy``) on the
+Speed: trajectories use the field interpolated bilinearly on the
 grid plus one extra row of exact solves on the palm line ``y = R``, which the
 sliding boundary needs.  ``exact=True`` solves the equilibria at every step
 instead (all trajectories in one batch per step), for a check of the
@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 from scipy.spatial import ConvexHull, QhullError
 
 from ..model.hand import Hand
@@ -122,11 +121,29 @@ class FieldVelocity:
         self.values = np.concatenate([Fp, F], axis=0)
         self.palm = palm
         self.ys, self.xs = ys, ff.xs
-        self._interp = RegularGridInterpolator((ys, ff.xs), self.values, method="linear",
-                                               bounds_error=False, fill_value=np.nan)
 
     def __call__(self, pts: np.ndarray) -> np.ndarray:
-        return self._interp(np.c_[pts[:, 1], pts[:, 0]])
+        # Bilinear, written out rather than scipy's RegularGridInterpolator: a
+        # corner with zero weight must not matter even when it is NaN (invalid),
+        # or a path along a grid line next to the invalid region stops on one
+        # side of a symmetric hand and not on the other.
+        xs, ys, V = self.xs, self.ys, self.values
+        x, y = pts[:, 0], pts[:, 1]
+        inside = (x >= xs[0]) & (x <= xs[-1]) & (y >= ys[0]) & (y <= ys[-1])
+        i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2)
+        j = np.clip(np.searchsorted(ys, y, side="right") - 1, 0, ys.size - 2)
+        tx = np.clip((x - xs[i]) / (xs[i + 1] - xs[i]), 0.0, 1.0)
+        ty = np.clip((y - ys[j]) / (ys[j + 1] - ys[j]), 0.0, 1.0)
+        out = np.zeros((x.size, 2))
+        bad = ~inside
+        for dj, di, w in ((0, 0, (1 - tx) * (1 - ty)), (0, 1, tx * (1 - ty)),
+                          (1, 0, (1 - tx) * ty), (1, 1, tx * ty)):
+            v = V[j + dj, i + di]
+            used = w > 1e-12
+            bad |= used & ~np.isfinite(v).all(axis=1)
+            out += np.where(used[:, None], w[:, None] * np.nan_to_num(v), 0.0)
+        out[bad] = np.nan
+        return out
 
 
 class ExactVelocity:

@@ -1,0 +1,196 @@
+"""Hands, force fields, acquisition regions, pull-in and pullout."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from finger_opt.analyses.acquisition import acquisition_region, integrate, pull_in
+from finger_opt.analyses.field import force_field, hand_forces
+from finger_opt.analyses.pullout import pullout
+from finger_opt.cli import main
+from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
+from finger_opt.errors import ConfigError
+from finger_opt.model.hand import Hand, opposed_pair
+from finger_opt.statics.equilibrium import solve_equilibrium
+
+ROOT = Path(__file__).resolve().parents[1]
+SPACING33 = ROOT / "problems" / "aukes2014_spacing_33.yaml"
+MM = 1e-3
+
+
+@pytest.fixture(scope="module")
+def hp33():
+    return load_hand_problem(SPACING33)
+
+
+@pytest.fixture(scope="module")
+def coarse_field(hp33):
+    xs = np.linspace(-0.06, 0.06, 13)
+    ys = np.linspace(0.04, 0.15, 12)
+    return force_field(hp33.hand, xs, ys, hp33.object_radius, hp33.tendon, progress=False)
+
+
+def test_field_points_equal_single_solves(hp33, coarse_field):
+    ff = coarse_field
+    rng = np.random.default_rng(3)
+    pts = ff.forces.points
+    for k in rng.choice(len(pts), 12, replace=False):
+        total = np.zeros(2)
+        okk = True
+        for fi, (d, lk) in enumerate(zip(hp33.hand.fingers, hp33.hand.locked)):
+            eq = solve_equilibrium(d, pts[k], ff.radius, ff.tendon, locked=lk)
+            okk &= eq.converged
+            b = ff.forces.batches[fi]
+            assert b.converged[k] == eq.converged and b.valid[k] == eq.valid
+            if eq.converged:
+                np.testing.assert_allclose(b.q[k], eq.q, atol=1e-10)
+                total += eq.force_on_object
+        if okk:
+            np.testing.assert_allclose(ff.forces.force[k], total, atol=1e-10)
+
+
+def test_superposition_is_the_sum_of_fingers(coarse_field):
+    h = coarse_field.forces
+    np.testing.assert_allclose(h.force, h.finger_force.sum(axis=0), atol=1e-15)
+    assert h.finger_force.shape[0] == 2
+
+
+def test_mirrored_finger_gives_mirrored_field(hp33):
+    d = hp33.hand.fingers[0]
+    xs = np.linspace(-0.05, 0.05, 7)
+    ys = np.linspace(0.05, 0.13, 5)
+    a = force_field(Hand((d,)), xs, ys, 0.03, 25.0, progress=False)
+    b = force_field(Hand((d.mirrored(),)), -xs[::-1], ys, 0.03, 25.0, progress=False)
+    Fa, Fb = a.force, b.force[:, ::-1]
+    np.testing.assert_allclose(Fa[..., 0], -Fb[..., 0], atol=1e-9)
+    np.testing.assert_allclose(Fa[..., 1], Fb[..., 1], atol=1e-9)
+    np.testing.assert_array_equal(a.valid, b.valid[:, ::-1])
+
+
+def test_symmetric_hand_symmetric_field_and_acquisition(hp33, coarse_field):
+    ff = coarse_field
+    F = ff.force
+    ok = ff.ok & ff.ok[:, ::-1]
+    np.testing.assert_allclose(np.where(ok, F[..., 0], 0), np.where(ok, -F[:, ::-1, 0], 0), atol=1e-9)
+    acq = acquisition_region(hp33.hand, ff, goal="grasp")
+    assert acq.acquired.any()
+    np.testing.assert_array_equal(acq.acquired, acq.acquired[:, ::-1])
+
+
+def test_invalid_positions_reported(hp33):
+    hf = hand_forces(hp33.hand, np.array([[0.0, 0.02], [0.04, 0.046], [0.0, 0.08]]), 0.045, 25.0)
+    assert not hf.valid[0] and "palm" in hf.reason[0]
+    assert not hf.valid[1] and "open finger" in hf.reason[1]
+    assert hf.valid[2]
+    df = force_field(hp33.hand, [0.0, 0.04], [0.02, 0.046], 0.045, 25.0, progress=False).frame()
+    assert set(df.status) <= {"ok", "invalid", "failed"} and (df.status == "invalid").any()
+    assert {"x_mm", "y_mm", "valid", "fx_N", "fy_N", "finger1_fx_N", "finger2_fy_N"} <= set(df.columns)
+
+
+def test_integrate_rests_at_a_linear_spring_and_slides_on_the_palm():
+    # f = -k (x - x*): a path from anywhere ends at x*; the palm stops the y motion
+    xs = np.array([0.01, 0.03])
+
+    def vel(p):
+        return -50.0 * (p - xs)
+    tr = integrate(vel, np.array([[-0.02, 0.06], [0.05, 0.02]]), 0.0, (-1, 1, 0, 1), 5e-4)
+    assert list(tr.outcome) == ["rest", "rest"]
+    np.testing.assert_allclose(tr.end, [xs, xs], atol=2e-4)
+    palm = integrate(lambda p: np.tile([1.0, -1.0], (len(p), 1)) * (p[:, :1] < 0.02),
+                     np.array([[0.0, 0.01]]), 0.01, (-1, 1, 0.01, 1), 5e-4)
+    assert abs(palm.end[0, 1] - 0.01) < 1e-12 and palm.end[0, 0] >= 0.02
+
+
+def test_acquisition_area_and_hull(hp33, coarse_field):
+    acq = acquisition_region(hp33.hand, coarse_field, goal="grasp")
+    dx = np.diff(coarse_field.xs)[0]
+    dy = np.diff(coarse_field.ys)[0]
+    assert acq.grid_area == pytest.approx(acq.acquired.sum() * dx * dy)
+    assert acq.area == pytest.approx(acq.grid_area)          # no refinement
+    refined = acquisition_region(hp33.hand, coarse_field, goal="grasp", refine=1)
+    assert abs(refined.area - acq.area) <= 0.5 * acq.area
+    palm = acquisition_region(hp33.hand, coarse_field, goal="palm")
+    assert palm.area <= acq.area
+
+
+def test_pull_in(hp33, coarse_field):
+    pin = pull_in(hp33.hand, coarse_field)
+    assert np.allclose(pin.position, [0, hp33.object_radius])
+    h = coarse_field.forces
+    assert pin.max_force == pytest.approx(np.max(-h.force[h.ok, 1]))
+
+
+@pytest.mark.slow
+def test_pullout_bisection_agrees_with_incremental(hp33):
+    kw = dict(max_force=20.0)
+    a = pullout(hp33.hand, 0.045, 25.0, [0.0, 0.06], [0.0], tolerance=0.005, **kw)
+    b = pullout(hp33.hand, 0.045, 25.0, [0.0, 0.06], [0.0], method="incremental", increment=0.02, **kw)
+    assert a.force[0] > 0.5
+    assert abs(a.force[0] - b.force[0]) <= 0.02 * a.force[0]
+    assert "branch ended" in a.reason[0]
+
+
+# ---- problem files ----------------------------------------------------------------------------
+BASE = SPACING33.read_text()
+
+
+@pytest.mark.parametrize("old, new, path", [
+    ("  base_spacing_mm: 33", "  base_spacing_mm: -3", "hand.base_spacing_mm"),
+    ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  fingers: [{base_mm: [1, 0]}]", "hand.base_spacing_mm"),
+    ("  base_spacing_mm: 33", "", "hand"),
+    ("    links_mm: [57, 40, 28]", "    links_mm: [57, -40, 28]", "hand.finger.links_mm[1]"),
+    ("  x_mm: [-60, 60, 41]", "  x_mm: [60, -60, 41]", "field.x_mm[1]"),
+    ("  x_mm: [-60, 60, 41]", "  x_mm: [-60, 60, 1.5]", "field.x_mm[2]"),
+    ("  radius_mm: 45", "  radius_mm: 45\n  center_mm: [0, 10]", "object.center_mm[1]"),
+    ("  goal_gap_mm: 1", "  goal_gap_mm: 1\n  goal: everywhere", "acquisition.goal"),
+    ("  angles_deg: [0, 15, 30, 45, 60]", "  angles_deg: [0]\n  lock_joints: [4]", "pullout.lock_joints[0]"),
+    ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  locked_deg: [null, 130, null]", "hand.locked_deg[1]"),
+    ("field:", "feld:", "feld"),
+])
+def test_bad_hand_files(old, new, path):
+    assert old in BASE
+    with pytest.raises(ConfigError) as exc:
+        hand_problem_from_text(BASE.replace(old, new, 1))
+    assert str(exc.value).startswith(path + ":"), str(exc.value)
+
+
+def test_hand_forms_agree():
+    alt = BASE.replace("  base_spacing_mm: 33", "  fingers:\n    - {base_mm: [33, 0], flexion: ccw}\n"
+                                              "    - {base_mm: [-33, 0], flexion: cw}")
+    a, b = hand_problem_from_text(BASE), hand_problem_from_text(alt)
+    from finger_opt.model.design import design_vector
+    for f, g in zip(a.hand.fingers, b.hand.fingers):
+        np.testing.assert_array_equal(design_vector(f), design_vector(g))
+    ref = opposed_pair(a.hand.fingers[0], 0.033)
+    assert np.allclose(ref.fingers[1].base, [-0.033, 0]) and ref.fingers[1].flexion == "cw"
+
+
+# ---- command line -----------------------------------------------------------------------------
+def test_cli_field(tmp_path, capsys):
+    text = BASE.replace("  x_mm: [-60, 60, 41]", "  x_mm: [-60, 60, 9]").replace(
+        "  y_mm: [0, 150, 41]", "  y_mm: [40, 150, 9]")
+    p = tmp_path / "hand.yaml"
+    p.write_text(text)
+    out = tmp_path / "out"
+    assert main(["field", str(p), "--out", str(out), "--goal", "grasp"]) == 0
+    names = sorted(x.name for x in out.iterdir())
+    assert names == ["acquisition.png", "field.csv", "field.png", "summary.json"]
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("acquisition_area_mm2", "convex_hull_area_mm2", "pull_in_N", "max_pull_in_N",
+                "n_points", "n_valid", "solve_seconds"):
+        assert key in s
+    assert s["n_points"] == 81
+    assert main(["field", str(p), "--out", str(tmp_path / "o2"), "--no-plots"]) == 0
+    assert sorted(x.name for x in (tmp_path / "o2").iterdir()) == ["field.csv", "summary.json"]
+
+
+def test_cli_bad_args(tmp_path, capsys):
+    assert main(["pullout", str(SPACING33), "--angles-deg", "0,x"]) == 2
+    assert "--angles-deg[1]" in capsys.readouterr().err
+    assert main(["pullout", str(SPACING33), "--lock-joints", "7"]) == 2
+    assert main(["field", str(ROOT / "problems" / "aukes2014_pinch.yaml"), "--out", str(tmp_path)]) == 2
+    assert "hand" in capsys.readouterr().err
