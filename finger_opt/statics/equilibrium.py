@@ -96,7 +96,9 @@ class SolverOptions:
         Largest joint change per Newton iteration [rad]; keeps the descent
         close to the physical (gradient-flow) path.
     newton_block : int
-        Descent iterations per compiled kernel call (see :mod:`.kernels`).
+        Descent iterations per compiled kernel call (see :mod:`.kernels`);
+        0 (the default) runs the whole descent of a tension level in one call
+        that stops each point as soon as it converges.
     line_search_steps : int
         Step lengths 1, 1/2, ..., 2^-(steps-1) tried at once by the line search.
     polish_radius : float
@@ -151,7 +153,7 @@ class SolverOptions:
     penetration_tol: float = 1e-9
     force_tol: float = 1e-9
     hessian_tol: float = 1e-9
-    newton_block: int = 4
+    newton_block: int = 0
     polish_block: int = 5
     polish_calls: int = 6
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
@@ -361,7 +363,9 @@ class _Evaluator:
         self.opt = opt
         self.D_np = design_cols  # (D, N)
         self.O_np = obj_cols     # (3, N)
-        self._descent = kernels.descent_block(n, opt.newton_block, opt.line_search_steps)
+        self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
+                         if opt.newton_block <= 0 else
+                         kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
         self._polish = kernels.polish_block(n, opt.polish_block)
         self._kkt = kernels.kkt_kernel(n)
         self._gaps = kernels.gaps_kernel(n)
@@ -628,7 +632,8 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
     done = ~work
     iters = np.zeros(N, int)
     bad = np.zeros(N, bool)
-    for _ in range(-(-opt.max_newton // opt.newton_block)):
+    blocks = 1 if opt.newton_block <= 0 else -(-opt.max_newton // opt.newton_block)
+    for _ in range(blocks):
         idx = np.flatnonzero(~done)
         if idx.size == 0:
             break

@@ -75,7 +75,7 @@ class Packed:
     """
 
     def __init__(self, fn: ca.Function, scalars: tuple[str, ...] = (),
-                 matrices: tuple[str, ...] = ()):
+                 matrices: tuple[str, ...] = (), compile: bool = True):
         ins = [ca.SX.sym(fn.name_in(i), fn.size_in(i)) for i in range(fn.n_in())]
         outs = fn(*ins)
         outs = outs if isinstance(outs, (list, tuple)) else [outs]
@@ -87,7 +87,8 @@ class Packed:
                        for i, shape in enumerate(self.out_shapes)]
         z = ca.vertcat(*[ca.vec(x) for x in ins])
         y = ca.vertcat(*[ca.vec(o) for o in outs])
-        self.fn = compiled(ca.Function(fn.name(), [z], [y], ["z"], ["y"]))
+        packed = ca.Function(fn.name(), [z], [y], ["z"], ["y"])
+        self.fn = compiled(packed) if compile else packed
 
     def split(self, y: np.ndarray) -> list[np.ndarray]:
         """Outputs from the stacked output ``y`` (rows, m): scalars (m,), vectors (m, rows),
@@ -107,7 +108,7 @@ class Packed:
 
 
 @lru_cache(maxsize=None)
-def descent_block(n: int, iterations: int, line_search: int) -> Packed:
+def descent_block(n: int, iterations: int, line_search: int, compile: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
 
     ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
@@ -195,7 +196,42 @@ def descent_block(n: int, iterations: int, line_search: int) -> Packed:
                      [x, done, stuck, count],
                      ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa",
                       "grad_tol", "trust"], ["q_out", "done_out", "stuck", "iterations"])
-    return Packed(fn, scalars=("done_out", "stuck", "iterations"))
+    return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
+
+
+@lru_cache(maxsize=None)
+def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
+    """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
+
+    Same signature as :func:`descent_block`.  The loop is a CasADi
+    ``mapaccum`` over a ``conditional`` that calls one descent step while the
+    point is not done and a no-op afterwards, so a point pays only for the
+    iterations it needs (no block rounding, no Python round trip per block).
+    """
+    step = descent_block(n, 1, line_search, compile=False)
+    f = step.fn
+    nz = f.size1_in(0)
+    z = ca.MX.sym("z", nz)
+    # packed input: q (n), lo, hi, fixed (3n), done (1), the rest (parameters)
+    skip = ca.Function("skip", [z], [ca.vertcat(z[0:n], 1, 0, 0)])
+    cond = ca.Function.conditional(f"descent_step_or_skip_n{n}", [f], skip)
+    S = ca.MX.sym("state", n + 3)            # q, done, stuck, iterations
+    P = ca.MX.sym("params", nz - n - 1)       # lo, hi, fixed, rest
+    zz = ca.vertcat(S[0:n], P[0:3 * n], S[n], P[3 * n:])
+    y = cond(S[n], zz)                        # done = 1 selects the no-op
+    nxt = ca.vertcat(y[0:n], y[n], ca.fmax(S[n + 1], y[n + 1]), S[n + 2] + y[n + 2])
+    body = ca.Function("descent_body", [S, P], [nxt])
+    loop = body.mapaccum("descent_iterations", max_iterations)
+    zin = ca.MX.sym("z", nz)
+    S0 = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
+    P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
+    out = loop(S0, ca.repmat(P0, 1, max_iterations))[:, -1]
+    fn = ca.Function(f"descent_loop_n{n}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
+    res = Packed.__new__(Packed)
+    res.in_sizes, res.out_shapes = step.in_sizes, step.out_shapes
+    res.scalar, res.matrix = step.scalar, step.matrix
+    res.fn = compiled(fn)
+    return res
 
 
 @lru_cache(maxsize=None)

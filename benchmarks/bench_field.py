@@ -1,0 +1,119 @@
+"""Force-field speed: finger-opt's batched field against per-point IPOPT, side by side.
+
+For 2-, 3- and 4-phalanx fingers (Table 3's finger and scaled variants) and
+21², 41², 81² grids of object positions, one run times
+
+* finger-opt: ``force_field`` on a one-finger hand (every point an exact,
+  proved equilibrium on the closing-from-open branch);
+* the baseline: IPOPT (MUMPS, tol 1e-12) solving the same minimum-potential
+  problem point by point from the open posture, one solver built per phalanx
+  count with the design and object as parameters.
+
+It checks that both agree where both succeed (max |Δq| ≤ 1e-6 rad, same
+active contacts: gap ≤ 1e-7 m) and prints µs per point, the speed ratio and
+how many points disagree (IPOPT is a local solver and may settle on another
+branch than the closing path).
+
+    python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
+
+``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
+cost per point is then extrapolated, which is fair: IPOPT's per-point cost
+does not depend on the batch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import casadi as ca
+import numpy as np
+
+from finger_opt.analyses.field import force_field
+from finger_opt.model.contact import phalanx_gaps
+from finger_opt.model.design import FingerDesign, design_size, design_vector
+from finger_opt.model.hand import Hand
+from finger_opt.statics.potential import potential
+
+MM, DEG = 1e-3, np.pi / 180
+
+
+def finger(n: int) -> FingerDesign:
+    links = {2: [70, 50], 3: [57, 40, 28], 4: [48, 36, 26, 20]}[n]
+    radii = {2: [12, 7], 3: [12, 8.4, 3.5], 4: [12, 8.4, 5, 3]}[n]
+    pre = {2: [-40, -50], 3: [-40, -60, -40], 4: [-40, -60, -50, -40]}[n]
+    lim = [[0, 120]] + [[-20, 100]] * (n - 1)
+    return FingerDesign(links=np.array(links) * MM, pad_radius=10 * MM,
+                        joint_limits=np.array(lim) * DEG, pulley_radii=np.array(radii) * MM,
+                        stiffness=0.063, preload=np.array(pre) * DEG, base=[0.033, 0.0])
+
+
+def ipopt_solver(n: int):
+    q = ca.SX.sym("q", n)
+    d = ca.SX.sym("d", design_size(n))
+    obj = ca.SX.sym("obj", 3)
+    f = ca.SX.sym("f")
+    nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n),
+           "g": phalanx_gaps(q, d, obj, n)["gap"]}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12,
+            "ipopt.acceptable_tol": 1e-12, "ipopt.sb": "yes"}
+    return ca.nlpsol("baseline", "ipopt", nlp, opts)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--grids", default="21,41,81")
+    ap.add_argument("--phalanges", default="2,3,4")
+    ap.add_argument("--ipopt-max", type=int, default=2000)
+    ap.add_argument("--radius-mm", type=float, default=20.0)
+    ap.add_argument("--tendon", type=float, default=25.0)
+    args = ap.parse_args()
+    R = args.radius_mm * MM
+    rng = np.random.default_rng(0)
+    print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
+          f"grid x -60..60 mm, y 0..150 mm")
+    print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
+          f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'disagree':>9}")
+    for n in [int(v) for v in args.phalanges.split(",")]:
+        d = finger(n)
+        hand = Hand((d,))
+        S = ipopt_solver(n)
+        dv = design_vector(d)
+        force_field(hand, np.linspace(-0.06, 0.06, 5), np.linspace(0, 0.15, 5), R, args.tendon,
+                    progress=False)   # build and compile once
+        for g in [int(v) for v in args.grids.split(",")]:
+            xs = np.linspace(-0.06, 0.06, g)
+            ys = np.linspace(0.0, 0.15, g)
+            t0 = time.perf_counter()
+            ff = force_field(hand, xs, ys, R, args.tendon, progress=False)
+            t_fo = time.perf_counter() - t0
+            b = ff.forces.batches[0]
+            pts = ff.forces.points
+            sample = np.flatnonzero(b.valid)
+            if sample.size > args.ipopt_max:
+                sample = rng.choice(sample, args.ipopt_max, replace=False)
+            dq_max, disagree, t_ip = 0.0, 0, 0.0
+            for k in sample:
+                p = np.r_[dv, pts[k], R, args.tendon]
+                t1 = time.perf_counter()
+                sol = S(x0=d.open_posture, p=p, lbx=d.lower, ubx=d.upper, lbg=0, ubg=np.inf)
+                t_ip += time.perf_counter() - t1
+                if not (S.stats()["success"] and b.converged[k]):
+                    disagree += 1
+                    continue
+                q_ip = np.asarray(sol["x"]).ravel()
+                g_ip = np.asarray(sol["g"]).ravel()
+                same_set = np.array_equal(g_ip <= 1e-7, b.active[k])
+                dq = float(np.max(np.abs(q_ip - b.q[k])))
+                if dq > 1e-6 or not same_set:
+                    disagree += 1
+                else:
+                    dq_max = max(dq_max, dq)
+            ip_us = t_ip / max(sample.size, 1) * 1e6
+            fo_us = t_fo / pts.shape[0] * 1e6
+            print(f"{n:>2} {g:>4}² {pts.shape[0]:>7} {int(b.valid.sum()):>6} {t_fo:>15.3f} {fo_us:>7.1f} "
+                  f"{ip_us:>12.1f} {ip_us / fo_us:>7.1f} {dq_max:>14.1e} {disagree:>5}/{sample.size}")
+
+
+if __name__ == "__main__":
+    main()
