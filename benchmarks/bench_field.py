@@ -11,8 +11,10 @@ For 2-, 3- and 4-phalanx fingers (Table 3's finger and scaled variants) and
 
 It checks that both agree where both succeed (max |Δq| ≤ 1e-6 rad, same
 active contacts: gap ≤ 1e-7 m) and prints µs per point, the speed ratio and
-how many points disagree (IPOPT is a local solver and may settle on another
-branch than the closing path).
+how many points disagree, split into "branch" (IPOPT settled with another set
+of contacts: it is a local solver started from the open posture and may pass
+through an object the closing finger is stopped by, which the closing-path
+rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
 
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
 
@@ -56,7 +58,7 @@ def ipopt_solver(n: int):
     nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n),
            "g": phalanx_gaps(q, d, obj, n)["gap"]}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12,
-            "ipopt.acceptable_tol": 1e-12, "ipopt.sb": "yes"}
+            "ipopt.acceptable_tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.sb": "yes"}
     return ca.nlpsol("baseline", "ipopt", nlp, opts)
 
 
@@ -73,7 +75,7 @@ def main():
     print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
           f"grid x -60..60 mm, y 0..150 mm")
     print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
-          f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'disagree':>9}")
+          f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}")
     for n in [int(v) for v in args.phalanges.split(",")]:
         d = finger(n)
         hand = Hand((d,))
@@ -92,27 +94,30 @@ def main():
             sample = np.flatnonzero(b.valid)
             if sample.size > args.ipopt_max:
                 sample = rng.choice(sample, args.ipopt_max, replace=False)
-            dq_max, disagree, t_ip = 0.0, 0, 0.0
+            dq_max, branch, numeric, failed, t_ip = 0.0, 0, 0, 0, 0.0
             for k in sample:
                 p = np.r_[dv, pts[k], R, args.tendon]
                 t1 = time.perf_counter()
                 sol = S(x0=d.open_posture, p=p, lbx=d.lower, ubx=d.upper, lbg=0, ubg=np.inf)
                 t_ip += time.perf_counter() - t1
                 if not (S.stats()["success"] and b.converged[k]):
-                    disagree += 1
+                    failed += 1
                     continue
                 q_ip = np.asarray(sol["x"]).ravel()
                 g_ip = np.asarray(sol["g"]).ravel()
                 same_set = np.array_equal(g_ip <= 1e-7, b.active[k])
                 dq = float(np.max(np.abs(q_ip - b.q[k])))
-                if dq > 1e-6 or not same_set:
-                    disagree += 1
+                if not same_set:
+                    branch += 1
+                elif dq > 1e-6:
+                    numeric += 1
                 else:
                     dq_max = max(dq_max, dq)
             ip_us = t_ip / max(sample.size, 1) * 1e6
             fo_us = t_fo / pts.shape[0] * 1e6
             print(f"{n:>2} {g:>4}² {pts.shape[0]:>7} {int(b.valid.sum()):>6} {t_fo:>15.3f} {fo_us:>7.1f} "
-                  f"{ip_us:>12.1f} {ip_us / fo_us:>7.1f} {dq_max:>14.1e} {disagree:>5}/{sample.size}")
+                  f"{ip_us:>12.1f} {ip_us / fo_us:>7.1f} {dq_max:>14.1e} "
+                  f"{f'{branch}/{numeric}/{failed} of {sample.size}':>26}")
 
 
 if __name__ == "__main__":
