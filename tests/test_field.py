@@ -194,3 +194,27 @@ def test_cli_bad_args(tmp_path, capsys):
     assert main(["pullout", str(SPACING33), "--lock-joints", "7"]) == 2
     assert main(["field", str(ROOT / "problems" / "aukes2014_pinch.yaml"), "--out", str(tmp_path)]) == 2
     assert "hand" in capsys.readouterr().err
+
+
+def test_overdetermined_locked_finger_converges(hp33):
+    """Three contacts on a finger with its middle joint locked: the posture is fixed by the
+    contacts, the forces are not unique; the solver still returns a proved equilibrium."""
+    x0 = np.array([0.0, 0.0525])
+    free = hand_forces(hp33.hand, x0[None], 0.045, 25.0)
+    lk = [np.array([np.nan, b.q[0][1], np.nan]) for b in free.batches]
+    d = hp33.hand.fingers[0]
+    eq = solve_equilibrium(d, x0, 0.045, 25.0, locked=lk[0])
+    assert eq.converged, eq.reason
+    assert len(eq.contacts) == 3 and eq.residual <= 1e-9 and eq.min_gap >= -1e-9
+    assert all(c.normal_force >= 0 for c in eq.contacts)
+    np.testing.assert_allclose(eq.q, free.batches[0].q[0], atol=1e-9)
+
+
+def test_locked_pullout_is_the_wedge_capacity(hp33):
+    from finger_opt.analyses.pullout import holding_capacity
+    r = pullout(hp33.hand, 0.045, 25.0, [0.0, 0.06], np.radians([0.0, 30.0]), lock_joints=[2],
+                max_force=50.0)
+    assert all("wedged" in why for why in r.reason)
+    assert r.force[0] > 1.0
+    cap = holding_capacity(r.hand, 0.045, 25.0, r.start, np.radians([0.0, 30.0]), 50.0)
+    np.testing.assert_allclose(r.force, cap)

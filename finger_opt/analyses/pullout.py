@@ -165,6 +165,101 @@ def _equilibria(forces: _Forces, x0, s, u, R):
     return x, ok
 
 
+WEDGE_GAP = 1e-7   # m: a phalanx this close to the object counts as touching it
+
+
+def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_force: float):
+    """Largest load along each angle that the hand holds *without the object moving*.
+
+    A linear programme over the contact forces of the rigid model at the
+    fixed postures the fingers take with the object at ``x``: normal forces
+    λ ≥ 0 at every touching phalanx, eq. 25 on every joint (free joints hold
+    nothing, stops hold torque in their own sense only, locked joints hold
+    anything up to their ``brake_limit``), the object in equilibrium under the
+    contacts, the palm (pushing only, where touched) and the load ``s u``.
+    Maximise s.  This is how a wedged grasp — a finger with locked joints and
+    more contacts than free joints, whose contact forces eq. 25 does not
+    determine — resists a pull before the object moves.
+
+    Returns
+    -------
+    ndarray, shape (A,)
+        Capacity [N] (``max_force`` if unbounded, 0 if the settled state is not
+        itself an equilibrium of the model).
+    """
+    from scipy.optimize import linprog
+
+    from ..model.design import design_vector
+    from ..model.finger import finger_functions
+    from ..statics.residual import joint_load_function
+
+    hf = hand_forces(hand, np.asarray(x, float)[None], radius, tendon)
+    obj = np.r_[x, radius]
+    blocks = []   # per finger: (JR normal columns (n, K), b (n,), normals (2, K), kind (n,), limit (n,))
+    for d, lk, bt in zip(hand.fingers, hand.locked, hf.batches):
+        if not bt.converged[0]:
+            return np.zeros(len(angles))
+        q = bt.q[0]
+        fns = finger_functions(d.n)
+        gap, _, normal, _, uu, vv, phi = (np.asarray(a) for a in fns.phalanx_gaps(q, design_vector(d), obj))
+        touch = np.flatnonzero(gap.ravel() <= WEDGE_GAP)
+        hold_free, JR = joint_load_function(d.n)(q, design_vector(d), uu.ravel(), vv.ravel(),
+                                                 phi.ravel(), tendon)
+        JR = np.asarray(JR)
+        kind = np.where(np.isfinite(lk), 2, bt.bound[0])    # 2 locked, ±1 stop, 0 free
+        lim = (np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float))
+        blocks.append((JR[:, 2 * touch], np.asarray(hold_free).ravel(), normal[:, touch], kind, lim))
+    K = sum(b[0].shape[1] for b in blocks)
+    H = sum(b[0].shape[0] for b in blocks)
+    on_palm = x[1] <= radius + 1e-9
+    # variables: [lambda (K), tau_hold (H), N_palm, s]
+    nv = K + H + 2
+    out = np.zeros(len(angles))
+    for a, th in enumerate(angles):
+        u = np.array([np.sin(th), np.cos(th)])
+        A_eq, b_eq = [], []
+        k0 = h0 = 0
+        for JRn, bfree, nrm, kind, lim in blocks:
+            nK, nH = JRn.shape[1], JRn.shape[0]
+            for i in range(nH):
+                row = np.zeros(nv)
+                row[k0:k0 + nK] = JRn[i]
+                row[K + h0 + i] = 1.0
+                A_eq.append(row)
+                b_eq.append(bfree[i])
+            k0 += nK
+            h0 += nH
+        for c in range(2):
+            row = np.zeros(nv)
+            col = 0
+            for JRn, _, nrm, _, _ in blocks:
+                row[col:col + nrm.shape[1]] = nrm[c]
+                col += nrm.shape[1]
+            row[K + H] = 1.0 if c == 1 else 0.0
+            row[K + H + 1] = u[c]
+            A_eq.append(row)
+            b_eq.append(0.0)
+        bounds = [(0, None)] * K
+        for _, _, _, kind, lim in blocks:
+            for i, kd in enumerate(kind):
+                if kd == 2:
+                    bounds.append((-lim[i] if np.isfinite(lim[i]) else None,
+                                   lim[i] if np.isfinite(lim[i]) else None))
+                elif kd == 1:
+                    bounds.append((0, None))
+                elif kd == -1:
+                    bounds.append((None, 0))
+                else:
+                    bounds.append((0, 0))
+        bounds.append((0, None) if on_palm else (0, 0))
+        bounds.append((0, max_force))
+        c = np.zeros(nv)
+        c[-1] = -1.0
+        res = linprog(c, A_eq=np.array(A_eq), b_eq=np.array(b_eq), bounds=bounds, method="highs")
+        out[a] = float(res.x[-1]) if res.status == 0 else 0.0
+    return out
+
+
 def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
            step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
     """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
@@ -218,6 +313,21 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
         locked = new
     forces = _Forces(h, radius, tendon, options)
     A = angles.size
+    wedged = False
+    if lock_joints:
+        hfl = hand_forces(h, x0[None], radius, tendon, options)
+        for b, lk in zip(hfl.batches, h.locked):
+            free = int(np.sum(~np.isfinite(lk) & (b.bound[0] == 0)))
+            wedged |= bool(b.converged[0]) and int(b.active[0].sum()) >= free and free < b.q.shape[1]
+        # contacts over-determine a locked finger: its contact forces are not
+        # unique and the hand's force jumps at the settled position, so the
+        # equilibrium branch is not a curve to follow; what the grasp resists is
+        # the holding capacity of the rigid model at the settled posture.
+        cap = holding_capacity(h, radius, tendon, x0, angles, max_force)
+        if wedged:
+            why = ["wedged grasp: holding capacity of the rigid model at the settled posture (LP)"] * A
+            return PulloutResult(angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why,
+                                 forces.count, h)
     u = np.c_[np.sin(angles), np.cos(angles)]
     x = np.tile(x0, (A, 1))
     s_ok = np.zeros(A)

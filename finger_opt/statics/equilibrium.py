@@ -657,12 +657,14 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
     active = (gap < near_gap[:, None]) & valid[:, None]
     lam = np.where(active, ev.kappa[:, None] * np.maximum(-gap, 0.0), 0.0)
     gap0, lam0 = gap.copy(), lam.copy()
+    active_init = active.copy()
     tol_b = 1e-12
     at_lo = (np.abs(q - lo) <= tol_b) & ~fixed
     at_hi = (np.abs(q - hi) <= tol_b) & ~fixed
     bound_set = fixed | at_lo | at_hi
     bound_val = np.where(at_hi, hi, np.where(at_lo | fixed, np.where(fixed, lo, lo), q))
     q_descent = q.copy()
+    at_lo_init, at_hi_init = at_lo.copy(), at_hi.copy()
     # The penalty solution sits about force/κ inside the object; on a short
     # phalanx that is a sizeable angle, so the radius the exact solve may move
     # scales with the penetration over the shortest link.
@@ -749,6 +751,18 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         bound_set = fixed | at_lo | at_hi
         bound_val = np.where(at_hi, hi, lo)
         q = np.clip(q, lo, hi)
+    # Over-determined contacts (more touching phalanges than free joints, e.g. a
+    # finger with locked joints wrapped round the object) make the KKT matrix
+    # singular: the posture is fixed by the contacts but the forces are not
+    # unique.  Solve those points as such: posture from the contact equations,
+    # forces by non-negative least squares.
+    for k in np.flatnonzero(valid & ~ok):
+        sol = _overdetermined(ev, k, q_descent[k], lo[k], hi[k], fixed[k], active_init[k],
+                              at_lo_init[k], at_hi_init[k], opt)
+        if sol is not None:
+            q[k], lam[k], active[k], hold[k], at_lo[k], at_hi[k] = sol
+            ok[k] = True
+            merged[k] = False
     near = np.max(np.abs(q - q_descent), axis=1) <= radius
     for k in range(N):
         if valid[k] and not ok[k]:
@@ -756,6 +770,54 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
                       else "no consistent active set (contacts and joint stops) found")
     bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
     return q, lam, active, hold, bound, ok, why, merged, iters
+
+
+def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_hi,
+                    opt: SolverOptions):
+    """Exact equilibrium of point ``k`` when its contacts and stops over-determine the posture.
+
+    Gauss–Newton puts the active contacts exactly on the object with the held
+    joints fixed; the multipliers come from ``scipy.optimize.nnls`` on the
+    free joints' stationarity (the forces are then one of many that balance —
+    the rigid model does not decide between them).  Returns ``(q, lam,
+    active, hold, at_lo, at_hi)`` or None if this is not a consistent
+    equilibrium either.
+    """
+    from scipy.optimize import nnls
+
+    n = q0.size
+    held = fixed | at_lo | at_hi
+    free = ~held
+    if not active.any() or active.sum() < free.sum():
+        return None            # not over-determined: the regular polish applies
+    idx = np.array([k])
+    q = q0.copy()
+    A = np.flatnonzero(active)
+    for _ in range(30):
+        gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, n)), idx))
+        g = gap[A]
+        if np.max(np.abs(g)) <= 1e-15:
+            break
+        Jf = dgap[np.ix_(A, np.flatnonzero(free))]
+        dq = np.zeros(n)
+        dq[free] = -np.linalg.lstsq(Jf, g, rcond=None)[0]
+        q = np.clip(q + dq, lo, hi)
+    gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, n)), idx))
+    if np.max(np.abs(gap[A])) > opt.penetration_tol or np.max(np.abs(q - q0)) > opt.polish_radius:
+        return None
+    lam_a, res = nnls(dgap[np.ix_(A, np.flatnonzero(free))].T, gV[free])
+    lam = np.zeros(n)
+    lam[A] = lam_a
+    stat = gV - dgap.T @ lam
+    if np.max(np.abs(stat[free])) > opt.residual_tol:
+        return None
+    hold = np.where(held, -stat, 0.0)
+    if (at_lo & (hold > opt.force_tol)).any() or (at_hi & (hold < -opt.force_tol)).any():
+        return None
+    if (~active & (gap < -opt.penetration_tol)).any():
+        return None
+    touching = active & (lam > 0)
+    return q, lam, touching | active, hold, at_lo, at_hi
 
 
 def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) -> np.ndarray:
