@@ -578,18 +578,15 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
             reason[k] = why[k] or "polish did not converge"
 
     # --- 4. proof --------------------------------------------------------------------------
-    fns = finger_functions(n)
-    geo = mapped(fns.phalanx_gaps, N)(q.T, D, O)
-    gap, t, normal, point, uu, vv, phi = (np.asarray(x) for x in geo)
-    gap, t, uu, vv, phi = gap.T, t.T, uu.T, vv.T, phi.T
-    normal = normal.reshape(2, N, n).transpose(1, 0, 2)
-    point = point.reshape(2, N, n).transpose(1, 0, 2)
+    all_idx = np.arange(N)
+    gap, t, normal, point, uu, vv, phi = ev._call(kernels.geometry_kernel(n), all_idx, [q.T, D, O])
     f_c = np.zeros((N, 2 * n))
     f_c[:, 0::2] = np.where(active, lam, 0.0)
     tau_lim = np.where(np.abs(bound) == 1, hold, 0.0)
     tau_brk = np.where(bound == 2, hold, 0.0)
-    resid = np.asarray(mapped(statics_function(n), N)(
-        q.T, D, uu.T, vv.T, phi.T, f_c.T, f_final.reshape(1, -1), tau_brk.T, tau_lim.T)).T
+    # eq. 25 from Kane's contact Jacobian: independent of the gap gradients the solver used
+    resid = ev._call(kernels.statics_kernel(n), all_idx,
+                     [q.T, D, uu.T, vv.T, phi.T, f_c.T, f_final.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
     resid_max = np.max(np.abs(resid), axis=1)
     min_gap = gap.min(axis=1)
     eig = _reduced_min_eig(ev, q, lam, active, bound, opt)
@@ -648,7 +645,13 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
 def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions):
     """Exact KKT solve on the active set suggested by the penalty solution."""
     N, n = q.shape
-    gV, gap, dgap, hL, t = ev.kkt(q, np.zeros((N, n)))
+    # KKT data of the points to polish only (a retry polishes a few of the batch)
+    gV, gap, dgap, hL = np.zeros((N, n)), np.full((N, n), np.inf), np.zeros((N, n, n)), np.zeros((N, n, n))
+    t = np.zeros((N, n))
+    rows0 = np.flatnonzero(valid)
+    if rows0.size:
+        for arr, new in zip((gV, gap, dgap, hL, t), ev.kkt(q[rows0], np.zeros((rows0.size, n)), rows0)):
+            arr[rows0] = new
     # A contact belongs to the initial active set if it penetrates, or if its gap
     # is within a few penalty penetrations of zero (the polish moves the finger by
     # about that much); a contact clearly open in the penalty solution is open.

@@ -107,6 +107,71 @@ class Packed:
         return out
 
 
+def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust):
+    """One projected-Newton direction (symbolic): returns
+    ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
+    convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test."""
+    k = d[2 * n:3 * n]
+    val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
+    pen = ca.fmin(gap, 0)
+    G = gV + kappa * ca.mtimes(A.T, pen)
+    bind = ca.fmax(fixed, ca.fmax((x <= lo + BOUND_EPS) * (G > 0), (x >= hi - BOUND_EPS) * (G < 0)))
+    free = 1 - bind
+    pg_max = ca.mmax(ca.fabs(free * G))
+    done = ca.fmax(done, pg_max <= grad_tol)
+    # Exact model curvature where it is safely convex on the free joints,
+    # Gauss-Newton (springs only) where it is not.
+    ff = ca.mtimes(free, free.T)
+    Hf = ff * HL + (1 - ff) * ca.diag(k)
+    convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * ca.mmin(k))
+    Hbase = ca.if_else(convex, HL, ca.diag(k))
+    # Newton step on the piecewise-quadratic model
+    #   m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²,
+    # by semi-smooth Newton on the model (its active set settles in a few passes):
+    # predicting which contacts a step closes lets one step land on the object.
+    S = gap < 0
+    step = ca.SX.zeros(n)
+    for _inner in range(n + 2):
+        As = A * ca.repmat(S, 1, n)
+        Hm = kappa * ca.mtimes(As.T, As) + Hbase
+        rhs = -(gV + kappa * ca.mtimes(As.T, gap))
+        Hr = ff * Hm + ca.diag(bind)
+        step = ca.solve(Hr, free * rhs)
+        S = (gap + ca.mtimes(A, step)) < 0
+    step = _finite_or_zero(step) * free * (1 - done)
+    size = ca.mmax(ca.fabs(step))
+    step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
+    full_q = ca.fmin(ca.fmax(x + step, lo), hi)
+    v = fs["penalty_value"](full_q, d, obj, f_t, kappa)
+    full_ok = v <= val + ARMIJO * ca.dot(G, full_q - x)
+    return done, full_q, full_ok, val, G, step, pg_max
+
+
+def _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search):
+    """Shorter steps 1/2 … 2^-(line_search-1): the lowest potential among those passing Armijo."""
+    best_q, best_v, found = x, ca.inf, ca.SX(0)
+    for a in [0.5 ** j for j in range(1, line_search)]:
+        cand = ca.fmin(ca.fmax(x + a * step, lo), hi)
+        v = fs["penalty_value"](cand, d, obj, f_t, kappa)
+        ok = v <= val + ARMIJO * ca.dot(G, cand - x)
+        better = ok * (v < best_v)
+        best_q = ca.if_else(better, cand, best_q)
+        best_v = ca.if_else(better, v, best_v)
+        found = ca.fmax(found, ok)
+    return best_q, found
+
+
+def _descent_symbols(n):
+    return (ca.SX.sym("q", n), ca.SX.sym("lo", n), ca.SX.sym("hi", n), ca.SX.sym("fixed", n),
+            ca.SX.sym("done"), ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE),
+            ca.SX.sym("f_tendon"), ca.SX.sym("kappa"), ca.SX.sym("grad_tol"), ca.SX.sym("trust"))
+
+
+_DESCENT_IN = ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa", "grad_tol",
+               "trust"]
+_DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
+
+
 @lru_cache(maxsize=None)
 def descent_block(n: int, iterations: int, line_search: int, compile: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
@@ -120,82 +185,25 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     largest joint step [rad].  ``stuck`` is 1 where no step length of the line
     search decreased the potential while the projected gradient was still
     above 1e-6 N·m (descent failed); ``iterations`` counts the steps taken.
+    The line search takes the full step if it passes Armijo, else the lowest
+    potential among the shorter steps that do.
     """
     fs = solver_functions(n)
-    q = ca.SX.sym("q", n)
-    lo = ca.SX.sym("lo", n)
-    hi = ca.SX.sym("hi", n)
-    fixed = ca.SX.sym("fixed", n)
-    done0 = ca.SX.sym("done")
-    d = ca.SX.sym("design", design_size(n))
-    obj = ca.SX.sym("object", OBJECT_SIZE)
-    f_t = ca.SX.sym("f_tendon")
-    kappa = ca.SX.sym("kappa")
-    grad_tol = ca.SX.sym("grad_tol")
-    trust = ca.SX.sym("trust")
-    k = d[2 * n:3 * n]
-    k_min = ca.mmin(k)
-    eye = ca.SX.eye(n)
-    alphas = [0.5 ** a for a in range(line_search)]
-
+    syms = _descent_symbols(n)
+    q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
     x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
     for _ in range(iterations):
-        val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
-        pen = ca.fmin(gap, 0)
-        G = gV + kappa * ca.mtimes(A.T, pen)
-        bind = ca.fmax(fixed, ca.fmax((x <= lo + BOUND_EPS) * (G > 0), (x >= hi - BOUND_EPS) * (G < 0)))
-        free = 1 - bind
-        pg = free * G
-        done = ca.fmax(done, ca.mmax(ca.fabs(pg)) <= grad_tol)
-        # Exact model curvature where it is safely convex on the free joints,
-        # Gauss-Newton (springs only) where it is not.
-        ff = ca.mtimes(free, free.T)
-        Hf = ff * HL + (1 - ff) * ca.diag(k)
-        convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * k_min)
-        Hbase = ca.if_else(convex, HL, ca.diag(k))
-        # Newton step on the piecewise-quadratic model
-        #   m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²,
-        # by semi-smooth Newton on the model (its active set settles in a few passes).
-        mask = 1 - ff
-        S = gap < 0
-        step = ca.SX.zeros(n)
-        for _inner in range(n + 2):
-            As = A * ca.repmat(S, 1, n)
-            Hm = kappa * ca.mtimes(As.T, As) + Hbase
-            rhs = -(gV + kappa * ca.mtimes(As.T, gap))
-            Hr = (1 - mask) * Hm + ca.diag(bind)
-            step = ca.solve(Hr, free * rhs)
-            S = (gap + ca.mtimes(A, step)) < 0
-        step = _finite_or_zero(step) * free * (1 - done)
-        size = ca.mmax(ca.fabs(step))
-        step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
-        # Line search: the full step if it passes Armijo, else the lowest
-        # potential among the shorter steps that do.
-        best_q, best_v, found = x, ca.inf, ca.SX(0)
-        full_ok = None
-        for a in alphas:
-            cand = ca.fmin(ca.fmax(x + a * step, lo), hi)
-            v = fs["penalty_value"](cand, d, obj, f_t, kappa)
-            ok = v <= val + ARMIJO * ca.dot(G, cand - x)
-            if full_ok is None:
-                full_ok = ok
-                full_q = cand
-                continue
-            better = ok * (v < best_v)
-            best_q = ca.if_else(better, cand, best_q)
-            best_v = ca.if_else(better, v, best_v)
-            found = ca.fmax(found, ok)
+        done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
+            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust)
+        best_q, found = _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search)
         new_q = ca.if_else(full_ok, full_q, best_q)
-        none = (1 - full_ok) * (1 - found) * (1 - done)
-        stuck = ca.fmax(stuck, none * (ca.mmax(ca.fabs(pg)) > 1e-6))
-        count = count + (1 - done)
-        x = ca.if_else(done, x, new_q)
-        done = ca.fmax(done, none)
-    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}",
-                     [q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust],
-                     [x, done, stuck, count],
-                     ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa",
-                      "grad_tol", "trust"], ["q_out", "done_out", "stuck", "iterations"])
+        none = (1 - full_ok) * (1 - found) * (1 - done_new)
+        stuck = ca.fmax(stuck, none * (pg_max > 1e-6))
+        count = count + (1 - done_new)
+        x = ca.if_else(done_new, x, new_q)
+        done = ca.fmax(done_new, none)
+    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}", list(syms), [x, done, stuck, count],
+                     _DESCENT_IN, _DESCENT_OUT)
     return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
 
 
@@ -203,33 +211,57 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
 def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
-    Same signature as :func:`descent_block`.  The loop is a CasADi
-    ``mapaccum`` over a ``conditional`` that calls one descent step while the
-    point is not done and a no-op afterwards, so a point pays only for the
-    iterations it needs (no block rounding, no Python round trip per block).
+    Same signature and iterates as :func:`descent_block`.  The loop is a CasADi
+    ``mapaccum`` over ``conditional`` calls: a converged point runs a no-op, and
+    the backtracking line search runs only when the full step fails Armijo, so
+    a point pays for the iterations and step lengths it actually needs.
     """
-    step = descent_block(n, 1, line_search, compile=False)
-    f = step.fn
-    nz = f.size1_in(0)
-    z = ca.MX.sym("z", nz)
-    # packed input: q (n), lo, hi, fixed (3n), done (1), the rest (parameters)
-    skip = ca.Function("skip", [z], [ca.vertcat(z[0:n], 1, 0, 0)])
-    cond = ca.Function.conditional(f"descent_step_or_skip_n{n}", [f], skip)
-    S = ca.MX.sym("state", n + 3)            # q, done, stuck, iterations
-    P = ca.MX.sym("params", nz - n - 1)       # lo, hi, fixed, rest
-    zz = ca.vertcat(S[0:n], P[0:3 * n], S[n], P[3 * n:])
-    y = cond(S[n], zz)                        # done = 1 selects the no-op
-    nxt = ca.vertcat(y[0:n], y[n], ca.fmax(S[n + 1], y[n + 1]), S[n + 2] + y[n + 2])
-    body = ca.Function("descent_body", [S, P], [nxt])
-    loop = body.mapaccum("descent_iterations", max_iterations)
-    zin = ca.MX.sym("z", nz)
+    fs = solver_functions(n)
+    syms = _descent_symbols(n)
+    q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
+    done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
+        fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust)
+    direction = ca.Function(f"descent_direction_n{n}", list(syms),
+                            [done_new, full_q, full_ok, val, G, step, pg_max])
+    bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
+                            G_s := ca.SX.sym("G", n), lo, hi, d, obj, f_t, kappa, line_search)
+    bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
+    backtrack = ca.Function(f"descent_backtrack_n{n}_l{line_search}", bt_in, [bq, bfound])
+    no_bt = ca.Function(f"descent_no_backtrack_n{n}", bt_in, [q, ca.SX(0)])
+    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}_l{line_search}", [backtrack], no_bt)
+
+    # one iteration on the MX level: state = [q, done, stuck, count]
+    P = ca.MX.sym("params", 3 * n + design_size(n) + OBJECT_SIZE + 4)
+    S = ca.MX.sym("state", n + 3)
+    xq, dn = S[0:n], S[n]
+    lo_m, hi_m, fx_m = P[0:n], P[n:2 * n], P[2 * n:3 * n]
+    rest = P[3 * n:]
+    nd = design_size(n)
+    d_m, o_m = rest[0:nd], rest[nd:nd + OBJECT_SIZE]
+    f_m, k_m, g_m, t_m = (rest[nd + OBJECT_SIZE + i] for i in range(4))
+    dn2, fq, fok, v0, G0, st, pgm = direction(xq, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m)
+    need = (1 - dn2) * (1 - fok)
+    bq_m, found = bt_switch(1 - need, xq, st, v0, G0, lo_m, hi_m, d_m, o_m, f_m, k_m)
+    new_q = ca.if_else(fok, fq, ca.if_else(found, bq_m, xq))
+    none = need * (1 - found)
+    nxt = ca.vertcat(ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none),
+                     ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2))
+    step_fn = ca.Function(f"descent_iteration_n{n}", [S, P], [nxt])
+    skip = ca.Function(f"descent_skip_n{n}", [S, P], [S])
+    body = ca.Function.conditional(f"descent_step_or_skip_n{n}_l{line_search}", [step_fn], skip)
+    Sx = ca.MX.sym("state", n + 3)
+    Px = ca.MX.sym("params", P.numel())
+    body_fn = ca.Function("descent_body", [Sx, Px], [body(Sx[n], Sx, Px)])   # done = 1 → skip
+    loop = body_fn.mapaccum("descent_iterations", max_iterations)
+    zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
     S0 = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
     P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
     out = loop(S0, ca.repmat(P0, 1, max_iterations))[:, -1]
     fn = ca.Function(f"descent_loop_n{n}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
     res = Packed.__new__(Packed)
-    res.in_sizes, res.out_shapes = step.in_sizes, step.out_shapes
-    res.scalar, res.matrix = step.scalar, step.matrix
+    res.in_sizes = [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1]
+    res.out_shapes = [(n, 1), (1, 1), (1, 1), (1, 1)]
+    res.scalar, res.matrix = [False, True, True, True], [False, False, False, False]
     res.fn = compiled(fn)
     return res
 
@@ -348,3 +380,17 @@ def gaps_kernel(n: int) -> Packed:
 def kkt_kernel(n: int) -> Packed:
     """Packed, compiled ``kkt_data`` (see :func:`~finger_opt.statics.potential.solver_functions`)."""
     return Packed(solver_functions(n)["kkt_data"], matrices=("dgap", "hess_L"))
+
+
+@lru_cache(maxsize=None)
+def geometry_kernel(n: int) -> Packed:
+    """Packed, compiled ``phalanx_gaps`` (see :func:`finger_opt.model.contact.build_contact`)."""
+    from ..model.finger import finger_functions
+    return Packed(finger_functions(n).phalanx_gaps, matrices=("normal", "point"))
+
+
+@lru_cache(maxsize=None)
+def statics_kernel(n: int) -> Packed:
+    """Packed, compiled eq. 25 residual (:func:`finger_opt.statics.residual.statics_function`)."""
+    from .residual import statics_function
+    return Packed(statics_function(n))
