@@ -7,11 +7,16 @@
 
 from .analyses.brakes import (BrakeAnalysisError, BrakeCoefficients, BrakeRequirements, LoadCase,
                               brake_coefficients, brake_requirements, brakes_for_problem)
+from .analyses.acquisition import AcquisitionRegion, PullIn, Trajectories, acquisition_region, pull_in
+from .analyses.field import ForceField, HandForces, force_field, hand_forces
+from .analyses.pullout import PulloutResult, holding_capacity, pullout, settle
+from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
 from .config.problem import Problem, load_problem, parse_problem, problem_from_text
 from .errors import ConfigError, FingerOptError
 from .model.design import FingerDesign, design_vector
 from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from .model.finger import FingerFunctions, finger_functions
+from .model.hand import Hand, opposed_pair
 from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
 from .report.equilibrium import equilibrium_table, equilibrium_to_dict
 from .statics.equilibrium import (BatchEquilibrium, Contact, Equilibrium, SolverOptions,
@@ -27,5 +32,8 @@ __all__ = [
     "statics_function", "joint_load_function", "BrakeAnalysisError", "BrakeCoefficients",
     "BrakeRequirements", "LoadCase", "brake_coefficients", "brake_requirements", "brakes_for_problem",
     "BrakeSizing", "ElectrolaminateModel", "size_brake", "brakes_frame", "brakes_table",
-    "brakes_to_dict", "plot_gamma_curve",
+    "brakes_to_dict", "plot_gamma_curve", "AcquisitionRegion", "PullIn", "Trajectories",
+    "acquisition_region", "pull_in", "ForceField", "HandForces", "force_field", "hand_forces",
+    "PulloutResult", "holding_capacity", "pullout", "settle", "HandProblem", "hand_problem_from_text",
+    "load_hand_problem", "Hand", "opposed_pair",
 ]

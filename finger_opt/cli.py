@@ -102,7 +102,7 @@ def _nonneg(option: str, value, minimum: float = 0.0):
     return value
 
 
-def _lock_angles(text: str, prob) -> "np.ndarray":
+def _lock_angles(text: str, prob):
     """``--lock-deg 76,32,free`` → radians with NaN for free joints, checked against the limits."""
     import numpy as np
 

@@ -17,7 +17,7 @@ from finger_opt.cli import main
 from finger_opt.config.problem import load_problem, problem_from_text
 from finger_opt.errors import ConfigError
 from finger_opt.model.brake import ElectrolaminateModel, size_brake
-from finger_opt.model.design import FingerDesign, design_vector
+from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import solve_equilibrium
 from finger_opt.statics.residual import joint_load_function, statics_function

@@ -10,7 +10,6 @@ from conftest import DEG, MM, sri_design
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium
-from finger_opt.statics.potential import solver_functions
 
 
 def one_phalanx(**over):

@@ -218,3 +218,35 @@ def test_locked_pullout_is_the_wedge_capacity(hp33):
     assert r.force[0] > 1.0
     cap = holding_capacity(r.hand, 0.045, 25.0, r.start, np.radians([0.0, 30.0]), 50.0)
     np.testing.assert_allclose(r.force, cap)
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(link=st.floats(30, 70), ratio=st.floats(0.5, 1.0), spacing=st.floats(15, 60),
+       R=st.floats(10, 50), f=st.floats(2, 40), pre=st.floats(-60, -10))
+def test_field_properties_random_hands(link, ratio, spacing, R, f, pre):
+    """Random opposed pairs: the field is mirror-symmetric, every ok point is a proved
+    equilibrium of both fingers, and forces vanish where no finger touches."""
+    from finger_opt.model.design import FingerDesign
+    d = FingerDesign(links=np.array([link, link * ratio, link * ratio ** 2]) * MM, pad_radius=8 * MM,
+                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
+                     preload=np.radians([pre, pre, pre]))
+    hand = opposed_pair(d, spacing * MM)
+    xs = np.linspace(-0.05, 0.05, 5)
+    ys = np.linspace(R * MM, R * MM + 0.1, 4)
+    ff = force_field(hand, xs, ys, R * MM, f, progress=False)
+    h = ff.forces
+    ok = ff.ok & ff.ok[:, ::-1]
+    F = ff.force
+    np.testing.assert_allclose(np.where(ok, F[..., 0] + F[:, ::-1, 0], 0), 0, atol=1e-8)
+    np.testing.assert_allclose(np.where(ok, F[..., 1] - F[:, ::-1, 1], 0), 0, atol=1e-8)
+    for b in h.batches:
+        conv = b.converged
+        assert np.all(b.residual[conv] <= 1e-9) and np.all(b.min_gap[conv] >= -1e-9)
+        assert np.all(b.lam[conv] >= 0)
+    none = h.ok & (h.contacts.sum(axis=0) == 0)
+    assert np.all(h.force[none] == 0)

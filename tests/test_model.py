@@ -2,12 +2,11 @@
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import DEG, MM, sri_design
+from conftest import DEG, sri_design
 from finger_opt.model.design import design_vector, design_slices, design_size
 from finger_opt.model.finger import finger_functions, mapped
 from finger_opt.statics.residual import statics_function

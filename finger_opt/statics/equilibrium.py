@@ -56,13 +56,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from ..model.design import FingerDesign, design_vector
-from ..model.finger import finger_functions, mapped
+from ..model.finger import mapped
 from . import kernels
-from .residual import statics_function
 
 
 @dataclass(frozen=True)
@@ -352,7 +350,7 @@ class _Evaluator:
     """Batched evaluation of the compiled solver kernels on subsets of a batch of N problems.
 
     Each call takes the indices of the problems still working, pads them to a
-    power-of-two bucket (so only a handful of mapped Functions are ever built)
+    bucket of a few sizes per octave (so only a handful of mapped Functions are ever built)
     and evaluates the kernel on that subset only: a point that has converged
     costs nothing more.
     """
