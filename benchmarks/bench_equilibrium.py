@@ -12,30 +12,19 @@ from __future__ import annotations
 
 import argparse
 import time
+import sys
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline import ipopt_solver  # noqa: E402
+
 from finger_opt.config.problem import load_problem
-from finger_opt.model.contact import phalanx_gaps
-from finger_opt.model.design import design_size, design_vector
+from finger_opt.model.design import design_vector
 from finger_opt.statics.equilibrium import solve_equilibrium
-from finger_opt.statics.potential import potential
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def ipopt_solver(n: int):
-    q = ca.SX.sym("q", n)
-    d = ca.SX.sym("d", design_size(n))
-    obj = ca.SX.sym("obj", 3)
-    f = ca.SX.sym("f")
-    nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n),
-           "g": phalanx_gaps(q, d, obj, n)["gap"]}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12,
-            "ipopt.acceptable_tol": 1e-12, "ipopt.sb": "yes"}
-    return ca.nlpsol("baseline", "ipopt", nlp, opts)
 
 
 def main():

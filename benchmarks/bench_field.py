@@ -26,16 +26,18 @@ does not depend on the batch).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline import ipopt_solver  # noqa: E402
+
 from finger_opt.analyses.field import force_field
-from finger_opt.model.contact import phalanx_gaps
-from finger_opt.model.design import FingerDesign, design_size, design_vector
+from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.hand import Hand
-from finger_opt.statics.potential import potential
 
 MM, DEG = 1e-3, np.pi / 180
 
@@ -48,18 +50,6 @@ def finger(n: int) -> FingerDesign:
     return FingerDesign(links=np.array(links) * MM, pad_radius=10 * MM,
                         joint_limits=np.array(lim) * DEG, pulley_radii=np.array(radii) * MM,
                         stiffness=0.063, preload=np.array(pre) * DEG, base=[0.033, 0.0])
-
-
-def ipopt_solver(n: int):
-    q = ca.SX.sym("q", n)
-    d = ca.SX.sym("d", design_size(n))
-    obj = ca.SX.sym("obj", 3)
-    f = ca.SX.sym("f")
-    nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n),
-           "g": phalanx_gaps(q, d, obj, n)["gap"]}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12,
-            "ipopt.acceptable_tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.sb": "yes"}
-    return ca.nlpsol("baseline", "ipopt", nlp, opts)
 
 
 def main():

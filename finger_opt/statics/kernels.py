@@ -288,14 +288,17 @@ def polish_block(n: int, iterations: int) -> Packed:
     f_t = ca.SX.sym("f_tendon")
     eye = ca.SX.eye(n)
     x, lm, conv = q, lam, ca.SX(0)
-    for _ in range(iterations):
+    def residual(x, lm):
         gV, gap, dgap, hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
-        stat = gV - ca.mtimes(dgap.T, lm)
-        Fq = ca.if_else(bound, x - bound_q, stat)
+        Fq = ca.if_else(bound, x - bound_q, gV - ca.mtimes(dgap.T, lm))
         Fl = ca.if_else(active, gap, lm)
         scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
         conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
             ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+        return Fq, Fl, conv, dgap, hL
+
+    for _ in range(iterations):
+        Fq, Fl, conv, dgap, hL = residual(x, lm)
         B = ca.repmat(bound, 1, n)
         Ac = ca.repmat(active, 1, n)
         Jqq = B * eye + (1 - B) * hL
@@ -307,13 +310,7 @@ def polish_block(n: int, iterations: int) -> Packed:
         x = x + dz[:n]
         lm = lm + dz[n:]
     # Report convergence of the final iterate, not of the one before the last step.
-    gV, gap, dgap, _hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
-    stat = gV - ca.mtimes(dgap.T, lm)
-    Fq = ca.if_else(bound, x - bound_q, stat)
-    Fl = ca.if_else(active, gap, lm)
-    scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
-    conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
-        ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+    conv = residual(x, lm)[2]
     fn = ca.Function(f"polish_n{n}_i{iterations}", [q, lam, active, bound, bound_q, d, obj, f_t],
                      [x, lm, conv],
                      ["q", "lam", "active", "bound", "bound_q", "design", "object", "f_tendon"],
