@@ -21,6 +21,7 @@ EPILOG_MAIN = """examples:
   finger-opt brakes problems/aukes2014_pinch.yaml --gamma 2 --mu 0.5 --out results/brakes
   finger-opt field problems/aukes2014_spacing_33.yaml --out results/spacing33
   finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
+  finger-opt focus problems/zayas1992_robust_50deg.yaml --out results/zayas50
 """
 
 EPILOG_EQ = """The problem file gives the finger (mm, deg, N·m), the tendon tension (N) and
@@ -276,6 +277,64 @@ def _cmd_pullout(args) -> int:
     return 0
 
 
+EPILOG_FOCUS = """Contact codes (1 stable, 2 slipping, 3 separating per contact), the stable
+region, and with fingers the safe-and-stable (SAS) region per rotation sample,
+the net SAS region over the rotation range and, with error_radius_mm, the robust
+maximum moment (Zayas 1992).
+
+examples:
+  finger-opt focus problems/zayas1992_robust_50deg.yaml --out results/zayas50
+  finger-opt focus problems/sri_focus_brakes.yaml --out results/sri_brakes --json
+"""
+
+
+def _cmd_focus(args) -> int:
+    from .analyses.focus import (focus_map, most_robust_focus, robust_maximum_moment,
+                                 robust_maximum_moment_search)
+    from .config.focus import load_focus_problem
+    from .report.focus import focus_summary, write_focus_outputs
+
+    out = _out_dir(args.out)
+    fp = load_focus_problem(args.problem)
+    fm = focus_map(fp.grasp, fp.xs, fp.hand, fp.rotations)
+    robust = best = None
+    if fp.hand is not None:
+        best = most_robust_focus(fm.net_sas(), fp.xs)
+        if fp.error_radius is not None:
+            if fm.linear:
+                robust = robust_maximum_moment(fm, fp.error_radius, fp.focus)
+            else:
+                from types import SimpleNamespace
+                mom, mg = robust_maximum_moment_search(fp.grasp, fp.xs, fp.hand, fp.rotations,
+                                                       fp.error_radius, fp.focus)
+                robust = SimpleNamespace(moment=mom, grasp_force=mg, error_radius=fp.error_radius,
+                                         centre=fp.focus, limiting="(search)", best_point=fp.focus,
+                                         best_point_moment=mom)
+    written = write_focus_outputs(fm, out, fp.name, robust, best, plots=not args.no_plots)
+    summ = focus_summary(fm, robust, best)
+    if args.json:
+        print(json.dumps(summ))
+    else:
+        print(f"{fp.name}: c_map = {summ['c_map']:.4f}; stable region {summ['stable_area_mm2']:.1f} mm²")
+        if "net_sas_area_mm2" in summ:
+            print("SAS per rotation sample [mm²]: " + ", ".join(
+                f"{p:g}°: {a:.1f}" for p, a in zip(summ["rotation_deg"], summ["sas_area_mm2"])))
+            print(f"net SAS {summ['net_sas_area_mm2']:.1f} mm²; limiting joints "
+                  f"{', '.join(summ['limiting_joints']) or 'none'}; most robust focus "
+                  f"({summ['robust_focus_mm'][0]:.2f}, {summ['robust_focus_mm'][1]:.2f}) mm, "
+                  f"clearance {summ['clearance_mm']:.2f} mm")
+        if robust is not None:
+            print(f"robust maximum moment (error disk {summ['error_radius_mm']:g} mm): "
+                  f"{summ['max_moment_Nm']:.4f} N·m at m_g = {summ['max_moment_grasp_force_N']:.2f} N, "
+                  f"limited by {summ['max_moment_limited_by']}")
+            bf = summ["best_single_focus_mm"]
+            print(f"best single-point focus ({bf[0]:.2f}, {bf[1]:.2f}) mm: "
+                  f"{summ['best_single_focus_moment_Nm']:.4f} N·m")
+        for w in written:
+            print(f"written {w}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -330,6 +389,14 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--json", action="store_true", help="print one JSON object")
     po.add_argument("--out", metavar="DIR", help="also write pullout.csv, pullout.json and a polar plot")
     po.set_defaults(func=_cmd_pullout)
+    fo = sub.add_parser("focus", help="grasp-force-focus maps: stable, SAS and net regions",
+                        description="Grasp-force-focus constraint sets of a three-contact planar grasp.",
+                        epilog=EPILOG_FOCUS, formatter_class=argparse.RawDescriptionHelpFormatter)
+    fo.add_argument("problem", help="focus problem file (YAML, with a focus: block)")
+    fo.add_argument("--out", required=True, metavar="DIR", help="write summary.json, focus_map.csv and plots here")
+    fo.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    fo.add_argument("--no-plots", action="store_true", help="skip the plots")
+    fo.set_defaults(func=_cmd_focus)
     return p
 
 

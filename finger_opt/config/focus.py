@@ -1,0 +1,167 @@
+"""Grasp-focus problem files (``focus:`` and, optionally, ``fingers:``).
+
+```yaml
+name: zayas1992-retracted-finger-bias
+focus:
+  object_radius_mm: 27.46
+  contact_angles_deg: [90, -50, -130]   # ψ from +y, counter-clockwise (body frame)
+  friction: 0.59
+  moment_Nm: 0.9                        # M_Bz on the object, counter-clockwise positive
+  grasp_force_N: 67                     # sum of the internal force magnitudes
+  map: {half_width_radii: 0.3, points: 201}
+  rotation_deg: {start: 50, stop: -50, count: 21}   # optional
+  error_radius_mm: 1.0                  # optional: robust maximum moment
+  focus_mm: [0, 0]                      # optional: the desired focus (default: the centre)
+fingers:                                # optional; without it the analysis stops at the stable region
+  utah_mit: {d3_mm: 38.96, d4_mm: 76.7} # the thesis's hand, object pose (bias d3, extension d4)
+  # or tendon: {...}  underactuated planar fingers with brakes (see finger_opt.analyses.focus)
+```
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+from pydantic import BaseModel, Field, ValidationError
+
+from ..errors import ConfigError
+from .problem import _STRICT, DEG, MM, FingerDesignSpec, _finger_design, _first_error
+from .yaml_io import load_yaml, parse_yaml
+
+
+class MapSpec(BaseModel):
+    model_config = _STRICT
+    half_width_radii: float = Field(default=1.0, gt=0, le=10)
+    points: int = Field(default=201, ge=3, le=4001)
+
+
+class RotationSpec(BaseModel):
+    model_config = _STRICT
+    start: float
+    stop: float
+    count: int = Field(ge=1, le=721)
+
+
+class FocusSpec(BaseModel):
+    """``focus:`` — the grasp and the map."""
+
+    model_config = _STRICT
+    object_radius_mm: float = Field(gt=0)
+    contact_angles_deg: list[float] = Field(min_length=3, max_length=3)
+    friction: float = Field(gt=0)
+    moment_Nm: float
+    grasp_force_N: float = Field(gt=0)
+    map: MapSpec = MapSpec()
+    rotation_deg: Optional[RotationSpec] = None
+    error_radius_mm: Optional[float] = Field(default=None, ge=0)
+    focus_mm: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+
+
+class UtahMITSpec(BaseModel):
+    """``fingers.utah_mit`` — the thesis's hand at an object pose."""
+
+    model_config = _STRICT
+    d3_mm: float
+    d4_mm: float = Field(gt=0)
+
+
+class TendonHandSpec(BaseModel):
+    """``fingers.tendon`` — underactuated planar fingers (one per contact), in the object's plane."""
+
+    model_config = _STRICT
+    finger: FingerDesignSpec
+    bases_mm: list[list[float]] = Field(min_length=3, max_length=3)
+    flexion: list[str] = Field(min_length=3, max_length=3)
+    object_center_mm: list[float] = Field(min_length=2, max_length=2)
+    pad_position: float = Field(default=0.5, ge=0, le=1)
+    tendon_max_N: float = Field(gt=0)
+    brakes: bool = True
+
+
+class FingersSpec(BaseModel):
+    model_config = _STRICT
+    utah_mit: Optional[UtahMITSpec] = None
+    tendon: Optional[TendonHandSpec] = None
+
+
+class FocusProblemSpec(BaseModel):
+    model_config = _STRICT
+    name: str = ""
+    focus: FocusSpec
+    fingers: Optional[FingersSpec] = None
+
+
+@dataclass(frozen=True)
+class FocusProblem:
+    """A validated focus problem (SI): ``grasp``, grid ``xs`` [m], ``rotations`` [rad],
+    ``hand`` (None: stable region only), ``error_radius`` [m] or None, ``focus`` (2,) [m]."""
+
+    name: str
+    grasp: Any
+    xs: np.ndarray
+    rotations: np.ndarray
+    hand: Any
+    error_radius: float | None
+    focus: np.ndarray
+    spec: FocusProblemSpec
+    source: str = ""
+
+
+def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
+    """Validate a parsed focus problem and convert it to SI (one-line key-path errors)."""
+    from ..analyses.focus import FocusHand, Grasp, TendonFocusHand, focus_grid
+    from ..model import utah_mit
+
+    if not isinstance(data, dict):
+        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
+    try:
+        spec = FocusProblemSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _first_error(exc, FocusProblemSpec) from None
+    f = spec.focus
+    psi = np.radians(f.contact_angles_deg)
+    if len(set(np.round(np.mod(f.contact_angles_deg, 360), 9))) < 3:
+        raise ConfigError("focus.contact_angles_deg", "the three contacts must be at different angles")
+    grasp = Grasp(f.object_radius_mm * MM, psi, f.friction, f.moment_Nm, f.grasp_force_N)
+    xs = focus_grid(grasp.radius, f.map.half_width_radii, f.map.points)
+    rot = (np.zeros(1) if f.rotation_deg is None
+           else np.radians(np.linspace(f.rotation_deg.start, f.rotation_deg.stop, f.rotation_deg.count)))
+    hand = None
+    if spec.fingers is not None:
+        fs = spec.fingers
+        if (fs.utah_mit is None) == (fs.tendon is None):
+            raise ConfigError("fingers", "give exactly one of utah_mit, tendon")
+        if fs.utah_mit is not None:
+            c, xb, yb = utah_mit.cylinder_frame(fs.utah_mit.d3_mm * MM, fs.utah_mit.d4_mm * MM)
+            hand = FocusHand(utah_mit.fingers(), c, xb, yb)
+        else:
+            t = fs.tendon
+            designs = []
+            for i, (b, fl) in enumerate(zip(t.bases_mm, t.flexion)):
+                if len(b) != 2:
+                    raise ConfigError(f"fingers.tendon.bases_mm[{i}]", f"must be [x, y], got {len(b)} items")
+                if fl not in ("ccw", "cw"):
+                    raise ConfigError(f"fingers.tendon.flexion[{i}]", "must be one of ('ccw', 'cw')")
+                designs.append(_finger_design(t.finger, "fingers.tendon.finger", base=b, flexion=fl))
+            if t.brakes and designs[0].brake_limit is None:
+                raise ConfigError("fingers.tendon.finger.brake_limit_Nm",
+                                  "required key is missing (brakes: true needs the brakes' limits)")
+            hand = TendonFocusHand(tuple(designs), np.array(t.object_center_mm) * MM, t.pad_position,
+                                   t.tendon_max_N, t.brakes)
+    err = None if f.error_radius_mm is None else f.error_radius_mm * MM
+    return FocusProblem(spec.name or (Path(source).stem if source else ""), grasp, xs, rot, hand, err,
+                        np.array(f.focus_mm) * MM, spec, source)
+
+
+def load_focus_problem(path: str | Path) -> FocusProblem:
+    return parse_focus_problem(load_yaml(path), str(path))
+
+
+def focus_problem_from_text(text: str, source: str = "<string>") -> FocusProblem:
+    return parse_focus_problem(parse_yaml(text, source), source)
+
+
+__all__ = ["FocusProblem", "parse_focus_problem", "load_focus_problem", "focus_problem_from_text", "DEG"]
