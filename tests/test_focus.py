@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from finger_opt.analyses.focus import (FocusHand, Grasp, TendonFocusHand, contact_codes, focus_grid,
+from finger_opt.analyses.focus import (Grasp, TendonFocusHand, contact_codes, focus_grid,
                                        focus_map, internal_forces, most_robust_focus,
                                        particular_forces, robust_maximum_moment)
 from finger_opt.cli import main
