@@ -9,6 +9,9 @@ from .analyses.brakes import (BrakeAnalysisError, BrakeCoefficients, BrakeRequir
                               brake_coefficients, brake_requirements, brakes_for_problem)
 from .analyses.acquisition import AcquisitionRegion, PullIn, Trajectories, acquisition_region, pull_in
 from .analyses.field import ForceField, HandForces, force_field, hand_forces
+from .analyses.focus import (FocusHand, FocusMap, Grasp, PlanarFocusHand, TendonFocusHand, focus_map,
+                             most_robust_focus, robust_maximum_moment, robust_maximum_moment_search)
+from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
 from .analyses.pullout import PulloutResult, holding_capacity, pullout, settle
 from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
 from .config.problem import Problem, load_problem, parse_problem, problem_from_text
@@ -35,5 +38,7 @@ __all__ = [
     "brakes_to_dict", "plot_gamma_curve", "AcquisitionRegion", "PullIn", "Trajectories",
     "acquisition_region", "pull_in", "ForceField", "HandForces", "force_field", "hand_forces",
     "PulloutResult", "holding_capacity", "pullout", "settle", "HandProblem", "hand_problem_from_text",
-    "load_hand_problem", "Hand", "opposed_pair",
+    "load_hand_problem", "Hand", "opposed_pair", "FocusHand", "FocusMap", "Grasp", "PlanarFocusHand",
+    "TendonFocusHand", "focus_map", "most_robust_focus", "robust_maximum_moment",
+    "robust_maximum_moment_search", "FocusProblem", "focus_problem_from_text", "load_focus_problem",
 ]

@@ -319,10 +319,11 @@ def _cmd_focus(args) -> int:
         if "net_sas_area_mm2" in summ:
             print("SAS per rotation sample [mm²]: " + ", ".join(
                 f"{p:g}°: {a:.1f}" for p, a in zip(summ["rotation_deg"], summ["sas_area_mm2"])))
-            print(f"net SAS {summ['net_sas_area_mm2']:.1f} mm²; limiting joints "
-                  f"{', '.join(summ['limiting_joints']) or 'none'}; most robust focus "
-                  f"({summ['robust_focus_mm'][0]:.2f}, {summ['robust_focus_mm'][1]:.2f}) mm, "
-                  f"clearance {summ['clearance_mm']:.2f} mm")
+            rf = summ["robust_focus_mm"]
+            print(f"net SAS {summ['net_sas_area_mm2']:.1f} mm²; limiting: "
+                  f"{', '.join(summ['limiting_joints'][:6]) or 'none'}")
+            print("most robust focus " + ("none (empty net region)" if rf is None else
+                  f"({rf[0]:.2f}, {rf[1]:.2f}) mm, clearance {summ['clearance_mm']:.2f} mm"))
         if robust is not None:
             print(f"robust maximum moment (error disk {summ['error_radius_mm']:g} mm): "
                   f"{summ['max_moment_Nm']:.4f} N·m at m_g = {summ['max_moment_grasp_force_N']:.2f} N, "

@@ -190,7 +190,7 @@ def test_tendon_finger_feasibility_matches_a_tension_scan():
     from finger_opt.model.design import design_vector
     from finger_opt.model.finger import finger_functions
     d = load_problem(ROOT / "problems" / "aukes2014_pinch.yaml").design
-    hand = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, 40.0, True)
+    hand = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, tendon_max=40.0, brakes=True)
     g = Grasp(0.02, np.radians([-20, -25, -30]), 0.8, 0.0, 10.0)
     rng = np.random.default_rng(0)
     X, Z = rng.normal(0, 3, (50, 3)), rng.uniform(0, 8, (50, 3))
@@ -216,8 +216,8 @@ def test_without_brakes_nearly_nothing_is_feasible():
     g = Grasp(0.02, np.radians([-20, -25, -30]), 0.8, 0.0, 10.0)
     rng = np.random.default_rng(1)
     X, Z = rng.normal(0, 3, (400, 3)), rng.uniform(0, 8, (400, 3))
-    with_b = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, 40.0, True).evaluate(g, 0, X, Z)[0]
-    without = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, 40.0, False).evaluate(g, 0, X, Z)[0]
+    with_b = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, tendon_max=40.0, brakes=True).evaluate(g, 0, X, Z)[0]
+    without = TendonFocusHand((d, d, d), np.array([0.0, 0.065]), 0.5, tendon_max=40.0, brakes=False).evaluate(g, 0, X, Z)[0]
     assert np.mean(np.all(with_b <= 1, axis=1)) > 0.05
     assert np.mean(np.all(without <= 1, axis=1)) == 0.0
 
@@ -251,3 +251,77 @@ def test_cli_focus(tmp_path, capsys):
         assert key in s
     assert len(s["sas_area_mm2"]) == 11
     assert {"summary.json", "focus_map.csv", "focus.png"} <= {p.name for p in out.iterdir()}
+
+
+def test_tendon_feasibility_equals_an_lp():
+    """min over f_t ∈ [0, f_max] of the largest brake utilisation, by scipy's linprog."""
+    from scipy.optimize import linprog
+
+    from finger_opt.analyses.focus import _minimax_tension
+    rng = np.random.default_rng(5)
+    r = np.array([[0.012], [0.0084], [0.0035]])
+    L = np.array([[0.3], [0.15], [0.08]])
+    c = rng.normal(0, 0.2, (3, 30))
+    f_best, val = _minimax_tension(c, r, L, 40.0)
+    for k in range(30):
+        # variables (f, t): min t s.t. ±(r f − c)/L ≤ t, 0 ≤ f ≤ 40
+        A = np.r_[np.c_[r[:, 0] / L[:, 0], -np.ones(3)], np.c_[-r[:, 0] / L[:, 0], -np.ones(3)]]
+        b = np.r_[c[:, k] / L[:, 0], -c[:, k] / L[:, 0]]
+        res = linprog([0, 1], A_ub=A, b_ub=b, bounds=[(0, 40), (0, None)], method="highs")
+        assert val[k] == pytest.approx(res.fun, abs=1e-9)
+
+
+def test_jacobian_torques_equal_virtual_work():
+    """τ·δθ = f·δp for a small joint motion of a thesis finger at its contact posture."""
+    f = U.fingers()[2]
+    c, xb, yb = U.cylinder_frame(U.D3["neutral"], U.D4["intermediate"])
+    th = np.radians(-50)
+    q, ok = f.ik(c + R * (-np.sin(th) * xb + np.cos(th) * yb))
+    force = np.array([3.0, -7.0, 2.0])
+    tau = f.jacobian(q).T @ force
+    dq = np.array([1e-6, -2e-6, 1.5e-6, 0.5e-6])
+    assert tau @ dq == pytest.approx(force @ (f.fk(q + dq) - f.fk(q)), rel=1e-5)
+
+
+def test_exact_maximum_moment_equals_the_search(thesis_maps):
+    from finger_opt.analyses.focus import robust_maximum_moment_search
+    _, _, fp50, fm50 = thesis_maps
+    xs = fp50.xs[::4]
+    fm = focus_map(fp50.grasp, xs, fp50.hand, fp50.rotations)
+    exact = robust_maximum_moment(fm, 1e-3)
+    m, mg = robust_maximum_moment_search(fp50.grasp, xs, fp50.hand, fp50.rotations, 1e-3, tol=1e-5)
+    assert m == pytest.approx(exact.moment, rel=1e-3) and mg == pytest.approx(exact.grasp_force, rel=1e-3)
+
+
+def test_net_region_is_inside_every_sas_region(thesis_maps):
+    _, fm100, _, _ = thesis_maps
+    net, sas = fm100.net_sas(), fm100.sas()
+    assert np.all(~net | sas.all(axis=0)) and np.all(sas <= fm100.stable[None])
+
+
+def test_sri_examples_show_what_brakes_buy(tmp_path, capsys):
+    res = {}
+    for name in ("sri_focus_brakes", "sri_focus_no_brakes"):
+        fp = load_focus_problem(ROOT / "problems" / f"{name}.yaml")
+        fm = focus_map(fp.grasp, fp.xs[::2], fp.hand, fp.rotations)
+        assert fm.reachable.all()
+        res[name] = fm
+    with_b, without = res["sri_focus_brakes"], res["sri_focus_no_brakes"]
+    np.testing.assert_array_equal(with_b.stable, without.stable)
+    assert with_b.net_sas().sum() > 0.5 * with_b.stable.sum()
+    assert without.net_sas().sum() == 0
+
+
+def test_planar_fully_actuated_hand(tmp_path):
+    text = (ROOT / "problems" / "sri_focus_brakes.yaml").read_text()
+    text = text.replace("  tendon:", "  planar:").replace("    tendon_max_N: 40\n", "").replace(
+        "    brakes: true\n", "    torque_limits_Nm: [0.5, 0.3, 0.15]\n")
+    fp = focus_problem_from_text(text)
+    fm = focus_map(fp.grasp, fp.xs[::2], fp.hand, fp.rotations)
+    assert fm.linear and fm.reachable.all()
+    r = robust_maximum_moment(fm, 1e-3)
+    assert r.moment > 0
+    # torque ratios scale with the grasp force at fixed c_map
+    g2 = dataclasses.replace(fp.grasp, grasp_force=2 * fp.grasp.grasp_force, moment=2 * fp.grasp.moment)
+    fm2 = focus_map(g2, fp.xs[::2], fp.hand, fp.rotations)
+    np.testing.assert_allclose(fm2.torque_ratio, 2 * fm.torque_ratio, rtol=1e-9)

@@ -68,13 +68,27 @@ class UtahMITSpec(BaseModel):
     d4_mm: float = Field(gt=0)
 
 
-class TendonHandSpec(BaseModel):
-    """``fingers.tendon`` — underactuated planar fingers (one per contact), in the object's plane."""
+class PlanarHandSpec(BaseModel):
+    """``fingers.planar`` — fully actuated planar fingers (one per contact) in the object's plane."""
 
     model_config = _STRICT
     finger: FingerDesignSpec
     bases_mm: list[list[float]] = Field(min_length=3, max_length=3)
     flexion: list[str] = Field(min_length=3, max_length=3)
+    base_angles_deg: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
+    object_center_mm: list[float] = Field(min_length=2, max_length=2)
+    pad_position: float = Field(default=0.5, ge=0, le=1)
+    torque_limits_Nm: list[float] = Field(min_length=1)
+
+
+class TendonHandSpec(BaseModel):
+    """``fingers.tendon`` — underactuated planar tendon fingers (one per contact), with brakes or not."""
+
+    model_config = _STRICT
+    finger: FingerDesignSpec
+    bases_mm: list[list[float]] = Field(min_length=3, max_length=3)
+    flexion: list[str] = Field(min_length=3, max_length=3)
+    base_angles_deg: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
     object_center_mm: list[float] = Field(min_length=2, max_length=2)
     pad_position: float = Field(default=0.5, ge=0, le=1)
     tendon_max_N: float = Field(gt=0)
@@ -84,6 +98,7 @@ class TendonHandSpec(BaseModel):
 class FingersSpec(BaseModel):
     model_config = _STRICT
     utah_mit: Optional[UtahMITSpec] = None
+    planar: Optional[PlanarHandSpec] = None
     tendon: Optional[TendonHandSpec] = None
 
 
@@ -112,7 +127,7 @@ class FocusProblem:
 
 def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     """Validate a parsed focus problem and convert it to SI (one-line key-path errors)."""
-    from ..analyses.focus import FocusHand, Grasp, TendonFocusHand, focus_grid
+    from ..analyses.focus import FocusHand, Grasp, PlanarFocusHand, TendonFocusHand, focus_grid
     from ..model import utah_mit
 
     if not isinstance(data, dict):
@@ -132,25 +147,39 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     hand = None
     if spec.fingers is not None:
         fs = spec.fingers
-        if (fs.utah_mit is None) == (fs.tendon is None):
-            raise ConfigError("fingers", "give exactly one of utah_mit, tendon")
+        given = [k for k in ("utah_mit", "planar", "tendon") if getattr(fs, k) is not None]
+        if len(given) != 1:
+            raise ConfigError("fingers", "give exactly one of utah_mit, planar, tendon")
         if fs.utah_mit is not None:
             c, xb, yb = utah_mit.cylinder_frame(fs.utah_mit.d3_mm * MM, fs.utah_mit.d4_mm * MM)
             hand = FocusHand(utah_mit.fingers(), c, xb, yb)
         else:
-            t = fs.tendon
+            key = given[0]
+            t = getattr(fs, key)
             designs = []
             for i, (b, fl) in enumerate(zip(t.bases_mm, t.flexion)):
                 if len(b) != 2:
-                    raise ConfigError(f"fingers.tendon.bases_mm[{i}]", f"must be [x, y], got {len(b)} items")
+                    raise ConfigError(f"fingers.{key}.bases_mm[{i}]", f"must be [x, y], got {len(b)} items")
                 if fl not in ("ccw", "cw"):
-                    raise ConfigError(f"fingers.tendon.flexion[{i}]", "must be one of ('ccw', 'cw')")
-                designs.append(_finger_design(t.finger, "fingers.tendon.finger", base=b, flexion=fl))
-            if t.brakes and designs[0].brake_limit is None:
-                raise ConfigError("fingers.tendon.finger.brake_limit_Nm",
-                                  "required key is missing (brakes: true needs the brakes' limits)")
-            hand = TendonFocusHand(tuple(designs), np.array(t.object_center_mm) * MM, t.pad_position,
-                                   t.tendon_max_N, t.brakes)
+                    raise ConfigError(f"fingers.{key}.flexion[{i}]", "must be one of ('ccw', 'cw')")
+                designs.append(_finger_design(t.finger, f"fingers.{key}.finger", base=b, flexion=fl))
+            if designs[0].n != 3:
+                raise ConfigError(f"fingers.{key}.finger.links_mm", "planar focus fingers need 3 phalanges")
+            frames = tuple(np.radians(t.base_angles_deg))
+            centre = np.array(t.object_center_mm) * MM
+            if key == "planar":
+                lim = t.torque_limits_Nm
+                if len(lim) not in (1, 3) or min(lim) <= 0:
+                    raise ConfigError("fingers.planar.torque_limits_Nm", "must be one or three values > 0")
+                lim = np.broadcast_to(np.array(lim, float), (3,))
+                hand = PlanarFocusHand(tuple(designs), centre, t.pad_position, frames,
+                                       torque_limits=np.tile(lim, (3, 1)))
+            else:
+                if t.brakes and designs[0].brake_limit is None:
+                    raise ConfigError("fingers.tendon.finger.brake_limit_Nm",
+                                      "required key is missing (brakes: true needs the brakes' limits)")
+                hand = TendonFocusHand(tuple(designs), centre, t.pad_position, frames,
+                                       tendon_max=t.tendon_max_N, brakes=t.brakes)
     err = None if f.error_radius_mm is None else f.error_radius_mm * MM
     return FocusProblem(spec.name or (Path(source).stem if source else ""), grasp, xs, rot, hand, err,
                         np.array(f.focus_mm) * MM, spec, source)

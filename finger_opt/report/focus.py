@@ -30,9 +30,10 @@ def focus_summary(fm, robust=None, best_focus=None) -> dict:
         net = fm.net_sas()
         out["net_sas_area_mm2"] = float(net.sum() * fm.cell_area * 1e6)
         out["limiting_joints"] = fm.limiting_joints()
-        if best_focus is not None:
-            out["robust_focus_mm"] = [float(v * MM) for v in best_focus[0]]
-            out["clearance_mm"] = float(best_focus[1] * MM)
+        if best_focus is not None:   # None where the net region is empty
+            finite = bool(np.all(np.isfinite(best_focus[0])))
+            out["robust_focus_mm"] = [float(v * MM) for v in best_focus[0]] if finite else None
+            out["clearance_mm"] = float(best_focus[1] * MM) if finite else None
     if robust is not None:
         out.update({"error_radius_mm": robust.error_radius * MM, "focus_mm": [float(v * MM) for v in robust.centre],
                     "max_moment_Nm": robust.moment, "max_moment_grasp_force_N": robust.grasp_force,
@@ -52,6 +53,15 @@ def focus_frame(fm) -> pd.DataFrame:
             df[f"sas_{phi:g}deg"] = s.ravel()
         df["net_sas"] = fm.net_sas().ravel()
     return df
+
+
+def _short(fm, f: int, j: int) -> str:
+    """Line label: J{joint}{finger} (thesis) for torque limits; B{joint}{finger} for a tendon finger's
+    brake (or unbraked joint balance), T{finger} for its tendon (1-based)."""
+    if not fm.names:
+        return f"J{j}{f}"
+    name = fm.names[f][j]
+    return f"T{f + 1}" if name.startswith("tendon") else f"B{j + 1}{f + 1}"
 
 
 def plot_focus(fm, path, sample: int | None = None, title: str = "") -> None:
@@ -84,9 +94,10 @@ def plot_focus(fm, path, sample: int | None = None, title: str = "") -> None:
                     if not np.isfinite(inside).any() or np.nanmax(inside) <= 1 or np.nanmin(inside) > 1:
                         continue
                     cs = ax.contour(xs, xs, inside, levels=[1.0], colors="tab:red", linewidths=0.8)
-                    if f"J{j}{f}" not in labelled:   # one label per joint line
-                        labelled.add(f"J{j}{f}")
-                        ax.clabel(cs, fmt={1.0: f"J{j}{f}"}, fontsize=7)
+                    label = _short(fm, f, j)
+                    if label not in labelled:   # one label per limit line
+                        labelled.add(label)
+                        ax.clabel(cs, fmt={1.0: label}, fontsize=7)
     circ = Circle((0, 0), g.radius * MM, fill=False, color="0.2", lw=1.2)
     ax.add_patch(circ)
     h = 0.08 * min(abs(xs[0]), g.radius * MM)   # the centre cross-hair
