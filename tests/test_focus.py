@@ -325,3 +325,33 @@ def test_planar_fully_actuated_hand(tmp_path):
     g2 = dataclasses.replace(fp.grasp, grasp_force=2 * fp.grasp.grasp_force, moment=2 * fp.grasp.moment)
     fm2 = focus_map(g2, fp.xs[::2], fp.hand, fp.rotations)
     np.testing.assert_allclose(fm2.torque_ratio, 2 * fm.torque_ratio, rtol=1e-9)
+
+
+def test_serial_fingers_from_the_file_equal_the_preset():
+    """The thesis's hand written out as DH chains in the problem file gives the preset's maps."""
+    import yaml
+    fs = U.fingers()
+    c, xb, yb = U.cylinder_frame(38.96e-3, 76.6996e-3)   # the pose of zayas1992_robust_50deg.yaml
+    fingers = []
+    for f in fs:
+        base = [[*f.base[r, :3], f.base[r, 3] * 1e3] for r in range(3)]
+        dh = [[row[0] * 1e3, row[1] * 1e3, np.degrees(row[2])] for row in f.dh]
+        fingers.append({"name": f.name, "base": [[float(v) for v in r] for r in base],
+                        "dh": [[float(v) for v in r] for r in dh], "coupling": f.coupling.tolist(),
+                        "joint_limits_deg": np.degrees(f.limits).tolist(),
+                        "torque_limits_Nm": f.torque_limits.tolist()})
+    data = yaml.safe_load(TEXT)
+    data["fingers"] = {"serial": {"fingers": fingers, "object": {
+        "center_mm": (c * 1e3).tolist(), "x_axis": xb.tolist(), "y_axis": yb.tolist()}}}
+    data["focus"]["map"]["points"] = 41
+    from finger_opt.config.focus import parse_focus_problem
+    fp = parse_focus_problem(data)
+    ref = focus_problem_from_text(TEXT.replace("points: 201", "points: 41"))
+    a = focus_map(fp.grasp, fp.xs, fp.hand, fp.rotations)
+    b = focus_map(ref.grasp, ref.xs, ref.hand, ref.rotations)
+    np.testing.assert_allclose(a.torque_ratio, b.torque_ratio, rtol=1e-9, atol=1e-12)
+    bad = dict(data)
+    bad["fingers"] = {"serial": {"fingers": [dict(fingers[0], dh=fingers[0]["dh"][:3])] + fingers[1:],
+                                 "object": data["fingers"]["serial"]["object"]}}
+    with pytest.raises(ConfigError, match=r"fingers.serial.fingers\[0\].coupling"):
+        parse_focus_problem(bad)

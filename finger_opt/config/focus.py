@@ -68,6 +68,33 @@ class UtahMITSpec(BaseModel):
     d4_mm: float = Field(gt=0)
 
 
+class SerialFingerSpec(BaseModel):
+    """``fingers.serial.fingers[i]`` — a spatial serial finger from DH parameters."""
+
+    model_config = _STRICT
+    name: str = ""
+    base: list[list[float]] = Field(min_length=3, max_length=3)   # 3 × 4 [R | t], t in mm
+    dh: list[list[float]] = Field(min_length=1)                    # [d_mm, a_mm, alpha_deg] per joint
+    coupling: Optional[list[list[float]]] = None                   # θ = C θ_independent
+    joint_limits_deg: list[list[float]]
+    torque_limits_Nm: list[float]
+
+
+class SerialObjectSpec(BaseModel):
+    model_config = _STRICT
+    center_mm: list[float] = Field(min_length=3, max_length=3)
+    x_axis: list[float] = Field(min_length=3, max_length=3)
+    y_axis: list[float] = Field(min_length=3, max_length=3)
+
+
+class SerialHandSpec(BaseModel):
+    """``fingers.serial`` — fully actuated spatial fingers and the object section's pose (palm frame)."""
+
+    model_config = _STRICT
+    fingers: list[SerialFingerSpec] = Field(min_length=3, max_length=3)
+    object: SerialObjectSpec
+
+
 class PlanarHandSpec(BaseModel):
     """``fingers.planar`` — fully actuated planar fingers (one per contact) in the object's plane."""
 
@@ -98,6 +125,7 @@ class TendonHandSpec(BaseModel):
 class FingersSpec(BaseModel):
     model_config = _STRICT
     utah_mit: Optional[UtahMITSpec] = None
+    serial: Optional[SerialHandSpec] = None
     planar: Optional[PlanarHandSpec] = None
     tendon: Optional[TendonHandSpec] = None
 
@@ -125,6 +153,43 @@ class FocusProblem:
     source: str = ""
 
 
+def _serial_hand(sp: "SerialHandSpec"):
+    from ..analyses.focus import FocusHand
+    from ..model.serial_chain import SerialFinger
+
+    fingers = []
+    for i, f in enumerate(sp.fingers):
+        path = f"fingers.serial.fingers[{i}]"
+        for r, row in enumerate(f.base):
+            if len(row) != 4:
+                raise ConfigError(f"{path}.base[{r}]", f"must have 4 items [r1, r2, r3, t_mm], got {len(row)}")
+        base = np.eye(4)
+        base[:3, :3] = np.array([row[:3] for row in f.base])
+        base[:3, 3] = np.array([row[3] for row in f.base]) * MM
+        if not np.allclose(base[:3, :3] @ base[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(base[:3, :3]) < 0:
+            raise ConfigError(f"{path}.base", "the 3 × 3 part must be a rotation")
+        m = len(f.dh)
+        for r, row in enumerate(f.dh):
+            if len(row) != 3:
+                raise ConfigError(f"{path}.dh[{r}]", f"must be [d_mm, a_mm, alpha_deg], got {len(row)} items")
+        dh = np.array([[row[0] * MM, row[1] * MM, row[2] * DEG] for row in f.dh])
+        C = np.eye(m) if f.coupling is None else np.array(f.coupling, float)
+        if C.ndim != 2 or C.shape[0] != m:
+            raise ConfigError(f"{path}.coupling", f"must have {m} rows (one per joint)")
+        if len(f.joint_limits_deg) != m:
+            raise ConfigError(f"{path}.joint_limits_deg", f"must have {m} items (one per joint)")
+        for r, pair in enumerate(f.joint_limits_deg):
+            if len(pair) != 2 or pair[0] > pair[1]:
+                raise ConfigError(f"{path}.joint_limits_deg[{r}]", "must be [lower, upper] with lower <= upper")
+        if len(f.torque_limits_Nm) != m or min(f.torque_limits_Nm) <= 0:
+            raise ConfigError(f"{path}.torque_limits_Nm", f"must have {m} values > 0")
+        fingers.append(SerialFinger(f.name or f"finger{i}", base, dh, C,
+                                    np.array(f.joint_limits_deg) * DEG, np.array(f.torque_limits_Nm, float)))
+    o = sp.object
+    return FocusHand(tuple(fingers), np.array(o.center_mm) * MM, np.array(o.x_axis, float),
+                     np.array(o.y_axis, float))
+
+
 def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     """Validate a parsed focus problem and convert it to SI (one-line key-path errors)."""
     from ..analyses.focus import FocusHand, Grasp, PlanarFocusHand, TendonFocusHand, focus_grid
@@ -147,10 +212,12 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     hand = None
     if spec.fingers is not None:
         fs = spec.fingers
-        given = [k for k in ("utah_mit", "planar", "tendon") if getattr(fs, k) is not None]
+        given = [k for k in ("utah_mit", "serial", "planar", "tendon") if getattr(fs, k) is not None]
         if len(given) != 1:
-            raise ConfigError("fingers", "give exactly one of utah_mit, planar, tendon")
-        if fs.utah_mit is not None:
+            raise ConfigError("fingers", "give exactly one of utah_mit, serial, planar, tendon")
+        if fs.serial is not None:
+            hand = _serial_hand(fs.serial)
+        elif fs.utah_mit is not None:
             c, xb, yb = utah_mit.cylinder_frame(fs.utah_mit.d3_mm * MM, fs.utah_mit.d4_mm * MM)
             hand = FocusHand(utah_mit.fingers(), c, xb, yb)
         else:
