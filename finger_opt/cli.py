@@ -144,10 +144,14 @@ def _cmd_brakes(args) -> int:
     try:
         res = brakes_for_problem(prob, gamma=gamma, mu=mu, safety=safety, locked=locked)
     except LockPostureError as exc:
+        if "overlaps" in str(exc):   # the object cannot be where the file puts it: a user mistake
+            raise ConfigError("object.center_mm", str(exc).split(": ", 1)[-1]) from None
         print(f"finger-opt: brakes: {exc}", file=sys.stderr)
         return 1
     except BrakeAnalysisError as exc:
-        raise ConfigError("--lock-deg" if args.lock_deg else "brakes", str(exc)) from None
+        where = ("--lock-deg" if args.lock_deg else
+                 "locked_deg" if "locked" in str(exc) else "brakes.load_cases")
+        raise ConfigError(where, str(exc)) from None
     written = write_brake_outputs(res, args.out, prob.name or "problem") if args.out else []
     if args.json:
         print(json.dumps(brakes_to_dict(res)))
@@ -205,6 +209,8 @@ def _cmd_field(args) -> int:
     from .report.field import field_summary, write_field_outputs
 
     out = _out_dir(args.out)
+    if args.refine is not None and not 0 <= args.refine <= 4:
+        raise ConfigError("--refine", f"must be a whole number from 0 to 4, got {args.refine}")
     hp = load_hand_problem(args.problem)
     ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon)
     acq = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force,
@@ -217,11 +223,12 @@ def _cmd_field(args) -> int:
     print(f"{hp.name}: {summ['n_points']} points ({summ['n_valid']} valid, {summ['n_failed']} failed) "
           f"x {len(hp.hand)} fingers in {summ['solve_seconds']:.2f} s "
           f"({summ['us_per_point_per_finger']:.0f} µs per point per finger)")
-    pi = summ["pull_in_N"]
+    pi, mx = summ["pull_in_N"], summ["max_pull_in_N"]
     print(f"pull-in at ({summ['pull_in_position_mm'][0]:.1f}, {summ['pull_in_position_mm'][1]:.1f}) mm: "
           f"{'n/a' if pi is None else f'{pi:.3f} N'}; maximum over the field "
-          f"{summ['max_pull_in_N'] if summ['max_pull_in_N'] is None else round(summ['max_pull_in_N'], 3)} N "
-          f"at ({summ['max_pull_in_position_mm'][0]:.1f}, {summ['max_pull_in_position_mm'][1]:.1f}) mm")
+          + ("n/a (no valid point)" if mx is None else
+             f"{mx:.3f} N at ({summ['max_pull_in_position_mm'][0]:.1f}, "
+             f"{summ['max_pull_in_position_mm'][1]:.1f}) mm"))
     over = summ["hull_overestimate"]
     print(f"acquisition ({acq.goal_kind} goal): {summ['acquisition_area_mm2']:.0f} mm² "
           f"(convex hull {summ['convex_hull_area_mm2']:.0f} mm²"
@@ -241,12 +248,12 @@ def _cmd_pullout(args) -> int:
     out = _out_dir(args.out) if args.out else None
     hp = load_hand_problem(args.problem)
     angles = np.radians(_float_list(args.angles_deg, "--angles-deg")) if args.angles_deg else hp.angles
-    lock = ([int(v) for v in _float_list(args.lock_joints, "--lock-joints")] if args.lock_joints
-            else hp.lock_joints)
-    nmax = max(f.n for f in hp.hand.fingers)
+    lock = _float_list(args.lock_joints, "--lock-joints") if args.lock_joints else hp.lock_joints
+    nmin = min(f.n for f in hp.hand.fingers)
     for i, j in enumerate(lock):
-        if not 1 <= j <= nmax:
-            raise ConfigError(f"--lock-joints[{i}]", f"must be a joint number 1..{nmax}")
+        if j != int(j) or not 1 <= j <= nmin:
+            raise ConfigError(f"--lock-joints[{i}]", f"must be a whole joint number 1..{nmin}, got {j:g}")
+    lock = [int(j) for j in lock]
     results = [pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, angles,
                        max_force=hp.max_force, tolerance=hp.force_tol)]
     if lock:
@@ -266,6 +273,8 @@ def _cmd_pullout(args) -> int:
         print(f"{hp.name}: frictionless pullout, object settled at "
               f"({results[0].start[0] * 1e3:.1f}, {results[0].start[1] * 1e3:.1f}) mm")
         head = f"{'angle [deg]':>11} {'free [N]':>10}" + (f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}" if lock else "")
+        if lock and any("wedged" in r for r in results[1].reason):
+            print("(locked: the wedged grasp's holding capacity before the object moves, a lower bound)")
         print(head)
         for a in range(len(angles)):
             row = f"{np.degrees(angles[a]):>11.1f} {results[0].force[a]:>10.3f}"
@@ -308,8 +317,8 @@ def _cmd_focus(args) -> int:
                 mom, mg = robust_maximum_moment_search(fp.grasp, fp.xs, fp.hand, fp.rotations,
                                                        fp.error_radius, fp.focus)
                 robust = SimpleNamespace(moment=mom, grasp_force=mg, error_radius=fp.error_radius,
-                                         centre=fp.focus, limiting="(search)", best_point=fp.focus,
-                                         best_point_moment=mom)
+                                         centre=fp.focus, limiting="bisection on m_g at fixed c_map",
+                                         best_point=None, best_point_moment=None)
     written = write_focus_outputs(fm, out, fp.name, robust, best, plots=not args.no_plots)
     summ = focus_summary(fm, robust, best)
     if args.json:
@@ -329,8 +338,9 @@ def _cmd_focus(args) -> int:
                   f"{summ['max_moment_Nm']:.4f} N·m at m_g = {summ['max_moment_grasp_force_N']:.2f} N, "
                   f"limited by {summ['max_moment_limited_by']}")
             bf = summ["best_single_focus_mm"]
-            print(f"best single-point focus ({bf[0]:.2f}, {bf[1]:.2f}) mm: "
-                  f"{summ['best_single_focus_moment_Nm']:.4f} N·m")
+            if bf is not None:
+                print(f"best single-point focus ({bf[0]:.2f}, {bf[1]:.2f}) mm: "
+                      f"{summ['best_single_focus_moment_Nm']:.4f} N·m")
         for w in written:
             print(f"written {w}")
     return 0

@@ -13,8 +13,9 @@ The acquisition area is the union of the acquired grid cells (each grid point
 the centre of one dx × dy cell), exact to the grid; ``refine`` levels split the
 cells along the region's boundary into 2 × 2 and integrate from their centres,
 halving the boundary error each level.  Beside it the paper's measure, the
-convex hull of the acquired start points, which includes every concavity and
-hole of the region and so overestimates it.
+convex hull of the acquired start points: it fills every concavity and hole of
+the region (where it overestimates), but leaves out the half-cell border the
+cell union counts, so on a nearly convex region it can come out smaller.
 
 Speed: trajectories use the field interpolated bilinearly on the
 grid plus one extra row of exact solves on the palm line ``y = R``, which the

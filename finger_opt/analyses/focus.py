@@ -44,6 +44,7 @@ the torques at m_g = 1, and ``M_max = c_map r_c m_g,max``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -179,7 +180,9 @@ class FocusMap:
 
     def feasible(self) -> np.ndarray:
         """(R, P, P): every joint of every finger within its limit (and every finger reaching)."""
-        ok = np.all(self.torque_ratio <= 1.0, axis=(1, 2))
+        # NaN marks padding (fingers with fewer joints) and unreachable postures; the
+        # latter are caught by ``reachable``, so only a ratio above 1 fails here.
+        ok = ~np.any(self.torque_ratio > 1.0, axis=(1, 2))
         return ok & np.all(self.reachable, axis=1)[:, None, None]
 
     def sas(self) -> np.ndarray:
@@ -284,6 +287,8 @@ class FocusHand:
         maps, ok, th = self.torque_maps(grasp, phi)
         out = np.full((len(self.fingers), self.constraints_per_finger, X.shape[0]), np.nan)
         for f, A in enumerate(maps):
+            if not ok[f]:   # no posture: its torques mean nothing (reachable says why)
+                continue
             tau = A[:, 0, None] * X[:, f][None] + A[:, 1, None] * Z[:, f][None]
             out[f, :A.shape[0]] = np.abs(tau) / self.fingers[f].torque_limits[:, None]
         return out, ok, th
@@ -488,9 +493,10 @@ class TendonFocusHand(_PlanarPadHand):
         return out, np.array(oks), qs
 
     def constraint_names(self, f: int) -> list[str]:
+        """Thesis-style labels, 0-based like its J{joint}{finger}: B{joint}{finger} for a joint's
+        brake (without brakes: the joint's balance), T{finger} for the tendon."""
         n = self.fingers[f].n
-        what = "brake" if self.brakes else "balance of joint"   # without brakes: torque left over
-        return [f"{what} {j + 1} of finger {f + 1}" for j in range(n)] + [f"tendon of finger {f + 1}"]
+        return [f"B{j}{f}" for j in range(n)] + [f"T{f}"]
 
 
 @dataclass
@@ -509,8 +515,11 @@ class RobustMoment:
         The desired focus [m].
     limiting : str
         The joint (J{joint}{finger}) and rotation sample that bind.
-    best_point : ndarray, shape (2,)
-        The single focus with the largest admissible moment [m], and ``best_point_moment`` there.
+    best_point : ndarray, shape (2,) or None
+        The single focus with the largest admissible moment [m] (None when no focus is both
+        stable and reachable), and ``best_point_moment`` there.  Moments carry the sign of the
+        problem's M_Bz: the analysis scales the given moment, so a negative (clockwise) moment
+        gives a negative maximum of the same direction.
     best_point_moment : float
     """
 
@@ -543,11 +552,18 @@ def robust_maximum_moment(fm: FocusMap, error_radius: float, centre=(0.0, 0.0)) 
         disk = np.zeros_like(disk)
         disk[np.argmin(np.abs(xs - cy)), np.argmin(np.abs(xs - cx))] = True
     # per point, the largest m_g: τ_max/|τ̂| = m_g / ratio
-    worst = np.nanmax(fm.torque_ratio, axis=(0, 1, 2))            # (P, P) at the map's m_g
+    with warnings.catch_warnings():   # all-NaN where no finger reaches: handled below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        worst = np.nanmax(fm.torque_ratio, axis=(0, 1, 2))        # (P, P) at the map's m_g
     reach = np.all(fm.reachable)
     with np.errstate(divide="ignore"):
         mg_point = np.where(fm.stable & reach, g.grasp_force / worst, 0.0)
-    if not np.all(fm.stable[disk]):
+    if not reach:
+        bad = [f"{fm.finger_names[f]} at phi_b = {np.degrees(fm.rotations[r]):g} deg"
+               for r, f in zip(*np.nonzero(~fm.reachable))]
+        mg = 0.0
+        limiting = "fingers cannot reach their contacts: " + ", ".join(bad[:4])
+    elif not np.all(fm.stable[disk]):
         mg = 0.0
         limiting = "error disk leaves the stable region"
     else:
@@ -558,13 +574,15 @@ def robust_maximum_moment(fm: FocusMap, error_radius: float, centre=(0.0, 0.0)) 
         r_i, f, j = np.unravel_index(np.nanargmax(fm.torque_ratio[:, :, :, iy, ix]),
                                      fm.torque_ratio.shape[:3])
         limiting = f"J{j}{f} at phi_b = {np.degrees(fm.rotations[r_i]):g} deg"
-    kb = int(np.argmax(mg_point))
-    by, bx = np.unravel_index(kb, mg_point.shape)
     scale = g.c_map * g.radius
+    if mg_point.max() > 0:
+        by, bx = np.unravel_index(int(np.argmax(mg_point)), mg_point.shape)
+        best, best_m = np.array([xs[bx], xs[by]]), float(scale * mg_point[by, bx])
+    else:   # nothing stable and reachable: there is no best focus
+        best, best_m = None, 0.0
     return RobustMoment(moment=scale * mg, grasp_force=mg, error_radius=error_radius,
                         centre=np.asarray(centre, float), limiting=limiting,
-                        best_point=np.array([xs[bx], xs[by]]),
-                        best_point_moment=float(scale * mg_point[by, bx]))
+                        best_point=best, best_point_moment=best_m)
 
 
 def most_robust_focus(region: np.ndarray, xs) -> tuple[np.ndarray, float]:
@@ -583,7 +601,10 @@ def most_robust_focus(region: np.ndarray, xs) -> tuple[np.ndarray, float]:
 def robust_maximum_moment_search(grasp: Grasp, xs, hand, rotations, error_radius: float,
                                  centre=(0.0, 0.0), tol: float = 1e-3, max_grasp_force: float = 1e4):
     """The same for hands whose limits are not linear in m_g (tendon fingers): bisection on m_g at
-    fixed c_map, recomputing the maps.  Returns ``(moment, grasp_force)`` [N·m, N]."""
+    fixed c_map, recomputing the maps.  Returns ``(moment, grasp_force)`` [N·m, N].
+
+    Assumes that the disk stays safe and stable for every m_g below the answer (checked on the
+    bundled examples for several brake settings, not proved: the springs' torques do not scale)."""
     from dataclasses import replace
 
     Xg, Yg = np.meshgrid(xs, xs)

@@ -178,7 +178,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
     anything up to their ``brake_limit``), the object in equilibrium under the
     contacts, the palm (pushing only, where touched) and the load ``s u``.
     Maximise s.  This is how a wedged grasp — a finger with locked joints and
-    more contacts than free joints, whose contact forces eq. 25 does not
+    at least as many contacts as free joints, whose contact forces eq. 25 does not
     determine — resists a pull before the object moves.
 
     Returns
@@ -319,12 +319,13 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
         for b, lk in zip(hfl.batches, h.locked):
             free = int(np.sum(~np.isfinite(lk) & (b.bound[0] == 0)))
             wedged |= bool(b.converged[0]) and int(b.active[0].sum()) >= free and free < b.q.shape[1]
-        # contacts over-determine a locked finger: its contact forces are not
-        # unique and the hand's force jumps at the settled position, so the
-        # equilibrium branch is not a curve to follow; what the grasp resists is
-        # the holding capacity of the rigid model at the settled posture.
-        cap = holding_capacity(h, radius, tendon, x0, angles, max_force)
+        # contacts fix a locked finger's posture (and over-determine its forces):
+        # the hand's force jumps at the settled position, so the equilibrium branch
+        # is not a curve to follow; what the grasp resists before the object moves
+        # is the holding capacity of the rigid model at the settled posture.
         if wedged:
+            cap = holding_capacity(h, radius, tendon, x0, angles, max_force)
+            forces.count += len(h)
             why = ["wedged grasp: holding capacity of the rigid model at the settled posture (LP)"] * A
             return PulloutResult(angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why,
                                  forces.count, h)

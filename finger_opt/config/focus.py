@@ -169,6 +169,10 @@ def _serial_hand(sp: "SerialHandSpec"):
         if not np.allclose(base[:3, :3] @ base[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(base[:3, :3]) < 0:
             raise ConfigError(f"{path}.base", "the 3 × 3 part must be a rotation")
         m = len(f.dh)
+        if f.coupling is not None:
+            for r, row in enumerate(f.coupling):
+                if len(row) != len(f.coupling[0]):
+                    raise ConfigError(f"{path}.coupling[{r}]", f"must have {len(f.coupling[0])} items like row 0")
         for r, row in enumerate(f.dh):
             if len(row) != 3:
                 raise ConfigError(f"{path}.dh[{r}]", f"must be [d_mm, a_mm, alpha_deg], got {len(row)} items")
@@ -176,6 +180,8 @@ def _serial_hand(sp: "SerialHandSpec"):
         C = np.eye(m) if f.coupling is None else np.array(f.coupling, float)
         if C.ndim != 2 or C.shape[0] != m:
             raise ConfigError(f"{path}.coupling", f"must have {m} rows (one per joint)")
+        if not 1 <= C.shape[1] <= m or np.linalg.matrix_rank(C) < C.shape[1]:
+            raise ConfigError(f"{path}.coupling", f"must have 1 to {m} independent columns (full column rank)")
         if len(f.joint_limits_deg) != m:
             raise ConfigError(f"{path}.joint_limits_deg", f"must have {m} items (one per joint)")
         for r, pair in enumerate(f.joint_limits_deg):
@@ -186,6 +192,12 @@ def _serial_hand(sp: "SerialHandSpec"):
         fingers.append(SerialFinger(f.name or f"finger{i}", base, dh, C,
                                     np.array(f.joint_limits_deg) * DEG, np.array(f.torque_limits_Nm, float)))
     o = sp.object
+    xa, ya = np.array(o.x_axis, float), np.array(o.y_axis, float)
+    for key, v in (("x_axis", xa), ("y_axis", ya)):
+        if abs(np.linalg.norm(v) - 1.0) > 1e-6:
+            raise ConfigError(f"fingers.serial.object.{key}", f"must be a unit vector, |v| = {np.linalg.norm(v):g}")
+    if abs(xa @ ya) > 1e-6:
+        raise ConfigError("fingers.serial.object.y_axis", "must be perpendicular to x_axis")
     return FocusHand(tuple(fingers), np.array(o.center_mm) * MM, np.array(o.x_axis, float),
                      np.array(o.y_axis, float))
 
@@ -248,8 +260,19 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
                 hand = TendonFocusHand(tuple(designs), centre, t.pad_position, frames,
                                        tendon_max=t.tendon_max_N, brakes=t.brakes)
     err = None if f.error_radius_mm is None else f.error_radius_mm * MM
+    w = xs[-1]
+    focus = np.array(f.focus_mm) * MM
+    if np.any(np.abs(focus) > w + 1e-12):
+        raise ConfigError("focus.focus_mm", f"must lie inside the map (half-width {w * 1e3:g} mm)")
+    if err is not None:
+        if np.any(np.abs(focus) + err > w + 1e-12):
+            raise ConfigError("focus.error_radius_mm",
+                              f"the error disk must lie inside the map (half-width {w * 1e3:g} mm)")
+        if f.moment_Nm == 0:
+            raise ConfigError("focus.moment_Nm", "must be non-zero with error_radius_mm: the maximum "
+                                                 "moment scales the given moment at fixed c_map")
     return FocusProblem(spec.name or (Path(source).stem if source else ""), grasp, xs, rot, hand, err,
-                        np.array(f.focus_mm) * MM, spec, source)
+                        focus, spec, source)
 
 
 def load_focus_problem(path: str | Path) -> FocusProblem:

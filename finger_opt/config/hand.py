@@ -193,8 +193,8 @@ def _locked(values, design, path: str) -> np.ndarray:
 
 def _grid(values, path: str) -> np.ndarray:
     start, stop, count = values
-    if count != int(count) or count < 2:
-        raise ConfigError(f"{path}[2]", f"must be a whole number of points >= 2, got {count:g}")
+    if count != int(count) or not 2 <= count <= 2001:
+        raise ConfigError(f"{path}[2]", f"must be a whole number of points from 2 to 2001, got {count:g}")
     if not stop > start:
         raise ConfigError(f"{path}[1]", f"must be > start ({start:g}), got {stop:g}")
     return np.linspace(start, stop, int(count)) * MM
@@ -245,10 +245,10 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
                                                  "the object would overlap the palm")
     xs = _grid(spec.field.x_mm, "field.x_mm")
     ys = _grid(spec.field.y_mm, "field.y_mm")
-    nmax = max(f.n for f in fingers)
+    nmin = min(f.n for f in fingers)   # a locked joint must exist on every finger
     for j, jt in enumerate(spec.pullout.lock_joints):
-        if not 1 <= jt <= nmax:
-            raise ConfigError(f"pullout.lock_joints[{j}]", f"must be a joint number 1..{nmax}")
+        if not 1 <= jt <= nmin:
+            raise ConfigError(f"pullout.lock_joints[{j}]", f"must be a joint number 1..{nmin}")
     acq = spec.acquisition
     return HandProblem(
         name=spec.name or (Path(source).stem if source else ""),

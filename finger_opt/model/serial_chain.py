@@ -12,6 +12,7 @@ torque each joint must produce, τ = Jᵀ f, is what its limit bounds).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -63,12 +64,14 @@ class SerialFinger:
     def functions(self) -> dict[str, ca.Function]:
         """``fk(theta) -> p (3,)`` and ``jacobian(theta) -> J (3, m)``, palm frame."""
         th = ca.SX.sym("theta", self.m)
+        # CasADi names must be identifiers; the display name stays as given
+        ident = "finger_" + re.sub(r"\W", "_", self.name)
         T = ca.DM(self.base)
         for i in range(self.m):
             T = T @ _dh(th[i], *self.dh[i])
         p = T[0:3, 3]
-        return {"fk": ca.Function(f"{self.name}_fk", [th], [p], ["theta"], ["p"]),
-                "jacobian": ca.Function(f"{self.name}_jacobian", [th], [ca.jacobian(p, th)],
+        return {"fk": ca.Function(f"{ident}_fk", [th], [p], ["theta"], ["p"]),
+                "jacobian": ca.Function(f"{ident}_jacobian", [th], [ca.jacobian(p, th)],
                                         ["theta"], ["J"])}
 
     def fk(self, theta) -> np.ndarray:

@@ -39,7 +39,8 @@ def field_summary(ff, acq, pin) -> dict:
         "pull_in_position_mm": [float(v * MM) for v in pin.position],
         "pull_in_resultant_N": [float(v) for v in pin.resultant],
         "max_pull_in_N": None if not math.isfinite(pin.max_force) else pin.max_force,
-        "max_pull_in_position_mm": [float(v * MM) for v in pin.max_position],
+        "max_pull_in_position_mm": (None if not math.isfinite(pin.max_force)
+                                    else [float(v * MM) for v in pin.max_position]),
         "solve_seconds": ff.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * 1e6,
     }

@@ -38,8 +38,10 @@ def focus_summary(fm, robust=None, best_focus=None) -> dict:
         out.update({"error_radius_mm": robust.error_radius * MM, "focus_mm": [float(v * MM) for v in robust.centre],
                     "max_moment_Nm": robust.moment, "max_moment_grasp_force_N": robust.grasp_force,
                     "max_moment_limited_by": robust.limiting,
-                    "best_single_focus_mm": [float(v * MM) for v in robust.best_point],
-                    "best_single_focus_moment_Nm": robust.best_point_moment})
+                    "best_single_focus_mm": (None if robust.best_point is None
+                                             else [float(v * MM) for v in robust.best_point]),
+                    "best_single_focus_moment_Nm": (None if robust.best_point is None
+                                                    else robust.best_point_moment)})
     return out
 
 
@@ -56,12 +58,9 @@ def focus_frame(fm) -> pd.DataFrame:
 
 
 def _short(fm, f: int, j: int) -> str:
-    """Line label: J{joint}{finger} (thesis) for torque limits; B{joint}{finger} for a tendon finger's
-    brake (or unbraked joint balance), T{finger} for its tendon (1-based)."""
-    if not fm.names:
-        return f"J{j}{f}"
-    name = fm.names[f][j]
-    return f"T{f + 1}" if name.startswith("tendon") else f"B{j + 1}{f + 1}"
+    """Line label, 0-based as the thesis's: J{joint}{finger} for torque limits, B{joint}{finger}
+    for a tendon finger's brake (or unbraked joint balance), T{finger} for its tendon."""
+    return fm.names[f][j] if fm.names else f"J{j}{f}"
 
 
 def plot_focus(fm, path, sample: int | None = None, title: str = "") -> None:

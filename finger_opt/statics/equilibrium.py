@@ -752,14 +752,14 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         bound_set = fixed | at_lo | at_hi
         bound_val = np.where(at_hi, hi, lo)
         q = np.clip(q, lo, hi)
-    # Over-determined contacts (more touching phalanges than free joints, e.g. a
+    # Over-determined contacts (as many touching phalanges as free joints or more, e.g. a
     # finger with locked joints wrapped round the object) make the KKT matrix
     # singular: the posture is fixed by the contacts but the forces are not
     # unique.  Solve those points as such: posture from the contact equations,
     # forces by non-negative least squares.
     for k in np.flatnonzero(valid & ~ok):
         sol = _overdetermined(ev, k, q_descent[k], lo[k], hi[k], fixed[k], active_init[k],
-                              at_lo_init[k], at_hi_init[k], opt)
+                              at_lo_init[k], at_hi_init[k], opt, radius[k])
         if sol is not None:
             q[k], lam[k], active[k], hold[k], at_lo[k], at_hi[k] = sol
             ok[k] = True
@@ -774,7 +774,7 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
 
 
 def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_hi,
-                    opt: SolverOptions):
+                    opt: SolverOptions, radius: float):
     """Exact equilibrium of point ``k`` when its contacts and stops over-determine the posture.
 
     Gauss–Newton puts the active contacts exactly on the object with the held
@@ -804,7 +804,7 @@ def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at
         dq[free] = -np.linalg.lstsq(Jf, g, rcond=None)[0]
         q = np.clip(q + dq, lo, hi)
     gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, n)), idx))
-    if np.max(np.abs(gap[A])) > opt.penetration_tol or np.max(np.abs(q - q0)) > opt.polish_radius:
+    if np.max(np.abs(gap[A])) > opt.penetration_tol or np.max(np.abs(q - q0)) > radius:
         return None
     lam_a, res = nnls(dgap[np.ix_(A, np.flatnonzero(free))].T, gV[free])
     lam = np.zeros(n)
@@ -817,8 +817,7 @@ def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at
         return None
     if (~active & (gap < -opt.penetration_tol)).any():
         return None
-    touching = active & (lam > 0)
-    return q, lam, touching | active, hold, at_lo, at_hi
+    return q, lam, active, hold, at_lo, at_hi
 
 
 def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) -> np.ndarray:
