@@ -355,3 +355,66 @@ def test_serial_fingers_from_the_file_equal_the_preset():
                                  "object": data["fingers"]["serial"]["object"]}}
     with pytest.raises(ConfigError, match=r"fingers.serial.fingers\[0\].coupling"):
         parse_focus_problem(bad)
+
+
+def test_fingers_with_different_joint_counts():
+    """A finger with fewer joints pads its torque rows; the padding must not fail every focus."""
+    from finger_opt.analyses.focus import FocusHand
+    from finger_opt.model.serial_chain import SerialFinger
+    fs = list(U.fingers())
+    t = fs[0]
+    # the thumb with its last two joints merged (3 joints, coupling identity)
+    three = SerialFinger("thumb3", t.base, np.r_[t.dh[:2], [[0, U.L2 + U.L3, 0]]], np.eye(3),
+                         np.r_[t.limits[:2], [[-np.pi / 2, 0]]], t.torque_limits[:3])
+    c, xb, yb = U.cylinder_frame(38.96e-3, 76.6996e-3)
+    hand = FocusHand((three, fs[1], fs[2]), c, xb, yb)
+    g = Grasp(R, PSI, 0.59, 0.9, 67.0)
+    fm = focus_map(g, focus_grid(R, 0.3, 41), hand, np.radians([10.0, 0.0]))
+    assert fm.reachable.all()
+    assert fm.net_sas().sum() == fm.stable.sum() > 0      # nothing near a limit at this load
+    assert robust_maximum_moment(fm, 0.0).moment > 0
+
+
+def test_unreachable_fingers_are_reported_not_crashed(tmp_path, capsys):
+    text = (ROOT / "problems" / "sri_focus_brakes.yaml").read_text()
+    text = text.replace("  tendon:", "  planar:").replace("    tendon_max_N: 40\n", "").replace(
+        "    brakes: true\n", "    torque_limits_Nm: [0.5, 0.3, 0.15]\n").replace(
+        "object_center_mm: [0, 0]", "object_center_mm: [500, 500]")
+    p = tmp_path / "far.yaml"
+    p.write_text(text)
+    assert main(["focus", str(p), "--out", str(tmp_path / "o"), "--json", "--no-plots"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["net_sas_area_mm2"] == 0 and s["max_moment_Nm"] == 0
+    assert "cannot reach" in s["max_moment_limited_by"] and s["best_single_focus_mm"] is None
+
+
+@pytest.mark.parametrize("edit, path", [
+    (lambda d: d["fingers"]["serial"]["object"].update(x_axis=[0, 0, 0]), "fingers.serial.object.x_axis"),
+    (lambda d: d["fingers"]["serial"]["fingers"][0].update(coupling=[[1, 0, 0], [0, 1], [0, 0, 1], [0, 0, 1]]),
+     "fingers.serial.fingers[0].coupling[1]"),
+    (lambda d: d["fingers"]["serial"]["fingers"][0].update(coupling=[[1, 0, 0, 0, 0]] * 4),
+     "fingers.serial.fingers[0].coupling"),
+    (lambda d: d["focus"].update(focus_mm=[50, 50]), "focus.focus_mm"),
+    (lambda d: d["focus"].update(moment_Nm=0), "focus.moment_Nm"),
+])
+def test_bad_serial_and_focus_values(edit, path):
+    import copy
+
+    import yaml
+
+    from finger_opt.config.focus import parse_focus_problem
+    fs = U.fingers()
+    fingers = [{"name": f"my {f.name}", "base": [[*f.base[r, :3], f.base[r, 3] * 1e3] for r in range(3)],
+                "dh": [[row[0] * 1e3, row[1] * 1e3, np.degrees(row[2])] for row in f.dh],
+                "coupling": f.coupling.tolist(), "joint_limits_deg": np.degrees(f.limits).tolist(),
+                "torque_limits_Nm": f.torque_limits.tolist()} for f in fs]
+    c, xb, yb = U.cylinder_frame(38.96e-3, 76.6996e-3)
+    data = yaml.safe_load(TEXT)
+    data["fingers"] = {"serial": {"fingers": fingers, "object": {
+        "center_mm": (c * 1e3).tolist(), "x_axis": xb.tolist(), "y_axis": yb.tolist()}}}
+    data = json.loads(json.dumps(data, default=float))
+    parse_focus_problem(copy.deepcopy(data))          # names with spaces are fine
+    edit(data)
+    with pytest.raises(ConfigError) as exc:
+        parse_focus_problem(data)
+    assert str(exc.value).startswith(path + ":"), str(exc.value)
