@@ -346,6 +346,51 @@ def _cmd_focus(args) -> int:
     return 0
 
 
+EPILOG_MJCF = """Writes a MuJoCo model of the finger (finger: problem files) or hand (hand:
+problem files) and the object: capsule phalanges, hinge joints with limits,
+springs (stiffness, springref = preload), a fixed tendon with the pulley radii
+as coefficients driven by a tendon-force actuator, locked joints as equality
+constraints.  A damped simulation settles at the quasi-static equilibrium.
+
+examples:
+  finger-opt export-mjcf problems/aukes2014_pinch.yaml -o pinch.xml
+  finger-opt export-mjcf problems/aukes2014_spacing_33.yaml -o hand.xml --free-object
+"""
+
+
+def _cmd_export_mjcf(args) -> int:
+    from pathlib import Path
+
+    from .config.yaml_io import load_yaml
+    from .export.mjcf import hand_mjcf
+    from .io import atomic_write_text
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".xml":
+        raise ConfigError("-o", f"must end in .xml, got {args.output!r}")
+    if out.parent.exists() and not out.parent.is_dir():
+        raise ConfigError("-o", f"{out.parent} is a file, not a folder")
+    if args.friction < 0 or args.friction != args.friction:
+        raise ConfigError("--friction", "must be a number >= 0")
+    data = load_yaml(args.problem)
+    if isinstance(data, dict) and "hand" in data:
+        from .config.hand import parse_hand_problem
+        hp = parse_hand_problem(data, args.problem)
+        fingers, locked, centre, radius, tendon, name = (hp.hand.fingers, hp.hand.locked, hp.object_center,
+                                                          hp.object_radius, hp.tendon, hp.name)
+    else:
+        from .config.problem import parse_problem
+        pb = parse_problem(data, args.problem)
+        fingers, locked, centre, radius, tendon, name = ([pb.design], [pb.locked], pb.object_center,
+                                                          pb.object_radius, pb.tendon, pb.name)
+    xml = hand_mjcf(fingers, centre, radius, tendon, locked=locked, friction=args.friction,
+                    free_object=args.free_object, brakes=args.brakes, name=name or "finger_opt")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, xml)
+    print(f"written {out}: {len(fingers)} finger(s), object radius {radius * 1e3:g} mm, tendon {tendon:g} N")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -408,6 +453,16 @@ def build_parser() -> argparse.ArgumentParser:
     fo.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     fo.add_argument("--no-plots", action="store_true", help="skip the plots")
     fo.set_defaults(func=_cmd_focus)
+    mj = sub.add_parser("export-mjcf", help="write a MuJoCo model of the finger or hand and the object",
+                        description="Export the design and the object to MuJoCo MJCF.",
+                        epilog=EPILOG_MJCF, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mj.add_argument("problem", help="finger or hand problem file (YAML)")
+    mj.add_argument("-o", "--output", required=True, metavar="FILE.xml")
+    mj.add_argument("--friction", type=float, default=0.0, help="contact friction coefficient (default 0)")
+    mj.add_argument("--free-object", action="store_true", help="let the object slide in x and y")
+    mj.add_argument("--brakes", choices=["locked", "frictionloss"], default="locked",
+                    help="locked joints as equality constraints (default) or as frictionloss = brake limit")
+    mj.set_defaults(func=_cmd_export_mjcf)
     return p
 
 
