@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -49,11 +50,7 @@ def test_cli_export(tmp_path, capsys):
     assert main(["export-mjcf", str(PINCH), "-o", str(tmp_path / "x.xml"), "--friction", "-1"]) == 2
 
 
-try:
-    import mujoco  # noqa: F401
-    HAVE_MUJOCO = True
-except ImportError:
-    HAVE_MUJOCO = False
+HAVE_MUJOCO = importlib.util.find_spec("mujoco") is not None
 needs_mujoco = pytest.mark.skipif(not HAVE_MUJOCO, reason="MuJoCo is optional: pip install '.[sim]'")
 
 
