@@ -22,6 +22,7 @@ EPILOG_MAIN = """examples:
   finger-opt field problems/aukes2014_spacing_33.yaml --out results/spacing33
   finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
   finger-opt focus problems/zayas1992_robust_50deg.yaml --out results/zayas50
+  finger-opt export-mjcf problems/aukes2014_pinch.yaml -o results/pinch.xml
 """
 
 EPILOG_EQ = """The problem file gives the finger (mm, deg, N·m), the tendon tension (N) and
