@@ -210,7 +210,8 @@ def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
     bar = None
     if progress or (progress is None and total > 2000):
         from tqdm import tqdm
-        bar = tqdm(total=total, unit="solve", desc="force field", leave=False)
+        # disable=None: no bar when stderr is not a terminal (logs, CI)
+        bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()
     try:
         hf = hand_forces(hand, pts, radius, tendon, options, progress=bar.update if bar else None)
