@@ -95,8 +95,8 @@ class SerialHandSpec(BaseModel):
     object: SerialObjectSpec
 
 
-class PlanarHandSpec(BaseModel):
-    """``fingers.planar`` — fully actuated planar fingers (one per contact) in the object's plane."""
+class _PlanarFingersSpec(BaseModel):
+    """What planar focus hands share: one finger design at three placements around the object."""
 
     model_config = _STRICT
     finger: FingerDesignSpec
@@ -105,19 +105,17 @@ class PlanarHandSpec(BaseModel):
     base_angles_deg: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
     object_center_mm: list[float] = Field(min_length=2, max_length=2)
     pad_position: float = Field(default=0.5, ge=0, le=1)
+
+
+class PlanarHandSpec(_PlanarFingersSpec):
+    """``fingers.planar`` — fully actuated planar fingers (one per contact) in the object's plane."""
+
     torque_limits_Nm: list[float] = Field(min_length=1)
 
 
-class TendonHandSpec(BaseModel):
+class TendonHandSpec(_PlanarFingersSpec):
     """``fingers.tendon`` — underactuated planar tendon fingers (one per contact), with brakes or not."""
 
-    model_config = _STRICT
-    finger: FingerDesignSpec
-    bases_mm: list[list[float]] = Field(min_length=3, max_length=3)
-    flexion: list[str] = Field(min_length=3, max_length=3)
-    base_angles_deg: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
-    object_center_mm: list[float] = Field(min_length=2, max_length=2)
-    pad_position: float = Field(default=0.5, ge=0, le=1)
     tendon_max_N: float = Field(gt=0)
     brakes: bool = True
 
