@@ -2,7 +2,7 @@
 
 The solver's kernels (:mod:`finger_opt.statics.kernels`) are SX Functions of a
 few thousand operations that are called many times on batches of points.
-CasADi's SX virtual machine evaluates them correctly but several times slower
+CasADi's SX virtual machine evaluates them correctly but about three times slower
 than compiled C, so :func:`compiled` generates C with CasADi's own code
 generator, compiles it once with the system C compiler and loads it back with
 :func:`casadi.external`.  The shared library is cached under
