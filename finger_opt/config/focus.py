@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
-from .problem import _STRICT, DEG, MM, FingerDesignSpec, _finger_design, _first_error
+from .problem import _STRICT, DEG, MM, FingerDesignSpec, _finger_design, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
@@ -205,12 +205,7 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     from ..analyses.focus import FocusHand, Grasp, PlanarFocusHand, TendonFocusHand, focus_grid
     from ..model import utah_mit
 
-    if not isinstance(data, dict):
-        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
-    try:
-        spec = FocusProblemSpec.model_validate(data)
-    except ValidationError as exc:
-        raise _first_error(exc, FocusProblemSpec) from None
+    spec = validate_spec(FocusProblemSpec, data, source)
     f = spec.focus
     psi = np.radians(f.contact_angles_deg)
     if len(set(np.round(np.mod(f.contact_angles_deg, 360), 9))) < 3:

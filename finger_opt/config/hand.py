@@ -24,12 +24,11 @@ from pathlib import Path
 from typing import Any, Literal, Optional
 
 import numpy as np
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
 from ..model.hand import Hand
-from .problem import (_STRICT, DEG, MM, FingerDesignSpec, _check_lengths, _finger_design,
-                      _first_error)
+from .problem import _STRICT, DEG, MM, FingerDesignSpec, _check_lengths, _finger_design, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
@@ -208,15 +207,10 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
     ConfigError
         With the key path of the first problem found.
     """
-    if not isinstance(data, dict):
-        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
-    if "finger" in data and "hand" not in data:
+    if isinstance(data, dict) and "finger" in data and "hand" not in data:
         raise ConfigError("hand", "required key is missing (this command takes a hand problem file; "
                                   "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)")
-    try:
-        spec = HandProblemSpec.model_validate(data)
-    except ValidationError as exc:
-        raise _first_error(exc, HandProblemSpec) from None
+    spec = validate_spec(HandProblemSpec, data, source)
     h = spec.hand
     if h.fingers is None and h.base_spacing_mm is None:
         raise ConfigError("hand", "give base_spacing_mm (an opposed pair) or fingers (a list of placements)")

@@ -397,6 +397,16 @@ def _brake_settings(b: BrakesSpec, n: int) -> BrakeSettings:
                          max_layers=np.array(layers, int))
 
 
+def validate_spec(model: type[BaseModel], data: Any, source: str = ""):
+    """``model`` validated from parsed YAML, or one :class:`ConfigError` naming the key path."""
+    if not isinstance(data, dict):
+        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise _first_error(exc, model) from None
+
+
 def parse_problem(data: Any, source: str = "") -> Problem:
     """Validate a parsed problem mapping and convert it to SI.
 
@@ -405,12 +415,7 @@ def parse_problem(data: Any, source: str = "") -> Problem:
     ConfigError
         With the key path of the first problem found.
     """
-    if not isinstance(data, dict):
-        raise ConfigError("", f"{source or 'problem'}: must be a mapping of keys at the top level")
-    try:
-        spec = ProblemSpec.model_validate(data)
-    except ValidationError as exc:
-        raise _first_error(exc, ProblemSpec) from None
+    spec = validate_spec(ProblemSpec, data, source)
     design = _finger_design(spec.finger)
     n = design.n
     locked = np.full(n, np.nan)
