@@ -23,6 +23,10 @@ EPILOG_MAIN = """examples:
   finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
   finger-opt focus problems/zayas1992_robust_50deg.yaml --out results/zayas50
   finger-opt export-mjcf problems/aukes2014_pinch.yaml -o results/pinch.xml
+  finger-opt sweep sweeps/pulley_ratio.yaml
+  finger-opt search sweeps/search_hand.yaml --workers 2
+  finger-opt report results/pulley_ratio
+  finger-opt metrics
 """
 
 EPILOG_EQ = """The problem file gives the finger (mm, deg, N·m), the tendon tension (N) and
@@ -392,6 +396,148 @@ def _cmd_export_mjcf(args) -> int:
     return 0
 
 
+EPILOG_SWEEP = """A study file names a base problem, parameter grids (any numeric field by its
+key path, e.g. hand.base_spacing_mm or hand.finger.links_mm[2], or the derived
+beta1, beta2, tendon_travel_mm, phalanx_ratio, finger_length_mm), the metrics
+(finger-opt metrics lists them) and the objectives.  Every grid point is
+evaluated once; results go to RESULTS/<name>/ (results.csv, results.parquet,
+plots, report.md, report.html).  Rerun the same command to continue an
+interrupted sweep; run it on several machines with the same --storage
+postgresql://... URL to share the work.
+
+examples:
+  finger-opt sweep sweeps/pulley_ratio.yaml
+  finger-opt sweep sweeps/base_spacing.yaml --workers 2
+  finger-opt sweep sweeps/base_spacing.yaml --storage postgresql://user:pw@db-host/finger
+"""
+
+EPILOG_SEARCH = """The study file's search: block gives the parameter ranges, the sampler
+(nsga2, tpe, random, qmc; auto = NSGA-II for several objectives, else TPE), the
+trial budget and the seed; objectives and constraints (g <= 0) are the file's.
+
+examples:
+  finger-opt search sweeps/search_hand.yaml --n-trials 40
+  finger-opt search sweeps/search_hand.yaml --workers 2 --storage postgresql://user:pw@db-host/finger
+"""
+
+
+def _study_args(args):
+    from .studies.spec import load_study
+
+    if args.workers < 1:
+        raise ConfigError("--workers", f"must be >= 1, got {args.workers}")
+    if not args.stale_after > 0:
+        raise ConfigError("--stale-after", f"must be > 0 seconds, got {args.stale_after:g}")
+    if args.storage is not None and not args.storage.startswith(("postgresql", "sqlite")):
+        raise ConfigError("--storage", f"must be a postgresql://... (or sqlite:///...) URL, got {args.storage!r}")
+    return load_study(args.problem)
+
+
+def _print_front(folder, study) -> None:
+    from .report.study import best_rows, classify
+    from .studies.results import read_table
+
+    df = read_table(folder)
+    cls = classify(df, study.objectives, study.constraints)
+    counts = cls.value_counts().to_dict()
+    print(f"{len(df)} designs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    best = best_rows(df, cls, study.objectives, 5)
+    if len(best):
+        print("non-dominated, best by " + study.objectives[0][0] + ":")
+        names = [c for c in best.columns if c not in ("status", "reason", "seconds", "hash", "worker")]
+        print(best[names].to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+
+
+def _cmd_sweep(args) -> int:
+    from .studies.sweep import run_sweep
+
+    st = _study_args(args)
+    out = run_sweep(st, args.results_dir, workers=args.workers, storage=args.storage,
+                    stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+    c = out.counts
+    if out.interrupted:
+        print(f"finger-opt: interrupted: {c['done']} of {st.n_points} points done; "
+              "rerun the same command to continue", file=sys.stderr)
+        return 130
+    print(f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
+          f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else ""))
+    _print_front(out.folder, st)
+    for w in out.written:
+        print(f"written {w}")
+    return 0
+
+
+def _cmd_search(args) -> int:
+    from .studies.search import run_search
+
+    st = _study_args(args)
+    if args.n_trials is not None and args.n_trials < 1:
+        raise ConfigError("--n-trials", f"must be >= 1, got {args.n_trials}")
+    out = run_search(st, args.results_dir, workers=args.workers, storage=args.storage, n_trials=args.n_trials,
+                     stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+    if out.interrupted:
+        print(f"finger-opt: interrupted after {out.evaluated} trials; rerun the same command to continue",
+              file=sys.stderr)
+        return 130
+    print(f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
+          f"(budget {out.n_trials})")
+    _print_front(out.folder, st)
+    for w in out.written:
+        print(f"written {w}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from pathlib import Path
+
+    from .report.study import write_report
+
+    folder = Path(args.folder)
+    if not (folder / "study.json").is_file():
+        raise ConfigError("FOLDER", f"{folder} is not a study results folder (no study.json)")
+    if args.storage or not (folder / "results.parquet").is_file():
+        _refresh_tables(folder, args.storage)
+    for w in write_report(folder, designs=False if args.no_designs else None):
+        print(f"written {w}")
+    return 0
+
+
+def _refresh_tables(folder, storage) -> None:
+    """Re-read the table from the study's storage (e.g. after other machines finished)."""
+    from .studies.results import read_meta, write_tables
+    from .studies.spec import parse_study
+    from .studies.sweep import local_url
+
+    meta = read_meta(folder)
+    url = storage or local_url(folder)
+    import yaml
+    cfg = yaml.safe_load((folder / "study.yaml").read_text())
+    st = parse_study(cfg["study"], meta.get("source", "<stored>"), problem_data=cfg["base_problem"])
+    if meta["type"] == "sweep":
+        from .studies.storage import PointStore
+        from .studies.sweep import sweep_table
+        store = PointStore(url, st.name, st.config_hash(), st.config())
+        write_tables(sweep_table(store, st), folder)
+        store.close()
+    else:
+        from .studies.search import open_study, search_table
+        ost, _ = open_study(st, url, 60.0, False)
+        write_tables(search_table(ost, st), folder)
+
+
+def _cmd_metrics(args) -> int:
+    from .objectives.registry import describe
+
+    rows = describe()
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    w = max(len(r["name"]) for r in rows)
+    for r in rows:
+        print(f"{r['name']:<{w}}  {r['direction']:<8}  {r['problems']:<18}  {r['description']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -464,6 +610,37 @@ def build_parser() -> argparse.ArgumentParser:
     mj.add_argument("--brakes", choices=["locked", "frictionloss"], default="locked",
                     help="locked joints as equality constraints (default) or as frictionloss = brake limit")
     mj.set_defaults(func=_cmd_export_mjcf)
+    for name, fn, helptext, desc, epi in (
+            ("sweep", _cmd_sweep, "evaluate a parameter grid of designs (YAML study file)",
+             "Evaluate every grid point of a study once; resumable, shareable between machines.", EPILOG_SWEEP),
+            ("search", _cmd_search, "Optuna search over designs (study file with a search: block)",
+             "Single- or multi-objective Optuna search with constraints; resumable.", EPILOG_SEARCH)):
+        sp = sub.add_parser(name, help=helptext, description=desc, epilog=epi,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp.add_argument("problem", metavar="STUDY.yaml", help="study file (sweeps/*.yaml)")
+        sp.add_argument("--workers", type=int, default=1, metavar="N",
+                        help="evaluator processes on this machine (default 1)")
+        sp.add_argument("--storage", metavar="URL",
+                        help="shared postgresql://user:password@host/db (default: embedded SQLite in "
+                             "the results folder)")
+        sp.add_argument("--results-dir", default="results", metavar="DIR",
+                        help="write DIR/<name>/ (default: results)")
+        sp.add_argument("--stale-after", type=float, default=60.0, metavar="S",
+                        help="seconds without a heartbeat before another worker takes a design over (default 60)")
+        sp.add_argument("--restart", action="store_true", help="discard stored results of this study first")
+        sp.add_argument("--no-report", action="store_true", help="skip report.md/report.html")
+        if name == "search":
+            sp.add_argument("--n-trials", type=int, metavar="N", help="trial budget (default: search.n_trials)")
+        sp.set_defaults(func=fn)
+    rp = sub.add_parser("report", help="write report.md and report.html of a sweep or search",
+                        description="(Re)write the report of a study's results folder.")
+    rp.add_argument("folder", metavar="FOLDER", help="results/<name>")
+    rp.add_argument("--storage", metavar="URL", help="refresh the tables from this storage first")
+    rp.add_argument("--no-designs", action="store_true", help="skip the drawings of the best designs")
+    rp.set_defaults(func=_cmd_report)
+    me = sub.add_parser("metrics", help="list the metrics studies can compute")
+    me.add_argument("--json", action="store_true")
+    me.set_defaults(func=_cmd_metrics)
     return p
 
 

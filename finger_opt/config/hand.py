@@ -28,7 +28,8 @@ from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
 from ..model.hand import Hand
-from .problem import _STRICT, DEG, MM, FingerDesignSpec, _check_lengths, _finger_design, validate_spec
+from .problem import (_STRICT, DEG, MM, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
+                      _check_lengths, _finger_design, validate_spec)
 from .yaml_io import load_yaml, parse_yaml
 
 
@@ -110,6 +111,7 @@ class HandProblemSpec(BaseModel):
     field: FieldSpec = FieldSpec()
     acquisition: AcquisitionSpec = AcquisitionSpec()
     pullout: PulloutSpec = PulloutSpec()
+    brakes: Optional[BrakesSpec] = None
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,8 @@ class HandProblem:
         Pullout search limit and tolerance [N].
     spec : HandProblemSpec
     source : str
+    brakes : BrakeSettings or None
+        The ``brakes:`` block (grip loads and brake model, for every finger at the pull-in position).
     """
 
     name: str
@@ -172,6 +176,7 @@ class HandProblem:
     force_tol: float
     spec: HandProblemSpec
     source: str = ""
+    brakes: Optional[BrakeSettings] = None
 
 
 def _locked(values, design, path: str) -> np.ndarray:
@@ -253,7 +258,8 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         step=None if acq.step_mm is None else acq.step_mm * MM, max_steps=acq.max_steps,
         angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
         max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
-        spec=spec, source=source)
+        spec=spec, source=source,
+        brakes=None if spec.brakes is None else _brake_settings(spec.brakes, nmin))
 
 
 def load_hand_problem(path: str | Path) -> HandProblem:

@@ -1,0 +1,7 @@
+"""Objectives: named metrics of a design, computed by the analyses (see :mod:`.registry`)."""
+
+from .evaluation import DesignEvaluation, PointResult, evaluate
+from .registry import REGISTRY, Infeasible, Metric, MetricRef, describe, metric, resolve
+
+__all__ = ["DesignEvaluation", "PointResult", "evaluate", "REGISTRY", "Infeasible", "Metric",
+           "MetricRef", "describe", "metric", "resolve"]

@@ -1,0 +1,223 @@
+"""What sweeps and searches share: evaluating designs in worker processes, heartbeats, Ctrl-C.
+
+One *coordinator* process per machine talks to the storage; ``--workers N``
+evaluator processes only compute (they never touch the database, so SQLite's
+single-writer locking cannot bite, and a worker that crashes cannot corrupt
+it).  With one worker the coordinator evaluates in-process (no start-up cost).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import signal
+import socket
+import threading
+import time
+import uuid
+from pathlib import Path
+
+from ..errors import ConfigError
+
+_REFS: dict = {}
+
+
+def worker_id() -> str:
+    """``host:pid:random`` — unique per coordinator run."""
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
+
+
+def evaluate_payload(payload: dict, values: dict) -> dict:
+    """Evaluate one design (in a worker process or inline) → a result mapping.
+
+    ``payload`` is :meth:`Study.metric_payload`; ``values`` the point's parameters.
+    """
+    from ..objectives.evaluation import PointResult, evaluate
+    from ..objectives.registry import resolve
+    from . import parameters as P
+
+    key = (payload["kind"], tuple(payload["metrics"]))
+    refs = _REFS.get(key)
+    if refs is None:
+        refs = _REFS[key] = [resolve(m, payload["kind"], "metrics") for m in payload["metrics"]]
+    t0 = time.perf_counter()
+    try:
+        data = P.apply(payload["base"], payload["kind"], values, payload.get("base_travel") or None)
+    except ConfigError as exc:
+        res = PointResult({r.label: None for r in refs}, "infeasible", f"invalid design: {exc}",
+                          time.perf_counter() - t0)
+    else:
+        res = evaluate(data, payload["kind"], refs, source=f"{payload['name']} point")
+        res.extra["hash"] = P.config_hash(data)
+    out = res.to_dict()
+    out["hash"] = res.extra.get("hash", "")
+    return out
+
+
+def _init_worker():
+    # the coordinator handles Ctrl-C and stops the workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Evaluator:
+    """Runs evaluations inline (``workers == 1``) or in a process pool.
+
+    ``submit(key, payload, values)``; ``wait(timeout)`` returns finished
+    ``(key, result | exception)`` pairs.
+    """
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise ConfigError("--workers", f"must be >= 1, got {workers}")
+        self.workers = workers
+        self._pool = None
+        self._futures: dict = {}
+        self._done: list = []
+
+    def _ensure(self):
+        if self._pool is None and self.workers > 1:
+            # spawn: workers start clean (no copied locks or threads from the coordinator)
+            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                                initializer=_init_worker)
+
+    @property
+    def busy(self) -> int:
+        return len(self._futures) + (0 if self.workers > 1 else 0)
+
+    def free(self) -> int:
+        return self.workers - len(self._futures) if self.workers > 1 else 1
+
+    def submit(self, key, payload: dict, values: dict) -> None:
+        if self.workers == 1:
+            try:
+                self._done.append((key, evaluate_payload(payload, values)))
+            except Exception as exc:       # noqa: BLE001 — recorded by the caller
+                self._done.append((key, exc))
+            return
+        self._ensure()
+        self._futures[self._pool.submit(evaluate_payload, payload, values)] = key
+
+    def wait(self, timeout: float | None = None) -> list:
+        out, self._done = self._done, []
+        if out or not self._futures:
+            return out
+        done, _ = cf.wait(list(self._futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        for f in done:
+            key = self._futures.pop(f)
+            try:
+                out.append((key, f.result()))
+            except cf.process.BrokenProcessPool:
+                out.append((key, RuntimeError("the evaluating worker process died "
+                                              "(e.g. a crash in a native library)")))
+                self._restart()
+            except Exception as exc:     # noqa: BLE001
+                out.append((key, exc))
+        return out
+
+    def _restart(self):
+        pending = list(self._futures.items())
+        self._futures = {}
+        self.shutdown()
+        for _, key in pending:
+            self._done.append((key, RuntimeError("the evaluating worker process died")))
+
+    def pending_keys(self) -> list:
+        return list(self._futures.values())
+
+    def shutdown(self, kill: bool = False) -> None:
+        if self._pool is None:
+            return
+        if kill:
+            for p in list(getattr(self._pool, "_processes", {}).values()):
+                p.kill()
+        self._pool.shutdown(wait=not kill, cancel_futures=True)
+        self._pool = None
+
+
+class Heartbeat(threading.Thread):
+    """Calls ``beat(keys)`` every ``interval`` seconds with the keys ``keys()`` returns."""
+
+    def __init__(self, beat, keys, interval: float):
+        super().__init__(daemon=True, name="finger-opt-heartbeat")
+        self.beat, self.keys, self.interval = beat, keys, interval
+        self._stop = threading.Event()
+
+    def run(self):
+        while not self._stop.wait(self.interval):
+            try:
+                self.beat(self.keys())
+            except Exception:      # noqa: BLE001 — a missed beat is retried; stale only after many
+                pass
+
+    def stop(self):
+        self._stop.set()
+
+
+class LocalLock:
+    """An exclusive lock file: one coordinator per local results folder.
+
+    The default embedded store is for the worker processes one command starts;
+    a second command on the same folder is refused (use ``--storage
+    postgresql://…`` for several)."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / ".lock"
+        self._fh = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.path, "a+")
+        try:
+            fcntl.flock(self._fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._fh.seek(0)
+            who = self._fh.read().strip()
+            self._fh.close()
+            raise ConfigError("--storage", f"another run is using {self.path.parent} ({who or 'unknown'}); "
+                                           "use --workers N for more processes, or a shared "
+                                           "--storage postgresql://… for several commands") from None
+        self._fh.seek(0)
+        self._fh.truncate()
+        self._fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        self._fh.flush()
+        return self
+
+    def __exit__(self, *exc):
+        import fcntl
+
+        if self._fh is not None:
+            fcntl.flock(self._fh, fcntl.LOCK_UN)
+            self._fh.close()
+        return False
+
+
+def progress_bar(total: int, initial: int, desc: str, enabled: bool | None):
+    from tqdm import tqdm
+
+    # disable=None: a bar only on a terminal (logs and CI stay clean)
+    return tqdm(total=total, initial=initial, desc=desc, unit="design", dynamic_ncols=True,
+                disable=None if enabled is None else not enabled)
+
+
+def best_postfix(best: dict) -> str:
+    return "  ".join(f"{k}{'↑' if d == 'maximize' else '↓'} {v:.4g}" for k, (d, v) in best.items()
+                     if v is not None)
+
+
+def update_best(best: dict, objectives, result: dict) -> None:
+    if result.get("status") != "ok":
+        return
+    for label, direction in objectives:
+        v = result["values"].get(label)
+        if v is None:
+            continue
+        cur = best.get(label, (direction, None))[1]
+        if cur is None or (v > cur if direction == "maximize" else v < cur):
+            best[label] = (direction, v)
+
+
+def sleep_until(deadline: float) -> None:
+    time.sleep(max(0.0, deadline - time.time()))

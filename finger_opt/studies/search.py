@@ -1,0 +1,292 @@
+"""Optuna searches over finger designs: single- or multi-objective, with constraints, resumable.
+
+The study lives in an Optuna RDB storage — the embedded SQLite file of the
+results folder, or a shared ``postgresql://…`` that any number of machines
+join by running the same command.  Each machine's coordinator asks Optuna for
+trials (``study.ask`` with the file's distributions), evaluates them in its
+worker processes and tells the results; Optuna's samplers see every machine's
+trials.
+
+- Objectives and directions come from the study file; constraints use
+  Optuna's ``constraints_func`` (g ≤ 0 feasible), supported by NSGA-II and TPE.
+- An infeasible design (invalid, or a metric without value) is told as FAIL
+  with its reason (samplers skip it); it is kept in the results table.
+- Heartbeats: the coordinator records a heartbeat for its running trials;
+  a trial whose worker died is failed by ``fail_stale_trials`` and re-enqueued
+  (``RetryFailedTrialCallback``) so its parameters are evaluated by whoever
+  asks next.  No completed trial is lost: results are told one by one.
+- The trial budget (``n_trials``) counts evaluated and running trials of all
+  machines; machines that ask at the same moment may overshoot it by at most
+  one trial each.
+- Seeds: the sampler gets ``seed`` on the first coordinator; further
+  coordinators of a shared study get ``seed + k`` so they do not propose the
+  same designs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import optuna
+
+from ..errors import ConfigError
+from . import parameters as P
+from .results import results_frame, write_tables
+from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
+from .spec import Study
+from .sweep import DEFAULT_STALE_AFTER, local_url, write_config
+
+EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
+
+
+@dataclass
+class SearchOutcome:
+    folder: Path
+    evaluated: int
+    n_trials: int
+    interrupted: bool
+    seconds: float
+    table: object
+    written: list
+
+
+def _distributions(study: Study) -> dict:
+    from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+    out = {}
+    for p in study.search:
+        if p.kind == "categorical":
+            # Optuna's categorical choices must be None/bool/int/float/str: lists go as JSON text
+            out[p.path] = CategoricalDistribution([c if isinstance(c, (str, int, float, bool, type(None)))
+                                                   else json.dumps(c) for c in p.choices])
+        elif p.kind == "int":
+            out[p.path] = IntDistribution(int(p.low), int(p.high), log=p.log, step=int(p.step or 1))
+        else:
+            out[p.path] = FloatDistribution(p.low, p.high, log=p.log, step=p.step)
+    return out
+
+
+def _decode(study: Study, params: dict) -> dict:
+    """Trial parameters → problem values (categorical JSON text back to lists)."""
+    out = {}
+    for p in study.search:
+        v = params[p.path]
+        if p.kind == "categorical" and isinstance(v, str) and v[:1] in "[{":
+            v = json.loads(v)
+        out[p.path] = v
+    return out
+
+
+def _constraints(trial) -> list:
+    return trial.user_attrs.get("constraints", [math.inf])
+
+
+def make_sampler(study: Study, seed_offset: int = 0):
+    s = study.search_settings
+    seed = None if s.seed is None else s.seed + seed_offset
+    name = s.sampler
+    multi = len(study.objectives) > 1
+    cons = _constraints if study.constraints else None
+    if name == "auto":
+        name = "nsga2" if multi else "tpe"
+    if name == "nsga2":
+        kw = {} if s.population_size is None else {"population_size": s.population_size}
+        return optuna.samplers.NSGAIISampler(seed=seed, constraints_func=cons, **kw)
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, constraints_func=cons, multivariate=True)
+    if name == "qmc":
+        return optuna.samplers.QMCSampler(seed=seed, scramble=True)
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
+def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0):
+    """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused)."""
+    from optuna.storages import RDBStorage, RetryFailedTrialCallback
+
+    heartbeat = max(1, int(stale_after / 6))
+    try:
+        storage = RDBStorage(url, heartbeat_interval=heartbeat, grace_period=max(int(stale_after), heartbeat + 1),
+                             failed_trial_callback=RetryFailedTrialCallback(max_retry=3),
+                             engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {})
+    except Exception as exc:       # noqa: BLE001 — a bad URL or unreachable server is the user's to fix
+        raise ConfigError("--storage", f"cannot open {url}: {exc}") from None
+    if restart:
+        try:
+            optuna.delete_study(study_name=study.name, storage=storage)
+        except KeyError:
+            pass
+    ost = optuna.create_study(study_name=study.name, storage=storage, load_if_exists=True,
+                              directions=[d for _, d in study.objectives],
+                              sampler=make_sampler(study, seed_offset))
+    h = study.config_hash()
+    stored = ost.user_attrs.get("config_hash")
+    if stored is None:
+        ost.set_user_attr("config_hash", h)
+        ost.set_user_attr("config", json.dumps(study.config()))
+    elif stored != h:
+        raise ConfigError("name", f"the storage already holds a different search named {study.name!r} "
+                                  "(its file or base problem changed); rename it, or rerun with --restart")
+    return ost, storage
+
+
+def search_table(ost, study: Study):
+    rows = []
+    for t in ost.get_trials(deepcopy=False):
+        if EVALUATED not in t.user_attrs:
+            continue
+        res = {"values": t.user_attrs.get("metrics", {}), "status": t.user_attrs[EVALUATED],
+               "reason": t.user_attrs.get("reason", ""), "seconds": t.user_attrs.get("seconds", 0.0),
+               "hash": t.user_attrs.get("hash", "")}
+        rows.append({"idx": t.number, "params": _decode(study, t.params), "result": res,
+                     "worker": t.user_attrs.get("worker", "")})
+    return results_frame(rows, [p.path for p in study.search], [m.label for m in study.metrics])
+
+
+def _budget_used(ost) -> int:
+    from optuna.trial import TrialState
+
+    n = 0
+    for t in ost.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING)):
+        if t.state == TrialState.RUNNING or EVALUATED in t.user_attrs:
+            n += 1
+    return n
+
+
+def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
+    from optuna.trial import TrialState
+
+    trial.set_user_attr(EVALUATED, res["status"])
+    trial.set_user_attr("metrics", res["values"])
+    trial.set_user_attr("reason", res.get("reason", ""))
+    trial.set_user_attr("seconds", float(res.get("seconds", 0.0)))
+    trial.set_user_attr("hash", res.get("hash", ""))
+    trial.set_user_attr("worker", me)
+    vals = [res["values"].get(label) for label, _ in study.objectives]
+    if study.constraints:
+        trial.set_user_attr("constraints", [c.g(res["values"].get(c.label)) for c in study.constraints])
+    if res["status"] == "ok" and all(v is not None and math.isfinite(v) for v in vals):
+        ost.tell(trial, vals)
+    else:
+        ost.tell(trial, state=TrialState.FAIL)
+
+
+def run_search(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
+               n_trials: int | None = None, stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False,
+               progress: bool | None = None, report: bool = True) -> SearchOutcome:
+    """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated."""
+    if study.search is None:
+        raise ConfigError("search", "required key is missing (the file has no search: block; "
+                                    "use finger-opt sweep for a grid)")
+    total = n_trials if n_trials is not None else study.search_settings.n_trials
+    if total < 1:
+        raise ConfigError("--n-trials", f"must be >= 1, got {total}")
+    folder = Path(results_root) / study.name
+    folder.mkdir(parents=True, exist_ok=True)
+    url = storage or local_url(folder)
+    lock = LocalLock(folder) if storage is None else None
+    t0 = time.perf_counter()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if lock is not None:
+        lock.__enter__()
+    try:
+        ost, rdb = open_study(study, url, stale_after, restart)
+        if storage is not None:
+            # one more coordinator on a shared study: its own seed stream
+            others = len({t.user_attrs.get("worker", "").rsplit(":", 1)[0]
+                          for t in ost.get_trials(deepcopy=False) if "worker" in t.user_attrs})
+            if others:
+                ost.sampler = make_sampler(study, others)
+        if lock is not None:
+            _fail_local_running(ost, study)
+        write_config(study, folder, "search", url)
+        evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress)
+        table = search_table(ost, study)
+        written = write_tables(table, folder)
+        _write_importances(ost, study, folder)
+        if report and not interrupted:
+            from ..report.study import write_report
+            written += write_report(folder)
+        return SearchOutcome(folder, evaluated, total, interrupted, time.perf_counter() - t0, table, written)
+    finally:
+        if lock is not None:
+            lock.__exit__(None, None, None)
+
+
+def _fail_local_running(ost, study):
+    """With the local lock held, RUNNING trials belong to a dead run: fail and re-enqueue them."""
+    from optuna.trial import TrialState
+
+    for t in ost.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        ost._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        ost.enqueue_trial(t.params, skip_if_exists=False)
+
+
+def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[int, bool]:
+    me = worker_id()
+    ev = Evaluator(workers)
+    payload = study.metric_payload()
+    dists = _distributions(study)
+    bar = progress_bar(total, min(_budget_used(ost), total), f"search {study.name}", progress)
+    best: dict = {}
+    running: dict = {}        # trial number -> trial
+    hb = Heartbeat(lambda keys: [rdb.record_heartbeat(running[k]._trial_id) for k in keys if k in running],
+                   lambda: list(running), interval=max(0.5, rdb.get_heartbeat_interval() or 5))
+    hb.start()
+    evaluated, interrupted = 0, False
+    try:
+        while True:
+            while ev.free() > 0 and _budget_used(ost) < total:
+                optuna.storages.fail_stale_trials(ost)
+                trial = ost.ask(dists)
+                running[trial.number] = trial
+                ev.submit(trial.number, payload, _decode(study, trial.params))
+                if workers == 1:
+                    break
+            finished = ev.wait(timeout=1.0)
+            for num, res in finished:
+                if isinstance(res, Exception):
+                    res = {"values": {m.label: None for m in study.metrics}, "status": "error",
+                           "reason": f"{type(res).__name__}: {res}", "seconds": 0.0, "hash": ""}
+                _tell(ost, study, running.pop(num), res, me)
+                evaluated += 1
+                update_best(best, study.objectives, res)
+                bar.update(1)
+                bar.set_postfix_str(best_postfix(best), refresh=False)
+            if not running and _budget_used(ost) >= total:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        ev.shutdown(kill=True)
+        from optuna.trial import TrialState
+        for trial in running.values():        # hand them back: re-enqueued for the next run
+            ost.tell(trial, state=TrialState.FAIL)
+            ost.enqueue_trial(trial.params, skip_if_exists=False)
+        running.clear()
+    finally:
+        hb.stop()
+        ev.shutdown()
+        bar.close()
+    return evaluated, interrupted
+
+
+def _write_importances(ost, study: Study, folder: Path) -> None:
+    """Parameter importances per objective (fANOVA), when enough trials completed."""
+    from optuna.trial import TrialState
+
+    from ..io import atomic_write_json
+
+    done = [t for t in ost.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
+    out = {}
+    if len(done) >= 4 and len(study.search) >= 1:
+        for k, (label, _) in enumerate(study.objectives):
+            try:
+                imp = optuna.importance.get_param_importances(
+                    ost, target=(lambda t, k=k: t.values[k]) if len(study.objectives) > 1 else None)
+                out[label] = {p: float(v) for p, v in imp.items()}
+            except Exception as exc:      # noqa: BLE001 — e.g. a parameter that never varied
+                out[label] = {"error": str(exc)}
+    atomic_write_json(folder / "importances.json", out)

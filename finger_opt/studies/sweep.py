@@ -1,0 +1,194 @@
+"""Parametric sweeps: every grid point of a study evaluated exactly once, resumable, on many machines.
+
+``run_sweep(study)`` inserts the grid into the point store
+(:mod:`.storage`), claims points one at a time, evaluates them (inline or in
+``workers`` processes) and stores each result as it arrives.  Rerunning the
+same command continues where a previous run stopped (Ctrl-C, SIGKILL, a lost
+machine); several machines running it against one PostgreSQL storage share
+the grid.  At the end the tables and the report are written.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..io import atomic_write_text
+from . import parameters as P
+from .results import results_frame, write_meta, write_tables
+from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
+from .spec import Study
+from .storage import PointStore
+
+DEFAULT_STALE_AFTER = 60.0     # s without a heartbeat before another worker may take a point
+
+
+@dataclass
+class SweepOutcome:
+    """What one run of a sweep did.
+
+    Attributes
+    ----------
+    folder : Path
+    evaluated : int
+        Points this run evaluated.
+    counts : dict
+        Points per status in the store after the run (pending, running, done).
+    interrupted : bool
+    seconds : float
+    table : pandas.DataFrame
+        Every finished point so far.
+    """
+
+    folder: Path
+    evaluated: int
+    counts: dict
+    interrupted: bool
+    seconds: float
+    table: object
+    written: list
+
+
+def local_url(folder: Path) -> str:
+    return f"sqlite:///{(Path(folder) / 'study.db').resolve()}"
+
+
+def mask_url(url: str) -> str:
+    """The URL without its password (for files and messages)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:      # noqa: BLE001 — not an SQLAlchemy URL; shown as given
+        return url
+
+
+def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
+    import yaml
+
+    cfg = study.config()
+    atomic_write_text(folder / "study.yaml", yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True))
+    write_meta(folder, {"type": kind, "name": study.name, "problem_kind": study.kind,
+                        "source": study.source, "storage": mask_url(storage),
+                        "config_hash": study.config_hash(),
+                        "parameters": [p.path for p in study.parameters] if kind == "sweep"
+                        else [p.path for p in study.search],
+                        "metrics": [m.label for m in study.metrics],
+                        "objectives": study.objectives,
+                        "constraints": [{"metric": c.label, "bound": c.bound, "sense": c.sense}
+                                        for c in study.constraints]})
+
+
+def sweep_table(store: PointStore, study: Study):
+    return results_frame(store.done(), [p.path for p in study.parameters], [m.label for m in study.metrics])
+
+
+def run_sweep(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
+              stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False, progress: bool | None = None,
+              report: bool = True, max_points: int | None = None) -> SweepOutcome:
+    """Evaluate every grid point of ``study`` once (resuming what is stored).
+
+    Parameters
+    ----------
+    study : Study
+    results_root : path
+        ``<results_root>/<name>/`` receives the tables, plots and report.
+    workers : int
+        Evaluator processes on this machine.
+    storage : str, optional
+        ``postgresql://…`` to share the sweep between machines; default an
+        embedded SQLite file in the results folder.
+    stale_after : float
+        [s] a point whose worker sent no heartbeat for this long is taken over.
+    restart : bool
+        Discard stored results of this sweep first.
+    progress : bool, optional
+        Progress bar (default: on a terminal).
+    report : bool
+        Write the report at the end.
+    max_points : int, optional
+        Stop after evaluating this many points (the rest stays for a rerun).
+    """
+    if not study.parameters:
+        raise ConfigError("parameters", "a sweep needs at least one parameter grid (or use finger-opt search)")
+    if not stale_after > 0:
+        raise ConfigError("--stale-after", "must be > 0 seconds")
+    folder = Path(results_root) / study.name
+    folder.mkdir(parents=True, exist_ok=True)
+    url = storage or local_url(folder)
+    lock = LocalLock(folder) if storage is None else None
+    t0 = time.perf_counter()
+    if lock is not None:
+        lock.__enter__()
+    try:
+        store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart)
+        if lock is not None:
+            store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
+        write_config(study, folder, "sweep", url)
+        store.add_points([(i, P.config_hash(v), v) for i, v in study.points()])
+        outcome = _drive(study, store, workers, progress, max_points)
+        table = sweep_table(store, study)
+        written = write_tables(table, folder)
+        counts = store.counts()
+        store.close()
+        if report and not outcome[1]:
+            from ..report.study import write_report
+            written += write_report(folder)
+        return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
+    finally:
+        if lock is not None:
+            lock.__exit__(None, None, None)
+
+
+def _drive(study: Study, store: PointStore, workers: int, progress, max_points) -> tuple[int, bool]:
+    """Claim, evaluate and store until nothing is claimable; returns (evaluated, interrupted)."""
+    me = worker_id()
+    ev = Evaluator(workers)
+    payload = study.metric_payload()
+    counts = store.counts()
+    bar = progress_bar(study.n_points, counts["done"], f"sweep {study.name}", progress)
+    best: dict = {}
+    for row in store.done():
+        update_best(best, study.objectives, row["result"])
+    running: set = set()
+    hb = Heartbeat(lambda keys: store.heartbeat(me, keys), lambda: list(running),
+                   interval=max(0.5, store.stale_after / 6))
+    hb.start()
+    evaluated, interrupted, exhausted = 0, False, False
+    try:
+        while True:
+            while not exhausted and ev.free() > 0 and (max_points is None or evaluated + len(running) < max_points):
+                got = store.claim(me)
+                if got is None:
+                    exhausted = True
+                    break
+                idx, values = got
+                running.add(idx)
+                ev.submit(idx, payload, values)
+                if workers == 1:
+                    break
+            finished = ev.wait(timeout=1.0)
+            for idx, res in finished:
+                if isinstance(res, Exception):
+                    res = {"values": {m.label: None for m in study.metrics}, "status": "error",
+                           "reason": f"{type(res).__name__}: {res}", "seconds": 0.0, "hash": ""}
+                store.complete(me, idx, res)
+                running.discard(idx)
+                evaluated += 1
+                update_best(best, study.objectives, res)
+                bar.update(1)
+                bar.set_postfix_str(best_postfix(best), refresh=False)
+            if not running and (exhausted or (max_points is not None and evaluated >= max_points)):
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        ev.shutdown(kill=True)
+        store.release(me, running)
+        running.clear()
+    finally:
+        hb.stop()
+        ev.shutdown()
+        bar.close()
+    return evaluated, interrupted

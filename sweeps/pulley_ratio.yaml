@@ -1,0 +1,15 @@
+# Study I of IJRR 2014 (§5.1, Fig. 13): pulley ratios beta1 = r2/r1 and beta2 = r3/r2 at constant
+# tendon travel s_t (eq. 36; the Table 3 design's, 48.8 mm), 70 mm radius object near the palm,
+# 50 N tendon. Where does the paper's selected design (0.7, 0.42) sit on the trade-off between
+# pull-in force and fingertip force?
+name: pulley_ratio
+description: >
+  Study I (IJRR 2014 §5.1): pulley ratios at constant tendon travel; pull-in force versus fingertip
+  force on a 70 mm radius object 10 mm from the palm, 50 N tendon tension.
+problem: ../problems/aukes2014_study1.yaml
+parameters:
+  - {path: beta1, start: 0.3, stop: 1.2, count: 10}
+  - {path: beta2, values: [0.2, 0.3, 0.42, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]}
+metrics: [pull_in_N, tip_force_N, max_pull_in_N, tendon_travel_mm]
+objectives: {pull_in_N: maximize, tip_force_N: maximize}
+report: {best: 3}
