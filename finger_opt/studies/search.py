@@ -7,13 +7,13 @@ trials (``study.ask`` with the file's distributions), evaluates them in its
 worker processes and tells the results; Optuna's samplers see every machine's
 trials.
 
-- Objectives and directions come from the study file; constraints use
-  Optuna's ``constraints_func`` (g ≤ 0 feasible), supported by NSGA-II and TPE.
+- Objectives and directions come from the study file; constraints are set
+  with ``Trial.set_constraint`` (g ≤ 0 feasible), which NSGA-II and TPE use.
 - An infeasible design (invalid, or a metric without value) is told as FAIL
   with its reason (samplers skip it); it is kept in the results table.
 - Heartbeats: the coordinator records a heartbeat for its running trials;
   a trial whose worker died is failed by ``fail_stale_trials`` and re-enqueued
-  (``RetryFailedTrialCallback``) so its parameters are evaluated by whoever
+  (``RetryHeartbeatStaleTrialCallback``) so its parameters are evaluated by whoever
   asks next.  No completed trial is lost: results are told one by one.
 - The trial budget (``n_trials``) counts evaluated and running trials of all
   machines; machines that ask at the same moment may overshoot it by at most
@@ -30,6 +30,8 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import warnings
 
 import optuna
 
@@ -81,23 +83,18 @@ def _decode(study: Study, params: dict) -> dict:
     return out
 
 
-def _constraints(trial) -> list:
-    return trial.user_attrs.get("constraints", [math.inf])
-
-
 def make_sampler(study: Study, seed_offset: int = 0):
     s = study.search_settings
     seed = None if s.seed is None else s.seed + seed_offset
     name = s.sampler
     multi = len(study.objectives) > 1
-    cons = _constraints if study.constraints else None
     if name == "auto":
         name = "nsga2" if multi else "tpe"
     if name == "nsga2":
         kw = {} if s.population_size is None else {"population_size": s.population_size}
-        return optuna.samplers.NSGAIISampler(seed=seed, constraints_func=cons, **kw)
+        return optuna.samplers.NSGAIISampler(seed=seed, **kw)
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, constraints_func=cons, multivariate=True)
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True)
     if name == "qmc":
         return optuna.samplers.QMCSampler(seed=seed, scramble=True)
     return optuna.samplers.RandomSampler(seed=seed)
@@ -105,12 +102,12 @@ def make_sampler(study: Study, seed_offset: int = 0):
 
 def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0):
     """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused)."""
-    from optuna.storages import RDBStorage, RetryFailedTrialCallback
+    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
     heartbeat = max(1, int(stale_after / 6))
     try:
         storage = RDBStorage(url, heartbeat_interval=heartbeat, grace_period=max(int(stale_after), heartbeat + 1),
-                             failed_trial_callback=RetryFailedTrialCallback(max_retry=3),
+                             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
                              engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {})
     except Exception as exc:       # noqa: BLE001 — a bad URL or unreachable server is the user's to fix
         raise ConfigError("--storage", f"cannot open {url}: {exc}") from None
@@ -167,7 +164,10 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
     trial.set_user_attr("worker", me)
     vals = [res["values"].get(label) for label, _ in study.objectives]
     if study.constraints:
-        trial.set_user_attr("constraints", [c.g(res["values"].get(c.label)) for c in study.constraints])
+        # Optuna's g <= 0 convention; NSGA-II and TPE rank infeasible trials after feasible ones
+        for c in study.constraints:
+            trial.set_constraint(f"{c.label} {'<=' if c.sense == 'max' else '>='} {c.bound:g}",
+                                 c.g(res["values"].get(c.label)))
     if res["status"] == "ok" and all(v is not None and math.isfinite(v) for v in vals):
         ost.tell(trial, vals)
     else:
@@ -190,6 +190,9 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
     lock = LocalLock(folder) if storage is None else None
     t0 = time.perf_counter()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # heartbeats with ask/tell (not Study.optimize) are what a coordinator with worker processes needs
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
     if lock is not None:
         lock.__enter__()
     try:
@@ -284,8 +287,11 @@ def _write_importances(ost, study: Study, folder: Path) -> None:
     if len(done) >= 4 and len(study.search) >= 1:
         for k, (label, _) in enumerate(study.objectives):
             try:
-                imp = optuna.importance.get_param_importances(
-                    ost, target=(lambda t, k=k: t.values[k]) if len(study.objectives) > 1 else None)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    imp = optuna.importance.get_param_importances(
+                        ost, evaluator=optuna.importance.FanovaImportanceEvaluator(seed=0),
+                        target=lambda t, k=k: t.values[k])
                 out[label] = {p: float(v) for p, v in imp.items()}
             except Exception as exc:      # noqa: BLE001 — e.g. a parameter that never varied
                 out[label] = {"error": str(exc)}

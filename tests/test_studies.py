@@ -1,0 +1,401 @@
+"""Sweeps, searches, metrics, parameters and reports (issue 6)."""
+
+import copy
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from finger_opt.cli import main
+from finger_opt.config.yaml_io import load_yaml
+from finger_opt.errors import ConfigError
+from finger_opt.objectives import REGISTRY, evaluate, resolve
+from finger_opt.objectives.evaluation import PointResult
+from finger_opt.studies import parameters as P
+from finger_opt.studies.results import pareto_mask, read_table
+from finger_opt.studies.search import run_search
+from finger_opt.studies.spec import study_from_text
+from finger_opt.studies.sweep import run_sweep
+
+from conftest import ROOT
+
+PINCH = load_yaml(ROOT / "problems" / "aukes2014_pinch.yaml")
+HAND = load_yaml(ROOT / "problems" / "aukes2014_hand_search.yaml")
+FOCUS = load_yaml(ROOT / "problems" / "zayas1992_robust_50deg.yaml")
+
+
+def small_hand():
+    d = copy.deepcopy(HAND)
+    d["field"] = {"x_mm": [-40, 40, 5], "y_mm": [45, 125, 5]}
+    d["pullout"] = {"angles_deg": [0, 30]}
+    return d
+
+
+def small_focus():
+    d = copy.deepcopy(FOCUS)
+    d["focus"]["map"] = {"half_width_radii": 0.3, "points": 41}
+    d["focus"]["rotation_deg"] = {"start": 50, "stop": 0, "count": 3}
+    return d
+
+
+SWEEP = """
+name: {name}
+problem: {problem}
+parameters:
+  - {{path: beta1, values: [0.5, 0.7, 0.9]}}
+  - {{path: tendon_N, values: [15, 25]}}
+metrics: [tip_force_N, brake_volume_mm3, tendon_travel_mm]
+objectives: {{tip_force_N: maximize, brake_volume_mm3: minimize}}
+report: {{designs: false}}
+"""
+
+
+def sweep_study(name="s", **kw):
+    return study_from_text(SWEEP.format(name=name, problem=ROOT / "problems" / "aukes2014_pinch.yaml"), **kw)
+
+
+# ---- parameters -----------------------------------------------------------------------------------
+def test_parse_path():
+    assert P.parse_path("hand.finger.links_mm[2]") == ("hand", "finger", "links_mm", 2)
+    assert P.parse_path("tendon_N") == ("tendon_N",)
+    with pytest.raises(ValueError):
+        P.parse_path("hand..finger")
+
+
+@pytest.mark.parametrize("path,needle", [
+    ("hand.fingr.links_mm[0]", "no key 'fingr' at hand"),
+    ("hand.finger.links_mm[3]", "index 3 is out of range"),
+    ("hand.finger.links_mm", "is a list: name one item"),
+    ("hand.finger.stiffness_Nm_per_rad[1]", "is a single value in the base problem"),
+    ("object.radius_mm[0]", "is not a list"),
+    ("name", "is not a number"),
+])
+def test_bad_direct_paths(path, needle):
+    with pytest.raises(ConfigError) as e:
+        P.check_direct_path(path, HAND, "hand", "parameters[0].path")
+    assert e.value.path == "parameters[0].path" and needle in e.value.message
+
+
+def test_direct_paths_ok():
+    assert P.check_direct_path("hand.finger.links_mm[2]", HAND, "hand", "p").base == 28
+    assert P.check_direct_path("hand.base_spacing_mm", HAND, "hand", "p").base == 33
+    # a schema field the base file leaves at its default is a valid parameter
+    assert P.check_direct_path("acquisition.goal_gap_mm", HAND, "hand", "p").base is None
+    assert P.check_direct_path("field.x_mm[2]", HAND, "hand", "p").kind == "float"
+
+
+def test_pulley_ratios_keep_tendon_travel():
+    f = HAND["hand"]["finger"]
+    s0 = P.tendon_travel_mm(f)
+    out = P.apply(HAND, "hand", {"beta1": 0.5, "beta2": 0.9})
+    g = out["hand"]["finger"]
+    r = g["pulley_radii_mm"]
+    assert r[1] / r[0] == pytest.approx(0.5) and r[2] / r[1] == pytest.approx(0.9)
+    assert P.tendon_travel_mm(g) == pytest.approx(s0, rel=1e-12)
+    assert HAND["hand"]["finger"]["pulley_radii_mm"] == [12, 8.4, 3.5]      # base untouched
+    # the paper's design: beta = 0.7, 0.42 are Table 3's radii (to its rounding)
+    b = P.derived_values(f)["beta"]
+    assert b[0] == pytest.approx(0.7) and b[1] == pytest.approx(0.42, abs=0.005)
+    # explicit travel, no ratio: every radius scales alike
+    g2 = P.apply(HAND, "hand", {"tendon_travel_mm": 2 * s0})["hand"]["finger"]
+    assert np.allclose(g2["pulley_radii_mm"], [24, 16.8, 7.0])
+
+
+def test_phalanx_ratio_and_length():
+    g = P.apply(HAND, "hand", {"phalanx_ratio": 0.5})["hand"]["finger"]
+    L = g["links_mm"]
+    assert sum(L) == pytest.approx(125) and L[1] / L[0] == pytest.approx(0.5) and L[2] / L[1] == pytest.approx(0.5)
+    g = P.apply(HAND, "hand", {"finger_length_mm": 250})["hand"]["finger"]
+    assert np.allclose(g["links_mm"], [114, 80, 56])
+    g = P.apply(HAND, "hand", {"finger_length_mm": 100, "phalanx_ratio": 1.0})["hand"]["finger"]
+    assert np.allclose(g["links_mm"], [100 / 3] * 3)
+
+
+def test_derived_and_direct_compose_and_conflict():
+    # direct joint limits change eq. 36's weights; beta1 is then taken at the new travel's shape
+    out = P.apply(HAND, "hand", {"hand.finger.joint_limits_deg[0][1]": 90, "beta1": 0.6})
+    g = out["hand"]["finger"]
+    assert g["joint_limits_deg"][0] == [0, 90]
+    assert P.tendon_travel_mm(g) == pytest.approx(P.tendon_travel_mm(HAND["hand"]["finger"]))
+    with pytest.raises(ConfigError, match="conflicts with the direct parameter"):
+        P.check_derived("beta1", HAND, "hand", "parameters[1].path", ["hand.finger.pulley_radii_mm[0]"])
+    with pytest.raises(ConfigError, match="beta1..beta2"):
+        P.check_derived("beta3", HAND, "hand", "p", [])
+    with pytest.raises(ConfigError, match="needs a finger design"):
+        P.check_derived("beta1", FOCUS, "focus", "p", [])
+
+
+# ---- metrics: the contract every registered metric passes -----------------------------------------
+def _problems():
+    return {"finger": PINCH, "hand": small_hand(), "focus": small_focus()}
+
+
+ARGS = {"pullout_N": "30", "brake_torque_Nm": "2"}
+
+
+@pytest.fixture(scope="module")
+def contract_results():
+    probs = _problems()
+    out = {}
+    for kind, data in probs.items():
+        labels = [m.name + (f"[{ARGS[m.name]}]" if m.arg else "") for m in REGISTRY.values() if kind in m.kinds]
+        refs = [resolve(lb, kind, "metrics") for lb in labels]
+        out[kind] = (refs, evaluate(data, kind, refs))
+    return out
+
+
+def test_metric_registry_contract(contract_results):
+    assert len(REGISTRY) >= 15
+    for m in REGISTRY.values():
+        assert m.direction in ("maximize", "minimize") and m.kinds and m.doc and m.unit
+    for kind, (refs, res) in contract_results.items():
+        assert res.status in ("ok", "infeasible"), (kind, res.reason)
+        for r in refs:
+            v = res.values[r.label]
+            # a value is finite, or its absence has a reason naming the metric
+            assert (v is not None and math.isfinite(v)) or f"{r.label}:" in res.reason, (kind, r.label)
+
+
+def test_metric_values_match_analyses(contract_results):
+    from finger_opt.analyses.brakes import brakes_for_problem
+    from finger_opt.config.problem import parse_problem
+
+    refs, res = contract_results["finger"]
+    req = brakes_for_problem(parse_problem(PINCH))
+    assert res.values["brake_torque_Nm[2]"] == pytest.approx(req.required[1])
+    assert res.values["brake_torque_total_Nm"] == pytest.approx(req.required.sum())
+    assert res.values["tendon_travel_mm"] == pytest.approx(12 * 2.0944 + 8.4 * 2.0944 + 3.5 * 1.74533, rel=1e-4)
+    _, res = contract_results["focus"]
+    assert res.values["net_sas_area_mm2"] <= res.values["sas_area_mm2"] <= res.values["stable_area_mm2"]
+
+
+def test_metric_infeasible_is_data():
+    d = copy.deepcopy(PINCH)
+    d["finger"]["links_mm"][1] = -3
+    res = evaluate(d, "finger", [resolve("tip_force_N", "finger", "m")])
+    assert res.status == "infeasible" and "finger.links_mm[1]: must be > 0" in res.reason
+    assert res.values == {"tip_force_N": None}
+    refs = [resolve("brake_torque_Nm[7]", "finger", "m")]
+    res = evaluate(PINCH, "finger", refs)
+    assert res.status == "infeasible" and "joint 7 does not exist" in res.reason
+
+
+@pytest.mark.parametrize("label,kind,needle", [
+    ("pull_in", "hand", "unknown metric 'pull_in'"),
+    ("pull_in_N", "finger", "needs a hand problem"),
+    ("pullout_N", "hand", "takes an argument"),
+    ("pullout_N[x]", "hand", "must be a number"),
+    ("brake_torque_Nm[1.5]", "finger", "whole number"),
+    ("tip_force_N[2]", "finger", "takes no argument"),
+])
+def test_metric_names_rejected(label, kind, needle):
+    with pytest.raises(ConfigError) as e:
+        resolve(label, kind, "metrics[0]")
+    assert e.value.path == "metrics[0]" and needle in e.value.message
+
+
+# ---- study files ---------------------------------------------------------------------------------
+BAD = [
+    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: hand.fingr.x, values: [1]}",
+     "parameters[0].path", "unknown parameter path"),
+    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: beta1, values: []}",
+     "parameters[0].values", "empty grid"),
+    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: beta1, start: 1, stop: 2}",
+     "parameters[0].count", "required key is missing"),
+    ("metrics: [tip_force_N,", "metrics: [tip_force,", "metrics[0]", "unknown metric"),
+    ("{tip_force_N: maximize,", "{tip_force_N: maximise,", "objectives.tip_force_N", "must be one of"),
+    ("report:", "reprot:", "reprot", "unknown key"),
+    ("name: bad", "name: a/b", "name", "String should match"),
+]
+
+
+@pytest.mark.parametrize("old,new,path,needle", BAD)
+def test_bad_study_files(tmp_path, old, new, path, needle):
+    text = SWEEP.format(name="bad", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(old, new)
+    assert new in text
+    with pytest.raises(ConfigError) as e:
+        study_from_text(text)
+    assert e.value.path == path and needle in e.value.message
+
+
+def test_bad_study_file_cli_exit_2(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(SWEEP.replace("tip_force_N,", "tip_force,").format(name="x", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    assert main(["sweep", str(f), "--results-dir", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("finger-opt: metrics[0]: unknown metric")
+    assert not (tmp_path / "r").exists()
+
+
+def test_grid_and_points():
+    s = sweep_study()
+    assert s.n_points == 6
+    pts = list(s.points())
+    assert pts[1] == (1, {"beta1": 0.5, "tendon_N": 25})
+    s2 = study_from_text(SWEEP.replace("values: [15, 25]", "start: 10, stop: 1000, count: 3, scale: log")
+                         .format(name="g", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    assert np.allclose(s2.grids[1], [10, 100, 1000])
+
+
+# ---- sweeps ---------------------------------------------------------------------------------------
+def _values(df):
+    return df.drop(columns=["seconds", "worker"], errors="ignore").reset_index(drop=True)
+
+
+def test_sweep_equals_point_by_point(tmp_path):
+    s = sweep_study("eq")
+    out = run_sweep(s, tmp_path, progress=False, report=False)
+    assert out.counts["done"] == 6 and len(out.table) == 6
+    for _, row in out.table.iterrows():
+        values = {p.path: row[p.path] for p in s.parameters}
+        ref = evaluate(s.point_problem(values), s.kind, s.metrics)
+        for m in s.metrics:
+            assert row[m.label] == pytest.approx(ref.values[m.label], rel=1e-9, abs=1e-12)
+        assert row["status"] == ref.status and row["hash"] == P.config_hash(s.point_problem(values))
+    disk = read_table(tmp_path / "eq")
+    pd.testing.assert_frame_equal(_values(disk), _values(out.table), check_dtype=False)
+    assert (tmp_path / "eq" / "results.csv").is_file() and (tmp_path / "eq" / "study.yaml").is_file()
+
+
+def test_sweep_resume_gives_same_table(tmp_path):
+    s = sweep_study("res")
+    first = run_sweep(s, tmp_path / "a", progress=False, report=False, max_points=2)
+    assert first.counts["done"] == 2 and first.counts["pending"] == 4
+    second = run_sweep(s, tmp_path / "a", progress=False, report=False)
+    assert second.evaluated == 4
+    full = run_sweep(s, tmp_path / "b", progress=False, report=False)
+    pd.testing.assert_frame_equal(_values(second.table), _values(full.table))
+    third = run_sweep(s, tmp_path / "a", progress=False, report=False)
+    assert third.evaluated == 0
+
+
+def test_changed_sweep_refused_then_restart(tmp_path):
+    run_sweep(sweep_study("chg"), tmp_path, progress=False, report=False, max_points=1)
+    other = study_from_text(SWEEP.replace("[15, 25]", "[15, 30]").format(
+        name="chg", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    with pytest.raises(ConfigError, match="different sweep named 'chg'"):
+        run_sweep(other, tmp_path, progress=False, report=False)
+    out = run_sweep(other, tmp_path, progress=False, report=False, restart=True)
+    assert out.counts["done"] == 6 and 30 in out.table["tendon_N"].tolist()
+
+
+def test_infeasible_points_recorded(tmp_path):
+    text = SWEEP.format(name="inf", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
+        "[0.5, 0.7, 0.9]", "[-0.5, 0.7]")
+    out = run_sweep(study_from_text(text), tmp_path, progress=False, report=False)
+    bad = out.table[out.table["beta1"] < 0]
+    assert len(bad) == 2 and (bad["status"] == "infeasible").all()
+    assert bad["reason"].str.contains("beta1: must be > 0").all()
+    assert (out.table[out.table["beta1"] > 0]["status"] == "ok").all()
+
+
+def test_sweep_workers_equal_inline(tmp_path):
+    s = sweep_study("wk")
+    one = run_sweep(s, tmp_path / "1", progress=False, report=False)
+    two = run_sweep(s, tmp_path / "2", workers=2, progress=False, report=False)
+    pd.testing.assert_frame_equal(_values(one.table), _values(two.table))
+
+
+def test_local_store_refuses_second_coordinator(tmp_path):
+    from finger_opt.studies.runner import LocalLock
+
+    with LocalLock(tmp_path / "lk"):
+        with pytest.raises(ConfigError, match="another run is using"):
+            with LocalLock(tmp_path / "lk"):
+                pass
+
+
+# ---- Pareto ---------------------------------------------------------------------------------------
+def _brute(v, dirs):
+    s = np.array([-1 if d == "maximize" else 1 for d in dirs])
+    c = v * s
+    out = []
+    for i in range(len(c)):
+        if np.isnan(c[i]).any():
+            out.append(False)
+            continue
+        dom = False
+        for j in range(len(c)):
+            if j != i and not np.isnan(c[j]).any() and np.all(c[j] <= c[i]) and np.any(c[j] < c[i]):
+                dom = True
+                break
+        out.append(not dom)
+    return np.array(out)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 4), st.data())
+def test_pareto_equals_brute_force(m, k, data):
+    vals = np.array(data.draw(st.lists(st.lists(st.sampled_from([0.0, 1.0, 2.0, 3.0, np.nan]), min_size=k,
+                                                max_size=k), min_size=m, max_size=m)))
+    dirs = data.draw(st.lists(st.sampled_from(["maximize", "minimize"]), min_size=k, max_size=k))
+    assert np.array_equal(pareto_mask(vals, dirs), _brute(vals, dirs))
+
+
+# ---- searches ------------------------------------------------------------------------------------
+SEARCH = """
+name: {name}
+problem: {problem}
+metrics: [tip_force_N, brake_volume_mm3]
+objectives: {{tip_force_N: maximize, brake_volume_mm3: minimize}}
+constraints: [{{metric: brake_volume_mm3, max: 5000}}]
+search:
+  parameters:
+    - {{path: beta1, low: 0.4, high: 1.1}}
+    - {{path: tendon_N, low: 10, high: 30, step: 1}}
+    - {{path: brakes.max_layers, type: int, low: 8, high: 16}}
+  sampler: {sampler}
+  population_size: 4
+  n_trials: 8
+  seed: 3
+report: {{designs: false}}
+"""
+
+
+def search_study(name, sampler="nsga2"):
+    return study_from_text(SEARCH.format(name=name, sampler=sampler,
+                                         problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+
+
+def test_search_runs_resumes_and_respects_constraints(tmp_path):
+    s = search_study("srch")
+    out = run_search(s, tmp_path, n_trials=5, progress=False)
+    assert len(out.table) == 5
+    more = run_search(s, tmp_path, progress=False)
+    assert more.evaluated == 3 and len(more.table) == 8
+    from finger_opt.report.study import classify
+    cls = classify(more.table, s.objectives, s.constraints)
+    front = more.table[cls == "pareto"]
+    assert (front["brake_volume_mm3"] <= 5000).all()
+    assert ((cls == "violates") == ((more.table["status"] == "ok") & (more.table["brake_volume_mm3"] > 5000))).all()
+    assert (more.table["brakes.max_layers"] == more.table["brakes.max_layers"].round()).all()
+    # every recorded design is what its parameters give
+    row = more.table.iloc[0]
+    values = {p.path: (int(row[p.path]) if p.kind == "int" else float(row[p.path])) for p in s.search}
+    ref = evaluate(s.point_problem(values), s.kind, s.metrics)
+    assert row["tip_force_N"] == pytest.approx(ref.values["tip_force_N"])
+    rep = (tmp_path / "srch" / "report.html").read_text()
+    assert "<table" in rep and "src=\"http" not in rep and "data:image/png;base64" in rep
+    assert (tmp_path / "srch" / "importances.json").is_file()
+
+
+def test_search_needs_search_block(tmp_path):
+    with pytest.raises(ConfigError, match="no search: block"):
+        run_search(sweep_study("nos"), tmp_path, progress=False)
+
+
+def test_report_files(tmp_path):
+    s = sweep_study("rep")
+    run_sweep(s, tmp_path, progress=False, report=True)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Non-dominated designs" in md and "plots/pareto.png" in md
+    assert (tmp_path / "rep" / "plots" / "metrics.png").stat().st_size > 1000
+    assert main(["report", str(tmp_path / "rep"), "--no-designs"]) == 0
+
+
+def test_point_result_roundtrip():
+    r = PointResult({"a": 1.0, "b": None}, "infeasible", "b: why", 0.5)
+    assert PointResult.from_dict(r.to_dict()) == r
