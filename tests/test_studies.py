@@ -399,3 +399,39 @@ def test_report_files(tmp_path):
 def test_point_result_roundtrip():
     r = PointResult({"a": 1.0, "b": None}, "infeasible", "b: why", 0.5)
     assert PointResult.from_dict(r.to_dict()) == r
+
+
+def test_local_sigkill_then_rerun_finishes(tmp_path):
+    """The embedded store: a killed run's points are taken up again by the next run (it holds the lock)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = tmp_path / "k.yaml"
+    f.write_text(SWEEP.format(name="kill", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
+                 .replace("values: [15, 25]", "start: 10, stop: 40, count: 40"))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "finger_opt", "sweep", str(f), "--results-dir", str(tmp_path), "--no-report"]
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    db = tmp_path / "kill" / "study.db"
+    import sqlite3
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.05)
+        if db.exists():
+            try:
+                n = sqlite3.connect(db).execute("select count(*) from finger_opt_points where status='done'").fetchone()[0]
+            except sqlite3.Error:
+                continue
+            if n >= 3:
+                break
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    q = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert q.returncode == 0, q.stderr
+    rows = sqlite3.connect(db).execute("select status, count(*) from finger_opt_points group by status").fetchall()
+    assert rows == [("done", 120)]
+    df = read_table(tmp_path / "kill")
+    assert len(df) == 120 and df["index"].is_unique

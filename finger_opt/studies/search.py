@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,7 @@ from . import parameters as P
 from .results import results_frame, write_tables
 from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
 from .spec import Study
-from .sweep import DEFAULT_STALE_AFTER, local_url, write_config
+from .sweep import DEFAULT_STALE_AFTER, local_url, mask_url, write_config
 
 EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
 
@@ -105,12 +106,19 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
     heartbeat = max(1, int(stale_after / 6))
-    try:
-        storage = RDBStorage(url, heartbeat_interval=heartbeat, grace_period=max(int(stale_after), heartbeat + 1),
-                             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
-                             engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {})
-    except Exception as exc:       # noqa: BLE001 — a bad URL or unreachable server is the user's to fix
-        raise ConfigError("--storage", f"cannot open {url}: {exc}") from None
+    for attempt in range(6):
+        try:
+            storage = RDBStorage(url, heartbeat_interval=heartbeat,
+                                 grace_period=max(int(stale_after), heartbeat + 1),
+                                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
+                                 engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {})
+            break
+        except Exception as exc:       # noqa: BLE001
+            # Several machines starting at once race to create Optuna's tables; the loser retries.
+            # Anything that persists (a bad URL, no server) is the user's to fix.
+            if attempt == 5:
+                raise ConfigError("--storage", f"cannot open {mask_url(url)}: {exc}") from None
+            time.sleep(0.5 + random.random())
     if restart:
         try:
             optuna.delete_study(study_name=study.name, storage=storage)

@@ -27,6 +27,7 @@ PostgreSQL study should keep their clocks within a fraction of ``stale_after``.
 from __future__ import annotations
 
 import json
+import random
 import time
 
 import sqlalchemy as sa
@@ -76,6 +77,13 @@ def make_engine(url: str) -> sa.Engine:
     raise ConfigError("--storage", f"must be a sqlite:/// or postgresql:// URL, got {url!r}")
 
 
+def _masked(url: str) -> str:
+    try:
+        return sa.engine.make_url(url).render_as_string(hide_password=True)
+    except Exception:      # noqa: BLE001
+        return url
+
+
 def _insert(dialect: str):
     if dialect == "postgresql":
         from sqlalchemy.dialects.postgresql import insert
@@ -110,12 +118,17 @@ class PointStore:
         self.stale_after = float(stale_after)
         self.engine = make_engine(url)
         self.dialect = self.engine.dialect.name
-        try:
-            _META.create_all(self.engine, checkfirst=True)
-        except sa.exc.IntegrityError:      # two workers creating the tables at once (PostgreSQL)
-            _META.create_all(self.engine, checkfirst=True)
-        except sa.exc.OperationalError as exc:
-            raise ConfigError("--storage", f"cannot open {url}: {exc.orig}") from None
+        for attempt in range(6):
+            try:
+                _META.create_all(self.engine, checkfirst=True)
+                break
+            except (sa.exc.IntegrityError, sa.exc.ProgrammingError):
+                # two workers creating the tables at the same moment (PostgreSQL): the loser retries
+                if attempt == 5:
+                    raise
+                time.sleep(0.2 + random.random())
+            except sa.exc.OperationalError as exc:
+                raise ConfigError("--storage", f"cannot open {_masked(url)}: {exc.orig}") from None
         ins = _insert(self.dialect)
         with self.engine.begin() as c:
             if restart:
