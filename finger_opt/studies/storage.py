@@ -60,13 +60,16 @@ POINTS = sa.Table(
 def make_engine(url: str) -> sa.Engine:
     """An engine for ``url``; SQLite gets real transactions (``BEGIN IMMEDIATE``) and a busy timeout."""
     if url.startswith("sqlite"):
-        eng = sa.create_engine(url, connect_args={"timeout": 60}, poolclass=sa.pool.NullPool)
+        eng = sa.create_engine(url, connect_args={"timeout": 60})
 
         @sa.event.listens_for(eng, "connect")
         def _connect(dbapi_conn, _record):
             # let SQLAlchemy, not pysqlite, decide when transactions begin
             dbapi_conn.isolation_level = None
             dbapi_conn.execute("PRAGMA journal_mode=WAL")
+            # WAL + NORMAL: every commit is atomic and survives a killed process; only a power
+            # loss may drop the last commits (those points are then evaluated again)
+            dbapi_conn.execute("PRAGMA synchronous=NORMAL")
 
         @sa.event.listens_for(eng, "begin")
         def _begin(conn):
@@ -161,6 +164,16 @@ class PointStore:
 
     def claim(self, worker: str):
         """Take one claimable point: ``(idx, params)``, or None when there is none."""
+        with self.engine.begin() as c:
+            return self._claim(c, worker)
+
+    def complete_and_claim(self, worker: str, idx: int, result: dict):
+        """:meth:`complete` and :meth:`claim` in one transaction (one commit per point)."""
+        with self.engine.begin() as c:
+            self._complete(c, worker, idx, result)
+            return self._claim(c, worker)
+
+    def _claim(self, c, worker: str):
         now = time.time()
         stale = now - self.stale_after
         claimable = sa.and_(POINTS.c.study == self.study,
@@ -169,12 +182,11 @@ class PointStore:
         pick = sa.select(POINTS.c.idx).where(claimable).order_by(POINTS.c.idx).limit(1)
         if self.dialect == "postgresql":
             pick = pick.with_for_update(skip_locked=True)
-        with self.engine.begin() as c:
-            stmt = (POINTS.update()
-                    .where(POINTS.c.study == self.study, POINTS.c.idx == pick.scalar_subquery(), claimable)
-                    .values(status="running", worker=worker, heartbeat=now, attempts=POINTS.c.attempts + 1)
-                    .returning(POINTS.c.idx, POINTS.c.params))
-            row = c.execute(stmt).first()
+        stmt = (POINTS.update()
+                .where(POINTS.c.study == self.study, POINTS.c.idx == pick.scalar_subquery(), claimable)
+                .values(status="running", worker=worker, heartbeat=now, attempts=POINTS.c.attempts + 1)
+                .returning(POINTS.c.idx, POINTS.c.params))
+        row = c.execute(stmt).first()
         return None if row is None else (int(row.idx), json.loads(row.params))
 
     def heartbeat(self, worker: str, indices) -> None:
@@ -190,10 +202,12 @@ class PointStore:
     def complete(self, worker: str, idx: int, result: dict) -> bool:
         """Store a point's result (once); False if it was already done."""
         with self.engine.begin() as c:
-            res = c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx == int(idx),
-                                                  POINTS.c.status != "done")
-                            .values(status="done", result=json.dumps(result), worker=worker,
-                                    heartbeat=time.time()))
+            return self._complete(c, worker, idx, result)
+
+    def _complete(self, c, worker, idx, result) -> bool:
+        res = c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx == int(idx),
+                                              POINTS.c.status != "done")
+                        .values(status="done", result=json.dumps(result), worker=worker, heartbeat=time.time()))
         return res.rowcount == 1
 
     def release(self, worker: str, indices) -> None:

@@ -157,10 +157,15 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                    interval=max(0.5, store.stale_after / 6))
     hb.start()
     evaluated, interrupted, exhausted = 0, False, False
+    claimed: list = []      # claimed with the last result's commit, not yet submitted
+
+    def wanted() -> bool:
+        return not exhausted and (max_points is None or evaluated + len(running) + len(claimed) < max_points)
+
     try:
         while True:
-            while not exhausted and ev.free() > 0 and (max_points is None or evaluated + len(running) < max_points):
-                got = store.claim(me)
+            while ev.free() > 0 and (claimed or wanted()):
+                got = claimed.pop() if claimed else store.claim(me)
                 if got is None:
                     exhausted = True
                     break
@@ -174,13 +179,22 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                 if isinstance(res, Exception):
                     res = {"values": {m.label: None for m in study.metrics}, "status": "error",
                            "reason": f"{type(res).__name__}: {res}", "seconds": 0.0, "hash": ""}
-                store.complete(me, idx, res)
                 running.discard(idx)
                 evaluated += 1
+                if wanted():
+                    # one commit stores this result and takes the next point
+                    nxt = store.complete_and_claim(me, idx, res)
+                    if nxt is None:
+                        exhausted = True
+                    else:
+                        running.add(nxt[0])     # heartbeats cover it from now on
+                        claimed.append(nxt)
+                else:
+                    store.complete(me, idx, res)
                 update_best(best, study.objectives, res)
                 bar.update(1)
                 bar.set_postfix_str(best_postfix(best), refresh=False)
-            if not running and (exhausted or (max_points is not None and evaluated >= max_points)):
+            if not running and not claimed and (exhausted or (max_points is not None and evaluated >= max_points)):
                 break
     except KeyboardInterrupt:
         interrupted = True
