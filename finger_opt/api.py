@@ -26,6 +26,12 @@ from .statics.equilibrium import (BatchEquilibrium, Contact, Equilibrium, Solver
                                   solve_equilibria, solve_equilibrium)
 from .statics.potential import solver_functions
 from .statics.residual import joint_load_function, statics_function
+from .objectives import REGISTRY as METRICS, Infeasible, PointResult, evaluate, metric, resolve
+from .studies.results import pareto_mask, read_table
+from .studies.search import run_search
+from .studies.spec import Study, load_study, study_from_text
+from .studies.sweep import run_sweep
+from .report.study import write_report
 
 __all__ = [
     "Problem", "load_problem", "parse_problem", "problem_from_text", "ConfigError",
@@ -41,4 +47,6 @@ __all__ = [
     "load_hand_problem", "Hand", "opposed_pair", "FocusHand", "FocusMap", "Grasp", "PlanarFocusHand",
     "TendonFocusHand", "focus_map", "most_robust_focus", "robust_maximum_moment",
     "robust_maximum_moment_search", "FocusProblem", "focus_problem_from_text", "load_focus_problem",
+    "METRICS", "Infeasible", "PointResult", "evaluate", "metric", "resolve", "pareto_mask", "read_table",
+    "run_search", "Study", "load_study", "study_from_text", "run_sweep", "write_report",
 ]

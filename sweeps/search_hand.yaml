@@ -18,5 +18,5 @@ search:
     - {path: finger_length_mm, low: 110, high: 140}
   sampler: nsga2
   population_size: 12
-  n_trials: 36
+  n_trials: 60
   seed: 1

@@ -125,11 +125,10 @@ def test_two_workers_exactly_once(tmp_path, pg_url):
     assert all(r[2] == 1 for r in rows), "a point was claimed twice"
     workers = {r[3] for r in rows}
     assert len(workers) == 2, "both workers should have taken points"
-    # each machine's table lists every point the store finished by the time it stopped; the last has all
+    # a worker ends only when the whole sweep is done, so every machine writes the complete table
     import pandas as pd
     tables = [pd.read_csv(tmp_path / f"m{k}" / "pg_two" / "results.csv") for k in range(2)]
-    assert max(len(t) for t in tables) == 18
-    assert all(t["index"].is_unique for t in tables)
+    assert all(len(t) == 18 and t["index"].is_unique for t in tables)
 
 
 def test_sigkill_leaves_nothing_stuck(tmp_path, pg_url):

@@ -136,9 +136,9 @@ def plot_pareto(df, cls, objectives, path, title=""):
                 ax.tick_params(labelsize=6)
         handles = [plt.Line2D([], [], ls="", marker=st["marker"], color=st["c"], label=st["label"])
                    for st in _STYLE.values()]
-        fig.legend(handles=handles, loc="upper right", fontsize=7)
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7)
     fig.suptitle(title or "objectives", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.04 if len(labels) > 2 else 0, 1, 1))
     atomic_savefig(fig, path, dpi=130)
     plt.close(fig)
 

@@ -194,8 +194,19 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                 update_best(best, study.objectives, res)
                 bar.update(1)
                 bar.set_postfix_str(best_postfix(best), refresh=False)
-            if not running and not claimed and (exhausted or (max_points is not None and evaluated >= max_points)):
-                break
+            if not running and not claimed:
+                if max_points is not None and evaluated >= max_points:
+                    break
+                if exhausted:
+                    # Nothing claimable. Points still running elsewhere either finish or, if their
+                    # worker died, go stale and come back to the queue: wait for one or the other, so
+                    # that a finished run means a finished sweep.
+                    left = store.counts()
+                    if left["running"] == 0 and left["pending"] == 0:
+                        break
+                    bar.set_description_str(f"sweep {study.name} (waiting: {left['running']} running elsewhere)")
+                    time.sleep(min(5.0, store.stale_after / 4))
+                    exhausted = False
     except KeyboardInterrupt:
         interrupted = True
         ev.shutdown(kill=True)
