@@ -435,3 +435,18 @@ def test_local_sigkill_then_rerun_finishes(tmp_path):
     assert rows == [("done", 120)]
     df = read_table(tmp_path / "kill")
     assert len(df) == 120 and df["index"].is_unique
+
+
+def test_categorical_search_parameter(tmp_path):
+    text = SEARCH.format(name="cat", sampler="random", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
+    text = text.replace("    - {path: brakes.max_layers, type: int, low: 8, high: 16}",
+                        "    - {path: finger.flexion, choices: [ccw, cw]}\n"
+                        "    - {path: finger.stiffness_Nm_per_rad, choices: [0.05, [0.063, 0.063, 0.04]]}")
+    s = study_from_text(text)
+    assert [p.kind for p in s.search] == ["float", "float", "categorical", "categorical"]
+    out = run_search(s, tmp_path, n_trials=6, progress=False, report=False)
+    assert set(out.table["finger.flexion"]) <= {"ccw", "cw"}
+    assert out.table["status"].isin(["ok", "infeasible"]).all(), out.table["reason"].tolist()
+    assert (out.table["status"] == "ok").sum() >= 3
+    with pytest.raises(ConfigError, match="no key 'flexon'"):
+        study_from_text(text.replace("finger.flexion", "finger.flexon"))

@@ -159,8 +159,10 @@ class Parameter:
         return is_derived(self.path)
 
 
-def check_direct_path(path: str, base: dict, kind: str, where: str) -> Parameter:
+def check_direct_path(path: str, base: dict, kind: str, where: str, numeric: bool = True) -> Parameter:
     """Validate a direct parameter path against the schema and the base file.
+
+    ``numeric=False`` (categorical search parameters) accepts a field of any type.
 
     Raises
     ------
@@ -199,6 +201,9 @@ def check_direct_path(path: str, base: dict, kind: str, where: str) -> Parameter
                                              "give the list there before sweeping one item")
         ann = nxt
     num = _leaf_numeric(ann)
+    if not numeric:
+        return Parameter(path, num or "any", None if num is None or isinstance(cur, (list, dict)) or cur is None
+                         else float(cur))
     if num is None or isinstance(cur, (list, dict)):
         raise ConfigError(where, f"{path!r} is not a number in a {kind} problem"
                                  + (" (it is a list: name one item, e.g. " + path + "[0])" if isinstance(cur, list) else ""))

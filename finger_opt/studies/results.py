@@ -52,7 +52,10 @@ def write_tables(df: pd.DataFrame, folder: Path) -> list[Path]:
     pq = df.copy()
     for c in pq.columns:
         if pq[c].dtype == object and c not in ("status", "reason", "hash", "worker"):
-            pq[c] = pq[c].map(lambda v: v if isinstance(v, (str, float, int, type(None))) else json.dumps(v))
+            kinds = {type(v) for v in pq[c] if v is not None}
+            if len(kinds) > 1 or kinds & {list, dict, tuple}:
+                # a column Arrow cannot type (numbers beside lists): every value as JSON text
+                pq[c] = pq[c].map(lambda v: v if isinstance(v, str) or v is None else json.dumps(v))
     buf = io.BytesIO()
     pq.to_parquet(buf, index=False)
     atomic_write_bytes(folder / "results.parquet", buf.getvalue())

@@ -279,16 +279,18 @@ def _search_param(s: SearchParameterSpec, where: str, param: P.Parameter) -> Sea
                            None if s.step is None else float(s.step))
 
 
-def _check_paths(paths: list[str], where: list[str], base: dict, kind: str) -> list[P.Parameter]:
+def _check_paths(paths: list[str], where: list[str], base: dict, kind: str,
+                 categorical: list[bool] | None = None) -> list[P.Parameter]:
     seen = {}
     direct = [p for p in paths if not P.is_derived(p)]
     out = []
-    for p, w in zip(paths, where):
+    for k, (p, w) in enumerate(zip(paths, where)):
         if p in seen:
             raise ConfigError(f"{w}.path", f"{p!r} is already a parameter ({seen[p]})")
         seen[p] = w
+        cat = bool(categorical and categorical[k])
         out.append(P.check_derived(p, base, kind, f"{w}.path", direct) if P.is_derived(p)
-                   else P.check_direct_path(p, base, kind, f"{w}.path"))
+                   else P.check_direct_path(p, base, kind, f"{w}.path", numeric=not cat))
     return out
 
 
@@ -364,7 +366,7 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     if spec.search is not None:
         sp = spec.search.parameters
         sparams = _check_paths([s.path for s in sp], [f"search.parameters[{i}]" for i in range(len(sp))],
-                               problem_data, kind)
+                               problem_data, kind, categorical=[s.choices is not None for s in sp])
         search = [_search_param(s, f"search.parameters[{i}]", p) for i, (s, p) in enumerate(zip(sp, sparams))]
         if not spec.objectives:
             raise ConfigError("objectives", "a search needs objectives (metric: maximize|minimize)")
