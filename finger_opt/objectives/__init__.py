@@ -1,8 +1,8 @@
 """Objectives: named metrics of a design, computed by the analyses (see :mod:`.registry`)."""
 
-from . import metrics as _builtin  # noqa: F401  (registers the built-in metrics)
+from . import metrics  # registers the built-in metrics
 from .evaluation import DesignEvaluation, PointResult, evaluate
 from .registry import REGISTRY, Infeasible, Metric, MetricRef, describe, metric, resolve
 
-__all__ = ["DesignEvaluation", "PointResult", "evaluate", "REGISTRY", "Infeasible", "Metric",
+__all__ = ["metrics", "DesignEvaluation", "PointResult", "evaluate", "REGISTRY", "Infeasible", "Metric",
            "MetricRef", "describe", "metric", "resolve"]

@@ -111,8 +111,9 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
     ConfigError
         At ``where``: unknown name, missing or bad argument, wrong problem kind.
     """
-    from . import metrics as _  # noqa: F401  (registers the built-in metrics)
+    from . import metrics  # registers the built-in metrics
 
+    del metrics
     m = _NAME.match(label) if isinstance(label, str) else None
     if m is None:
         raise ConfigError(where, f"must be a metric name such as 'pull_in_N' or 'pullout_N[30]', got {label!r}")
@@ -143,7 +144,8 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
 
 def describe() -> list[dict]:
     """Every registered metric as a row (for ``finger-opt metrics`` and the docs)."""
-    from . import metrics as _  # noqa: F401
+    from . import metrics  # registers the built-in metrics
 
+    del metrics
     return [{"name": m.name + (f"[{m.arg}]" if m.arg else ""), "unit": m.unit, "direction": m.direction,
              "problems": ",".join(m.kinds), "description": m.doc} for m in REGISTRY.values()]

@@ -237,14 +237,17 @@ def draw_design(data: dict, kind: str, path: Path, title: str) -> str:
         from .field import plot_field
 
         hp = parse_hand_problem(data, title)
-        xs = np.linspace(hp.xs[0], hp.xs[-1], min(len(hp.xs), 21))
-        ys = np.linspace(hp.ys[0], hp.ys[-1], min(len(hp.ys), 21))
+        # a window around the whole hand (the problem's field may be a small one near the palm)
+        reach = max(float(np.abs(d.base[0])) + float(d.links.sum()) * 0.8 for d in hp.hand.fingers)
+        R = hp.object_radius
+        xs = np.linspace(-reach, reach, 25)
+        ys = np.linspace(R, max(float(d.links.sum()) for d in hp.hand.fingers) + 1.5 * R, 25)
         ff = force_field(hp.hand, xs, ys, hp.object_radius, hp.tendon, progress=False)
         from ..analyses.field import hand_forces
         ref = hand_forces(hp.hand, hp.object_center[None], hp.object_radius, hp.tendon)
         qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
         plot_field(ff, hp.hand, path, title=title, reference=(hp.object_center, qs))
-        return "force field (21×21 grid) and the fingers at the pull-in position"
+        return "force field (25 × 25 grid around the hand) and the fingers at the pull-in position"
     if kind == "finger":
         from ..config.problem import parse_problem
         from ..statics.equilibrium import solve_equilibrium
@@ -394,8 +397,8 @@ def write_report(folder: str | Path, designs: bool | None = None) -> list[Path]:
     if cfg["study"].get("description"):
         md += [cfg["study"]["description"].strip(), ""]
     md += [f"- designs evaluated: **{len(df)}** ({', '.join(f'{v} {k}' for k, v in counts.items()) or 'none'})",
-           f"- objectives: " + ", ".join(f"{o[0]} ({o[1]})" for o in objectives),
-           f"- constraints: " + (", ".join(f"{c.label} {'≤' if c.sense == 'max' else '≥'} {c.bound:g}"
+           "- objectives: " + ", ".join(f"{o[0]} ({o[1]})" for o in objectives),
+           "- constraints: " + (", ".join(f"{c.label} {'≤' if c.sense == 'max' else '≥'} {c.bound:g}"
                                              for c in constraints) or "none"),
            f"- evaluation time: {seconds:.1f} s in total ({seconds / max(len(df), 1):.3f} s per design)",
            f"- storage: `{meta.get('storage', '')}`", ""]

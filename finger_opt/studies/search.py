@@ -37,7 +37,6 @@ import warnings
 import optuna
 
 from ..errors import ConfigError
-from . import parameters as P
 from .results import results_frame, write_tables
 from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
 from .spec import Study
@@ -212,7 +211,7 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
             if others:
                 ost.sampler = make_sampler(study, others)
         if lock is not None:
-            _fail_local_running(ost, study)
+            _fail_local_running(ost, rdb)
         write_config(study, folder, "search", url)
         evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress)
         table = search_table(ost, study)
@@ -227,12 +226,12 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
             lock.__exit__(None, None, None)
 
 
-def _fail_local_running(ost, study):
+def _fail_local_running(ost, rdb):
     """With the local lock held, RUNNING trials belong to a dead run: fail and re-enqueue them."""
     from optuna.trial import TrialState
 
     for t in ost.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-        ost._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        rdb.set_trial_state_values(t._trial_id, TrialState.FAIL)
         ost.enqueue_trial(t.params, skip_if_exists=False)
 
 
