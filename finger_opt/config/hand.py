@@ -13,7 +13,8 @@ tendon_N: 25
 object: {radius_mm: 45, center_mm: [0, 45]}   # centre optional: pull-in position, pullout start
 field: {x_mm: [-60, 60, 41], y_mm: [0, 150, 41]}
 acquisition: {goal_half_width_mm: 5, goal_gap_mm: 1, external_force_N: [0, 0], refine: 0}
-pullout: {angles_deg: [0, 15, 30, 45, 60], lock_joints: [2]}
+pullout: {angles_deg: [0, 15, 30, 45, 60], lock_joints: [2], increment_N: 0.1}
+friction: {mu: 0.5, palm_mu: 0.5, object_rotation: free}   # optional; mu may be per phalanx [.., .., ..]
 ```
 """
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Literal, Optional, Union
 
 import numpy as np
 from pydantic import BaseModel, Field
@@ -96,6 +97,17 @@ class PulloutSpec(BaseModel):
     lock_joints: list[int] = []
     max_force_N: float = Field(default=200.0, gt=0)
     tolerance_N: float = Field(default=0.01, gt=0)
+    increment_N: float = Field(default=0.1, gt=0)
+
+
+class FrictionSpec(BaseModel):
+    """``friction:`` — Coulomb friction for the frictional pullout (finger_opt.analyses.friction)."""
+
+    model_config = _STRICT
+
+    mu: Union[float, list[float]]
+    palm_mu: Optional[float] = None
+    object_rotation: Literal["free", "fixed"] = "free"
 
 
 class HandProblemSpec(BaseModel):
@@ -110,6 +122,7 @@ class HandProblemSpec(BaseModel):
     field: FieldSpec = FieldSpec()
     acquisition: AcquisitionSpec = AcquisitionSpec()
     pullout: PulloutSpec = PulloutSpec()
+    friction: Optional[FrictionSpec] = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +160,10 @@ class HandProblem:
         Joints (1-based) each finger locks at the settled grasp before pulling.
     max_force, force_tol : float
         Pullout search limit and tolerance [N].
+    friction : FrictionModel or None
+        The ``friction:`` block (coefficients per finger and phalanx, palm, object rotation).
+    increment : float
+        Load increment of the frictional pullout [N].
     spec : HandProblemSpec
     source : str
     """
@@ -172,6 +189,8 @@ class HandProblem:
     force_tol: float
     spec: HandProblemSpec
     source: str = ""
+    friction: Any = None
+    increment: float = 0.1
 
 
 def _locked(values, design, path: str) -> np.ndarray:
@@ -188,6 +207,32 @@ def _locked(values, design, path: str) -> np.ndarray:
             raise ConfigError(f"{path}[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
         out[i] = v * DEG
     return out
+
+
+def _friction(spec: FrictionSpec | None, fingers) -> Any:
+    """The ``friction:`` block as a FrictionModel (or None)."""
+    if spec is None:
+        return None
+    from ..analyses.friction import FrictionModel
+
+    def coefficient(v, path):
+        if not np.isfinite(v) or v < 0:
+            raise ConfigError(path, f"must be a finite number >= 0, got {v:g}")
+        return float(v)
+
+    if isinstance(spec.mu, list):
+        for f, d in enumerate(fingers):
+            if len(spec.mu) != d.n:
+                raise ConfigError("friction.mu", f"must have one coefficient per phalanx ({d.n} for finger "
+                                                 f"{f + 1}), got {len(spec.mu)}")
+        mu = [coefficient(v, f"friction.mu[{i}]") for i, v in enumerate(spec.mu)]
+        per = tuple(np.array(mu) for _ in fingers)
+        top = max(mu)
+    else:
+        top = coefficient(spec.mu, "friction.mu")
+        per = tuple(np.full(d.n, top) for d in fingers)
+    palm = top if spec.palm_mu is None else coefficient(spec.palm_mu, "friction.palm_mu")
+    return FrictionModel(per, palm, spec.object_rotation)
 
 
 def _grid(values, path: str) -> np.ndarray:
@@ -253,7 +298,8 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         step=None if acq.step_mm is None else acq.step_mm * MM, max_steps=acq.max_steps,
         angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
         max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
-        spec=spec, source=source)
+        spec=spec, source=source, friction=_friction(spec.friction, fingers),
+        increment=spec.pullout.increment_N)
 
 
 def load_hand_problem(path: str | Path) -> HandProblem:
