@@ -176,9 +176,15 @@ EPILOG_PULLOUT = """The object settles in the hand from object.center_mm (defaul
 line touching the palm); then a force along each angle (0 = straight out of
 the palm, positive towards +x) grows until no equilibrium remains.
 
+With --friction MU (or a problem file with a friction: block) the load grows in
+increments along each angle and every step solves the quasi-static problem with
+Coulomb friction (stick, slip, separated per contact) from the previous state;
+the free and locked hands are pulled with and without friction.
+
 examples:
   finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
   finger-opt pullout problems/aukes2014_spacing_33.yaml --lock-joints 2 --json
+  finger-opt pullout problems/aukes2014_pullout_44mm.yaml --friction 0.5 --locked 2 --out results/pullout44
 """
 
 
@@ -255,6 +261,8 @@ def _cmd_pullout(args) -> int:
         if j != int(j) or not 1 <= j <= nmin:
             raise ConfigError(f"--lock-joints[{i}]", f"must be a whole joint number 1..{nmin}, got {j:g}")
     lock = [int(j) for j in lock]
+    if args.friction is not None or (hp.friction is not None and not args.frictionless):
+        return _pullout_friction(args, hp, angles, lock, out)
     results = [pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, angles,
                        max_force=hp.max_force, tolerance=hp.force_tol)]
     if lock:
@@ -285,6 +293,98 @@ def _cmd_pullout(args) -> int:
         if out is not None:
             print(f"written {out / 'pullout.csv'}, {out / 'pullout.json'}, {out / 'pullout.png'}")
     return 0
+
+
+def _pullout_friction(args, hp, angles, lock, out) -> int:
+    """``pullout --friction MU`` (or a file with ``friction:``): incremental frictional pullout,
+    free and locked, with and without friction, from one settled grasp."""
+    import numpy as np
+
+    from .analyses.field import hand_forces
+    from .analyses.friction import FrictionModel, frictional_pullout
+    from .analyses.pullout import settle
+
+    if args.friction is not None:
+        mu = args.friction
+        if not (mu == mu and 0 <= mu < float("inf")):
+            raise ConfigError("--friction", f"must be a finite number >= 0, got {mu:g}")
+        rot = hp.friction.rotation if hp.friction is not None else "free"
+        fm = FrictionModel.uniform(hp.hand, mu, rotation=rot)
+    else:
+        fm = hp.friction
+    increment = hp.increment if args.increment is None else _nonneg("--increment", args.increment, 1e-6)
+    x0, outcome = settle(hp.hand, hp.object_radius, hp.tendon, hp.object_center)
+    hf = hand_forces(hp.hand, x0[None], hp.object_radius, hp.tendon)
+    settled = None
+    if hf.ok[0] and hf.contacts[:, 0].sum() > 0:
+        settled = (x0, [b.q[0] for b in hf.batches])
+    zero = FrictionModel(tuple(np.zeros_like(m) for m in fm.mu), 0.0, fm.rotation)
+    runs = [(zero, ())] + ([(zero, tuple(lock))] if lock else [])
+    if not fm.frictionless:
+        runs += [(fm, ())] + ([(fm, tuple(lock))] if lock else [])
+    results = []
+    for model, lj in runs:
+        results.append(frictional_pullout(
+            hp.hand, hp.object_radius, hp.tendon, hp.object_center, angles, friction=model,
+            lock_joints=lj, max_force=hp.max_force, increment=increment, tolerance=hp.force_tol,
+            settled=settled, start_outcome=outcome))
+    from .report.friction import frictional_pullout_to_dict, run_label
+    data = frictional_pullout_to_dict(results)
+    data["problem"] = hp.name
+    data["object_radius_mm"] = hp.object_radius * 1e3
+    data["tendon_N"] = hp.tendon
+    written = []
+    if out is not None:
+        written = _write_friction_outputs(hp, results, out, plots=not args.no_plots)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f"{hp.name}: frictional pullout (incremental, Coulomb; object rotation {fm.rotation}), "
+          f"object settled at ({x0[0] * 1e3:.1f}, {x0[1] * 1e3:.1f}) mm, tendon {hp.tendon:g} N")
+    labels = [run_label(r) for r in results]
+    print(f"{'angle [deg]':>11} " + " ".join(f"{lb:>24}" for lb in labels))
+    for a in range(len(angles)):
+        print(f"{np.degrees(angles[a]):>11.1f} " + " ".join(f"{r.force[a]:>24.3f}" for r in results))
+    for r in results:
+        for p in r.paths:
+            for ev in p.releases:
+                print(f"{run_label(r)}, {np.degrees(p.angle):g}°: brake of finger {ev['finger']} joint "
+                      f"{ev['joint']} slipped at {ev['load_N']:.3f} N ({ev['torque_Nm']:.4f} N·m > "
+                      f"{ev['limit_Nm']:g} N·m); the joint is free from there")
+    print(f"solved in {sum(r.seconds for r in results):.1f} s; largest equilibrium residual "
+          f"{max((m for m in (run['max_residual'] for run in data['runs']) if m is not None), default=float('nan')):.1e}")
+    for w in written:
+        print(f"written {w}")
+    ok = all(np.isfinite(r.force).all() and len(r.paths) for r in results)
+    return 0 if ok else 1
+
+
+def _write_friction_outputs(hp, results, out, plots=True) -> list:
+    """pullout.csv, trajectories.csv, pullout.json and the plots of the frictional pullout."""
+    import numpy as np
+
+    from .io import atomic_write_json, atomic_write_text
+    from .report.friction import (frictional_pullout_to_dict, plot_polar, plot_trajectories,
+                                  pullout_table, trajectories_table)
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "pullout.csv", out / "trajectories.csv", out / "pullout.json"]
+    atomic_write_text(files[0], pullout_table(results).to_csv(index=False))
+    atomic_write_text(files[1], trajectories_table(results).to_csv(index=False))
+    data = frictional_pullout_to_dict(results)
+    data.update(problem=hp.name, object_radius_mm=hp.object_radius * 1e3, tendon_N=hp.tendon)
+    atomic_write_json(files[2], data)
+    if plots:
+        from .analyses.field import force_field
+        ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon, progress=None)
+        plot_polar(results, out / "pullout_polar.png", title=f"{hp.name}: pullout force [N]")
+        files.append(out / "pullout_polar.png")
+        degs = np.degrees(results[0].angles)
+        show = [a for a in (0.0, 30.0) if np.any(np.abs(degs - a) < 1e-9)] or [float(degs[0])]
+        plot_trajectories(results, ff, out / "trajectories.png", angles_deg=show,
+                          title=f"{hp.name}: object paths at {', '.join(f'{a:g}°' for a in show)}")
+        files.append(out / "trajectories.png")
+    return files
 
 
 EPILOG_FOCUS = """Contact codes (1 stable, 2 slipping, 3 separating per contact), the stable
@@ -437,14 +537,26 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--refine", type=int, metavar="K", help="boundary refinement levels (default: the file's)")
     f.add_argument("--exact", action="store_true", help="trajectories from exact equilibria (slow)")
     f.set_defaults(func=_cmd_field)
-    po = sub.add_parser("pullout", help="frictionless pullout force per direction",
-                        description="Frictionless pullout force of a hand per pull direction (§4.6).",
+    po = sub.add_parser("pullout", help="pullout force per direction, frictionless or with friction",
+                        description="Pullout force of a hand per pull direction (§4.6, §6): frictionless "
+                                    "(bisection on the exact field) or, with --friction, by incremental "
+                                    "loading with Coulomb friction.",
                         epilog=EPILOG_PULLOUT, formatter_class=argparse.RawDescriptionHelpFormatter)
     po.add_argument("problem", help="hand problem file (YAML, with a hand: block)")
     po.add_argument("--angles-deg", metavar="A,B,..", help="pull directions (default: the file's pullout.angles_deg)")
-    po.add_argument("--lock-joints", metavar="J,..", help="also pull with these joints locked at the settled grasp")
+    po.add_argument("--lock-joints", "--locked", dest="lock_joints", metavar="J,..",
+                    help="also pull with these joints locked at the settled grasp")
+    po.add_argument("--friction", type=float, metavar="MU",
+                    help="frictional pullout (incremental, Coulomb μ=MU at every contact and the palm), "
+                         "with and without friction; default: the file's friction: block if any")
+    po.add_argument("--frictionless", action="store_true",
+                    help="ignore the file's friction: block (the frictionless bisection method)")
+    po.add_argument("--increment", type=float, metavar="N",
+                    help="load increment of the frictional pullout (default: pullout.increment_N, else 0.1)")
     po.add_argument("--json", action="store_true", help="print one JSON object")
-    po.add_argument("--out", metavar="DIR", help="also write pullout.csv, pullout.json and a polar plot")
+    po.add_argument("--no-plots", action="store_true", help="with --out and friction: skip the plots")
+    po.add_argument("--out", metavar="DIR", help="also write pullout.csv, pullout.json and a polar plot "
+                                                 "(with friction also trajectories.csv and trajectories.png)")
     po.set_defaults(func=_cmd_pullout)
     fo = sub.add_parser("focus", help="grasp-force-focus maps: stable, SAS and net regions",
                         description="Grasp-force-focus constraint sets of a three-contact planar grasp.",

@@ -1,0 +1,143 @@
+"""Views of frictional pullout results: summary JSON, CSV tables, trajectory and polar plots.
+
+Plot functions only draw; the numbers come from :mod:`finger_opt.analyses.friction`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..io import atomic_savefig
+
+MM = 1e3
+
+
+def run_label(r) -> str:
+    """``'μ=0.5, joints 2 locked'``-style label of one run."""
+    mu = float(np.max(r.friction.contact_mu()))
+    lock = f"joint {','.join(map(str, r.lock_joints))} locked" if r.lock_joints else "joints free"
+    return f"μ={mu:g}, {lock}"
+
+
+def frictional_pullout_to_dict(results) -> dict:
+    """Summary of several runs (free/locked × with/without friction) from one settled grasp [mm, N, s]."""
+    out = {"start_mm": [float(v * MM) for v in results[0].start], "runs": []}
+    for r in results:
+        fm = r.friction
+        out["runs"].append({
+            "label": run_label(r),
+            "mu": [[float(v) for v in m] for m in fm.mu],
+            "palm_mu": float(fm.palm_mu),
+            "object_rotation": fm.rotation,
+            "locked_joints": list(r.lock_joints),
+            "locked_deg": [[None if not np.isfinite(v) else float(np.degrees(v)) for v in lk] for lk in r.locked],
+            "angles_deg": [float(v) for v in np.degrees(r.angles)],
+            "pullout_N": [float(v) for v in r.force],
+            "reason": list(r.reason),
+            "steps": [len(p.steps) for p in r.paths],
+            "brake_releases": [p.releases for p in r.paths],
+            "snaps_N": [p.snaps for p in r.paths],
+            "max_residual": max((max(s.residual for s in p.steps) for p in r.paths), default=None),
+            "seconds": float(r.seconds),
+        })
+    return out
+
+
+def pullout_table(results) -> pd.DataFrame:
+    """One row per run and angle."""
+    return pd.concat([r.frame() for r in results], ignore_index=True)
+
+
+def trajectories_table(results) -> pd.DataFrame:
+    """Every step of every path of every run (see ``FrictionalPulloutResult.trajectories``)."""
+    return pd.concat([r.trajectories() for r in results], ignore_index=True)
+
+
+def plot_polar(results, path, title="") -> None:
+    """Pullout force against pull angle for every run (polar, as the paper's Fig. 17)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.0, 5.2))
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")
+    ax.set_theta_direction(-1)   # positive angles lean towards +x, to the right
+    styles = {(False, False): "o--", (False, True): "s--", (True, False): "o-", (True, True): "s-"}
+    for r in results:
+        key = (not r.friction.frictionless, bool(r.lock_joints))
+        ax.plot(r.angles, r.force, styles[key], label=run_label(r))
+    lo = min(float(np.degrees(r.angles.min())) for r in results)
+    hi = max(float(np.degrees(r.angles.max())) for r in results)
+    ax.set_thetamin(lo - 5)
+    ax.set_thetamax(hi + 5)
+    ax.set_title(title or "pullout force [N]", fontsize=10)
+    ax.legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.12))
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=150)
+    plt.close(fig)
+
+
+def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
+    """Object paths under the growing pull, over the frictionless force field (as Fig. 16).
+
+    Parameters
+    ----------
+    results : list of FrictionalPulloutResult
+    field : ForceField or None
+        Drawn as arrows (the hand's force on the fixed object, free joints).
+    angles_deg : sequence of float, optional
+        Directions to draw (default: all).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from .draw import draw_finger
+
+    fig, ax = plt.subplots(figsize=(6.6, 6.6))
+    ax.set_aspect("equal")
+    ax.axhspan(-1e3, 0, color="0.85", zorder=0)
+    ax.axhline(0, color="0.3", lw=1)
+    r0 = results[0]
+    hand = r0.hand
+    # the settled grasp
+    if r0.paths:
+        st = r0.paths[0].steps[0]
+        off = 0
+        for d in hand.fingers:
+            draw_finger(ax, d, st.z[off:off + d.n], color="0.55", alpha=0.3)
+            off += d.n
+    if field is not None:
+        h = field.forces
+        F = h.force
+        mag = np.linalg.norm(F, axis=1)
+        ok = h.ok & (mag > 0)
+        if ok.any():
+            scale = np.percentile(mag[ok], 90)
+            ax.quiver(h.points[ok, 0] * MM, h.points[ok, 1] * MM, F[ok, 0] / scale, F[ok, 1] / scale,
+                      color="0.5", angles="xy", scale_units="xy", scale=1 / 4.0, width=0.0025, zorder=1)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, r in enumerate(results):
+        for p in r.paths:
+            ang = float(np.degrees(p.angle))
+            if angles_deg is not None and not any(abs(ang - a) < 1e-9 for a in angles_deg):
+                continue
+            xy = p.positions * MM
+            style = "-" if not r.friction.frictionless else "--"
+            ax.plot(xy[:, 0], xy[:, 1], style, color=colors[k % len(colors)], lw=1.6,
+                    label=f"{run_label(r)}, {ang:g}°", zorder=3)
+            ax.plot(xy[-1, 0], xy[-1, 1], "x", color=colors[k % len(colors)], zorder=4)
+    ax.add_patch(Circle(r0.start * MM, r0.radius * MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
+    allxy = np.concatenate([p.positions for r in results for p in r.paths] or [np.zeros((1, 2))]) * MM
+    ax.set_xlim(min(-60, allxy[:, 0].min() - 15), max(60, allxy[:, 0].max() + 15))
+    ax.set_ylim(-5, max(110, allxy[:, 1].max() + 30))
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(title or "object paths under the growing pull (x: pulled out)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=150)
+    plt.close(fig)
