@@ -415,8 +415,8 @@ class FrictionalPulloutResult:
     reason : list of str
     seconds : float
     hand : Hand
-    radius : float
-        Object radius [m].
+    radius, tendon : float
+        Object radius [m] and tendon tension [N].
     """
 
     angles: np.ndarray
@@ -430,6 +430,7 @@ class FrictionalPulloutResult:
     seconds: float = 0.0
     hand: Hand = field(default=None, repr=False)
     radius: float = 0.0
+    tendon: float = 0.0
 
     def frame(self) -> pd.DataFrame:
         """One row per direction: ``angle_deg, pullout_N, mu, locked, brake_releases, steps, reason``."""
@@ -994,7 +995,7 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
     if not held or any(not np.all(np.isfinite(q)) for q in qs):
         why = f"the object did not settle in a grasp (settling: {outcome})"
         return FrictionalPulloutResult(angles, np.zeros(A), x0, [], fr, tuple(lock_joints), locked_angles,
-                                       [why] * A, time.perf_counter() - t0, h, float(radius))
+                                       [why] * A, time.perf_counter() - t0, h, float(radius), float(tendon))
     solver = _Pull(h, radius, tendon, fr, opt)
     lockval = np.r_[np.concatenate([np.nan_to_num(lk) for lk in locked_angles]), 0, 0, 0]
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
@@ -1002,7 +1003,7 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
     if st0 is None:
         why = "no exact equilibrium at zero load from the settled grasp"
         return FrictionalPulloutResult(angles, np.zeros(A), x0, [], fr, tuple(lock_joints), locked_angles,
-                                       [why] * A, time.perf_counter() - t0, h, float(radius))
+                                       [why] * A, time.perf_counter() - t0, h, float(radius), float(tendon))
     bar = None
     if progress or progress is None:
         from tqdm import tqdm
@@ -1019,7 +1020,7 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
             bar.close()
     return FrictionalPulloutResult(angles, np.array([p.pullout for p in paths]), x0, paths, fr,
                                    tuple(lock_joints), locked_angles, [p.reason for p in paths],
-                                   time.perf_counter() - t0, h, float(radius))
+                                   time.perf_counter() - t0, h, float(radius), float(tendon))
 
 
 def frictional_pullout_metric(hand: Hand, radius: float, tendon: float, start, angles_deg=(0.0, 30.0),
