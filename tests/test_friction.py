@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from finger_opt.analyses.friction import FrictionModel, frictional_pullout, frictional_pullout_metric
+from finger_opt.analyses.friction import (
+    FrictionModel,
+    frictional_pullout,
+    frictional_pullout_metric,
+)
 from finger_opt.analyses.pullout import pullout
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
@@ -109,23 +114,24 @@ def test_mu0_equals_frictionless_method(hp):
     assert np.min(np.linalg.norm(ref.paths[0][:, 1:] - last, axis=1)) < 2e-3
 
 
-def _one_finger(mu, rho=0.002):
+def _one_finger(mu, rho=0.002, rotation="free"):
     """A two-phalanx finger hanging over the object, joint 2 locked straight, pad facing down."""
     d = FingerDesign(links=[0.04, 0.06], pad_radius=rho, joint_limits=np.radians([[150, 200], [-10, 10]]),
                      pulley_radii=[0.01, 0.005], stiffness=[0.05, 0.05], preload=np.radians([150, 0]),
                      base=[0.08, 0.04 + rho])
     hand = Hand((d,), (np.array([np.nan, 0.0]),))
-    return hand, FrictionModel((np.full(2, mu),), mu, "free")
+    return hand, FrictionModel((np.full(2, mu),), mu, rotation)
 
 
-@pytest.mark.parametrize("mu", [0.3, 0.6])
-def test_one_locked_finger_holds_until_mu_times_normal(mu):
+@pytest.mark.parametrize("mu, rotation", [(0.3, "free"), (0.6, "free"), (0.5, "fixed")])
+def test_one_locked_finger_holds_until_mu_times_normal(mu, rotation):
     """Object (R = 20 mm) on the palm, pressed down by the flat distal pad of a finger whose
-    middle joint is locked; pulled along the palm (−x).  Rotation free: palm and pad friction
-    are equal (moments), vertical balance: both normals equal the pad force N, and joint 1:
-    τ₁ = a N + ρ f.  It slides when s/2 = μ N, i.e. s = 2 μ τ₁ / (a + μ ρ)."""
+    middle joint is locked; pulled along the palm (−x).  Vertical balance: both normals equal
+    the pad force N; joint 1: τ₁ = a N + ρ f_pad.  Rotation free: palm and pad friction are
+    equal (moments), so it slides when s/2 = μ N; rotation fixed: the stuck grasp is wedged
+    (forces not unique) and holds while f_palm, f_pad ≤ μ N.  Both: s = 2 μ τ₁ / (a + μ ρ)."""
     R, f, rho, xc = 0.02, 10.0, 0.002, 0.01
-    hand, fm = _one_finger(mu, rho)
+    hand, fm = _one_finger(mu, rho, rotation)
     d = hand.fingers[0]
     tau1 = d.pulley_radii[0] * f - d.stiffness[0] * (np.pi - d.preload[0])
     a = d.base[0] - xc
@@ -138,8 +144,8 @@ def test_one_locked_finger_holds_until_mu_times_normal(mu):
     np.testing.assert_allclose(held.z[-3:-1], [xc, R], atol=1e-9)       # stuck: it has not moved
     N = held.normal
     np.testing.assert_allclose(N[1], N[2], rtol=1e-9)                   # pad normal = palm normal
-    assert np.abs(held.tangential[1]) <= mu * N[1] + 1e-9
-    assert np.abs(held.tangential[1]) >= mu * N[1] - 0.001              # at the edge of its cone
+    assert np.all(np.abs(held.tangential) <= mu * N + 1e-9)
+    assert held.load >= 2 * mu * N[1] - 0.002                           # friction near its limit
     assert "no equilibrium" in p.reason
 
 
@@ -149,7 +155,7 @@ def test_more_friction_never_lowers_pullout(hp):
         forces = [frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang,
                                      friction=m, lock_joints=lock, progress=False).force
                   for m in (0.0, 0.25, 0.5)]
-        for lo, hi in zip(forces, forces[1:]):
+        for lo, hi in itertools.pairwise(forces):
             assert np.all(hi >= lo - 0.01), (lock, forces)
         assert np.all(forces[-1] > forces[0] + 0.1)
 

@@ -148,7 +148,7 @@ class FrictionModel:
 
     @classmethod
     def uniform(cls, hand: Hand, mu: float, palm_mu: float | None = None,
-                rotation: str = "free") -> "FrictionModel":
+                rotation: str = "free") -> FrictionModel:
         """The same μ on every phalanx (and on the palm unless ``palm_mu`` is given)."""
         return cls(tuple(np.full(f.n, float(mu)) for f in hand.fingers),
                    float(mu if palm_mu is None else palm_mu), rotation)
@@ -446,7 +446,8 @@ class FrictionalPulloutResult:
 
         Columns ``angle_deg, mu, locked, step, load_N, x_mm, y_mm, rotation_deg``; per
         contact ``f{i}p{j}`` (finger i, phalanx j) and ``palm``: ``_state`` (separated,
-        stick, slip), ``_normal_N``, ``_tangential_N``, ``_slip_mm``; ``residual``.
+        stick, slip), ``_normal_N``, ``_tangential_N``, ``_slip_mm``; per joint
+        ``q{i}_{j}_deg`` and the stop/brake torque ``hold{i}_{j}_Nm``; ``residual``.
         """
         names = _contact_names(self.hand)
         mu = float(np.max(self.friction.contact_mu()))
@@ -462,6 +463,12 @@ class FrictionalPulloutResult:
                     row[f"{nm}_normal_N"] = s.normal[c]
                     row[f"{nm}_tangential_N"] = s.tangential[c]
                     row[f"{nm}_slip_mm"] = s.slip[c] * 1e3
+                off = 0
+                for f, d in enumerate(self.hand.fingers):
+                    for j in range(d.n):
+                        row[f"q{f + 1}_{j + 1}_deg"] = float(np.degrees(s.z[off + j]))
+                        row[f"hold{f + 1}_{j + 1}_Nm"] = float(s.hold[off + j])
+                    off += d.n
                 row["residual"] = s.residual
                 rows.append(row)
         return pd.DataFrame(rows)
@@ -505,8 +512,8 @@ class _Pull:
             ref = (np.zeros(self.C), np.zeros(self.C), 0.0)
         out = self.sys.call(self.sys.geometry, z, self.params(np.zeros(2), ref))
         gap, delta, s_f, alpha, normal, point, u, v, phi = out
-        return dict(gap=gap.ravel(), delta=delta.ravel(), s_f=s_f.ravel(), alpha=alpha.ravel(),
-                    normal=normal[0], point=point[0], u=u.ravel(), v=v.ravel(), phi=phi.ravel())
+        return {"gap": gap.ravel(), "delta": delta.ravel(), "s_f": s_f.ravel(), "alpha": alpha.ravel(),
+                "normal": normal[0], "point": point[0], "u": u.ravel(), "v": v.ravel(), "phi": phi.ravel()}
 
     def reference(self, z):
         g = self.geometry(z)
@@ -600,7 +607,7 @@ class _Pull:
     def verify(self, y, P, masks, ref, load_vec):
         """Independent check: eq. 25 per finger, object balance, cones. Returns (residual, cone, state)."""
         active, stick = masks[0] > 0.5, masks[1] > 0.5
-        z, lam, tau, nu = self.unpack_y(y)
+        z, lam, _, nu = self.unpack_y(y)
         g = self.geometry(z, ref)
         zeta = self.zeta(y, masks)
         ftan = -zeta                      # friction force on the object along t
@@ -717,21 +724,28 @@ class _Pull:
                 row[nA + k], row[k] = 1.0, -self.mu[c] * sgn[c]
                 A_eq = np.vstack([A_eq, row])
                 b_eq = np.r_[b_eq, 0.0]
-        bounds = [(0, None)] * nA + [(None, None)] * nA
-        for j in B:
-            if locked[j]:
-                lim = self.limit[j]
-                bounds.append((None, None) if not np.isfinite(lim) else (-lim, lim))
-            elif abs(bval[j] - self.lo[j]) <= 1e-12:
-                bounds.append((0, None))
-            elif abs(bval[j] - self.hi[j]) <= 1e-12:
-                bounds.append((None, 0))
-            else:
-                bounds.append((None, None))
-        cost = np.r_[np.ones(nA), np.zeros(nA + nB)]
-        res = linprog(cost, A_ub=np.array(A_ub) if A_ub else None, b_ub=np.array(b_ub) if b_ub else None,
-                      A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
-                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+        def solve(brake_bounds: bool):
+            bounds = [(0, None)] * nA + [(None, None)] * nA
+            for j in B:
+                if locked[j]:
+                    lim = self.limit[j]
+                    bounds.append((-lim, lim) if brake_bounds and np.isfinite(lim) else (None, None))
+                elif abs(bval[j] - self.lo[j]) <= 1e-12:
+                    bounds.append((0, None))
+                elif abs(bval[j] - self.hi[j]) <= 1e-12:
+                    bounds.append((None, 0))
+                else:
+                    bounds.append((None, None))
+            cost = np.r_[np.ones(nA), np.zeros(nA + nB)]
+            return linprog(cost, A_ub=np.array(A_ub) if A_ub else None, b_ub=np.array(b_ub) if b_ub else None,
+                           A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
+                           options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+
+        # forces the brakes can hold if there are any; else any forces, and the brake that
+        # cannot hold is released by the caller (it slips)
+        res = solve(True)
+        if res.status != 0 and np.isfinite(self.limit[B]).any():
+            res = solve(False)
         if res.status != 0:
             return None
         m = res.x + np.linalg.lstsq(A_eq, b_eq - A_eq @ res.x, rcond=None)[0]
@@ -789,7 +803,7 @@ class _Pull:
         load_vec = s * u
         P = self.params(load_vec, ref)
         # 1. predictor: the previous active set
-        masks = list(m.copy() for m in prev.masks)
+        masks = [m.copy() for m in prev.masks]
         masks[3] = np.where(locked, 1.0, masks[3])
         masks[4] = np.where(locked, lockval, masks[4])
         released = (prev.bound == 2) & ~locked
