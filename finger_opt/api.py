@@ -13,8 +13,9 @@ from .analyses.focus import (FocusHand, FocusMap, Grasp, PlanarFocusHand, Tendon
                              most_robust_focus, robust_maximum_moment, robust_maximum_moment_search)
 from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
 from .analyses.pullout import PulloutResult, holding_capacity, pullout, settle
-from .analyses.friction import (FrictionalPath, FrictionalPulloutResult, FrictionModel, FrictionOptions,
-                                StepState, frictional_pullout, frictional_pullout_metric)
+from .analyses.friction import (FrictionalPath, FrictionalPulloutError, FrictionalPulloutResult,
+                                FrictionModel, FrictionOptions, StepState, frictional_pullout,
+                                frictional_pullout_metric, frictional_pullout_problem)
 from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
 from .config.problem import Problem, load_problem, parse_problem, problem_from_text
 from .errors import ConfigError, FingerOptError
@@ -44,5 +45,6 @@ __all__ = [
     "TendonFocusHand", "focus_map", "most_robust_focus", "robust_maximum_moment",
     "robust_maximum_moment_search", "FocusProblem", "focus_problem_from_text", "load_focus_problem",
     "FrictionalPath", "FrictionalPulloutResult", "FrictionModel", "FrictionOptions", "StepState",
-    "frictional_pullout", "frictional_pullout_metric",
+    "frictional_pullout", "frictional_pullout_metric", "frictional_pullout_problem",
+    "FrictionalPulloutError",
 ]

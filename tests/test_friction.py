@@ -180,11 +180,13 @@ def test_brake_slip_releases_joint(hp):
 
 
 def test_metric_entry_point(hp):
-    v = frictional_pullout_metric(hp.hand, hp.object_radius, hp.tendon, hp.object_center,
-                                  angles_deg=[30.0], mu=0.5)
-    assert v == pytest.approx(
-        frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG],
-                           friction=0.5, progress=False).force[0])
+    v = frictional_pullout_metric(hp, angles_deg=[30.0], mu=0.5, lock_joints=[])
+    ref = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG],
+                             friction=0.5, progress=False)
+    assert v == pytest.approx(ref.force[0]) and v > 0.5
+    # nothing to hold: an object far above the open hand is not grasped -> 0 N, not an error
+    far = hand_problem_from_text(BASE.replace("  center_mm: [0, 22]", "  center_mm: [0, 300]"))
+    assert frictional_pullout_metric(far, angles_deg=[0.0], mu=0.5) == 0.0
 
 
 # ---- configuration ------------------------------------------------------------------------------

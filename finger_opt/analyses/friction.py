@@ -107,6 +107,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from ..errors import FingerOptError
 from ..model.contact import phalanx_gaps
 from ..model.design import design_size, design_vector
 from ..model.hand import Hand
@@ -116,6 +117,7 @@ from ..statics.potential import potential
 from ..statics.residual import statics_function
 
 STATES = ("separated", "stick", "slip")
+START_FAILED = "no exact equilibrium at zero load from the settled grasp"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1015,7 +1017,7 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
     st0 = solver.start(x0, qs, locked, lockval)
     if st0 is None:
-        why = "no exact equilibrium at zero load from the settled grasp"
+        why = START_FAILED
         return FrictionalPulloutResult(angles, np.zeros(A), x0, [], fr, tuple(lock_joints), locked_angles,
                                        [why] * A, time.perf_counter() - t0, h, float(radius), float(tendon))
     bar = None
@@ -1037,34 +1039,74 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
                                    time.perf_counter() - t0, h, float(radius), float(tendon))
 
 
-def frictional_pullout_metric(hand: Hand, radius: float, tendon: float, start, angles_deg=(0.0, 30.0),
-                              mu: float = 0.5, lock_joints=(), reduce: str = "min",
-                              max_force: float = 100.0, increment: float = 0.1,
-                              tolerance: float = 0.01) -> float:
-    """A scalar pullout metric for sweeps and searches [N].
+class FrictionalPulloutError(FingerOptError):
+    """The frictional pullout could not be computed (no exact equilibrium at the start)."""
+
+
+def frictional_pullout_problem(problem, angles=None, friction=None, lock_joints=None,
+                               progress: bool | None = False) -> FrictionalPulloutResult:
+    """:func:`frictional_pullout` with everything taken from a hand problem.
 
     Parameters
     ----------
-    hand, radius, tendon, start
-        As :func:`frictional_pullout` (SI: m, N, m).
-    angles_deg : sequence of float
-        Pull directions [deg].
-    mu : float
-        Friction coefficient at every contact and the palm.
-    lock_joints : sequence of int
+    problem : HandProblem
+        Its hand, object (radius, start ``object.center_mm``), tendon, ``pullout:`` block
+        (angles, lock_joints, max_force_N, increment_N, tolerance_N) and ``friction:`` block.
+    angles : array_like, optional
+        Pull directions [rad] instead of the problem's.
+    friction : FrictionModel or float, optional
+        Instead of the problem's ``friction:`` block (which is required otherwise).
+    lock_joints : sequence of int, optional
+        Instead of the problem's ``pullout.lock_joints``.
+    """
+    fr = friction if friction is not None else problem.friction
+    if fr is None:
+        raise ValueError("the problem has no friction: block; pass friction=")
+    return frictional_pullout(problem.hand, problem.object_radius, problem.tendon, problem.object_center,
+                              problem.angles if angles is None else angles, friction=fr,
+                              lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
+                              max_force=problem.max_force, increment=problem.increment,
+                              tolerance=problem.force_tol, progress=progress)
+
+
+def frictional_pullout_metric(problem, angles_deg=None, mu: float | None = None, lock_joints=None,
+                              reduce: str = "min") -> float:
+    """A scalar frictional pullout force for sweeps and searches [N].
+
+    Parameters
+    ----------
+    problem : HandProblem
+        As :func:`frictional_pullout_problem` (its ``friction:`` block unless ``mu`` is given).
+    angles_deg : sequence of float, optional
+        Pull directions [deg] (default: the problem's ``pullout.angles_deg``).
+    mu : float, optional
+        One friction coefficient for every contact and the palm (object rotation as the
+        problem's ``friction:`` block, else free).
+    lock_joints : sequence of int, optional
+        Default: the problem's ``pullout.lock_joints``.
     reduce : {'min', 'mean'}
         The worst direction (default) or the mean over the directions.
 
     Returns
     -------
     float
-        Pullout force [N]; 0.0 when the object does not settle in a grasp.
+        Pullout force [N], capped at ``pullout.max_force_N``; 0.0 where the object does
+        not settle in a grasp (nothing holds it).
+
+    Raises
+    ------
+    FrictionalPulloutError
+        Where the settled grasp has no exact equilibrium to start from (a solver failure,
+        never reported as a force).
     """
-    r = frictional_pullout(hand, radius, tendon, start, np.radians(np.asarray(angles_deg, float)),
-                           friction=mu, lock_joints=lock_joints, max_force=max_force,
-                           increment=increment, tolerance=tolerance, progress=False)
-    if reduce == "min":
-        return float(np.min(r.force))
-    if reduce == "mean":
-        return float(np.mean(r.force))
-    raise ValueError(f"reduce must be 'min' or 'mean', not {reduce!r}")
+    if reduce not in ("min", "mean"):
+        raise ValueError(f"reduce must be 'min' or 'mean', not {reduce!r}")
+    fr = None
+    if mu is not None:
+        rot = problem.friction.rotation if problem.friction is not None else "free"
+        fr = FrictionModel.uniform(problem.hand, float(mu), rotation=rot)
+    angles = None if angles_deg is None else np.radians(np.asarray(angles_deg, float))
+    r = frictional_pullout_problem(problem, angles, fr, lock_joints)
+    if any(why.startswith(START_FAILED) for why in r.reason):
+        raise FrictionalPulloutError(r.reason[0])
+    return float(np.min(r.force) if reduce == "min" else np.mean(r.force))
