@@ -5,46 +5,140 @@
     >>> eq = solve_equilibrium(prob.design, prob.object_center, prob.object_radius, prob.tendon)
 """
 
-from .analyses.brakes import (BrakeAnalysisError, BrakeCoefficients, BrakeRequirements, LoadCase,
-                              brake_coefficients, brake_requirements, brakes_for_problem)
-from .analyses.acquisition import AcquisitionRegion, PullIn, Trajectories, acquisition_region, pull_in
+from .analyses.acquisition import (
+                              AcquisitionRegion,
+                              PullIn,
+                              Trajectories,
+                              acquisition_region,
+                              pull_in,
+)
+from .analyses.brakes import (
+                              BrakeAnalysisError,
+                              BrakeCoefficients,
+                              BrakeRequirements,
+                              LoadCase,
+                              brake_coefficients,
+                              brake_requirements,
+                              brakes_for_problem,
+)
 from .analyses.field import ForceField, HandForces, force_field, hand_forces
-from .analyses.focus import (FocusHand, FocusMap, Grasp, PlanarFocusHand, TendonFocusHand, focus_map,
-                             most_robust_focus, robust_maximum_moment, robust_maximum_moment_search)
-from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
+from .analyses.focus import (
+                              FocusHand,
+                              FocusMap,
+                              Grasp,
+                              PlanarFocusHand,
+                              TendonFocusHand,
+                              focus_map,
+                              most_robust_focus,
+                              robust_maximum_moment,
+                              robust_maximum_moment_search,
+)
+from .analyses.friction import (
+                              FrictionalPath,
+                              FrictionalPulloutError,
+                              FrictionalPulloutResult,
+                              FrictionModel,
+                              FrictionOptions,
+                              StepState,
+                              frictional_pullout,
+                              frictional_pullout_metric,
+                              frictional_pullout_problem,
+)
 from .analyses.pullout import PulloutResult, holding_capacity, pullout, settle
-from .analyses.friction import (FrictionalPath, FrictionalPulloutError, FrictionalPulloutResult,
-                                FrictionModel, FrictionOptions, StepState, frictional_pullout,
-                                frictional_pullout_metric, frictional_pullout_problem)
+from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
 from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
 from .config.problem import Problem, load_problem, parse_problem, problem_from_text
 from .errors import ConfigError, FingerOptError
-from .model.design import FingerDesign, design_vector
 from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
+from .model.design import FingerDesign, design_vector
 from .model.finger import FingerFunctions, finger_functions
 from .model.hand import Hand, opposed_pair
 from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
 from .report.equilibrium import equilibrium_table, equilibrium_to_dict
-from .statics.equilibrium import (BatchEquilibrium, Contact, Equilibrium, SolverOptions,
-                                  solve_equilibria, solve_equilibrium)
+from .statics.equilibrium import (
+                              BatchEquilibrium,
+                              Contact,
+                              Equilibrium,
+                              SolverOptions,
+                              solve_equilibria,
+                              solve_equilibrium,
+)
 from .statics.potential import solver_functions
 from .statics.residual import joint_load_function, statics_function
 
 __all__ = [
-    "Problem", "load_problem", "parse_problem", "problem_from_text", "ConfigError",
-    "FingerOptError", "FingerDesign", "design_vector", "FingerFunctions", "finger_functions",
-    "equilibrium_table", "equilibrium_to_dict", "BatchEquilibrium", "Contact", "Equilibrium",
-    "SolverOptions", "solve_equilibria", "solve_equilibrium", "solver_functions",
-    "statics_function", "joint_load_function", "BrakeAnalysisError", "BrakeCoefficients",
-    "BrakeRequirements", "LoadCase", "brake_coefficients", "brake_requirements", "brakes_for_problem",
-    "BrakeSizing", "ElectrolaminateModel", "size_brake", "brakes_frame", "brakes_table",
-    "brakes_to_dict", "plot_gamma_curve", "AcquisitionRegion", "PullIn", "Trajectories",
-    "acquisition_region", "pull_in", "ForceField", "HandForces", "force_field", "hand_forces",
-    "PulloutResult", "holding_capacity", "pullout", "settle", "HandProblem", "hand_problem_from_text",
-    "load_hand_problem", "Hand", "opposed_pair", "FocusHand", "FocusMap", "Grasp", "PlanarFocusHand",
-    "TendonFocusHand", "focus_map", "most_robust_focus", "robust_maximum_moment",
-    "robust_maximum_moment_search", "FocusProblem", "focus_problem_from_text", "load_focus_problem",
-    "FrictionalPath", "FrictionalPulloutResult", "FrictionModel", "FrictionOptions", "StepState",
-    "frictional_pullout", "frictional_pullout_metric", "frictional_pullout_problem",
-    "FrictionalPulloutError",
+                              "AcquisitionRegion",
+                              "BatchEquilibrium",
+                              "BrakeAnalysisError",
+                              "BrakeCoefficients",
+                              "BrakeRequirements",
+                              "BrakeSizing",
+                              "ConfigError",
+                              "Contact",
+                              "ElectrolaminateModel",
+                              "Equilibrium",
+                              "FingerDesign",
+                              "FingerFunctions",
+                              "FingerOptError",
+                              "FocusHand",
+                              "FocusMap",
+                              "FocusProblem",
+                              "ForceField",
+                              "FrictionModel",
+                              "FrictionOptions",
+                              "FrictionalPath",
+                              "FrictionalPulloutError",
+                              "FrictionalPulloutResult",
+                              "Grasp",
+                              "Hand",
+                              "HandForces",
+                              "HandProblem",
+                              "LoadCase",
+                              "PlanarFocusHand",
+                              "Problem",
+                              "PullIn",
+                              "PulloutResult",
+                              "SolverOptions",
+                              "StepState",
+                              "TendonFocusHand",
+                              "Trajectories",
+                              "acquisition_region",
+                              "brake_coefficients",
+                              "brake_requirements",
+                              "brakes_for_problem",
+                              "brakes_frame",
+                              "brakes_table",
+                              "brakes_to_dict",
+                              "design_vector",
+                              "equilibrium_table",
+                              "equilibrium_to_dict",
+                              "finger_functions",
+                              "focus_map",
+                              "focus_problem_from_text",
+                              "force_field",
+                              "frictional_pullout",
+                              "frictional_pullout_metric",
+                              "frictional_pullout_problem",
+                              "hand_forces",
+                              "hand_problem_from_text",
+                              "holding_capacity",
+                              "joint_load_function",
+                              "load_focus_problem",
+                              "load_hand_problem",
+                              "load_problem",
+                              "most_robust_focus",
+                              "opposed_pair",
+                              "parse_problem",
+                              "plot_gamma_curve",
+                              "problem_from_text",
+                              "pull_in",
+                              "pullout",
+                              "robust_maximum_moment",
+                              "robust_maximum_moment_search",
+                              "settle",
+                              "size_brake",
+                              "solve_equilibria",
+                              "solve_equilibrium",
+                              "solver_functions",
+                              "statics_function",
 ]

@@ -525,13 +525,24 @@ class _Pull:
     def newton(self, y0, P, masks):
         active, stick, sgn, bmask, bval = masks
         y = y0.copy()
+        accept = 0.1 * self.opt.residual_tol
+        last = np.inf
         for _ in range(self.opt.newton_iterations):
             E, J = self.sys.call(self.sys.kkt, y, P, self.mu, active, stick, sgn, bmask, bval)
             E, J = E.ravel(), J[0]
             if not np.all(np.isfinite(E)) or not np.all(np.isfinite(J)):
                 return y, False
-            if np.max(np.abs(E)) <= 1e-13:
+            res = float(np.max(np.abs(E)))
+            if res <= 1e-13:
                 return y, True
+            if res > 0.5 * last:
+                # no longer converging quadratically: the least-squares floor of a wedged
+                # grasp (accepted if the check will accept it), or no solution on this set
+                if res <= accept:
+                    return y, True
+                if res > 1e3 * last:
+                    return y, False
+            last = res
             dy = np.linalg.lstsq(J, -E, rcond=1e-13)[0]
             # damp huge object/joint steps (Newton from a poor guess)
             zstep = np.max(np.abs(dy[:self.Nz]))
@@ -819,6 +830,8 @@ class _Pull:
         lam_bar = np.maximum(prev.normal, 0.0)
         for _ in range(self.opt.fixed_point_iterations):
             z, lam, zeta, nu = self.ipopt(prev, P, self.mu * lam_bar, locked, lockval)
+            if np.max(np.abs(z[-3:-1] - prev.z[-3:-1])) >= self.opt.trust * (1 - 1e-6):
+                break             # the minimum lies beyond the trust box: no equilibrium near
             delta = self.geometry(z, ref)["delta"]
             m = self.masks_from(z, lam, zeta, delta, nu, locked, lockval)
             y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0),
