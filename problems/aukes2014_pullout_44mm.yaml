@@ -7,8 +7,9 @@
 #
 # Tendon 15 N, not the paper's 10 N: with the Table 3 springs and preloads the model's fingers
 # close at 10 N only to q = (69.1, 16.4, 0) deg, a V wider than the object at every height: no
-# position in the palm plane is touched by both fingers (a 61 x 65 grid of object centres, 0 of
-# 3965 points; finger-opt field shows it), so there is no grasp to pull from. The smallest tension
+# position in the palm plane is touched by both fingers (0 of the 3965 object centres of a 61 x 65
+# grid over x = -60..60 mm, y = 22..150 mm; tests/test_friction.py checks the centre line), so
+# there is no grasp to pull from. The smallest tension
 # at which the fingers reach the object on the centre line is 12.5 N (pull-in 0.016 N); 15 N is
 # the nearest round value with a firm grasp. The real hand grasped the tube at 10 N, so its
 # springs/preloads close the fingers further than Table 3's do in this model.

@@ -189,6 +189,18 @@ def test_metric_entry_point(hp):
     assert frictional_pullout_metric(far, angles_deg=[0.0], mu=0.5) == 0.0
 
 
+def test_44mm_object_is_not_reached_at_10N(hp):
+    """Why the problem file uses 15 N: at the paper's 10 N the fingers never touch the 22 mm
+    radius object on the centre line; at 12.5 N they do."""
+    from finger_opt.analyses.field import hand_forces
+    ys = np.linspace(hp.object_radius, 0.15, 30)
+    pts = np.c_[np.zeros_like(ys), ys]
+    at10 = hand_forces(hp.hand, pts, hp.object_radius, 10.0)
+    assert at10.ok.all() and (at10.contacts == 0).all()
+    at125 = hand_forces(hp.hand, pts[:1], hp.object_radius, 12.5)
+    assert (at125.contacts[:, 0] > 0).all() and at125.force[0, 1] < 0
+
+
 # ---- configuration ------------------------------------------------------------------------------
 BASE = P44.read_text()
 

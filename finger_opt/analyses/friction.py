@@ -118,6 +118,7 @@ from ..statics.residual import statics_function
 
 STATES = ("separated", "stick", "slip")
 START_FAILED = "no exact equilibrium at zero load from the settled grasp"
+IPOPT_TOL = 1e-10    # the active-set guess; every answer is then solved exactly and checked
 
 
 # ---------------------------------------------------------------------------------------------
@@ -188,8 +189,8 @@ class FrictionOptions:
     newton_iterations, active_set_rounds, fixed_point_iterations : int
         Newton steps per active set, active-set corrections, and re-solves with
         updated normal forces.
-    ipopt_tol : float
-        IPOPT's tolerance for the active-set guess.
+
+    IPOPT, which only guesses the active set, runs at ``IPOPT_TOL``.
     """
 
     residual_tol: float = 1e-9
@@ -200,7 +201,6 @@ class FrictionOptions:
     newton_iterations: int = 30
     active_set_rounds: int = 12
     fixed_point_iterations: int = 4
-    ipopt_tol: float = 1e-10
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,7 +295,7 @@ class _System:
                "g": ca.vertcat(gap, delta - pp + mm)}
         self.ipopt = ca.nlpsol("fr_step", "ipopt", nlp, {
             "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.tol": FrictionOptions.ipopt_tol, "ipopt.max_iter": 300,
+            "ipopt.tol": IPOPT_TOL, "ipopt.max_iter": 300,
             "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 0.0})
 
     def call(self, packed: Packed, *cols) -> list:
