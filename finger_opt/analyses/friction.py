@@ -53,10 +53,15 @@ non-negative parts).  Its answer only *guesses* the contact states (separated,
 stick, slip with direction) and stops; the exact Coulomb step is then solved
 on that active set by Newton's method on the equations above (least-squares
 steps, so a wedged grasp whose contact forces are not unique still
-converges), and the active set is corrected until every condition holds.
-Normal forces are updated and the step re-solved (a fixed point on λ̄) where
-the first guess was inconsistent.  The previous step's active set is tried
-first, which is the common case.
+converges), and the active set is corrected until every condition holds
+(one kind of correction per round; mirror-image contacts together, so a
+symmetric grasp stays symmetric).  Where the corrections cycle — stuck
+contacts over-determine a locked finger's posture — the forces at the posture
+IPOPT reached come from a linear programme (equilibrium linear in the forces,
+cones, stop signs, brake limits; scipy's HiGHS).  Normal forces are updated
+and the step re-solved (a fixed point on λ̄) where the first guess was
+inconsistent.  The previous step's active set is tried first, which is the
+common case.
 
 Every accepted step is **checked independently**: eq. 25 for every finger
 from Kane's contact Jacobian (:func:`~finger_opt.statics.residual.statics_function`),
@@ -66,11 +71,15 @@ fails a check is not an answer.  A locked joint whose brake torque exceeds
 its ``brake_limit`` releases: the brake slips, the joint is free for the rest
 of the path, and the release is recorded; the step is solved again.
 
-The pullout force is the largest load of the path: when no step from the
-last equilibrium converges — the increment halved down to ``tolerance`` —
-no equilibrium remains near it (the object is pulled out, or would snap
-further than ``trust`` [m]).  That load is reported with the reason; a
-non-converged step is never reported as an equilibrium.
+When no step from the last equilibrium converges — the increment halved
+down to ``tolerance`` — no equilibrium remains within ``trust`` of it, and
+the object moves off under the load.  It is followed by minimising movements
+(the same dissipative problem with the object confined to ``trust`` of its
+last position, the frictional analogue of eq. 33's overdamped motion): if it
+comes to rest in the hand again — a *snap* to another equilibrium, recorded —
+the pull goes on from there; if it leaves the fingers, that last load is the
+pullout force, reported with the reason.  A non-converged step is never
+reported as an equilibrium.
 
 Start state
 -----------
