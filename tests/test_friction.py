@@ -243,5 +243,11 @@ def test_cli_friction(tmp_path, capsys):
     import pandas as pd
     tr = pd.read_csv(out / "trajectories.csv")
     assert set(tr["f1p1_state"]) <= {"separated", "stick", "slip"} and (tr["residual"] <= 1e-9).all()
+    capsys.readouterr()
+    assert main(["pullout", str(prob), "--friction", "0.5", "--angles-deg", "30", "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert [run["label"] for run in js["runs"]] == ["μ=0, joints free", "μ=0, joint 2 locked",
+                                                    "μ=0.5, joints free", "μ=0.5, joint 2 locked"]
+    assert js["runs"][2]["pullout_N"][0] > js["runs"][0]["pullout_N"][0] > 0
     assert main(["pullout", str(prob), "--friction", "-1"]) == 2
     assert "--friction" in capsys.readouterr().err

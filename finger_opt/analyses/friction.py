@@ -515,10 +515,13 @@ class _Pull:
 
     # -- parameter vector and geometry ---------------------------------------------------------
     def params(self, load_vec, ref):
+        """Parameter vector P: designs, tendon [N], R [m], load (2,) [N], reference ``ref``."""
         sf_prev, al_prev, phi_prev = ref
         return np.r_[self.D, self.ft, self.R, load_vec, sf_prev, al_prev, phi_prev]
 
     def geometry(self, z, ref=None):
+        """Per contact (C,): gap [m], slip δ since ``ref`` [m], arc coordinates s_f [m] and α [rad];
+        normal and point (2, C); per phalanx u, v [m], phi [rad] (Σn,) at ``z`` (Nz,)."""
         if ref is None:
             ref = (np.zeros(self.C), np.zeros(self.C), 0.0)
         out = self.sys.call(self.sys.geometry, z, self.params(np.zeros(2), ref))
@@ -527,11 +530,18 @@ class _Pull:
                 "normal": normal[0], "point": point[0], "u": u.ravel(), "v": v.ravel(), "phi": phi.ravel()}
 
     def reference(self, z):
+        """``(s_f (C,), α (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
         g = self.geometry(z)
         return (g["s_f"], g["alpha"], float(z[-1]))
 
     # -- the exact step on an active set ---------------------------------------------------------
     def newton(self, y0, P, masks):
+        """Newton (least-squares steps) on the step's equations for the active set ``masks``.
+
+        ``y = [z (Nz), λ (C), τ (C), ν (Nz)]``; ``masks = (active, stick, sign, bound, bound value)``.
+        Returns ``(y, converged)``: converged when max |E| ≤ 1e-13, or at the floor of a
+        wedged grasp's least-squares solution if that is ≤ 0.1 ``residual_tol``.
+        """
         active, stick, sgn, bmask, bval = masks
         y = y0.copy()
         accept = 0.1 * self.opt.residual_tol
@@ -564,10 +574,12 @@ class _Pull:
         return y, bool(np.max(np.abs(E)) <= 0.1 * self.opt.residual_tol)
 
     def unpack_y(self, y):
+        """``z (Nz), λ (C), τ (C), ν (Nz)`` of a step vector."""
         Nz, C = self.Nz, self.C
         return y[:Nz], y[Nz:Nz + C], y[Nz + C:Nz + 2 * C], y[Nz + 2 * C:]
 
     def zeta(self, y, masks):
+        """ζ (C,) [N]: τ where stuck, μλ·sign where slipping, 0 where open (f_t = −ζ)."""
         active, stick, sgn = masks[:3]
         _, lam, tau, _ = self.unpack_y(y)
         return np.where(stick > 0.5, tau, np.where(active > 0.5, self.mu * sgn * lam, 0.0))
@@ -658,6 +670,8 @@ class _Pull:
         return res, cone, state, g, lam_c, ftan
 
     def accept(self, y, P, masks, ref, load_vec, s, z_prev):
+        """The checked StepState of a consistent solution, or ``(None, why)``: the check failed,
+        the object moved more than ``trust`` from ``z_prev``, or no finger touches it."""
         o = self.opt
         res, cone, state, g, lam_c, ftan = self.verify(y, P, masks, ref, load_vec)
         z = y[:self.Nz]
@@ -680,6 +694,8 @@ class _Pull:
         return st, ""
 
     def solve_active(self, y0, P, masks, ref, locked, load_vec, s, z_prev):
+        """Newton on ``masks`` from ``y0``, then corrections of the active set (at most
+        ``active_set_rounds``, stopping when they cycle).  Returns a checked StepState or None."""
         """Newton + active-set corrections from ``masks``; returns a StepState or None."""
         seen = set()
         for _ in range(self.opt.active_set_rounds):
@@ -779,6 +795,8 @@ class _Pull:
         return st
 
     def masks_from(self, z, lam, zeta, delta, nu, locked, lockval):
+        """Active set guessed from IPOPT's answer: closed contacts (no gap, a force), slipping
+        ones (moved, friction at its bound) with their direction, joints at stops, locked joints."""
         o = self.opt
         # interior-point multipliers of open contacts are small but not zero: closed = no gap and a force
         gap = self.geometry(z)["gap"]
@@ -796,6 +814,8 @@ class _Pull:
         return (active, stick.astype(float), sgn, bmask.astype(float), bval)
 
     def ipopt(self, prev: StepState, P, w, locked, lockval):
+        """The maximum-dissipation step from ``prev`` with friction bounds ``w = μλ̄`` (C,) [N],
+        the object within ``trust`` of its last position.  Returns ``z, λ, ζ, ν``."""
         S = self.sys
         z0 = prev.z
         lbx = self.lo.copy()
@@ -820,7 +840,9 @@ class _Pull:
         return x[:self.Nz], -lg[:C], lg[C:], -lx[:self.Nz]
 
     def step(self, prev: StepState, s, u, locked, lockval):
-        """The equilibrium at load s from ``prev``; StepState or None."""
+        """The equilibrium at load ``s`` [N] along ``u`` (2,) from ``prev``; StepState or None.
+
+        ``locked`` (Nz,) bool and ``lockval`` (Nz,) [rad]: joints held by brakes."""
         ref = self.reference(prev.z)
         load_vec = s * u
         P = self.params(load_vec, ref)
@@ -896,7 +918,9 @@ class _Pull:
 
     # -- the start and the pull --------------------------------------------------------------------
     def start(self, x0, q_fingers, locked, lockval):
-        """The exact equilibrium at zero load from the settled frictionless grasp."""
+        """The exact equilibrium at zero load from the settled frictionless grasp.
+
+        ``x0`` (2,) [m] and each finger's posture (n_i,) [rad]; StepState or None."""
         z0 = np.r_[np.concatenate(q_fingers), x0, 0.0]
         ref = self.reference(z0)
         g = self.geometry(z0, ref)
@@ -920,6 +944,8 @@ class _Pull:
 
     def pull(self, st0: StepState, angle, locked, lockval, max_force, increment, tolerance,
              stop_at=None) -> FrictionalPath:
+        """Raise the load along ``angle`` [rad] from ``st0`` in steps of ``increment`` [N] (halved
+        on failure down to ``tolerance``), releasing brakes that slip and following snaps."""
         u = np.array([np.sin(angle), np.cos(angle)])
         steps = [st0]
         locked = locked.copy()
