@@ -30,7 +30,8 @@ FOCUS = load_yaml(ROOT / "problems" / "zayas1992_robust_50deg.yaml")
 def small_hand():
     d = copy.deepcopy(HAND)
     d["field"] = {"x_mm": [-40, 40, 5], "y_mm": [45, 125, 5]}
-    d["pullout"] = {"angles_deg": [0, 30]}
+    d["pullout"] = {"angles_deg": [0, 30], "increment_N": 0.25}
+    d["friction"] = {"mu": 0.3}
     return d
 
 
@@ -133,7 +134,7 @@ def _problems():
     return {"finger": PINCH, "hand": small_hand(), "focus": small_focus()}
 
 
-ARGS = {"pullout_N": "30", "brake_torque_Nm": "2"}
+ARGS = {"pullout_N": "30", "brake_torque_Nm": "2", "friction_pullout_N": "30"}
 
 
 @pytest.fixture(scope="module")

@@ -129,6 +129,21 @@ class DesignEvaluation:
                       lock_joints=p.lock_joints, max_force=p.max_force, tolerance=p.force_tol)
         return dict(zip(angles, zip(res.force, res.reason))), p.max_force
 
+    @cached_property
+    def frictional_pullout(self):
+        """One frictional pullout run over every requested angle (the problem's friction: block)."""
+        from ..analyses.friction import START_FAILED, frictional_pullout_problem
+
+        p = self.problem
+        if p.friction is None:
+            raise Infeasible("needs a friction: block in the hand problem (friction coefficients)")
+        angles = self.pullout_angles_deg()
+        res = frictional_pullout_problem(p, np.radians(angles))
+        table = {}
+        for a, f, why in zip(angles, res.force, res.reason):
+            table[a] = (None, why) if why.startswith(START_FAILED) else (float(f), why)
+        return table
+
     # ---- brakes -------------------------------------------------------------------------------
     @cached_property
     def brakes(self) -> list:
@@ -198,7 +213,7 @@ class PointResult:
 def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>") -> PointResult:
     """Every metric of ``metrics`` for the design ``data``; failures become status and reason."""
     t0 = time.perf_counter()
-    angles = [r.arg for r in metrics if r.metric.name == "pullout_N"]
+    angles = [r.arg for r in metrics if r.metric.name in ("pullout_N", "friction_pullout_N")]
     ev = DesignEvaluation(data, kind, source, pullout_angles_deg=angles)
     values = {r.label: None for r in metrics}
     try:

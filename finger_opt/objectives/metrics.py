@@ -85,6 +85,26 @@ def pullout_min(design, arg):
     return min(_pullout(design, a) for a in angles)
 
 
+def _friction_pullout(design, angle):
+    force, why = design.frictional_pullout[angle]
+    if force is None:
+        raise Infeasible(f"frictional pullout at {angle:g}°: {why}")
+    return force
+
+
+@metric("friction_pullout_N", unit="N", direction="maximize", kinds=("hand",), arg="pull angle, deg",
+        doc="quasi-static pullout force with Coulomb friction (the problem's friction: block), loaded "
+            "in increments along the direction; 0 where the object does not settle in a grasp")
+def friction_pullout_at(design, arg):
+    return _friction_pullout(design, round(float(arg), 9))
+
+
+@metric("friction_pullout_min_N", unit="N", direction="maximize", kinds=("hand",),
+        doc="smallest frictional pullout force over pullout.angles_deg of the problem")
+def friction_pullout_min(design, arg):
+    return min(_friction_pullout(design, round(float(a), 9)) for a in np.degrees(design.problem.angles))
+
+
 # ---- brakes -------------------------------------------------------------------------------------
 def _required(design) -> np.ndarray:
     """Required brake torque per joint, worst over the fingers [N·m]."""
