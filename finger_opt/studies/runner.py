@@ -194,6 +194,39 @@ class LocalLock:
         return False
 
 
+class InterruptFlag:
+    """Remembers a Ctrl-C (SIGINT) while the coordinator works, then raises KeyboardInterrupt.
+
+    Native code (CasADi, IPOPT) may catch the interrupt itself and surface it as an ordinary
+    error of the design being evaluated; the flag lets the coordinator tell that apart from a
+    real failure: a result finished after Ctrl-C is discarded, not stored, and the run stops.
+    """
+
+    def __init__(self):
+        self.set = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.getsignal(signal.SIGINT)
+
+            def handler(signum, frame):
+                self.set = True
+                raise KeyboardInterrupt
+
+            signal.signal(signal.SIGINT, handler)
+        return self
+
+    def check(self):
+        if self.set:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
 def progress_bar(total: int, initial: int, desc: str, enabled: bool | None):
     from tqdm import tqdm
 

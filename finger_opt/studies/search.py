@@ -38,7 +38,8 @@ import optuna
 
 from ..errors import ConfigError
 from .results import results_frame, write_tables
-from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
+from .runner import (Evaluator, Heartbeat, InterruptFlag, LocalLock, best_postfix, progress_bar, update_best,
+                     worker_id)
 from .spec import Study
 from .sweep import DEFAULT_STALE_AFTER, local_url, mask_url, write_config
 
@@ -247,6 +248,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
                    lambda: list(running), interval=max(0.5, rdb.get_heartbeat_interval() or 5))
     hb.start()
     evaluated, interrupted = 0, False
+    flag = InterruptFlag().__enter__()
     try:
         while True:
             while ev.free() > 0 and _budget_used(ost) < total:
@@ -257,6 +259,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
                 if workers == 1:
                     break
             finished = ev.wait(timeout=1.0)
+            flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not told
             for num, res in finished:
                 if isinstance(res, Exception):
                     res = {"values": {m.label: None for m in study.metrics}, "status": "error",
@@ -277,6 +280,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
             ost.enqueue_trial(trial.params, skip_if_exists=False)
         running.clear()
     finally:
+        flag.__exit__()
         hb.stop()
         ev.shutdown()
         bar.close()

@@ -18,7 +18,8 @@ from ..errors import ConfigError
 from ..io import atomic_write_text
 from . import parameters as P
 from .results import results_frame, write_meta, write_tables
-from .runner import Evaluator, Heartbeat, LocalLock, best_postfix, progress_bar, update_best, worker_id
+from .runner import (Evaluator, Heartbeat, InterruptFlag, LocalLock, best_postfix, progress_bar, update_best,
+                     worker_id)
 from .spec import Study
 from .storage import PointStore
 
@@ -162,6 +163,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
     def wanted() -> bool:
         return not exhausted and (max_points is None or evaluated + len(running) + len(claimed) < max_points)
 
+    flag = InterruptFlag().__enter__()
     try:
         while True:
             while ev.free() > 0 and (claimed or wanted()):
@@ -175,6 +177,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                 if workers == 1:
                     break
             finished = ev.wait(timeout=1.0)
+            flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not stored
             for idx, res in finished:
                 if isinstance(res, Exception):
                     res = {"values": {m.label: None for m in study.metrics}, "status": "error",
@@ -213,6 +216,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
         store.release(me, running)
         running.clear()
     finally:
+        flag.__exit__()
         hb.stop()
         ev.shutdown()
         bar.close()
