@@ -220,7 +220,7 @@ def plot_importances(imp: dict, path, title=""):
         items = sorted(imp[o].items(), key=lambda kv: kv[1])
         ax.barh([k for k, _ in items], [v for _, v in items], color="tab:blue")
         ax.set_title(o, fontsize=9)
-        ax.set_xlabel("importance (fANOVA)", fontsize=8)
+        ax.set_xlabel("importance (PED-ANOVA)", fontsize=8)
         ax.tick_params(labelsize=7)
     fig.suptitle(title or "parameter importances", fontsize=10)
     fig.tight_layout()
@@ -359,7 +359,8 @@ def write_report(folder: str | Path, designs: bool | None = None) -> list[Path]:
         imp = json.loads((folder / "importances.json").read_text())
         p = plots / "importances.png"
         if imp and plot_importances(imp, p, title=f"{name}: parameter importances"):
-            figs.append(("Parameter importances", p, "Optuna's fANOVA importance per objective"))
+            figs.append(("Parameter importances", p, "Optuna's PED-ANOVA importance per objective: how much "
+                                                     "each parameter matters for reaching the best values"))
     best = best_rows(df, cls, objectives, n_best) if len(df) else df
     design_figs = []
     if draw and len(best):

@@ -105,6 +105,10 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused)."""
     from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # heartbeats with ask/tell (not Study.optimize) are what a coordinator with worker processes needs
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
     heartbeat = max(1, int(stale_after / 6))
     for attempt in range(6):
         try:
@@ -197,10 +201,6 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
     url = storage or local_url(folder)
     lock = LocalLock(folder) if storage is None else None
     t0 = time.perf_counter()
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    # heartbeats with ask/tell (not Study.optimize) are what a coordinator with worker processes needs
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
     if lock is not None:
         lock.__enter__()
     try:
@@ -288,7 +288,11 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
 
 
 def _write_importances(ost, study: Study, folder: Path) -> None:
-    """Parameter importances per objective (fANOVA), when enough trials completed."""
+    """Parameter importances per objective (Optuna's PED-ANOVA), when enough trials completed.
+
+    PED-ANOVA ranks parameters by how much they matter for reaching *low* values, so a
+    maximised objective is negated.  It needs no extra package (fANOVA needs scikit-learn).
+    """
     from optuna.trial import TrialState
 
     from ..io import atomic_write_json
@@ -296,13 +300,14 @@ def _write_importances(ost, study: Study, folder: Path) -> None:
     done = [t for t in ost.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
     out = {}
     if len(done) >= 4 and len(study.search) >= 1:
-        for k, (label, _) in enumerate(study.objectives):
+        for k, (label, direction) in enumerate(study.objectives):
+            sign = -1.0 if direction == "maximize" else 1.0
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     imp = optuna.importance.get_param_importances(
-                        ost, evaluator=optuna.importance.FanovaImportanceEvaluator(seed=0),
-                        target=lambda t, k=k: t.values[k])
+                        ost, evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
+                        target=lambda t, k=k, sign=sign: sign * t.values[k])
                 out[label] = {p: float(v) for p, v in imp.items()}
             except Exception as exc:      # noqa: BLE001 — e.g. a parameter that never varied
                 out[label] = {"error": str(exc)}
