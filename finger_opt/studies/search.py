@@ -37,6 +37,7 @@ import warnings
 import optuna
 
 from ..errors import ConfigError
+from . import parameters as P
 from .results import results_frame, write_tables
 from .runner import (Evaluator, Heartbeat, InterruptFlag, LocalLock, best_postfix, progress_bar, update_best,
                      worker_id)
@@ -236,6 +237,21 @@ def _fail_local_running(ost, rdb):
         ost.enqueue_trial(t.params, skip_if_exists=False)
 
 
+def _known(ost, study: Study, values: dict, seen: dict):
+    """The stored result of a design already evaluated in this study (by its config hash), or None."""
+    try:
+        h = P.config_hash(study.point_problem(values))
+    except ConfigError:
+        return None
+    if h not in seen:
+        for t in ost.get_trials(deepcopy=False):
+            th = t.user_attrs.get("hash")
+            if th and EVALUATED in t.user_attrs and th not in seen:
+                seen[th] = {"values": t.user_attrs.get("metrics", {}), "status": t.user_attrs[EVALUATED],
+                            "reason": t.user_attrs.get("reason", ""), "hash": th, "trial": t.number}
+    return seen.get(h)
+
+
 def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[int, bool]:
     me = worker_id()
     ev = Evaluator(workers)
@@ -248,14 +264,26 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
                    lambda: list(running), interval=max(0.5, rdb.get_heartbeat_interval() or 5))
     hb.start()
     evaluated, interrupted = 0, False
+    seen: dict = {}           # design hash -> stored result
     flag = InterruptFlag().__enter__()
     try:
         while True:
             while ev.free() > 0 and _budget_used(ost) < total:
                 optuna.storages.fail_stale_trials(ost)
                 trial = ost.ask(dists)
+                values = _decode(study, trial.params)
+                known = _known(ost, study, values, seen)
+                if known is not None:
+                    # samplers (NSGA-II on a step grid, say) propose a design again: its result is
+                    # the stored one, told at once instead of recomputed
+                    res = dict(known, seconds=0.0)
+                    trial.set_user_attr("repeat_of", known["trial"])
+                    _tell(ost, study, trial, res, me)
+                    evaluated += 1
+                    bar.update(1)
+                    continue
                 running[trial.number] = trial
-                ev.submit(trial.number, payload, _decode(study, trial.params))
+                ev.submit(trial.number, payload, values)
                 if workers == 1:
                     break
             finished = ev.wait(timeout=1.0)
