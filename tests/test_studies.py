@@ -451,3 +451,41 @@ def test_categorical_search_parameter(tmp_path):
     assert (out.table["status"] == "ok").sum() >= 3
     with pytest.raises(ConfigError, match="no key 'flexon'"):
         study_from_text(text.replace("finger.flexion", "finger.flexon"))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--storage", "mysql://x"], "--storage: must be a postgresql://"),
+    (["--storage", "postgresql://nobody@127.0.0.1:1/x"], "--storage: cannot open postgresql://nobody@127.0.0.1:1/x"),
+    (["--stale-after", "0"], "--stale-after: must be > 0"),
+])
+def test_bad_run_arguments_exit_2(tmp_path, capsys, args, needle):
+    f = tmp_path / "s.yaml"
+    f.write_text(SWEEP.format(name="args", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    assert main(["sweep", str(f), "--results-dir", str(tmp_path / "r"), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert not (tmp_path / "r" / "args" / "results.csv").exists()
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(0.1, 3.0), min_size=2, max_size=2), st.floats(20.0, 120.0),
+       st.lists(st.floats(10.0, 150.0), min_size=3, max_size=3), st.floats(0.3, 1.5), st.floats(60.0, 300.0))
+def test_derived_parameters_property(betas, travel, ranges, alpha, length):
+    """Random designs: the derived parameters hold exactly what they promise, together."""
+    d = copy.deepcopy(HAND)
+    d["hand"]["finger"]["joint_limits_deg"] = [[0, ranges[0]], [-10, ranges[1] - 10], [0, ranges[2]]]
+    vals = {"beta1": betas[0], "beta2": betas[1], "tendon_travel_mm": travel, "phalanx_ratio": alpha,
+            "finger_length_mm": length}
+    f = P.apply(d, "hand", vals)["hand"]["finger"]
+    r, L = f["pulley_radii_mm"], f["links_mm"]
+    assert r[1] / r[0] == pytest.approx(betas[0]) and r[2] / r[1] == pytest.approx(betas[1])
+    assert P.tendon_travel_mm(f) == pytest.approx(travel, rel=1e-12)
+    assert sum(L) == pytest.approx(length) and L[1] / L[0] == pytest.approx(alpha)
+    assert all(x > 0 for x in r + L)
+
+
+def test_search_with_two_workers(tmp_path):
+    s = search_study("srch2", sampler="random")
+    out = run_search(s, tmp_path, n_trials=4, workers=2, progress=False, report=False)
+    assert len(out.table) == 4 and out.table["index"].is_unique

@@ -122,7 +122,7 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
             # Several machines starting at once race to create Optuna's tables; the loser retries.
             # Anything that persists (a bad URL, no server) is the user's to fix.
             if attempt == 5:
-                raise ConfigError("--storage", f"cannot open {mask_url(url)}: {exc}") from None
+                raise ConfigError("--storage", f"cannot open {mask_url(url)}: {' '.join(str(exc).split())}") from None
             time.sleep(0.5 + random.random())
     if restart:
         try:
@@ -198,7 +198,8 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
     if total < 1:
         raise ConfigError("--n-trials", f"must be >= 1, got {total}")
     folder = Path(results_root) / study.name
-    folder.mkdir(parents=True, exist_ok=True)
+    if storage is None:
+        folder.mkdir(parents=True, exist_ok=True)    # the embedded store lives there
     url = storage or local_url(folder)
     lock = LocalLock(folder) if storage is None else None
     t0 = time.perf_counter()
@@ -206,6 +207,7 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
         lock.__enter__()
     try:
         ost, rdb = open_study(study, url, stale_after, restart)
+        folder.mkdir(parents=True, exist_ok=True)
         if storage is not None:
             # one more coordinator on a shared study: its own seed stream
             others = len({t.user_attrs.get("worker", "").rsplit(":", 1)[0]

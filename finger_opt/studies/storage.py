@@ -80,6 +80,10 @@ def make_engine(url: str) -> sa.Engine:
     raise ConfigError("--storage", f"must be a sqlite:/// or postgresql:// URL, got {url!r}")
 
 
+def _one_line(msg) -> str:
+    return " ".join(str(msg).split())
+
+
 def _masked(url: str) -> str:
     try:
         return sa.engine.make_url(url).render_as_string(hide_password=True)
@@ -131,7 +135,7 @@ class PointStore:
                     raise
                 time.sleep(0.2 + random.random())
             except sa.exc.OperationalError as exc:
-                raise ConfigError("--storage", f"cannot open {_masked(url)}: {exc.orig}") from None
+                raise ConfigError("--storage", f"cannot open {_masked(url)}: {_one_line(exc.orig)}") from None
         ins = _insert(self.dialect)
         with self.engine.begin() as c:
             if restart:

@@ -117,7 +117,8 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
     if not stale_after > 0:
         raise ConfigError("--stale-after", "must be > 0 seconds")
     folder = Path(results_root) / study.name
-    folder.mkdir(parents=True, exist_ok=True)
+    if storage is None:
+        folder.mkdir(parents=True, exist_ok=True)    # the embedded store lives there
     url = storage or local_url(folder)
     lock = LocalLock(folder) if storage is None else None
     t0 = time.perf_counter()
@@ -125,6 +126,7 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         lock.__enter__()
     try:
         store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart)
+        folder.mkdir(parents=True, exist_ok=True)
         if lock is not None:
             store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
         write_config(study, folder, "sweep", url)
