@@ -489,3 +489,21 @@ def test_search_with_two_workers(tmp_path):
     s = search_study("srch2", sampler="random")
     out = run_search(s, tmp_path, n_trials=4, workers=2, progress=False, report=False)
     assert len(out.table) == 4 and out.table["index"].is_unique
+
+
+def test_focus_sweep(tmp_path):
+    text = f"""
+name: focus_mu
+problem: {ROOT / 'problems' / 'zayas1992_robust_50deg.yaml'}
+parameters:
+  - {{path: focus.friction, values: [0.4, 0.59, 0.8]}}
+metrics: [stable_area_mm2, net_sas_area_mm2, robust_max_moment_Nm]
+report: {{designs: false}}
+"""
+    s = study_from_text(text, problem_data=small_focus())
+    out = run_sweep(s, tmp_path, progress=False)
+    t = out.table
+    assert (t["status"] == "ok").all(), t["reason"].tolist()
+    # more friction never shrinks the stable region (the friction cones only widen)
+    assert np.all(np.diff(t["stable_area_mm2"].to_numpy()) >= 0)
+    assert (tmp_path / "focus_mu" / "report.html").is_file()

@@ -71,8 +71,9 @@ class DesignEvaluation:
             return list(p.hand.fingers)
         if self.kind == "finger":
             return [p.design]
-        hand = p.hand
-        return list(getattr(hand, "designs", ()) or ())
+        from ..model.design import FingerDesign
+        # planar and tendon focus hands hold FingerDesigns; the Utah/MIT hand holds DH chains
+        return [f for f in (getattr(p.hand, "fingers", ()) or ()) if isinstance(f, FingerDesign)]
 
     # ---- finger problems ----------------------------------------------------------------------
     @cached_property
