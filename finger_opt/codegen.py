@@ -15,19 +15,32 @@ because a library is compiled to a private file and renamed into place.
 Compilation is an optimisation, never a requirement: with no C compiler, a
 failed compilation, or ``FINGER_OPT_COMPILE=0``, :func:`compiled` returns the
 Function unchanged (same results, slower) and logs why once.
+
+:func:`batched` serves the solver's hot path.  Calling a Function from Python
+converts every input to a CasADi ``DM`` and every output back, which costs
+about a microsecond per point and argument block — several times the work of
+a small kernel.  So every compiled library also carries a plain C loop,
+``<name>_batch``, that evaluates a one-input, one-output Function on each row
+of a C-contiguous matrix, and :func:`batched` calls that loop through
+:mod:`ctypes` directly on numpy buffers: no conversion, no ``map`` to build,
+any batch size, and (ctypes releases the GIL) several threads on slices of a
+large batch.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +76,75 @@ def _warn_once(key: str, msg: str):
         log.warning(msg)
 
 
+# Appended to every generated source: evaluate the Function on m rows of a
+# C-contiguous matrix (input row k at z + k*zs, output row k at y + k*ys).
+_DRIVER = """
+#include <stdlib.h>
+CASADI_SYMBOL_EXPORT int {name}_batch(long long m, const casadi_real* z, long long zs,
+                                      casadi_real* y, long long ys) {{
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, k;
+  int flag = 0;
+  const casadi_real** arg;
+  casadi_real** res;
+  casadi_int* iw;
+  casadi_real* w;
+  {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  arg = (const casadi_real**) malloc((sz_arg + 1) * sizeof(const casadi_real*));
+  res = (casadi_real**) malloc((sz_res + 1) * sizeof(casadi_real*));
+  iw = (casadi_int*) malloc((sz_iw + 1) * sizeof(casadi_int));
+  w = (casadi_real*) malloc((sz_w + 1) * sizeof(casadi_real));
+  if (!arg || !res || !iw || !w) flag = 2;
+  for (k = 0; k < m && !flag; ++k) {{
+    arg[0] = z + k * zs;
+    res[0] = y + k * ys;
+    if ({name}(arg, res, iw, w, 0)) flag = 1;
+  }}
+  free(arg); free(res); free(iw); free(w);
+  return flag;
+}}
+"""
+
+
+_LIBS: dict[int, tuple[ca.Function, Path]] = {}
+
+
+def _library(fn: ca.Function) -> Path | None:
+    """Path of ``fn``'s compiled shared library (built if not cached), or None if that fails."""
+    known = _LIBS.get(id(fn))
+    if known is not None and known[0] is fn and compile_enabled():
+        return known[1]     # generating the source of a large kernel again costs time
+    if not compile_enabled():
+        _warn_once("disabled", "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
+                               "no C compiler); using CasADi's virtual machine (slower)")
+        return None
+    name = fn.name()
+    cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
+    cg.add(fn)
+    source = cg.dump() + _DRIVER.format(name=name)
+    cc = _compiler()
+    key = hashlib.sha256("\n".join([source, cc, *_CFLAGS, ca.__version__]).encode()).hexdigest()[:20]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if lib.exists():
+        _LIBS[id(fn)] = (fn, lib)
+        return lib
+    try:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            src = Path(tmp) / f"{name}.c"
+            src.write_text(source)
+            out = Path(tmp) / f"{name}.so"
+            subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
+                           capture_output=True, text=True, timeout=600)
+            os.replace(out, lib)
+        _LIBS[id(fn)] = (fn, lib)
+    except (OSError, subprocess.SubprocessError) as exc:
+        detail = getattr(exc, "stderr", "") or str(exc)
+        _warn_once(name, f"finger-opt: could not compile kernel {name!r} ({detail.strip()[:200]}); "
+                         "using CasADi's virtual machine (slower)")
+        return None
+    return lib
+
+
 def compiled(fn: ca.Function) -> ca.Function:
     """``fn`` as compiled C (same name, inputs and outputs), or ``fn`` itself if that fails.
 
@@ -76,35 +158,98 @@ def compiled(fn: ca.Function) -> ca.Function:
     casadi.Function
         Evaluates exactly like ``fn`` (to floating-point reassociation).
     """
-    if not compile_enabled():
-        _warn_once("disabled", "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
-                               "no C compiler); using CasADi's virtual machine (slower)")
+    lib = _library(fn)
+    if lib is None:
         return fn
-    name = fn.name()
-    cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
-    cg.add(fn)
-    source = cg.dump()
-    cc = _compiler()
-    key = hashlib.sha256("\n".join([source, cc, *_CFLAGS, ca.__version__]).encode()).hexdigest()[:20]
-    lib = cache_dir() / f"{name}_{key}.so"
     hit = _LOADED.get(str(lib))
     if hit is not None:
         return hit
     try:
-        if not lib.exists():
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-                src = Path(tmp) / f"{name}.c"
-                src.write_text(source)
-                out = Path(tmp) / f"{name}.so"
-                subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
-                               capture_output=True, text=True, timeout=600)
-                os.replace(out, lib)
-        loaded = ca.external(name, str(lib))
-    except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
-        detail = getattr(exc, "stderr", "") or str(exc)
-        _warn_once(name, f"finger-opt: could not compile kernel {name!r} ({detail.strip()[:200]}); "
-                         "using CasADi's virtual machine (slower)")
+        loaded = ca.external(fn.name(), str(lib))
+    except RuntimeError as exc:
+        _warn_once(fn.name(), f"finger-opt: could not load kernel {fn.name()!r} ({str(exc)[:200]}); "
+                              "using CasADi's virtual machine (slower)")
         return fn
     _LOADED[str(lib)] = loaded
     return loaded
+
+
+# Rows per thread below which splitting a batch over threads does not pay.
+_MIN_ROWS_PER_THREAD = 128
+_POOL: ThreadPoolExecutor | None = None
+
+
+class Batched:
+    """A compiled one-input, one-output Function evaluated row by row by a C loop.
+
+    ``b(z)`` with ``z`` (m, n_in) returns ``y`` (m, n_out): row ``k`` of ``y`` is
+    ``fn`` at row ``k`` of ``z`` (outputs densified).  Bit-for-bit the same
+    arithmetic as :func:`compiled` (one library serves both).
+    """
+
+    def __init__(self, fn: ca.Function, lib: Path):
+        if fn.n_in() != 1 or fn.n_out() != 1:
+            raise ValueError("batched() takes a Function of one input and one output")
+        self.name = fn.name()
+        self.n_in = int(fn.nnz_in(0))
+        if self.n_in != fn.numel_in(0):
+            raise ValueError("batched() needs a dense input")
+        sp = fn.sparsity_out(0)
+        self.n_out = int(sp.numel())
+        self.nnz_out = int(sp.nnz())
+        # Column-major positions of the stored output entries (all, when dense).
+        self._rows = None if sp.is_dense() else np.asarray(sp.find(), int)
+        self._dll = ctypes.CDLL(str(lib))
+        f = getattr(self._dll, f"{self.name}_batch")
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
+                      ctypes.c_longlong]
+        self._f = f
+
+    def _run(self, z: np.ndarray, y: np.ndarray):
+        flag = self._f(z.shape[0], z.ctypes.data, self.n_in, y.ctypes.data, self.nnz_out)
+        if flag:
+            raise RuntimeError(f"compiled kernel {self.name!r} failed (flag {flag})")
+
+    def __call__(self, z: np.ndarray, threads: int = 1) -> np.ndarray:
+        global _POOL
+        z = np.ascontiguousarray(z, dtype=float)
+        m = z.shape[0]
+        if z.ndim != 2 or z.shape[1] != self.n_in:
+            raise ValueError(f"{self.name}: expected (m, {self.n_in}) input, got {z.shape}")
+        y = np.empty((m, self.nnz_out))
+        parts = min(threads, m // _MIN_ROWS_PER_THREAD)
+        if parts <= 1:
+            self._run(z, y)
+        else:
+            if _POOL is None or _POOL._max_workers < parts:
+                _POOL = ThreadPoolExecutor(max_workers=parts, thread_name_prefix="finger-opt")
+            cuts = np.linspace(0, m, parts + 1).astype(int)
+            futs = [_POOL.submit(self._run, z[a:b], y[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+            for f in futs:
+                f.result()
+        if self._rows is None:
+            return y
+        out = np.zeros((m, self.n_out))
+        out[:, self._rows] = y
+        return out
+
+
+_BATCHED: dict[str, Batched] = {}
+
+
+def batched(fn: ca.Function) -> Batched | None:
+    """``fn`` compiled with a C batch loop (see :class:`Batched`), or None where compiling
+    is disabled or fails (callers then fall back to :func:`compiled` and ``map``)."""
+    lib = _library(fn)
+    if lib is None:
+        return None
+    hit = _BATCHED.get(str(lib))
+    if hit is None:
+        try:
+            hit = _BATCHED[str(lib)] = Batched(fn, lib)
+        except (OSError, AttributeError) as exc:
+            _warn_once(fn.name() + "_batch", f"finger-opt: could not load batch loop of "
+                                             f"{fn.name()!r} ({exc}); using CasADi's map (slower)")
+            return None
+    return hit

@@ -31,11 +31,32 @@ def test_compiled_matches_virtual_machine(tmp_path, monkeypatch):
     assert codegen.compiled(fn) is fast
 
 
+def test_batched_loop_equals_compiled_function(tmp_path, monkeypatch):
+    """The ctypes batch loop runs the same compiled code: bit-identical rows, sparse outputs
+    densified, threads splitting the batch change nothing."""
+    monkeypatch.setenv("FINGER_OPT_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    # a structurally zero entry makes the output sparse
+    fn = ca.Function("probe_batch", [x], [ca.vertcat(ca.sin(x[0]) * x[1], 0, ca.fmax(x[2], 0) ** 2)])
+    b = codegen.batched(fn)
+    if not codegen.compile_enabled():
+        assert b is None
+        pytest.skip("no C compiler here")
+    fast = codegen.compiled(fn)
+    z = np.random.default_rng(1).normal(size=(1000, 3))
+    ref = np.asarray(fast.map(z.shape[0])(z.T)).T
+    for threads in (1, 3):
+        np.testing.assert_array_equal(b(z, threads=threads), ref)
+    assert b(z[:0]).shape == (0, 3)
+    assert codegen.batched(fn) is b
+
+
 def test_compile_disabled_returns_function_unchanged(monkeypatch):
     monkeypatch.setenv("FINGER_OPT_COMPILE", "0")
     x = ca.SX.sym("x")
     fn = ca.Function("probe_off", [x], [2 * x])
     assert codegen.compiled(fn) is fn
+    assert codegen.batched(fn) is None
 
 
 def test_descent_kernel_compiled_equals_vm(sri, monkeypatch):

@@ -380,6 +380,10 @@ class _Evaluator:
         Returns each output as an array (len(idx), *shape).
         """
         m = idx.size
+        if kernel.batch is not None:
+            # one row per point, straight into the compiled C loop
+            z = np.concatenate([np.asarray(c, float).reshape(-1, m).T for c in cols], axis=1)
+            return kernel.split(kernel.batch(z, threads=self.opt.threads).T)
         size = _bucket(m)
         z = np.concatenate([np.asarray(c, float).reshape(-1, m) for c in cols], axis=0)
         if size > m:

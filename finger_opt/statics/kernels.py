@@ -26,7 +26,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..codegen import compiled
+from ..codegen import batched, compiled
 from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
 from .potential import solver_functions
@@ -70,6 +70,9 @@ class Packed:
     ----------
     fn : casadi.Function
         ``fn(z) -> y`` with ``z`` (sum of input sizes, 1), compiled if possible.
+    batch : codegen.Batched or None
+        The same compiled code as a C loop over the rows of a numpy matrix
+        (:func:`finger_opt.codegen.batched`); None without a compiler.
     in_sizes, out_shapes : list
         Number of rows of each input; shape of each output.
     """
@@ -89,6 +92,7 @@ class Packed:
         y = ca.vertcat(*[ca.vec(o) for o in outs])
         packed = ca.Function(fn.name(), [z], [y], ["z"], ["y"])
         self.fn = compiled(packed) if compile else packed
+        self.batch = batched(packed) if compile else None
 
     def split(self, y: np.ndarray) -> list[np.ndarray]:
         """Outputs from the stacked output ``y`` (rows, m): scalars (m,), vectors (m, rows),
@@ -263,6 +267,7 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     res.out_shapes = [(n, 1), (1, 1), (1, 1), (1, 1)]
     res.scalar, res.matrix = [False, True, True, True], [False, False, False, False]
     res.fn = compiled(fn)
+    res.batch = batched(fn)
     return res
 
 
