@@ -102,3 +102,31 @@ def test_subset_evaluation_does_not_change_answers(sri):
         assert one.converged == bool(batch.converged[k])
         if one.converged:
             np.testing.assert_allclose(batch.q[k], one.q, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=1, max_value=4), st.integers(min_value=0, max_value=2**31 - 1))
+def test_first_contact_skipping_equals_every_sample(n, seed):
+    """The scan that skips provably clear samples finds exactly the dense scan's first contact
+    and bracket, on random designs, objects, tension ranges and locked joints."""
+    from finger_opt.model.design import FingerDesign
+    rng = np.random.default_rng(seed)
+    m = 400
+    rows = []
+    for _ in range(m):
+        d = FingerDesign(links=rng.uniform(10, 80, n) * MM, pad_radius=rng.uniform(2, 15) * MM,
+                         joint_limits=np.c_[rng.uniform(-30, 10, n), rng.uniform(40, 130, n)] * np.pi / 180,
+                         pulley_radii=rng.uniform(-3, 15, n) * MM, stiffness=rng.uniform(0.01, 0.3),
+                         preload=rng.uniform(-80, 20, n) * np.pi / 180,
+                         base=rng.uniform(-0.05, 0.05, 2), flexion=rng.choice(["ccw", "cw"]))
+        free = rng.random(n) > 0.2
+        lq = np.where(free, 0.0, rng.uniform(0, 1, n))
+        f0 = rng.uniform(0, 5)
+        obj = [rng.uniform(-0.15, 0.15), rng.uniform(-0.02, 0.2), rng.uniform(0.003, 0.06)]
+        rows.append(np.r_[f0, f0 + rng.uniform(0, 60), design_vector(d), obj, d.lower, d.upper,
+                          lq, free.astype(float)])
+    z = np.array(rows)
+    fast, dense = kernels.first_contact_kernel(n, 96, 5), kernels.first_contact_dense(n, 96, 5)
+    if fast.batch is None:
+        pytest.skip("no C compiler here")
+    np.testing.assert_array_equal(fast.batch(z), dense.batch(z))

@@ -104,8 +104,8 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
         valid &= batch.valid
         conv &= batch.converged
     ok = valid & conv
-    for k in range(M):
-        if ok[k]:
+    for k in np.flatnonzero(ok):
+        if reason[k]:
             reason[k] = ""
     force = np.where(ok[:, None], finger_force.sum(axis=0), 0.0)
     finger_force = np.where(ok[None, :, None], finger_force, 0.0)

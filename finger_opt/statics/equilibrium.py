@@ -504,11 +504,13 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     palm = objects[:, 1] - objects[:, 2]
     q_open = np.where(is_locked, lk, np.clip(pp, lo, hi))
     g_open = ev.gaps(q_open)
-    for k in range(N):
-        if palm[k] < 0:
-            valid[k], reason[k] = False, "object overlaps the palm"
-        elif np.min(g_open[k]) < 0:
-            valid[k], reason[k] = False, "object overlaps the open finger"
+    in_palm = palm < 0
+    in_finger = ~in_palm & (g_open.min(axis=1) < 0)
+    valid &= ~(in_palm | in_finger)
+    for k in np.flatnonzero(in_palm):
+        reason[k] = "object overlaps the palm"
+    for k in np.flatnonzero(in_finger):
+        reason[k] = "object overlaps the open finger"
 
     # --- 1. free closing path --------------------------------------------------------------
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -573,11 +575,11 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
             arr[retry] = new[retry]
         merged[retry] = res2[7][retry]
         ok = np.where(retry, res2[5], ok)
-        why = [res2[6][k] if retry[k] else why[k] for k in range(N)]
+        for k in np.flatnonzero(retry):
+            why[k] = res2[6][k]
     converged = valid & ok
-    for k in range(N):
-        if valid[k] and not ok[k]:
-            reason[k] = why[k] or "polish did not converge"
+    for k in np.flatnonzero(valid & ~ok):
+        reason[k] = why[k] or "polish did not converge"
 
     # --- 4. proof --------------------------------------------------------------------------
     all_idx = np.arange(N)
@@ -592,15 +594,17 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     resid_max = np.max(np.abs(resid), axis=1)
     min_gap = gap.min(axis=1)
     eig = _reduced_min_eig(ev, q, lam, active, bound, opt)
-    for k in range(N):
-        if not converged[k]:
-            continue
-        if not np.isfinite(resid_max[k]) or resid_max[k] > opt.residual_tol:
-            converged[k], reason[k] = False, f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
-        elif min_gap[k] < -opt.penetration_tol:
-            converged[k], reason[k] = False, f"penetration {-min_gap[k]:.2e} m above tolerance"
-        elif eig[k] < -opt.hessian_tol:
-            converged[k], reason[k] = False, "saddle point: not a stable equilibrium"
+    with np.errstate(invalid="ignore"):
+        bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= opt.residual_tol))
+        bad_pen = converged & ~bad_res & (min_gap < -opt.penetration_tol)
+        bad_eig = converged & ~bad_res & ~bad_pen & (eig < -opt.hessian_tol)
+    for k in np.flatnonzero(bad_res):
+        reason[k] = f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
+    for k in np.flatnonzero(bad_pen):
+        reason[k] = f"penetration {-min_gap[k]:.2e} m above tolerance"
+    for k in np.flatnonzero(bad_eig):
+        reason[k] = "saddle point: not a stable equilibrium"
+    converged &= ~(bad_res | bad_pen | bad_eig)
     force = np.einsum("kij,kj->ki", normal, np.where(active, lam, 0.0))
     out = BatchEquilibrium(q=q, lam=np.where(active, lam, 0.0), active=active, hold=hold,
                            bound=bound, converged=converged, valid=valid, reason=reason,
@@ -769,10 +773,9 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             ok[k] = True
             merged[k] = False
     near = np.max(np.abs(q - q_descent), axis=1) <= radius
-    for k in range(N):
-        if valid[k] and not ok[k]:
-            why[k] = ("exact solve left the basin of the descent solution" if not near[k]
-                      else "no consistent active set (contacts and joint stops) found")
+    for k in np.flatnonzero(valid & ~ok):
+        why[k] = ("exact solve left the basin of the descent solution" if not near[k]
+                  else "no consistent active set (contacts and joint stops) found")
     bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
     return q, lam, active, hold, bound, ok, why, merged, iters
 
