@@ -211,14 +211,21 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
 
 
+# Iterations per skippable block of the descent loop.
+_DESCENT_INNER = 6
+
+
 @lru_cache(maxsize=None)
 def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
-    Same signature and iterates as :func:`descent_block`.  The loop is a CasADi
-    ``mapaccum`` over ``conditional`` calls: a converged point runs a no-op, and
-    the backtracking line search runs only when the full step fails Armijo, so
-    a point pays for the iterations and step lengths it actually needs.
+    Same signature and iterates as :func:`descent_block`.  The loop is a chain
+    of CasADi ``conditional`` calls, unrolled on the MX level in blocks of
+    ``_DESCENT_INNER`` iterations: a converged point runs a no-op for each
+    remaining block, and the backtracking line search runs only when the full
+    step fails Armijo, so a point pays for the iterations and step lengths it
+    actually needs.  (A ``mapaccum`` over the iterations, the earlier form,
+    copies the parameters once per iteration and cost 3-4 µs more per call.)
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
@@ -253,14 +260,33 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     step_fn = ca.Function(f"descent_iteration_n{n}", [S, P], [nxt])
     skip = ca.Function(f"descent_skip_n{n}", [S, P], [S])
     body = ca.Function.conditional(f"descent_step_or_skip_n{n}_l{line_search}", [step_fn], skip)
+    # The iterations are unrolled on the MX level (every call reads the parameters
+    # in place, no per-iteration copies) in blocks; a converged point runs the
+    # no-op branch once per remaining block, not once per remaining iteration.
     Sx = ca.MX.sym("state", n + 3)
     Px = ca.MX.sym("params", P.numel())
-    body_fn = ca.Function("descent_body", [Sx, Px], [body(Sx[n], Sx, Px)])   # done = 1 → skip
-    loop = body_fn.mapaccum("descent_iterations", max_iterations)
+
+    def iterate(state, params, count):
+        for _ in range(count):
+            state = body(state[n], state, params)     # done = 1 → skip
+        return state
+
+    blocks = []
+    left = max_iterations
+    while left > 0:
+        size = min(_DESCENT_INNER, left)
+        blocks.append(size)
+        left -= size
+    switch = {}
+    for size in set(blocks):
+        blk = ca.Function(f"descent_block_n{n}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
+        switch[size] = ca.Function.conditional(f"descent_blocks_n{n}_l{line_search}_k{size}", [blk], skip)
     zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
-    S0 = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
+    state = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
     P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
-    out = loop(S0, ca.repmat(P0, 1, max_iterations))[:, -1]
+    for size in blocks:
+        state = switch[size](state[n], state, P0)
+    out = state
     fn = ca.Function(f"descent_loop_n{n}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
     res = Packed.__new__(Packed)
     res.in_sizes = [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1]
