@@ -130,3 +130,32 @@ def test_first_contact_skipping_equals_every_sample(n, seed):
     if fast.batch is None:
         pytest.skip("no C compiler here")
     np.testing.assert_array_equal(fast.batch(z), dense.batch(z))
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_descent_loop_equals_unrolled_block(n):
+    """The loop (blocks of conditional iterations, semi-smooth passes skipped once the
+    predicted contacts settle) takes the same steps as the fully unrolled SX block."""
+    from finger_opt.model.design import FingerDesign
+    d = FingerDesign(links=np.linspace(50, 25, n) * MM, pad_radius=9 * MM,
+                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * np.pi / 180,
+                     pulley_radii=np.linspace(12, 4, n) * MM, stiffness=0.063,
+                     preload=np.full(n, -40) * np.pi / 180, base=[0.033, 0.0])
+    rng = np.random.default_rng(3)
+    rows = []
+    for _ in range(64):
+        q = np.clip(d.open_posture + rng.uniform(0, 1.2, n), d.lower, d.upper)
+        obj = [rng.uniform(-0.03, 0.06), rng.uniform(0.03, 0.12), rng.uniform(0.01, 0.03)]
+        rows.append(np.r_[q, d.lower, d.upper, np.zeros(n), 0.0, design_vector(d), obj,
+                          rng.uniform(2, 40), 3e4, 1e-9, 0.1])
+    z = np.array(rows)
+    loop, block = kernels.descent_loop(n, 8, 12), kernels.descent_block(n, 8, 12)
+    a = np.asarray(mapped_eval(loop, z))
+    b = np.asarray(mapped_eval(block, z))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def mapped_eval(packed, z):
+    if packed.batch is not None:
+        return packed.batch(z)
+    return np.asarray(packed.fn.map(z.shape[0])(z.T)).T

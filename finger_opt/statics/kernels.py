@@ -111,10 +111,9 @@ class Packed:
         return out
 
 
-def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust):
-    """One projected-Newton direction (symbolic): returns
-    ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
-    convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test."""
+def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol):
+    """Model of the penalised potential at ``x`` and the convergence test (symbolic):
+    ``done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max``."""
     k = d[2 * n:3 * n]
     val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
     pen = ca.fmin(gap, 0)
@@ -129,25 +128,51 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     Hf = ff * HL + (1 - ff) * ca.diag(k)
     convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * ca.mmin(k))
     Hbase = ca.if_else(convex, HL, ca.diag(k))
-    # Newton step on the piecewise-quadratic model
-    #   m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²,
-    # by semi-smooth Newton on the model (its active set settles in a few passes):
-    # predicting which contacts a step closes lets one step land on the object.
-    S = gap < 0
-    step = ca.SX.zeros(n)
-    for _inner in range(n + 2):
-        As = A * ca.repmat(S, 1, n)
-        Hm = kappa * ca.mtimes(As.T, As) + Hbase
-        rhs = -(gV + kappa * ca.mtimes(As.T, gap))
-        Hr = ff * Hm + ca.diag(bind)
-        step = ca.solve(Hr, free * rhs)
-        S = (gap + ca.mtimes(A, step)) < 0
+    return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max
+
+
+def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa):
+    """One pass of semi-smooth Newton on the piecewise-quadratic model with the contacts
+    ``S`` closed: the model's Newton step and the contacts it closes."""
+    As = A * ca.repmat(S, 1, n)
+    Hm = kappa * ca.mtimes(As.T, As) + Hbase
+    rhs = -(gV + kappa * ca.mtimes(As.T, gap))
+    Hr = ff * Hm + ca.diag(bind)
+    step = ca.solve(Hr, free * rhs)
+    return step, (gap + ca.mtimes(A, step)) < 0
+
+
+def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G):
+    """Trust-region clipping of the model step and the Armijo test of the full step:
+    ``full_q, full_ok, step``."""
     step = _finite_or_zero(step) * free * (1 - done)
     size = ca.mmax(ca.fabs(step))
     step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
     full_q = ca.fmin(ca.fmax(x + step, lo), hi)
     v = fs["penalty_value"](full_q, d, obj, f_t, kappa)
     full_ok = v <= val + ARMIJO * ca.dot(G, full_q - x)
+    return full_q, full_ok, step
+
+
+def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust):
+    """One projected-Newton direction (symbolic): returns
+    ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
+    convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test.
+
+    The Newton step on the piecewise-quadratic model
+      m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²
+    is found by semi-smooth Newton on the model (its active set settles in a
+    few passes, ``n + 2`` at most are made): predicting which contacts a step
+    closes lets one step land on the object.
+    """
+    done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max = _direction_head(
+        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol)
+    S = gap < 0
+    step = ca.SX.zeros(n)
+    for _inner in range(n + 2):
+        step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa)
+    full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t,
+                                            kappa, val, G)
     return done, full_q, full_ok, val, G, step, pg_max
 
 
@@ -230,10 +255,38 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     fs = solver_functions(n)
     syms = _descent_symbols(n)
     q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
-    done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
-        fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust)
-    direction = ca.Function(f"descent_direction_n{n}", list(syms),
-                            [done_new, full_q, full_ok, val, G, step, pg_max])
+    # The direction in three compiled pieces: the model and the first semi-smooth
+    # pass; the remaining passes, run only where the first one changed the
+    # predicted contacts (otherwise they would repeat it exactly, so skipping
+    # them changes no bit of the step); the trust region and the Armijo test.
+    head_out = _direction_head(fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol)
+    done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h = head_out
+    S0 = gap_h < 0
+    step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa)
+    same = ca.mmin(S1 == S0)
+    head = ca.Function(f"descent_head_n{n}", list(syms)[:10],
+                       [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h,
+                        step1, S1, same])
+    m_in = [ca.SX.sym(name, *shape) for name, shape in
+            [("step", (n, 1)), ("S", (n, 1)), ("A", (n, n)), ("gap", (n, 1)), ("gV", (n, 1)),
+             ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1))]]
+    st_r, S_r = m_in[0], m_in[1]
+    for _inner in range(n + 1):
+        st_r, S_r = _semismooth_pass(n, S_r, *m_in[2:])
+    more = ca.Function(f"descent_passes_n{n}", m_in, [st_r])
+    keep = ca.Function(f"descent_no_passes_n{n}", m_in, [m_in[0]])
+    passes = ca.Function.conditional(f"descent_semismooth_n{n}", [more], keep)
+    tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
+               obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n)]
+    tail = ca.Function(f"descent_tail_n{n}", tail_in, list(_direction_tail(fs, *tail_in)))
+
+    def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
+        (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m) = head(
+            x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m)
+        st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m)
+        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0)
+        return dn2, fq, fok, v0, G0, st, pgm
+
     bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
                             G_s := ca.SX.sym("G", n), lo, hi, d, obj, f_t, kappa, line_search)
     bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
