@@ -692,73 +692,92 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             for arr, new in zip((gV, gap, dgap, hL, t), out):
                 arr[rows] = new
 
+    # Each round works on the rows still being corrected only (index arrays w, c):
+    # a row that is ok, or invalid, keeps its state (apart from the clip at the end
+    # of a round, which cannot change it).
+    cols = np.arange(n)[None]
     for _round in range(opt.max_polish):
-        rows = np.flatnonzero(valid & ~ok)
+        w = np.flatnonzero(valid & ~ok)
         # A contact exactly at the joint between phalanges j and j+1 is one contact
         # touching both capsules' end caps: their gap functions coincide there, so
         # keep it on phalanx j only, or the KKT matrix is singular.
-        refresh(rows)
-        merged &= active    # a merged contact stays merged while it is held
+        refresh(w)
+        merged[w] &= active[w]    # a merged contact stays merged while it is held
+        act_w, lam_w, mrg_w, t_w = active[w], lam[w], merged[w], t[w]
         for j in range(n - 1):
-            dup = active[:, j] & active[:, j + 1] & (t[:, j] >= 1.0) & (t[:, j + 1] <= 0.0)
-            merged[:, j] |= dup
-            active[:, j + 1] &= ~dup
-            lam[:, j] += np.where(dup, lam[:, j + 1], 0.0)
-            lam[:, j + 1] = np.where(dup, 0.0, lam[:, j + 1])
-        newton_ok = np.zeros(N, bool)
-        todo = valid & ~ok
+            dup = act_w[:, j] & act_w[:, j + 1] & (t_w[:, j] >= 1.0) & (t_w[:, j + 1] <= 0.0)
+            mrg_w[:, j] |= dup
+            act_w[:, j + 1] &= ~dup
+            lam_w[:, j] += np.where(dup, lam_w[:, j + 1], 0.0)
+            lam_w[:, j + 1] = np.where(dup, 0.0, lam_w[:, j + 1])
+        active[w], lam[w], merged[w] = act_w, lam_w, mrg_w
+        newton_w = np.zeros(w.size, bool)
         for _call in range(opt.polish_calls):
-            idx = np.flatnonzero(todo & ~newton_ok)
-            if idx.size == 0:
+            sub = np.flatnonzero(~newton_w)
+            if sub.size == 0:
                 break
+            idx = w[sub]
             qn, ln, conv = ev.polish(idx, q[idx], lam[idx], active[idx], bound_set[idx],
                                      bound_val[idx])
-            q[idx], lam[idx], newton_ok[idx] = qn, ln, conv
+            q[idx], lam[idx], newton_w[sub] = qn, ln, conv
             iters[idx] += opt.polish_block
-        newton_ok |= ok
-        refresh(rows)
-        stat = gV - np.einsum("kji,kj->ki", dgap, lam)
-        hold = np.where(ok[:, None], hold, np.where(bound_set, -stat, 0.0))
+        refresh(w)
+        q_w, lam_w, act_w, gap_w = q[w], lam[w], active[w], gap[w]
+        bset_w, lo_w, hi_w = bound_set[w], lo[w], hi[w]
+        stat = gV[w] - np.einsum("kji,kj->ki", dgap[w], lam_w)
+        hold_w = np.where(bset_w, -stat, 0.0)
+        hold[w] = hold_w
         # --- consistency of the active set --------------------------------------------
-        neg = active & (lam < -opt.force_tol)
-        pen = ~active & (gap < -opt.penetration_tol) & valid[:, None]
-        wrong_lo = at_lo & (hold > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
-        wrong_hi = at_hi & (hold < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
-        out_lo = ~bound_set & (q < lo - 1e-12)
-        out_hi = ~bound_set & (q > hi + 1e-12)
+        neg = act_w & (lam_w < -opt.force_tol)
+        pen = ~act_w & (gap_w < -opt.penetration_tol)
+        atlo_w, athi_w = at_lo[w], at_hi[w]
+        wrong_lo = atlo_w & (hold_w > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
+        wrong_hi = athi_w & (hold_w < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
+        out_lo = ~bset_w & (q_w < lo_w - 1e-12)
+        out_hi = ~bset_w & (q_w > hi_w + 1e-12)
         consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
-        near = np.max(np.abs(q - q_descent), axis=1) <= radius
-        ok = consistent & newton_ok & near & valid
-        if (ok | ~valid).all():
+        near_w = np.max(np.abs(q_w - q_descent[w]), axis=1) <= radius[w]
+        ok_w = consistent & newton_w & near_w
+        ok[w] = ok_w
+        if ok_w.all():
             break
-        change = ~ok & valid
-        ch = change[:, None]
+        # the rows to change: every working row that is not ok yet
+        ch = ~ok_w
+        c = w[ch]
+        neg, pen, wrong_lo, wrong_hi, out_lo, out_hi = (x[ch] for x in (neg, pen, wrong_lo, wrong_hi,
+                                                                         out_lo, out_hi))
+        newton_c, hold_c, act_c, lam_c = newton_w[ch], hold_w[ch], act_w[ch], lam_w[ch]
+        atlo_c, athi_c, fixed_c = atlo_w[ch], athi_w[ch], fixed[c]
         # release the most negative contact / stop first: one change at a time avoids cycling
-        active = np.where(ch & neg, False, active)
-        lam = np.where(ch & neg, 0.0, lam)
-        active = np.where(ch & pen, True, active)
+        act_c = np.where(neg, False, act_c)
+        lam_c = np.where(neg, 0.0, lam_c)
+        act_c = np.where(pen, True, act_c)
         # Newton cannot converge when stops and contacts together over-determine
         # the posture (the penalty solution pressed a stop-held finger into the
         # object): the exact equilibrium then has the finger just off its stops,
         # so release the stop that holds least (one per round) and let the bound
         # checks put it back if it was needed after all.
-        held = (at_lo | at_hi) & ~fixed
-        weakest = np.argmin(np.where(held, np.abs(hold), np.inf), axis=1)
-        stall = (change & ~newton_ok & held.any(axis=1))[:, None] & (np.arange(n)[None] == weakest[:, None])
-        at_lo = np.where((ch & wrong_lo) | stall, False, at_lo) | (ch & out_lo)
-        at_hi = np.where((ch & wrong_hi) | stall, False, at_hi) | (ch & out_hi)
+        held = (atlo_c | athi_c) & ~fixed_c
+        weakest = np.argmin(np.where(held, np.abs(hold_c), np.inf), axis=1)
+        stall = (~newton_c & held.any(axis=1))[:, None] & (cols == weakest[:, None])
+        atlo_c = np.where(wrong_lo | stall, False, atlo_c) | out_lo
+        athi_c = np.where(wrong_hi | stall, False, athi_c) | out_hi
         # Without a stop to release, a Newton failure means the contacts
         # over-determine the posture (a contact that was open, though near, in the
         # penalty solution was guessed active): release the contact that was most
         # open there, and restart from the descent solution.
-        cstall = change & ~newton_ok & ~held.any(axis=1) & (active.sum(axis=1) > 1)
-        most_open = np.argmax(np.where(active, gap0, -np.inf), axis=1)
-        drop = cstall[:, None] & (np.arange(n)[None] == most_open[:, None])
-        active = active & ~drop
-        q = np.where(cstall[:, None], q_descent, q)
-        lam = np.where(cstall[:, None], np.where(active, lam0, 0.0), np.where(drop, 0.0, lam))
-        bound_set = fixed | at_lo | at_hi
-        bound_val = np.where(at_hi, hi, lo)
+        cstall = ~newton_c & ~held.any(axis=1) & (act_c.sum(axis=1) > 1)
+        most_open = np.argmax(np.where(act_c, gap0[c], -np.inf), axis=1)
+        drop = cstall[:, None] & (cols == most_open[:, None])
+        act_c = act_c & ~drop
+        # a new array, as ``q`` may still be the caller's (which sees the first round's
+        # Newton results and nothing after: the κ retry restarts from it)
+        q = q.copy()
+        q[c] = np.where(cstall[:, None], q_descent[c], q[c])
+        lam_c = np.where(cstall[:, None], np.where(act_c, lam0[c], 0.0), np.where(drop, 0.0, lam_c))
+        active[c], lam[c], at_lo[c], at_hi[c] = act_c, lam_c, atlo_c, athi_c
+        bound_set[c] = fixed_c | atlo_c | athi_c
+        bound_val[c] = np.where(athi_c, hi[c], lo[c])
         q = np.clip(q, lo, hi)
     # Over-determined contacts (as many touching phalanges as free joints or more, e.g. a
     # finger with locked joints wrapped round the object) make the KKT matrix
