@@ -13,7 +13,8 @@ batch.  The algorithms are exactly those documented in
 implementation is that a converged point keeps its state through the rest of
 a block (``done`` masks every update).
 
-Convexity of the Newton model is tested by the pivots of an LDLᵀ
+Convexity of the Newton model (potential plus the penalty of the contacts
+penetrating at the current iterate) is tested by the pivots of an LDLᵀ
 factorisation (Sylvester's criterion) rather than an eigenvalue, which has no
 closed form; both accept exactly the positive-definite matrices, the pivot
 test with a margin ``1e-3·min k`` on each pivot.
@@ -122,10 +123,15 @@ def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol)
     free = 1 - bind
     pg_max = ca.mmax(ca.fabs(free * G))
     done = ca.fmax(done, pg_max <= grad_tol)
-    # Exact model curvature where it is safely convex on the free joints,
-    # Gauss-Newton (springs only) where it is not.
+    # Exact model curvature where the model — with the penalty of the contacts
+    # now penetrating, which is part of it — is safely convex on the free joints,
+    # Gauss-Newton (springs only) where it is not.  (Testing the curvature without
+    # the penalty term rejected the exact Hessian wherever the contact curvature
+    # made it indefinite along the contact normal, where the penalty is stiffest:
+    # Newton then converged linearly, slowest in the stiffened-κ rounds.)
     ff = ca.mtimes(free, free.T)
-    Hf = ff * HL + (1 - ff) * ca.diag(k)
+    As0 = A * ca.repmat(gap < 0, 1, n)
+    Hf = ff * (HL + kappa * ca.mtimes(As0.T, As0)) + (1 - ff) * ca.diag(k)
     convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * ca.mmin(k))
     Hbase = ca.if_else(convex, HL, ca.diag(k))
     return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max
