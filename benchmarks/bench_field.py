@@ -17,10 +17,20 @@ through an object the closing finger is stopped by, which the closing-path
 rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
 
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
+                                     [--threads N] [--repeats 3]
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
-does not depend on the batch).
+does not depend on the batch).  ``--threads`` is finger-opt's
+``SolverOptions.threads`` (default: the machine's cores, as for a user); IPOPT
+runs on one thread, so ``--threads 1`` gives the like-for-like single-core
+ratio.  Each finger-opt field is timed ``--repeats`` times (default 3) and the
+median reported, which damps the noise of a shared machine (IPOPT's figure is
+already a mean over up to 2000 solves).  One-time costs, paid once per process
+in real use (compiled kernels once per machine), are kept out: an untimed
+warm-up field on the first grid builds and compiles the kernels, and the
+0.4 s SciPy import that the first over-determined point triggers falls into
+one repeat, which the median discards.
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ from baseline import ipopt_solver  # noqa: E402
 from finger_opt.analyses.field import force_field
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.hand import Hand
+from finger_opt.statics.equilibrium import SolverOptions
 
 MM, DEG = 1e-3, np.pi / 180
 
@@ -59,11 +70,17 @@ def main():
     ap.add_argument("--ipopt-max", type=int, default=2000)
     ap.add_argument("--radius-mm", type=float, default=20.0)
     ap.add_argument("--tendon", type=float, default=25.0)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="finger-opt fields timed per case; the median is reported")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="finger-opt threads (default: SolverOptions default, the machine's cores)")
     args = ap.parse_args()
     R = args.radius_mm * MM
     rng = np.random.default_rng(0)
+    opt = SolverOptions() if args.threads is None else SolverOptions(threads=args.threads)
+    grids = [int(v) for v in args.grids.split(",")]
     print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
-          f"grid x -60..60 mm, y 0..150 mm")
+          f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1")
     print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
           f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}")
     for n in [int(v) for v in args.phalanges.split(",")]:
@@ -71,14 +88,18 @@ def main():
         hand = Hand((d,))
         S = ipopt_solver(n)
         dv = design_vector(d)
-        force_field(hand, np.linspace(-0.06, 0.06, 5), np.linspace(0, 0.15, 5), R, args.tendon,
-                    progress=False)   # build and compile once
-        for g in [int(v) for v in args.grids.split(",")]:
+        # untimed warm-up: build, compile and import once
+        force_field(hand, np.linspace(-0.06, 0.06, grids[0]), np.linspace(0, 0.15, grids[0]), R,
+                    args.tendon, options=opt, progress=False)
+        for g in grids:
             xs = np.linspace(-0.06, 0.06, g)
             ys = np.linspace(0.0, 0.15, g)
-            t0 = time.perf_counter()
-            ff = force_field(hand, xs, ys, R, args.tendon, progress=False)
-            t_fo = time.perf_counter() - t0
+            runs = []
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                ff = force_field(hand, xs, ys, R, args.tendon, options=opt, progress=False)
+                runs.append(time.perf_counter() - t0)
+            t_fo = float(np.median(runs))
             b = ff.forces.batches[0]
             pts = ff.forces.points
             sample = np.flatnonzero(b.valid)
