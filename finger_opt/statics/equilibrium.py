@@ -864,7 +864,7 @@ def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) 
     held = bound != 0
     C = np.concatenate([np.where(strong[:, :, None], dgap, 0.0),
                         np.where(held[:, :, None], np.eye(n)[None], 0.0)], axis=1)   # (N, 2n, n)
-    _, sv, vt = np.linalg.svd(np.nan_to_num(C))            # sv (N, n), vt (N, n, n)
+    _, sv, vt = np.linalg.svd(np.nan_to_num(C), full_matrices=False)   # sv (N, n), vt (N, n, n)
     null = sv <= 1e-12 * np.maximum(1.0, sv.max(axis=1, keepdims=True))
     B = vt @ hL @ vt.transpose(0, 2, 1)
     big = 1e6 * (1.0 + np.abs(hL).max(axis=(1, 2)))
