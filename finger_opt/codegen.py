@@ -36,6 +36,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -179,8 +180,9 @@ def compiled(fn: ca.Function) -> ca.Function:
     return loaded
 
 
-# Rows per thread below which splitting a batch over threads does not pay.
-_MIN_ROWS_PER_THREAD = 128
+# Work a thread must get for splitting a batch to pay: handing a slice to a pool
+# thread costs tens of microseconds, more than many small kernel calls take.
+_MIN_SECONDS_PER_THREAD = 300e-6
 _POOL: ThreadPoolExecutor | None = None
 
 
@@ -210,6 +212,7 @@ class Batched:
         f.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
                       ctypes.c_longlong]
         self._f = f
+        self._row_seconds = None    # measured on the last unsplit call of 16 rows or more
 
     def _run(self, z: np.ndarray, y: np.ndarray):
         flag = self._f(z.shape[0], z.ctypes.data, self.n_in, y.ctypes.data, self.nnz_out)
@@ -223,14 +226,20 @@ class Batched:
         if z.ndim != 2 or z.shape[1] != self.n_in:
             raise ValueError(f"{self.name}: expected (m, {self.n_in}) input, got {z.shape}")
         y = np.empty((m, self.nnz_out))
-        parts = min(threads, m // _MIN_ROWS_PER_THREAD)
+        parts = 1
+        if threads > 1 and self._row_seconds is not None:
+            parts = int(min(threads, m * self._row_seconds / _MIN_SECONDS_PER_THREAD))
         if parts <= 1:
+            t0 = time.perf_counter()
             self._run(z, y)
+            if m >= 16:
+                self._row_seconds = (time.perf_counter() - t0) / m
         else:
-            if _POOL is None or _POOL._max_workers < parts:
-                _POOL = ThreadPoolExecutor(max_workers=parts, thread_name_prefix="finger-opt")
+            if _POOL is None or _POOL._max_workers < parts - 1:
+                _POOL = ThreadPoolExecutor(max_workers=parts - 1, thread_name_prefix="finger-opt")
             cuts = np.linspace(0, m, parts + 1).astype(int)
-            futs = [_POOL.submit(self._run, z[a:b], y[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+            futs = [_POOL.submit(self._run, z[a:b], y[a:b]) for a, b in zip(cuts[1:-1], cuts[2:])]
+            self._run(z[:cuts[1]], y[:cuts[1]])      # the first slice on this thread
             for f in futs:
                 f.result()
         if self._rows is None:

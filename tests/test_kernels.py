@@ -45,8 +45,9 @@ def test_batched_loop_equals_compiled_function(tmp_path, monkeypatch):
     fast = codegen.compiled(fn)
     z = np.random.default_rng(1).normal(size=(1000, 3))
     ref = np.asarray(fast.map(z.shape[0])(z.T)).T
-    for threads in (1, 3):
-        np.testing.assert_array_equal(b(z, threads=threads), ref)
+    np.testing.assert_array_equal(b(z), ref)
+    b._row_seconds = 1.0            # pretend the rows are dear: the batch is split over threads
+    np.testing.assert_array_equal(b(z, threads=3), ref)
     assert b(z[:0]).shape == (0, 3)
     assert codegen.batched(fn) is b
 
