@@ -361,6 +361,9 @@ class _Evaluator:
         self.opt = opt
         self.D_np = design_cols  # (D, N)
         self.O_np = obj_cols     # (3, N)
+        # row-major copies: gathering the rows of a subset is a contiguous copy
+        self.D_rows = np.ascontiguousarray(design_cols.T)
+        self.O_rows = np.ascontiguousarray(obj_cols.T)
         self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
                          if opt.newton_block <= 0 else
                          kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
@@ -396,7 +399,7 @@ class _Evaluator:
         m = idx.size
         o = self.opt
         cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
-                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx],
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
                 self.kappa[idx].reshape(1, -1), np.full((1, m), grad_tol), np.full((1, m), o.trust_radius)]
         qn, dn, st, it = self._call(self._descent, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
@@ -404,7 +407,7 @@ class _Evaluator:
     def polish(self, idx, q, lam, active, bound, bound_q):
         """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
         cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
-                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx]]
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
         qn, ln, conv = self._call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
 
@@ -412,7 +415,7 @@ class _Evaluator:
         """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
         (default: the whole batch)."""
         idx = np.arange(self.N) if idx is None else idx
-        return tuple(self._call(self._kkt, idx, [q.T, lam.T, self.D_np[:, idx], self.O_np[:, idx],
+        return tuple(self._call(self._kkt, idx, [q.T, lam.T, self.D_rows[idx].T, self.O_rows[idx].T,
                                                  self.F[:, idx]]))
 
     def first_contact(self, f_start, f_end, lo, hi, locked_q, free):
