@@ -160,3 +160,38 @@ def mapped_eval(packed, z):
     if packed.batch is not None:
         return packed.batch(z)
     return np.asarray(packed.fn.map(z.shape[0])(z.T)).T
+
+
+def test_polish_loop_equals_repeated_blocks(sri):
+    """One polish_loop call gives the iterates, convergence and block counts of calling
+    polish_block until each point converges (at most ``calls`` times)."""
+    n, block, calls = 3, 2, 4
+    rng = np.random.default_rng(5)
+    objs = np.c_[rng.uniform(-0.02, 0.05, 48), rng.uniform(0.05, 0.12, 48), np.full(48, 0.02)]
+    batch = solve_equilibria(sri, objs, 25.0)
+    ok = batch.converged
+    m = int(ok.sum())
+    # start from perturbed equilibria, some far enough that Newton needs several blocks or fails
+    scale = np.where(rng.random(m) < 0.5, 1e-3, 0.2)[:, None]
+    q = batch.q[ok] + rng.normal(size=(m, n)) * scale
+    lam = batch.lam[ok] * (1 + rng.normal(scale=0.1, size=(m, n)))
+    z = np.c_[q, lam, batch.active[ok], batch.bound[ok] != 0,
+              np.where(batch.bound[ok] == 1, sri.upper, sri.lower),
+              np.tile(design_vector(sri), (m, 1)), objs[ok], np.full(m, 25.0)].astype(float)
+    loop, blk = kernels.polish_loop(n, block, calls), kernels.polish_block(n, block)
+    y = mapped_eval(loop, z)
+    qx, lx = q.copy(), lam.copy()
+    done, blocks = np.zeros(m, bool), np.full(m, calls)
+    for c in range(calls):
+        zz = z.copy()
+        zz[:, :n], zz[:, n:2 * n] = qx, lx
+        out = mapped_eval(blk, zz)
+        todo = ~done
+        qx[todo], lx[todo] = out[todo, :n], out[todo, n:2 * n]
+        conv = out[:, 2 * n] > 0.5
+        blocks[todo & conv] = c + 1
+        done |= conv
+    assert len(set(blocks[done])) > 1            # the cases differ in how long they take
+    np.testing.assert_allclose(y[:, :2 * n], np.c_[qx, lx], rtol=0, atol=1e-13)
+    assert np.array_equal(y[:, 2 * n] > 0.5, done)
+    assert np.array_equal(y[:, 2 * n + 1].astype(int), blocks)

@@ -368,6 +368,8 @@ class _Evaluator:
                          if opt.newton_block <= 0 else
                          kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
         self._polish = kernels.polish_block(n, opt.polish_block)
+        self._polish_loop = (kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
+                             if opt.polish_block > 0 and opt.polish_calls > 0 else None)
         self._kkt = kernels.kkt_kernel(n)
         self._gaps = kernels.gaps_kernel(n)
         self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
@@ -410,6 +412,15 @@ class _Evaluator:
                 self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
         qn, ln, conv = self._call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
+
+    def polish_all(self, idx, q, lam, active, bound, bound_q):
+        """KKT Newton steps on problems ``idx`` until each converges, at most
+        ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
+        number of blocks each took (as calling :meth:`polish` until converged)."""
+        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        qn, ln, conv, blocks = self._call(self._polish_loop, idx, cols)
+        return qn, ln, conv > 0.5, blocks.astype(int)
 
     def kkt(self, q, lam, idx=None):
         """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
@@ -715,7 +726,13 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             lam_w[:, j + 1] = np.where(dup, 0.0, lam_w[:, j + 1])
         active[w], lam[w], merged[w] = act_w, lam_w, mrg_w
         newton_w = np.zeros(w.size, bool)
-        for _call in range(opt.polish_calls):
+        if ev._polish_loop is not None and w.size:
+            # all blocks in one call, each point stopping when it converges
+            qn, ln, newton_w, blocks = ev.polish_all(w, q[w], lam[w], active[w], bound_set[w],
+                                                     bound_val[w])
+            q[w], lam[w] = qn, ln
+            iters[w] += opt.polish_block * blocks
+        for _call in range(opt.polish_calls if ev._polish_loop is None else 0):
             sub = np.flatnonzero(~newton_w)
             if sub.size == 0:
                 break
