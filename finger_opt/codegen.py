@@ -36,6 +36,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -180,9 +181,12 @@ def compiled(fn: ca.Function) -> ca.Function:
     return loaded
 
 
-# Work a thread must get for splitting a batch to pay: handing a slice to a pool
-# thread costs tens of microseconds, more than many small kernel calls take.
-_MIN_SECONDS_PER_THREAD = 300e-6
+# Work a slice of a batch must carry for splitting to pay: handing a slice to a
+# pool thread costs tens of microseconds, more than many small kernel calls take.
+_MIN_SECONDS_PER_SLICE = 150e-6
+# Slices per thread: threads take slices as they become free, so a thread that
+# the OS delays (other processes on the core) holds up the call by one slice.
+_SLICES_PER_THREAD = 4
 _POOL: ThreadPoolExecutor | None = None
 
 
@@ -228,18 +232,31 @@ class Batched:
         y = np.empty((m, self.nnz_out))
         parts = 1
         if threads > 1 and self._row_seconds is not None:
-            parts = int(min(threads, m * self._row_seconds / _MIN_SECONDS_PER_THREAD))
+            parts = int(min(_SLICES_PER_THREAD * threads,
+                            m * self._row_seconds / _MIN_SECONDS_PER_SLICE))
         if parts <= 1:
             t0 = time.perf_counter()
             self._run(z, y)
             if m >= 16:
                 self._row_seconds = (time.perf_counter() - t0) / m
         else:
-            if _POOL is None or _POOL._max_workers < parts - 1:
-                _POOL = ThreadPoolExecutor(max_workers=parts - 1, thread_name_prefix="finger-opt")
+            helpers = min(threads, parts) - 1
+            if _POOL is None or _POOL._max_workers < helpers:
+                _POOL = ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="finger-opt")
             cuts = np.linspace(0, m, parts + 1).astype(int)
-            futs = [_POOL.submit(self._run, z[a:b], y[a:b]) for a, b in zip(cuts[1:-1], cuts[2:])]
-            self._run(z[:cuts[1]], y[:cuts[1]])      # the first slice on this thread
+            queue = iter(range(parts))
+            lock = threading.Lock()
+
+            def work():
+                while True:
+                    with lock:
+                        k = next(queue, None)
+                    if k is None:
+                        return
+                    self._run(z[cuts[k]:cuts[k + 1]], y[cuts[k]:cuts[k + 1]])
+
+            futs = [_POOL.submit(work) for _ in range(helpers)]
+            work()                                  # this thread takes slices too
             for f in futs:
                 f.result()
         if self._rows is None:
