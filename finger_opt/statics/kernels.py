@@ -558,6 +558,13 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     def posture(f):
         return ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), lq)
 
+    # for the skip bound only (a rounding-level difference is covered by its margin):
+    # one division per joint per point instead of one per joint per bisection step
+    rate = r / k
+
+    def posture_bound(f):
+        return ca.if_else(free, ca.fmin(ca.fmax(p + f * rate, lo), hi), lq)
+
     # one evaluated sample: state = [j, hit, fa, fb]; the idle branch leaves it unchanged
     S = ca.SX.sym("state", 4)
     j = S[0]
@@ -570,7 +577,7 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     a, b = j, ca.SX(samples)
     for _ in range(max(1, int(np.ceil(np.log2(samples + 1))))):
         mid = ca.floor((a + b) / 2)
-        moved = ca.dot(reach, ca.fabs(posture(tension(mid)) - q))
+        moved = ca.dot(reach, ca.fabs(posture_bound(tension(mid)) - q))
         ok = (mid > a) * (moved < _SKIP_SAFETY * g)
         a = ca.if_else(ok, mid, a)
         b = ca.if_else(ok, b, mid)
