@@ -195,3 +195,26 @@ def test_polish_loop_equals_repeated_blocks(sri):
     np.testing.assert_allclose(y[:, :2 * n], np.c_[qx, lx], rtol=0, atol=1e-13)
     assert np.array_equal(y[:, 2 * n] > 0.5, done)
     assert np.array_equal(y[:, 2 * n + 1].astype(int), blocks)
+
+
+def test_stalled_descent_is_redone_with_the_conservative_model():
+    """A 4-phalanx case (from the random-design property space) where the Newton model with
+    the contact penalty's curvature stalls at the proximal joint's upper stop on the last
+    tension level: the level is descended again with the conservative model, and the answer
+    is the one a ten times finer continuation finds."""
+    from finger_opt.model.design import FingerDesign
+    from finger_opt.statics.equilibrium import SolverOptions
+    d = FingerDesign(links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473,
+                                     0.0429354956615307]),
+                     pad_radius=0.006257291005725944,
+                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
+                     pulley_radii=np.array([0.00696322336131214, 0.00464430068257088,
+                                            0.00309763563667499, 0.0020660476557016]),
+                     stiffness=0.07094024575990228, preload=np.full(4, -0.12059086607033641),
+                     base=[0.033, 0.0])
+    centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
+    eq = solve_equilibrium(d, centre, radius, f)
+    fine = solve_equilibrium(d, centre, radius, f,
+                             options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
+    assert eq.converged and fine.converged
+    np.testing.assert_allclose(eq.q, fine.q, atol=1e-9)

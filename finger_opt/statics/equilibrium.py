@@ -367,6 +367,7 @@ class _Evaluator:
         self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
                          if opt.newton_block <= 0 else
                          kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
+        self._descent_safe = None       # the conservative model, built on first need
         self._polish = kernels.polish_block(n, opt.polish_block)
         self._polish_loop = (kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
                              if opt.polish_block > 0 and opt.polish_calls > 0 else None)
@@ -396,14 +397,23 @@ class _Evaluator:
         y = mapped(kernel.fn, size, threads=self.opt.threads)(z)
         return kernel.split(np.asarray(y)[:, :m])
 
-    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float):
-        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n)."""
+    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float, safe: bool = False):
+        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n).
+        ``safe``: with the conservative Newton model (see :func:`kernels.descent_block`)."""
         m = idx.size
         o = self.opt
         cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
                 self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
                 self.kappa[idx].reshape(1, -1), np.full((1, m), grad_tol), np.full((1, m), o.trust_radius)]
-        qn, dn, st, it = self._call(self._descent, idx, cols)
+        kernel = self._descent
+        if safe:
+            if self._descent_safe is None:
+                self._descent_safe = (
+                    kernels.descent_loop(self.n, o.max_newton, o.line_search_steps, penalised=False)
+                    if o.newton_block <= 0 else
+                    kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False))
+            kernel = self._descent_safe
+        qn, dn, st, it = self._call(kernel, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
 
     def polish(self, idx, q, lam, active, bound, bound_q):
@@ -629,13 +639,17 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
 
 
 def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
-                      grad_tol: float):
+                      grad_tol: float, safe: bool = False):
     """Minimise the penalised potential over the box, for the points flagged in ``work``.
 
     Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
     that predicts which contacts a step closes, a trust region on the joint
     step and an Armijo line search (:func:`.kernels.descent_block`), in blocks
-    of ``newton_block`` iterations on the points not yet converged.
+    of ``newton_block`` iterations on the points not yet converged.  Points
+    where it fails (stalls, or runs out of iterations) are descended again
+    from their start with the conservative Newton model (exact curvature only
+    where it is convex without the contacts' penalty, as the solver had it
+    before), and keep that result.
 
     Returns
     -------
@@ -645,6 +659,7 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
         The descent stalled with a large gradient or ran out of iterations.
     """
     N, n = q.shape
+    q0 = q
     q = q.copy()
     done = ~work
     iters = np.zeros(N, int)
@@ -655,10 +670,15 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
         if idx.size == 0:
             break
         qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
-                                       grad_tol)
+                                       grad_tol, safe)
         q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
         bad[idx] |= stuck
     bad |= ~done
+    if not safe and bad.any():
+        redo = bad & work
+        q2, it2, bad2 = _projected_newton(ev, q0, lo, hi, fixed, redo, opt, grad_tol, safe=True)
+        q[redo], bad[redo] = q2[redo], bad2[redo]
+        iters += it2
     return q, iters, bad
 
 

@@ -13,8 +13,9 @@ batch.  The algorithms are exactly those documented in
 implementation is that a converged point keeps its state through the rest of
 a block (``done`` masks every update).
 
-Convexity of the Newton model (potential plus the penalty of the contacts
-penetrating at the current iterate) is tested by the pivots of an LDLᵀ
+Convexity of the Newton model (the potential's curvature alone, and failing
+that with the penalty of the contacts penetrating at the current iterate) is
+tested by the pivots of an LDLᵀ
 factorisation (Sylvester's criterion) rather than an eigenvalue, which has no
 closed form; both accept exactly the positive-definite matrices, the pivot
 test with a margin ``1e-3·min k`` on each pivot.
@@ -112,9 +113,10 @@ class Packed:
         return out
 
 
-def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol):
+def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised=True):
     """Model of the penalised potential at ``x`` and the convergence test (symbolic):
-    ``done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max``."""
+    ``done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min`` (``S_min``:
+    contacts the semi-smooth passes must keep closed, see below)."""
     k = d[2 * n:3 * n]
     val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
     pen = ca.fmin(gap, 0)
@@ -123,29 +125,35 @@ def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol)
     free = 1 - bind
     pg_max = ca.mmax(ca.fabs(free * G))
     done = ca.fmax(done, pg_max <= grad_tol)
-    # Exact model curvature where the model — with the penalty of the contacts
-    # now penetrating, which is part of it — is safely convex on the free joints,
-    # Gauss-Newton (springs only) where it is not.  (Testing the curvature without
-    # the penalty term rejected the exact Hessian wherever the contact curvature
-    # made it indefinite along the contact normal, where the penalty is stiffest:
-    # Newton then converged linearly, slowest in the stiffened-κ rounds.)
+    # Exact model curvature where it is safely convex on the free joints whatever
+    # contacts the passes close; else, where it is convex together with the penalty
+    # of the contacts penetrating now, exact curvature with those contacts kept
+    # closed in every pass (so every model the passes solve is convex); else
+    # Gauss-Newton (springs only).  (Without the middle case the exact Hessian was
+    # rejected wherever the contact curvature made it indefinite along a contact
+    # normal, where the penalty is stiffest: Newton then converged only linearly,
+    # slowest in the stiffened-κ rounds.)
     ff = ca.mtimes(free, free.T)
-    As0 = A * ca.repmat(gap < 0, 1, n)
-    Hf = ff * (HL + kappa * ca.mtimes(As0.T, As0)) + (1 - ff) * ca.diag(k)
+    Hf = ff * HL + (1 - ff) * ca.diag(k)
     convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * ca.mmin(k))
-    Hbase = ca.if_else(convex, HL, ca.diag(k))
-    return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max
+    S0 = gap < 0
+    As0 = A * ca.repmat(S0, 1, n)
+    convex_pen = (_ldl_min_pivot_ok(Hf + ff * (kappa * ca.mtimes(As0.T, As0)), n, 1e-3 * ca.mmin(k))
+                  if penalised else ca.SX(0))
+    keep = (1 - convex) * convex_pen
+    Hbase = ca.if_else(ca.fmax(convex, convex_pen), HL, ca.diag(k))
+    return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S0 * keep
 
 
-def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa):
+def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min):
     """One pass of semi-smooth Newton on the piecewise-quadratic model with the contacts
-    ``S`` closed: the model's Newton step and the contacts it closes."""
+    ``S`` closed: the model's Newton step and the contacts it closes (at least ``S_min``)."""
     As = A * ca.repmat(S, 1, n)
     Hm = kappa * ca.mtimes(As.T, As) + Hbase
     rhs = -(gV + kappa * ca.mtimes(As.T, gap))
     Hr = ff * Hm + ca.diag(bind)
     step = ca.solve(Hr, free * rhs)
-    return step, (gap + ca.mtimes(A, step)) < 0
+    return step, ca.fmax(S_min, (gap + ca.mtimes(A, step)) < 0)
 
 
 def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G):
@@ -160,7 +168,8 @@ def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, 
     return full_q, full_ok, step
 
 
-def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust):
+def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust,
+                      penalised=True):
     """One projected-Newton direction (symbolic): returns
     ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
     convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test.
@@ -171,12 +180,12 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     few passes, ``n + 2`` at most are made): predicting which contacts a step
     closes lets one step land on the object.
     """
-    done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max = _direction_head(
-        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol)
+    done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min = _direction_head(
+        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised)
     S = gap < 0
     step = ca.SX.zeros(n)
     for _inner in range(n + 2):
-        step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa)
+        step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
     full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t,
                                             kappa, val, G)
     return done, full_q, full_ok, val, G, step, pg_max
@@ -208,7 +217,8 @@ _DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
 
 
 @lru_cache(maxsize=None)
-def descent_block(n: int, iterations: int, line_search: int, compile: bool = True) -> Packed:
+def descent_block(n: int, iterations: int, line_search: int, compile: bool = True,
+                  penalised: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
 
     ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
@@ -221,7 +231,9 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     search decreased the potential while the projected gradient was still
     above 1e-6 N·m (descent failed); ``iterations`` counts the steps taken.
     The line search takes the full step if it passes Armijo, else the lowest
-    potential among the shorter steps that do.
+    potential among the shorter steps that do.  ``penalised=False`` accepts the
+    exact curvature only where it is convex without the contacts' penalty (the
+    conservative model, see :func:`_direction_head`).
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
@@ -229,7 +241,7 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
     for _ in range(iterations):
         done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
-            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust)
+            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust, penalised)
         best_q, found = _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search)
         new_q = ca.if_else(full_ok, full_q, best_q)
         none = (1 - full_ok) * (1 - found) * (1 - done_new)
@@ -237,7 +249,8 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
         count = count + (1 - done_new)
         x = ca.if_else(done_new, x, new_q)
         done = ca.fmax(done_new, none)
-    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}", list(syms), [x, done, stuck, count],
+    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}{'' if penalised else '_c'}", list(syms),
+                     [x, done, stuck, count],
                      _DESCENT_IN, _DESCENT_OUT)
     return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
 
@@ -247,7 +260,7 @@ _DESCENT_INNER = 6
 
 
 @lru_cache(maxsize=None)
-def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
+def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool = True) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
     Same signature and iterates as :func:`descent_block`.  The loop is a chain
@@ -265,40 +278,42 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     # pass; the remaining passes, run only where the first one changed the
     # predicted contacts (otherwise they would repeat it exactly, so skipping
     # them changes no bit of the step); the trust region and the Armijo test.
-    head_out = _direction_head(fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol)
-    done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h = head_out
+    head_out = _direction_head(fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, penalised)
+    tag = "" if penalised else "_c"
+    done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h, Smin_h = head_out
     S0 = gap_h < 0
-    step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa)
+    step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa, Smin_h)
     same = ca.mmin(S1 == S0)
-    head = ca.Function(f"descent_head_n{n}", list(syms)[:10],
+    head = ca.Function(f"descent_head_n{n}{tag}", list(syms)[:10],
                        [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h,
-                        step1, S1, same])
+                        step1, S1, same, Smin_h])
     m_in = [ca.SX.sym(name, *shape) for name, shape in
             [("step", (n, 1)), ("S", (n, 1)), ("A", (n, n)), ("gap", (n, 1)), ("gV", (n, 1)),
-             ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1))]]
+             ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1)),
+             ("S_min", (n, 1))]]
     st_r, S_r = m_in[0], m_in[1]
     for _inner in range(n + 1):
         st_r, S_r = _semismooth_pass(n, S_r, *m_in[2:])
-    more = ca.Function(f"descent_passes_n{n}", m_in, [st_r])
-    keep = ca.Function(f"descent_no_passes_n{n}", m_in, [m_in[0]])
-    passes = ca.Function.conditional(f"descent_semismooth_n{n}", [more], keep)
+    more = ca.Function(f"descent_passes_n{n}{tag}", m_in, [st_r])
+    keep = ca.Function(f"descent_no_passes_n{n}{tag}", m_in, [m_in[0]])
+    passes = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [more], keep)
     tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
                obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n)]
-    tail = ca.Function(f"descent_tail_n{n}", tail_in, list(_direction_tail(fs, *tail_in)))
+    tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
 
     def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
-        (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m) = head(
+        (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
             x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m)
-        st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m)
+        st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
         fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0)
         return dn2, fq, fok, v0, G0, st, pgm
 
     bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
                             G_s := ca.SX.sym("G", n), lo, hi, d, obj, f_t, kappa, line_search)
     bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
-    backtrack = ca.Function(f"descent_backtrack_n{n}_l{line_search}", bt_in, [bq, bfound])
-    no_bt = ca.Function(f"descent_no_backtrack_n{n}", bt_in, [q, ca.SX(0)])
-    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}_l{line_search}", [backtrack], no_bt)
+    backtrack = ca.Function(f"descent_backtrack_n{n}{tag}_l{line_search}", bt_in, [bq, bfound])
+    no_bt = ca.Function(f"descent_no_backtrack_n{n}{tag}", bt_in, [q, ca.SX(0)])
+    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}{tag}_l{line_search}", [backtrack], no_bt)
 
     # one iteration on the MX level: state = [q, done, stuck, count]
     P = ca.MX.sym("params", 3 * n + design_size(n) + OBJECT_SIZE + 4)
@@ -316,9 +331,9 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     none = need * (1 - found)
     nxt = ca.vertcat(ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none),
                      ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2))
-    step_fn = ca.Function(f"descent_iteration_n{n}", [S, P], [nxt])
-    skip = ca.Function(f"descent_skip_n{n}", [S, P], [S])
-    body = ca.Function.conditional(f"descent_step_or_skip_n{n}_l{line_search}", [step_fn], skip)
+    step_fn = ca.Function(f"descent_iteration_n{n}{tag}", [S, P], [nxt])
+    skip = ca.Function(f"descent_skip_n{n}{tag}", [S, P], [S])
+    body = ca.Function.conditional(f"descent_step_or_skip_n{n}{tag}_l{line_search}", [step_fn], skip)
     # The iterations are unrolled on the MX level (every call reads the parameters
     # in place, no per-iteration copies) in blocks; a converged point runs the
     # no-op branch once per remaining block, not once per remaining iteration.
@@ -338,15 +353,15 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
         left -= size
     switch = {}
     for size in set(blocks):
-        blk = ca.Function(f"descent_block_n{n}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
-        switch[size] = ca.Function.conditional(f"descent_blocks_n{n}_l{line_search}_k{size}", [blk], skip)
+        blk = ca.Function(f"descent_block_n{n}{tag}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
+        switch[size] = ca.Function.conditional(f"descent_blocks_n{n}{tag}_l{line_search}_k{size}", [blk], skip)
     zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
     state = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
     P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
     for size in blocks:
         state = switch[size](state[n], state, P0)
     out = state
-    fn = ca.Function(f"descent_loop_n{n}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
+    fn = ca.Function(f"descent_loop_n{n}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
     res = Packed.__new__(Packed)
     res.in_sizes = [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1]
     res.out_shapes = [(n, 1), (1, 1), (1, 1), (1, 1)]
