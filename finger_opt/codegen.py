@@ -2,14 +2,15 @@
 
 The solver's kernels (:mod:`finger_opt.statics.kernels`) are SX Functions of a
 few thousand operations that are called many times on batches of points.
-CasADi's SX virtual machine evaluates them correctly but about three times slower
-than compiled C, so :func:`compiled` generates C with CasADi's own code
-generator, compiles it once with the system C compiler and loads it back with
-:func:`casadi.external`.  The shared library is cached under
-``$FINGER_OPT_CACHE`` (default ``$XDG_CACHE_HOME/finger-opt`` or
-``~/.cache/finger-opt``), keyed by a hash of the generated source, the
-compiler command and the CasADi version, so each kernel is compiled once per
-machine, not once per run; concurrent processes (sweep workers) race safely
+CasADi's virtual machine evaluates them correctly but much slower than compiled
+C (a force field about 20 times slower, a single equilibrium 1.9 instead of
+1.1 ms, measured on the 2-core development machine), so :func:`compiled`
+generates C with CasADi's own code generator, compiles it once with the
+system C compiler and loads it back with :func:`casadi.external`.  The
+shared library is cached under ``$FINGER_OPT_CACHE`` (default
+``$XDG_CACHE_HOME/finger-opt`` or ``~/.cache/finger-opt``), keyed by a hash
+of the generated source, the compiler command and flags and the CasADi
+version, so each kernel is compiled once per machine, not once per run; concurrent processes (sweep workers) race safely
 because a library is compiled to a private file and renamed into place.
 
 Compilation is an optimisation, never a requirement: with no C compiler, a
@@ -19,7 +20,8 @@ Function unchanged (same results, slower) and logs why once.
 :func:`batched` serves the solver's hot path.  Calling a Function from Python
 converts every input to a CasADi ``DM`` and every output back, which costs
 about a microsecond per point and argument block — several times the work of
-a small kernel.  So every compiled library also carries a plain C loop,
+a small kernel (it was most of a field's time before this loop).  So every
+compiled library also carries a plain C loop,
 ``<name>_batch``, that evaluates a one-input, one-output Function on each row
 of a C-contiguous matrix, and :func:`batched` calls that loop through
 :mod:`ctypes` directly on numpy buffers: no conversion, no ``map`` to build,
