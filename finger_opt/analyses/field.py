@@ -20,9 +20,10 @@ import pandas as pd
 from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
 
-# Points per batched solve: large enough to amortise the per-call overhead,
-# small enough for a progress bar that moves and bounded memory.
-CHUNK = 2048
+# Largest number of points per batched solve: large enough to amortise the
+# per-call overhead (a few ms per solve), small enough for a progress bar that
+# moves and bounded memory.  A grid is cut into equal chunks of at most this.
+CHUNK = 4096
 
 
 @dataclass
@@ -89,8 +90,9 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
     batches = []
     for fi, (design, lk) in enumerate(zip(hand.fingers, hand.locked)):
         parts = []
-        for a in range(0, M, CHUNK):
-            b = min(M, a + CHUNK)
+        size = -(-M // max(1, -(-M // CHUNK)))     # equal chunks, none of a few points
+        for a in range(0, M, size):
+            b = min(M, a + size)
             parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
             if progress is not None:
                 progress(b - a)
