@@ -18,7 +18,8 @@ The solver follows that path:
    leaves its lower stop and the one at which the last reaches its upper stop
    (so a sample step moves the finger by a small fraction of the object and
    pad size and cannot jump over an object), and the first contact is located
-   by bisection.
+   by bisection.  Samples that a bound on the finger's motion proves clear of
+   the object are skipped, not evaluated (same first contact).
 2. **Wrapping, by continuation.**  From the first contact the tension is raised
    to its final value in ``continuation_steps`` increments (closer together at
    the start, where the posture changes fastest).  At each increment the
@@ -27,7 +28,11 @@ The solver follows that path:
    equilibrium.  Being a descent method with bounded steps it cannot climb out
    of the basin it starts in, so it settles where the dissipative quasi-static
    finger would — including a snap to another branch when the current one
-   ends (a contact slipping off the fingertip).
+   ends (a contact slipping off the fingertip).  Its Newton model uses the
+   exact curvature where that is convex (alone, or with the penalty of the
+   contacts penetrating at the iterate, which then stay closed in the model);
+   a point whose descent stalls is descended again from the level's start
+   with the conservative model (exact curvature only where convex alone).
 3. **Polish, exact.**  The contacts with (near-)zero gap and the joints at a
    stop define an active set; Newton's method on the KKT equations with these
    as equalities gives the exact equilibrium.  Contacts with negative force
