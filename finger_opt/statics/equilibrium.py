@@ -740,7 +740,10 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         # A contact exactly at the joint between phalanges j and j+1 is one contact
         # touching both capsules' end caps: their gap functions coincide there, so
         # keep it on phalanx j only, or the KKT matrix is singular.
-        refresh(w)
+        if _round:
+            # (in the first round the data at the descent solution are current: only
+            # t is read before the next refresh, and it does not depend on lam)
+            refresh(w)
         merged[w] &= active[w]    # a merged contact stays merged while it is held
         act_w, lam_w, mrg_w, t_w = active[w], lam[w], merged[w], t[w]
         for j in range(n - 1):
