@@ -198,10 +198,10 @@ def test_polish_loop_equals_repeated_blocks(sri):
 
 
 def test_stalled_descent_is_redone_with_the_conservative_model():
-    """A 4-phalanx case (from the random-design property space) where the Newton model with
-    the contact penalty's curvature stalls at the proximal joint's upper stop on the last
-    tension level: the level is descended again with the conservative model, and the answer
-    is the one a ten times finer continuation finds."""
+    """With ``contact_curvature``: a 4-phalanx case (from the random-design property space)
+    where the Newton model with the contact penalty's curvature stalls at the proximal joint's
+    upper stop on the last tension level: the path is followed again with the default model,
+    and the answer is the one a ten times finer continuation finds."""
     from finger_opt.model.design import FingerDesign
     from finger_opt.statics.equilibrium import SolverOptions
     d = FingerDesign(links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473,
@@ -213,7 +213,8 @@ def test_stalled_descent_is_redone_with_the_conservative_model():
                      stiffness=0.07094024575990228, preload=np.full(4, -0.12059086607033641),
                      base=[0.033, 0.0])
     centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
-    eq = solve_equilibrium(d, centre, radius, f)
+    eq = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=True))
+    assert eq.iterations > solve_equilibrium(d, centre, radius, f).iterations   # it did stall
     fine = solve_equilibrium(d, centre, radius, f,
                              options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
     assert eq.converged and fine.converged
