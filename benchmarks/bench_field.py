@@ -17,7 +17,7 @@ through an object the closing finger is stopped by, which the closing-path
 rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
 
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
-                                     [--threads N] [--repeats 3]
+                                     [--threads N] [--repeats 3] [--contact-curvature]
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
@@ -74,13 +74,17 @@ def main():
                     help="finger-opt fields timed per case; the median is reported")
     ap.add_argument("--threads", type=int, default=None,
                     help="finger-opt threads (default: SolverOptions default, the machine's cores)")
+    ap.add_argument("--contact-curvature", action="store_true",
+                    help="SolverOptions(contact_curvature=True): the opt-in Newton model")
     args = ap.parse_args()
     R = args.radius_mm * MM
     rng = np.random.default_rng(0)
-    opt = SolverOptions() if args.threads is None else SolverOptions(threads=args.threads)
+    kw = {} if args.threads is None else {"threads": args.threads}
+    opt = SolverOptions(contact_curvature=args.contact_curvature, **kw)
     grids = [int(v) for v in args.grids.split(",")]
     print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
-          f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1")
+          f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1"
+          + ("; contact_curvature" if opt.contact_curvature else ""))
     print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
           f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}")
     for n in [int(v) for v in args.phalanges.split(",")]:

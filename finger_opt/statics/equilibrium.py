@@ -139,7 +139,8 @@ class SolverOptions:
         on wrapping fingers; a point whose descent stalls then follows the whole
         closing path again with the default model.  Off by default: it changes a
         few answers per ten thousand (on the benchmark grids a ten-times finer
-        continuation agreed with the changed answers at 22 of 25 points), and the
+        continuation agreed with the changed answers at 15 of 18 points, with the
+        old ones at none), and the
         property tests then draw a different sequence of random designs, which
         reaches a design the solver fails on either way.
     threads : int
