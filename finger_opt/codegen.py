@@ -2,38 +2,60 @@
 
 The solver's kernels (:mod:`finger_opt.statics.kernels`) are SX Functions of a
 few thousand operations that are called many times on batches of points.
-CasADi's SX virtual machine evaluates them correctly but about three times slower
-than compiled C, so :func:`compiled` generates C with CasADi's own code
-generator, compiles it once with the system C compiler and loads it back with
-:func:`casadi.external`.  The shared library is cached under
-``$FINGER_OPT_CACHE`` (default ``$XDG_CACHE_HOME/finger-opt`` or
-``~/.cache/finger-opt``), keyed by a hash of the generated source, the
-compiler command and the CasADi version, so each kernel is compiled once per
-machine, not once per run; concurrent processes (sweep workers) race safely
+CasADi's virtual machine evaluates them correctly but much slower than compiled
+C (a force field about 20 times slower, a single equilibrium 1.9 instead of
+1.1 ms, measured on the 2-core development machine), so :func:`compiled`
+generates C with CasADi's own code generator, compiles it once with the
+system C compiler and loads it back with :func:`casadi.external`.  The
+shared library is cached under ``$FINGER_OPT_CACHE`` (default
+``$XDG_CACHE_HOME/finger-opt`` or ``~/.cache/finger-opt``), keyed by a hash
+of the generated source, the compiler command and flags and the CasADi
+version, so each kernel is compiled once per machine, not once per run; concurrent processes (sweep workers) race safely
 because a library is compiled to a private file and renamed into place.
 
 Compilation is an optimisation, never a requirement: with no C compiler, a
 failed compilation, or ``FINGER_OPT_COMPILE=0``, :func:`compiled` returns the
 Function unchanged (same results, slower) and logs why once.
+
+:func:`batched` serves the solver's hot path.  Calling a Function from Python
+converts every input to a CasADi ``DM`` and every output back, which costs
+about a microsecond per point and argument block — several times the work of
+a small kernel (it was most of a field's time before this loop).  So every
+compiled library also carries a plain C loop,
+``<name>_batch``, that evaluates a one-input, one-output Function on each row
+of a C-contiguous matrix, and :func:`batched` calls that loop through
+:mod:`ctypes` directly on numpy buffers: no conversion, no ``map`` to build,
+any batch size, and (ctypes releases the GIL) several threads on slices of a
+large batch.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 log = logging.getLogger(__name__)
 
-# -O1 compiles the large unrolled kernels several times faster than -O2/-O3
-# and runs them within a few per cent of -O2 (measured on the solver kernels).
-_CFLAGS = ["-O1", "-fPIC", "-shared", "-fno-math-errno"]
+# -O2 runs the solver kernels 15-25 % faster than -O1 and compiles them in
+# about 1.3x the time (all kernels of 2-4 phalanges: 10 s against 8 s, once per
+# machine).  -fno-semantic-interposition lets the compiler inline CasADi's
+# small helpers (casadi_sq, ...) instead of calling them through the PLT, and
+# -fno-plt calls libm (fmin, sincos) directly: another 15-25 %.  None of these
+# contracts to FMA on the x86-64 baseline, so there the results are bit for
+# bit those of plain -O1.
+_CFLAGS = ["-O2", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interposition", "-fno-plt"]
 _LOADED: dict[str, ca.Function] = {}
 _WARNED: set[str] = set()
 
@@ -63,6 +85,75 @@ def _warn_once(key: str, msg: str):
         log.warning(msg)
 
 
+# Appended to every generated source: evaluate the Function on m rows of a
+# C-contiguous matrix (input row k at z + k*zs, output row k at y + k*ys).
+_DRIVER = """
+#include <stdlib.h>
+CASADI_SYMBOL_EXPORT int {name}_batch(long long m, const casadi_real* z, long long zs,
+                                      casadi_real* y, long long ys) {{
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, k;
+  int flag = 0;
+  const casadi_real** arg;
+  casadi_real** res;
+  casadi_int* iw;
+  casadi_real* w;
+  {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  arg = (const casadi_real**) malloc((sz_arg + 1) * sizeof(const casadi_real*));
+  res = (casadi_real**) malloc((sz_res + 1) * sizeof(casadi_real*));
+  iw = (casadi_int*) malloc((sz_iw + 1) * sizeof(casadi_int));
+  w = (casadi_real*) malloc((sz_w + 1) * sizeof(casadi_real));
+  if (!arg || !res || !iw || !w) flag = 2;
+  for (k = 0; k < m && !flag; ++k) {{
+    arg[0] = z + k * zs;
+    res[0] = y + k * ys;
+    if ({name}(arg, res, iw, w, 0)) flag = 1;
+  }}
+  free(arg); free(res); free(iw); free(w);
+  return flag;
+}}
+"""
+
+
+_LIBS: dict[int, tuple[ca.Function, Path]] = {}
+
+
+def _library(fn: ca.Function) -> Path | None:
+    """Path of ``fn``'s compiled shared library (built if not cached), or None if that fails."""
+    known = _LIBS.get(id(fn))
+    if known is not None and known[0] is fn and compile_enabled():
+        return known[1]     # generating the source of a large kernel again costs time
+    if not compile_enabled():
+        _warn_once("disabled", "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
+                               "no C compiler); using CasADi's virtual machine (slower)")
+        return None
+    name = fn.name()
+    cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
+    cg.add(fn)
+    source = cg.dump() + _DRIVER.format(name=name)
+    cc = _compiler()
+    key = hashlib.sha256("\n".join([source, cc, *_CFLAGS, ca.__version__]).encode()).hexdigest()[:20]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if lib.exists():
+        _LIBS[id(fn)] = (fn, lib)
+        return lib
+    try:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            src = Path(tmp) / f"{name}.c"
+            src.write_text(source)
+            out = Path(tmp) / f"{name}.so"
+            subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
+                           capture_output=True, text=True, timeout=600)
+            os.replace(out, lib)
+        _LIBS[id(fn)] = (fn, lib)
+    except (OSError, subprocess.SubprocessError) as exc:
+        detail = getattr(exc, "stderr", "") or str(exc)
+        _warn_once(name, f"finger-opt: could not compile kernel {name!r} ({detail.strip()[:200]}); "
+                         "using CasADi's virtual machine (slower)")
+        return None
+    return lib
+
+
 def compiled(fn: ca.Function) -> ca.Function:
     """``fn`` as compiled C (same name, inputs and outputs), or ``fn`` itself if that fails.
 
@@ -76,35 +167,122 @@ def compiled(fn: ca.Function) -> ca.Function:
     casadi.Function
         Evaluates exactly like ``fn`` (to floating-point reassociation).
     """
-    if not compile_enabled():
-        _warn_once("disabled", "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
-                               "no C compiler); using CasADi's virtual machine (slower)")
+    lib = _library(fn)
+    if lib is None:
         return fn
-    name = fn.name()
-    cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
-    cg.add(fn)
-    source = cg.dump()
-    cc = _compiler()
-    key = hashlib.sha256("\n".join([source, cc, *_CFLAGS, ca.__version__]).encode()).hexdigest()[:20]
-    lib = cache_dir() / f"{name}_{key}.so"
     hit = _LOADED.get(str(lib))
     if hit is not None:
         return hit
     try:
-        if not lib.exists():
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-                src = Path(tmp) / f"{name}.c"
-                src.write_text(source)
-                out = Path(tmp) / f"{name}.so"
-                subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
-                               capture_output=True, text=True, timeout=600)
-                os.replace(out, lib)
-        loaded = ca.external(name, str(lib))
-    except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
-        detail = getattr(exc, "stderr", "") or str(exc)
-        _warn_once(name, f"finger-opt: could not compile kernel {name!r} ({detail.strip()[:200]}); "
-                         "using CasADi's virtual machine (slower)")
+        loaded = ca.external(fn.name(), str(lib))
+    except RuntimeError as exc:
+        _warn_once(fn.name(), f"finger-opt: could not load kernel {fn.name()!r} ({str(exc)[:200]}); "
+                              "using CasADi's virtual machine (slower)")
         return fn
     _LOADED[str(lib)] = loaded
     return loaded
+
+
+# Work a slice of a batch must carry for splitting to pay: handing a slice to a
+# pool thread costs tens of microseconds, more than many small kernel calls take.
+_MIN_SECONDS_PER_SLICE = 150e-6
+# Slices per thread: threads take slices as they become free, so a thread that
+# the OS delays (other processes on the core) holds up the call by one slice.
+_SLICES_PER_THREAD = 4
+_POOL: ThreadPoolExecutor | None = None
+
+
+class Batched:
+    """A compiled one-input, one-output Function evaluated row by row by a C loop.
+
+    ``b(z)`` with ``z`` (m, n_in) returns ``y`` (m, n_out): row ``k`` of ``y`` is
+    ``fn`` at row ``k`` of ``z`` (outputs densified).  Bit-for-bit the same
+    arithmetic as :func:`compiled` (one library serves both).
+    """
+
+    def __init__(self, fn: ca.Function, lib: Path):
+        if fn.n_in() != 1 or fn.n_out() != 1:
+            raise ValueError("batched() takes a Function of one input and one output")
+        self.name = fn.name()
+        self.n_in = int(fn.nnz_in(0))
+        if self.n_in != fn.numel_in(0):
+            raise ValueError("batched() needs a dense input")
+        sp = fn.sparsity_out(0)
+        self.n_out = int(sp.numel())
+        self.nnz_out = int(sp.nnz())
+        # Column-major positions of the stored output entries (all, when dense).
+        self._rows = None if sp.is_dense() else np.asarray(sp.find(), int)
+        self._dll = ctypes.CDLL(str(lib))
+        f = getattr(self._dll, f"{self.name}_batch")
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
+                      ctypes.c_longlong]
+        self._f = f
+        self._row_seconds = None    # measured on the last unsplit call of 16 rows or more
+
+    def _run(self, z: np.ndarray, y: np.ndarray):
+        flag = self._f(z.shape[0], z.ctypes.data, self.n_in, y.ctypes.data, self.nnz_out)
+        if flag:
+            raise RuntimeError(f"compiled kernel {self.name!r} failed (flag {flag})")
+
+    def __call__(self, z: np.ndarray, threads: int = 1) -> np.ndarray:
+        global _POOL
+        z = np.ascontiguousarray(z, dtype=float)
+        m = z.shape[0]
+        if z.ndim != 2 or z.shape[1] != self.n_in:
+            raise ValueError(f"{self.name}: expected (m, {self.n_in}) input, got {z.shape}")
+        y = np.empty((m, self.nnz_out))
+        parts = 1
+        if threads > 1 and self._row_seconds is not None:
+            parts = int(min(_SLICES_PER_THREAD * threads,
+                            m * self._row_seconds / _MIN_SECONDS_PER_SLICE))
+        if parts <= 1:
+            t0 = time.perf_counter()
+            self._run(z, y)
+            if m >= 16:
+                self._row_seconds = (time.perf_counter() - t0) / m
+        else:
+            helpers = min(threads, parts) - 1
+            if _POOL is None or _POOL._max_workers < helpers:
+                _POOL = ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="finger-opt")
+            cuts = np.linspace(0, m, parts + 1).astype(int)
+            queue = iter(range(parts))
+            lock = threading.Lock()
+
+            def work():
+                while True:
+                    with lock:
+                        k = next(queue, None)
+                    if k is None:
+                        return
+                    self._run(z[cuts[k]:cuts[k + 1]], y[cuts[k]:cuts[k + 1]])
+
+            futs = [_POOL.submit(work) for _ in range(helpers)]
+            work()                                  # this thread takes slices too
+            for f in futs:
+                f.result()
+        if self._rows is None:
+            return y
+        out = np.zeros((m, self.n_out))
+        out[:, self._rows] = y
+        return out
+
+
+_BATCHED: dict[str, Batched] = {}
+
+
+def batched(fn: ca.Function) -> Batched | None:
+    """``fn`` compiled with a C batch loop (see :class:`Batched`), or None where compiling
+    is disabled or fails (callers then fall back to :func:`compiled` and ``map``)."""
+    lib = _library(fn)
+    if lib is None:
+        return None
+    hit = _BATCHED.get(str(lib))
+    if hit is None:
+        try:
+            hit = _BATCHED[str(lib)] = Batched(fn, lib)
+        except (OSError, AttributeError) as exc:
+            _warn_once(fn.name() + "_batch", f"finger-opt: could not load batch loop of "
+                                             f"{fn.name()!r} ({exc}); using CasADi's map (slower)")
+            return None
+    return hit

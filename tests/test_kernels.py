@@ -31,11 +31,33 @@ def test_compiled_matches_virtual_machine(tmp_path, monkeypatch):
     assert codegen.compiled(fn) is fast
 
 
+def test_batched_loop_equals_compiled_function(tmp_path, monkeypatch):
+    """The ctypes batch loop runs the same compiled code: bit-identical rows, sparse outputs
+    densified, threads splitting the batch change nothing."""
+    monkeypatch.setenv("FINGER_OPT_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    # a structurally zero entry makes the output sparse
+    fn = ca.Function("probe_batch", [x], [ca.vertcat(ca.sin(x[0]) * x[1], 0, ca.fmax(x[2], 0) ** 2)])
+    b = codegen.batched(fn)
+    if not codegen.compile_enabled():
+        assert b is None
+        pytest.skip("no C compiler here")
+    fast = codegen.compiled(fn)
+    z = np.random.default_rng(1).normal(size=(1000, 3))
+    ref = np.asarray(fast.map(z.shape[0])(z.T)).T
+    np.testing.assert_array_equal(b(z), ref)
+    b._row_seconds = 1.0            # pretend the rows are dear: the batch is split over threads
+    np.testing.assert_array_equal(b(z, threads=3), ref)
+    assert b(z[:0]).shape == (0, 3)
+    assert codegen.batched(fn) is b
+
+
 def test_compile_disabled_returns_function_unchanged(monkeypatch):
     monkeypatch.setenv("FINGER_OPT_COMPILE", "0")
     x = ca.SX.sym("x")
     fn = ca.Function("probe_off", [x], [2 * x])
     assert codegen.compiled(fn) is fn
+    assert codegen.batched(fn) is None
 
 
 def test_descent_kernel_compiled_equals_vm(sri, monkeypatch):
@@ -81,3 +103,119 @@ def test_subset_evaluation_does_not_change_answers(sri):
         assert one.converged == bool(batch.converged[k])
         if one.converged:
             np.testing.assert_allclose(batch.q[k], one.q, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=1, max_value=4), st.integers(min_value=0, max_value=2**31 - 1))
+def test_first_contact_skipping_equals_every_sample(n, seed):
+    """The scan that skips provably clear samples finds exactly the dense scan's first contact
+    and bracket, on random designs, objects, tension ranges and locked joints."""
+    from finger_opt.model.design import FingerDesign
+    rng = np.random.default_rng(seed)
+    m = 400
+    rows = []
+    for _ in range(m):
+        d = FingerDesign(links=rng.uniform(10, 80, n) * MM, pad_radius=rng.uniform(2, 15) * MM,
+                         joint_limits=np.c_[rng.uniform(-30, 10, n), rng.uniform(40, 130, n)] * np.pi / 180,
+                         pulley_radii=rng.uniform(-3, 15, n) * MM, stiffness=rng.uniform(0.01, 0.3),
+                         preload=rng.uniform(-80, 20, n) * np.pi / 180,
+                         base=rng.uniform(-0.05, 0.05, 2), flexion=rng.choice(["ccw", "cw"]))
+        free = rng.random(n) > 0.2
+        lq = np.where(free, 0.0, rng.uniform(0, 1, n))
+        f0 = rng.uniform(0, 5)
+        obj = [rng.uniform(-0.15, 0.15), rng.uniform(-0.02, 0.2), rng.uniform(0.003, 0.06)]
+        rows.append(np.r_[f0, f0 + rng.uniform(0, 60), design_vector(d), obj, d.lower, d.upper,
+                          lq, free.astype(float)])
+    z = np.array(rows)
+    fast, dense = kernels.first_contact_kernel(n, 96, 5), kernels.first_contact_dense(n, 96, 5)
+    if fast.batch is None:
+        pytest.skip("no C compiler here")
+    np.testing.assert_array_equal(fast.batch(z), dense.batch(z))
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_descent_loop_equals_unrolled_block(n):
+    """The loop (blocks of conditional iterations, semi-smooth passes skipped once the
+    predicted contacts settle) takes the same steps as the fully unrolled SX block."""
+    from finger_opt.model.design import FingerDesign
+    d = FingerDesign(links=np.linspace(50, 25, n) * MM, pad_radius=9 * MM,
+                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * np.pi / 180,
+                     pulley_radii=np.linspace(12, 4, n) * MM, stiffness=0.063,
+                     preload=np.full(n, -40) * np.pi / 180, base=[0.033, 0.0])
+    rng = np.random.default_rng(3)
+    rows = []
+    for _ in range(64):
+        q = np.clip(d.open_posture + rng.uniform(0, 1.2, n), d.lower, d.upper)
+        obj = [rng.uniform(-0.03, 0.06), rng.uniform(0.03, 0.12), rng.uniform(0.01, 0.03)]
+        rows.append(np.r_[q, d.lower, d.upper, np.zeros(n), 0.0, design_vector(d), obj,
+                          rng.uniform(2, 40), 3e4, 1e-9, 0.1])
+    z = np.array(rows)
+    loop, block = kernels.descent_loop(n, 8, 12), kernels.descent_block(n, 8, 12)
+    a = np.asarray(mapped_eval(loop, z))
+    b = np.asarray(mapped_eval(block, z))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def mapped_eval(packed, z):
+    if packed.batch is not None:
+        return packed.batch(z)
+    return np.asarray(packed.fn.map(z.shape[0])(z.T)).T
+
+
+def test_polish_loop_equals_repeated_blocks(sri):
+    """One polish_loop call gives the iterates, convergence and block counts of calling
+    polish_block until each point converges (at most ``calls`` times)."""
+    n, block, calls = 3, 2, 4
+    rng = np.random.default_rng(5)
+    objs = np.c_[rng.uniform(-0.02, 0.05, 48), rng.uniform(0.05, 0.12, 48), np.full(48, 0.02)]
+    batch = solve_equilibria(sri, objs, 25.0)
+    ok = batch.converged
+    m = int(ok.sum())
+    # start from perturbed equilibria, some far enough that Newton needs several blocks or fails
+    scale = np.where(rng.random(m) < 0.5, 1e-3, 0.2)[:, None]
+    q = batch.q[ok] + rng.normal(size=(m, n)) * scale
+    lam = batch.lam[ok] * (1 + rng.normal(scale=0.1, size=(m, n)))
+    z = np.c_[q, lam, batch.active[ok], batch.bound[ok] != 0,
+              np.where(batch.bound[ok] == 1, sri.upper, sri.lower),
+              np.tile(design_vector(sri), (m, 1)), objs[ok], np.full(m, 25.0)].astype(float)
+    loop, blk = kernels.polish_loop(n, block, calls), kernels.polish_block(n, block)
+    y = mapped_eval(loop, z)
+    qx, lx = q.copy(), lam.copy()
+    done, blocks = np.zeros(m, bool), np.full(m, calls)
+    for c in range(calls):
+        zz = z.copy()
+        zz[:, :n], zz[:, n:2 * n] = qx, lx
+        out = mapped_eval(blk, zz)
+        todo = ~done
+        qx[todo], lx[todo] = out[todo, :n], out[todo, n:2 * n]
+        conv = out[:, 2 * n] > 0.5
+        blocks[todo & conv] = c + 1
+        done |= conv
+    assert len(set(blocks[done])) > 1            # the cases differ in how long they take
+    np.testing.assert_allclose(y[:, :2 * n], np.c_[qx, lx], rtol=0, atol=1e-13)
+    assert np.array_equal(y[:, 2 * n] > 0.5, done)
+    assert np.array_equal(y[:, 2 * n + 1].astype(int), blocks)
+
+
+def test_stalled_descent_is_redone_with_the_conservative_model():
+    """With ``contact_curvature``: a 4-phalanx case (from the random-design property space)
+    where the Newton model with the contact penalty's curvature stalls at the proximal joint's
+    upper stop on the last tension level: the path is followed again with the default model,
+    and the answer is the one a ten times finer continuation finds."""
+    from finger_opt.model.design import FingerDesign
+    from finger_opt.statics.equilibrium import SolverOptions
+    d = FingerDesign(links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473,
+                                     0.0429354956615307]),
+                     pad_radius=0.006257291005725944,
+                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
+                     pulley_radii=np.array([0.00696322336131214, 0.00464430068257088,
+                                            0.00309763563667499, 0.0020660476557016]),
+                     stiffness=0.07094024575990228, preload=np.full(4, -0.12059086607033641),
+                     base=[0.033, 0.0])
+    centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
+    eq = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=True))
+    assert eq.iterations > solve_equilibrium(d, centre, radius, f).iterations   # it did stall
+    fine = solve_equilibrium(d, centre, radius, f,
+                             options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
+    assert eq.converged and fine.converged
+    np.testing.assert_allclose(eq.q, fine.q, atol=1e-9)

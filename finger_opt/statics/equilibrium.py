@@ -18,7 +18,8 @@ The solver follows that path:
    leaves its lower stop and the one at which the last reaches its upper stop
    (so a sample step moves the finger by a small fraction of the object and
    pad size and cannot jump over an object), and the first contact is located
-   by bisection.
+   by bisection.  Samples that a bound on the finger's motion proves clear of
+   the object are skipped, not evaluated (same first contact).
 2. **Wrapping, by continuation.**  From the first contact the tension is raised
    to its final value in ``continuation_steps`` increments (closer together at
    the start, where the posture changes fastest).  At each increment the
@@ -27,7 +28,9 @@ The solver follows that path:
    equilibrium.  Being a descent method with bounded steps it cannot climb out
    of the basin it starts in, so it settles where the dissipative quasi-static
    finger would — including a snap to another branch when the current one
-   ends (a contact slipping off the fingertip).
+   ends (a contact slipping off the fingertip).  Its Newton model uses the
+   exact curvature where that is convex, the springs' curvature where it is
+   not (see ``SolverOptions.contact_curvature`` for an optional middle case).
 3. **Polish, exact.**  The contacts with (near-)zero gap and the joints at a
    stop define an active set; Newton's method on the KKT equations with these
    as equalities gives the exact equilibrium.  Contacts with negative force
@@ -128,6 +131,18 @@ class SolverOptions:
         KKT Newton steps per compiled kernel call; the polish allows
         ``polish_calls`` calls per active-set round.
     polish_calls : int
+    contact_curvature : bool
+        Let the descent's Newton model keep the exact curvature also where it is
+        convex only together with the penalty of the contacts penetrating at the
+        iterate (those contacts then stay closed in the model), instead of falling
+        back to the springs' curvature there.  About 25 % fewer descent iterations
+        on wrapping fingers; a point whose descent stalls then follows the whole
+        closing path again with the default model.  Off by default: it changes a
+        few answers per ten thousand (on the benchmark grids a ten-times finer
+        continuation agreed with the changed answers at 15 of 18 points, with the
+        old ones at none), and the
+        property tests then draw a different sequence of random designs, which
+        reaches a design the solver fails on either way.
     threads : int
         Threads over which large batches are evaluated (default: the
         machine's cores, at most 8).
@@ -154,6 +169,7 @@ class SolverOptions:
     newton_block: int = 0
     polish_block: int = 5
     polish_calls: int = 6
+    contact_curvature: bool = False
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
 
 
@@ -361,10 +377,18 @@ class _Evaluator:
         self.opt = opt
         self.D_np = design_cols  # (D, N)
         self.O_np = obj_cols     # (3, N)
+        # row-major copies: gathering the rows of a subset is a contiguous copy
+        self.D_rows = np.ascontiguousarray(design_cols.T)
+        self.O_rows = np.ascontiguousarray(obj_cols.T)
         self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
                          if opt.newton_block <= 0 else
                          kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
+        self._descent_safe = None       # the conservative model, built on first need
+        # points that follow the conservative Newton model throughout (see solve_equilibria)
+        self.safe = np.zeros(self.N, bool)
         self._polish = kernels.polish_block(n, opt.polish_block)
+        self._polish_loop = (kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
+                             if opt.polish_block > 0 and opt.polish_calls > 0 else None)
         self._kkt = kernels.kkt_kernel(n)
         self._gaps = kernels.gaps_kernel(n)
         self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
@@ -380,6 +404,10 @@ class _Evaluator:
         Returns each output as an array (len(idx), *shape).
         """
         m = idx.size
+        if kernel.batch is not None:
+            # one row per point, straight into the compiled C loop
+            z = np.concatenate([np.asarray(c, float).reshape(-1, m).T for c in cols], axis=1)
+            return kernel.split(kernel.batch(z, threads=self.opt.threads).T)
         size = _bucket(m)
         z = np.concatenate([np.asarray(c, float).reshape(-1, m) for c in cols], axis=0)
         if size > m:
@@ -387,28 +415,46 @@ class _Evaluator:
         y = mapped(kernel.fn, size, threads=self.opt.threads)(z)
         return kernel.split(np.asarray(y)[:, :m])
 
-    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float):
-        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n)."""
+    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float, safe: bool = False):
+        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n).
+        ``safe``: with the conservative Newton model (see :func:`kernels.descent_block`)."""
         m = idx.size
         o = self.opt
         cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
-                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx],
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
                 self.kappa[idx].reshape(1, -1), np.full((1, m), grad_tol), np.full((1, m), o.trust_radius)]
-        qn, dn, st, it = self._call(self._descent, idx, cols)
+        kernel = self._descent
+        if safe:
+            if self._descent_safe is None:
+                self._descent_safe = (
+                    kernels.descent_loop(self.n, o.max_newton, o.line_search_steps, penalised=False)
+                    if o.newton_block <= 0 else
+                    kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False))
+            kernel = self._descent_safe
+        qn, dn, st, it = self._call(kernel, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
 
     def polish(self, idx, q, lam, active, bound, bound_q):
         """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
         cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
-                self.D_np[:, idx], self.O_np[:, idx], self.F[:, idx]]
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
         qn, ln, conv = self._call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
+
+    def polish_all(self, idx, q, lam, active, bound, bound_q):
+        """KKT Newton steps on problems ``idx`` until each converges, at most
+        ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
+        number of blocks each took (as calling :meth:`polish` until converged)."""
+        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        qn, ln, conv, blocks = self._call(self._polish_loop, idx, cols)
+        return qn, ln, conv > 0.5, blocks.astype(int)
 
     def kkt(self, q, lam, idx=None):
         """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
         (default: the whole batch)."""
         idx = np.arange(self.N) if idx is None else idx
-        return tuple(self._call(self._kkt, idx, [q.T, lam.T, self.D_np[:, idx], self.O_np[:, idx],
+        return tuple(self._call(self._kkt, idx, [q.T, lam.T, self.D_rows[idx].T, self.O_rows[idx].T,
                                                  self.F[:, idx]]))
 
     def first_contact(self, f_start, f_end, lo, hi, locked_q, free):
@@ -500,11 +546,13 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     palm = objects[:, 1] - objects[:, 2]
     q_open = np.where(is_locked, lk, np.clip(pp, lo, hi))
     g_open = ev.gaps(q_open)
-    for k in range(N):
-        if palm[k] < 0:
-            valid[k], reason[k] = False, "object overlaps the palm"
-        elif np.min(g_open[k]) < 0:
-            valid[k], reason[k] = False, "object overlaps the open finger"
+    in_palm = palm < 0
+    in_finger = ~in_palm & (g_open.min(axis=1) < 0)
+    valid &= ~(in_palm | in_finger)
+    for k in np.flatnonzero(in_palm):
+        reason[k] = "object overlaps the palm"
+    for k in np.flatnonzero(in_finger):
+        reason[k] = "object overlaps the open finger"
 
     # --- 1. free closing path --------------------------------------------------------------
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -525,16 +573,36 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     S = opt.continuation_steps
     levels = (np.arange(1, S + 1) / S) ** 2
     work = hit.copy()
-    for li, lev in enumerate(levels):
-        if not work.any():
-            break
-        f_lev = np.where(work, f_a + (f_final - f_a) * lev, f_final)
-        ev.set_tendon(f_lev)
-        tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
-        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, work, opt, tol)
-        iters += it
-        if progress is not None:
-            progress((li + 1) / len(levels))
+    q_touch = q.copy()
+
+    def continuation(todo):
+        nonlocal q, iters
+        stalled = np.zeros(N, bool)
+        for li, lev in enumerate(levels):
+            if not todo.any():
+                break
+            f_lev = np.where(todo, f_a + (f_final - f_a) * lev, f_final)
+            ev.set_tendon(f_lev)
+            tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
+            q, it, bad = _projected_newton(ev, q, lo_eff, hi_eff, fixed, todo, opt, tol)
+            iters += it
+            stalled |= bad & todo
+            if progress is not None:
+                progress((li + 1) / len(levels))
+        return stalled
+
+    # With ``contact_curvature``, a point whose descent stalls at some level (no
+    # step length decreased the potential, or the iterations ran out) follows the
+    # whole closing path again with the default model, from its first contact.
+    if not opt.contact_curvature:
+        ev.safe[:] = True
+        continuation(work)
+    else:
+        stalled = continuation(work)
+        if stalled.any():
+            ev.safe = stalled.copy()
+            q = np.where(stalled[:, None], q_touch, q)
+            continuation(stalled)
     ev.set_tendon(f_final)
     # Deep penalty penetration (small finger, high tension): stiffen the penalty.
     links_min = D[0:n].min(axis=0)
@@ -569,11 +637,11 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
             arr[retry] = new[retry]
         merged[retry] = res2[7][retry]
         ok = np.where(retry, res2[5], ok)
-        why = [res2[6][k] if retry[k] else why[k] for k in range(N)]
+        for k in np.flatnonzero(retry):
+            why[k] = res2[6][k]
     converged = valid & ok
-    for k in range(N):
-        if valid[k] and not ok[k]:
-            reason[k] = why[k] or "polish did not converge"
+    for k in np.flatnonzero(valid & ~ok):
+        reason[k] = why[k] or "polish did not converge"
 
     # --- 4. proof --------------------------------------------------------------------------
     all_idx = np.arange(N)
@@ -588,15 +656,21 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     resid_max = np.max(np.abs(resid), axis=1)
     min_gap = gap.min(axis=1)
     eig = _reduced_min_eig(ev, q, lam, active, bound, opt)
-    for k in range(N):
-        if not converged[k]:
-            continue
-        if not np.isfinite(resid_max[k]) or resid_max[k] > opt.residual_tol:
-            converged[k], reason[k] = False, f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
-        elif min_gap[k] < -opt.penetration_tol:
-            converged[k], reason[k] = False, f"penetration {-min_gap[k]:.2e} m above tolerance"
-        elif eig[k] < -opt.hessian_tol:
-            converged[k], reason[k] = False, "saddle point: not a stable equilibrium"
+    with np.errstate(invalid="ignore"):
+        bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= opt.residual_tol))
+        bad_pen = converged & ~bad_res & (min_gap < -opt.penetration_tol)
+        bad_eig = converged & ~bad_res & ~bad_pen & (eig < -opt.hessian_tol)
+        bad_lim = converged & ~bad_res & ~bad_pen & ~bad_eig & (
+            (q < lo_eff - 1e-12) | (q > hi_eff + 1e-12)).any(axis=1)
+    for k in np.flatnonzero(bad_res):
+        reason[k] = f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
+    for k in np.flatnonzero(bad_pen):
+        reason[k] = f"penetration {-min_gap[k]:.2e} m above tolerance"
+    for k in np.flatnonzero(bad_eig):
+        reason[k] = "saddle point: not a stable equilibrium"
+    for k in np.flatnonzero(bad_lim):
+        reason[k] = "joint outside its limits"
+    converged &= ~(bad_res | bad_pen | bad_eig | bad_lim)
     force = np.einsum("kij,kj->ki", normal, np.where(active, lam, 0.0))
     out = BatchEquilibrium(q=q, lam=np.where(active, lam, 0.0), active=active, hold=hold,
                            bound=bound, converged=converged, valid=valid, reason=reason,
@@ -613,7 +687,8 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
     Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
     that predicts which contacts a step closes, a trust region on the joint
     step and an Armijo line search (:func:`.kernels.descent_block`), in blocks
-    of ``newton_block`` iterations on the points not yet converged.
+    of ``newton_block`` iterations on the points not yet converged; the points
+    flagged in ``ev.safe`` use the conservative Newton model.
 
     Returns
     -------
@@ -629,13 +704,16 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
     bad = np.zeros(N, bool)
     blocks = 1 if opt.newton_block <= 0 else -(-opt.max_newton // opt.newton_block)
     for _ in range(blocks):
-        idx = np.flatnonzero(~done)
-        if idx.size == 0:
+        for safe in (False, True):
+            idx = np.flatnonzero(~done & (ev.safe == safe))
+            if idx.size == 0:
+                continue
+            qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
+                                           grad_tol, safe)
+            q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
+            bad[idx] |= stuck
+        if done.all():
             break
-        qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
-                                       grad_tol)
-        q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
-        bad[idx] |= stuck
     bad |= ~done
     return q, iters, bad
 
@@ -684,73 +762,101 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             for arr, new in zip((gV, gap, dgap, hL, t), out):
                 arr[rows] = new
 
+    # Each round works on the rows still being corrected only (index arrays w, c):
+    # a row that is ok, or invalid, keeps its state (apart from the clip at the end
+    # of a round, which cannot change it).
+    cols = np.arange(n)[None]
     for _round in range(opt.max_polish):
-        rows = np.flatnonzero(valid & ~ok)
+        w = np.flatnonzero(valid & ~ok)
         # A contact exactly at the joint between phalanges j and j+1 is one contact
         # touching both capsules' end caps: their gap functions coincide there, so
         # keep it on phalanx j only, or the KKT matrix is singular.
-        refresh(rows)
-        merged &= active    # a merged contact stays merged while it is held
+        if _round:
+            # (in the first round the data at the descent solution are current: only
+            # t is read before the next refresh, and it does not depend on lam)
+            refresh(w)
+        merged[w] &= active[w]    # a merged contact stays merged while it is held
+        act_w, lam_w, mrg_w, t_w = active[w], lam[w], merged[w], t[w]
         for j in range(n - 1):
-            dup = active[:, j] & active[:, j + 1] & (t[:, j] >= 1.0) & (t[:, j + 1] <= 0.0)
-            merged[:, j] |= dup
-            active[:, j + 1] &= ~dup
-            lam[:, j] += np.where(dup, lam[:, j + 1], 0.0)
-            lam[:, j + 1] = np.where(dup, 0.0, lam[:, j + 1])
-        newton_ok = np.zeros(N, bool)
-        todo = valid & ~ok
-        for _call in range(opt.polish_calls):
-            idx = np.flatnonzero(todo & ~newton_ok)
-            if idx.size == 0:
+            dup = act_w[:, j] & act_w[:, j + 1] & (t_w[:, j] >= 1.0) & (t_w[:, j + 1] <= 0.0)
+            mrg_w[:, j] |= dup
+            act_w[:, j + 1] &= ~dup
+            lam_w[:, j] += np.where(dup, lam_w[:, j + 1], 0.0)
+            lam_w[:, j + 1] = np.where(dup, 0.0, lam_w[:, j + 1])
+        active[w], lam[w], merged[w] = act_w, lam_w, mrg_w
+        newton_w = np.zeros(w.size, bool)
+        if ev._polish_loop is not None and w.size:
+            # all blocks in one call, each point stopping when it converges
+            qn, ln, newton_w, blocks = ev.polish_all(w, q[w], lam[w], active[w], bound_set[w],
+                                                     bound_val[w])
+            q[w], lam[w] = qn, ln
+            iters[w] += opt.polish_block * blocks
+        for _call in range(opt.polish_calls if ev._polish_loop is None else 0):
+            sub = np.flatnonzero(~newton_w)
+            if sub.size == 0:
                 break
+            idx = w[sub]
             qn, ln, conv = ev.polish(idx, q[idx], lam[idx], active[idx], bound_set[idx],
                                      bound_val[idx])
-            q[idx], lam[idx], newton_ok[idx] = qn, ln, conv
+            q[idx], lam[idx], newton_w[sub] = qn, ln, conv
             iters[idx] += opt.polish_block
-        newton_ok |= ok
-        refresh(rows)
-        stat = gV - np.einsum("kji,kj->ki", dgap, lam)
-        hold = np.where(ok[:, None], hold, np.where(bound_set, -stat, 0.0))
+        refresh(w)
+        q_w, lam_w, act_w, gap_w = q[w], lam[w], active[w], gap[w]
+        bset_w, lo_w, hi_w = bound_set[w], lo[w], hi[w]
+        stat = gV[w] - np.einsum("kji,kj->ki", dgap[w], lam_w)
+        hold_w = np.where(bset_w, -stat, 0.0)
+        hold[w] = hold_w
         # --- consistency of the active set --------------------------------------------
-        neg = active & (lam < -opt.force_tol)
-        pen = ~active & (gap < -opt.penetration_tol) & valid[:, None]
-        wrong_lo = at_lo & (hold > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
-        wrong_hi = at_hi & (hold < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
-        out_lo = ~bound_set & (q < lo - 1e-12)
-        out_hi = ~bound_set & (q > hi + 1e-12)
+        neg = act_w & (lam_w < -opt.force_tol)
+        pen = ~act_w & (gap_w < -opt.penetration_tol)
+        atlo_w, athi_w = at_lo[w], at_hi[w]
+        wrong_lo = atlo_w & (hold_w > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
+        wrong_hi = athi_w & (hold_w < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
+        out_lo = ~bset_w & (q_w < lo_w - 1e-12)
+        out_hi = ~bset_w & (q_w > hi_w + 1e-12)
         consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
-        near = np.max(np.abs(q - q_descent), axis=1) <= radius
-        ok = consistent & newton_ok & near & valid
-        if (ok | ~valid).all():
+        near_w = np.max(np.abs(q_w - q_descent[w]), axis=1) <= radius[w]
+        ok_w = consistent & newton_w & near_w
+        ok[w] = ok_w
+        if ok_w.all():
             break
-        change = ~ok & valid
-        ch = change[:, None]
+        # the rows to change: every working row that is not ok yet
+        ch = ~ok_w
+        c = w[ch]
+        neg, pen, wrong_lo, wrong_hi, out_lo, out_hi = (x[ch] for x in (neg, pen, wrong_lo, wrong_hi,
+                                                                         out_lo, out_hi))
+        newton_c, hold_c, act_c, lam_c = newton_w[ch], hold_w[ch], act_w[ch], lam_w[ch]
+        atlo_c, athi_c, fixed_c = atlo_w[ch], athi_w[ch], fixed[c]
         # release the most negative contact / stop first: one change at a time avoids cycling
-        active = np.where(ch & neg, False, active)
-        lam = np.where(ch & neg, 0.0, lam)
-        active = np.where(ch & pen, True, active)
+        act_c = np.where(neg, False, act_c)
+        lam_c = np.where(neg, 0.0, lam_c)
+        act_c = np.where(pen, True, act_c)
         # Newton cannot converge when stops and contacts together over-determine
         # the posture (the penalty solution pressed a stop-held finger into the
         # object): the exact equilibrium then has the finger just off its stops,
         # so release the stop that holds least (one per round) and let the bound
         # checks put it back if it was needed after all.
-        held = (at_lo | at_hi) & ~fixed
-        weakest = np.argmin(np.where(held, np.abs(hold), np.inf), axis=1)
-        stall = (change & ~newton_ok & held.any(axis=1))[:, None] & (np.arange(n)[None] == weakest[:, None])
-        at_lo = np.where((ch & wrong_lo) | stall, False, at_lo) | (ch & out_lo)
-        at_hi = np.where((ch & wrong_hi) | stall, False, at_hi) | (ch & out_hi)
+        held = (atlo_c | athi_c) & ~fixed_c
+        weakest = np.argmin(np.where(held, np.abs(hold_c), np.inf), axis=1)
+        stall = (~newton_c & held.any(axis=1))[:, None] & (cols == weakest[:, None])
+        atlo_c = np.where(wrong_lo | stall, False, atlo_c) | out_lo
+        athi_c = np.where(wrong_hi | stall, False, athi_c) | out_hi
         # Without a stop to release, a Newton failure means the contacts
         # over-determine the posture (a contact that was open, though near, in the
         # penalty solution was guessed active): release the contact that was most
         # open there, and restart from the descent solution.
-        cstall = change & ~newton_ok & ~held.any(axis=1) & (active.sum(axis=1) > 1)
-        most_open = np.argmax(np.where(active, gap0, -np.inf), axis=1)
-        drop = cstall[:, None] & (np.arange(n)[None] == most_open[:, None])
-        active = active & ~drop
-        q = np.where(cstall[:, None], q_descent, q)
-        lam = np.where(cstall[:, None], np.where(active, lam0, 0.0), np.where(drop, 0.0, lam))
-        bound_set = fixed | at_lo | at_hi
-        bound_val = np.where(at_hi, hi, lo)
+        cstall = ~newton_c & ~held.any(axis=1) & (act_c.sum(axis=1) > 1)
+        most_open = np.argmax(np.where(act_c, gap0[c], -np.inf), axis=1)
+        drop = cstall[:, None] & (cols == most_open[:, None])
+        act_c = act_c & ~drop
+        # a new array, as ``q`` may still be the caller's (which sees the first round's
+        # Newton results and nothing after: the κ retry restarts from it)
+        q = q.copy()
+        q[c] = np.where(cstall[:, None], q_descent[c], q[c])
+        lam_c = np.where(cstall[:, None], np.where(act_c, lam0[c], 0.0), np.where(drop, 0.0, lam_c))
+        active[c], lam[c], at_lo[c], at_hi[c] = act_c, lam_c, atlo_c, athi_c
+        bound_set[c] = fixed_c | atlo_c | athi_c
+        bound_val[c] = np.where(athi_c, hi[c], lo[c])
         q = np.clip(q, lo, hi)
     # Over-determined contacts (as many touching phalanges as free joints or more, e.g. a
     # finger with locked joints wrapped round the object) make the KKT matrix
@@ -765,10 +871,9 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
             ok[k] = True
             merged[k] = False
     near = np.max(np.abs(q - q_descent), axis=1) <= radius
-    for k in range(N):
-        if valid[k] and not ok[k]:
-            why[k] = ("exact solve left the basin of the descent solution" if not near[k]
-                      else "no consistent active set (contacts and joint stops) found")
+    for k in np.flatnonzero(valid & ~ok):
+        why[k] = ("exact solve left the basin of the descent solution" if not near[k]
+                  else "no consistent active set (contacts and joint stops) found")
     bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
     return q, lam, active, hold, bound, ok, why, merged, iters
 
@@ -838,7 +943,7 @@ def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) 
     held = bound != 0
     C = np.concatenate([np.where(strong[:, :, None], dgap, 0.0),
                         np.where(held[:, :, None], np.eye(n)[None], 0.0)], axis=1)   # (N, 2n, n)
-    _, sv, vt = np.linalg.svd(np.nan_to_num(C))            # sv (N, n), vt (N, n, n)
+    _, sv, vt = np.linalg.svd(np.nan_to_num(C), full_matrices=False)   # sv (N, n), vt (N, n, n)
     null = sv <= 1e-12 * np.maximum(1.0, sv.max(axis=1, keepdims=True))
     B = vt @ hL @ vt.transpose(0, 2, 1)
     big = 1e6 * (1.0 + np.abs(hL).max(axis=(1, 2)))

@@ -13,7 +13,9 @@ batch.  The algorithms are exactly those documented in
 implementation is that a converged point keeps its state through the rest of
 a block (``done`` masks every update).
 
-Convexity of the Newton model is tested by the pivots of an LDLᵀ
+Convexity of the Newton model (the potential's curvature alone, and failing
+that with the penalty of the contacts penetrating at the current iterate) is
+tested by the pivots of an LDLᵀ
 factorisation (Sylvester's criterion) rather than an eigenvalue, which has no
 closed form; both accept exactly the positive-definite matrices, the pivot
 test with a margin ``1e-3·min k`` on each pivot.
@@ -26,7 +28,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..codegen import compiled
+from ..codegen import batched, compiled
 from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
 from .potential import solver_functions
@@ -70,6 +72,9 @@ class Packed:
     ----------
     fn : casadi.Function
         ``fn(z) -> y`` with ``z`` (sum of input sizes, 1), compiled if possible.
+    batch : codegen.Batched or None
+        The same compiled code as a C loop over the rows of a numpy matrix
+        (:func:`finger_opt.codegen.batched`); None without a compiler.
     in_sizes, out_shapes : list
         Number of rows of each input; shape of each output.
     """
@@ -89,6 +94,7 @@ class Packed:
         y = ca.vertcat(*[ca.vec(o) for o in outs])
         packed = ca.Function(fn.name(), [z], [y], ["z"], ["y"])
         self.fn = compiled(packed) if compile else packed
+        self.batch = batched(packed) if compile else None
 
     def split(self, y: np.ndarray) -> list[np.ndarray]:
         """Outputs from the stacked output ``y`` (rows, m): scalars (m,), vectors (m, rows),
@@ -107,10 +113,10 @@ class Packed:
         return out
 
 
-def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust):
-    """One projected-Newton direction (symbolic): returns
-    ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
-    convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test."""
+def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised=True):
+    """Model of the penalised potential at ``x`` and the convergence test (symbolic):
+    ``done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min`` (``S_min``:
+    contacts the semi-smooth passes must keep closed, see below)."""
     k = d[2 * n:3 * n]
     val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
     pen = ca.fmin(gap, 0)
@@ -119,31 +125,69 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     free = 1 - bind
     pg_max = ca.mmax(ca.fabs(free * G))
     done = ca.fmax(done, pg_max <= grad_tol)
-    # Exact model curvature where it is safely convex on the free joints,
-    # Gauss-Newton (springs only) where it is not.
+    # Exact model curvature where it is safely convex on the free joints whatever
+    # contacts the passes close; else, where it is convex together with the penalty
+    # of the contacts penetrating now, exact curvature with those contacts kept
+    # closed in every pass (so every model the passes solve is convex); else
+    # Gauss-Newton (springs only).  (Without the middle case the exact Hessian was
+    # rejected wherever the contact curvature made it indefinite along a contact
+    # normal, where the penalty is stiffest: Newton then converged only linearly,
+    # slowest in the stiffened-κ rounds.)
     ff = ca.mtimes(free, free.T)
     Hf = ff * HL + (1 - ff) * ca.diag(k)
     convex = _ldl_min_pivot_ok(Hf, n, 1e-3 * ca.mmin(k))
-    Hbase = ca.if_else(convex, HL, ca.diag(k))
-    # Newton step on the piecewise-quadratic model
-    #   m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²,
-    # by semi-smooth Newton on the model (its active set settles in a few passes):
-    # predicting which contacts a step closes lets one step land on the object.
-    S = gap < 0
-    step = ca.SX.zeros(n)
-    for _inner in range(n + 2):
-        As = A * ca.repmat(S, 1, n)
-        Hm = kappa * ca.mtimes(As.T, As) + Hbase
-        rhs = -(gV + kappa * ca.mtimes(As.T, gap))
-        Hr = ff * Hm + ca.diag(bind)
-        step = ca.solve(Hr, free * rhs)
-        S = (gap + ca.mtimes(A, step)) < 0
+    S0 = gap < 0
+    As0 = A * ca.repmat(S0, 1, n)
+    convex_pen = (_ldl_min_pivot_ok(Hf + ff * (kappa * ca.mtimes(As0.T, As0)), n, 1e-3 * ca.mmin(k))
+                  if penalised else ca.SX(0))
+    keep = (1 - convex) * convex_pen
+    Hbase = ca.if_else(ca.fmax(convex, convex_pen), HL, ca.diag(k))
+    return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S0 * keep
+
+
+def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min):
+    """One pass of semi-smooth Newton on the piecewise-quadratic model with the contacts
+    ``S`` closed: the model's Newton step and the contacts it closes (at least ``S_min``)."""
+    As = A * ca.repmat(S, 1, n)
+    Hm = kappa * ca.mtimes(As.T, As) + Hbase
+    rhs = -(gV + kappa * ca.mtimes(As.T, gap))
+    Hr = ff * Hm + ca.diag(bind)
+    step = ca.solve(Hr, free * rhs)
+    return step, ca.fmax(S_min, (gap + ca.mtimes(A, step)) < 0)
+
+
+def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G):
+    """Trust-region clipping of the model step and the Armijo test of the full step:
+    ``full_q, full_ok, step``."""
     step = _finite_or_zero(step) * free * (1 - done)
     size = ca.mmax(ca.fabs(step))
     step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
     full_q = ca.fmin(ca.fmax(x + step, lo), hi)
     v = fs["penalty_value"](full_q, d, obj, f_t, kappa)
     full_ok = v <= val + ARMIJO * ca.dot(G, full_q - x)
+    return full_q, full_ok, step
+
+
+def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust,
+                      penalised=True):
+    """One projected-Newton direction (symbolic): returns
+    ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
+    convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test.
+
+    The Newton step on the piecewise-quadratic model
+      m(s) = gVᵀs + ½ sᵀ H s + ½κ Σ min(0, g + A s)²
+    is found by semi-smooth Newton on the model (its active set settles in a
+    few passes, ``n + 2`` at most are made): predicting which contacts a step
+    closes lets one step land on the object.
+    """
+    done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min = _direction_head(
+        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised)
+    S = gap < 0
+    step = ca.SX.zeros(n)
+    for _inner in range(n + 2):
+        step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
+    full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t,
+                                            kappa, val, G)
     return done, full_q, full_ok, val, G, step, pg_max
 
 
@@ -173,7 +217,8 @@ _DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
 
 
 @lru_cache(maxsize=None)
-def descent_block(n: int, iterations: int, line_search: int, compile: bool = True) -> Packed:
+def descent_block(n: int, iterations: int, line_search: int, compile: bool = True,
+                  penalised: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
 
     ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
@@ -186,7 +231,9 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     search decreased the potential while the projected gradient was still
     above 1e-6 N·m (descent failed); ``iterations`` counts the steps taken.
     The line search takes the full step if it passes Armijo, else the lowest
-    potential among the shorter steps that do.
+    potential among the shorter steps that do.  ``penalised=False`` accepts the
+    exact curvature only where it is convex without the contacts' penalty (the
+    conservative model, see :func:`_direction_head`).
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
@@ -194,7 +241,7 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
     for _ in range(iterations):
         done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
-            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust)
+            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust, penalised)
         best_q, found = _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search)
         new_q = ca.if_else(full_ok, full_q, best_q)
         none = (1 - full_ok) * (1 - found) * (1 - done_new)
@@ -202,33 +249,71 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
         count = count + (1 - done_new)
         x = ca.if_else(done_new, x, new_q)
         done = ca.fmax(done_new, none)
-    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}", list(syms), [x, done, stuck, count],
+    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}{'' if penalised else '_c'}", list(syms),
+                     [x, done, stuck, count],
                      _DESCENT_IN, _DESCENT_OUT)
     return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
 
 
+# Iterations per skippable block of the descent loop.
+_DESCENT_INNER = 6
+
+
 @lru_cache(maxsize=None)
-def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
+def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool = True) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
-    Same signature and iterates as :func:`descent_block`.  The loop is a CasADi
-    ``mapaccum`` over ``conditional`` calls: a converged point runs a no-op, and
-    the backtracking line search runs only when the full step fails Armijo, so
-    a point pays for the iterations and step lengths it actually needs.
+    Same signature and iterates as :func:`descent_block`.  The loop is a chain
+    of CasADi ``conditional`` calls, unrolled on the MX level in blocks of
+    ``_DESCENT_INNER`` iterations: a converged point runs a no-op for each
+    remaining block, and the backtracking line search runs only when the full
+    step fails Armijo, so a point pays for the iterations and step lengths it
+    actually needs.  (A ``mapaccum`` over the iterations, the earlier form,
+    copies the parameters once per iteration and cost 3-4 µs more per call.)
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
     q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
-    done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
-        fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust)
-    direction = ca.Function(f"descent_direction_n{n}", list(syms),
-                            [done_new, full_q, full_ok, val, G, step, pg_max])
+    # The direction in three compiled pieces: the model and the first semi-smooth
+    # pass; the remaining passes, run only where the first one changed the
+    # predicted contacts (otherwise they would repeat it exactly, so skipping
+    # them changes no bit of the step); the trust region and the Armijo test.
+    head_out = _direction_head(fs, n, q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, penalised)
+    tag = "" if penalised else "_c"
+    done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h, Smin_h = head_out
+    S0 = gap_h < 0
+    step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa, Smin_h)
+    same = ca.mmin(S1 == S0)
+    head = ca.Function(f"descent_head_n{n}{tag}", list(syms)[:10],
+                       [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h,
+                        step1, S1, same, Smin_h])
+    m_in = [ca.SX.sym(name, *shape) for name, shape in
+            [("step", (n, 1)), ("S", (n, 1)), ("A", (n, n)), ("gap", (n, 1)), ("gV", (n, 1)),
+             ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1)),
+             ("S_min", (n, 1))]]
+    st_r, S_r = m_in[0], m_in[1]
+    for _inner in range(n + 1):
+        st_r, S_r = _semismooth_pass(n, S_r, *m_in[2:])
+    more = ca.Function(f"descent_passes_n{n}{tag}", m_in, [st_r])
+    keep = ca.Function(f"descent_no_passes_n{n}{tag}", m_in, [m_in[0]])
+    passes = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [more], keep)
+    tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
+               obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n)]
+    tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
+
+    def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
+        (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
+            x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m)
+        st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
+        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0)
+        return dn2, fq, fok, v0, G0, st, pgm
+
     bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
                             G_s := ca.SX.sym("G", n), lo, hi, d, obj, f_t, kappa, line_search)
     bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
-    backtrack = ca.Function(f"descent_backtrack_n{n}_l{line_search}", bt_in, [bq, bfound])
-    no_bt = ca.Function(f"descent_no_backtrack_n{n}", bt_in, [q, ca.SX(0)])
-    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}_l{line_search}", [backtrack], no_bt)
+    backtrack = ca.Function(f"descent_backtrack_n{n}{tag}_l{line_search}", bt_in, [bq, bfound])
+    no_bt = ca.Function(f"descent_no_backtrack_n{n}{tag}", bt_in, [q, ca.SX(0)])
+    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}{tag}_l{line_search}", [backtrack], no_bt)
 
     # one iteration on the MX level: state = [q, done, stuck, count]
     P = ca.MX.sym("params", 3 * n + design_size(n) + OBJECT_SIZE + 4)
@@ -246,24 +331,81 @@ def descent_loop(n: int, max_iterations: int, line_search: int) -> Packed:
     none = need * (1 - found)
     nxt = ca.vertcat(ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none),
                      ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2))
-    step_fn = ca.Function(f"descent_iteration_n{n}", [S, P], [nxt])
-    skip = ca.Function(f"descent_skip_n{n}", [S, P], [S])
-    body = ca.Function.conditional(f"descent_step_or_skip_n{n}_l{line_search}", [step_fn], skip)
+    step_fn = ca.Function(f"descent_iteration_n{n}{tag}", [S, P], [nxt])
+    skip = ca.Function(f"descent_skip_n{n}{tag}", [S, P], [S])
+    body = ca.Function.conditional(f"descent_step_or_skip_n{n}{tag}_l{line_search}", [step_fn], skip)
+    # The iterations are unrolled on the MX level (every call reads the parameters
+    # in place, no per-iteration copies) in blocks; a converged point runs the
+    # no-op branch once per remaining block, not once per remaining iteration.
     Sx = ca.MX.sym("state", n + 3)
     Px = ca.MX.sym("params", P.numel())
-    body_fn = ca.Function("descent_body", [Sx, Px], [body(Sx[n], Sx, Px)])   # done = 1 → skip
-    loop = body_fn.mapaccum("descent_iterations", max_iterations)
+
+    def iterate(state, params, count):
+        for _ in range(count):
+            state = body(state[n], state, params)     # done = 1 → skip
+        return state
+
+    blocks = []
+    left = max_iterations
+    while left > 0:
+        size = min(_DESCENT_INNER, left)
+        blocks.append(size)
+        left -= size
+    switch = {}
+    for size in set(blocks):
+        blk = ca.Function(f"descent_block_n{n}{tag}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
+        switch[size] = ca.Function.conditional(f"descent_blocks_n{n}{tag}_l{line_search}_k{size}", [blk], skip)
     zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
-    S0 = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
+    state = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
     P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
-    out = loop(S0, ca.repmat(P0, 1, max_iterations))[:, -1]
-    fn = ca.Function(f"descent_loop_n{n}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
+    for size in blocks:
+        state = switch[size](state[n], state, P0)
+    out = state
+    fn = ca.Function(f"descent_loop_n{n}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
     res = Packed.__new__(Packed)
     res.in_sizes = [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1]
     res.out_shapes = [(n, 1), (1, 1), (1, 1), (1, 1)]
     res.scalar, res.matrix = [False, True, True, True], [False, False, False, False]
     res.fn = compiled(fn)
+    res.batch = batched(fn)
     return res
+
+
+def _polish_symbols(n):
+    return (ca.SX.sym("q", n), ca.SX.sym("lam", n), ca.SX.sym("active", n), ca.SX.sym("bound", n),
+            ca.SX.sym("bound_q", n), ca.SX.sym("design", design_size(n)),
+            ca.SX.sym("object", OBJECT_SIZE), ca.SX.sym("f_tendon"))
+
+
+_POLISH_IN = ["q", "lam", "active", "bound", "bound_q", "design", "object", "f_tendon"]
+
+
+def _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
+    """KKT residual of the active set and its convergence test (symbolic):
+    ``Fq, Fl, conv, dgap, hL``."""
+    gV, gap, dgap, hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
+    Fq = ca.if_else(bound, x - bound_q, gV - ca.mtimes(dgap.T, lm))
+    Fl = ca.if_else(active, gap, lm)
+    scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
+    conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
+        ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+    return Fq, Fl, conv, dgap, hL
+
+
+def _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
+    """One Newton step on the KKT equations (none where already converged):
+    ``x, lm, conv`` with ``conv`` the test at the point the step starts from."""
+    Fq, Fl, conv, dgap, hL = _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)
+    eye = ca.SX.eye(n)
+    B = ca.repmat(bound, 1, n)
+    Ac = ca.repmat(active, 1, n)
+    Jqq = B * eye + (1 - B) * hL
+    Jql = -(1 - B) * dgap.T
+    Jlq = Ac * dgap
+    Jll = (1 - Ac) * eye
+    J = ca.vertcat(ca.horzcat(Jqq, Jql), ca.horzcat(Jlq, Jll))
+    dz = _finite_or_zero(ca.solve(J, -ca.vertcat(Fq, Fl))) * (1 - conv)
+    return x + dz[:n], lm + dz[n:], conv
 
 
 @lru_cache(maxsize=None)
@@ -278,44 +420,118 @@ def polish_block(n: int, iterations: int) -> Packed:
     1e-14 × max(1, |∇V|) and the constraint residual below 1e-15 × max(1, |λ|).
     """
     fs = solver_functions(n)
-    q = ca.SX.sym("q", n)
-    lam = ca.SX.sym("lam", n)
-    active = ca.SX.sym("active", n)
-    bound = ca.SX.sym("bound", n)
-    bound_q = ca.SX.sym("bound_q", n)
-    d = ca.SX.sym("design", design_size(n))
-    obj = ca.SX.sym("object", OBJECT_SIZE)
-    f_t = ca.SX.sym("f_tendon")
-    eye = ca.SX.eye(n)
-    x, lm, conv = q, lam, ca.SX(0)
-    def residual(x, lm):
-        gV, gap, dgap, hL, _t = fs["kkt_data"](x, lm, d, obj, f_t)
-        Fq = ca.if_else(bound, x - bound_q, gV - ca.mtimes(dgap.T, lm))
-        Fl = ca.if_else(active, gap, lm)
-        scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
-        conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
-            ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
-        return Fq, Fl, conv, dgap, hL
-
+    syms = _polish_symbols(n)
+    q, lam, active, bound, bound_q, d, obj, f_t = syms
+    x, lm = q, lam
     for _ in range(iterations):
-        Fq, Fl, conv, dgap, hL = residual(x, lm)
-        B = ca.repmat(bound, 1, n)
-        Ac = ca.repmat(active, 1, n)
-        Jqq = B * eye + (1 - B) * hL
-        Jql = -(1 - B) * dgap.T
-        Jlq = Ac * dgap
-        Jll = (1 - Ac) * eye
-        J = ca.vertcat(ca.horzcat(Jqq, Jql), ca.horzcat(Jlq, Jll))
-        dz = _finite_or_zero(ca.solve(J, -ca.vertcat(Fq, Fl))) * (1 - conv)
-        x = x + dz[:n]
-        lm = lm + dz[n:]
+        x, lm, _conv = _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)
     # Report convergence of the final iterate, not of the one before the last step.
-    conv = residual(x, lm)[2]
-    fn = ca.Function(f"polish_n{n}_i{iterations}", [q, lam, active, bound, bound_q, d, obj, f_t],
-                     [x, lm, conv],
-                     ["q", "lam", "active", "bound", "bound_q", "design", "object", "f_tendon"],
+    conv = _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)[2]
+    fn = ca.Function(f"polish_n{n}_i{iterations}", list(syms), [x, lm, conv], _POLISH_IN,
                      ["q_out", "lam_out", "converged"])
     return Packed(fn, scalars=("converged",))
+
+
+@lru_cache(maxsize=None)
+def polish_loop(n: int, block: int, calls: int) -> Packed:
+    """Up to ``calls`` blocks of ``block`` KKT Newton steps in one compiled call, stopping early.
+
+    ``polish_loop(q, lam, active, bound, bound_q, design, object, f_tendon)
+    -> q_out, lam_out, converged, blocks``
+
+    The same iterates as calling :func:`polish_block` ``(n, block)`` again on
+    each point until it converges, at most ``calls`` times; ``blocks`` is the
+    number of such calls a point would have taken.  A converged point runs a
+    no-op for the remaining steps (in skippable groups of ``block``).
+    """
+    fs = solver_functions(n)
+    syms = _polish_symbols(n)
+    q, lam, active, bound, bound_q, d, obj, f_t = syms
+    # one step on the MX level: state = [x, lm, done, updates]
+    S = ca.SX.sym("state", 2 * n + 2)
+    P = ca.vertcat(*syms[2:])
+    x2, lm2, conv = _kkt_step(fs, n, S[0:n], S[n:2 * n], active, bound, bound_q, d, obj, f_t)
+    nxt = ca.vertcat(x2, lm2, conv, S[2 * n + 1] + (1 - conv))
+    step = ca.Function(f"polish_step_n{n}", [S, P], [nxt])
+    Ss, Ps = ca.SX.sym("state", 2 * n + 2), ca.SX.sym("params", P.numel())
+    skip = ca.Function(f"polish_skip_n{n}", [Ss, Ps], [Ss])
+    body = ca.Function.conditional(f"polish_step_or_skip_n{n}", [step], skip)
+    Sx, Px = ca.MX.sym("state", 2 * n + 2), ca.MX.sym("params", P.numel())
+    st = Sx
+    for _ in range(block):
+        st = body(st[2 * n], st, Px)
+    blk = ca.Function(f"polish_steps_n{n}_k{block}", [Sx, Px], [st])
+    blk_sw = ca.Function.conditional(f"polish_blocks_n{n}_k{block}", [blk], skip)
+    fin_res = _kkt_residual(fs, n, S[0:n], S[n:2 * n], active, bound, bound_q, d, obj, f_t)[2]
+    final = ca.Function(f"polish_final_n{n}", [S, P], [fin_res])
+    zin = ca.MX.sym("z", sum(int(x.numel()) for x in syms))
+    state = ca.vertcat(zin[0:2 * n], 0, 0)
+    params = zin[2 * n:]
+    for _ in range(calls):
+        state = blk_sw(state[2 * n], state, params)
+    # converged: seen during the steps, or at the final iterate
+    conv_out = ca.fmax(state[2 * n], final(state, params))
+    updates = state[2 * n + 1]
+    blocks = ca.if_else(state[2 * n], ca.fmax(1, ca.ceil(updates / block)), calls)
+    fn = ca.Function(f"polish_loop_n{n}_k{block}_c{calls}", [zin],
+                     [ca.vertcat(state[0:2 * n], conv_out, blocks)], ["z"], ["y"])
+    res = Packed.__new__(Packed)
+    res.in_sizes = [int(x.numel()) for x in syms]
+    res.out_shapes = [(n, 1), (n, 1), (1, 1), (1, 1)]
+    res.scalar, res.matrix = [False, False, True, True], [False, False, False, False]
+    res.fn = compiled(fn)
+    res.batch = batched(fn)
+    return res
+
+
+def _first_contact_symbols(n):
+    return (ca.SX.sym("f_start"), ca.SX.sym("f_end"), ca.SX.sym("design", design_size(n)),
+            ca.SX.sym("object", OBJECT_SIZE), ca.SX.sym("lo", n), ca.SX.sym("hi", n),
+            ca.SX.sym("locked_q", n), ca.SX.sym("free", n))
+
+
+_FIRST_IN = ["f_start", "f_end", "design", "object", "lo", "hi", "locked_q", "free"]
+
+
+def _free_path_min_gap(fs, n, f, d, obj, lo, hi, lq, free):
+    """Smallest gap [m] of the contact-free closing path at tension ``f`` (symbolic)."""
+    r, k, p = d[n:2 * n], d[2 * n:3 * n], d[3 * n:4 * n]
+    q = ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), lq)
+    return ca.mmin(fs["free_gaps"](q, d, obj))
+
+
+def _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free):
+    for _ in range(bisection):
+        fm = (fa + fb) / 2
+        ins = _free_path_min_gap(fs, n, fm, d, obj, lo, hi, lq, free) < 0
+        fb = ca.if_else(ins, fm, fb)
+        fa = ca.if_else(ins, fa, fm)
+    return fa
+
+
+@lru_cache(maxsize=None)
+def first_contact_dense(n: int, samples: int, bisection: int) -> Packed:
+    """:func:`first_contact_kernel` evaluating every sample (the reference it must equal)."""
+    fs = solver_functions(n)
+    syms = _first_contact_symbols(n)
+    f0, f1, d, obj, lo, hi, lq, free = syms
+    hit, fa, fb = ca.SX(0), f1, f1
+    prev = f0
+    for j in range(samples):
+        f = f0 + (f1 - f0) * (j / max(samples - 1, 1))
+        first = (1 - hit) * (_free_path_min_gap(fs, n, f, d, obj, lo, hi, lq, free) < 0)
+        fa = ca.if_else(first, prev, fa)
+        fb = ca.if_else(first, f, fb)
+        hit = ca.fmax(hit, first)
+        prev = f
+    fa = _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free)
+    fn = ca.Function(f"first_contact_dense_n{n}_s{samples}_b{bisection}", list(syms), [hit, fa],
+                     _FIRST_IN, ["hit", "f_touch"])
+    return Packed(fn, scalars=("hit", "f_touch"))
+
+
+# Fraction of the provable gap a sample skip may use (margin for rounding).
+_SKIP_SAFETY = 0.75
 
 
 @lru_cache(maxsize=None)
@@ -330,41 +546,97 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     object, and then ``f_touch`` is the last tension before contact, refined by
     ``bisection`` halvings of the bracketing sample interval (the finger at
     ``f_touch`` is within one bracket of touching, and not penetrating).
+
+    Samples that provably do not penetrate are skipped, not evaluated.  From
+    posture ``q`` to ``q'`` every joint position moves by at most
+    ``B = Σ_i ℓ_i |q'_i − q_i|``, ``ℓ_i`` the length of the finger from joint
+    ``i`` to the tip, and a point's distance to a link segment changes by at
+    most the displacement of the segment's end points; so a sample whose
+    posture is within ``B < g`` of an evaluated sample with smallest gap
+    ``g > 0`` cannot penetrate.  ``B`` grows monotonically along the path
+    (each joint moves monotonically in ``f``), so the farthest such sample is
+    found by bisection on the sample index, with a margin (``B < 0.75 g``).
+    The first penetrating sample, the bracket and ``f_touch`` are therefore
+    exactly those of evaluating every sample (:func:`first_contact_dense`),
+    for a handful of gap evaluations on most paths.
     """
     fs = solver_functions(n)
-    f0 = ca.SX.sym("f_start")
-    f1 = ca.SX.sym("f_end")
-    d = ca.SX.sym("design", design_size(n))
-    obj = ca.SX.sym("object", OBJECT_SIZE)
-    lo = ca.SX.sym("lo", n)
-    hi = ca.SX.sym("hi", n)
-    lq = ca.SX.sym("locked_q", n)
-    free = ca.SX.sym("free", n)
-    r, k, p = d[n:2 * n], d[2 * n:3 * n], d[3 * n:4 * n]
+    syms = _first_contact_symbols(n)
+    f0, f1, d, obj, lo, hi, lq, free = syms
+    links, r, k, p = d[0:n], d[n:2 * n], d[2 * n:3 * n], d[3 * n:4 * n]
+    reach = ca.vertcat(*[sum((ca.fabs(links[l]) for l in range(i, n)), 0) for i in range(n)])
+    last = max(samples - 1, 1)
 
-    def inside(f):
-        q = ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), lq)
-        return ca.mmin(fs["free_gaps"](q, d, obj)) < 0
+    def tension(j):
+        return f0 + (f1 - f0) * (j / last)
 
-    hit, fa, fb = ca.SX(0), f1, f1
-    prev = f0
-    for j in range(samples):
-        f = f0 + (f1 - f0) * (j / max(samples - 1, 1))
-        first = (1 - hit) * inside(f)
-        fa = ca.if_else(first, prev, fa)
-        fb = ca.if_else(first, f, fb)
-        hit = ca.fmax(hit, first)
-        prev = f
-    for _ in range(bisection):
-        fm = (fa + fb) / 2
-        ins = inside(fm)
-        fb = ca.if_else(ins, fm, fb)
-        fa = ca.if_else(ins, fa, fm)
-    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}",
-                     [f0, f1, d, obj, lo, hi, lq, free], [hit, fa],
-                     ["f_start", "f_end", "design", "object", "lo", "hi", "locked_q", "free"],
-                     ["hit", "f_touch"])
-    return Packed(fn, scalars=("hit", "f_touch"))
+    def posture(f):
+        return ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), lq)
+
+    # for the skip bound only (a rounding-level difference is covered by its margin):
+    # one division per joint per point instead of one per joint per bisection step
+    rate = r / k
+
+    def posture_bound(f):
+        return ca.if_else(free, ca.fmin(ca.fmax(p + f * rate, lo), hi), lq)
+
+    # one evaluated sample: state = [j, hit, fa, fb]; the idle branch leaves it unchanged
+    S = ca.SX.sym("state", 4)
+    j = S[0]
+    f = tension(j)
+    q = posture(f)
+    g = ca.mmin(fs["free_gaps"](q, d, obj))
+    ins = g < 0
+    f_prev = ca.if_else(j > 0, tension(j - 1), f0)
+    # largest sample index a >= j with B(a) < 0.75 g: samples j+1 .. a cannot penetrate
+    a, b = j, ca.SX(samples)
+    for _ in range(max(1, int(np.ceil(np.log2(samples + 1))))):
+        mid = ca.floor((a + b) / 2)
+        moved = ca.dot(reach, ca.fabs(posture_bound(tension(mid)) - q))
+        ok = (mid > a) * (moved < _SKIP_SAFETY * g)
+        a = ca.if_else(ok, mid, a)
+        b = ca.if_else(ok, b, mid)
+    nxt = ca.vertcat(ca.if_else(ins, j, ca.fmax(a, j) + 1), ins,
+                     ca.if_else(ins, f_prev, f1), ca.if_else(ins, f, f1))
+    P = ca.vertcat(*syms)
+    sample = ca.Function(f"first_contact_sample_n{n}_s{samples}", [S, P], [nxt])
+    Ss, Ps = ca.SX.sym("state", 4), ca.SX.sym("params", P.numel())
+    idle = ca.Function(f"first_contact_idle_n{n}", [Ss, Ps], [Ss])
+    body = ca.Function.conditional(f"first_contact_step_n{n}_s{samples}", [sample], idle)
+    # Unrolled on the MX level (each call reads the parameters in place), in blocks
+    # of 8 samples: a point whose scan has ended runs the idle branch, per block.
+    def scan(state, params, steps):
+        for _ in range(steps):
+            working = (state[1] < 0.5) * (state[0] < samples)
+            state = body(1 - working, state, params)
+        return state
+
+    inner = 8
+    Sx, Px = ca.MX.sym("state", 4), ca.MX.sym("params", P.numel())
+    block = ca.Function(f"first_contact_block_n{n}_s{samples}", [Sx, Px], [scan(Sx, Px, inner)])
+    block_idle = ca.Function(f"first_contact_block_idle_n{n}", [Sx, Px], [Sx])
+    block_sw = ca.Function.conditional(f"first_contact_blocks_n{n}_s{samples}", [block], block_idle)
+    zin = ca.MX.sym("z", P.numel())
+    ins_mx = ca.vertsplit(zin, np.cumsum([0] + [int(x.numel()) for x in syms]).tolist())
+    f1_mx = ins_mx[1]
+    state = ca.vertcat(0, 0, f1_mx, f1_mx)
+    for _ in range(-(-samples // inner)):
+        working = (state[1] < 0.5) * (state[0] < samples)
+        state = block_sw(1 - working, state, zin)
+    # bisection of the bracket, as in the dense scan
+    Fa, Fb = ca.SX.sym("fa"), ca.SX.sym("fb")
+    bis = ca.Function(f"first_contact_bisect_n{n}_b{bisection}", [Fa, Fb, *syms],
+                      [_bisect(fs, n, Fa, Fb, bisection, d, obj, lo, hi, lq, free)])
+    fa = bis(state[2], state[3], *ins_mx)
+    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}", [zin],
+                     [ca.vertcat(state[1], fa)], ["z"], ["y"])
+    res = Packed.__new__(Packed)
+    res.in_sizes = [int(x.numel()) for x in syms]
+    res.out_shapes = [(1, 1), (1, 1)]
+    res.scalar, res.matrix = [True, True], [False, False]
+    res.fn = compiled(fn)
+    res.batch = batched(fn)
+    return res
 
 
 @lru_cache(maxsize=None)
