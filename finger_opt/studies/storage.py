@@ -123,6 +123,7 @@ class PointStore:
         self.url = url
         self.study = study
         self.stale_after = float(stale_after)
+        self._claim_stmt = None
         self.engine = make_engine(url)
         self.dialect = self.engine.dialect.name
         for attempt in range(6):
@@ -177,20 +178,27 @@ class PointStore:
             self._complete(c, worker, idx, result)
             return self._claim(c, worker)
 
-    def _claim(self, c, worker: str):
-        now = time.time()
-        stale = now - self.stale_after
-        claimable = sa.and_(POINTS.c.study == self.study,
+    def _claim_statement(self):
+        """The claim UPDATE, built once with bound parameters (it runs once per point)."""
+        stale = sa.bindparam("stale", type_=sa.Float)
+        claimable = sa.and_(POINTS.c.study == sa.bindparam("study_", type_=sa.String),
                             sa.or_(POINTS.c.status == "pending",
                                    sa.and_(POINTS.c.status == "running", POINTS.c.heartbeat < stale)))
         pick = sa.select(POINTS.c.idx).where(claimable).order_by(POINTS.c.idx).limit(1)
         if self.dialect == "postgresql":
             pick = pick.with_for_update(skip_locked=True)
-        stmt = (POINTS.update()
-                .where(POINTS.c.study == self.study, POINTS.c.idx == pick.scalar_subquery(), claimable)
-                .values(status="running", worker=worker, heartbeat=now, attempts=POINTS.c.attempts + 1)
+        return (POINTS.update()
+                .where(POINTS.c.idx == pick.scalar_subquery(), claimable)
+                .values(status="running", worker=sa.bindparam("worker_", type_=sa.String),
+                        heartbeat=sa.bindparam("now", type_=sa.Float), attempts=POINTS.c.attempts + 1)
                 .returning(POINTS.c.idx, POINTS.c.params))
-        row = c.execute(stmt).first()
+
+    def _claim(self, c, worker: str):
+        if self._claim_stmt is None:
+            self._claim_stmt = self._claim_statement()
+        now = time.time()
+        row = c.execute(self._claim_stmt, {"study_": self.study, "stale": now - self.stale_after,
+                                           "worker_": worker, "now": now}).first()
         return None if row is None else (int(row.idx), json.loads(row.params))
 
     def heartbeat(self, worker: str, indices) -> None:
