@@ -110,7 +110,7 @@ def main() -> None:
     print(f"{'sweep (store + tables, 1 worker)':34}{sw:>10.2f}{sw / n * 1e3:>17.1f}")
     print(f"{'finger-opt sweep (all, + report)':34}{cli:>10.2f}{cli / n * 1e3:>17.1f}")
     print(f"{'sweep machinery, analyses no-op':34}{mach:>10.2f}{mach / n * 1e3:>17.1f}")
-    print(f"sweep overhead beyond the analyses (target < 10 %):")
+    print("sweep overhead beyond the analyses (target < 10 %):")
     print(f"  machinery / analyses alone:                 {mach / lo * 100:5.1f} %")
     print(f"  within one sweep (wall − Σ analysis time):  {sorted(inside)[len(inside) // 2] * 100:5.1f} % (median)")
     print(f"  between the separate runs above:            {(sw - lo) / lo * 100:+5.1f} % (machine noise ±15 %)")
