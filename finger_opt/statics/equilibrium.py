@@ -721,6 +721,8 @@ def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions
 def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions):
     """Exact KKT solve on the active set suggested by the penalty solution."""
     N, n = q.shape
+    # our own copy: the caller keeps the penalty solution (the κ retry restarts from it)
+    q = np.array(q, dtype=float, copy=True)
     # KKT data of the points to polish only (a retry polishes a few of the batch)
     gV, gap, dgap, hL = np.zeros((N, n)), np.full((N, n), np.inf), np.zeros((N, n, n)), np.zeros((N, n, n))
     t = np.zeros((N, n))
@@ -849,9 +851,6 @@ def _polish(ev: _Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptio
         most_open = np.argmax(np.where(act_c, gap0[c], -np.inf), axis=1)
         drop = cstall[:, None] & (cols == most_open[:, None])
         act_c = act_c & ~drop
-        # a new array, as ``q`` may still be the caller's (which sees the first round's
-        # Newton results and nothing after: the κ retry restarts from it)
-        q = q.copy()
         q[c] = np.where(cstall[:, None], q_descent[c], q[c])
         lam_c = np.where(cstall[:, None], np.where(act_c, lam0[c], 0.0), np.where(drop, 0.0, lam_c))
         active[c], lam[c], at_lo[c], at_hi[c] = act_c, lam_c, atlo_c, athi_c
