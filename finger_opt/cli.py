@@ -606,7 +606,7 @@ def _refresh_tables(folder, storage) -> None:
     """Re-read the table from the study's storage (e.g. after other machines finished)."""
     from .studies.results import read_meta, write_tables
     from .studies.spec import parse_study
-    from .studies.sweep import local_url
+    from .studies.runner import local_url
 
     meta = read_meta(folder)
     url = storage or local_url(folder)

@@ -44,7 +44,7 @@ class DesignEvaluation:
         self.data = data
         self.kind = kind
         self.source = source
-        self._extra_angles = sorted({float(a) for a in pullout_angles_deg})
+        self._extra_angles = sorted({round(float(a), 9) for a in pullout_angles_deg})
 
     # ---- the problem ------------------------------------------------------------------------
     @cached_property
@@ -121,18 +121,26 @@ class DesignEvaluation:
 
     @cached_property
     def pullout(self):
-        """One pullout run over every requested angle (problem's lock joints and limits)."""
+        """One frictionless pullout run over every requested angle (the problem's lock joints and limits).
+
+        Angle [deg] → ``(force [N], why)``; force None where the run has no pullout force (the
+        object did not settle, no equilibrium at zero load).  A branch that ended, or the
+        search limit reached, is a force.
+        """
         from ..analyses.pullout import pullout
 
         p = self.problem
         angles = self.pullout_angles_deg()
         res = pullout(p.hand, p.object_radius, p.tendon, p.object_center, np.radians(angles),
                       lock_joints=p.lock_joints, max_force=p.max_force, tolerance=p.force_tol)
-        return dict(zip(angles, zip(res.force, res.reason))), p.max_force
+        ended = ("search limit", "branch ended")
+        return {a: (float(f) if not why or any(e in why for e in ended) else None, why)
+                for a, f, why in zip(angles, res.force, res.reason)}
 
     @cached_property
     def frictional_pullout(self):
-        """One frictional pullout run over every requested angle (the problem's friction: block)."""
+        """One frictional pullout run over every requested angle (the problem's friction: block);
+        the same form as :attr:`pullout`."""
         from ..analyses.friction import START_FAILED, frictional_pullout_problem
 
         p = self.problem

@@ -63,46 +63,39 @@ def contact_force(design, arg):
     return float(np.hypot(*design.equilibrium.force_on_object))
 
 
-def _pullout(design, angle):
-    table, cap = design.pullout
-    force, reason = table[angle]
-    if reason and "search limit" not in reason and "branch ended" not in reason:
-        raise Infeasible(f"pullout at {angle:g}°: {reason}")
-    return float(force)
+def _pullout(table: dict, angle: float, what: str) -> float:
+    """One angle of a pullout table (:attr:`DesignEvaluation.pullout`), or Infeasible with its reason."""
+    force, why = table[round(float(angle), 9)]
+    if force is None:
+        raise Infeasible(f"{what} at {angle:g}°: {why}")
+    return force
 
 
 @metric("pullout_N", unit="N", direction="maximize", kinds=("hand",), arg="pull angle, deg",
         doc="frictionless pullout force along the direction (0° = straight out of the palm); "
             "capped at pullout.max_force_N")
 def pullout_at(design, arg):
-    return _pullout(design, round(float(arg), 9))
+    return _pullout(design.pullout, arg, "pullout")
 
 
 @metric("pullout_min_N", unit="N", direction="maximize", kinds=("hand",),
         doc="smallest frictionless pullout force over pullout.angles_deg of the problem")
 def pullout_min(design, arg):
-    angles = [round(float(a), 9) for a in np.degrees(design.problem.angles)]
-    return min(_pullout(design, a) for a in angles)
-
-
-def _friction_pullout(design, angle):
-    force, why = design.frictional_pullout[angle]
-    if force is None:
-        raise Infeasible(f"frictional pullout at {angle:g}°: {why}")
-    return force
+    return min(_pullout(design.pullout, a, "pullout") for a in np.degrees(design.problem.angles))
 
 
 @metric("friction_pullout_N", unit="N", direction="maximize", kinds=("hand",), arg="pull angle, deg",
         doc="quasi-static pullout force with Coulomb friction (the problem's friction: block), loaded "
             "in increments along the direction; 0 where the object does not settle in a grasp")
 def friction_pullout_at(design, arg):
-    return _friction_pullout(design, round(float(arg), 9))
+    return _pullout(design.frictional_pullout, arg, "frictional pullout")
 
 
 @metric("friction_pullout_min_N", unit="N", direction="maximize", kinds=("hand",),
         doc="smallest frictional pullout force over pullout.angles_deg of the problem")
 def friction_pullout_min(design, arg):
-    return min(_friction_pullout(design, round(float(a), 9)) for a in np.degrees(design.problem.angles))
+    return min(_pullout(design.frictional_pullout, a, "frictional pullout")
+               for a in np.degrees(design.problem.angles))
 
 
 # ---- brakes -------------------------------------------------------------------------------------

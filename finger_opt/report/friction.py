@@ -56,14 +56,9 @@ def trajectories_table(results) -> pd.DataFrame:
 
 def plot_polar(results, path, title="") -> None:
     """Pullout force against pull angle for every run (polar, as the paper's Fig. 17)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .pullout import polar_axes
 
-    fig = plt.figure(figsize=(6.0, 5.2))
-    ax = fig.add_subplot(projection="polar")
-    ax.set_theta_zero_location("N")
-    ax.set_theta_direction(-1)   # positive angles lean towards +x, to the right
+    fig, ax, plt = polar_axes((6.0, 5.2))
     styles = {(False, False): "o--", (False, True): "s--", (True, False): "o-", (True, True): "s-"}
     for r in results:
         key = (not r.friction.frictionless, bool(r.lock_joints))

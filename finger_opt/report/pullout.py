@@ -21,16 +21,22 @@ def pullout_to_dict(results, lock_joints=()) -> dict:
     return out
 
 
-def plot_pullout(results, path, title="") -> None:
-    """Pullout force against pull angle, free and locked (polar, as the paper's Fig. 17)."""
+def polar_axes(figsize):
+    """A figure with polar axes for pullout force against pull angle: 0° up (+y), positive to +x."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(5.6, 5.0))
+    fig = plt.figure(figsize=figsize)
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)   # positive angles lean towards +x, to the right
+    return fig, ax, plt
+
+
+def plot_pullout(results, path, title="") -> None:
+    """Pullout force against pull angle, free and locked (polar, as the paper's Fig. 17)."""
+    fig, ax, plt = polar_axes((5.6, 5.0))
     for k, r in enumerate(results):
         label = "joints free" if k == 0 else "joints locked"
         ax.plot(r.angles, r.force, "o-", label=label)

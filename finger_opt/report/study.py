@@ -24,18 +24,9 @@ import pandas as pd
 
 from ..io import atomic_savefig, atomic_write_text
 from ..studies.results import pareto_mask, read_meta, read_table
+from ..studies.spec import Constraint
 
 MAX_MD_ROWS = 200
-
-
-class _Constraint:
-    def __init__(self, d):
-        self.label, self.bound, self.sense = d["metric"], d["bound"], d["sense"]
-
-    def g(self, v):
-        if v is None or not math.isfinite(v):
-            return math.inf
-        return v - self.bound if self.sense == "max" else self.bound - v
 
 
 def classify(df: pd.DataFrame, objectives, constraints) -> pd.Series:
@@ -332,7 +323,7 @@ def write_report(folder: str | Path, designs: bool | None = None) -> list[Path]:
     cfg = yaml.safe_load((folder / "study.yaml").read_text())
     df = read_table(folder)
     objectives = [tuple(o) for o in meta["objectives"]]
-    constraints = [_Constraint(c) for c in meta.get("constraints", [])]
+    constraints = [Constraint(c["metric"], c["bound"], c["sense"]) for c in meta.get("constraints", [])]
     params = list(meta["parameters"])
     metrics = list(meta["metrics"])
     rep = cfg["study"].get("report", {}) or {}

@@ -96,16 +96,6 @@ def pareto_mask(values: np.ndarray, directions) -> np.ndarray:
     return mask
 
 
-def feasible_mask(df: pd.DataFrame, constraints) -> np.ndarray:
-    """Rows that are ok and satisfy every constraint (g ≤ 0)."""
-    ok = (df["status"] == "ok").to_numpy()
-    for c in constraints:
-        vals = df[c.label].to_numpy(float)
-        g = np.array([c.g(None if np.isnan(x) else x) for x in vals])
-        ok &= g <= 0
-    return ok
-
-
 def write_meta(folder: Path, meta: dict) -> None:
     atomic_write_json(Path(folder) / "study.json", meta)
 

@@ -16,6 +16,7 @@ import socket
 import threading
 import time
 import uuid
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -55,6 +56,12 @@ def evaluate_payload(payload: dict, values: dict) -> dict:
     return out
 
 
+def error_result(labels, exc: BaseException) -> dict:
+    """The recorded result of a design whose evaluation raised (a bug or a dead worker process)."""
+    return {"values": {m: None for m in labels}, "status": "error",
+            "reason": f"{type(exc).__name__}: {exc}", "seconds": 0.0, "hash": ""}
+
+
 def _init_worker():
     # the coordinator handles Ctrl-C and stops the workers itself
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -64,7 +71,7 @@ class Evaluator:
     """Runs evaluations inline (``workers == 1``) or in a process pool.
 
     ``submit(key, payload, values)``; ``wait(timeout)`` returns finished
-    ``(key, result | exception)`` pairs.
+    ``(key, result)`` pairs, an evaluation that raised as its :func:`error_result`.
     """
 
     def __init__(self, workers: int = 1):
@@ -73,6 +80,7 @@ class Evaluator:
         self.workers = workers
         self._pool = None
         self._futures: dict = {}
+        self._labels: dict = {}       # key -> metric labels, for error results
         self._done: list = []
 
     def _ensure(self):
@@ -81,10 +89,6 @@ class Evaluator:
             self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
                                                 initializer=_init_worker)
 
-    @property
-    def busy(self) -> int:
-        return len(self._futures) + (0 if self.workers > 1 else 0)
-
     def free(self) -> int:
         return self.workers - len(self._futures) if self.workers > 1 else 1
 
@@ -92,9 +96,10 @@ class Evaluator:
         if self.workers == 1:
             try:
                 self._done.append((key, evaluate_payload(payload, values)))
-            except Exception as exc:       # noqa: BLE001 — recorded by the caller
-                self._done.append((key, exc))
+            except Exception as exc:       # noqa: BLE001 — recorded as the design's result
+                self._done.append((key, error_result(payload["metrics"], exc)))
             return
+        self._labels[key] = payload["metrics"]
         self._ensure()
         self._futures[self._pool.submit(evaluate_payload, payload, values)] = key
 
@@ -105,25 +110,24 @@ class Evaluator:
         done, _ = cf.wait(list(self._futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
         for f in done:
             key = self._futures.pop(f)
+            labels = self._labels.pop(key, [])
             try:
                 out.append((key, f.result()))
             except cf.process.BrokenProcessPool:
-                out.append((key, RuntimeError("the evaluating worker process died "
-                                              "(e.g. a crash in a native library)")))
+                out.append((key, error_result(labels, RuntimeError(
+                    "the evaluating worker process died (e.g. a crash in a native library)"))))
                 self._restart()
             except Exception as exc:     # noqa: BLE001
-                out.append((key, exc))
+                out.append((key, error_result(labels, exc)))
         return out
 
     def _restart(self):
-        pending = list(self._futures.items())
+        pending = list(self._futures.values())
         self._futures = {}
         self.shutdown()
-        for _, key in pending:
-            self._done.append((key, RuntimeError("the evaluating worker process died")))
-
-    def pending_keys(self) -> list:
-        return list(self._futures.values())
+        for key in pending:
+            self._done.append((key, error_result(self._labels.pop(key, []),
+                                                 RuntimeError("the evaluating worker process died"))))
 
     def shutdown(self, kill: bool = False) -> None:
         if self._pool is None:
@@ -133,6 +137,29 @@ class Evaluator:
                 p.kill()
         self._pool.shutdown(wait=not kill, cancel_futures=True)
         self._pool = None
+
+
+def local_url(folder: Path) -> str:
+    """The embedded SQLite store of a results folder."""
+    return f"sqlite:///{(Path(folder) / 'study.db').resolve()}"
+
+
+@contextmanager
+def study_folder(results_root, name: str, storage: str | None):
+    """``(folder, url, local)`` of a study run.
+
+    With no ``storage`` the embedded store lives in the folder, which is created and locked
+    for this run (``local`` True: nothing else uses the store, so whatever it holds as running
+    belongs to a dead run).  With a shared storage the folder is the caller's to create once
+    the storage has opened, so a bad URL leaves nothing behind.
+    """
+    folder = Path(results_root) / name
+    if storage is not None:
+        yield folder, storage, False
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    with LocalLock(folder):
+        yield folder, local_url(folder), True
 
 
 class Heartbeat(threading.Thread):
@@ -251,6 +278,3 @@ def update_best(best: dict, objectives, result: dict) -> None:
         if cur is None or (v > cur if direction == "maximize" else v < cur):
             best[label] = (direction, v)
 
-
-def sleep_until(deadline: float) -> None:
-    time.sleep(max(0.0, deadline - time.time()))

@@ -18,8 +18,9 @@ trials.
 - The trial budget (``n_trials``) counts evaluated and running trials of all
   machines; machines that ask at the same moment may overshoot it by at most
   one trial each.
-- Seeds: the sampler gets ``seed`` on the first coordinator; further
-  coordinators of a shared study get ``seed + k`` so they do not propose the
+- Seeds: with the embedded store the sampler gets ``seed`` (a run is
+  reproducible); coordinators of a shared study each get ``seed`` plus a number
+  drawn from their worker id, so machines starting together do not propose the
   same designs.
 """
 
@@ -29,6 +30,7 @@ import json
 import math
 import random
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,10 +41,10 @@ import optuna
 from ..errors import ConfigError
 from . import parameters as P
 from .results import results_frame, write_tables
-from .runner import (Evaluator, Heartbeat, InterruptFlag, LocalLock, best_postfix, progress_bar, update_best,
+from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder, update_best,
                      worker_id)
 from .spec import Study
-from .sweep import DEFAULT_STALE_AFTER, local_url, mask_url, write_config
+from .sweep import DEFAULT_STALE_AFTER, mask_url, write_config
 
 EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
 
@@ -197,27 +199,20 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
     total = n_trials if n_trials is not None else study.search_settings.n_trials
     if total < 1:
         raise ConfigError("--n-trials", f"must be >= 1, got {total}")
-    folder = Path(results_root) / study.name
-    if storage is None:
-        folder.mkdir(parents=True, exist_ok=True)    # the embedded store lives there
-    url = storage or local_url(folder)
-    lock = LocalLock(folder) if storage is None else None
+    if not stale_after > 0:
+        raise ConfigError("--stale-after", "must be > 0 seconds")
     t0 = time.perf_counter()
-    if lock is not None:
-        lock.__enter__()
-    try:
+    with study_folder(results_root, study.name, storage) as (folder, url, local):
         ost, rdb = open_study(study, url, stale_after, restart)
         folder.mkdir(parents=True, exist_ok=True)
-        if storage is not None:
-            # one more coordinator on a shared study: its own seed stream
-            others = len({t.user_attrs.get("worker", "").rsplit(":", 1)[0]
-                          for t in ost.get_trials(deepcopy=False) if "worker" in t.user_attrs})
-            if others:
-                ost.sampler = make_sampler(study, others)
-        if lock is not None:
+        me = worker_id()
+        if not local:
+            # one of several coordinators on a shared study: its own seed stream, whenever it starts
+            ost.sampler = make_sampler(study, zlib.crc32(me.encode()) % 1_000_003)
+        if local:
             _fail_local_running(ost, rdb)
         write_config(study, folder, "search", url)
-        evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress)
+        evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me)
         table = search_table(ost, study)
         written = write_tables(table, folder)
         _write_importances(ost, study, folder)
@@ -225,9 +220,6 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
             from ..report.study import write_report
             written += write_report(folder)
         return SearchOutcome(folder, evaluated, total, interrupted, time.perf_counter() - t0, table, written)
-    finally:
-        if lock is not None:
-            lock.__exit__(None, None, None)
 
 
 def _fail_local_running(ost, rdb):
@@ -254,8 +246,7 @@ def _known(ost, study: Study, values: dict, seen: dict):
     return seen.get(h)
 
 
-def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[int, bool]:
-    me = worker_id()
+def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str) -> tuple[int, bool]:
     ev = Evaluator(workers)
     payload = study.metric_payload()
     dists = _distributions(study)
@@ -291,9 +282,6 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress) -> tuple[
             finished = ev.wait(timeout=1.0)
             flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not told
             for num, res in finished:
-                if isinstance(res, Exception):
-                    res = {"values": {m.label: None for m in study.metrics}, "status": "error",
-                           "reason": f"{type(res).__name__}: {res}", "seconds": 0.0, "hash": ""}
                 _tell(ost, study, running.pop(num), res, me)
                 evaluated += 1
                 update_best(best, study.objectives, res)

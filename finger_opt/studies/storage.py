@@ -201,15 +201,20 @@ class PointStore:
                                            "worker_": worker, "now": now}).first()
         return None if row is None else (int(row.idx), json.loads(row.params))
 
+    def _update_running(self, owner: str, indices, values: dict) -> None:
+        """Set ``values`` on those of ``indices`` (None: all) that worker ``owner`` is still running."""
+        where = [POINTS.c.study == self.study, POINTS.c.worker == owner, POINTS.c.status == "running"]
+        if indices is not None:
+            indices = [int(i) for i in indices]
+            if not indices:
+                return
+            where.append(POINTS.c.idx.in_(indices))
+        with self.engine.begin() as c:
+            c.execute(POINTS.update().where(*where).values(**values))
+
     def heartbeat(self, worker: str, indices) -> None:
         """Refresh the heartbeat of this worker's running points."""
-        indices = [int(i) for i in indices]
-        if not indices:
-            return
-        with self.engine.begin() as c:
-            c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx.in_(indices),
-                                            POINTS.c.worker == worker, POINTS.c.status == "running")
-                      .values(heartbeat=time.time()))
+        self._update_running(worker, indices, {"heartbeat": time.time()})
 
     def complete(self, worker: str, idx: int, result: dict) -> bool:
         """Store a point's result (once); False if it was already done."""
@@ -222,15 +227,9 @@ class PointStore:
                         .values(status="done", result=json.dumps(result), worker=worker, heartbeat=time.time()))
         return res.rowcount == 1
 
-    def release(self, worker: str, indices) -> None:
-        """Hand points back unevaluated (a clean stop)."""
-        indices = [int(i) for i in indices]
-        if not indices:
-            return
-        with self.engine.begin() as c:
-            c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx.in_(indices),
-                                            POINTS.c.worker == worker, POINTS.c.status == "running")
-                      .values(status="pending", worker=None, heartbeat=None))
+    def release(self, worker: str, indices=None) -> None:
+        """Hand points back unevaluated (a clean stop); ``indices`` None: every point the worker runs."""
+        self._update_running(worker, indices, {"status": "pending", "worker": None, "heartbeat": None})
 
     def reset_running(self) -> int:
         """Every running point back to pending (only for a store no one else is using)."""
@@ -259,15 +258,3 @@ class PointStore:
     def close(self) -> None:
         self.engine.dispose()
 
-
-def stored_config(url: str, study: str) -> dict | None:
-    """The resolved config a store holds for ``study`` (None if absent)."""
-    eng = make_engine(url)
-    try:
-        with eng.connect() as c:
-            row = c.execute(sa.select(STUDIES.c.config).where(STUDIES.c.name == study)).first()
-    except sa.exc.OperationalError:
-        return None
-    finally:
-        eng.dispose()
-    return None if row is None else json.loads(row.config)

@@ -18,8 +18,8 @@ from ..errors import ConfigError
 from ..io import atomic_write_text
 from . import parameters as P
 from .results import results_frame, write_meta, write_tables
-from .runner import (Evaluator, Heartbeat, InterruptFlag, LocalLock, best_postfix, progress_bar, update_best,
-                     worker_id)
+from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder,
+                     update_best, worker_id)
 from .spec import Study
 from .storage import PointStore
 
@@ -50,10 +50,6 @@ class SweepOutcome:
     seconds: float
     table: object
     written: list
-
-
-def local_url(folder: Path) -> str:
-    return f"sqlite:///{(Path(folder) / 'study.db').resolve()}"
 
 
 def mask_url(url: str) -> str:
@@ -116,18 +112,11 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         raise ConfigError("parameters", "a sweep needs at least one parameter grid (or use finger-opt search)")
     if not stale_after > 0:
         raise ConfigError("--stale-after", "must be > 0 seconds")
-    folder = Path(results_root) / study.name
-    if storage is None:
-        folder.mkdir(parents=True, exist_ok=True)    # the embedded store lives there
-    url = storage or local_url(folder)
-    lock = LocalLock(folder) if storage is None else None
     t0 = time.perf_counter()
-    if lock is not None:
-        lock.__enter__()
-    try:
+    with study_folder(results_root, study.name, storage) as (folder, url, local):
         store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart)
         folder.mkdir(parents=True, exist_ok=True)
-        if lock is not None:
+        if local:
             store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
         write_config(study, folder, "sweep", url)
         store.add_points([(i, P.config_hash(v), v) for i, v in study.points()])
@@ -140,9 +129,6 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
             from ..report.study import write_report
             written += write_report(folder)
         return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
-    finally:
-        if lock is not None:
-            lock.__exit__(None, None, None)
 
 
 def _drive(study: Study, store: PointStore, workers: int, progress, max_points) -> tuple[int, bool]:
@@ -181,9 +167,6 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
             finished = ev.wait(timeout=1.0)
             flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not stored
             for idx, res in finished:
-                if isinstance(res, Exception):
-                    res = {"values": {m.label: None for m in study.metrics}, "status": "error",
-                           "reason": f"{type(res).__name__}: {res}", "seconds": 0.0, "hash": ""}
                 running.discard(idx)
                 evaluated += 1
                 if wanted():
@@ -215,7 +198,8 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
     except KeyboardInterrupt:
         interrupted = True
         ev.shutdown(kill=True)
-        store.release(me, running)
+        # every point this run holds, also one claimed in the instant Ctrl-C arrived
+        store.release(me)
         running.clear()
     finally:
         flag.__exit__()
