@@ -198,9 +198,9 @@ def test_polish_loop_equals_repeated_blocks(sri):
 
 
 def test_stalled_descent_is_redone_with_the_conservative_model():
-    """With ``contact_curvature``: a 4-phalanx case (from the random-design property space)
+    """With ``contact_curvature`` (the default): a 4-phalanx case (from the random-design property space)
     where the Newton model with the contact penalty's curvature stalls at the proximal joint's
-    upper stop on the last tension level: the path is followed again with the default model,
+    upper stop on the last tension level: the path is followed again with the conservative model,
     and the answer is the one a ten times finer continuation finds."""
     from finger_opt.model.design import FingerDesign
     from finger_opt.statics.equilibrium import SolverOptions
@@ -213,9 +213,38 @@ def test_stalled_descent_is_redone_with_the_conservative_model():
                      stiffness=0.07094024575990228, preload=np.full(4, -0.12059086607033641),
                      base=[0.033, 0.0])
     centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
-    eq = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=True))
-    assert eq.iterations > solve_equilibrium(d, centre, radius, f).iterations   # it did stall
+    eq = solve_equilibrium(d, centre, radius, f)                       # contact_curvature: the default
+    conservative = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=False))
+    assert eq.iterations > conservative.iterations   # it did stall, and followed the path again
     fine = solve_equilibrium(d, centre, radius, f,
                              options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
     assert eq.converged and fine.converged
     np.testing.assert_allclose(eq.q, fine.q, atol=1e-9)
+
+
+@pytest.mark.parametrize("penalised", [True, False])
+def test_descent_does_not_stop_where_the_semismooth_passes_cycle(penalised):
+    """A 4-phalanx finger wrapping a 20 mm object, phalanx 2 pressed in and phalanx 3 about
+    to touch near their shared joint: from this iterate (reached on the benchmark grid at
+    the last tension level) the semi-smooth passes end on a contact set that does not
+    settle and their step climbs.  The descent must then take the first pass's step (which
+    always descends) and converge, not stop after a few iterations with a gradient of
+    0.05 N·m, as it did before."""
+    from finger_opt.model.design import FingerDesign
+    d = FingerDesign(links=np.array([48, 36, 26, 20]) * MM, pad_radius=10 * MM,
+                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
+                     pulley_radii=np.array([12, 8.4, 5, 3]) * MM, stiffness=0.063,
+                     preload=np.array([-40, -60, -50, -40]) * np.pi / 180, base=[0.033, 0.0])
+    q0 = np.array([1.4583371456331993, 0.8617430579030245, 0.6565088721819732, 0.21937239810975104])
+    z = np.r_[q0, d.lower, d.upper, np.zeros(4), 0.0, design_vector(d), 0.0, 0.045, 0.02,
+              25.0, 3e4, 1e-9, 0.1][None]
+    out = mapped_eval(kernels.descent_loop(4, 60, 12, penalised=penalised), z)[0]
+    q, done, stuck, iterations = out[:4], out[4], out[5], out[6]
+    assert done == 1 and stuck == 0 and iterations < 40
+    # converged: the projected gradient of the penalised potential vanishes
+    fs = kernels.solver_functions(4)
+    _, gV, gap, A, _ = (np.asarray(v) for v in fs["penalty_data"](q, design_vector(d), [0, 0.045, 0.02],
+                                                                    25.0, 3e4))
+    G = gV.ravel() + 3e4 * A.T @ np.minimum(gap.ravel(), 0)
+    free = ~(((q <= d.lower + 1e-12) & (G > 0)) | ((q >= d.upper - 1e-12) & (G < 0)))
+    assert np.max(np.abs(G[free])) <= 1e-9

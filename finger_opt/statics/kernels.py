@@ -156,10 +156,21 @@ def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min):
     return step, ca.fmax(S_min, (gap + ca.mtimes(A, step)) < 0)
 
 
-def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G):
+def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1):
     """Trust-region clipping of the model step and the Armijo test of the full step:
-    ``full_q, full_ok, step``."""
-    step = _finite_or_zero(step) * free * (1 - done)
+    ``full_q, full_ok, step``.
+
+    ``step1`` is the first semi-smooth pass's step, taken with the contacts
+    penetrating now: its model has the penalty's true gradient ``G`` at the
+    iterate and a positive-definite Hessian, so it always descends.  Where the
+    passes ended on a contact set that does not settle (they can cycle between
+    closing and opening a contact just off the object), their step need not
+    descend, no step length would pass Armijo and the descent would stop with
+    a large gradient; it takes ``step1`` instead.
+    """
+    step = _finite_or_zero(step) * free
+    step = ca.if_else(ca.dot(G, step) < 0, step, _finite_or_zero(step1) * free)
+    step = step * (1 - done)
     size = ca.mmax(ca.fabs(step))
     step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))
     full_q = ca.fmin(ca.fmax(x + step, lo), hi)
@@ -183,11 +194,12 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min = _direction_head(
         fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised)
     S = gap < 0
-    step = ca.SX.zeros(n)
-    for _inner in range(n + 2):
+    step1, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
+    step = step1
+    for _inner in range(n + 1):
         step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
     full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t,
-                                            kappa, val, G)
+                                            kappa, val, G, step1)
     return done, full_q, full_ok, val, G, step, pg_max
 
 
@@ -298,14 +310,14 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     keep = ca.Function(f"descent_no_passes_n{n}{tag}", m_in, [m_in[0]])
     passes = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [more], keep)
     tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
-               obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n)]
+               obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n), ca.SX.sym("step1", n)]
     tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
 
     def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
         (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
             x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m)
         st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
-        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0)
+        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0, s1)
         return dn2, fq, fok, v0, G0, st, pgm
 
     bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
