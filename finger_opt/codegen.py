@@ -245,6 +245,13 @@ class Batched:
             helpers = min(threads, parts) - 1
             if _POOL is None or _POOL._max_workers < helpers:
                 _POOL = ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="finger-opt")
+            # Deal the rows out round-robin: neighbouring rows (neighbouring object
+            # positions of a field) cost alike, and the costly ones cluster (where the
+            # finger wraps the object), so contiguous slices would leave one thread
+            # with most of the work.
+            order = np.argsort(np.arange(m) % parts, kind="stable")
+            z, y_out = z[order], y
+            y = np.empty_like(y_out)
             cuts = np.linspace(0, m, parts + 1).astype(int)
             queue = iter(range(parts))
             lock = threading.Lock()
@@ -261,6 +268,8 @@ class Batched:
             work()                                  # this thread takes slices too
             for f in futs:
                 f.result()
+            y_out[order] = y
+            y = y_out
         if self._rows is None:
             return y
         out = np.zeros((m, self.n_out))

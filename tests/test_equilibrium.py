@@ -269,3 +269,36 @@ def test_small_finger_high_tension_stiffens_the_penalty():
     assert [c.phalanx for c in eq.contacts] == [2]
     # the contact force balances the tendon: ~0.48 N·m at the proximal joint over ~20 mm
     assert 15.0 < eq.contacts[0].normal_force < 35.0
+
+
+def test_reduced_hessian_eigenvalue_against_an_explicit_null_space(sri):
+    """The proof's smallest tangent-space eigenvalue (null space from the Gram matrix's
+    eigenvectors) equals the one from scipy's SVD null space of the strongly active
+    contact gradients and the held joints' unit rows, on equilibria with contacts, stops
+    and a locked joint.  (Hessian and Jacobian from the model's KKT data: what is tested
+    is the tangent-space construction.)"""
+    from scipy.linalg import eigvalsh, null_space
+
+    from finger_opt.statics.potential import solver_functions
+
+    kkt = solver_functions(3)["kkt_data"]
+    rng = np.random.default_rng(11)
+    objs = np.c_[rng.uniform(-0.03, 0.06, 120), rng.uniform(0.02, 0.13, 120), rng.uniform(0.01, 0.04, 120)]
+    checked = {"tangent": 0, "trivial": 0}
+    for locked in (None, [np.nan, 30 * DEG, np.nan]):
+        b = solve_equilibria(sri, objs, 25.0, locked=locked)
+        assert np.isnan(b.min_reduced_eig[~b.converged]).all()
+        for k in np.flatnonzero(b.converged):
+            out = kkt(b.q[k], b.lam[k], design_vector(sri), objs[k], 25.0)
+            J, H = np.asarray(out[2]), np.asarray(out[3])
+            strong = b.active[k] & (b.lam[k] > 1e-9)
+            C = np.vstack([J[strong], np.eye(3)[b.bound[k] != 0]])
+            Z = null_space(C) if C.shape[0] else np.eye(3)
+            if Z.shape[1] == 0:
+                assert np.isinf(b.min_reduced_eig[k])
+                checked["trivial"] += 1
+                continue
+            expect = eigvalsh(Z.T @ H @ Z)[0]
+            assert b.min_reduced_eig[k] == pytest.approx(expect, rel=1e-9, abs=1e-12)
+            checked["tangent"] += 1
+    assert checked["tangent"] > 100 and checked["trivial"] > 0, checked

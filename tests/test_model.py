@@ -158,3 +158,36 @@ def test_functions_are_named(sri):
     S = statics_function(3)
     assert S.name() == "statics" and S.name_out() == ["residual"]
     assert S.name_in()[:2] == ["q", "design"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 5), seed=st.integers(0, 2**31 - 1))
+def test_closed_form_gap_derivatives_match_automatic_differentiation(n, seed):
+    """``gap_derivatives`` (the solver's closed-form gaps, Jacobian and weighted Hessian)
+    equal CasADi's automatic derivatives of the model's ``phalanx_gaps``, on random
+    designs of both flexions, postures, objects on the pad and on the end caps, and weights."""
+    import casadi as ca
+
+    from finger_opt.model.contact import OBJECT_SIZE, gap_derivatives, phalanx_gaps
+    from finger_opt.model.design import FingerDesign
+
+    q = ca.SX.sym("q", n)
+    d = ca.SX.sym("d", design_size(n))
+    o = ca.SX.sym("o", OBJECT_SIZE)
+    w = ca.SX.sym("w", n)
+    g = phalanx_gaps(q, d, o, n)
+    ref = ca.Function("ref", [q, d, o, w], [g["gap"], g["t"], ca.jacobian(g["gap"], q),
+                                            ca.hessian(ca.dot(w, g["gap"]), q)[0]])
+    cf = gap_derivatives(q, d, o, n, w)
+    new = ca.Function("new", [q, d, o, w], [cf["gap"], cf["t"], cf["dgap"], cf["hess"]])
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        fd = FingerDesign(links=rng.uniform(0.01, 0.07, n), pad_radius=rng.uniform(0.003, 0.012),
+                          joint_limits=np.array([[0, 2.0]] * n), pulley_radii=np.full(n, 0.01),
+                          stiffness=0.06, preload=np.zeros(n), base=[rng.uniform(-0.04, 0.04), 0.0],
+                          flexion=str(rng.choice(["ccw", "cw"])))
+        args = (rng.uniform(-0.3, 1.8, n), design_vector(fd),
+                [rng.uniform(-0.1, 0.1), rng.uniform(0, 0.15), rng.uniform(0.005, 0.04)], rng.normal(size=n))
+        for a, b in zip(ref(*args), new(*args)):
+            a, b = np.asarray(a), np.asarray(b)
+            np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12 * (1 + np.abs(a).max()))

@@ -71,6 +71,83 @@ def phalanx_gaps(q: ca.SX, d: ca.SX, obj: ca.SX, n: int) -> dict[str, ca.SX]:
     }
 
 
+def gap_derivatives(q: ca.SX, d: ca.SX, obj: ca.SX, n: int, weights: ca.SX | None = None) -> dict[str, ca.SX]:
+    """The gaps of :func:`phalanx_gaps` with their Jacobian and weighted Hessian in closed form.
+
+    The equilibrium solver needs ``g``, ``∂g/∂q`` and ``Σ_j w_j ∇²g_j`` at every
+    iteration; CasADi's automatic second derivatives of :func:`phalanx_gaps`
+    cost about three times these formulas.  They follow from rigid planar
+    motion.  Work in the frame reflected so that every finger flexes
+    counter-clockwise (``x̃ = mirror·x``): there the joints are
+    ``J_k = J_{k-1} + L_k e(θ_k)``.  Let ``d_k = c − J_{k-1}`` be the object centre
+    seen from joint ``k``, ``x_j`` the point of link ``j`` closest to ``c``, and
+    ``n_j = (c − x_j)/|c − x_j|``.  Turning joint ``k ≤ j`` rotates link ``j``
+    about ``J_{k-1}``, so (envelope theorem: the closest point's slide along the
+    link drops out)
+
+        ∂g_j/∂q_k = n_j × d_k = n_x d_{k,y} − n_y d_{k,x},
+
+    and, differentiating once more in the frame of link ``j`` (where the object
+    centre moves by ``−S(r − p_k)`` and ``∂²r/∂q_k∂q_m = −(r − p_min(k,m))``),
+
+        ∂²g_j/∂q_k∂q_m = o_j (n_j·d_k)(n_j·d_m)/|c − x_j| − n_j·d_min(k,m),
+
+    with ``o_j = 1`` where the closest point is an end of the link (the rounded
+    end cap, curved) and 0 on the pad (flat).  Both are zero for ``k > j``.
+
+    Parameters
+    ----------
+    q : SX (n,)
+    d : SX, design vector
+    obj : SX (3,), ``[cx, cy, R]`` [m]
+    n : int
+    weights : SX (n,), optional
+        ``w`` of the weighted Hessian; omitted: only gaps and ``t``.
+
+    Returns
+    -------
+    dict of SX
+        ``gap`` (n,) [m], ``t`` (n,) as in :func:`phalanx_gaps`; with ``weights``
+        also ``dgap`` (n, n) [m/rad] and ``hess`` (n, n) ``Σ_j w_j ∇²g_j``.
+    """
+    p = unpack(d, n)
+    m = p["mirror"]
+    c = ca.vertcat(m * obj[0], obj[1])
+    joint = ca.vertcat(m * p["base_x"], p["base_y"])
+    radius, rho = obj[2], p["pad_radius"]
+    dk, gaps, ts, rows = [], [], [], []
+    hess = ca.SX.zeros(n, n) if weights is not None else None
+    for j, th in enumerate(absolute_angles(q)):
+        L = p["links"][j]
+        e = ca.vertcat(ca.cos(th), ca.sin(th))
+        dj = c - joint
+        dk.append(dj)
+        s = ca.fmin(ca.fmax(ca.dot(dj, e), 0), L)
+        w = dj - s * e
+        dist = ca.norm_2(w)
+        gaps.append(dist - radius - rho)
+        ts.append(s / L)
+        joint = joint + L * e
+        if weights is None:
+            continue
+        nx, ny = w[0] / dist, w[1] / dist
+        rows.append(ca.horzcat(*[nx * dk[k][1] - ny * dk[k][0] for k in range(j + 1)],
+                               *([0] * (n - j - 1))))
+        nd = [nx * dk[k][0] + ny * dk[k][1] for k in range(j + 1)]
+        cap = ca.if_else(s == ca.dot(dj, e), 0, weights[j] / dist)   # end cap: curved
+        for k in range(j + 1):
+            for i in range(k + 1):           # i ≤ k: min(i, k) = i
+                h = cap * nd[k] * nd[i] - weights[j] * nd[i]
+                hess[k, i] += h
+                if i != k:
+                    hess[i, k] += h
+    out = {"gap": ca.vertcat(*gaps), "t": ca.vertcat(*ts)}
+    if weights is not None:
+        out["dgap"] = ca.vertcat(*rows)
+        out["hess"] = hess
+    return out
+
+
 def palm_gap(obj: ca.SX) -> ca.SX:
     """Signed gap between the object and the palm half-plane ``y ≤ 0`` [m]."""
     return obj[1] - obj[2]

@@ -656,7 +656,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
                      [q.T, D, uu.T, vv.T, phi.T, f_c.T, f_final.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
     resid_max = np.max(np.abs(resid), axis=1)
     min_gap = gap.min(axis=1)
-    eig = _reduced_min_eig(ev, q, lam, active, bound, opt)
+    eig = _reduced_min_eig(ev, q, lam, active, bound, opt, np.flatnonzero(converged))
     with np.errstate(invalid="ignore"):
         bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= opt.residual_tol))
         bad_pen = converged & ~bad_res & (min_gap < -opt.penetration_tol)
@@ -925,33 +925,45 @@ def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at
     return q, lam, active, hold, at_lo, at_hi
 
 
-def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions) -> np.ndarray:
+def _reduced_min_eig(ev: _Evaluator, q, lam, active, bound, opt: SolverOptions,
+                     rows: np.ndarray | None = None) -> np.ndarray:
     """Smallest eigenvalue of the Lagrangian Hessian on the tangent space of the active set.
 
-    The tangent space is the null space of the strongly active contact
-    gradients and of the unit rows of the joints held at a stop or locked.  It
-    is taken from one batched SVD: with ``C = U Σ Vᵀ``, the rows of ``Vᵀ`` whose
-    singular value is (numerically) zero span it, and the Hessian in the full
-    ``V`` basis is made block-diagonal by replacing the range-space block with
-    a large multiple of the identity, so one batched ``eigvalsh`` gives the
-    smallest tangent-space eigenvalue of every point.  ``inf`` where the
-    tangent space is trivial.
+    The tangent space is the null space of ``C``: the strongly active contact
+    gradients and the unit rows of the joints held at a stop or locked.  It is
+    taken from one batched ``eigh`` of the Gram matrix ``CᵀC = V Λ Vᵀ`` (n×n:
+    a third of the cost of an SVD of the 2n×n matrix ``C``): the columns of
+    ``V`` whose eigenvalue is zero to the eigensolver's accuracy
+    (≤ 1e-14·max(1, Λ_max), a singular value of ``C`` below 1e-7 of the
+    largest) span it.  A constraint that close to the span of the others
+    counts as dependent, so the tangent space is, if anything, taken larger:
+    the test can only err towards reporting a saddle.  The Hessian in the
+    ``V`` basis is made block-diagonal by replacing the range-space block
+    with a large multiple of the identity, so one batched ``eigvalsh`` gives
+    the smallest tangent-space eigenvalue of every point.  ``inf`` where the
+    tangent space is trivial; NaN outside ``rows`` (default: all points).
     """
     N, n = q.shape
-    _, _, dgap, hL, _ = ev.kkt(q, np.where(active, lam, 0.0))
+    out = np.full(N, np.nan)
+    rows = np.arange(N) if rows is None else np.asarray(rows)
+    if rows.size == 0:
+        return out
+    q, lam, active, bound = q[rows], lam[rows], active[rows], bound[rows]
+    _, _, dgap, hL, _ = ev.kkt(q, np.where(active, lam, 0.0), rows)
     strong = active & (lam > opt.force_tol)
     held = bound != 0
-    C = np.concatenate([np.where(strong[:, :, None], dgap, 0.0),
-                        np.where(held[:, :, None], np.eye(n)[None], 0.0)], axis=1)   # (N, 2n, n)
-    _, sv, vt = np.linalg.svd(np.nan_to_num(C), full_matrices=False)   # sv (N, n), vt (N, n, n)
-    null = sv <= 1e-12 * np.maximum(1.0, sv.max(axis=1, keepdims=True))
-    B = vt @ hL @ vt.transpose(0, 2, 1)
+    As = np.nan_to_num(np.where(strong[:, :, None], dgap, 0.0))
+    gram = As.transpose(0, 2, 1) @ As + held[:, :, None] * np.eye(n)[None]
+    w, V = np.linalg.eigh(gram)                           # w (m, n) ascending, V (m, n, n)
+    null = w <= 1e-14 * np.maximum(1.0, w[:, -1:])
+    B = V.transpose(0, 2, 1) @ hL @ V
     big = 1e6 * (1.0 + np.abs(hL).max(axis=(1, 2)))
     both = null[:, :, None] & null[:, None, :]
     B = np.where(both, B, 0.0) + np.where(~null, big[:, None], 0.0)[:, :, None] * np.eye(n)[None]
     finite = np.isfinite(B).all(axis=(1, 2))   # failed points carry NaN postures
     eig = np.linalg.eigvalsh(np.where(finite[:, None, None], B, 0.0))[:, 0]
-    return np.where(finite, np.where(null.any(axis=1), eig, np.inf), np.nan)
+    out[rows] = np.where(finite, np.where(null.any(axis=1), eig, np.inf), np.nan)
+    return out
 
 
 def solve_equilibrium(design: FingerDesign, object_center, object_radius: float, tendon: float,

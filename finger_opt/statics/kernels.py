@@ -55,6 +55,26 @@ def _ldl_min_pivot_ok(H: ca.SX, n: int, threshold: ca.SX) -> ca.SX:
     return ok
 
 
+def _spd_solve(H: ca.SX, b: ca.SX, n: int) -> ca.SX:
+    """``H⁻¹ b`` for symmetric positive-definite ``H`` (n×n) by an unrolled LDLᵀ
+    factorisation without pivoting: under half the instructions of ``ca.solve``'s
+    QR.  Every Newton matrix of the descent is positive definite by construction
+    (see :func:`_direction_head`), so no pivoting is needed."""
+    L = [[None] * n for _ in range(n)]
+    D = []
+    for j in range(n):
+        D.append(H[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0))
+        for i in range(j + 1, n):
+            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
+    y = []
+    for i in range(n):                      # L y = b
+        y.append(b[i] - sum((L[i][k] * y[k] for k in range(i)), 0))
+    x = [None] * n
+    for i in reversed(range(n)):            # D Lᵀ x = y
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
+    return ca.vertcat(*x)
+
+
 def _finite_or_zero(x: ca.SX) -> ca.SX:
     # NaN compares false, so NaN and ±inf both become 0.
     return ca.if_else(ca.fabs(x) < ca.inf, x, 0)
@@ -152,7 +172,7 @@ def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min):
     Hm = kappa * ca.mtimes(As.T, As) + Hbase
     rhs = -(gV + kappa * ca.mtimes(As.T, gap))
     Hr = ff * Hm + ca.diag(bind)
-    step = ca.solve(Hr, free * rhs)
+    step = _spd_solve(Hr, free * rhs, n)
     return step, ca.fmax(S_min, (gap + ca.mtimes(A, step)) < 0)
 
 
@@ -303,12 +323,17 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
             [("step", (n, 1)), ("S", (n, 1)), ("A", (n, n)), ("gap", (n, 1)), ("gV", (n, 1)),
              ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1)),
              ("S_min", (n, 1))]]
-    st_r, S_r = m_in[0], m_in[1]
-    for _inner in range(n + 1):
-        st_r, S_r = _semismooth_pass(n, S_r, *m_in[2:])
-    more = ca.Function(f"descent_passes_n{n}{tag}", m_in, [st_r])
-    keep = ca.Function(f"descent_no_passes_n{n}{tag}", m_in, [m_in[0]])
-    passes = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [more], keep)
+    # Each further pass runs only where the previous one changed the predicted
+    # contacts (a pass from an unchanged set repeats the previous one exactly).
+    st_r, S_r = _semismooth_pass(n, m_in[1], *m_in[2:])
+    one = ca.Function(f"descent_pass_n{n}{tag}", m_in, [st_r, S_r, ca.mmin(S_r == m_in[1])])
+    keep = ca.Function(f"descent_no_pass_n{n}{tag}", m_in, [m_in[0], m_in[1], ca.SX(1)])
+    pass_or_keep = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [one], keep)
+
+    def passes(same_m, step_m, S_m, *rest):
+        for _inner in range(n + 1):
+            step_m, S_m, same_m = pass_or_keep(same_m, step_m, S_m, *rest)
+        return step_m
     tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
                obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n), ca.SX.sym("step1", n)]
     tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))

@@ -24,7 +24,7 @@ from functools import lru_cache
 
 import casadi as ca
 
-from ..model.contact import OBJECT_SIZE, phalanx_gaps
+from ..model.contact import OBJECT_SIZE, gap_derivatives
 from ..model.design import design_size
 from ..model.pulley import tendon_length
 from ..model.spring import spring_energy
@@ -59,29 +59,34 @@ def solver_functions(n: int) -> dict[str, ca.Function]:
     kappa = ca.SX.sym("kappa")
     lam = ca.SX.sym("lam", n)
     V = potential(q, d, f_t, n)
-    g = phalanx_gaps(q, d, obj, n)
-    gap = g["gap"]
-    dgap = ca.jacobian(gap, q)
+    grad_V = ca.gradient(V, q)
+    hess_V = ca.hessian(V, q)[0]
+    # Gaps and their derivatives in closed form (model.contact.gap_derivatives):
+    # a fifth of the instructions of CasADi's second derivatives of
+    # phalanx_gaps, which the proof keeps using, independently.
+    gap = gap_derivatives(q, d, obj, n)["gap"]
     pen = ca.fmin(gap, 0)
     value = V + kappa * ca.dot(pen, pen) / 2
-    grad_V = ca.gradient(V, q)
-    lag = V - ca.dot(lam, gap)
-    hess_L = ca.hessian(lag, q)[0]
     # The penalty's own multiplier estimate λ = κ·max(0, −g): the curvature of
     # the constraints weighted by it is what keeps full Newton steps along a
     # curved contact surface acceptable (without it they are rejected).
-    hess_curv = ca.substitute(hess_L, lam, -kappa * pen)
+    pd = gap_derivatives(q, d, obj, n, kappa * pen)
+    hess_curv = hess_V + pd["hess"]
+    kd = gap_derivatives(q, d, obj, n, -lam)
+    hess_L = hess_V + kd["hess"]
+    # cse: the penalty weights and the gap derivatives share the gaps
+    opts = {"cse": True}
     return {
         "penalty_data": ca.Function("penalty_data", [q, d, obj, f_t, kappa],
-                                    [value, grad_V, gap, dgap, hess_curv],
+                                    [value, grad_V, pd["gap"], pd["dgap"], hess_curv],
                                     ["q", "design", "object", "f_tendon", "kappa"],
-                                    ["value", "grad_V", "gap", "dgap", "hess_L"]),
+                                    ["value", "grad_V", "gap", "dgap", "hess_L"], opts),
         "penalty_value": ca.Function("penalty_value", [q, d, obj, f_t, kappa], [value],
-                                     ["q", "design", "object", "f_tendon", "kappa"], ["value"]),
+                                     ["q", "design", "object", "f_tendon", "kappa"], ["value"], opts),
         "kkt_data": ca.Function("kkt_data", [q, lam, d, obj, f_t],
-                                [grad_V, gap, dgap, hess_L, g["t"]],
+                                [grad_V, kd["gap"], kd["dgap"], hess_L, kd["t"]],
                                 ["q", "lam", "design", "object", "f_tendon"],
-                                ["grad_V", "gap", "dgap", "hess_L", "t"]),
+                                ["grad_V", "gap", "dgap", "hess_L", "t"], opts),
         "free_gaps": ca.Function("free_gaps", [q, d, obj], [gap],
-                                 ["q", "design", "object"], ["gap"]),
+                                 ["q", "design", "object"], ["gap"], opts),
     }
