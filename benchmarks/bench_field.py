@@ -17,16 +17,18 @@ through an object the closing finger is stopped by, which the closing-path
 rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
 
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
-                                     [--threads N] [--repeats 3] [--contact-curvature]
+                                     [--threads N] [--repeats 5] [--no-contact-curvature]
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
 does not depend on the batch).  ``--threads`` is finger-opt's
 ``SolverOptions.threads`` (default: the machine's cores, as for a user); IPOPT
 runs on one thread, so ``--threads 1`` gives the like-for-like single-core
-ratio.  Each finger-opt field is timed ``--repeats`` times (default 3) and the
-median reported, which damps the noise of a shared machine (IPOPT's figure is
-already a mean over up to 2000 solves).  One-time costs, paid once per process
+ratio.  Each finger-opt field is timed ``--repeats`` times (default 5) and the
+median reported; the timed fields are interleaved with the IPOPT solves (one
+field, then a fifth of the solves, ...), so that both sample the same stretch
+of a shared machine whose speed drifts by tens of per cent over seconds
+(IPOPT's figure is a mean over up to 2000 solves).  One-time costs, paid once per process
 in real use (compiled kernels once per machine), are kept out: an untimed
 warm-up field on the first grid builds and compiles the kernels, and the
 0.4 s SciPy import that the first over-determined point triggers falls into
@@ -70,21 +72,22 @@ def main():
     ap.add_argument("--ipopt-max", type=int, default=2000)
     ap.add_argument("--radius-mm", type=float, default=20.0)
     ap.add_argument("--tendon", type=float, default=25.0)
-    ap.add_argument("--repeats", type=int, default=3,
-                    help="finger-opt fields timed per case; the median is reported")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="finger-opt fields timed per case, interleaved with the IPOPT solves; "
+                         "the median is reported")
     ap.add_argument("--threads", type=int, default=None,
                     help="finger-opt threads (default: SolverOptions default, the machine's cores)")
-    ap.add_argument("--contact-curvature", action="store_true",
-                    help="SolverOptions(contact_curvature=True): the opt-in Newton model")
+    ap.add_argument("--no-contact-curvature", action="store_true",
+                    help="SolverOptions(contact_curvature=False): the conservative Newton model throughout")
     args = ap.parse_args()
     R = args.radius_mm * MM
     rng = np.random.default_rng(0)
     kw = {} if args.threads is None else {"threads": args.threads}
-    opt = SolverOptions(contact_curvature=args.contact_curvature, **kw)
+    opt = SolverOptions(contact_curvature=not args.no_contact_curvature, **kw)
     grids = [int(v) for v in args.grids.split(",")]
     print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
           f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1"
-          + ("; contact_curvature" if opt.contact_curvature else ""))
+          + ("" if opt.contact_curvature else "; contact_curvature off"))
     print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
           f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}")
     for n in [int(v) for v in args.phalanges.split(",")]:
@@ -98,36 +101,40 @@ def main():
         for g in grids:
             xs = np.linspace(-0.06, 0.06, g)
             ys = np.linspace(0.0, 0.15, g)
-            runs = []
-            for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                ff = force_field(hand, xs, ys, R, args.tendon, options=opt, progress=False)
-                runs.append(time.perf_counter() - t0)
-            t_fo = float(np.median(runs))
+            ff = force_field(hand, xs, ys, R, args.tendon, options=opt, progress=False)
             b = ff.forces.batches[0]
             pts = ff.forces.points
             sample = np.flatnonzero(b.valid)
             if sample.size > args.ipopt_max:
                 sample = rng.choice(sample, args.ipopt_max, replace=False)
-            dq_max, branch, numeric, failed, t_ip = 0.0, 0, 0, 0, 0.0
-            for k in sample:
-                p = np.r_[dv, pts[k], R, args.tendon]
-                t1 = time.perf_counter()
-                sol = S(x0=d.open_posture, p=p, lbx=d.lower, ubx=d.upper, lbg=0, ubg=np.inf)
-                t_ip += time.perf_counter() - t1
-                if not (S.stats()["success"] and b.converged[k]):
-                    failed += 1
-                    continue
-                q_ip = np.asarray(sol["x"]).ravel()
-                g_ip = np.asarray(sol["g"]).ravel()
-                same_set = np.array_equal(g_ip <= 1e-7, b.active[k])
-                dq = float(np.max(np.abs(q_ip - b.q[k])))
-                if not same_set:
-                    branch += 1
-                elif dq > 1e-6:
-                    numeric += 1
-                else:
-                    dq_max = max(dq_max, dq)
+            # Interleaved: one finger-opt field, then a share of the IPOPT solves, and
+            # so on, so both sample the same stretch of a machine whose speed drifts
+            # by tens of per cent over seconds.
+            runs, t_ip = [], 0.0
+            dq_max, branch, numeric, failed = 0.0, 0, 0, 0
+            for chunk in np.array_split(sample, args.repeats):
+                t0 = time.perf_counter()
+                force_field(hand, xs, ys, R, args.tendon, options=opt, progress=False)
+                runs.append(time.perf_counter() - t0)
+                for k in chunk:
+                    p = np.r_[dv, pts[k], R, args.tendon]
+                    t1 = time.perf_counter()
+                    sol = S(x0=d.open_posture, p=p, lbx=d.lower, ubx=d.upper, lbg=0, ubg=np.inf)
+                    t_ip += time.perf_counter() - t1
+                    if not (S.stats()["success"] and b.converged[k]):
+                        failed += 1
+                        continue
+                    q_ip = np.asarray(sol["x"]).ravel()
+                    g_ip = np.asarray(sol["g"]).ravel()
+                    same_set = np.array_equal(g_ip <= 1e-7, b.active[k])
+                    dq = float(np.max(np.abs(q_ip - b.q[k])))
+                    if not same_set:
+                        branch += 1
+                    elif dq > 1e-6:
+                        numeric += 1
+                    else:
+                        dq_max = max(dq_max, dq)
+            t_fo = float(np.median(runs))
             ip_us = t_ip / max(sample.size, 1) * 1e6
             fo_us = t_fo / pts.shape[0] * 1e6
             print(f"{n:>2} {g:>4}² {pts.shape[0]:>7} {int(b.valid.sum()):>6} {t_fo:>15.3f} {fo_us:>7.1f} "

@@ -39,20 +39,28 @@ ARMIJO = 1e-4
 BOUND_EPS = 1e-12
 
 
-def _ldl_min_pivot_ok(H: ca.SX, n: int, threshold: ca.SX) -> ca.SX:
-    """1 where every LDLᵀ pivot of symmetric ``H`` (n×n) exceeds ``threshold``, else 0."""
+def _ldl(H: ca.SX, n: int, threshold: ca.SX | None = None):
+    """Unrolled LDLᵀ factorisation of symmetric ``H`` (n×n) without pivoting:
+    ``L`` (lists, unit lower triangle), ``D`` (pivots) and, with ``threshold``,
+    ``ok`` = 1 where every pivot exceeds it (failed pivots are replaced by 1 to
+    keep later divisions finite; the answer is 0 already)."""
     L = [[None] * n for _ in range(n)]
     D = []
     ok = 1
     for j in range(n):
         dj = H[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
-        ok = ok * (dj > threshold)
-        # A failed pivot makes the answer 0 already; keep later divisions finite.
-        dj_safe = ca.if_else(dj > threshold, dj, 1)
-        D.append(dj_safe)
+        if threshold is not None:
+            ok = ok * (dj > threshold)
+            dj = ca.if_else(dj > threshold, dj, 1)
+        D.append(dj)
         for i in range(j + 1, n):
-            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / dj_safe
-    return ok
+            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / dj
+    return L, D, ok
+
+
+def _ldl_min_pivot_ok(H: ca.SX, n: int, threshold: ca.SX) -> ca.SX:
+    """1 where every LDLᵀ pivot of symmetric ``H`` (n×n) exceeds ``threshold``, else 0."""
+    return _ldl(H, n, threshold)[2]
 
 
 def _spd_solve(H: ca.SX, b: ca.SX, n: int) -> ca.SX:
@@ -60,12 +68,7 @@ def _spd_solve(H: ca.SX, b: ca.SX, n: int) -> ca.SX:
     factorisation without pivoting: under half the instructions of ``ca.solve``'s
     QR.  Every Newton matrix of the descent is positive definite by construction
     (see :func:`_direction_head`), so no pivoting is needed."""
-    L = [[None] * n for _ in range(n)]
-    D = []
-    for j in range(n):
-        D.append(H[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0))
-        for i in range(j + 1, n):
-            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
+    L, D, _ = _ldl(H, n)
     y = []
     for i in range(n):                      # L y = b
         y.append(b[i] - sum((L[i][k] * y[k] for k in range(i)), 0))
