@@ -250,8 +250,7 @@ class Batched:
             # finger wraps the object), so contiguous slices would leave one thread
             # with most of the work.
             order = np.argsort(np.arange(m) % parts, kind="stable")
-            z, y_out = z[order], y
-            y = np.empty_like(y_out)
+            zp, yp = z[order], np.empty_like(y)
             cuts = np.linspace(0, m, parts + 1).astype(int)
             queue = iter(range(parts))
             lock = threading.Lock()
@@ -262,14 +261,13 @@ class Batched:
                         k = next(queue, None)
                     if k is None:
                         return
-                    self._run(z[cuts[k]:cuts[k + 1]], y[cuts[k]:cuts[k + 1]])
+                    self._run(zp[cuts[k]:cuts[k + 1]], yp[cuts[k]:cuts[k + 1]])
 
             futs = [_POOL.submit(work) for _ in range(helpers)]
             work()                                  # this thread takes slices too
             for f in futs:
                 f.result()
-            y_out[order] = y
-            y = y_out
+            y[order] = yp
         if self._rows is None:
             return y
         out = np.zeros((m, self.n_out))

@@ -794,6 +794,19 @@ class _Pull:
         st, _why = self.accept(y, P, masks, ref, load_vec, s, z_prev)
         return st
 
+    def settle(self, z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, z_prev):
+        """The exact Coulomb equilibrium suggested by a maximum-dissipation solution
+        ``(z, lam, zeta, nu)``: contact states from it, then Newton on that active set, or
+        the HiGHS force problem where stuck contacts wedge a locked finger.  StepState or None."""
+        delta = self.geometry(z, ref)["delta"]
+        m = self.masks_from(z, lam, zeta, delta, nu, locked, lockval)
+        y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0),
+                   np.where(m[3] > 0.5, nu, 0.0)]
+        st = self.solve_active(y0, P, m, ref, locked, load_vec, s, z_prev)
+        if st is None:
+            st = self.lp_forces(z, P, m, ref, locked, load_vec, s, z_prev)
+        return st
+
     def masks_from(self, z, lam, zeta, delta, nu, locked, lockval):
         """Active set guessed from IPOPT's answer: closed contacts (no gap, a force), slipping
         ones (moved, friction at its bound) with their direction, joints at stops, locked joints."""
@@ -863,13 +876,7 @@ class _Pull:
             z, lam, zeta, nu = self.ipopt(prev, P, self.mu * lam_bar, locked, lockval)
             if np.max(np.abs(z[-3:-1] - prev.z[-3:-1])) >= self.opt.trust * (1 - 1e-6):
                 break             # the minimum lies beyond the trust box: no equilibrium near
-            delta = self.geometry(z, ref)["delta"]
-            m = self.masks_from(z, lam, zeta, delta, nu, locked, lockval)
-            y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0),
-                       np.where(m[3] > 0.5, nu, 0.0)]
-            st = self.solve_active(y0, P, m, ref, locked, load_vec, s, prev.z)
-            if st is None:
-                st = self.lp_forces(z, P, m, ref, locked, load_vec, s, prev.z)
+            st = self.settle(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, prev.z)
             if st is not None:
                 return st
             if np.max(np.abs(lam - lam_bar)) <= 1e-9 * max(1.0, lam.max()):
@@ -899,14 +906,8 @@ class _Pull:
             z, lam, zeta, nu = self.ipopt(cur, P, self.mu * lam_bar, locked, lockval)
             if not (lam[:-1] > self.opt.force_tol).any():
                 return None, "the object leaves the fingers"
-            delta = self.geometry(z, ref)["delta"]
-            m = self.masks_from(z, lam, zeta, delta, nu, locked, lockval)
-            y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0),
-                       np.where(m[3] > 0.5, nu, 0.0)]
             # the equilibrium is sought relative to the state before this move
-            st = self.solve_active(y0, P, m, ref, locked, load_vec, s, cur.z)
-            if st is None:
-                st = self.lp_forces(z, P, m, ref, locked, load_vec, s, cur.z)
+            st = self.settle(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, cur.z)
             if st is not None:
                 self.n_solves["snap"] += 1
                 return st, ""
