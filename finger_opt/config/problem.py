@@ -164,6 +164,8 @@ def _message(err: dict) -> str:
         return "unknown key"
     if kind == "missing":
         return "required key is missing"
+    if kind == "int_type" and isinstance(err.get("input"), float):
+        return _not_whole(err["input"])
     if kind in ("float_type", "int_type", "float_parsing"):
         return f"must be a number, not {type(err.get('input')).__name__}"
     if kind == "finite_number":
@@ -182,6 +184,17 @@ def _message(err: dict) -> str:
     if kind in ("model_type", "dict_type", "model_attributes_type"):
         return f"must be a mapping of keys, not {type(err.get('input')).__name__}"
     return err["msg"]
+
+
+def _not_whole(v: float) -> str:
+    """The message for a float where a whole number belongs (``count: 2.5``, ``.nan``, ``.inf``)."""
+    if math.isnan(v):
+        return "must be a whole number, not NaN"
+    if math.isinf(v):
+        return f"must be a whole number, not {'-' if v < 0 else ''}infinity"
+    if v != int(v):
+        return f"must be a whole number, got {v:g}"
+    return f"must be a whole number, written without a decimal point (got {v!r})"
 
 
 def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:

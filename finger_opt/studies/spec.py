@@ -310,6 +310,8 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     base_dir = Path(source).parent if source and not source.startswith("<") else Path(".")
     ppath = (base_dir / spec.problem) if not Path(spec.problem).is_absolute() else Path(spec.problem)
     if problem_data is None:
+        if ppath.is_dir():
+            raise ConfigError("problem", f"{ppath} is a directory, not a problem file")
         if not ppath.is_file():
             raise ConfigError("problem", f"no such problem file: {ppath}")
         problem_data = load_yaml(ppath)
