@@ -19,6 +19,13 @@ table (SQLAlchemy Core, so the same code serves SQLite and PostgreSQL):
   becomes claimable again.  A clean stop (Ctrl-C) hands its points back at once.
 - ``complete`` stores the result only if the point is not already done, so a
   result is never written twice.
+- Claims and results are scoped to the sweep's config hash: if a restart
+  elsewhere replaced the sweep with a changed one, this run can neither take
+  its points nor store results computed for the old one.
+- ``--restart`` on shared storage is refused while other runs hold points with a
+  live heartbeat (it would pull the points from under them).
+- A cell that does not decode (a damaged store) is one :class:`~.backend.StorageError`
+  line naming the store, the point and what to do.
 
 Times are the workers' wall clocks (``time.time()``); machines sharing a
 PostgreSQL study should keep their clocks within a fraction of ``stale_after``.
@@ -26,6 +33,7 @@ PostgreSQL study should keep their clocks within a fraction of ``stale_after``.
 
 from __future__ import annotations
 
+import itertools
 import json
 import random
 import time
@@ -33,6 +41,18 @@ import time
 import sqlalchemy as sa
 
 from ..errors import ConfigError
+from .backend import (
+    StorageError,
+    check_sqlite,
+    damaged_hint,
+    make_engine,
+    masked,
+    sqlite_path,
+    storage_errors,
+    storage_url,
+)
+
+BATCH = 500        # points per INSERT transaction
 
 _META = sa.MetaData()
 STUDIES = sa.Table(
@@ -55,40 +75,6 @@ POINTS = sa.Table(
     sa.Column("result", sa.Text),
     sa.Index("finger_opt_points_claim", "study", "status"),
 )
-
-
-def make_engine(url: str) -> sa.Engine:
-    """An engine for ``url``; SQLite gets real transactions (``BEGIN IMMEDIATE``) and a busy timeout."""
-    if url.startswith("sqlite"):
-        eng = sa.create_engine(url, connect_args={"timeout": 60})
-
-        @sa.event.listens_for(eng, "connect")
-        def _connect(dbapi_conn, _record):
-            # let SQLAlchemy, not pysqlite, decide when transactions begin
-            dbapi_conn.isolation_level = None
-            dbapi_conn.execute("PRAGMA journal_mode=WAL")
-            # WAL + NORMAL: every commit is atomic and survives a killed process; only a power
-            # loss may drop the last commits (those points are then evaluated again)
-            dbapi_conn.execute("PRAGMA synchronous=NORMAL")
-
-        @sa.event.listens_for(eng, "begin")
-        def _begin(conn):
-            conn.exec_driver_sql("BEGIN IMMEDIATE")
-        return eng
-    if url.startswith("postgresql"):
-        return sa.create_engine(url, pool_pre_ping=True)
-    raise ConfigError("--storage", f"must be a sqlite:/// or postgresql:// URL, got {url!r}")
-
-
-def _one_line(msg) -> str:
-    return " ".join(str(msg).split())
-
-
-def _masked(url: str) -> str:
-    try:
-        return sa.engine.make_url(url).render_as_string(hide_password=True)
-    except Exception:      # noqa: BLE001
-        return url
 
 
 def _insert(dialect: str):
@@ -115,57 +101,116 @@ class PointStore:
     stale_after : float
         Seconds without a heartbeat after which a running point is claimable again.
     restart : bool
-        Discard the stored sweep of this name first.
+        Discard the stored sweep of this name first (refused while other runs hold live
+        points, unless ``exclusive``); a damaged SQLite file is moved aside.
+    exclusive : bool
+        No other run can use this store (the local store under its lock file).
+
+    Attributes
+    ----------
+    created : bool
+        This run created the sweep's record (nothing of it was stored before).
+    where : str
+        The database file or the URL without its password (for messages).
     """
 
     def __init__(self, url: str, study: str, config_hash: str, config: dict, stale_after: float = 60.0,
-                 restart: bool = False):
+                 restart: bool = False, exclusive: bool = False):
         self.url = url
         self.study = study
+        self.config_hash = config_hash
         self.stale_after = float(stale_after)
+        self.exclusive = exclusive
         self._claim_stmt = None
-        self.engine = make_engine(url)
+        u = storage_url(url)
+        path = sqlite_path(u)
+        self.where = str(path) if path is not None else masked(url)
+        check_sqlite(u, restart)
+        self.engine = make_engine(u)
         self.dialect = self.engine.dialect.name
+        with storage_errors(url, opening=True):
+            self._create_tables()
+            self.created = self._open(config, restart)
+
+    def _create_tables(self) -> None:
         for attempt in range(6):
             try:
                 _META.create_all(self.engine, checkfirst=True)
-                break
+                return
             except (sa.exc.IntegrityError, sa.exc.ProgrammingError):
                 # two workers creating the tables at the same moment (PostgreSQL): the loser retries
                 if attempt == 5:
                     raise
                 time.sleep(0.2 + random.random())
-            except sa.exc.OperationalError as exc:
-                raise ConfigError("--storage", f"cannot open {_masked(url)}: {_one_line(exc.orig)}") from None
+
+    def _open(self, config: dict, restart: bool) -> bool:
         ins = _insert(self.dialect)
         with self.engine.begin() as c:
             if restart:
-                c.execute(POINTS.delete().where(POINTS.c.study == study))
-                c.execute(STUDIES.delete().where(STUDIES.c.name == study))
-            c.execute(ins(STUDIES).values(name=study, config_hash=config_hash, config=json.dumps(config),
-                                          created=time.time()).on_conflict_do_nothing())
-            row = c.execute(sa.select(STUDIES.c.config_hash).where(STUDIES.c.name == study)).one()
-        if row.config_hash != config_hash:
-            raise ConfigError("name", f"the storage already holds a different sweep named {study!r} "
+                if not self.exclusive:
+                    self._refuse_restart_if_held(c)
+                c.execute(POINTS.delete().where(POINTS.c.study == self.study))
+                c.execute(STUDIES.delete().where(STUDIES.c.name == self.study))
+            res = c.execute(ins(STUDIES).values(name=self.study, config_hash=self.config_hash,
+                                                config=json.dumps(config), created=time.time())
+                            .on_conflict_do_nothing())
+            row = c.execute(sa.select(STUDIES.c.config_hash).where(STUDIES.c.name == self.study)).one()
+        if row.config_hash != self.config_hash:
+            raise ConfigError("name", f"the storage already holds a different sweep named {self.study!r} "
                                       "(its file or base problem changed); rename it, or rerun with --restart "
                                       "to discard the stored results")
+        return res.rowcount == 1
+
+    def _refuse_restart_if_held(self, c) -> None:
+        """A restart on shared storage would pull the points from under other live runs: refuse it."""
+        live = c.execute(sa.select(POINTS.c.worker, sa.func.count()).where(
+            POINTS.c.study == self.study, POINTS.c.status == "running",
+            POINTS.c.heartbeat >= time.time() - self.stale_after).group_by(POINTS.c.worker)).all()
+        if live:
+            n = sum(int(r[1]) for r in live)
+            who = ", ".join(sorted(str(r[0]) for r in live)[:3]) + (", …" if len(live) > 3 else "")
+            raise ConfigError("--restart", f"{n} point{'s' if n != 1 else ''} of {self.study!r} "
+                                           f"{'are' if n != 1 else 'is'} being evaluated by other runs ({who}); "
+                                           "a restart would discard their work: stop them first, or wait until "
+                                           f"they finish (or fall silent for --stale-after {self.stale_after:g} s)")
 
     # ---- points ---------------------------------------------------------------------------------
-    def add_points(self, rows) -> int:
-        """Insert ``(idx, hash, params_dict)`` rows that are not there yet; returns how many were new."""
+    def _guard(self):
+        """The point's sweep is still the one this run opened (a restart elsewhere may replace it)."""
+        return sa.exists().where(STUDIES.c.name == self.study, STUDIES.c.config_hash == self.config_hash)
+
+    def same_study(self) -> bool:
+        """The stored sweep of this name is still this run's (not replaced by a changed one)."""
+        with self.engine.connect() as c:
+            return c.execute(sa.select(self._guard())).scalar()
+
+    def add_points(self, rows, expected: int | None = None) -> int:
+        """Insert ``(idx, hash, params_dict)`` rows that are not there yet; returns how many were new.
+
+        ``rows`` may be any iterable (a lazy grid): it is consumed in batches of
+        :data:`BATCH`, each committed on its own, so the grid is never held in memory
+        and an interrupted insertion is completed by the next run.  With ``expected``,
+        nothing is read when the store already holds that many points.
+        """
         ins = _insert(self.dialect)
-        rows = [{"study": self.study, "idx": int(i), "hash": h, "params": json.dumps(p), "status": "pending",
-                 "attempts": 0} for i, h, p in rows]
-        new = 0
-        with self.engine.begin() as c:
-            before = c.execute(sa.select(sa.func.count()).select_from(POINTS)
-                               .where(POINTS.c.study == self.study)).scalar()
-            for k in range(0, len(rows), 500):
-                c.execute(ins(POINTS).on_conflict_do_nothing(), rows[k:k + 500])
-            after = c.execute(sa.select(sa.func.count()).select_from(POINTS)
-                              .where(POINTS.c.study == self.study)).scalar()
-            new = after - before
-        return int(new)
+        before = self.n_points()
+        if expected is not None and before >= expected:
+            return 0
+        it = iter(rows)
+        while True:
+            batch = [{"study": self.study, "idx": int(i), "hash": h, "params": json.dumps(p),
+                      "status": "pending", "attempts": 0} for i, h, p in itertools.islice(it, BATCH)]
+            if not batch:
+                break
+            with self.engine.begin() as c:
+                c.execute(ins(POINTS).on_conflict_do_nothing(), batch)
+        return self.n_points() - before
+
+    def n_points(self) -> int:
+        """Points stored for this sweep (any status)."""
+        with self.engine.connect() as c:
+            return int(c.execute(sa.select(sa.func.count()).select_from(POINTS)
+                                 .where(POINTS.c.study == self.study)).scalar())
 
     def claim(self, worker: str):
         """Take one claimable point: ``(idx, params)``, or None when there is none."""
@@ -188,7 +233,7 @@ class PointStore:
         if self.dialect == "postgresql":
             pick = pick.with_for_update(skip_locked=True)
         return (POINTS.update()
-                .where(POINTS.c.idx == pick.scalar_subquery(), claimable)
+                .where(POINTS.c.idx == pick.scalar_subquery(), claimable, self._guard())
                 .values(status="running", worker=sa.bindparam("worker_", type_=sa.String),
                         heartbeat=sa.bindparam("now", type_=sa.Float), attempts=POINTS.c.attempts + 1)
                 .returning(POINTS.c.idx, POINTS.c.params))
@@ -199,7 +244,20 @@ class PointStore:
         now = time.time()
         row = c.execute(self._claim_stmt, {"study_": self.study, "stale": now - self.stale_after,
                                            "worker_": worker, "now": now}).first()
-        return None if row is None else (int(row.idx), json.loads(row.params))
+        return None if row is None else (int(row.idx), self._decode(row.params, row.idx, "params"))
+
+    def _decode(self, text, idx, what: str):
+        """A stored JSON cell; a cell that is not (a damaged store) is one error line, not a traceback."""
+        try:
+            v = json.loads(text)
+        except (TypeError, ValueError):
+            v = None
+        ok = isinstance(v, dict) and (what == "params" or (isinstance(v.get("values"), dict)
+                                                          and isinstance(v.get("status"), str)))
+        if not ok:
+            raise StorageError(self.where, f"point {idx} of {self.study!r} holds a {what} that is not valid "
+                                           f"JSON: the store is damaged; {damaged_hint(self.url)}")
+        return v
 
     def _update_running(self, owner: str, indices, values: dict) -> None:
         """Set ``values`` on those of ``indices`` (None: all) that worker ``owner`` is still running."""
@@ -222,8 +280,9 @@ class PointStore:
             return self._complete(c, worker, idx, result)
 
     def _complete(self, c, worker, idx, result) -> bool:
+        # guarded: a result of this run's sweep is never stored into a changed sweep of the same name
         res = c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx == int(idx),
-                                              POINTS.c.status != "done")
+                                              POINTS.c.status != "done", self._guard())
                         .values(status="done", result=json.dumps(result), worker=worker, heartbeat=time.time()))
         return res.rowcount == 1
 
@@ -239,7 +298,7 @@ class PointStore:
         return int(res.rowcount)
 
     def counts(self) -> dict:
-        """Points per status."""
+        """Points per status (``pending``, ``running``, ``done``, and any status a damaged row holds)."""
         with self.engine.connect() as c:
             rows = c.execute(sa.select(POINTS.c.status, sa.func.count()).where(POINTS.c.study == self.study)
                              .group_by(POINTS.c.status)).all()
@@ -252,9 +311,9 @@ class PointStore:
         with self.engine.connect() as c:
             rows = c.execute(sa.select(POINTS).where(POINTS.c.study == self.study, POINTS.c.status == "done")
                              .order_by(POINTS.c.idx)).all()
-        return [{"idx": r.idx, "hash": r.hash, "params": json.loads(r.params), "result": json.loads(r.result),
-                 "worker": r.worker, "attempts": r.attempts} for r in rows]
+        return [{"idx": r.idx, "hash": r.hash, "params": self._decode(r.params, r.idx, "params"),
+                 "result": self._decode(r.result, r.idx, "result"), "worker": r.worker, "attempts": r.attempts}
+                for r in rows]
 
     def close(self) -> None:
         self.engine.dispose()
-
