@@ -1,15 +1,16 @@
-"""What sweeps and searches share: evaluating designs in worker processes, heartbeats, Ctrl-C.
+"""What sweeps and searches share: evaluating designs in worker processes, heartbeats, signals.
 
 One *coordinator* process per machine talks to the storage; ``--workers N``
-evaluator processes only compute (they never touch the database, so SQLite's
-single-writer locking cannot bite, and a worker that crashes cannot corrupt
-it).  With one worker the coordinator evaluates in-process (no start-up cost).
+evaluator processes (:mod:`.pool`) only compute (they never touch the database,
+so SQLite's single-writer locking cannot bite, and a worker that crashes cannot
+corrupt it).  With one worker the coordinator evaluates in-process (no start-up
+cost).  Ctrl-C, SIGTERM and SIGHUP stop the coordinator cleanly
+(:class:`InterruptFlag`): it hands its points back and stops its workers.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing as mp
+import logging
 import os
 import signal
 import socket
@@ -20,6 +21,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ConfigError
+
+log = logging.getLogger("finger_opt.studies")
 
 _REFS: dict = {}
 
@@ -62,16 +65,12 @@ def error_result(labels, exc: BaseException) -> dict:
             "reason": f"{type(exc).__name__}: {exc}", "seconds": 0.0, "hash": ""}
 
 
-def _init_worker():
-    # the coordinator handles Ctrl-C and stops the workers itself
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class Evaluator:
-    """Runs evaluations inline (``workers == 1``) or in a process pool.
+    """Runs evaluations inline (``workers == 1``) or in worker processes (:class:`.pool.WorkerPool`).
 
-    ``submit(key, payload, values)``; ``wait(timeout)`` returns finished
-    ``(key, result)`` pairs, an evaluation that raised as its :func:`error_result`.
+    ``submit(key, payload, values)`` while ``free() > 0``; ``wait(timeout)`` returns finished
+    ``(key, result)`` pairs, an evaluation that raised, or whose worker process died, as its
+    :func:`error_result` (the dead worker is replaced).
     """
 
     def __init__(self, workers: int = 1):
@@ -79,18 +78,12 @@ class Evaluator:
             raise ConfigError("--workers", f"must be >= 1, got {workers}")
         self.workers = workers
         self._pool = None
-        self._futures: dict = {}
-        self._labels: dict = {}       # key -> metric labels, for error results
         self._done: list = []
 
-    def _ensure(self):
-        if self._pool is None and self.workers > 1:
-            # spawn: workers start clean (no copied locks or threads from the coordinator)
-            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                                initializer=_init_worker)
-
     def free(self) -> int:
-        return self.workers - len(self._futures) if self.workers > 1 else 1
+        if self.workers == 1:
+            return 1
+        return self.workers - (self._pool.busy() if self._pool is not None else 0)
 
     def submit(self, key, payload: dict, values: dict) -> None:
         if self.workers == 1:
@@ -99,44 +92,21 @@ class Evaluator:
             except Exception as exc:       # noqa: BLE001 — recorded as the design's result
                 self._done.append((key, error_result(payload["metrics"], exc)))
             return
-        self._labels[key] = payload["metrics"]
-        self._ensure()
-        self._futures[self._pool.submit(evaluate_payload, payload, values)] = key
+        if self._pool is None:
+            from .pool import WorkerPool, boot_message
+            self._pool = WorkerPool(self.workers, boot_message(payload["metrics"]))
+        self._pool.submit(key, payload, values)
 
     def wait(self, timeout: float | None = None) -> list:
         out, self._done = self._done, []
-        if out or not self._futures:
+        if out or self._pool is None or not self._pool.busy():
             return out
-        done, _ = cf.wait(list(self._futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
-        for f in done:
-            key = self._futures.pop(f)
-            labels = self._labels.pop(key, [])
-            try:
-                out.append((key, f.result()))
-            except cf.process.BrokenProcessPool:
-                out.append((key, error_result(labels, RuntimeError(
-                    "the evaluating worker process died (e.g. a crash in a native library)"))))
-                self._restart()
-            except Exception as exc:     # noqa: BLE001
-                out.append((key, error_result(labels, exc)))
-        return out
-
-    def _restart(self):
-        pending = list(self._futures.values())
-        self._futures = {}
-        self.shutdown()
-        for key in pending:
-            self._done.append((key, error_result(self._labels.pop(key, []),
-                                                 RuntimeError("the evaluating worker process died"))))
+        return self._pool.wait(timeout)
 
     def shutdown(self, kill: bool = False) -> None:
-        if self._pool is None:
-            return
-        if kill:
-            for p in list(getattr(self._pool, "_processes", {}).values()):
-                p.kill()
-        self._pool.shutdown(wait=not kill, cancel_futures=True)
-        self._pool = None
+        if self._pool is not None:
+            self._pool.shutdown(kill=kill)
+            self._pool = None
 
 
 def local_url(folder: Path) -> str:
@@ -221,37 +191,77 @@ class LocalLock:
         return False
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""Signals that stop a run cleanly: Ctrl-C; ``kill``, systemd, Slurm and ``docker stop``; a closed terminal."""
+
+
 class InterruptFlag:
-    """Remembers a Ctrl-C (SIGINT) while the coordinator works, then raises KeyboardInterrupt.
+    """Remembers a stop signal (:data:`STOP_SIGNALS`) while the coordinator works, then raises
+    KeyboardInterrupt.
+
+    ``signum`` is the first signal received (0: none); the command exits with 128 + signum,
+    as a process killed by it would (130 for Ctrl-C, 143 for SIGTERM).  Signals after the
+    first are ignored, so that handing the points back is not itself interrupted.  SIGHUP
+    is left alone where it is ignored (``nohup``).
 
     Native code (CasADi, IPOPT) may catch the interrupt itself and surface it as an ordinary
     error of the design being evaluated; the flag lets the coordinator tell that apart from a
-    real failure: a result finished after Ctrl-C is discarded, not stored, and the run stops.
+    real failure: a result finished after the signal is discarded, not stored, and the run stops.
     """
 
     def __init__(self):
-        self.set = False
-        self._old = None
+        self.signum = 0
+        self._old: dict = {}
+
+    @property
+    def set(self) -> bool:
+        return bool(self.signum)
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.getsignal(signal.SIGINT)
-
             def handler(signum, frame):
-                self.set = True
+                if self.signum:
+                    return
+                self.signum = signum
                 raise KeyboardInterrupt
 
-            signal.signal(signal.SIGINT, handler)
+            for sig in STOP_SIGNALS:
+                old = signal.getsignal(sig)
+                if sig == signal.SIGHUP and old == signal.SIG_IGN:
+                    continue
+                self._old[sig] = old
+                signal.signal(sig, handler)
         return self
 
     def check(self):
-        if self.set:
+        if self.signum:
             raise KeyboardInterrupt
 
     def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
         return False
+
+
+def note_lost_results(folder: Path, stored: int) -> None:
+    """Say so when the store holds fewer finished designs than the table an earlier run wrote.
+
+    The store was emptied, rebuilt or replaced (an empty file, a dropped table, a restart
+    elsewhere): the designs missing from it will be evaluated again.
+    """
+    f = Path(folder) / "results.parquet"
+    if not f.is_file():
+        return
+    try:
+        import pyarrow.parquet as pq
+        listed = pq.ParquetFile(f).metadata.num_rows
+    except Exception:      # noqa: BLE001 — an unreadable old table says nothing about the store
+        return
+    if listed > stored:
+        log.warning(f"{folder}: the store holds {stored} finished design{'s' if stored != 1 else ''}, but "
+                    f"results.parquet of an earlier run lists {listed}: the store was emptied, rebuilt or "
+                    "replaced, and the missing designs will be evaluated again")
 
 
 def progress_bar(total: int, initial: int, desc: str, enabled: bool | None):
