@@ -11,13 +11,16 @@ trials.
   with ``Trial.set_constraint`` (g ≤ 0 feasible), which NSGA-II and TPE use.
 - An infeasible design (invalid, or a metric without value) is told as FAIL
   with its reason (samplers skip it); it is kept in the results table.
-- Heartbeats: the coordinator records a heartbeat for its running trials;
-  a trial whose worker died is failed by ``fail_stale_trials`` and re-enqueued
-  (``RetryHeartbeatStaleTrialCallback``) so its parameters are evaluated by whoever
-  asks next.  No completed trial is lost: results are told one by one.
+- Heartbeats: the coordinator records a heartbeat for its running trials, the
+  first when it asks the trial; a trial whose coordinator died is failed by
+  ``fail_stale_trials`` and re-enqueued (``RetryHeartbeatStaleTrialCallback``)
+  so its parameters are evaluated by whoever asks next.  No completed trial is
+  lost: results are told one by one.
 - The trial budget (``n_trials``) counts evaluated and running trials of all
-  machines; machines that ask at the same moment may overshoot it by at most
-  one trial each.
+  machines, and is exact: checking it and asking are one step under a lock
+  shared by the coordinators (:mod:`.budget`).  A coordinator with nothing
+  left to ask waits until the trials running elsewhere are told (or stale, and
+  then re-enqueued), so every machine ends with the same complete table.
 - Seeds: with the embedded store the sampler gets ``seed`` (a run is
   reproducible); coordinators of a shared study each get ``seed`` plus a number
   drawn from their worker id, so machines starting together do not propose the
@@ -37,16 +40,18 @@ from pathlib import Path
 import warnings
 
 import optuna
+import sqlalchemy as sa
 
 from ..errors import ConfigError
 from . import parameters as P
+from .backend import check_sqlite, engine_kwargs, masked, storage_errors, storage_url
+from .budget import EVALUATED, BudgetLock, budget, fail_orphans
 from .results import results_frame, write_tables
-from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder, update_best,
-                     worker_id)
+from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
+                     study_folder, update_best, worker_id)
 from .spec import Study
-from .sweep import DEFAULT_STALE_AFTER, mask_url, write_config
-
-EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
+from .sweep import DEFAULT_STALE_AFTER, write_config
+from .worker import stop_if_importing_in_worker
 
 
 @dataclass
@@ -54,7 +59,7 @@ class SearchOutcome:
     folder: Path
     evaluated: int
     n_trials: int
-    interrupted: bool
+    interrupted: int          # 0, or the signal that stopped the run
     seconds: float
     table: object
     written: list
@@ -104,8 +109,14 @@ def make_sampler(study: Study, seed_offset: int = 0):
     return optuna.samplers.RandomSampler(seed=seed)
 
 
-def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0):
-    """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused)."""
+def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0,
+               exclusive: bool = False):
+    """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused).
+
+    ``restart`` discards the stored search (refused while other coordinators run trials of it,
+    unless ``exclusive``: the local store, which no one else can use); a damaged SQLite file is
+    moved aside instead.
+    """
     from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -113,24 +124,31 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
     heartbeat = max(1, int(stale_after / 6))
-    for attempt in range(6):
-        try:
-            storage = RDBStorage(url, heartbeat_interval=heartbeat,
-                                 grace_period=max(int(stale_after), heartbeat + 1),
-                                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
-                                 engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {})
-            break
-        except Exception as exc:       # noqa: BLE001
-            # Several machines starting at once race to create Optuna's tables; the loser retries.
-            # Anything that persists (a bad URL, no server) is the user's to fix.
-            if attempt == 5:
-                raise ConfigError("--storage", f"cannot open {mask_url(url)}: {' '.join(str(exc).split())}") from None
-            time.sleep(0.5 + random.random())
-    if restart:
-        try:
-            optuna.delete_study(study_name=study.name, storage=storage)
-        except KeyError:
-            pass
+    u = storage_url(url)
+    check_sqlite(u, restart)
+    with storage_errors(url, opening=True):
+        for attempt in range(6):
+            try:
+                storage = RDBStorage(u.render_as_string(hide_password=False), engine_kwargs=engine_kwargs(u),
+                                     heartbeat_interval=heartbeat, grace_period=max(int(stale_after), heartbeat + 1),
+                                     heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3))
+                break
+            except (sa.exc.IntegrityError, sa.exc.ProgrammingError):
+                # several machines starting at once race to create Optuna's tables: the loser retries
+                if attempt == 5:
+                    raise
+                time.sleep(0.5 + random.random())
+            except sa.exc.DBAPIError:
+                raise
+            except Exception as exc:       # noqa: BLE001 — e.g. Optuna's schema-version check
+                raise ConfigError("--storage", f"cannot open {masked(url)}: {' '.join(str(exc).split())}") from None
+        if restart:
+            if not exclusive:
+                _refuse_restart_if_running(study, storage, stale_after)
+            try:
+                optuna.delete_study(study_name=study.name, storage=storage)
+            except KeyError:
+                pass
     ost = optuna.create_study(study_name=study.name, storage=storage, load_if_exists=True,
                               directions=[d for _, d in study.objectives],
                               sampler=make_sampler(study, seed_offset))
@@ -145,6 +163,23 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     return ost, storage
 
 
+def _refuse_restart_if_running(study: Study, storage, stale_after: float) -> None:
+    """A restart of a shared search would delete the trials other coordinators are running: refuse it."""
+    from optuna.trial import TrialState
+
+    try:
+        ost = optuna.load_study(study_name=study.name, storage=storage)
+    except KeyError:
+        return
+    optuna.storages.fail_stale_trials(ost)         # the trials of dead coordinators do not count
+    n = len(ost.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
+    if n:
+        raise ConfigError("--restart", f"{n} trial{'s' if n != 1 else ''} of {study.name!r} "
+                                       f"{'are' if n != 1 else 'is'} being evaluated by other runs; a restart "
+                                       "would discard their work: stop them first, or wait until they finish "
+                                       f"(or fall silent for --stale-after {stale_after:g} s)")
+
+
 def search_table(ost, study: Study):
     rows = []
     for t in ost.get_trials(deepcopy=False):
@@ -156,16 +191,6 @@ def search_table(ost, study: Study):
         rows.append({"idx": t.number, "params": _decode(study, t.params), "result": res,
                      "worker": t.user_attrs.get("worker", "")})
     return results_frame(rows, [p.path for p in study.search], [m.label for m in study.metrics])
-
-
-def _budget_used(ost) -> int:
-    from optuna.trial import TrialState
-
-    n = 0
-    for t in ost.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING)):
-        if t.state == TrialState.RUNNING or EVALUATED in t.user_attrs:
-            n += 1
-    return n
 
 
 def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
@@ -201,21 +226,31 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
         raise ConfigError("--n-trials", f"must be >= 1, got {total}")
     if not stale_after > 0:
         raise ConfigError("--stale-after", "must be > 0 seconds")
+    stop_if_importing_in_worker()
     t0 = time.perf_counter()
     with study_folder(results_root, study.name, storage) as (folder, url, local):
-        ost, rdb = open_study(study, url, stale_after, restart)
-        folder.mkdir(parents=True, exist_ok=True)
-        me = worker_id()
-        if not local:
-            # one of several coordinators on a shared study: its own seed stream, whenever it starts
-            ost.sampler = make_sampler(study, zlib.crc32(me.encode()) % 1_000_003)
-        if local:
-            _fail_local_running(ost, rdb)
-        write_config(study, folder, "search", url)
-        evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me)
-        table = search_table(ost, study)
+        ost, rdb = open_study(study, url, stale_after, restart, exclusive=local)
+        lock = BudgetLock(url, study.name, exclusive=local)
+        try:
+            with storage_errors(url):
+                folder.mkdir(parents=True, exist_ok=True)
+                me = worker_id()
+                if not local:
+                    # one of several coordinators on a shared study: its own seed stream, whenever it starts
+                    ost.sampler = make_sampler(study, zlib.crc32(me.encode()) % 1_000_003)
+                if local:
+                    _fail_local_running(ost, rdb)
+                if not restart:
+                    used, now_running = budget(ost)
+                    note_lost_results(folder, used - now_running)
+                write_config(study, folder, "search", url)
+                evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me, lock,
+                                                stale_after)
+                table = search_table(ost, study)
+                _write_importances(ost, study, folder)
+        finally:
+            lock.close()
         written = write_tables(table, folder)
-        _write_importances(ost, study, folder)
         if report and not interrupted:
             from ..report.study import write_report
             written += write_report(folder)
@@ -246,11 +281,28 @@ def _known(ost, study: Study, values: dict, seen: dict):
     return seen.get(h)
 
 
-def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str) -> tuple[int, bool]:
+def _ask(ost, rdb, dists: dict, total: int, lock: BudgetLock, running: dict):
+    """A new trial within the budget (None when it is spent), registered and beating from its first instant."""
+    with lock:
+        optuna.storages.fail_stale_trials(ost)
+        if lock.shared:
+            fail_orphans(ost, rdb, running)
+        if budget(ost)[0] >= total:
+            return None
+        trial = ost.ask(dists)
+        running[trial.number] = trial
+        rdb.record_heartbeat(trial._trial_id)
+    return trial
+
+
+def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, lock: BudgetLock,
+           stale_after: float) -> tuple[int, int]:
+    """Ask, evaluate and tell until the budget is spent and no trial runs anywhere;
+    returns (evaluated, stop signal or 0)."""
     ev = Evaluator(workers)
     payload = study.metric_payload()
     dists = _distributions(study)
-    bar = progress_bar(total, min(_budget_used(ost), total), f"search {study.name}", progress)
+    bar = progress_bar(total, min(budget(ost)[0], total), f"search {study.name}", progress)
     best: dict = {}
     running: dict = {}        # trial number -> trial
     hb = Heartbeat(lambda keys: [rdb.record_heartbeat(running[k]._trial_id) for k in keys if k in running],
@@ -261,9 +313,10 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str) 
     flag = InterruptFlag().__enter__()
     try:
         while True:
-            while ev.free() > 0 and _budget_used(ost) < total:
-                optuna.storages.fail_stale_trials(ost)
-                trial = ost.ask(dists)
+            while ev.free() > 0:
+                trial = _ask(ost, rdb, dists, total, lock, running)
+                if trial is None:
+                    break
                 values = _decode(study, trial.params)
                 known = _known(ost, study, values, seen)
                 if known is not None:
@@ -271,11 +324,10 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str) 
                     # the stored one, told at once instead of recomputed
                     res = dict(known, seconds=0.0)
                     trial.set_user_attr("repeat_of", known["trial"])
-                    _tell(ost, study, trial, res, me)
+                    _tell(ost, study, running.pop(trial.number), res, me)
                     evaluated += 1
                     bar.update(1)
                     continue
-                running[trial.number] = trial
                 ev.submit(trial.number, payload, values)
                 if workers == 1:
                     break
@@ -287,22 +339,46 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str) 
                 update_best(best, study.objectives, res)
                 bar.update(1)
                 bar.set_postfix_str(best_postfix(best), refresh=False)
-            if not running and _budget_used(ost) >= total:
-                break
+            if not running:
+                # the budget is spent: end once no trial runs anywhere (a dead coordinator's goes
+                # stale, is failed and re-enqueued, and then asked again here)
+                with lock:
+                    optuna.storages.fail_stale_trials(ost)
+                    if lock.shared:
+                        fail_orphans(ost, rdb, running)
+                    used, elsewhere = budget(ost)
+                if used >= total and elsewhere == 0:
+                    break
+                if used >= total:
+                    bar.set_description_str(f"search {study.name} (waiting: {elsewhere} running elsewhere)")
+                    time.sleep(min(5.0, stale_after / 4))
     except KeyboardInterrupt:
         interrupted = True
         ev.shutdown(kill=True)
-        from optuna.trial import TrialState
-        for trial in running.values():        # hand them back: re-enqueued for the next run
-            ost.tell(trial, state=TrialState.FAIL)
-            ost.enqueue_trial(trial.params, skip_if_exists=False)
-        running.clear()
+        _hand_back(ost, running)
+    except BaseException:
+        ev.shutdown(kill=True)
+        try:
+            _hand_back(ost, running)
+        except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
+            pass
+        raise
     finally:
         flag.__exit__()
         hb.stop()
         ev.shutdown()
         bar.close()
-    return evaluated, interrupted
+    return evaluated, (flag.signum or 2) if interrupted else 0
+
+
+def _hand_back(ost, running: dict) -> None:
+    """Fail this run's running trials and re-enqueue their parameters for the next run."""
+    from optuna.trial import TrialState
+
+    for trial in list(running.values()):
+        ost.tell(trial, state=TrialState.FAIL)
+        ost.enqueue_trial(trial.params, skip_if_exists=False)
+    running.clear()
 
 
 def _write_importances(ost, study: Study, folder: Path) -> None:

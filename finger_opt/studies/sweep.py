@@ -10,6 +10,7 @@ the grid.  At the end the tables and the report are written.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,13 +18,16 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..io import atomic_write_text
 from . import parameters as P
+from .backend import StorageError, damaged_hint, masked, storage_errors
 from .results import results_frame, write_meta, write_tables
-from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder,
-                     update_best, worker_id)
+from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
+                     study_folder, update_best, worker_id)
 from .spec import Study
 from .storage import PointStore
+from .worker import stop_if_importing_in_worker
 
 DEFAULT_STALE_AFTER = 60.0     # s without a heartbeat before another worker may take a point
+MAX_GRID_POINTS = 1_000_000    # points one sweep may hold: beyond, sample the space with a search
 
 
 @dataclass
@@ -37,7 +41,8 @@ class SweepOutcome:
         Points this run evaluated.
     counts : dict
         Points per status in the store after the run (pending, running, done).
-    interrupted : bool
+    interrupted : int
+        0, or the signal that stopped the run (2 SIGINT, 15 SIGTERM, 1 SIGHUP).
     seconds : float
     table : pandas.DataFrame
         Every finished point so far.
@@ -46,20 +51,23 @@ class SweepOutcome:
     folder: Path
     evaluated: int
     counts: dict
-    interrupted: bool
+    interrupted: int
     seconds: float
     table: object
     written: list
 
 
-def mask_url(url: str) -> str:
-    """The URL without its password (for files and messages)."""
-    from sqlalchemy.engine import make_url
+mask_url = masked
 
-    try:
-        return make_url(url).render_as_string(hide_password=True)
-    except Exception:      # noqa: BLE001 — not an SQLAlchemy URL; shown as given
-        return url
+
+def check_grid_size(study: Study) -> None:
+    """Refuse a grid of more than :data:`MAX_GRID_POINTS` points (before anything is written)."""
+    sizes = [len(g) for g in study.grids]
+    n = math.prod(sizes)
+    if n > MAX_GRID_POINTS:
+        raise ConfigError("parameters", f"the grid has {n} points ({' x '.join(map(str, sizes))}), more than "
+                                        f"the {MAX_GRID_POINTS} a sweep may hold; sample the space with "
+                                        "finger-opt search (a search: block) instead")
 
 
 def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
@@ -112,27 +120,38 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         raise ConfigError("parameters", "a sweep needs at least one parameter grid (or use finger-opt search)")
     if not stale_after > 0:
         raise ConfigError("--stale-after", "must be > 0 seconds")
+    stop_if_importing_in_worker()
+    check_grid_size(study)
     t0 = time.perf_counter()
     with study_folder(results_root, study.name, storage) as (folder, url, local):
-        store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart)
-        folder.mkdir(parents=True, exist_ok=True)
-        if local:
-            store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
-        write_config(study, folder, "sweep", url)
-        store.add_points([(i, P.config_hash(v), v) for i, v in study.points()])
-        outcome = _drive(study, store, workers, progress, max_points)
-        table = sweep_table(store, study)
+        store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart,
+                           exclusive=local)
+        try:
+            with storage_errors(url):
+                folder.mkdir(parents=True, exist_ok=True)
+                if local:
+                    store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
+                counts = store.counts()
+                _refuse_unknown_statuses(study, store, counts)
+                if not restart:
+                    note_lost_results(folder, counts["done"])
+                write_config(study, folder, "sweep", url)
+                # lazily, in batches: a large grid is never held in memory
+                store.add_points(((i, P.config_hash(v), v) for i, v in study.points()), expected=study.n_points)
+                outcome = _drive(study, store, workers, progress, max_points)
+                table = sweep_table(store, study)
+                counts = store.counts()
+        finally:
+            store.close()
         written = write_tables(table, folder)
-        counts = store.counts()
-        store.close()
         if report and not outcome[1]:
             from ..report.study import write_report
             written += write_report(folder)
         return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
 
 
-def _drive(study: Study, store: PointStore, workers: int, progress, max_points) -> tuple[int, bool]:
-    """Claim, evaluate and store until nothing is claimable; returns (evaluated, interrupted)."""
+def _drive(study: Study, store: PointStore, workers: int, progress, max_points) -> tuple[int, int]:
+    """Claim, evaluate and store until every point is done; returns (evaluated, stop signal or 0)."""
     me = worker_id()
     ev = Evaluator(workers)
     payload = study.metric_payload()
@@ -186,24 +205,56 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                 if max_points is not None and evaluated >= max_points:
                     break
                 if exhausted:
-                    # Nothing claimable. Points still running elsewhere either finish or, if their
-                    # worker died, go stale and come back to the queue: wait for one or the other, so
-                    # that a finished run means a finished sweep.
+                    # Nothing claimable. A run ends only when every point is done: points still
+                    # running elsewhere either finish or, if their worker died, go stale and come
+                    # back to the queue, so wait for one or the other; points that are gone (a
+                    # restart elsewhere deleted them) are put back.
                     left = store.counts()
-                    if left["running"] == 0 and left["pending"] == 0:
+                    if left["done"] >= study.n_points:
                         break
-                    bar.set_description_str(f"sweep {study.name} (waiting: {left['running']} running elsewhere)")
-                    time.sleep(min(5.0, store.stale_after / 4))
+                    if not store.same_study():
+                        raise ConfigError("name", f"the stored sweep {study.name!r} was replaced by a changed "
+                                                  "one (--restart elsewhere) while this run worked on it; rerun "
+                                                  "to join the new one, or rename this one")
+                    if left["running"] == 0 and left["pending"] == 0:
+                        _restore_points(study, store, left)
+                    elif left["pending"] == 0:
+                        bar.set_description_str(f"sweep {study.name} (waiting: {left['running']} running elsewhere)")
+                        time.sleep(min(5.0, store.stale_after / 4))
                     exhausted = False
     except KeyboardInterrupt:
         interrupted = True
         ev.shutdown(kill=True)
-        # every point this run holds, also one claimed in the instant Ctrl-C arrived
+        # every point this run holds, also one claimed in the instant the signal arrived
         store.release(me)
         running.clear()
+    except BaseException:
+        ev.shutdown(kill=True)
+        try:
+            store.release(me)
+        except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
+            pass
+        raise
     finally:
         flag.__exit__()
         hb.stop()
         ev.shutdown()
         bar.close()
-    return evaluated, interrupted
+    return evaluated, (flag.signum or 2) if interrupted else 0
+
+
+def _refuse_unknown_statuses(study: Study, store: PointStore, counts: dict) -> None:
+    odd = {k: v for k, v in counts.items() if k not in ("pending", "running", "done")}
+    if odd:
+        raise StorageError(store.where, f"sweep {study.name!r} has points with a status no run sets ({odd}): "
+                                        f"the store is damaged; {damaged_hint(store.url)}")
+
+
+def _restore_points(study: Study, store: PointStore, left: dict) -> None:
+    """Nothing claimable or running, yet the sweep is unfinished: put its missing points back."""
+    _refuse_unknown_statuses(study, store, left)
+    if store.add_points(((i, P.config_hash(v), v) for i, v in study.points()), expected=study.n_points):
+        return
+    raise StorageError(store.where, f"sweep {study.name!r}: {left['done']} of {study.n_points} points done and "
+                                    f"none left to evaluate (points with unknown indices): the store is damaged; "
+                                    f"{damaged_hint(store.url)}")
