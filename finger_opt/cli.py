@@ -2,8 +2,10 @@
 
 Exit status: 0 success; 1 the analysis ran but found no valid answer (e.g.
 an equilibrium that does not converge, or an invalid object position: the
-result is still printed); 2 a user mistake (bad problem file or arguments),
-reported on one line of stderr without a traceback.
+result is still printed); 2 a user mistake (bad problem file or arguments) or
+an unusable storage or disk (unreachable, damaged, full), reported on one line
+of stderr without a traceback; 128 + N a sweep or search stopped by signal N
+(130 Ctrl-C, 143 SIGTERM, 129 SIGHUP) after handing its points back.
 """
 
 from __future__ import annotations
@@ -145,7 +147,7 @@ def _cmd_brakes(args) -> int:
         if p.exists() and not p.is_dir():
             raise ConfigError("--out", f"{p} is a file, not a folder")
     prob = load_problem(args.problem)
-    locked = _lock_angles(args.lock_deg, prob) if args.lock_deg else None
+    locked = _lock_angles(args.lock_deg, prob) if args.lock_deg is not None else None
     try:
         res = brakes_for_problem(prob, gamma=gamma, mu=mu, safety=safety, locked=locked)
     except LockPostureError as exc:
@@ -193,6 +195,8 @@ examples:
 
 
 def _float_list(text: str, option: str) -> list[float]:
+    if not text.strip():
+        raise ConfigError(option, "must list at least one comma-separated number, got an empty string")
     out = []
     for i, p in enumerate(text.split(",")):
         try:
@@ -258,8 +262,8 @@ def _cmd_pullout(args) -> int:
 
     out = _out_dir(args.out) if args.out else None
     hp = load_hand_problem(args.problem)
-    angles = np.radians(_float_list(args.angles_deg, "--angles-deg")) if args.angles_deg else hp.angles
-    lock = _float_list(args.lock_joints, "--lock-joints") if args.lock_joints else hp.lock_joints
+    angles = np.radians(_float_list(args.angles_deg, "--angles-deg")) if args.angles_deg is not None else hp.angles
+    lock = _float_list(args.lock_joints, "--lock-joints") if args.lock_joints is not None else hp.lock_joints
     nmin = min(f.n for f in hp.hand.fingers)
     for i, j in enumerate(lock):
         if j != int(j) or not 1 <= j <= nmin:
@@ -522,15 +526,25 @@ examples:
 
 
 def _study_args(args):
+    from .studies.backend import storage_url
     from .studies.spec import load_study
 
     if args.workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {args.workers}")
     if not args.stale_after > 0:
         raise ConfigError("--stale-after", f"must be > 0 seconds, got {args.stale_after:g}")
-    if args.storage is not None and not args.storage.startswith(("postgresql", "sqlite")):
-        raise ConfigError("--storage", f"must be a postgresql://... (or sqlite:///...) URL, got {args.storage!r}")
+    if args.storage is not None:
+        storage_url(args.storage)
     return load_study(args.problem)
+
+
+def _stopped(signum: int) -> str:
+    import signal
+
+    try:
+        return "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+    except ValueError:
+        return f"stopped by signal {signum}"
 
 
 def _print_front(folder, study) -> None:
@@ -556,9 +570,9 @@ def _cmd_sweep(args) -> int:
                     stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
     c = out.counts
     if out.interrupted:
-        print(f"finger-opt: interrupted: {c['done']} of {st.n_points} points done; "
+        print(f"finger-opt: {_stopped(out.interrupted)}: {c['done']} of {st.n_points} points done; "
               "rerun the same command to continue", file=sys.stderr)
-        return 130
+        return 128 + out.interrupted
     print(f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
           f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else ""))
     _print_front(out.folder, st)
@@ -576,9 +590,9 @@ def _cmd_search(args) -> int:
     out = run_search(st, args.results_dir, workers=args.workers, storage=args.storage, n_trials=args.n_trials,
                      stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
     if out.interrupted:
-        print(f"finger-opt: interrupted after {out.evaluated} trials; rerun the same command to continue",
-              file=sys.stderr)
-        return 130
+        print(f"finger-opt: {_stopped(out.interrupted)} after {out.evaluated} trials; rerun the same command "
+              "to continue", file=sys.stderr)
+        return 128 + out.interrupted
     print(f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
           f"(budget {out.n_trials})")
     _print_front(out.folder, st)
@@ -608,6 +622,8 @@ def _refresh_tables(folder, storage) -> None:
     from .studies.spec import parse_study
     from .studies.runner import local_url
 
+    from .studies.backend import storage_errors
+
     meta = read_meta(folder)
     url = storage or local_url(folder)
     import yaml
@@ -617,12 +633,17 @@ def _refresh_tables(folder, storage) -> None:
         from .studies.storage import PointStore
         from .studies.sweep import sweep_table
         store = PointStore(url, st.name, st.config_hash(), st.config())
-        write_tables(sweep_table(store, st), folder)
-        store.close()
+        try:
+            with storage_errors(url):
+                table = sweep_table(store, st)
+        finally:
+            store.close()
     else:
         from .studies.search import open_study, search_table
         ost, _ = open_study(st, url, 60.0, False)
-        write_tables(search_table(ost, st), folder)
+        with storage_errors(url):
+            table = search_table(ost, st)
+    write_tables(table, folder)
 
 
 def _cmd_metrics(args) -> int:
@@ -734,7 +755,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="evaluator processes on this machine (default 1)")
         sp.add_argument("--storage", metavar="URL",
                         help="shared postgresql://user:password@host/db (default: embedded SQLite in "
-                             "the results folder)")
+                             "the results folder); libpq settings go in its query, e.g. "
+                             "?connect_timeout=30 (default 10 s)")
         sp.add_argument("--results-dir", default="results", metavar="DIR",
                         help="write DIR/<name>/ (default: results)")
         sp.add_argument("--stale-after", type=float, default=60.0, metavar="S",
@@ -756,17 +778,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _log_notices() -> None:
+    """The library's notices (a store rebuilt or moved aside) as ``finger-opt: …`` lines on stderr."""
+    import logging
+
+    class Stderr(logging.Handler):
+        def emit(self, record):
+            print(f"finger-opt: {record.getMessage()}", file=sys.stderr)   # sys.stderr now, not at set-up
+
+    lg = logging.getLogger("finger_opt")
+    if not any(type(h).__name__ == "Stderr" for h in lg.handlers):
+        lg.addHandler(Stderr())
+        lg.setLevel(logging.WARNING)
+        lg.propagate = False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``finger-opt`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _log_notices()
     try:
         return args.func(args)
     except ConfigError as exc:
         print(f"finger-opt: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"finger-opt: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"finger-opt: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("finger-opt: interrupted", file=sys.stderr)

@@ -2,7 +2,7 @@
 
 from . import metrics  # registers the built-in metrics
 from .evaluation import DesignEvaluation, PointResult, evaluate
-from .registry import REGISTRY, Infeasible, Metric, MetricRef, describe, metric, resolve
+from .registry import REGISTRY, Infeasible, Metric, MetricRef, NotConverged, describe, metric, resolve
 
 __all__ = ["metrics", "DesignEvaluation", "PointResult", "evaluate", "REGISTRY", "Infeasible", "Metric",
-           "MetricRef", "describe", "metric", "resolve"]
+           "MetricRef", "NotConverged", "describe", "metric", "resolve"]

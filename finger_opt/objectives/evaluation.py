@@ -5,9 +5,10 @@ computes each analysis the first time a metric asks for it — the force field
 once for pull-in maximum and acquisition area, one pullout run for every
 requested angle.  :func:`evaluate` runs a list of metrics and turns every
 failure into data: an invalid design (its problem file does not validate), a
-metric without a value (:class:`~finger_opt.objectives.registry.Infeasible`)
-or an unexpected exception become a recorded status and reason, never a crash
-of the study.
+metric without a value (:class:`~finger_opt.objectives.registry.Infeasible`),
+an analysis that did not converge
+(:class:`~finger_opt.objectives.registry.NotConverged`) or an unexpected
+exception become a recorded status and reason, never a crash of the study.
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import ConfigError
-from .registry import Infeasible, MetricRef
+from .registry import Infeasible, MetricRef, NotConverged
 
-STATUSES = ("ok", "infeasible", "error")
+# ok; infeasible: the design cannot do it; failed: a solver did not converge (the value is
+# unknown, the design may be fine); error: an evaluation raised (a bug or a dead worker process)
+STATUSES = ("ok", "infeasible", "failed", "error")
 
 
 class DesignEvaluation:
@@ -85,7 +88,8 @@ class DesignEvaluation:
         locked = None if np.isnan(p.locked).all() else p.locked
         eq = solve_equilibrium(p.design, p.object_center, p.object_radius, p.tendon, locked=locked)
         if not eq.converged:
-            raise Infeasible(f"no equilibrium: {eq.reason}")
+            # an object overlapping the finger is the design's; a solve that did not converge is not
+            raise (NotConverged if eq.valid else Infeasible)(f"no equilibrium: {eq.reason}")
         return eq
 
     # ---- hand problems ------------------------------------------------------------------------
@@ -97,7 +101,8 @@ class DesignEvaluation:
         p = self.problem
         hf = hand_forces(p.hand, p.object_center[None], p.object_radius, p.tendon)
         if not hf.ok[0]:
-            raise Infeasible(f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}")
+            raise (NotConverged if hf.valid[0] else Infeasible)(
+                f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}")
         return hf
 
     @cached_property
@@ -157,7 +162,7 @@ class DesignEvaluation:
     @cached_property
     def brakes(self) -> list:
         """Brake requirements per finger for the problem's grip load (``brakes:`` block)."""
-        from ..analyses.brakes import BrakeAnalysisError, brake_requirements, brakes_for_problem
+        from ..analyses.brakes import BrakeAnalysisError, LockPostureError, brake_requirements, brakes_for_problem
 
         p = self.problem
         try:
@@ -177,6 +182,9 @@ class DesignEvaluation:
                                      "no grip load for its brakes")
                 out.append(req)
             return out
+        except LockPostureError as exc:
+            # the lock posture's equilibrium: the design's if the object overlaps it, else the solver's
+            raise (Infeasible if "overlaps" in str(exc) else NotConverged)(str(exc)) from None
         except BrakeAnalysisError as exc:
             raise Infeasible(str(exc)) from None
 
@@ -197,7 +205,7 @@ class PointResult:
     ----------
     values : dict
         Metric label → value (None where it has none).
-    status : {'ok', 'infeasible', 'error'}
+    status : {'ok', 'infeasible', 'failed', 'error'}
     reason : str
         Why not ok ('' when ok).
     seconds : float
@@ -230,15 +238,19 @@ def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<st
     except ConfigError as exc:
         return PointResult(values, "infeasible", f"invalid design: {exc}", time.perf_counter() - t0)
     reasons, status = [], "ok"
+    rank = {s: k for k, s in enumerate(STATUSES)}       # the worst status of the metrics is the design's
     for r in metrics:
         try:
             v = r(ev)
             if not math.isfinite(v):
                 raise Infeasible(f"not a finite number ({v})")
             values[r.label] = v
+        except NotConverged as exc:
+            reasons.append(f"{r.label}: {exc}")
+            status = max(status, "failed", key=rank.get)
         except Infeasible as exc:
             reasons.append(f"{r.label}: {exc}")
-            status = "infeasible" if status == "ok" else status
+            status = max(status, "infeasible", key=rank.get)
         except Exception as exc:   # a bug, recorded with where it happened; the study goes on
             tb = traceback.extract_tb(exc.__traceback__)[-1]
             reasons.append(f"{r.label}: error {type(exc).__name__}: {exc} "

@@ -35,6 +35,14 @@ class Infeasible(Exception):
     """The metric has no value for this design; ``str(exc)`` says why."""
 
 
+class NotConverged(Infeasible):
+    """The metric's analysis did not converge: a numerical failure, recorded as status ``failed``.
+
+    Unlike :class:`Infeasible` (the design cannot do it: the object overlaps the finger, no
+    brake fits), it says nothing about the design: its value is unknown.
+    """
+
+
 @dataclass(frozen=True)
 class Metric:
     """A registry entry.

@@ -30,7 +30,8 @@ MAX_MD_ROWS = 200
 
 
 def classify(df: pd.DataFrame, objectives, constraints) -> pd.Series:
-    """Per row: 'pareto', 'dominated', 'violates' (a constraint) or the status ('infeasible', 'error')."""
+    """Per row: 'pareto', 'dominated', 'violates' (a constraint) or the status ('infeasible', 'failed',
+    'error')."""
     cls = pd.Series(np.where(df["status"] == "ok", "dominated", df["status"]), index=df.index, dtype=object)
     ok = (df["status"] == "ok").to_numpy().copy()
     for c in constraints:
@@ -68,6 +69,7 @@ _STYLE = {"pareto": dict(c="tab:red", marker="o", s=28, label="non-dominated", z
           "dominated": dict(c="0.55", marker="o", s=14, label="dominated", zorder=2),
           "violates": dict(c="tab:purple", marker="s", s=14, label="violates a constraint", zorder=2),
           "infeasible": dict(c="k", marker="x", s=18, label="infeasible", zorder=1),
+          "failed": dict(c="tab:brown", marker="+", s=22, label="failed (did not converge)", zorder=1),
           "error": dict(c="tab:orange", marker="x", s=18, label="error", zorder=1)}
 
 
@@ -98,7 +100,7 @@ def plot_pareto(df, cls, objectives, path, title=""):
             o = np.argsort(x[m])
             ax.plot(x[m][o], y[m][o], "-", color="tab:red", lw=1, alpha=0.6, drawstyle="steps-post"
                     if objectives[1][1] == "maximize" and objectives[0][1] == "minimize" else "default")
-        nan = (cls.isin(["infeasible", "error"])).sum()
+        nan = (cls.isin(["infeasible", "failed", "error"])).sum()
         ax.set_xlabel(f"{labels[0]} ({'↑' if objectives[0][1] == 'maximize' else '↓'} better)")
         ax.set_ylabel(f"{labels[1]} ({'↑' if objectives[1][1] == 'maximize' else '↓'} better)")
         if nan:
@@ -149,7 +151,7 @@ def plot_metrics(df, params, metrics, path, grid: bool, title=""):
             bad = d[d["status"] != "ok"]
             if len(bad):
                 ax.plot(bad[p], np.zeros(len(bad)) if bad[m].isna().all() else bad[m], "x", color="k",
-                        label="infeasible")
+                        label="no value")
                 ax.legend(fontsize=7)
             ax.set_ylabel(m, fontsize=8)
             ax.grid(alpha=0.3)
@@ -309,7 +311,7 @@ _CSS = """
 body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;font-size:12px;margin:1em 0}th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}
 th{background:#eee;cursor:pointer;position:sticky;top:0}tr.pareto{background:#fde2e2}
-tr.infeasible,tr.error{color:#888}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}
+tr.infeasible,tr.failed,tr.error{color:#888}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}
 img{max-width:100%}.scroll{max-height:600px;overflow:auto}
 """
 
