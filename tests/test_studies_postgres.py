@@ -1,73 +1,27 @@
 """Several workers on one PostgreSQL storage: exactly once, nothing lost, SIGKILL and Ctrl-C survived.
 
-A real server is started from Debian's postgresql package (``initdb`` +
-``pg_ctl`` in a temporary folder, a Unix socket, no TCP); the tests are skipped
-when the package is not installed.  ``.ci/run`` installs it.
+A real server is started from Debian's postgresql package (``tests/pgserver.py``:
+``initdb`` + ``pg_ctl`` in a temporary folder, a Unix socket, no TCP); the tests
+are skipped when the package is not installed.  ``.ci/run`` installs it.
 """
 
-import glob
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
+import pgserver
 from conftest import ROOT
 
 psycopg = pytest.importorskip("psycopg")
 
 
-def _pg_bin():
-    for cand in [os.path.dirname(shutil.which("initdb") or "")] + sorted(glob.glob("/usr/lib/postgresql/*/bin"))[::-1]:
-        if cand and os.path.isfile(os.path.join(cand, "initdb")) and os.path.isfile(os.path.join(cand, "pg_ctl")):
-            return cand
-    return None
-
-
-def _as_postgres(cmd):
-    """PostgreSQL refuses to run as root: run its tools as the 'postgres' user then."""
-    if os.geteuid() == 0:
-        return ["runuser", "-u", "postgres", "--"] + cmd
-    return cmd
-
-
 @pytest.fixture(scope="module")
-def pg_url(tmp_path_factory):
-    bindir = _pg_bin()
-    if bindir is None:
-        pytest.skip("PostgreSQL server binaries (Debian package postgresql) not installed")
-    if os.geteuid() == 0 and shutil.which("runuser") is None:
-        pytest.skip("running as root without runuser")
-    import tempfile
-    # not under pytest's tmp folder: that is private to the user running the tests (0700), and the
-    # server runs as 'postgres' when the tests run as root
-    base = Path(tempfile.mkdtemp(prefix="finger-opt-pg-"))
-    data, sock = base / "data", base / "sock"
-    sock.mkdir()
-    os.chmod(base, 0o777)
-    os.chmod(sock, 0o777)
-    if os.geteuid() == 0:
-        shutil.chown(base, "postgres")
-        shutil.chown(sock, "postgres")
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    subprocess.run(_as_postgres([f"{bindir}/initdb", "-D", str(data), "-A", "trust", "-U", "postgres"]),
-                   check=True, capture_output=True)
-    subprocess.run(_as_postgres([f"{bindir}/pg_ctl", "-D", str(data), "-l", str(base / "log"), "-w", "start",
-                                 "-o", f"-k {sock} -p {port} -c listen_addresses=''"]),
-                   check=True, capture_output=True)
-    url = f"postgresql://postgres@/postgres?host={sock}&port={port}"
-    yield url
-    subprocess.run(_as_postgres([f"{bindir}/pg_ctl", "-D", str(data), "-m", "immediate", "stop"]),
-                   capture_output=True)
-    shutil.rmtree(base, ignore_errors=True)
+def pg_url():
+    yield from pgserver.server()
 
 
 # each point solves a small hand field and its trajectories (~0.3 s), so a worker can be killed mid-sweep
@@ -122,13 +76,16 @@ def test_two_workers_exactly_once(tmp_path, pg_url):
     rows = _points(pg_url, "pg_two")
     assert len(rows) == 18
     assert all(r[1] == "done" for r in rows)
+    # the guarantee: every point evaluated exactly once, by one of the two coordinators (how the
+    # points split between them depends on which starts first, and is not asserted)
     assert all(r[2] == 1 for r in rows), "a point was claimed twice"
-    workers = {r[3] for r in rows}
-    assert len(workers) == 2, "both workers should have taken points"
+    assert {int(r[3].split(":")[1]) for r in rows} <= {p.pid for p in procs}
     # a worker ends only when the whole sweep is done, so every machine writes the complete table
     import pandas as pd
     tables = [pd.read_csv(tmp_path / f"m{k}" / "pg_two" / "results.csv") for k in range(2)]
     assert all(len(t) == 18 and t["index"].is_unique for t in tables)
+    cols = [c for c in tables[0].columns if c not in ("seconds", "worker")]
+    pd.testing.assert_frame_equal(tables[0][cols], tables[1][cols])
 
 
 def test_sigkill_leaves_nothing_stuck(tmp_path, pg_url):
@@ -210,11 +167,19 @@ def test_search_two_workers_share_budget(tmp_path, pg_url):
     outs = [p.communicate(timeout=600) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     import optuna
-    st = optuna.load_study(study_name="pg_search", storage=pg_url)
+    st = optuna.load_study(study_name="pg_search", storage=pg_url.replace("postgresql://", "postgresql+psycopg://"))
     done = [t for t in st.trials if "finger_opt_status" in t.user_attrs]
-    # the budget is shared: at most one extra trial per coordinator that asked at the same moment
-    assert 24 <= len(done) <= 26
+    # the budget is shared and exact: checking it and asking are one step between coordinators
+    assert len(done) == 24
     assert len({t.number for t in done}) == len(done)
-    assert len({t.user_attrs["worker"] for t in done}) == 2
+    assert not [t for t in st.trials if t.state.name == "RUNNING"]
+    # trials were told by the two coordinators (how many each took is theirs to race for)
+    assert {int(t.user_attrs["worker"].split(":")[1]) for t in done} <= {p.pid for p in procs}
     # the two coordinators sampled different designs (different seed streams)
     assert len({(round(t.params["beta1"], 12), round(t.params["tendon_N"], 12)) for t in done}) == len(done)
+    # the first to finish waited for the other's running trials: both wrote the same complete table
+    import pandas as pd
+    tables = [pd.read_csv(tmp_path / f"m{k}" / "pg_search" / "results.csv") for k in range(2)]
+    assert all(len(t) == 24 for t in tables)
+    cols = [c for c in tables[0].columns if c not in ("seconds", "worker")]
+    pd.testing.assert_frame_equal(tables[0][cols], tables[1][cols])
