@@ -1,6 +1,6 @@
 """What the fault tests share: process bookkeeping, and running the CLI with a test metric.
 
-``python -c DRIVER sweep …`` runs the CLI with :mod:`held_metric` imported: its
+:func:`cli` runs ``tests/held_driver.py``, the CLI with :mod:`held_metric` imported: its
 metric ``held_tendon_N`` is then registered in the coordinator and, by module
 name, in its worker processes (never in the test process itself, whose registry
 the metric contract test walks).
@@ -15,7 +15,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 HOLD_DIR = "FINGER_OPT_TEST_HOLD_DIR"
-DRIVER = "import sys, held_metric; from finger_opt.cli import main; sys.exit(main(sys.argv[1:]))"
+DRIVER = ROOT / "tests" / "held_driver.py"
 
 
 def env(hold_dir=None, **extra) -> dict:
@@ -29,7 +29,7 @@ def env(hold_dir=None, **extra) -> dict:
 
 def cli(args, hold_dir=None, **popen) -> subprocess.Popen:
     """``finger-opt ARGS`` in a new process, with the test metric registered."""
-    return subprocess.Popen([sys.executable, "-c", DRIVER, *map(str, args)], env=env(hold_dir),
+    return subprocess.Popen([sys.executable, str(DRIVER), *map(str, args)], env=env(hold_dir),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
 
