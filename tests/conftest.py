@@ -30,6 +30,13 @@ def root():
     return ROOT
 
 
+@pytest.fixture(scope="module")
+def pg_url():
+    """A real PostgreSQL server per test module (tests/pgserver.py; skipped without Debian's package)."""
+    import pgserver
+    yield from pgserver.server()
+
+
 # Deterministic property tests: CI must not turn red on a new random draw.  The
 # exploratory profile (`--hypothesis-profile explore`) draws afresh and more.
 from hypothesis import settings as _hs

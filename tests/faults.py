@@ -18,6 +18,23 @@ HOLD_DIR = "FINGER_OPT_TEST_HOLD_DIR"
 DRIVER = ROOT / "tests" / "held_driver.py"
 
 
+HELD_STUDY = """
+name: {name}
+problem: {problem}
+parameters:
+  - {{path: tendon_N, values: [10, 11, 12, 13, 14, 15]}}
+metrics: [held_tendon_N]
+report: {{designs: false}}
+"""
+
+
+def held_study(folder: Path, name: str, template: str = HELD_STUDY, **fmt) -> Path:
+    """A study file of the pinch finger (by default: six tendon forces, the held metric)."""
+    f = Path(folder) / f"{name}.yaml"
+    f.write_text(template.format(name=name, problem=ROOT / "problems" / "aukes2014_pinch.yaml", **fmt))
+    return f
+
+
 def env(hold_dir=None, **extra) -> dict:
     e = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(ROOT / "tests")]), PYTHONDONTWRITEBYTECODE="1")
     e.pop(HOLD_DIR, None)

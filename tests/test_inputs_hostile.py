@@ -185,7 +185,7 @@ def test_problem_that_is_a_directory(tmp_path, capsys):
     assert main(["sweep", str(f), "--results-dir", str(tmp_path / "r")]) == 2
     assert one_line(capsys.readouterr().err) == f"finger-opt: problem: {tmp_path} is a directory, not a problem file"
     assert main(["equilibrium", str(tmp_path)]) == 2
-    assert one_line(capsys.readouterr().err) == f"finger-opt: {tmp_path}: is a directory, not a YAML file"
+    assert one_line(capsys.readouterr().err) == f"finger-opt: {tmp_path}: cannot read: it is a directory, not a file"
 
 
 def test_yaml_12_floats(tmp_path):

@@ -12,16 +12,9 @@ import sys
 import time
 
 import pytest
-
-import pgserver
 from conftest import ROOT
 
 psycopg = pytest.importorskip("psycopg")
-
-
-@pytest.fixture(scope="module")
-def pg_url():
-    yield from pgserver.server()
 
 
 # each point solves a small hand field and its trajectories (~0.3 s), so a worker can be killed mid-sweep

@@ -12,36 +12,12 @@ import sys
 import sysconfig
 from pathlib import Path
 
-import pgserver
 import pytest
-from faults import (
-    ROOT,
-    alive,
-    cli,
-    descendants,
-    env,
-    held,
-    kill_all,
-    one_line,
-    wait_for,
-)
+from faults import (HELD_STUDY, ROOT, alive, cli, descendants, env, held,
+                    held_study, kill_all, one_line, wait_for)
 
 psycopg = pytest.importorskip("psycopg")
 
-
-@pytest.fixture(scope="module")
-def pg_url():
-    yield from pgserver.server()
-
-
-STUDY = """
-name: {name}
-problem: {problem}
-parameters:
-  - {{path: tendon_N, values: [10, 11, 12, 13, 14, 15]}}
-metrics: [held_tendon_N]
-report: {{designs: false}}
-"""
 
 SEARCH = """
 name: {name}
@@ -58,10 +34,8 @@ report: {{designs: false}}
 """
 
 
-def _file(tmp_path, name, template=STUDY, **fmt):
-    f = tmp_path / f"{name}.yaml"
-    f.write_text(template.format(name=name, problem=ROOT / "problems" / "aukes2014_pinch.yaml", **fmt))
-    return f
+def _file(tmp_path, name, template=HELD_STUDY, **fmt):
+    return held_study(tmp_path, name, template, **fmt)
 
 
 def _sql(url, query, args=()):
@@ -128,22 +102,49 @@ def test_restart_refused_while_another_run_holds_points(tmp_path, pg_url):
     assert [r[1] for r in rows] == ["done"] * 6 and all(r[2] == 1 for r in rows)
 
 
-def test_points_deleted_under_a_running_coordinator(tmp_path, pg_url):
-    """A restart elsewhere deletes the points while this run holds one (the instant a refusal cannot
-    see): the run puts the grid back and ends only when every point is done."""
+def test_search_restart_refused_while_another_run_holds_trials(tmp_path, pg_url):
     hold = _hold(tmp_path)
-    f = _file(tmp_path, "pg_gone")
-    a = cli(["sweep", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report"], hold_dir=hold)
+    f = _file(tmp_path, "pg_srch_restart", SEARCH, n=2)
+    a = cli(["search", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report"], hold_dir=hold)
     try:
-        wait_for(lambda: held(hold), 120, "the run evaluating", a)
-        _sql(pg_url, "delete from finger_opt_points where study = %s", ("pg_gone",))
+        wait_for(lambda: held(hold), 120, "the first run's trial running", a)
+        b = cli(["search", f, "--storage", pg_url, "--results-dir", tmp_path / "b", "--no-report", "--restart"])
+        _, err = b.communicate(timeout=120)
+        assert b.returncode == 2, err
+        assert one_line(err).startswith("finger-opt: --restart: 1 trial of 'pg_srch_restart' is being evaluated "
+                                        "by other runs")
         (hold / "release").touch()
-        out, err = a.communicate(timeout=300)
+        _, err = a.communicate(timeout=300)
         assert a.returncode == 0, err
-        assert "6 of 6 done" in out, out
     finally:
         (hold / "release").touch()
         kill_all({a.pid})
+    assert len([t for t in _trials(pg_url, "pg_srch_restart") if "finger_opt_status" in t.user_attrs]) == 2
+
+
+def _while_held(tmp_path, pg_url, name, statement):
+    """Run a sweep, change the store with ``statement`` while it evaluates a point, let it go on:
+    (status, stdout, stderr)."""
+    hold = _hold(tmp_path)
+    f = _file(tmp_path, name)
+    a = cli(["sweep", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report"], hold_dir=hold)
+    try:
+        wait_for(lambda: held(hold), 120, "the run evaluating", a)
+        _sql(pg_url, statement, (name,))
+        (hold / "release").touch()
+        out, err = a.communicate(timeout=300)
+        return a.returncode, out, err
+    finally:
+        (hold / "release").touch()
+        kill_all({a.pid})
+
+
+def test_points_deleted_under_a_running_coordinator(tmp_path, pg_url):
+    """A restart elsewhere deletes the points while this run holds one (the instant a refusal cannot
+    see): the run puts the grid back and ends only when every point is done."""
+    code, out, err = _while_held(tmp_path, pg_url, "pg_gone", "delete from finger_opt_points where study = %s")
+    assert code == 0, err
+    assert "6 of 6 done" in out, out
     rows = _points(pg_url, "pg_gone")
     assert [r[1] for r in rows] == ["done"] * 6
     assert all(json.loads(r[3])["values"]["held_tendon_N"] == 10 + r[0] for r in rows)
@@ -152,19 +153,10 @@ def test_points_deleted_under_a_running_coordinator(tmp_path, pg_url):
 def test_sweep_replaced_by_a_changed_one(tmp_path, pg_url):
     """A restart elsewhere with a changed study: this run stores none of its results into the new sweep,
     and stops with one line."""
-    hold = _hold(tmp_path)
-    f = _file(tmp_path, "pg_changed")
-    a = cli(["sweep", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report"], hold_dir=hold)
-    try:
-        wait_for(lambda: held(hold), 120, "the run evaluating", a)
-        _sql(pg_url, "update finger_opt_studies set config_hash = 'changed' where name = %s", ("pg_changed",))
-        (hold / "release").touch()
-        _, err = a.communicate(timeout=300)
-        assert a.returncode == 2, err
-        assert one_line(err).startswith("finger-opt: name: the stored sweep 'pg_changed' was replaced by a changed one")
-    finally:
-        (hold / "release").touch()
-        kill_all({a.pid})
+    code, _, err = _while_held(tmp_path, pg_url, "pg_changed",
+                               "update finger_opt_studies set config_hash = 'changed' where name = %s")
+    assert code == 2, err
+    assert one_line(err).startswith("finger-opt: name: the stored sweep 'pg_changed' was replaced by a changed one")
     assert not [r for r in _points(pg_url, "pg_changed") if r[1] == "done"]
 
 
@@ -284,7 +276,7 @@ def test_lowest_allowed_versions(tmp_path, pg_url):
                          capture_output=True, text=True, check=True).stdout.split()
     assert got == [LOWEST["sqlalchemy"], LOWEST["psycopg"]]
     e = env()
-    f = _file(tmp_path, "pg_lowest", STUDY.replace("held_tendon_N", "tendon_travel_mm"))
+    f = _file(tmp_path, "pg_lowest", HELD_STUDY.replace("held_tendon_N", "tendon_travel_mm"))
     s = _file(tmp_path, "pg_lowest_s", SEARCH.replace("held_tendon_N", "tendon_travel_mm"), n=3)
     for args in (["sweep", f, "--storage", pg_url], ["search", s, "--storage", pg_url], ["sweep", f]):
         r = subprocess.run([py, "-m", "finger_opt", *map(str, args), "--results-dir", str(tmp_path / "r"),

@@ -12,32 +12,8 @@ import subprocess
 import sys
 
 import pytest
-from faults import (
-    ROOT,
-    alive,
-    cli,
-    descendants,
-    env,
-    held,
-    kill_all,
-    one_line,
-    wait_for,
-)
-
-STUDY = """
-name: {name}
-problem: {problem}
-parameters:
-  - {{path: tendon_N, values: [10, 11, 12, 13, 14, 15]}}
-metrics: [held_tendon_N]
-report: {{designs: false}}
-"""
-
-
-def _study(tmp_path, name):
-    f = tmp_path / f"{name}.yaml"
-    f.write_text(STUDY.format(name=name, problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
-    return f
+from faults import (HELD_STUDY, ROOT, alive, cli, descendants, env, held,
+                    held_study, kill_all, one_line, wait_for)
 
 
 def _rows(db):
@@ -49,7 +25,7 @@ def _rows(db):
 
 
 def _sweep(tmp_path, name, hold, *extra):
-    f = _study(tmp_path, name)
+    f = held_study(tmp_path, name)
     return f, cli(["sweep", f, "--results-dir", tmp_path / "r", "--no-report", *extra], hold_dir=hold)
 
 
@@ -160,7 +136,7 @@ print("sweep done:", out.counts["done"], "of", study.n_points, flush=True)
 def test_unguarded_script_with_workers(tmp_path):
     """``run_sweep(..., workers=2)`` pasted into a script without the ``__main__`` guard, with a metric
     the script defines: it works, and the sweep runs once."""
-    study = STUDY.format(name="unguarded", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
+    study = HELD_STUDY.format(name="unguarded", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
         "held_tendon_N", "twice_tendon_N")
     script = tmp_path / "my_sweep.py"
     script.write_text(UNGUARDED.format(study=study))

@@ -112,6 +112,22 @@ def test_damaged_store_one_line_then_restart(tmp_path, capsys, how):
     assert len(t) == 10 and (t["status"] == "ok").all()
 
 
+def test_damaged_search_store(tmp_path, capsys):
+    """A search's store (Optuna's tables in the same study.db) is checked the same way."""
+    f = _study(tmp_path, "srch")
+    f.write_text(f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
+                 "    - {path: beta1, low: 0.4, high: 1.1}\n  sampler: random\n  n_trials: 3\n")
+    args = ["search", f, "--results-dir", tmp_path / "r", "--no-report"]
+    assert _run(capsys, *args)[0] == 0
+    db = tmp_path / "r" / "srch" / "study.db"
+    _garbage_page(db)
+    code, _, err = _run(capsys, *args)
+    assert code == 2 and one_line(err).startswith(f"finger-opt: {db}: is damaged"), err
+    code, _, err = _run(capsys, *args, "--restart")
+    assert code == 0, err
+    assert "moved it aside to" in err and len(pd.read_csv(db.parent / "results.csv")) == 3
+
+
 @pytest.mark.parametrize("how", ["empty file", "dropped table"])
 def test_rebuilt_store_is_announced(tmp_path, capsys, how):
     """An empty store file or a dropped table is rebuilt, and the run says so (its designs are redone)."""
@@ -196,17 +212,18 @@ def silent_server():
         srv.close()
 
 
-@pytest.mark.parametrize("cmd,query,limit", [("sweep", "", 10), ("search", "?connect_timeout=2", 2)])
-def test_server_that_never_answers(tmp_path, cmd, query, limit):
-    """A port that accepts TCP but never answers: the connect timeout (default 10 s, or the URL's)
-    ends the run with one line, for a sweep and a search."""
+@pytest.mark.parametrize("cmd,query,environ", [("sweep", "?connect_timeout=2", {}),
+                                               ("search", "", {"PGCONNECT_TIMEOUT": "2"})])
+def test_server_that_never_answers(tmp_path, cmd, query, environ):
+    """A port that accepts TCP but never answers: the connect timeout (default 10 s; here 2 s from the
+    URL or libpq's environment) ends the run with one line, for a sweep and a search."""
     pytest.importorskip("psycopg")
     f = _study(tmp_path)
     f.write_text(f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
                  "    - {path: beta1, low: 0.4, high: 1.1}\n  n_trials: 3\n")
     with silent_server() as port:
         r = subprocess.run([sys.executable, "-m", "finger_opt", cmd, str(f), "--results-dir", str(tmp_path / "r"),
-                            "--storage", f"postgresql://u@127.0.0.1:{port}/db{query}"], env=env(),
+                            "--storage", f"postgresql://u@127.0.0.1:{port}/db{query}"], env=env(**environ),
                            capture_output=True, text=True, timeout=120, check=False)
     assert r.returncode == 2
     line = one_line(r.stderr)

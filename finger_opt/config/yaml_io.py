@@ -142,7 +142,7 @@ def load_yaml(path: str | Path) -> Any:
     except FileNotFoundError:
         raise ConfigError("", f"{p}: no such file") from None
     except IsADirectoryError:
-        raise ConfigError("", f"{p}: is a directory, not a YAML file") from None
+        raise ConfigError("", f"{p}: cannot read: it is a directory, not a file") from None
     except (PermissionError, UnicodeDecodeError) as exc:
         raise ConfigError("", f"{p}: cannot read ({exc.__class__.__name__})") from None
     return parse_yaml(text, str(p))

@@ -124,12 +124,27 @@ class WorkerPool:
 
     def submit(self, key, payload: dict, values: dict) -> None:
         """Hand a design to an idle worker (starting one if fewer than ``size`` run)."""
-        w = next((w for w in self._workers if w.task is None), None)
+        while True:
+            w = next((w for w in self._workers if w.task is None), None)
+            if w is None or w.proc.poll() is None:
+                break
+            self._drop(w)                  # died while idle: nothing lost, and no design goes to it
         if w is None:
             if len(self._workers) >= self.size:
                 raise RuntimeError("no idle worker: submit only while busy() < size")
             w = self._spawn()
         self._send(w, (key, payload, values))
+
+    def _drop(self, w: _Worker) -> int:
+        """Forget a dead (or dying) worker; returns its exit status."""
+        w.conn.close()
+        try:
+            code = w.proc.wait(timeout=_STOP_WAIT_S)
+        except subprocess.TimeoutExpired:       # closed its end yet lives on: not ours to trust
+            w.proc.kill()
+            code = w.proc.wait()
+        self._workers.remove(w)
+        return code
 
     def _send(self, w: _Worker, task: tuple) -> None:
         w.task = task
@@ -165,13 +180,7 @@ class WorkerPool:
 
     def _lost(self, w: _Worker, out: list, error_result) -> None:
         """Worker ``w`` died: its design is an error row (or, if it died while starting, goes to another)."""
-        w.conn.close()
-        try:
-            code = w.proc.wait(timeout=_STOP_WAIT_S)
-        except subprocess.TimeoutExpired:       # closed its end yet lives on: not ours to trust
-            w.proc.kill()
-            code = w.proc.wait()
-        self._workers.remove(w)
+        code = self._drop(w)
         if w.task is None:
             return                              # idle: nothing lost, replaced when needed
         if not w.ready:
