@@ -66,6 +66,8 @@ from .statics.equilibrium import (
 from .statics.potential import solver_functions
 from .statics.residual import joint_load_function, statics_function
 from .objectives import REGISTRY as METRICS, Infeasible, PointResult, evaluate, metric, resolve
+from .studies.decision import annotate, decide, recommended_frame
+from .studies.finish import finish_folder
 from .studies.results import pareto_mask, read_table
 from .studies.search import run_search
 from .studies.spec import Study, load_study, study_from_text
@@ -155,6 +157,10 @@ __all__ = [
     "resolve",
     "pareto_mask",
     "read_table",
+    "annotate",
+    "decide",
+    "recommended_frame",
+    "finish_folder",
     "run_search",
     "Study",
     "load_study",

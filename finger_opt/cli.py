@@ -534,18 +534,22 @@ def _study_args(args):
 
 
 def _print_front(folder, study) -> None:
-    from .report.study import best_rows, classify
-    from .studies.results import read_table
+    """The counts and the recommended designs (``recommended.csv``) of a finished study."""
+    import json
 
-    df = read_table(folder)
-    cls = classify(df, study.objectives, study.constraints)
-    counts = cls.value_counts().to_dict()
-    print(f"{len(df)} designs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
-    best = best_rows(df, cls, study.objectives, 5)
-    if len(best):
-        print("non-dominated, best by " + study.objectives[0][0] + ":")
-        names = [c for c in best.columns if c not in ("status", "reason", "seconds", "hash", "worker")]
-        print(best[names].to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+    import pandas as pd
+
+    dec = json.loads((folder / "decision.json").read_text())
+    print(f"{dec['n_designs']} designs: " + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
+          + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front")
+    if dec["n_feasible"] == 0 and dec["n_designs"]:
+        print("no design meets the constraints: the recommendations are the least-violating designs")
+    rec = pd.read_csv(folder / "recommended.csv", dtype={"index": "Int64"})
+    if len(rec):
+        cols = ["role", "index", *[c for c in rec.columns if c in study.parameter_paths],
+                *[o for o, _ in study.objectives], "feasible"]
+        print("recommended designs (recommended.csv; the rules are in the report):")
+        print(rec[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}", na_rep="-"))
 
 
 def _cmd_sweep(args) -> int:
@@ -553,7 +557,7 @@ def _cmd_sweep(args) -> int:
 
     st = _study_args(args)
     out = run_sweep(st, args.results_dir, workers=args.workers, storage=args.storage,
-                    stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+                    stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
     c = out.counts
     if out.interrupted:
         print(f"finger-opt: interrupted: {c['done']} of {st.n_points} points done; "
@@ -562,9 +566,18 @@ def _cmd_sweep(args) -> int:
     print(f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
           f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else ""))
     _print_front(out.folder, st)
-    for w in out.written:
-        print(f"written {w}")
+    _write_study_report(out, args.no_report)
     return 0
+
+
+def _write_study_report(out, skip: bool) -> None:
+    from .report.study import write_report
+
+    written = list(out.written)
+    if not skip:
+        written += write_report(out.folder)
+    for w in written:
+        print(f"written {w}")
 
 
 def _cmd_search(args) -> int:
@@ -574,7 +587,7 @@ def _cmd_search(args) -> int:
     if args.n_trials is not None and args.n_trials < 1:
         raise ConfigError("--n-trials", f"must be >= 1, got {args.n_trials}")
     out = run_search(st, args.results_dir, workers=args.workers, storage=args.storage, n_trials=args.n_trials,
-                     stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+                     stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
     if out.interrupted:
         print(f"finger-opt: interrupted after {out.evaluated} trials; rerun the same command to continue",
               file=sys.stderr)
@@ -582,8 +595,7 @@ def _cmd_search(args) -> int:
     print(f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
           f"(budget {out.n_trials})")
     _print_front(out.folder, st)
-    for w in out.written:
-        print(f"written {w}")
+    _write_study_report(out, args.no_report)
     return 0
 
 
@@ -591,38 +603,15 @@ def _cmd_report(args) -> int:
     from pathlib import Path
 
     from .report.study import write_report
+    from .studies.finish import finish_folder
 
     folder = Path(args.folder)
     if not (folder / "study.json").is_file():
         raise ConfigError("FOLDER", f"{folder} is not a study results folder (no study.json)")
-    if args.storage or not (folder / "results.parquet").is_file():
-        _refresh_tables(folder, args.storage)
-    for w in write_report(folder, designs=False if args.no_designs else None):
+    done = finish_folder(folder, args.storage, views=not args.no_designs)
+    for w in done.written + write_report(folder, designs=False if args.no_designs else None):
         print(f"written {w}")
     return 0
-
-
-def _refresh_tables(folder, storage) -> None:
-    """Re-read the table from the study's storage (e.g. after other machines finished)."""
-    from .studies.results import read_meta, write_tables
-    from .studies.spec import parse_study
-    from .studies.runner import local_url
-
-    meta = read_meta(folder)
-    url = storage or local_url(folder)
-    import yaml
-    cfg = yaml.safe_load((folder / "study.yaml").read_text())
-    st = parse_study(cfg["study"], meta.get("source", "<stored>"), problem_data=cfg["base_problem"])
-    if meta["type"] == "sweep":
-        from .studies.storage import PointStore
-        from .studies.sweep import sweep_table
-        store = PointStore(url, st.name, st.config_hash(), st.config())
-        write_tables(sweep_table(store, st), folder)
-        store.close()
-    else:
-        from .studies.search import open_study, search_table
-        ost, _ = open_study(st, url, 60.0, False)
-        write_tables(search_table(ost, st), folder)
 
 
 def _cmd_metrics(args) -> int:

@@ -11,4 +11,11 @@ parameters:
   - {path: hand.base_spacing_mm, values: [20, 25, 30, 33, 35, 40, 45, 50, 55, 60, 65, 70]}
 metrics: [max_pull_in_N, acquisition_area_mm2, convex_hull_area_mm2]
 objectives: {max_pull_in_N: maximize, acquisition_area_mm2: maximize}
-report: {best: 3}
+constraints:
+  # The hand must acquire the object from somewhere: at least the paper's "almost 2 x 2 cm" region
+  # of the 33 mm hand (400 mm²). A hand that only holds what is placed in it fails the task.
+  - {metric: acquisition_area_mm2, min: 400}
+report:
+  references:
+    paper: {hand.base_spacing_mm: 33}    # the SRI hand (Table 3)
+    wide: {hand.base_spacing_mm: 60}     # the paper's wide palm of Fig. 14

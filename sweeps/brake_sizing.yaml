@@ -17,6 +17,14 @@ parameters:
   - {path: brakes.gamma, values: [1, 1.5, 2, 2.5, 3, 3.5]}
 metrics: ["brake_torque_Nm[1]", "brake_torque_Nm[2]", "brake_torque_Nm[3]", brake_torque_total_Nm,
           brake_volume_mm3, brake_layers_total, tip_force_N]
-# the grip load is a condition, not a choice: the front is read per load (metrics heatmaps)
 objectives: {brake_volume_mm3: minimize, tip_force_N: maximize}
-report: {best: 3}
+constraints:
+  # The brakes must fit the SRI hand's brake housings: its brakes have 12 layers per joint, so a
+  # design that needs more than 3 x 12 layers in total does not fit that finger.
+  - {metric: brake_layers_total, max: 36}
+report:
+  # The grip load is a condition, not a choice: the designer picks beta1 for the design load
+  # gamma = 2 (the paper's worked example); the tables and heatmaps show every load.
+  conditions: {brakes.gamma: 2}
+  references:
+    paper: {beta1: 0.7, brakes.gamma: 2}  # Table 3's pulleys and the §4.4 worked example's load

@@ -12,4 +12,10 @@ parameters:
   - {path: beta2, values: [0.2, 0.3, 0.42, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]}
 metrics: [pull_in_N, tip_force_N, max_pull_in_N, tendon_travel_mm]
 objectives: {pull_in_N: maximize, tip_force_N: maximize}
-report: {best: 3}
+constraints:
+  # The hand must draw the object in: a design whose fingers push the 70 mm object out of the palm
+  # (negative pull-in) fails the task however hard its fingertips press, so it is never on the front.
+  - {metric: pull_in_N, min: 0}
+report:
+  references:
+    paper: {beta1: 0.7, beta2: 0.42}     # the design the paper selects (§5.1)

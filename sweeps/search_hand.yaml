@@ -9,7 +9,12 @@ problem: ../problems/aukes2014_hand_search.yaml
 metrics: [max_pull_in_N, acquisition_area_mm2, brake_volume_mm3, pull_in_N, tip_force_N]
 objectives: {max_pull_in_N: maximize, acquisition_area_mm2: maximize, brake_volume_mm3: minimize}
 constraints:
-  - {metric: tip_force_N, min: 0.5}      # the distal phalanges must hold the object at (0, 60) mm
+  # The distal phalanges must hold the object at (0, 60) mm with at least 0.5 N: a design whose
+  # fingertips miss it cannot hold it there against a disturbance, whatever its brakes.
+  - {metric: tip_force_N, min: 0.5}
+report:
+  references:
+    paper: {beta1: 0.7, beta2: 0.42, hand.base_spacing_mm: 33, finger_length_mm: 125}   # Table 3
 search:
   parameters:
     - {path: beta1, low: 0.4, high: 1.1}

@@ -19,6 +19,7 @@ from finger_opt.studies.results import pareto_mask, read_table
 from finger_opt.studies.search import run_search
 from finger_opt.studies.spec import study_from_text
 from finger_opt.studies.sweep import run_sweep
+from finger_opt.report.study import write_report
 
 from conftest import ROOT
 
@@ -248,7 +249,7 @@ def _values(df):
 
 def test_sweep_equals_point_by_point(tmp_path):
     s = sweep_study("eq")
-    out = run_sweep(s, tmp_path, progress=False, report=False)
+    out = run_sweep(s, tmp_path, progress=False, views=False)
     assert out.counts["done"] == 6 and len(out.table) == 6
     for _, row in out.table.iterrows():
         values = {p.path: row[p.path] for p in s.parameters}
@@ -263,30 +264,30 @@ def test_sweep_equals_point_by_point(tmp_path):
 
 def test_sweep_resume_gives_same_table(tmp_path):
     s = sweep_study("res")
-    first = run_sweep(s, tmp_path / "a", progress=False, report=False, max_points=2)
+    first = run_sweep(s, tmp_path / "a", progress=False, views=False, max_points=2)
     assert first.counts["done"] == 2 and first.counts["pending"] == 4
-    second = run_sweep(s, tmp_path / "a", progress=False, report=False)
+    second = run_sweep(s, tmp_path / "a", progress=False, views=False)
     assert second.evaluated == 4
-    full = run_sweep(s, tmp_path / "b", progress=False, report=False)
+    full = run_sweep(s, tmp_path / "b", progress=False, views=False)
     pd.testing.assert_frame_equal(_values(second.table), _values(full.table))
-    third = run_sweep(s, tmp_path / "a", progress=False, report=False)
+    third = run_sweep(s, tmp_path / "a", progress=False, views=False)
     assert third.evaluated == 0
 
 
 def test_changed_sweep_refused_then_restart(tmp_path):
-    run_sweep(sweep_study("chg"), tmp_path, progress=False, report=False, max_points=1)
+    run_sweep(sweep_study("chg"), tmp_path, progress=False, views=False, max_points=1)
     other = study_from_text(SWEEP.replace("[15, 25]", "[15, 30]").format(
         name="chg", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
     with pytest.raises(ConfigError, match="different sweep named 'chg'"):
-        run_sweep(other, tmp_path, progress=False, report=False)
-    out = run_sweep(other, tmp_path, progress=False, report=False, restart=True)
+        run_sweep(other, tmp_path, progress=False, views=False)
+    out = run_sweep(other, tmp_path, progress=False, views=False, restart=True)
     assert out.counts["done"] == 6 and 30 in out.table["tendon_N"].tolist()
 
 
 def test_infeasible_points_recorded(tmp_path):
     text = SWEEP.format(name="inf", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
         "[0.5, 0.7, 0.9]", "[-0.5, 0.7]")
-    out = run_sweep(study_from_text(text), tmp_path, progress=False, report=False)
+    out = run_sweep(study_from_text(text), tmp_path, progress=False, views=False)
     bad = out.table[out.table["beta1"] < 0]
     assert len(bad) == 2 and (bad["status"] == "infeasible").all()
     assert bad["reason"].str.contains("beta1: must be > 0").all()
@@ -295,8 +296,8 @@ def test_infeasible_points_recorded(tmp_path):
 
 def test_sweep_workers_equal_inline(tmp_path):
     s = sweep_study("wk")
-    one = run_sweep(s, tmp_path / "1", progress=False, report=False)
-    two = run_sweep(s, tmp_path / "2", workers=2, progress=False, report=False)
+    one = run_sweep(s, tmp_path / "1", progress=False, views=False)
+    two = run_sweep(s, tmp_path / "2", workers=2, progress=False, views=False)
     pd.testing.assert_frame_equal(_values(one.table), _values(two.table))
 
 
@@ -367,17 +368,17 @@ def test_search_runs_resumes_and_respects_constraints(tmp_path):
     assert len(out.table) == 5
     more = run_search(s, tmp_path, progress=False)
     assert more.evaluated == 3 and len(more.table) == 8
-    from finger_opt.report.study import classify
-    cls = classify(more.table, s.objectives, s.constraints)
-    front = more.table[cls == "pareto"]
+    t = more.table
+    front = t[t["pareto"]]
     assert (front["brake_volume_mm3"] <= 5000).all()
-    assert ((cls == "violates") == ((more.table["status"] == "ok") & (more.table["brake_volume_mm3"] > 5000))).all()
+    assert ((t["status"] == "ok") & ~t["feasible"]).eq((t["status"] == "ok") & (t["brake_volume_mm3"] > 5000)).all()
     assert (more.table["brakes.max_layers"] == more.table["brakes.max_layers"].round()).all()
     # every recorded design is what its parameters give
     row = more.table.iloc[0]
     values = {p.path: (int(row[p.path]) if p.kind == "int" else float(row[p.path])) for p in s.search}
     ref = evaluate(s.point_problem(values), s.kind, s.metrics)
     assert row["tip_force_N"] == pytest.approx(ref.values["tip_force_N"])
+    write_report(tmp_path / "srch")
     rep = (tmp_path / "srch" / "report.html").read_text()
     assert "<table" in rep and "src=\"http" not in rep and "data:image/png;base64" in rep
     assert (tmp_path / "srch" / "importances.json").is_file()
@@ -390,9 +391,10 @@ def test_search_needs_search_block(tmp_path):
 
 def test_report_files(tmp_path):
     s = sweep_study("rep")
-    run_sweep(s, tmp_path, progress=False, report=True)
+    run_sweep(s, tmp_path, progress=False)
+    write_report(tmp_path / "rep")
     md = (tmp_path / "rep" / "report.md").read_text()
-    assert "## Non-dominated designs" in md and "plots/pareto.png" in md
+    assert "## The front" in md and "plots/pareto.png" in md
     assert (tmp_path / "rep" / "plots" / "metrics.png").stat().st_size > 1000
     assert main(["report", str(tmp_path / "rep"), "--no-designs"]) == 0
 
@@ -445,7 +447,7 @@ def test_categorical_search_parameter(tmp_path):
                         "    - {path: finger.stiffness_Nm_per_rad, choices: [0.05, [0.063, 0.063, 0.04]]}")
     s = study_from_text(text)
     assert [p.kind for p in s.search] == ["float", "float", "categorical", "categorical"]
-    out = run_search(s, tmp_path, n_trials=6, progress=False, report=False)
+    out = run_search(s, tmp_path, n_trials=6, progress=False, views=False)
     assert set(out.table["finger.flexion"]) <= {"ccw", "cw"}
     assert out.table["status"].isin(["ok", "infeasible"]).all(), out.table["reason"].tolist()
     assert (out.table["status"] == "ok").sum() >= 3
@@ -487,7 +489,7 @@ def test_derived_parameters_property(betas, travel, ranges, alpha, length):
 
 def test_search_with_two_workers(tmp_path):
     s = search_study("srch2", sampler="random")
-    out = run_search(s, tmp_path, n_trials=4, workers=2, progress=False, report=False)
+    out = run_search(s, tmp_path, n_trials=4, workers=2, progress=False, views=False)
     assert len(out.table) == 4 and out.table["index"].is_unique
 
 
@@ -506,4 +508,5 @@ report: {{designs: false}}
     assert (t["status"] == "ok").all(), t["reason"].tolist()
     # more friction never shrinks the stable region (the friction cones only widen)
     assert np.all(np.diff(t["stable_area_mm2"].to_numpy()) >= 0)
+    write_report(tmp_path / "focus_mu")
     assert (tmp_path / "focus_mu" / "report.html").is_file()

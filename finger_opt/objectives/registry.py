@@ -12,8 +12,12 @@ with the reason; the study records it and goes on.
 
 Adding a metric::
 
-    @metric("tip_force_N", unit="N", direction="maximize", kinds=("hand",),
+    @metric("tip_force_N", unit="N", direction="maximize", kinds=("hand",), quantity="fingertip force",
             doc="normal force of the distal phalanges at the pull-in position")
+
+``quantity`` is the metric's name in words, as axes and tables show it
+(``fingertip force [N] ↑``); for a metric with an argument it may hold
+``{arg}`` (``"pullout force at {arg}°"``).
     def tip_force(design, arg):
         ...
 """
@@ -55,6 +59,8 @@ class Metric:
         What the bracketed argument means (None: takes none).
     arg_type : type
         ``float`` or ``int``.
+    quantity : str
+        The name in words (``"pull-in force"``), for axis labels and tables; may hold ``{arg}``.
     """
 
     name: str
@@ -65,14 +71,17 @@ class Metric:
     doc: str
     arg: str | None = None
     arg_type: type = float
+    quantity: str = ""
 
 
 REGISTRY: dict[str, Metric] = {}
 
 
-def metric(name: str, *, unit: str, direction: str, kinds: tuple, doc: str, arg: str | None = None,
-           arg_type: type = float):
-    """Decorator registering ``fn`` as the metric ``name``."""
+def metric(name: str, *, unit: str, direction: str, kinds: tuple, doc: str, quantity: str,
+           arg: str | None = None, arg_type: type = float):
+    """Decorator registering ``fn`` as the metric ``name`` (``quantity``: its name in words)."""
+    if not quantity.strip():
+        raise ValueError("quantity must name the metric in words (axis labels show it)")
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be one of {DIRECTIONS}")
     if not set(kinds) <= set(KINDS):
@@ -81,7 +90,7 @@ def metric(name: str, *, unit: str, direction: str, kinds: tuple, doc: str, arg:
     def register(fn):
         if name in REGISTRY:
             raise ValueError(f"metric {name!r} registered twice")
-        REGISTRY[name] = Metric(name, unit, direction, tuple(kinds), fn, doc, arg, arg_type)
+        REGISTRY[name] = Metric(name, unit, direction, tuple(kinds), fn, doc, arg, arg_type, quantity)
         return fn
 
     return register
@@ -101,6 +110,16 @@ class MetricRef:
 
     def __call__(self, design) -> float:
         return float(self.metric.fn(design, self.arg))
+
+    @property
+    def quantity(self) -> str:
+        """The metric in words, its argument filled in (``pullout force at 30°``)."""
+        arg = "" if self.arg is None else f"{self.arg:g}"
+        return self.metric.quantity.format(arg=arg)
+
+    def info(self) -> dict:
+        """What a report shows of the metric: ``{quantity, unit, direction}`` (stored with a study)."""
+        return {"quantity": self.quantity, "unit": self.metric.unit, "direction": self.direction}
 
 
 def resolve(label: str, kind: str, where: str) -> MetricRef:
@@ -147,5 +166,6 @@ def describe() -> list[dict]:
     from . import metrics  # registers the built-in metrics
 
     del metrics
-    return [{"name": m.name + (f"[{m.arg}]" if m.arg else ""), "unit": m.unit, "direction": m.direction,
+    return [{"name": m.name + (f"[{m.arg}]" if m.arg else ""), "quantity": m.quantity, "unit": m.unit,
+             "direction": m.direction,
              "problems": ",".join(m.kinds), "description": m.doc} for m in REGISTRY.values()]

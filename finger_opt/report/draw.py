@@ -16,11 +16,16 @@ def finger_outline(design: FingerDesign, q: np.ndarray) -> np.ndarray:
 
 def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=1e3, label=None):
     """Draw the capsule phalanges of ``design`` at ``q`` onto ``ax`` (in mm by default)."""
+    pts = finger_outline(design, np.asarray(q, float)) * scale
+    return draw_capsules(ax, pts, design.pad_radius * scale, color=color, alpha=alpha, label=label)
+
+
+def draw_capsules(ax, pts, rho, *, color="0.35", alpha=0.85, label=None):
+    """Draw a chain of capsules of radius ``rho`` between the joint positions ``pts`` (n+1, 2)."""
     from matplotlib.patches import Circle, Polygon
 
-    pts = finger_outline(design, np.asarray(q, float)) * scale
-    rho = design.pad_radius * scale
-    for i in range(design.n):
+    pts = np.asarray(pts, float)
+    for i in range(len(pts) - 1):
         a, b = pts[i], pts[i + 1]
         d = b - a
         nrm = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12) * rho

@@ -115,10 +115,16 @@ def plot_acquisition(acq, hand, path, title="", max_paths=400) -> None:
     if len(acq.hull):
         hv = np.vstack([acq.hull, acq.hull[:1]]) * MM
         ax.plot(hv[:, 0], hv[:, 1], "--", color="darkorange", lw=1.2, label="convex hull (paper)")
-    hw, gap = acq.goal
-    R = ff.radius
-    ax.add_patch(Rectangle((-hw * MM, R * MM), 2 * hw * MM, gap * MM, fc="tab:green", ec="tab:green",
-                           alpha=0.8, label="goal (object centre)"))
+    if getattr(acq, "goal_kind", "palm") == "grasp":
+        # the goal is any stable grasp: mark where the acquired paths come to rest, not the palm
+        ends = tr.end[tr.acquired] * MM if len(tr.paths) else np.zeros((0, 2))
+        ax.plot(ends[:, 0], ends[:, 1], "o", color="tab:green", ms=4, zorder=4,
+                label="goal: at rest in a grasp (end points)")
+    else:
+        hw, gap = acq.goal
+        R = ff.radius
+        ax.add_patch(Rectangle((-hw * MM, R * MM), 2 * hw * MM, gap * MM, fc="tab:green", ec="tab:green",
+                               alpha=0.8, label="goal: object centre against the palm"))
     ax.plot([], [], "-", color="tab:red", label="acquired trajectory")
     ax.plot([], [], "-", color="0.55", label="other trajectory")
     ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * 1e6:.0f} mm²"))

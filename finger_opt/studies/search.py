@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import random
+from decimal import Decimal
 import time
 import zlib
 from dataclasses import dataclass
@@ -40,11 +41,11 @@ import optuna
 
 from ..errors import ConfigError
 from . import parameters as P
-from .results import results_frame, write_tables
+from .results import results_frame
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder, update_best,
                      worker_id)
 from .spec import Study
-from .sweep import DEFAULT_STALE_AFTER, mask_url, write_config
+from .sweep import DEFAULT_STALE_AFTER, finish, mask_url, write_config
 
 EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
 
@@ -83,6 +84,9 @@ def _decode(study: Study, params: dict) -> dict:
         v = params[p.path]
         if p.kind == "categorical" and isinstance(v, str) and v[:1] in "[{":
             v = json.loads(v)
+        elif p.kind == "float" and p.step is not None:
+            # Optuna's stepped floats carry binary rounding (0.30000000000000004): the decimal instead
+            v = float(Decimal(repr(p.low)) + round((v - p.low) / p.step) * Decimal(repr(p.step)))
         out[p.path] = v
     return out
 
@@ -137,12 +141,19 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     h = study.config_hash()
     stored = ost.user_attrs.get("config_hash")
     if stored is None:
+        # small attributes only: the resolved study lives in the results folder (study.yaml)
         ost.set_user_attr("config_hash", h)
-        ost.set_user_attr("config", json.dumps(study.config()))
+        ost.set_user_attr("study_file", str(study.source))
+        ost.set_metric_names([label for label, _ in study.objectives])
     elif stored != h:
         raise ConfigError("name", f"the storage already holds a different search named {study.name!r} "
                                   "(its file or base problem changed); rename it, or rerun with --restart")
     return ost, storage
+
+
+def constraint_name(c) -> str:
+    """The Optuna constraint key of a study constraint, e.g. ``tip_force_N>=0.5``."""
+    return f"{c.label}{'<=' if c.sense == 'max' else '>='}{c.bound:g}"
 
 
 def search_table(ost, study: Study):
@@ -178,11 +189,10 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
     trial.set_user_attr("hash", res.get("hash", ""))
     trial.set_user_attr("worker", me)
     vals = [res["values"].get(label) for label, _ in study.objectives]
-    if study.constraints:
-        # Optuna's g <= 0 convention; NSGA-II and TPE rank infeasible trials after feasible ones
-        for c in study.constraints:
-            trial.set_constraint(f"{c.label} {'<=' if c.sense == 'max' else '>='} {c.bound:g}",
-                                 c.g(res["values"].get(c.label)))
+    for c in study.constraints:
+        # Optuna's g <= 0 convention (the trial's constraints, which NSGA-II and TPE read and
+        # trials_dataframe shows); a design without the metric's value violates it without bound
+        trial.set_constraint(constraint_name(c), c.g(res["values"].get(c.label)))
     if res["status"] == "ok" and all(v is not None and math.isfinite(v) for v in vals):
         ost.tell(trial, vals)
     else:
@@ -191,8 +201,12 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
 
 def run_search(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
                n_trials: int | None = None, stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False,
-               progress: bool | None = None, report: bool = True) -> SearchOutcome:
-    """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated."""
+               progress: bool | None = None, views: bool = True) -> SearchOutcome:
+    """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated.
+
+    At the end the tables, the recommended designs and (``views``) their drawings' data are
+    written (:mod:`.finish`); the report is the caller's (the CLI writes it).
+    """
     if study.search is None:
         raise ConfigError("search", "required key is missing (the file has no search: block; "
                                     "use finger-opt sweep for a grid)")
@@ -214,11 +228,8 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
         write_config(study, folder, "search", url)
         evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me)
         table = search_table(ost, study)
-        written = write_tables(table, folder)
         _write_importances(ost, study, folder)
-        if report and not interrupted:
-            from ..report.study import write_report
-            written += write_report(folder)
+        table, written = finish(study, folder, table, interrupted, views, progress, search=True)
         return SearchOutcome(folder, evaluated, total, interrupted, time.perf_counter() - t0, table, written)
 
 

@@ -19,7 +19,7 @@ search:                                  # a search (finger-opt search) instead 
   sampler: nsga2                         # nsga2, tpe, random, qmc, auto
   n_trials: 60
   seed: 1
-report: {best: 3, designs: true}
+report: {designs: true, references: {paper: {beta1: 0.7}}}   # reference designs to place
 ```
 
 Validated strictly (pydantic), with one-line key-path errors; the parameter
@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from dataclasses import dataclass, field
+from decimal import Decimal, localcontext
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
@@ -98,12 +100,22 @@ class SearchSpec(BaseModel):
 
 
 class ReportSpec(BaseModel):
-    """``report:`` — how many of the best designs to draw, and whether to draw them."""
+    """``report:`` — reference designs, spread designs, and whether to draw the recommended designs.
+
+    ``references: {paper: {beta1: 0.7, beta2: 0.42}}`` names designs to compare with the front
+    (every parameter of the study, by its path); each is evaluated even when it is not on the
+    grid.  ``spread``: how many well-spread front designs to recommend beside the knee and the
+    extremes when there are three or more objectives.  ``conditions: {brakes.gamma: 2}`` names
+    grid parameters that are conditions (a load), not choices: the front and the
+    recommendations are taken among the designs at those values, the tables cover them all.
+    """
 
     model_config = _STRICT
 
-    best: int = Field(default=3, ge=0, le=20)
     designs: bool = True
+    spread: int = Field(default=3, ge=0, le=10)
+    references: dict[str, dict[str, Any]] = {}
+    conditions: dict[str, Number] = {}
 
 
 class StudySpec(BaseModel):
@@ -173,6 +185,8 @@ class Study:
     search_settings : SearchSpec or None
     report : ReportSpec
     spec : StudySpec
+    references : dict
+        Reference design name → ``{parameter path: value}`` (validated, in file order).
     """
 
     name: str
@@ -191,6 +205,7 @@ class Study:
     spec: StudySpec
     description: str = ""
     base_travel: list = field(default_factory=list)
+    references: dict = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -212,12 +227,26 @@ class Study:
                 "metrics": [m.label for m in self.metrics]}
 
     def config_hash(self) -> str:
-        return P.config_hash(self.config())
+        """The hash of what decides the results: the study without its ``report:`` block and
+        description (changing how results are reported needs no new evaluation)."""
+        cfg = self.config()
+        cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description")}
+        return P.config_hash(cfg)
 
     def metric_payload(self) -> dict:
         """What a worker process needs to evaluate points (picklable, small)."""
         return {"base": self.base, "kind": self.kind, "metrics": [m.label for m in self.metrics],
                 "base_travel": self.base_travel, "name": self.name}
+
+    @property
+    def parameter_paths(self) -> list[str]:
+        """The design parameters: the grid's, then the search's not on the grid."""
+        paths = [p.path for p in self.parameters]
+        return paths + [p.path for p in (self.search or []) if p.path not in paths]
+
+    def metric_info(self) -> dict:
+        """Metric label → ``{quantity, unit, direction}`` from the registry (stored for the report)."""
+        return {m.label: m.info() for m in self.metrics}
 
 
 def _py(v):
@@ -227,6 +256,24 @@ def _py(v):
     if isinstance(v, (np.floating,)):
         return float(v)
     return v
+
+
+def linear_grid(start: float, stop: float, count: int) -> np.ndarray:
+    """``count`` values from ``start`` to ``stop``, each the float nearest the exact decimal.
+
+    The file's numbers are decimals (``0.3``, ``1.2``); ``numpy.linspace`` adds binary
+    rounding (``0.39999999999999997``), so a table filtered on ``== 0.4`` would find nothing.
+    The values are computed in decimal arithmetic from the numbers as written (their shortest
+    repr) and rounded once to the nearest float, so ``0.3 … 1.2`` in 10 gives exactly the floats
+    of ``0.3, 0.4, … 1.2``.
+    """
+    a, b = Decimal(repr(start)), Decimal(repr(stop))
+    if count == 1:
+        return np.array([float(a)])
+    with localcontext() as ctx:
+        ctx.prec = 40
+        step = (b - a) / (count - 1)
+        return np.array([float(a + i * step) for i in range(count)])
 
 
 def _grid(g: GridSpec, where: str, kind: str) -> np.ndarray:
@@ -249,8 +296,9 @@ def _grid(g: GridSpec, where: str, kind: str) -> np.ndarray:
             if not (g.start > 0 and g.stop > 0):
                 raise ConfigError(f"{where}.start", "a log grid needs start > 0 and stop > 0")
             vals = np.geomspace(g.start, g.stop, g.count)
+            vals[[0, -1]] = g.start, g.stop       # the ends exactly as written
         else:
-            vals = np.linspace(g.start, g.stop, g.count)
+            vals = linear_grid(g.start, g.stop, g.count)
     if kind == "int":
         if not np.all(vals == np.round(vals)):
             raise ConfigError(where, f"{g.path!r} takes whole numbers; the grid has {vals[vals != np.round(vals)][0]:g}")
@@ -374,10 +422,66 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     fps = P.finger_paths(problem_data, kind)
     travel = [P.tendon_travel_mm(P._get(problem_data, fp)) for fp in fps
               if "pulley_radii_mm" in P._get(problem_data, fp)]
-    return Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
-                 parameters=params, grids=grids, metrics=refs, objectives=objectives,
-                 constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
-                 spec=spec, description=spec.description, base_travel=travel)
+    study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
+                  parameters=params, grids=grids, metrics=refs, objectives=objectives,
+                  constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
+                  spec=spec, description=spec.description, base_travel=travel)
+    study.references = _references(study, params)
+    for k, v in spec.report.conditions.items():
+        where = f"report.conditions.{k}"
+        grid = dict(zip([p.path for p in params], grids)).get(k)
+        if grid is None:
+            raise ConfigError(where, f"not a grid parameter of this study (parameters: "
+                                     f"{', '.join(p.path for p in params) or 'none'})")
+        if not np.any(np.asarray(grid, float) == float(v)):
+            raise ConfigError(where, f"{v!r} is not on the grid ({', '.join(f'{g:g}' for g in grid)})")
+    return study
+
+
+def _references(study: Study, grid_params: list) -> dict:
+    """``report.references``: every one a full point of the study's parameter space, a design it can take."""
+    kinds = {p.path: p.kind for p in grid_params}
+    choices = {}
+    for p in study.search or []:
+        kinds.setdefault(p.path, p.kind)
+        if p.kind == "categorical":
+            choices[p.path] = p.choices
+    paths = study.parameter_paths
+    out = {}
+    for name, values in study.report.references.items():
+        where = f"report.references.{name}"
+        if not re.match(_NAME_CHARS, name):
+            raise ConfigError(where, "a reference name takes letters, digits, '_', '.' and '-'")
+        if not paths:
+            raise ConfigError(where, "the study has no parameters to place a reference design in")
+        for k in values:
+            if k not in kinds:
+                raise ConfigError(f"{where}.{k}", f"not a parameter of this study (parameters: {', '.join(paths)})")
+        for k in paths:
+            if k not in values:
+                raise ConfigError(where, f"missing parameter {k!r} (a reference gives every parameter: "
+                                         f"{', '.join(paths)})")
+        point = {}
+        for k in paths:
+            v = values[k]
+            if k in choices:
+                if v not in choices[k]:
+                    raise ConfigError(f"{where}.{k}", f"must be one of the search's choices {list(choices[k])}")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{where}.{k}", f"must be a finite number, got {v!r}")
+            elif kinds[k] == "int" and v != int(v):
+                raise ConfigError(f"{where}.{k}", f"{k!r} takes whole numbers, got {v!r}")
+            else:
+                v = int(v) if kinds[k] == "int" else float(v)    # as the grid holds it (same design hash)
+            point[k] = v
+        try:
+            data = study.point_problem(point)
+            from ..objectives.evaluation import DesignEvaluation
+            DesignEvaluation(data, study.kind, where).problem
+        except ConfigError as exc:
+            raise ConfigError(where, f"not a design this study can take ({exc})") from None
+        out[name] = point
+    return out
 
 
 def load_study(path: str | Path) -> Study:

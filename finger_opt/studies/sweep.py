@@ -5,7 +5,9 @@
 ``workers`` processes) and stores each result as it arrives.  Rerunning the
 same command continues where a previous run stopped (Ctrl-C, SIGKILL, a lost
 machine); several machines running it against one PostgreSQL storage share
-the grid.  At the end the tables and the report are written.
+the grid.  At the end the tables are written with what a designer decides from (the
+front, the recommended designs and their drawings' data, :mod:`.finish`); the report is the
+caller's (``finger_opt.report.write_report``; the CLI writes it).
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from . import parameters as P
 from .results import results_frame, write_meta, write_tables
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder,
                      update_best, worker_id)
-from .spec import Study
+from .decision import annotate
+from .finish import finish_study
+from .spec import Study, _py
 from .storage import PointStore
 
 DEFAULT_STALE_AFTER = 60.0     # s without a heartbeat before another worker may take a point
@@ -75,7 +79,20 @@ def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
                         "metrics": [m.label for m in study.metrics],
                         "objectives": study.objectives,
                         "constraints": [{"metric": c.label, "bound": c.bound, "sense": c.sense}
-                                        for c in study.constraints]})
+                                        for c in study.constraints],
+                        "metric_info": study.metric_info(),
+                        "references": study.references})
+
+
+def finish(study: Study, folder: Path, table, interrupted: bool, views: bool, progress, search: bool = False):
+    """The annotated tables; unless interrupted also the decision, references and views (:mod:`.finish`)."""
+    params = [p.path for p in (study.search if search else study.parameters)]
+    if interrupted:
+        table = annotate(table, study.objectives, study.constraints, params, dict(study.report.conditions))
+        return table, write_tables(table, folder)
+    grids = None if search else {p.path: [_py(v) for v in g] for p, g in zip(study.parameters, study.grids)}
+    done = finish_study(study, folder, table, params, grids=grids, views=views, progress=progress)
+    return done.table, done.written
 
 
 def sweep_table(store: PointStore, study: Study):
@@ -84,7 +101,7 @@ def sweep_table(store: PointStore, study: Study):
 
 def run_sweep(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
               stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False, progress: bool | None = None,
-              report: bool = True, max_points: int | None = None) -> SweepOutcome:
+              views: bool = True, max_points: int | None = None) -> SweepOutcome:
     """Evaluate every grid point of ``study`` once (resuming what is stored).
 
     Parameters
@@ -103,8 +120,8 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         Discard stored results of this sweep first.
     progress : bool, optional
         Progress bar (default: on a terminal).
-    report : bool
-        Write the report at the end.
+    views : bool
+        Compute the drawings' data of the recommended designs at the end (the report draws them).
     max_points : int, optional
         Stop after evaluating this many points (the rest stays for a rerun).
     """
@@ -122,12 +139,9 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         store.add_points([(i, P.config_hash(v), v) for i, v in study.points()])
         outcome = _drive(study, store, workers, progress, max_points)
         table = sweep_table(store, study)
-        written = write_tables(table, folder)
         counts = store.counts()
         store.close()
-        if report and not outcome[1]:
-            from ..report.study import write_report
-            written += write_report(folder)
+        table, written = finish(study, folder, table, outcome[1], views, progress)
         return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
 
 

@@ -1,0 +1,198 @@
+"""What a report draws of one design, computed in the study stage and stored (``designs/*.npz``).
+
+A report never solves a design: the recommended designs' drawings need equilibria (the hand's
+force field around it and its fingers at the pull-in position, the finger at equilibrium, or the
+focus map), and those are computed here, once, when the study finishes, and stored as plain
+arrays (``numpy.savez`` without pickles, plus a JSON header) that the report only draws.
+
+Views
+-----
+:class:`HandView`
+    A 25 × 25 force field over a window around the whole hand, the fingers open and at the
+    pull-in position (joint outlines), the object there.
+:class:`FingerView`
+    The finger at equilibrium with its contact points and forces.
+:class:`FocusView`
+    The grasp-force-focus map (codes, torque ratios per rotation sample).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_write_bytes
+
+M_TO_MM = 1e3
+FIELD_POINTS = 25          # per axis of the drawing's field window
+
+
+@dataclass
+class HandView:
+    """A hand's force field around it and its fingers at the pull-in position (mm, N)."""
+
+    points_mm: np.ndarray          # (N, 2)
+    force_N: np.ndarray            # (N, 2) resultant on the object
+    ok: np.ndarray                 # (N,) solved
+    valid: np.ndarray              # (N,) not overlapping the palm or an open finger
+    radius_mm: float
+    tendon_N: float
+    center_mm: np.ndarray          # (2,) pull-in position
+    pad_radius_mm: np.ndarray      # (F,)
+    open_mm: list                  # per finger (n+1, 2) joint positions, open posture
+    reference_mm: list             # per finger (n+1, 2) at the pull-in position, or None (no solution)
+    caption: str = ""
+    kind: str = "hand"
+
+
+@dataclass
+class FingerView:
+    """A finger at equilibrium against its object (mm, N, deg)."""
+
+    outline_mm: np.ndarray         # (n+1, 2) at equilibrium (open posture where there is none)
+    pad_radius_mm: float
+    center_mm: np.ndarray          # (2,)
+    radius_mm: float
+    contact_points_mm: np.ndarray  # (k, 2)
+    contact_forces_N: np.ndarray   # (k, 2) force on the object
+    normal_forces_N: np.ndarray    # (k,)
+    q_deg: np.ndarray              # (n,)
+    converged: bool
+    reason: str = ""
+    caption: str = ""
+    kind: str = "finger"
+
+
+@dataclass
+class FocusView:
+    """A grasp-force-focus map (SI, as :class:`~finger_opt.analyses.focus.FocusMap` holds it)."""
+
+    radius: float
+    angles: np.ndarray
+    friction: float
+    moment: float
+    grasp_force: float
+    xs: np.ndarray
+    code: np.ndarray
+    rotations: np.ndarray
+    torque_ratio: np.ndarray | None = None
+    reachable: np.ndarray | None = None
+    names: list = field(default_factory=list)
+    caption: str = ""
+    kind: str = "focus"
+
+    def focus_map(self):
+        """The :class:`FocusMap` to draw (forces left out: a drawing needs none)."""
+        from ..analyses.focus import FocusMap, Grasp
+
+        g = Grasp(self.radius, np.asarray(self.angles), self.friction, self.moment, self.grasp_force)
+        P = self.xs.size
+        z = np.zeros((P, P, 3))
+        return FocusMap(g, self.xs, self.code, z, z, rotations=self.rotations, torque_ratio=self.torque_ratio,
+                        reachable=self.reachable, names=[list(n) for n in self.names])
+
+
+def _outline(design, q) -> np.ndarray:
+    from ..model.design import design_vector
+    from ..model.finger import finger_functions
+
+    return np.asarray(finger_functions(design.n).joint_positions(np.asarray(q, float),
+                                                                  design_vector(design))).T * M_TO_MM
+
+
+def compute_view(data: dict, kind: str, source: str = "<design>"):
+    """The view of one design's problem mapping (this solves: call it from the study stage)."""
+    if kind == "hand":
+        from ..analyses.field import force_field, hand_forces
+        from ..config.hand import parse_hand_problem
+
+        hp = parse_hand_problem(data, source)
+        fingers = hp.hand.fingers
+        # a window around the whole hand (the problem's own field may be a small one near the palm)
+        reach = max(float(np.abs(d.base[0])) + float(d.links.sum()) * 0.8 for d in fingers)
+        R = hp.object_radius
+        xs = np.linspace(-reach, reach, FIELD_POINTS)
+        ys = np.linspace(R, max(float(d.links.sum()) for d in fingers) + 1.5 * R, FIELD_POINTS)
+        ff = force_field(hp.hand, xs, ys, R, hp.tendon, progress=False)
+        ref = hand_forces(hp.hand, hp.object_center[None], R, hp.tendon)
+        qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
+        h = ff.forces
+        return HandView(h.points * M_TO_MM, h.force, h.ok, h.valid, R * M_TO_MM, hp.tendon,
+                        np.asarray(hp.object_center) * M_TO_MM, np.array([d.pad_radius * M_TO_MM for d in fingers]),
+                        [_outline(d, d.open_posture) for d in fingers],
+                        [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q)
+                         for d, q in zip(fingers, qs)],
+                        caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
+                                "the fingers at the pull-in position")
+    if kind == "finger":
+        from ..config.problem import parse_problem
+        from ..statics.equilibrium import solve_equilibrium
+
+        pb = parse_problem(data, source)
+        d = pb.design
+        eq = solve_equilibrium(d, pb.object_center, pb.object_radius, pb.tendon,
+                               locked=None if np.isnan(pb.locked).all() else pb.locked)
+        cs = eq.contacts if eq.converged else []
+        return FingerView(_outline(d, eq.q if eq.converged else d.open_posture), d.pad_radius * M_TO_MM,
+                          np.asarray(pb.object_center) * M_TO_MM, pb.object_radius * M_TO_MM,
+                          np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
+                          np.array([c.force_on_object for c in cs]).reshape(-1, 2),
+                          np.array([c.normal_force for c in cs]), np.degrees(eq.q), bool(eq.converged),
+                          "" if eq.converged else str(eq.reason),
+                          caption="the finger at equilibrium with its contact forces")
+    from ..analyses.focus import focus_map
+    from ..config.focus import parse_focus_problem
+
+    fp = parse_focus_problem(data, source)
+    fm = focus_map(fp.grasp, fp.xs, fp.hand, fp.rotations)
+    g = fm.grasp
+    return FocusView(g.radius, np.asarray(g.angles), g.friction, g.moment, g.grasp_force, fm.xs, fm.code,
+                     fm.rotations, fm.torque_ratio, fm.reachable, [list(n) for n in fm.names],
+                     caption="the grasp-force-focus map")
+
+
+_VIEWS = {"hand": HandView, "finger": FingerView, "focus": FocusView}
+
+
+def save_view(view, path: Path) -> None:
+    """Write a view as ``.npz`` (arrays) with a JSON header; no pickles, written atomically."""
+    arrays, meta = {}, {}
+    for f in dataclasses.fields(view):
+        v = getattr(view, f.name)
+        if isinstance(v, np.ndarray):
+            arrays[f.name] = v
+        elif isinstance(v, list) and any(isinstance(x, np.ndarray) for x in v):
+            meta[f.name] = {"arrays": len(v), "none": [i for i, x in enumerate(v) if x is None]}
+            for i, x in enumerate(v):
+                if x is not None:
+                    arrays[f"{f.name}.{i}"] = x
+        elif isinstance(v, (np.generic,)):
+            meta[f.name] = v.item()
+        else:
+            meta[f.name] = v
+    arrays["__meta__"] = np.array(json.dumps(meta))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def load_view(path: Path):
+    """The view stored at ``path`` (:func:`save_view`)."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        meta = json.loads(str(z["__meta__"]))
+        cls = _VIEWS[meta["kind"]]
+        kw = {}
+        for f in dataclasses.fields(cls):
+            if f.name in z.files:
+                kw[f.name] = z[f.name]
+            elif isinstance(meta.get(f.name), dict) and "arrays" in meta[f.name]:
+                m = meta[f.name]
+                kw[f.name] = [None if i in m["none"] else z[f"{f.name}.{i}"] for i in range(m["arrays"])]
+            elif f.name in meta:
+                kw[f.name] = meta[f.name]
+    return cls(**kw)
