@@ -46,7 +46,7 @@ def plain_loop(study) -> float:
 def sweep(study, root) -> tuple[float, float]:
     """Wall time of the sweep, and the part of it spent inside the analyses (Σ per-design seconds)."""
     t0 = time.perf_counter()
-    out = run_sweep(study, root, progress=False, report=False, restart=True)
+    out = run_sweep(study, root, progress=False, views=False, restart=True)
     return time.perf_counter() - t0, float(out.table["seconds"].sum())
 
 
@@ -71,7 +71,7 @@ def machinery(study, root, repeat: int) -> float:
         times = []
         for _ in range(repeat):
             t0 = time.perf_counter()
-            run_sweep(study, root, progress=False, report=False, restart=True)
+            run_sweep(study, root, progress=False, views=False, restart=True)
             times.append(time.perf_counter() - t0)
         return min(times)
     finally:
