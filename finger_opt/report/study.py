@@ -131,7 +131,7 @@ def report_model(folder: Path) -> dict:
                          f"{fmt(c['bound'])}{' ' + info.get(c['metric'], {}).get('unit', '') if info.get(c['metric'], {}).get('unit', '1') != '1' else ''}"
                          for c in meta.get("constraints", [])],
          "n_feasible": dec["n_feasible"], "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
-         "rules": dec["rules"], "knee": dec["knee"],
+         "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]}, "knee": dec["knee"],
          "constant": [f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
                       "evaluated design (not drawn)".replace(" 1 for", " for") for k, v in dec["constant"].items()]}
     secs = float(df["seconds"].sum()) if len(df) else 0.0
@@ -292,9 +292,10 @@ def make_figures(model: dict, folder: Path, designs: bool = True) -> list[dict]:
     drawn = [mm for mm in d["metrics"] if mm not in d["decision"]["constant"]]
     if len(df) and drawn:
         SP.plot_metrics(df, d["params"], drawn, info, plots / "metrics.png", grid=d["meta"]["type"] == "sweep",
-                        title=f"{name}: metrics over the parameters")
+                        title=f"{name}: metrics over the parameters", recs=recs)
         figs.append({"section": "metrics", "title": "Metrics over the parameters", "file": "metrics.png",
-                     "caption": "crosses: designs without a value"})
+                     "caption": "crosses: designs without a value; on heatmaps the front's designs ringed in red, "
+                                "the knee a star, the reference designs triangles"})
     if d["imp"] and SP.plot_importances(d["imp"], info, plots / "importances.png",
                                         title=f"{name}: parameter importances"):
         figs.append({"section": "importances", "title": "Parameter importances", "file": "importances.png",

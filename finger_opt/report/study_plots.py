@@ -32,6 +32,12 @@ _EXTRA = ("tab:olive", "tab:cyan", "tab:pink", "tab:blue")
 SKIP = ("duplicate",)           # a repeat of an earlier row's design: drawn once, as that row
 
 
+def _save(fig, path) -> None:
+    # fast PNG compression: the figures are inlined in report.html, where a few more kB cost
+    # less than the compression time (a report must take less time than the study it reports)
+    atomic_savefig(fig, path, dpi=DPI, pil_kwargs={"compress_level": 1})
+
+
 def style(cls: str, k: int = 0) -> dict:
     """Marker style of a design class (any status, also one added later, gets one)."""
     return STYLE.get(cls, dict(c=_EXTRA[k % len(_EXTRA)], marker="x", s=20, zorder=1, label=cls))
@@ -138,7 +144,7 @@ def plot_front(df, cls, objectives, info, recs, path, title=""):
             axes[0].legend_.remove()
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    atomic_savefig(fig, path, dpi=DPI)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -241,7 +247,7 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
-    atomic_savefig(fig, path, dpi=DPI)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -283,12 +289,15 @@ def plot_parallel(front: pd.DataFrame, objectives, info, scale: dict, recs, path
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    atomic_savefig(fig, path, dpi=DPI)
+    _save(fig, path)
     plt.close(fig)
 
 
-def plot_metrics(df, params, metrics, info, path, grid: bool, title=""):
-    """Each metric over the parameters: lines (1), heatmaps (2 on a grid), small multiples (else)."""
+def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=()):
+    """Each metric over the parameters: lines (1), heatmaps (2 on a grid), small multiples (else).
+
+    On heatmaps the front's designs are ringed in red, the knee is a star, references triangles.
+    """
     plt = _plt()
     num = [p for p in params if pd.api.types.is_numeric_dtype(df[p])]
     M = len(metrics)
@@ -321,6 +330,14 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title=""):
             fig.colorbar(im, ax=ax, shrink=0.85)
             bad = df[~ok]
             ax.plot(bad[px], bad[py], "x", color="w", ms=5)
+            fr = df[df["pareto"]] if "pareto" in df.columns else df.head(0)
+            ax.scatter(fr[px], fr[py], s=40, facecolor="none", edgecolor="tab:red", lw=1.3)
+            for r in recs:
+                v = r["values"]
+                if r["role"] == "knee":
+                    ax.scatter([v[px]], [v[py]], marker="*", s=120, facecolor="gold", edgecolor="k", zorder=5)
+                elif r["role"].startswith("reference:") and v.get(px) is not None:
+                    ax.scatter([v[px]], [v[py]], marker="^", s=60, facecolor="none", edgecolor="w", lw=1.5, zorder=5)
             ax.set_xlabel(px, fontsize=8)
             ax.set_ylabel(py, fontsize=8)
             ax.set_title(axis_label(m, info), fontsize=9)
@@ -340,7 +357,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title=""):
                 ax.tick_params(labelsize=6)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    atomic_savefig(fig, path, dpi=DPI)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -366,7 +383,7 @@ def plot_importances(imp: dict, info, path, title="") -> bool:
         ax.tick_params(labelsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    atomic_savefig(fig, path, dpi=DPI)
+    _save(fig, path)
     plt.close(fig)
     return True
 
@@ -392,7 +409,8 @@ def plot_view(view, path, title=""):
         mag = np.linalg.norm(F, axis=1)
         t = okm & (mag > 0)
         q = ax.quiver(P[t, 0], P[t, 1], F[t, 0], F[t, 1], mag[t], cmap="viridis", angles="xy", width=0.003)
-        fig.colorbar(q, ax=ax, shrink=0.7, label="resultant force on the object [N]")
+        cax = fig.add_axes((0.86, 0.2, 0.025, 0.6))
+        fig.colorbar(q, cax=cax, label="resultant force on the object [N]")
         bad = view.valid.astype(bool) & ~okm
         if bad.any():
             ax.plot(P[bad, 0], P[bad, 1], "x", color="r", ms=4, label="solve failed")
@@ -420,6 +438,6 @@ def plot_view(view, path, title=""):
     ax.set_ylabel("y [mm]")
     ax.set_title(title, fontsize=9)
     ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    atomic_savefig(fig, path, dpi=DPI)
+    fig.subplots_adjust(left=0.13, right=0.97 if view.kind != "hand" else 0.83, bottom=0.1, top=0.88)
+    _save(fig, path)
     plt.close(fig)
