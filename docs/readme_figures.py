@@ -138,7 +138,7 @@ def study1(ctx) -> str:
     n_violate = int((~t["feasible"] & (t["status"] == "ok")).sum())
     lines = [
         "**Study I: pulley ratios** (`finger-opt sweep sweeps/pulley_ratio.yaml`, IJRR 2014 §5.1, Fig. 13).",
-        f"Two opposed Table 3 fingers, a 70 mm radius object centred at (0, 80) mm (10 mm from the palm: at",
+        "Two opposed Table 3 fingers, a 70 mm radius object centred at (0, 80) mm (10 mm from the palm: at",
         "70 mm it would overlap the open fingers, at 75 mm the proximal phalanges push it out), 50 N tendon.",
         f"β1 and β2 are swept over a 10 × 10 grid at the base design's tendon travel s_t = {n(travel, '.1f')} mm",
         f"(the `tendon_travel_mm` column is {n(travel, '.2f')} mm for every design, which checks eq. 36; the",
@@ -159,7 +159,7 @@ def study1(ctx) -> str:
         f"(β1 = {', '.join(sorted({f'{b:g}' for b in t.loc[t['pareto'], 'beta1']}))}). "
         + ("The paper's design is on the front: no feasible design dominates it. " if on else
            "The paper's design is not on the front. ")
-        + f"It is not the knee: by the report's rule (the front design farthest beyond the line through the two",
+        + "It is not the knee: by the report's rule (the front design farthest beyond the line through the two",
         f"extremes, each objective scaled over the front) the knee is (β1, β2) = ({knee['beta1']:g}, {knee['beta2']:g}).",
         f"Against the knee the paper's design has {n(tr['pull_in_N'], '.2f', plus=True)} N of pull-in force and "
         f"{n(tr['tip_force_N'], '.2f', plus=True)} N of tip force:",
@@ -170,7 +170,13 @@ def study1(ctx) -> str:
         "neighbouring grid points) and heatmaps of every metric over (β1, β2):",
         "",
         "![Study I: metrics over the pulley ratios](docs/studies/pulley_ratio_metrics.png)",
+        "",
+        f"The paper's design (design {int(paper['index'])} of the grid), as its report card draws it: the force field",
+        "around the hand and the fingers at the pull-in position.",
+        "",
+        "![Study I: the paper's design](docs/studies/pulley_ratio_paper.png)",
     ]
+    ctx.image(folder / "plots" / f"design_{int(paper['index'])}.png", "docs/studies/pulley_ratio_paper.png")
     ctx.image(folder / "plots" / "pareto.png", "docs/studies/pulley_ratio_pareto.png")
     ctx.image(folder / "plots" / "metrics.png", "docs/studies/pulley_ratio_metrics.png")
     return "\n".join(lines) + "\n"
@@ -273,7 +279,6 @@ def search(ctx) -> str:
     ctx.run(SEARCH)
     folder = ctx.results("search_hand")
     rec, dec = _rec(folder)
-    t = pd.read_parquet(folder / "results.parquet")
     imp = json.loads((folder / "importances.json").read_text())
     vol, pin, acq = rec["best:brake_volume_mm3"], rec["best:max_pull_in_N"], rec["best:acquisition_area_mm2"]
     paper = next(r for r in dec["recommendations"] if r["role"] == "reference:paper")
