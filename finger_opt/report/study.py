@@ -258,8 +258,11 @@ def _sensitivity_table(sens: dict, metrics, info):
     return {"columns": ["neighbour", "design", *[f"Δ {_quantity(mm, info)}" for mm in metrics]], "rows": rows}
 
 
-def make_figures(model: dict, folder: Path, designs: bool = True) -> list[dict]:
-    """Draw the report's figures into ``plots/``; returns ``[{section, title, file, caption}]``."""
+def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: None) -> list[dict]:
+    """Draw the report's figures into ``plots/``; returns ``[{section, title, file, caption}]``.
+
+    ``tick()`` is called after each figure (a progress bar).
+    """
     d = model["_data"]
     df, cls, objectives, info, recs = d["df"], d["cls"], d["objectives"], d["info"], d["recs"]
     plots = folder / "plots"
@@ -267,25 +270,29 @@ def make_figures(model: dict, folder: Path, designs: bool = True) -> list[dict]:
     for old in plots.glob("*.png"):
         old.unlink()                 # figures of a previous report (designs no longer recommended)
     figs = []
+
+    def add(fig):
+        figs.append(fig)
+        tick()
     name = model["name"]
     legend = ("every design by its class (legend); front points labelled with their index; "
               "the knee, the extremes and the reference designs marked")
     if len(df) and objectives:
         if len(objectives) <= 2:
             SP.plot_front(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives")
-            figs.append({"section": "front", "title": "Objectives" + (" — the front" if len(objectives) == 2 else ""),
+            add({"section": "front", "title": "Objectives" + (" — the front" if len(objectives) == 2 else ""),
                          "file": "pareto.png", "caption": legend + (
                              "; the line is the front's attainment staircase (the boundary of what it dominates)"
                              if len(objectives) == 2 else "")})
         else:
             SP.plot_pairs(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives, pairs")
-            figs.append({"section": "front", "title": "Objectives in pairs", "file": "pareto.png",
+            add({"section": "front", "title": "Objectives in pairs", "file": "pareto.png",
                          "caption": "every pair of objectives; the front in red (its distribution on the diagonal)"})
             front = df[df["pareto"]]
             if len(front):
                 SP.plot_parallel(front, objectives, info, d["decision"]["scale"], recs, plots / "parallel.png",
                                  title=f"{name}: the front, parallel coordinates")
-                figs.append({"section": "front", "title": "The front in parallel coordinates",
+                add({"section": "front", "title": "The front in parallel coordinates",
                              "file": "parallel.png",
                              "caption": "each front design is a line; each objective scaled over the front, "
                                         "top = best (its worst and best values printed)"})
@@ -293,12 +300,12 @@ def make_figures(model: dict, folder: Path, designs: bool = True) -> list[dict]:
     if len(df) and drawn:
         SP.plot_metrics(df, d["params"], drawn, info, plots / "metrics.png", grid=d["meta"]["type"] == "sweep",
                         title=f"{name}: metrics over the parameters", recs=recs)
-        figs.append({"section": "metrics", "title": "Metrics over the parameters", "file": "metrics.png",
+        add({"section": "metrics", "title": "Metrics over the parameters", "file": "metrics.png",
                      "caption": "crosses: designs without a value; on heatmaps the front's designs ringed in red, "
                                 "the knee a star, the reference designs triangles"})
     if d["imp"] and SP.plot_importances(d["imp"], info, plots / "importances.png",
                                         title=f"{name}: parameter importances"):
-        figs.append({"section": "importances", "title": "Parameter importances", "file": "importances.png",
+        add({"section": "importances", "title": "Parameter importances", "file": "importances.png",
                      "caption": "Optuna's PED-ANOVA importance per objective: how much each parameter matters "
                                 "for reaching its best values"})
     if designs:
@@ -316,6 +323,7 @@ def make_figures(model: dict, folder: Path, designs: bool = True) -> list[dict]:
             view = load_view(vdir / entry["file"])
             SP.plot_view(view, plots / f"{c['key']}.png", title=f"{c['title']}\n{c['params']}")
             c["drawing"] = {"file": f"{c['key']}.png", "caption": view.caption}
+            tick()
     return figs
 
 
@@ -335,18 +343,25 @@ def _env():
     return env
 
 
-def write_report(folder: str | Path, designs: bool | None = None) -> list[Path]:
+def write_report(folder: str | Path, designs: bool | None = None, progress: bool | None = None) -> list[Path]:
     """Write ``report.md``, ``report.html`` and ``plots/`` for the study in ``folder``.
 
     ``designs=False`` leaves the recommended designs' drawings out (default: the study's
-    ``report.designs``).
+    ``report.designs``); ``progress``: a progress bar with ETA (default: on a terminal).
     """
+    from tqdm import tqdm
+
     folder = Path(folder)
     model = report_model(folder)
     import yaml
     cfg = yaml.safe_load((folder / "study.yaml").read_text())
     draw = (cfg["study"].get("report") or {}).get("designs", True) if designs is None else designs
-    figs = make_figures(model, folder, designs=draw)
+    bar = tqdm(total=4 + len(model["cards"]), desc=f"report {model['name']}", unit="figure", dynamic_ncols=True,
+               disable=None if progress is None else not progress)
+    try:
+        figs = make_figures(model, folder, designs=draw, tick=lambda: bar.update(1))
+    finally:
+        bar.close()
     env = _env()
     md = env.get_template("report.md.j2").render(m=model, figs=figs)
     atomic_write_text(folder / "report.md", md)

@@ -246,7 +246,8 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
                 plt.Line2D([], [], ls="", marker="^", markerfacecolor="none", markeredgecolor="k", label="reference")]
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    # fixed margins: tight_layout over k² axes costs seconds
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.14, top=0.92, wspace=0.3, hspace=0.35)
     _save(fig, path)
     plt.close(fig)
 
@@ -355,6 +356,11 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
                 if j == 0:
                     ax.set_ylabel(axis_label(m, info), fontsize=7)
                 ax.tick_params(labelsize=6)
+        fig.suptitle(title, fontsize=10)
+        fig.subplots_adjust(left=0.12, right=0.98, bottom=0.08, top=0.94, wspace=0.3, hspace=0.35)
+        _save(fig, path)
+        plt.close(fig)
+        return
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     _save(fig, path)
