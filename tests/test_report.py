@@ -328,6 +328,8 @@ def test_study_one_recommends_and_places_the_paper(tmp_path):
     md = (out.folder / "report.md").read_text()
     assert "Reference “paper” (beta1 = 0.7, beta2 = 0.42; design 42 of the grid)" in md
     assert (out.folder / "plots" / "design_42.png").is_file()
+    page = (out.folder / "report.html").read_text()
+    assert "§5.1" in page and "\\xA7" not in page and "null" not in page.split("<h2>Study</h2>")[1]
 
 
 def test_acquisition_plot_marks_the_grasp_goal(monkeypatch, tmp_path):
@@ -379,3 +381,25 @@ report: {{designs: false}}
     assert sorted(ost.user_attrs) == ["config_hash", "study_file"]   # the resolved study is in the folder
     feasible = [all(v <= 0 for v in tr.constraints.values()) for tr in ost.trials]
     assert len(feasible) == 8
+
+
+def test_any_status_is_reported(small_report, tmp_path):
+    """A status the study stage adds later (issue 16's 'failed') is counted, drawn and labelled."""
+    import shutil
+
+    from finger_opt.studies.finish import finish_folder
+    from finger_opt.studies.results import write_tables
+
+    _, out = small_report
+    folder = tmp_path / "copy"
+    shutil.copytree(out.folder, folder)
+    t = read_table(folder)
+    t.loc[1, "status"], t.loc[1, "reason"] = "failed", "no convergence"
+    t.loc[2, "status"] = "timed out"
+    write_tables(t, folder)
+    done = finish_folder(folder, views=False)
+    assert done.decision.counts["failed"] == 1 and done.decision.counts["timed out"] == 1
+    assert not done.table.loc[1, "feasible"] and not done.table.loc[1, "pareto"]
+    write_report(folder, designs=False)
+    md = (folder / "report.md").read_text()
+    assert "1 failed" in md and "1 timed out" in md

@@ -200,10 +200,15 @@ def _standing_text(r, params, info, objectives) -> str:
 
 def _rank_text(r, info) -> str:
     rk = r.get("ranks") or {}
-    if not rk:
-        return ""
-    return " Rank among the feasible designs: " + ", ".join(
-        f"{v[0]} of {v[1]} in {_quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None) + "."
+    out = ""
+    if rk:
+        out = " Rank among the feasible designs: " + ", ".join(
+            f"{v[0]} of {v[1]} in {_quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None) + "."
+    tr = r.get("trade") or {}
+    if tr and any(v != 0 for v in tr.values()):
+        out += " Against the knee: " + ", ".join(
+            f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}" for o, v in tr.items()) + "."
+    return out
 
 
 def _cards(recs, params, metrics, objectives, info, grid: bool) -> list[dict]:

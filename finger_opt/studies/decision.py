@@ -267,7 +267,9 @@ def sensitivity(df: pd.DataFrame, index: int, grids: dict, metrics) -> dict:
                 continue
             r = hit.iloc[0]
             ok = r["status"] == "ok" and me["status"] == "ok"
-            sides[side] = {"index": int(r["index"]), "value": _plain(vals[j]), "step": _plain(vals[j] - me[p]),
+            step = vals[j] - me[p]
+            step = float(f"{step:.12g}") if isinstance(step, float) else _plain(step)    # 0.1, not 0.09999999999999998
+            sides[side] = {"index": int(r["index"]), "value": _plain(vals[j]), "step": step,
                            "status": str(r["status"]),
                            "delta": {m: (float(r[m]) - float(me[m])) if ok else None for m in metrics}}
         out[p] = sides
