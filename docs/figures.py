@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
 import os
 import re
 import shlex
@@ -91,6 +92,10 @@ class Context:
         """Run a quoted ``finger-opt`` command in this process; its stdout.  Output folders go to tmp."""
         from finger_opt.cli import main
 
+        done = self.tmp / ".commands.json"
+        ran = json.loads(done.read_text()) if done.is_file() else {}
+        if command in ran:
+            return ran[command]
         argv = shlex.split(command)
         assert argv[0] == "finger-opt", command
         argv = argv[1:]
@@ -109,7 +114,9 @@ class Context:
             os.chdir(cwd)
         if rc != 0:
             raise RuntimeError(f"{command!r} exited with {rc}")
-        return buf.getvalue()
+        ran[command] = buf.getvalue()
+        done.write_text(json.dumps(ran))
+        return ran[command]
 
     def results(self, name: str) -> Path:
         return self.tmp / "results" / name
@@ -183,7 +190,12 @@ def compare(name: str, skeleton: str, numbers: list, old: str) -> list[str]:
     return drifts
 
 
-def run_figures(names: list[str], write: bool, readme_path: Path = README) -> int:
+def run_figures(names: list[str], write: bool, readme_path: Path = README, workdir: Path | None = None) -> int:
+    """Write or check the figures ``names``; 1 if a check failed (printed).
+
+    ``workdir``: run every figure's commands under this folder (kept), instead of a temporary one
+    per figure; a command already run there is not run again (tests share the bundled studies).
+    """
     text = readme_path.read_text()
     where = blocks(text)
     problems = []
@@ -199,7 +211,8 @@ def run_figures(names: list[str], write: bool, readme_path: Path = README) -> in
             if missing or not re.search(NUMBER, old):
                 problems.append(f"{name}: the timing block does not quote {missing or 'any number'}")
             continue
-        with tempfile.TemporaryDirectory(prefix=f"figure-{name}-") as tmp:
+        with (contextlib.nullcontext(str(workdir)) if workdir is not None
+              else tempfile.TemporaryDirectory(prefix=f"figure-{name}-")) as tmp:
             ctx = Context(Path(tmp), write)
             skeleton = fig.fn(ctx)
             if not skeleton.endswith("\n"):

@@ -15,7 +15,7 @@ FIELD = "finger-opt field problems/aukes2014_spacing_{s}.yaml --out spacing{s}{g
 
 
 def _field(ctx, s: int, grasp: bool, path: str | None = None) -> dict:
-    g = "_grasp" if grasp else ""
+    g = ("_grasp" if grasp else "") + ("" if path is None else "_other")
     cmd = FIELD.format(s=s, g=g, goal=" --goal grasp" if grasp else "")
     if path is not None:
         cmd = cmd.replace(f"problems/aukes2014_spacing_{s}.yaml", path)

@@ -37,3 +37,25 @@ from hypothesis import settings as _hs
 _hs.register_profile("ci", derandomize=True, print_blob=True)
 _hs.register_profile("explore", max_examples=500, derandomize=False)
 _hs.load_profile("ci")
+
+
+@pytest.fixture(scope="session")
+def readme_check(tmp_path_factory):
+    """``python docs/figures.py --check`` in this process, once: (exit status, printed, its work folder).
+
+    The work folder keeps what the README's commands wrote (the bundled studies' results), for the
+    tests that check those studies too.
+    """
+    import contextlib
+    import io
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    import figures
+    import readme_figures  # noqa: F401  (registers the figures)
+
+    work = tmp_path_factory.mktemp("readme")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = figures.run_figures(list(figures.FIGURES), write=False, workdir=work)
+    return rc, buf.getvalue(), work

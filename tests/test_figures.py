@@ -45,13 +45,10 @@ def test_edited_figure_fails_the_check(tmp_path):
     r = _check("brake-sizing", "--readme", str(bad))
     assert r.returncode == 1, r.stdout + r.stderr
     assert r.stdout.startswith(f"brake-sizing: README says {float(block[j:i]) + 0.3:.1f}, the code gives"), r.stdout
-    ok = tmp_path / "same.md"
-    ok.write_text(readme)
-    assert _check("brake-sizing", "--readme", str(ok)).returncode == 0
 
 
 @pytest.mark.slow
-def test_readme_figures_hold():
+def test_readme_figures_hold(readme_check):
     """Every figure the README quotes is what the code computes now (timing blocks: structure)."""
-    r = _check()
-    assert r.returncode == 0, r.stdout + r.stderr
+    rc, printed, _ = readme_check
+    assert rc == 0, printed

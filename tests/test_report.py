@@ -403,3 +403,32 @@ def test_any_status_is_reported(small_report, tmp_path):
     write_report(folder, designs=False)
     md = (folder / "report.md").read_text()
     assert "1 failed" in md and "1 timed out" in md
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, roles", [
+    ("base_spacing", ["knee", "best:max_pull_in_N", "best:acquisition_area_mm2", "reference:paper", "reference:wide"]),
+    ("brake_sizing", ["knee", "best:brake_volume_mm3", "best:tip_force_N", "reference:paper"]),
+    ("search_hand", ["knee", "best:max_pull_in_N", "best:acquisition_area_mm2", "best:brake_volume_mm3",
+                     "spread:1", "spread:2", "spread:3", "reference:paper"]),
+])
+def test_bundled_studies_recommend(readme_check, name, roles):
+    """Done when (issue 13): every bundled study recommends, meets its constraints on the front, and
+    holds no duplicate design on it; three objectives get a pair plot and parallel coordinates.
+
+    The studies are the ones the README's figure check ran with the quoted commands
+    (``finger-opt sweep/search sweeps/NAME.yaml``, report included).
+    """
+    s = load_study(ROOT / "sweeps" / f"{name}.yaml")
+    folder = readme_check[2] / "results" / name
+    rec = pd.read_csv(folder / "recommended.csv")
+    assert rec["role"].tolist() == roles
+    t = read_table(folder)
+    front = t[t["pareto"]]
+    assert len(front) and front["feasible"].all() and front["hash"].is_unique
+    for c in s.constraints:
+        assert (front[c.label].map(lambda v: c.g(v) <= 0)).all()
+    md = (folder / "report.md").read_text()
+    assert "Reference “paper”" in md
+    if len(s.objectives) >= 3:
+        assert (folder / "plots" / "parallel.png").is_file() and "parallel coordinates" in md

@@ -227,6 +227,10 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
                     if m.any():
                         st = style(c, n)
                         ax.scatter(x[m], y[m], **{**st, "s": st["s"] / 2})
+                f = (cls == "pareto").to_numpy() & fin
+                for xi, yi, idx in zip(x[f], y[f], df["index"].to_numpy()[f]):
+                    ax.annotate(str(int(idx)), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=5,
+                                color="tab:red")
                 for r in recs:
                     vx, vy = r["values"].get(labels[j]), r["values"].get(labels[i])
                     if vx is None or vy is None:
