@@ -30,16 +30,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from finger_opt.objectives.evaluation import evaluate  # noqa: E402
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_sweep import plain_loop as evaluations  # noqa: E402  (the analyses alone, as bench_sweep times them)
 from finger_opt.studies.spec import load_study  # noqa: E402
 from finger_opt.studies.sweep import run_sweep  # noqa: E402
-
-
-def evaluations(study) -> float:
-    t0 = time.perf_counter()
-    for _, values in study.points():
-        evaluate(study.point_problem(values), study.kind, study.metrics)
-    return time.perf_counter() - t0
 
 
 def main() -> None:

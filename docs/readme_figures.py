@@ -110,18 +110,19 @@ def hands_pullout(ctx) -> str:
 STUDY1 = "finger-opt sweep sweeps/pulley_ratio.yaml"
 
 
-def _rec(folder):
+def _study(ctx, command: str, name: str):
+    """Run a quoted study command: ``(folder, recommended by role, decision, results table)``."""
+    ctx.run(command)
+    folder = ctx.results(name)
     rec = pd.read_csv(folder / "recommended.csv")
-    return {r["role"]: r for _, r in rec.iterrows()}, json.loads((folder / "decision.json").read_text())
+    return (folder, {r["role"]: r for _, r in rec.iterrows()}, json.loads((folder / "decision.json").read_text()),
+            pd.read_parquet(folder / "results.parquet"))
 
 
 @figure("study1", commands=[STUDY1])
 def study1(ctx) -> str:
     n = ctx.n
-    ctx.run(STUDY1)
-    folder = ctx.results("pulley_ratio")
-    rec, dec = _rec(folder)
-    t = pd.read_parquet(folder / "results.parquet")
+    folder, rec, dec, t = _study(ctx, STUDY1, "pulley_ratio")
     ok = t[t["status"] == "ok"]
     most_tip = ok.loc[ok["tip_force_N"].idxmax()]
     travel = dec["constant"]["tendon_travel_mm"]
@@ -188,10 +189,8 @@ STUDY2 = "finger-opt sweep sweeps/base_spacing.yaml"
 @figure("study2", commands=[STUDY2])
 def study2(ctx) -> str:
     n = ctx.n
-    ctx.run(STUDY2)
-    folder = ctx.results("base_spacing")
-    rec, dec = _rec(folder)
-    t = pd.read_parquet(folder / "results.parquet").sort_values("hand.base_spacing_mm")
+    folder, rec, dec, t = _study(ctx, STUDY2, "base_spacing")
+    t = t.sort_values("hand.base_spacing_mm")
     sp = t["hand.base_spacing_mm"].tolist()
     head = "| spacing [mm] | " + " | ".join(f"{s:g}" for s in sp) + " |"
     sep = "| --- |" + " --- |" * len(sp)
@@ -235,10 +234,7 @@ BRAKES = "finger-opt sweep sweeps/brake_sizing.yaml"
 @figure("brake-sizing", commands=[BRAKES])
 def brake_sizing(ctx) -> str:
     n = ctx.n
-    ctx.run(BRAKES)
-    folder = ctx.results("brake_sizing")
-    rec, dec = _rec(folder)
-    t = pd.read_parquet(folder / "results.parquet")
+    folder, rec, dec, t = _study(ctx, BRAKES, "brake_sizing")
 
     def at(b, g, col):
         return float(t[(t["beta1"] == b) & (t["brakes.gamma"] == g)][col].iloc[0])
@@ -276,9 +272,7 @@ SEARCH = "finger-opt search sweeps/search_hand.yaml"
 @figure("search", commands=[SEARCH])
 def search(ctx) -> str:
     n = ctx.n
-    ctx.run(SEARCH)
-    folder = ctx.results("search_hand")
-    rec, dec = _rec(folder)
+    folder, rec, dec, _ = _study(ctx, SEARCH, "search_hand")
     imp = json.loads((folder / "importances.json").read_text())
     vol, pin, acq = rec["best:brake_volume_mm3"], rec["best:max_pull_in_N"], rec["best:acquisition_area_mm2"]
     paper = next(r for r in dec["recommendations"] if r["role"] == "reference:paper")

@@ -85,17 +85,14 @@ def _quantity(label, info, unit=True) -> str:
     return i.get("quantity", label) + (f" [{u}]" if unit and u and u != "1" else "")
 
 
+ROLE_WORDS = {"reference": "reference “{}”", "spread": "spread design {}", "least_violation": "least violation ({})"}
+
+
 def _role_words(role: str, info) -> str:
     kind, _, what = role.partition(":")
     if kind == "best":
         return f"best {_quantity(what, info, unit=False)}"
-    if kind == "reference":
-        return f"reference “{what}”"
-    if kind == "spread":
-        return f"spread design {what}"
-    if kind == "least_violation":
-        return f"least violation ({what})"
-    return role
+    return ROLE_WORDS[kind].format(what) if kind in ROLE_WORDS else role
 
 
 def _clean(x):
