@@ -432,3 +432,29 @@ def test_bundled_studies_recommend(readme_check, name, roles):
     assert "Reference “paper”" in md
     if len(s.objectives) >= 3:
         assert (folder / "plots" / "parallel.png").is_file() and "parallel coordinates" in md
+
+
+def test_views_round_trip_without_pickles(tmp_path):
+    """The drawings' data are stored as plain arrays and read back equal (hand, finger, focus)."""
+    from finger_opt.config.yaml_io import load_yaml
+    from finger_opt.studies.views import compute_view, load_view, save_view
+
+    from test_studies import small_focus
+
+    cases = [(load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"), (load_yaml(PINCH), "finger"),
+             (small_focus(), "focus")]
+    for data, kind in cases:
+        v = compute_view(data, kind)
+        save_view(v, tmp_path / f"{kind}.npz")
+        w = load_view(tmp_path / f"{kind}.npz")
+        assert type(w) is type(v) and w.kind == kind
+        for f in v.__dataclass_fields__:
+            a, b = getattr(v, f), getattr(w, f)
+            if isinstance(a, np.ndarray):
+                assert np.array_equal(a, b, equal_nan=True), f
+            elif isinstance(a, list) and a and isinstance(a[0], np.ndarray):
+                assert all((x is None and y is None) or np.array_equal(x, y) for x, y in zip(a, b)), f
+            else:
+                assert a == b, f
+    with np.load(tmp_path / "hand.npz", allow_pickle=False) as z:
+        assert "__meta__" in z.files
