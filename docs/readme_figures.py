@@ -331,6 +331,7 @@ def sweep_speed(ctx) -> str:
     ev = num(r"evaluations \(plain loop of the analyses\)\s+([\d.]+)", rp)
     cold = num(r"report stage, first in the process\s+([\d.]+)", rp)
     warm = num(r"report stage, warm\s+([\d.]+)", rp)
+    ratio = num(r"target < 1\): cold ([\d.]+)", rp)
     return (f"```\n$ {BENCH_SWEEP}\n{sw}\n\n$ {BENCH_REPORT}\n{rp}\n```\n\n"
             "Separate runs differ by up to ±15 % on this shared 2-core machine, so the overhead is measured two ways\n"
             f"that do not depend on that noise: the machinery alone costs about {mach_ms:.1f} ms per design ({mach_pct:.1f} % of the\n"
@@ -338,4 +339,5 @@ def sweep_speed(ctx) -> str:
             "(this also counts building each design's problem, the start-up and the tables). Study I's 100 designs\n"
             f"take {cli:.1f} s as a command (target: under 2 minutes). The report stage takes {cold:.2f} s the first time in a\n"
             f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
-            f"(target: less than the evaluations; ratio {cold / ev:.2f} cold).\n")
+            f"(target: less than the evaluations; ratio {ratio:.2f} cold). These were measured while other work\n"
+            "shared the machine; the benchmarks time both sides in one run, so their ratios hold.\n")

@@ -281,7 +281,8 @@ def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: N
               "the knee, the extremes and the reference designs marked")
     if len(df) and objectives:
         if len(objectives) <= 2:
-            SP.plot_front(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives")
+            SP.plot_front(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives",
+                          constraints=d["meta"].get("constraints", []))
             add({"section": "front", "title": "Objectives" + (" — the front" if len(objectives) == 2 else ""),
                          "file": "pareto.png", "caption": legend + (
                              "; the line is the front's attainment staircase (the boundary of what it dominates)"

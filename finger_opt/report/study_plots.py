@@ -106,7 +106,7 @@ def _marks(ax, values_of, recs):
                         zorder=8)
 
 
-def plot_front(df, cls, objectives, info, recs, path, title=""):
+def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
     """Two objectives (the front), or one (the designs sorted); see the module docstring.
 
     Where the designs that violate a constraint spread far beyond the feasible ones, a second
@@ -135,7 +135,8 @@ def plot_front(df, cls, objectives, info, recs, path, title=""):
         else:
             fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.4))
         for n, ax in enumerate(axes):
-            _two_objectives(ax, df, cls, objectives, info, recs, index_labels=(n == len(axes) - 1))
+            _two_objectives(ax, df, cls, objectives, info, recs, index_labels=(n == len(axes) - 1),
+                            constraints=constraints)
         if zoom is not None:
             axes[1].set_xlim(zoom[0][0], zoom[1][0])
             axes[1].set_ylim(zoom[0][1], zoom[1][1])
@@ -143,7 +144,8 @@ def plot_front(df, cls, objectives, info, recs, path, title=""):
             axes[1].set_title("the feasible designs, close up", fontsize=9)
             axes[0].legend_.remove()
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    # fixed margins (tight_layout measures every label: a good part of a report's time)
+    fig.subplots_adjust(left=0.07 if len(axes) == 2 else 0.11, right=0.98, bottom=0.11, top=0.9, wspace=0.15)
     _save(fig, path)
     plt.close(fig)
 
@@ -174,8 +176,16 @@ def _one_objective(ax, df, cls, objectives, info, recs):
     ax.legend(fontsize=7, loc="best", framealpha=0.85)
 
 
-def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True):
+def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True, constraints=()):
     labels = [o[0] for o in objectives]
+    for c in constraints:              # a bound on an objective axis: the line a feasible design stays on
+        if c["metric"] in labels:
+            sense = "≤" if c["sense"] == "max" else "≥"
+            unit = info.get(c["metric"], {}).get("unit", "")
+            line = ax.axvline if c["metric"] == labels[0] else ax.axhline
+            line(c["bound"], color="tab:purple", ls="--", lw=1, zorder=1,
+                 label=f"constraint: {info.get(c['metric'], {}).get('quantity', c['metric'])} {sense} "
+                       f"{c['bound']:g}{' ' + unit if unit and unit != '1' else ''}")
     x, y = df[labels[0]].to_numpy(float), df[labels[1]].to_numpy(float)
     fin = np.isfinite(x) & np.isfinite(y)
     hidden = []
@@ -366,7 +376,10 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
         plt.close(fig)
         return
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    if grid and len(num) == 2 and len(params) == 2:
+        fig.subplots_adjust(left=0.05, right=0.99, bottom=0.13, top=0.86, wspace=0.25, hspace=0.4)
+    else:
+        fig.subplots_adjust(left=0.14, right=0.97, bottom=0.08, top=0.93, hspace=0.25)
     _save(fig, path)
     plt.close(fig)
 
