@@ -27,7 +27,7 @@ from ..io import atomic_write_json, atomic_write_text
 from . import parameters as P
 from .decision import Decision, annotate, decide, recommended_frame, violations
 from .results import write_tables
-from .spec import Study
+from .spec import Study, _py
 
 VIEWS_DIR = "designs"
 
@@ -126,6 +126,28 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     return Finished(annotated, decision, written)
 
 
+def _space(study: Study, search: bool) -> tuple[list, dict | None]:
+    """The parameter columns of a sweep's (or search's) table, and the grid (None for a search)."""
+    if search:
+        return [p.path for p in study.search], None
+    return ([p.path for p in study.parameters],
+            {p.path: [_py(v) for v in g] for p, g in zip(study.parameters, study.grids)})
+
+
+def finish_run(study: Study, folder: Path, table: pd.DataFrame, interrupted: bool = False, views: bool = True,
+               progress=None, search: bool = False) -> tuple[pd.DataFrame, list]:
+    """The end of a sweep's (or ``search``'s) run: ``(annotated table, files written)``.
+
+    An interrupted run writes the annotated tables only (no reference evaluations, no views).
+    """
+    params, grids = _space(study, search)
+    if interrupted:
+        table = annotate(table, study.objectives, study.constraints, params, dict(study.report.conditions))
+        return table, write_tables(table, folder)
+    done = finish_study(study, folder, table, params, grids=grids, views=views, progress=progress)
+    return done.table, done.written
+
+
 def view_key(rec) -> str:
     """File stem of a recommended design's view: its table index, or the reference's name."""
     return f"design_{rec.index}" if rec.index is not None else f"reference_{rec.role.split(':', 1)[1]}"
@@ -198,7 +220,6 @@ def finish_folder(folder: Path, storage: str | None = None, views: bool = True, 
     from .results import read_meta, read_table
     from .runner import local_url
     from .spec import parse_study
-    from .sweep import _py
 
     folder = Path(folder)
     meta = read_meta(folder)
@@ -219,6 +240,5 @@ def finish_folder(folder: Path, storage: str | None = None, views: bool = True, 
             store.close()
     else:
         table = read_table(folder)
-    params = [p.path for p in (st.search if search else st.parameters)]
-    grids = None if search else {p.path: [_py(v) for v in g] for p, g in zip(st.parameters, st.grids)}
+    params, grids = _space(st, search)
     return finish_study(st, folder, table, params, grids=grids, views=views, progress=progress)

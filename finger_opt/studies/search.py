@@ -29,10 +29,10 @@ from __future__ import annotations
 import json
 import math
 import random
-from decimal import Decimal
 import time
 import zlib
 from dataclasses import dataclass
+from decimal import Decimal
 from pathlib import Path
 
 import warnings
@@ -45,7 +45,8 @@ from .results import results_frame
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder, update_best,
                      worker_id)
 from .spec import Study
-from .sweep import DEFAULT_STALE_AFTER, finish, mask_url, write_config
+from .finish import finish_run
+from .sweep import DEFAULT_STALE_AFTER, mask_url, write_config
 
 EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
 
@@ -229,7 +230,7 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
         evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me)
         table = search_table(ost, study)
         _write_importances(ost, study, folder)
-        table, written = finish(study, folder, table, interrupted, views, progress, search=True)
+        table, written = finish_run(study, folder, table, interrupted, views, progress, search=True)
         return SearchOutcome(folder, evaluated, total, interrupted, time.perf_counter() - t0, table, written)
 
 

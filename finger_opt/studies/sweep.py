@@ -19,12 +19,11 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..io import atomic_write_text
 from . import parameters as P
-from .results import results_frame, write_meta, write_tables
+from .results import results_frame, write_meta
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, progress_bar, study_folder,
                      update_best, worker_id)
-from .decision import annotate
-from .finish import finish_study
-from .spec import Study, _py
+from .finish import finish_run
+from .spec import Study
 from .storage import PointStore
 
 DEFAULT_STALE_AFTER = 60.0     # s without a heartbeat before another worker may take a point
@@ -84,17 +83,6 @@ def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
                         "references": study.references})
 
 
-def finish(study: Study, folder: Path, table, interrupted: bool, views: bool, progress, search: bool = False):
-    """The annotated tables; unless interrupted also the decision, references and views (:mod:`.finish`)."""
-    params = [p.path for p in (study.search if search else study.parameters)]
-    if interrupted:
-        table = annotate(table, study.objectives, study.constraints, params, dict(study.report.conditions))
-        return table, write_tables(table, folder)
-    grids = None if search else {p.path: [_py(v) for v in g] for p, g in zip(study.parameters, study.grids)}
-    done = finish_study(study, folder, table, params, grids=grids, views=views, progress=progress)
-    return done.table, done.written
-
-
 def sweep_table(store: PointStore, study: Study):
     return results_frame(store.done(), [p.path for p in study.parameters], [m.label for m in study.metrics])
 
@@ -141,7 +129,7 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         table = sweep_table(store, study)
         counts = store.counts()
         store.close()
-        table, written = finish(study, folder, table, outcome[1], views, progress)
+        table, written = finish_run(study, folder, table, outcome[1], views, progress)
         return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
 
 
