@@ -729,7 +729,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--stale-after", type=float, default=60.0, metavar="S",
                         help="seconds without a heartbeat before another worker takes a design over (default 60)")
         sp.add_argument("--restart", action="store_true", help="discard stored results of this study first")
-        sp.add_argument("--no-report", action="store_true", help="skip report.md/report.html")
+        sp.add_argument("--no-report", action="store_true",
+                        help="skip report.md/report.html and the recommended designs' drawing data "
+                             "(recommended.csv is still written)")
         if name == "search":
             sp.add_argument("--n-trials", type=int, metavar="N", help="trial budget (default: search.n_trials)")
         sp.set_defaults(func=fn)
