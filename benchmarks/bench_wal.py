@@ -53,7 +53,7 @@ def one(pragmas) -> tuple[int, float]:
         sa.event.listen(sa.engine.Engine, "commit", commit)
         try:
             t0 = time.perf_counter()
-            out = run_sweep(study_from_text(STUDY), tmp, progress=False, report=False)
+            out = run_sweep(study_from_text(STUDY), tmp, progress=False, views=False)
             dt = time.perf_counter() - t0
         finally:
             sa.event.remove(sa.engine.Engine, "commit", commit)

@@ -548,18 +548,22 @@ def _stopped(signum: int) -> str:
 
 
 def _print_front(folder, study) -> None:
-    from .report.study import best_rows, classify
-    from .studies.results import read_table
+    """The counts and the recommended designs (``recommended.csv``) of a finished study."""
+    import json
 
-    df = read_table(folder)
-    cls = classify(df, study.objectives, study.constraints)
-    counts = cls.value_counts().to_dict()
-    print(f"{len(df)} designs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
-    best = best_rows(df, cls, study.objectives, 5)
-    if len(best):
-        print("non-dominated, best by " + study.objectives[0][0] + ":")
-        names = [c for c in best.columns if c not in ("status", "reason", "seconds", "hash", "worker")]
-        print(best[names].to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+    import pandas as pd
+
+    dec = json.loads((folder / "decision.json").read_text())
+    print(f"{dec['n_designs']} designs: " + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
+          + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front")
+    if dec["n_feasible"] == 0 and dec["n_designs"]:
+        print("no design meets the constraints: the recommendations are the least-violating designs")
+    rec = pd.read_csv(folder / "recommended.csv", dtype={"index": "Int64"})
+    if len(rec):
+        cols = ["role", "index", *[c for c in rec.columns if c in study.parameter_paths],
+                *[o for o, _ in study.objectives], "feasible"]
+        print("recommended designs (recommended.csv; the rules are in the report):")
+        print(rec[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}", na_rep="-"))
 
 
 def _cmd_sweep(args) -> int:
@@ -567,7 +571,7 @@ def _cmd_sweep(args) -> int:
 
     st = _study_args(args)
     out = run_sweep(st, args.results_dir, workers=args.workers, storage=args.storage,
-                    stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+                    stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
     c = out.counts
     if out.interrupted:
         print(f"finger-opt: {_stopped(out.interrupted)}: {c['done']} of {st.n_points} points done; "
@@ -576,9 +580,18 @@ def _cmd_sweep(args) -> int:
     print(f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
           f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else ""))
     _print_front(out.folder, st)
-    for w in out.written:
-        print(f"written {w}")
+    _write_study_report(out, args.no_report)
     return 0
+
+
+def _write_study_report(out, skip: bool) -> None:
+    from .report.study import write_report
+
+    written = list(out.written)
+    if not skip:
+        written += write_report(out.folder)
+    for w in written:
+        print(f"written {w}")
 
 
 def _cmd_search(args) -> int:
@@ -588,7 +601,7 @@ def _cmd_search(args) -> int:
     if args.n_trials is not None and args.n_trials < 1:
         raise ConfigError("--n-trials", f"must be >= 1, got {args.n_trials}")
     out = run_search(st, args.results_dir, workers=args.workers, storage=args.storage, n_trials=args.n_trials,
-                     stale_after=args.stale_after, restart=args.restart, report=not args.no_report)
+                     stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
     if out.interrupted:
         print(f"finger-opt: {_stopped(out.interrupted)} after {out.evaluated} trials; rerun the same command "
               "to continue", file=sys.stderr)
@@ -596,8 +609,7 @@ def _cmd_search(args) -> int:
     print(f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
           f"(budget {out.n_trials})")
     _print_front(out.folder, st)
-    for w in out.written:
-        print(f"written {w}")
+    _write_study_report(out, args.no_report)
     return 0
 
 
@@ -605,45 +617,15 @@ def _cmd_report(args) -> int:
     from pathlib import Path
 
     from .report.study import write_report
+    from .studies.finish import finish_folder
 
     folder = Path(args.folder)
     if not (folder / "study.json").is_file():
         raise ConfigError("FOLDER", f"{folder} is not a study results folder (no study.json)")
-    if args.storage or not (folder / "results.parquet").is_file():
-        _refresh_tables(folder, args.storage)
-    for w in write_report(folder, designs=False if args.no_designs else None):
+    done = finish_folder(folder, args.storage, views=not args.no_designs)
+    for w in done.written + write_report(folder, designs=False if args.no_designs else None):
         print(f"written {w}")
     return 0
-
-
-def _refresh_tables(folder, storage) -> None:
-    """Re-read the table from the study's storage (e.g. after other machines finished)."""
-    from .studies.results import read_meta, write_tables
-    from .studies.spec import parse_study
-    from .studies.runner import local_url
-
-    from .studies.backend import storage_errors
-
-    meta = read_meta(folder)
-    url = storage or local_url(folder)
-    import yaml
-    cfg = yaml.safe_load((folder / "study.yaml").read_text())
-    st = parse_study(cfg["study"], meta.get("source", "<stored>"), problem_data=cfg["base_problem"])
-    if meta["type"] == "sweep":
-        from .studies.storage import PointStore
-        from .studies.sweep import sweep_table
-        store = PointStore(url, st.name, st.config_hash(), st.config())
-        try:
-            with storage_errors(url):
-                table = sweep_table(store, st)
-        finally:
-            store.close()
-    else:
-        from .studies.search import open_study, search_table
-        ost, _ = open_study(st, url, 60.0, False)
-        with storage_errors(url):
-            table = search_table(ost, st)
-    write_tables(table, folder)
 
 
 def _cmd_metrics(args) -> int:
@@ -762,7 +744,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--stale-after", type=float, default=60.0, metavar="S",
                         help="seconds without a heartbeat before another worker takes a design over (default 60)")
         sp.add_argument("--restart", action="store_true", help="discard stored results of this study first")
-        sp.add_argument("--no-report", action="store_true", help="skip report.md/report.html")
+        sp.add_argument("--no-report", action="store_true",
+                        help="skip report.md/report.html and the recommended designs' drawing data "
+                             "(recommended.csv is still written)")
         if name == "search":
             sp.add_argument("--n-trials", type=int, metavar="N", help="trial budget (default: search.n_trials)")
         sp.set_defaults(func=fn)

@@ -63,7 +63,9 @@ def test_object_in_the_way_is_still_infeasible():
 
 def test_failed_designs_drawn_as_such(tmp_path, monkeypatch):
     """The table, the report's counts and the plots keep failed designs apart from infeasible ones."""
-    import finger_opt.report.study as R
+    from finger_opt.report.study import write_report
+    from finger_opt.report.study_plots import STYLE
+    from finger_opt.studies.decision import design_class
     from finger_opt.studies.spec import study_from_text
     from finger_opt.studies.sweep import run_sweep
 
@@ -77,12 +79,11 @@ metrics: [tip_force_N, tendon_travel_mm]
 objectives: {{tip_force_N: maximize, tendon_travel_mm: minimize}}
 report: {{designs: false}}
 """
-    out = run_sweep(study_from_text(text), tmp_path, progress=False, report=True)
+    out = run_sweep(study_from_text(text), tmp_path, progress=False, views=False)
     assert out.table["status"].tolist() == ["infeasible", "failed"]
+    write_report(out.folder, designs=False)
     md = (tmp_path / "failing" / "report.md").read_text()
     assert "1 infeasible" in md and "1 failed" in md
-    study = study_from_text(text)
-    assert R.classify(out.table, study.objectives, []).tolist() == ["infeasible", "failed"]
-    # the plots have a marker and a legend entry of their own for failed designs
-    assert R._STYLE["failed"]["label"] == "failed (did not converge)"
-    assert R._STYLE["failed"]["marker"] != R._STYLE["infeasible"]["marker"]
+    assert design_class(out.table, ["beta1"]).tolist() == ["infeasible", "failed"]
+    # the plots have a legend entry of their own for failed designs
+    assert STYLE["failed"]["label"] != STYLE["infeasible"]["label"]

@@ -122,13 +122,14 @@ from finger_opt.api import metric, run_sweep, study_from_text
 print("script ran", flush=True)
 
 
-@metric("twice_tendon_N", unit="N", direction="maximize", kinds=("finger",), doc="twice the tendon force")
+@metric("twice_tendon_N", quantity="twice the tendon force", unit="N", direction="maximize",
+        kinds=("finger",), doc="twice the tendon force")
 def twice_tendon(design, arg):
     return 2.0 * design.data["tendon_N"]
 
 
 study = study_from_text("""{study}""")
-out = run_sweep(study, sys.argv[1], workers=2, progress=False, report=False)
+out = run_sweep(study, sys.argv[1], workers=2, progress=False, views=False)
 print("sweep done:", out.counts["done"], "of", study.n_points, flush=True)
 '''
 

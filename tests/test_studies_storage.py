@@ -365,7 +365,7 @@ def test_wal_stays_bounded(tmp_path):
 
     sa.event.listen(sa.engine.Engine, "commit", after_commit)
     try:
-        out = run_sweep(study_from_text(text), tmp_path, progress=False, report=False)
+        out = run_sweep(study_from_text(text), tmp_path, progress=False, views=False)
     finally:
         sa.event.remove(sa.engine.Engine, "commit", after_commit)
     assert out.counts["done"] == 400 and len(sizes) >= 400

@@ -35,6 +35,7 @@ import random
 import time
 import zlib
 from dataclasses import dataclass
+from decimal import Decimal
 from pathlib import Path
 
 import warnings
@@ -46,7 +47,8 @@ from ..errors import ConfigError
 from . import parameters as P
 from .backend import check_sqlite, engine_kwargs, masked, storage_errors, storage_url
 from .budget import EVALUATED, BudgetLock, budget, fail_orphans
-from .results import results_frame, write_tables
+from .finish import finish_run
+from .results import results_frame
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
                      study_folder, update_best, worker_id)
 from .spec import Study
@@ -88,6 +90,9 @@ def _decode(study: Study, params: dict) -> dict:
         v = params[p.path]
         if p.kind == "categorical" and isinstance(v, str) and v[:1] in "[{":
             v = json.loads(v)
+        elif p.kind == "float" and p.step is not None:
+            # Optuna's stepped floats carry binary rounding (0.30000000000000004): the decimal instead
+            v = float(Decimal(repr(p.low)) + round((v - p.low) / p.step) * Decimal(repr(p.step)))
         out[p.path] = v
     return out
 
@@ -155,8 +160,10 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     h = study.config_hash()
     stored = ost.user_attrs.get("config_hash")
     if stored is None:
+        # small attributes only: the resolved study lives in the results folder (study.yaml)
         ost.set_user_attr("config_hash", h)
-        ost.set_user_attr("config", json.dumps(study.config()))
+        ost.set_user_attr("study_file", str(study.source))
+        ost.set_metric_names([label for label, _ in study.objectives])
     elif stored != h:
         raise ConfigError("name", f"the storage already holds a different search named {study.name!r} "
                                   "(its file or base problem changed); rename it, or rerun with --restart")
@@ -178,6 +185,11 @@ def _refuse_restart_if_running(study: Study, storage, stale_after: float) -> Non
                                        f"{'are' if n != 1 else 'is'} being evaluated by other runs; a restart "
                                        "would discard their work: stop them first, or wait until they finish "
                                        f"(or fall silent for --stale-after {stale_after:g} s)")
+
+
+def constraint_name(c) -> str:
+    """The Optuna constraint key of a study constraint, e.g. ``tip_force_N>=0.5``."""
+    return f"{c.label}{'<=' if c.sense == 'max' else '>='}{c.bound:g}"
 
 
 def search_table(ost, study: Study):
@@ -203,11 +215,10 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
     trial.set_user_attr("hash", res.get("hash", ""))
     trial.set_user_attr("worker", me)
     vals = [res["values"].get(label) for label, _ in study.objectives]
-    if study.constraints:
-        # Optuna's g <= 0 convention; NSGA-II and TPE rank infeasible trials after feasible ones
-        for c in study.constraints:
-            trial.set_constraint(f"{c.label} {'<=' if c.sense == 'max' else '>='} {c.bound:g}",
-                                 c.g(res["values"].get(c.label)))
+    for c in study.constraints:
+        # Optuna's g <= 0 convention (the trial's constraints, which NSGA-II and TPE read and
+        # trials_dataframe shows); a design without the metric's value violates it without bound
+        trial.set_constraint(constraint_name(c), c.g(res["values"].get(c.label)))
     if res["status"] == "ok" and all(v is not None and math.isfinite(v) for v in vals):
         ost.tell(trial, vals)
     else:
@@ -216,8 +227,12 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
 
 def run_search(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
                n_trials: int | None = None, stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False,
-               progress: bool | None = None, report: bool = True) -> SearchOutcome:
-    """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated."""
+               progress: bool | None = None, views: bool = True) -> SearchOutcome:
+    """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated.
+
+    At the end the tables, the recommended designs and (``views``) their drawings' data are
+    written (:mod:`.finish`); the report is the caller's (the CLI writes it).
+    """
     if study.search is None:
         raise ConfigError("search", "required key is missing (the file has no search: block; "
                                     "use finger-opt sweep for a grid)")
@@ -250,10 +265,7 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
                 _write_importances(ost, study, folder)
         finally:
             lock.close()
-        written = write_tables(table, folder)
-        if report and not interrupted:
-            from ..report.study import write_report
-            written += write_report(folder)
+        table, written = finish_run(study, folder, table, interrupted, views, progress, search=True)
         return SearchOutcome(folder, evaluated, total, interrupted, time.perf_counter() - t0, table, written)
 
 

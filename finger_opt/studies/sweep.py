@@ -5,7 +5,9 @@
 ``workers`` processes) and stores each result as it arrives.  Rerunning the
 same command continues where a previous run stopped (Ctrl-C, SIGKILL, a lost
 machine); several machines running it against one PostgreSQL storage share
-the grid.  At the end the tables and the report are written.
+the grid.  At the end the tables are written with what a designer decides from (the
+front, the recommended designs and their drawings' data, :mod:`.finish`); the report is the
+caller's (``finger_opt.report.write_report``; the CLI writes it).
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from ..errors import ConfigError
 from ..io import atomic_write_text
 from . import parameters as P
 from .backend import StorageError, damaged_hint, masked, storage_errors
-from .results import results_frame, write_meta, write_tables
+from .finish import finish_run
+from .results import results_frame, write_meta
 from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
                      study_folder, update_best, worker_id)
 from .spec import Study
@@ -83,7 +86,9 @@ def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
                         "metrics": [m.label for m in study.metrics],
                         "objectives": study.objectives,
                         "constraints": [{"metric": c.label, "bound": c.bound, "sense": c.sense}
-                                        for c in study.constraints]})
+                                        for c in study.constraints],
+                        "metric_info": study.metric_info(),
+                        "references": study.references})
 
 
 def sweep_table(store: PointStore, study: Study):
@@ -92,7 +97,7 @@ def sweep_table(store: PointStore, study: Study):
 
 def run_sweep(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
               stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False, progress: bool | None = None,
-              report: bool = True, max_points: int | None = None) -> SweepOutcome:
+              views: bool = True, max_points: int | None = None) -> SweepOutcome:
     """Evaluate every grid point of ``study`` once (resuming what is stored).
 
     Parameters
@@ -111,8 +116,8 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
         Discard stored results of this sweep first.
     progress : bool, optional
         Progress bar (default: on a terminal).
-    report : bool
-        Write the report at the end.
+    views : bool
+        Compute the drawings' data of the recommended designs at the end (the report draws them).
     max_points : int, optional
         Stop after evaluating this many points (the rest stays for a rerun).
     """
@@ -143,10 +148,7 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
                 counts = store.counts()
         finally:
             store.close()
-        written = write_tables(table, folder)
-        if report and not outcome[1]:
-            from ..report.study import write_report
-            written += write_report(folder)
+        table, written = finish_run(study, folder, table, outcome[1], views, progress)
         return SweepOutcome(folder, outcome[0], counts, outcome[1], time.perf_counter() - t0, table, written)
 
 
