@@ -23,6 +23,7 @@ EPILOG_MAIN = """examples:
   finger-opt pullout problems/aukes2014_spacing_33.yaml --angles-deg 0,15,30,45,60
   finger-opt focus problems/zayas1992_robust_50deg.yaml --out results/zayas50
   finger-opt export-mjcf problems/aukes2014_pinch.yaml -o results/pinch.xml
+  finger-opt verify problems/aukes2014_pinch.yaml
   finger-opt sweep sweeps/pulley_ratio.yaml
   finger-opt search sweeps/search_hand.yaml --workers 2
   finger-opt report results/pulley_ratio
@@ -451,23 +452,38 @@ def _cmd_focus(args) -> int:
     return 0
 
 
-EPILOG_MJCF = """Writes a MuJoCo model of the finger (finger: problem files) or hand (hand:
-problem files) and the object: capsule phalanges, hinge joints with limits,
-springs (stiffness, springref = preload), a fixed tendon with the pulley radii
-as coefficients driven by a tendon-force actuator, locked joints as equality
-constraints.  A damped simulation settles at the quasi-static equilibrium.
+EPILOG_MJCF = """Writes the MuJoCo model of a problem file (finger: or hand: files) and its object,
+built with MuJoCo's own model API: capsule phalanges, hinge joints with stiff
+limits, springs (stiffness, springref = preload) and the file's damping, a fixed
+tendon with the pulley radii as coefficients driven by a tendon-force actuator,
+locked joints as stiff equality constraints, the brake limits, and per-phalanx
+and palm friction from the friction: block.  The object is fixed, or with
+--free-object translates (and turns, unless friction.object_rotation is fixed).
+`finger-opt verify` checks that it settles where finger-opt says.  Needs the sim
+extra: pip install 'finger-opt[sim]'.
 
 examples:
   finger-opt export-mjcf problems/aukes2014_pinch.yaml -o pinch.xml
-  finger-opt export-mjcf problems/aukes2014_spacing_33.yaml -o hand.xml --free-object
+  finger-opt export-mjcf problems/aukes2014_pullout_44mm.yaml -o hand.xml --free-object
 """
+
+
+def _load_any_problem(path: str):
+    """A finger ``Problem`` or, for a file with a ``hand:`` block, a ``HandProblem``."""
+    from .config.yaml_io import load_yaml
+
+    data = load_yaml(path)
+    if isinstance(data, dict) and "hand" in data:
+        from .config.hand import parse_hand_problem
+        return parse_hand_problem(data, path)
+    from .config.problem import parse_problem
+    return parse_problem(data, path)
 
 
 def _cmd_export_mjcf(args) -> int:
     from pathlib import Path
 
-    from .config.yaml_io import load_yaml
-    from .export.mjcf import hand_mjcf
+    from .export.mjcf import load_mujoco, problem_parts, problem_spec
     from .io import atomic_write_text
 
     out = Path(args.output)
@@ -475,25 +491,78 @@ def _cmd_export_mjcf(args) -> int:
         raise ConfigError("-o", f"must end in .xml, got {args.output!r}")
     if out.parent.exists() and not out.parent.is_dir():
         raise ConfigError("-o", f"{out.parent} is a file, not a folder")
-    if args.friction < 0 or args.friction != args.friction:
+    if args.friction is not None and not 0 <= args.friction < float("inf"):
         raise ConfigError("--friction", "must be a number >= 0")
-    data = load_yaml(args.problem)
-    if isinstance(data, dict) and "hand" in data:
-        from .config.hand import parse_hand_problem
-        hp = parse_hand_problem(data, args.problem)
-        fingers, locked, centre, radius, tendon, name = (hp.hand.fingers, hp.hand.locked, hp.object_center,
-                                                          hp.object_radius, hp.tendon, hp.name)
-    else:
-        from .config.problem import parse_problem
-        pb = parse_problem(data, args.problem)
-        fingers, locked, centre, radius, tendon, name = ([pb.design], [pb.locked], pb.object_center,
-                                                          pb.object_radius, pb.tendon, pb.name)
-    xml = hand_mjcf(fingers, centre, radius, tendon, locked=locked, friction=args.friction,
-                    free_object=args.free_object, brakes=args.brakes, name=name or "finger_opt")
+    load_mujoco()
+    prob = _load_any_problem(args.problem)
+    parts = problem_parts(prob)
+    friction = None
+    if args.friction is not None:
+        from .analyses.friction import FrictionModel
+        from .model.hand import Hand
+        rot = parts["friction"].rotation if parts["friction"] is not None else "free"
+        friction = FrictionModel.uniform(Hand(tuple(parts["fingers"])), args.friction, rotation=rot)
+    spec = problem_spec(prob, free_object=args.free_object, friction=friction, brakes=args.brakes,
+                        quasi_static=args.quasi_static)
+    spec.compile()          # a model MuJoCo cannot load is never written
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, xml)
-    print(f"written {out}: {len(fingers)} finger(s), object radius {radius * 1e3:g} mm, tendon {tendon:g} N")
+    atomic_write_text(out, spec.to_xml())
+    print(f"written {out}: {len(parts['fingers'])} finger(s), object radius {parts['object_radius'] * 1e3:g} mm, "
+          f"tendon {parts['tendon']:g} N")
     return 0
+
+
+EPILOG_VERIFY = """Settles the exported model in MuJoCo the way the paper settled its fingers
+(tension ramped slowly from 0, joints overdamped, object fixed) and prints
+finger-opt's answer beside MuJoCo's: for a finger file the posture, the force on
+the object and the torques of stops and locks; for a hand file a sample of force-
+field points (--points); with --pullout the pullout force per direction, free and
+with pullout.lock_joints locked, with the file's friction, the load ramped until
+the object escapes.  Exit 0 when every row agrees within its tolerance, 1 when
+some do not (they are listed).  Needs the sim extra: pip install 'finger-opt[sim]'.
+
+examples:
+  finger-opt verify problems/aukes2014_pinch.yaml
+  finger-opt verify problems/aukes2014_spacing_33.yaml --points 12 --json
+  finger-opt verify problems/aukes2014_pullout_44mm.yaml --pullout --angles-deg 0,30,60
+"""
+
+
+def _cmd_verify(args) -> int:
+    import numpy as np
+
+    from .export.mjcf import load_mujoco
+    from .report.verify import verify_markdown, verify_text, verify_to_dict
+
+    load_mujoco()
+    if args.points < 1:
+        raise ConfigError("--points", f"must be >= 1, got {args.points}")
+    prob = _load_any_problem(args.problem)
+    hand = hasattr(prob, "hand")
+    if (args.pullout or args.angles_deg or args.lock_joints) and not hand:
+        raise ConfigError("--pullout", "needs a hand problem file (a hand: block)")
+    if (args.angles_deg or args.lock_joints) and not args.pullout:
+        raise ConfigError("--angles-deg" if args.angles_deg else "--lock-joints", "goes with --pullout")
+    angles = np.radians(_float_list(args.angles_deg, "--angles-deg")) if args.angles_deg else None
+    lock = None
+    if args.lock_joints is not None:
+        nmin = min(f.n for f in prob.hand.fingers)
+        lock = [] if args.lock_joints.strip().lower() in ("", "none") else _float_list(args.lock_joints,
+                                                                                        "--lock-joints")
+        for i, j in enumerate(lock):
+            if j != int(j) or not 1 <= j <= nmin:
+                raise ConfigError(f"--lock-joints[{i}]", f"must be a whole joint number 1..{nmin}, got {j:g}")
+        lock = [int(j) for j in lock]
+    from .verify import verify_problem
+    v = verify_problem(prob, points=args.points, seed=args.seed, pullout=args.pullout, angles=angles,
+                       lock_joints=lock)
+    if args.json:
+        print(json.dumps(verify_to_dict(v)))
+    elif args.markdown:
+        print(verify_markdown(v))
+    else:
+        print(verify_text(v))
+    return 0 if v.agrees else 1
 
 
 EPILOG_SWEEP = """A study file names a base problem, parameter grids (any numeric field by its
@@ -712,16 +781,37 @@ def build_parser() -> argparse.ArgumentParser:
     fo.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     fo.add_argument("--no-plots", action="store_true", help="skip the plots")
     fo.set_defaults(func=_cmd_focus)
-    mj = sub.add_parser("export-mjcf", help="write a MuJoCo model of the finger or hand and the object",
-                        description="Export the design and the object to MuJoCo MJCF.",
+    mj = sub.add_parser("export-mjcf", help="write the MuJoCo model of a finger or hand problem and its object",
+                        description="Export a problem file (design, object, friction, locks) to MuJoCo MJCF.",
                         epilog=EPILOG_MJCF, formatter_class=argparse.RawDescriptionHelpFormatter)
     mj.add_argument("problem", help="finger or hand problem file (YAML)")
     mj.add_argument("-o", "--output", required=True, metavar="FILE.xml")
-    mj.add_argument("--friction", type=float, default=0.0, help="contact friction coefficient (default 0)")
-    mj.add_argument("--free-object", action="store_true", help="let the object slide in x and y")
+    mj.add_argument("--friction", type=float, metavar="MU",
+                    help="one friction coefficient for every contact (default: the file's friction: block, "
+                         "else frictionless)")
+    mj.add_argument("--free-object", action="store_true",
+                    help="let the object translate (and turn, unless friction.object_rotation is fixed)")
     mj.add_argument("--brakes", choices=["locked", "frictionloss"], default="locked",
                     help="locked joints as equality constraints (default) or as frictionloss = brake limit")
+    mj.add_argument("--quasi-static", action="store_true",
+                    help="write the overdamped joint damping `verify` settles with instead of the file's")
     mj.set_defaults(func=_cmd_export_mjcf)
+    ve = sub.add_parser("verify", help="check a design in MuJoCo: finger-opt and the settled export side by side",
+                        description="Settle the exported model in MuJoCo and compare it with finger-opt.",
+                        epilog=EPILOG_VERIFY, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ve.add_argument("problem", help="finger or hand problem file (YAML)")
+    ve.add_argument("--points", type=int, default=12, metavar="N", help="hand files: field points (default 12)")
+    ve.add_argument("--seed", type=int, default=0, help="hand files: which field points (default 0)")
+    ve.add_argument("--pullout", action="store_true", help="hand files: compare pullout forces instead")
+    ve.add_argument("--angles-deg", metavar="A,B,..", help="with --pullout: pull directions "
+                                                            "(default: the file's pullout.angles_deg)")
+    ve.add_argument("--lock-joints", "--locked", dest="lock_joints", metavar="J,..",
+                    help="with --pullout: joints locked in the second pull (default: pullout.lock_joints; "
+                         "'none': the free hand only)")
+    out_fmt = ve.add_mutually_exclusive_group()
+    out_fmt.add_argument("--json", action="store_true", help="print the table as one JSON object")
+    out_fmt.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    ve.set_defaults(func=_cmd_verify)
     for name, fn, helptext, desc, epi in (
             ("sweep", _cmd_sweep, "evaluate a parameter grid of designs (YAML study file)",
              "Evaluate every grid point of a study once; resumable, shareable between machines.", EPILOG_SWEEP),

@@ -1,48 +1,105 @@
-"""Export a finger (or hand) and its object to a MuJoCo MJCF model.
+"""Export a finger or hand problem and its object to a MuJoCo model (built with ``mujoco.MjSpec``).
 
-The model is the planar quasi-static model of finger-opt set up so that a
-damped simulation settles where the equilibrium solver says:
+The model is the problem file, set up so that a damped simulation settles
+where the quasi-static analyses say:
 
 * the palm plane is x–y with y up (the palm is the half-space y ≤ 0, a plane
   geom with normal +y); gravity is off (the quasi-static analyses have none);
 * each phalanx is a body with a hinge about z (about −z for a ``cw`` finger,
   whose chain is turned 180° about z so that its links point along −x at
-  q = 0), a capsule geom of the pad radius along the link, joint limits,
-  ``stiffness`` and ``springref`` (the spring preload), and the joint damping
-  (at least ``settle_damping`` so that settling is quick);
+  q = 0), a capsule of the pad radius along the link, and the joint's limits,
+  ``stiffness``, ``springref`` (the spring preload) and damping (the file's,
+  or the quasi-static set of :func:`quasi_static_damping`);
+* joint limits are stiff (:data:`LIMIT_SOLREF`, :data:`LIMIT_SOLIMP`): MuJoCo's
+  default soft limits let a loaded joint sink degrees past its stop;
 * the tendon is a ``fixed`` tendon whose coefficients are the pulley radii,
   driven by a ``general`` actuator whose control is the tendon tension [N]
   (``gainprm`` 1): its generalised force is ``r_i · f_t``, eq. 17;
-* locked joints (brakes engaged) are ``equality/joint`` constraints holding the
-  locked angle; a finger's ``brake_limit_Nm`` is written as the joint's
-  ``frictionloss`` when ``brakes="frictionloss"`` (a brake that slips above its
-  limit), otherwise only recorded in a comment;
-* the object is a cylinder along z (the section is the circle of the planar
-  model), fixed in space, or free to slide in x and y with ``free_object``;
-* contacts are frictionless by default (``friction`` sets μ) and stiff
-  (``solref`` time constant 1 ms, ``solimp`` 0.99), so the penetration at the
-  settled state is well under a millimetre; phalanges do not collide with each
-  other or with the palm (as in the quasi-static model).
+* locked joints (brakes engaged) are stiff ``equality/joint`` constraints
+  holding the locked angle, with the brake's limit ``brake_limit_Nm`` kept in
+  the model as the numeric ``f{i}_brake_limit_Nm``; with
+  ``brakes="frictionloss"`` a braked joint instead gets
+  ``frictionloss = brake_limit_Nm`` (a brake that slips above its limit);
+* the object is a cylinder along z (its section is the planar model's
+  circle): welded in place (``fixed``), or free to slide in x and y
+  (``translate``), or to slide and turn about z (``free``, no rolling
+  resistance);
+* contacts are explicit ``pair`` elements, object–phalanx and object–palm, each
+  with its own Coulomb coefficient from the ``friction:`` block (frictionless
+  without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`);
+  phalanges do not collide with each other or with the palm (as in the
+  quasi-static model).
+
+What MuJoCo cannot represent exactly — soft contacts, limits and locks, and
+regularised friction — is measured by :mod:`finger_opt.verify` and stated in
+the README.  ``mujoco`` is imported only when a model is built.
 """
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..model.design import FingerDesign
 
+if TYPE_CHECKING:  # pragma: no cover
+    import mujoco
 
-def _f(x) -> str:
-    return " ".join(f"{float(v):.9g}" for v in np.atleast_1d(x))
+    from ..analyses.friction import FrictionModel
+
+TIMESTEP = 2e-4                       # s; the constraints below are stiff at this step
+# Constraint impedance (MuJoCo's soft-constraint model): with an impedance this close
+# to 1 the settled overshoot of a loaded stop or lock is ~1e-4 degrees.  The time
+# constant is five steps: at two (the stiffest MuJoCo accepts) a stop and a light
+# contact on the same chain can chatter without coming to rest.
+LIMIT_SOLREF = (5 * TIMESTEP, 1.0)
+LIMIT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+LOCK_SOLREF = LIMIT_SOLREF
+LOCK_SOLIMP = LIMIT_SOLIMP
+CONTACT_SOLREF = (0.001, 1.0)         # contacts: 1 ms, critically damped
+CONTACT_SOLIMP = (0.99, 0.999, 1e-4, 0.5, 2.0)
+# Friction: MuJoCo's Coulomb friction is a soft constraint too, and a stuck contact
+# under a steady tangential force creeps (about 0.1 mm/s at 1 N here).  The no-slip
+# post-solver and a friction impedance ten times the normal one remove the creep.
+NOSLIP_ITERATIONS = 20
+IMPRATIO = 10.0
+PHALANX_MASS = 0.01                   # kg; the quasi-static model has no inertia: small, arbitrary
+OBJECT_MASS = 0.01                    # kg
+ARMATURE = 1e-5                       # kg·m² per joint (rotor-like inertia, keeps the chain well conditioned)
+QUASI_STATIC_DAMPING_RATIO = 2.0      # each joint's damping ≥ 2 × critical for its spring and inertia
+OBJECT_LENGTH = 0.1                   # m, the cylinder's length along z
+OBJECT_MOTIONS = ("fixed", "translate", "free")
 
 
-def hand_mjcf(fingers, object_center, object_radius: float, tendon: float, locked=None,
-              friction: float = 0.0, free_object: bool = False, brakes: str = "locked",
-              settle_damping: float = 0.002, timestep: float = 2e-4, name: str = "finger_opt") -> str:
-    """The MJCF XML text of a hand (one or more fingers) and the object.
+class SimulatorNotInstalled(ConfigError):
+    """MuJoCo is missing (the ``sim`` extra)."""
+
+    def __init__(self):
+        super().__init__("", "MuJoCo is not installed: pip install 'finger-opt[sim]'")
+
+
+def load_mujoco():
+    """The ``mujoco`` module, or :class:`SimulatorNotInstalled` (a one-line user error)."""
+    try:
+        import mujoco
+    except ImportError:
+        raise SimulatorNotInstalled() from None
+    return mujoco
+
+
+def _friction_row(mu: float) -> tuple[int, list[float]]:
+    """(condim, friction) of a contact pair: frictionless pairs are normal-only (condim 1)."""
+    return (1, [0.0, 0.0, 0.0, 0.0, 0.0]) if mu <= 0 else (3, [mu, mu, 0.0, 0.0, 0.0])
+
+
+def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: float, tendon: float, *,
+              locked=None, friction: FrictionModel | None = None, object_motion: str = "fixed",
+              brakes: str = "locked", damping=None, lockable: Sequence[int] = (),
+              name: str = "finger_opt") -> mujoco.MjSpec:
+    """The MuJoCo model of a hand (one or more fingers) and the object, as an ``MjSpec``.
 
     Parameters
     ----------
@@ -52,126 +109,224 @@ def hand_mjcf(fingers, object_center, object_radius: float, tendon: float, locke
     object_radius : float
         [m]
     tendon : float
-        Tendon tension written as each actuator's initial control [N].
-    locked : sequence of ndarray, optional
+        Tendon tension of every finger, the keyframe's control [N].
+    locked : sequence of ndarray, shape (n_i,), optional
         Per finger, locked angles [rad] (NaN free).
-    friction : float
-        Contact friction coefficient (0 = frictionless).
-    free_object : bool
-        Give the object slide joints in x and y.
+    friction : FrictionModel, optional
+        Coulomb coefficients per finger and phalanx and at the palm (``mu``,
+        ``palm_mu``); None = frictionless.
+    object_motion : {'fixed', 'translate', 'free'}
+        Object welded; sliding in x and y; sliding and turning about z.
     brakes : {'locked', 'frictionloss'}
-    settle_damping : float
-        Lower bound of every joint's damping [N·m·s/rad].
-    timestep : float
-        [s]
+        Locked joints as equality constraints, or as ``frictionloss = brake_limit``.
+    damping : sequence of ndarray, shape (n_i,), optional
+        Joint damping per finger [N·m·s/rad]; default: each design's own (the file's).
+    lockable : sequence of int
+        Joints (1-based) of every finger that get an *inactive* lock
+        (``f{i}_lock{j}``), for a simulation that engages brakes later.
+    name : str
+
+    Returns
+    -------
+    mujoco.MjSpec
+        Compile with ``spec.compile()``; ``spec.to_xml()`` gives the MJCF text.
     """
+    mj = load_mujoco()
     fingers = list(fingers)
-    locked = [np.full(d.n, np.nan) for d in fingers] if locked is None else list(locked)
-    root = ET.Element("mujoco", model=name)
-    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(root, "option", timestep=_f(timestep), gravity="0 0 0", integrator="implicitfast")
-    default = ET.SubElement(root, "default")
-    mu = max(friction, 0.0)
-    # condim 1 = frictionless; 3 = sliding friction
-    ET.SubElement(default, "geom", solref="0.001 1", solimp="0.99 0.999 0.0001",
-                  condim="1" if mu == 0 else "3", friction=f"{mu:.9g} 0.005 0.0001")
-    world = ET.SubElement(root, "worldbody")
-    ET.SubElement(world, "geom", name="palm", type="plane", size="0.3 0.3 0.01",
-                  zaxis="0 1 0", contype="2", conaffinity="2")
-    R = float(object_radius)
+    locked = [np.full(d.n, np.nan) for d in fingers] if locked is None else [np.asarray(v, float) for v in locked]
+    damping = [d.damping for d in fingers] if damping is None else [np.asarray(v, float) for v in damping]
+    if object_motion not in OBJECT_MOTIONS:
+        raise ValueError(f"object_motion must be one of {OBJECT_MOTIONS}, not {object_motion!r}")
+    if brakes not in ("locked", "frictionloss"):
+        raise ValueError(f"brakes must be 'locked' or 'frictionloss', not {brakes!r}")
+    if friction is not None and len(friction.mu) != len(fingers):
+        raise ValueError("friction.mu needs one coefficient vector per finger")
+
+    s = mj.MjSpec()
+    s.modelname = name
+    s.compiler.degree = False
+    s.compiler.autolimits = True
+    s.option.timestep = TIMESTEP
+    s.option.gravity = [0.0, 0.0, 0.0]
+    s.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
+    s.option.cone = mj.mjtCone.mjCONE_ELLIPTIC    # exact Coulomb cone (pyramids approximate it)
+    s.option.impratio = IMPRATIO
+    s.option.noslip_iterations = NOSLIP_ITERATIONS
+    world = s.worldbody
+    world.add_geom(name="palm", type=mj.mjtGeom.mjGEOM_PLANE, size=[0.3, 0.3, 0.01],
+                   zaxis=[0.0, 1.0, 0.0], contype=0, conaffinity=0)
+
     c = np.asarray(object_center, float)
-    obj_parent = world
-    if free_object:
-        obj_parent = ET.SubElement(world, "body", name="object", pos=_f([c[0], c[1], 0.0]))
-        ET.SubElement(obj_parent, "joint", name="object_x", type="slide", axis="1 0 0", damping="0.5")
-        ET.SubElement(obj_parent, "joint", name="object_y", type="slide", axis="0 1 0", damping="0.5")
-        pos = "0 0 0"
-    else:
-        pos = _f([c[0], c[1], 0.0])
-    # the object collides with the fingers (bit 1) and the palm (bit 2)
-    ET.SubElement(obj_parent, "geom", name="object", type="cylinder", pos=pos, size=_f([R, 0.05]),
-                  contype="3", conaffinity="3", mass="0.1", rgba="0.8 0.6 0.2 1")
-    tendons = ET.SubElement(root, "tendon")
-    actuators = ET.SubElement(root, "actuator")
-    equality = ET.SubElement(root, "equality")
-    for fi, (d, lk) in enumerate(zip(fingers, locked)):
-        parent = world
+    R = float(object_radius)
+    obj = world.add_body(name="object", pos=[c[0], c[1], 0.0])
+    if object_motion != "fixed":
+        obj.add_joint(name="object_x", type=mj.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0])
+        obj.add_joint(name="object_y", type=mj.mjtJoint.mjJNT_SLIDE, axis=[0.0, 1.0, 0.0])
+    if object_motion == "free":
+        obj.add_joint(name="object_rotation", type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+    obj.add_geom(name="object", type=mj.mjtGeom.mjGEOM_CAPSULE, size=[R, OBJECT_LENGTH / 2, 0.0],
+                 mass=OBJECT_MASS, contype=0, conaffinity=0, rgba=[0.8, 0.6, 0.2, 1.0])
+    palm_mu = 0.0 if friction is None else float(friction.palm_mu)
+    _pair(s, "palm", palm_mu)
+
+    for fi, (d, lk, damp) in enumerate(zip(fingers, locked, damping)):
+        if lk.shape != (d.n,) or damp.shape != (d.n,):
+            raise ValueError(f"finger {fi + 1}: locked and damping need {d.n} values")
+        mus = np.zeros(d.n) if friction is None else np.asarray(friction.mu[fi], float)
         cw = d.flexion == "cw"
-        axis = "0 0 -1" if cw else "0 0 1"
-        base = np.r_[d.base, 0.0]
-        fixed = ET.SubElement(tendons, "fixed", name=f"f{fi}_tendon")
+        axis = [0.0, 0.0, -1.0] if cw else [0.0, 0.0, 1.0]
+        tendon_el = s.add_tendon(name=f"f{fi}_tendon")
+        parent = world
         for j in range(d.n):
-            attrs = {"name": f"f{fi}_phalanx{j + 1}"}
             if j == 0:
-                attrs["pos"] = _f(base)
+                body = parent.add_body(name=f"f{fi}_phalanx{j + 1}", pos=[d.base[0], d.base[1], 0.0])
                 if cw:
-                    attrs["euler"] = _f([0.0, 0.0, math.pi])
+                    body.quat = [0.0, 0.0, 0.0, 1.0]     # 180° about z
             else:
-                attrs["pos"] = _f([d.links[j - 1], 0.0, 0.0])
-            body = ET.SubElement(parent, "body", **attrs)
-            jattr = dict(name=f"f{fi}_q{j + 1}", type="hinge", axis=axis,
-                         range=_f(d.joint_limits[j]), stiffness=_f(d.stiffness[j]),
-                         springref=_f(d.preload[j]),
-                         damping=_f(max(d.damping[j], settle_damping)), armature="1e-5")
-            if d.brake_limit is not None and brakes == "frictionloss" and np.isfinite(lk[j]):
-                jattr["frictionloss"] = _f(d.brake_limit[j])
-            ET.SubElement(body, "joint", **jattr)
-            ET.SubElement(body, "geom", name=f"f{fi}_capsule{j + 1}", type="capsule",
-                          fromto=_f([0, 0, 0, d.links[j], 0, 0]), size=_f(d.pad_radius),
-                          contype="0", conaffinity="1", mass="0.01", rgba="0.4 0.4 0.45 1")
-            ET.SubElement(fixed, "joint", joint=f"f{fi}_q{j + 1}", coef=_f(d.pulley_radii[j]))
-            if np.isfinite(lk[j]) and brakes == "locked":
-                # stiff, so the brake holds its angle to a small fraction of a degree
-                ET.SubElement(equality, "joint", name=f"f{fi}_brake{j + 1}", joint1=f"f{fi}_q{j + 1}",
-                              polycoef=_f([lk[j], 0, 0, 0, 0]), solref="0.0005 1",
-                              solimp="0.9999 0.99999 0.001")
+                body = parent.add_body(name=f"f{fi}_phalanx{j + 1}", pos=[d.links[j - 1], 0.0, 0.0])
+            jn = body.add_joint(name=f"f{fi}_q{j + 1}", type=mj.mjtJoint.mjJNT_HINGE, axis=axis,
+                                range=list(d.joint_limits[j]), springref=float(d.preload[j]),
+                                armature=ARMATURE)
+            jn.stiffness = [float(d.stiffness[j]), 0.0, 0.0]
+            jn.damping = [float(damp[j]), 0.0, 0.0]
+            jn.solref_limit = list(LIMIT_SOLREF)
+            jn.solimp_limit = list(LIMIT_SOLIMP)
+            if brakes == "frictionloss" and d.brake_limit is not None and np.isfinite(lk[j]):
+                jn.frictionloss = float(d.brake_limit[j])
+            body.add_geom(name=f"f{fi}_capsule{j + 1}", type=mj.mjtGeom.mjGEOM_CAPSULE,
+                          fromto=[0.0, 0.0, 0.0, d.links[j], 0.0, 0.0], size=[d.pad_radius, 0.0, 0.0],
+                          mass=PHALANX_MASS, contype=0, conaffinity=0, rgba=[0.4, 0.4, 0.45, 1.0])
+            _pair(s, f"f{fi}_capsule{j + 1}", float(mus[j]))
+            tendon_el.wrap_joint(f"f{fi}_q{j + 1}", float(d.pulley_radii[j]))
+            if brakes == "locked" and np.isfinite(lk[j]):
+                _lock(s, mj, f"f{fi}_brake{j + 1}", f"f{fi}_q{j + 1}", float(lk[j]), True)
+            elif j + 1 in lockable:
+                _lock(s, mj, f"f{fi}_lock{j + 1}", f"f{fi}_q{j + 1}", 0.0, False)
             parent = body
-        ET.SubElement(actuators, "general", name=f"f{fi}_tendon_force", tendon=f"f{fi}_tendon",
-                      gainprm="1", ctrlrange="0 1000", ctrllimited="true")
-    if any(f.brake_limit is not None for f in fingers) and brakes != "frictionloss":
-        root.insert(0, ET.Comment(" brake limits [N m] recorded, not modelled: "
-                                  + "; ".join(_f(d.brake_limit) for d in fingers
-                                              if d.brake_limit is not None) + " "))
-    key = ET.SubElement(root, "keyframe")
-    qpos = [] if not free_object else [0.0, 0.0]
+        act = s.add_actuator(name=f"f{fi}_tendon_force", trntype=mj.mjtTrn.mjTRN_TENDON,
+                             target=f"f{fi}_tendon")
+        act.gainprm[0] = 1.0
+        act.ctrlrange = [0.0, max(1000.0, 2 * tendon)]
+        if d.brake_limit is not None:
+            s.add_numeric(name=f"f{fi}_brake_limit_Nm", data=[float(v) for v in d.brake_limit])
+    qpos = [] if object_motion == "fixed" else [0.0] * (3 if object_motion == "free" else 2)
     for d, lk in zip(fingers, locked):
         qpos += list(np.where(np.isfinite(lk), lk, d.open_posture))
-    ET.SubElement(key, "key", name="open", qpos=_f(qpos), ctrl=_f([tendon] * len(fingers)))
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode")
+    s.add_key(name="open", qpos=qpos, ctrl=[float(tendon)] * len(fingers))
+    return s
 
 
-def settle(xml: str, tendon: float, seconds: float = 3.0, ramp: float = 1.0):
-    """Simulate the exported model from its open keyframe, ramping the tension from 0 (needs mujoco).
+def _pair(s, geom: str, mu: float) -> None:
+    condim, fr = _friction_row(mu)
+    s.add_pair(name=f"object_{geom}", geomname1=geom, geomname2="object", condim=condim, friction=fr,
+               solref=list(CONTACT_SOLREF), solimp=list(CONTACT_SOLIMP))
 
-    Returns ``(qpos, contact_force_on_object)``: the joint angles [rad] and the summed normal
-    force of all finger–object contacts on the object, palm frame (2,) [N].
+
+def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
+    eq = s.add_equality(name=name, type=mj.mjtEq.mjEQ_JOINT, name1=joint, active=active)
+    eq.objtype = mj.mjtObj.mjOBJ_JOINT
+    eq.data[:5] = [angle, 0.0, 0.0, 0.0, 0.0]
+    eq.solref = list(LOCK_SOLREF)
+    eq.solimp = list(LOCK_SOLIMP)
+
+
+def quasi_static_damping(fingers: Sequence[FingerDesign], ratio: float = QUASI_STATIC_DAMPING_RATIO) -> list:
+    """Joint damping that makes the exported fingers settle without ringing [N·m·s/rad].
+
+    Each joint gets the larger of its design's damping and ``ratio`` times the
+    critical damping ``2 √(k_j I_j)`` of its spring with the inertia ``I_j`` the
+    exported model gives it (the joint's diagonal of the mass matrix at the open
+    posture, the joints outboard of it moving with it).  The answer of a
+    quasi-static analysis does not depend on the damping; the path to it does,
+    and an overdamped chain follows the quasi-static closing path when the
+    tension is ramped slowly.
+
+    Returns
+    -------
+    list of ndarray, shape (n_i,)
     """
-    import mujoco
-
-    m = mujoco.MjModel.from_xml_string(xml)
-    dd = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, dd, 0)
-    steps = int(seconds / m.opt.timestep)
-    for k in range(steps):
-        t = k * m.opt.timestep
-        dd.ctrl[:] = tendon * min(1.0, t / ramp)
-        mujoco.mj_step(m, dd)
-    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object")
-    force = np.zeros(2)
-    f6 = np.zeros(6)
-    for i in range(dd.ncon):
-        con = dd.contact[i]
-        if obj not in (con.geom1, con.geom2):
-            continue
-        other = con.geom2 if con.geom1 == obj else con.geom1
-        if m.geom_bodyid[other] == 0:   # the palm
-            continue
-        mujoco.mj_contactForce(m, dd, i, f6)
-        normal = con.frame[:3]           # from geom1 to geom2
-        f = f6[0] * normal
-        force += (f if con.geom2 == obj else -f)[:2]
-    return dd.qpos.copy(), force
+    mj = load_mujoco()
+    m = hand_spec(fingers, [0.0, 10.0], 1e-3, 0.0).compile()
+    d = mj.MjData(m)
+    mj.mj_resetDataKeyframe(m, d, 0)
+    mj.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mj.mj_fullM(m, d, M)
+    out, off = [], 0
+    for f in fingers:
+        inertia = np.diag(M)[off:off + f.n]
+        out.append(np.maximum(f.damping, ratio * 2.0 * np.sqrt(f.stiffness * inertia)))
+        off += f.n
+    return out
 
 
-__all__ = ["hand_mjcf", "settle", "FingerDesign"]
+def problem_parts(problem) -> dict:
+    """The model's ingredients from a finger ``Problem`` or a ``HandProblem`` (SI).
+
+    Returns
+    -------
+    dict
+        ``fingers``, ``locked``, ``object_center``, ``object_radius``, ``tendon``,
+        ``friction`` (the ``friction:`` block or None), ``name``.
+    """
+    if hasattr(problem, "hand"):
+        return {"fingers": list(problem.hand.fingers), "locked": list(problem.hand.locked),
+                "object_center": problem.object_center, "object_radius": problem.object_radius,
+                "tendon": problem.tendon, "friction": problem.friction, "name": problem.name}
+    return {"fingers": [problem.design], "locked": [problem.locked], "object_center": problem.object_center,
+            "object_radius": problem.object_radius, "tendon": problem.tendon, "friction": None,
+            "name": problem.name}
+
+
+def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel | None = None,
+                 brakes: str = "locked", quasi_static: bool = False) -> mujoco.MjSpec:
+    """:func:`hand_spec` of a problem file, as the file says.
+
+    Parameters
+    ----------
+    problem : Problem or HandProblem
+    free_object : bool
+        Let the object move: it translates, and turns too unless the file's
+        ``friction.object_rotation`` is ``fixed``.  Default: welded in place.
+    friction : FrictionModel, optional
+        Instead of the file's ``friction:`` block.
+    brakes : {'locked', 'frictionloss'}
+    quasi_static : bool
+        Write :func:`quasi_static_damping` instead of the file's damping.
+    """
+    p = problem_parts(problem)
+    fr = p["friction"] if friction is None else friction
+    rotation = "free" if fr is None else fr.rotation
+    motion = "fixed" if not free_object else ("free" if rotation == "free" else "translate")
+    damping = quasi_static_damping(p["fingers"]) if quasi_static else None
+    return hand_spec(p["fingers"], p["object_center"], p["object_radius"], p["tendon"], locked=p["locked"],
+                     friction=fr, object_motion=motion, brakes=brakes, damping=damping,
+                     name=_model_name(p["name"]))
+
+
+def _model_name(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in name) or "finger_opt"
+
+
+def hand_mjcf(*args, **kwargs) -> str:
+    """The MJCF XML text of :func:`hand_spec` (same arguments)."""
+    return hand_spec(*args, **kwargs).to_xml()
+
+
+__all__ = [
+    "ARMATURE",
+    "CONTACT_SOLIMP",
+    "CONTACT_SOLREF",
+    "LIMIT_SOLIMP",
+    "LIMIT_SOLREF",
+    "OBJECT_MOTIONS",
+    "QUASI_STATIC_DAMPING_RATIO",
+    "TIMESTEP",
+    "SimulatorNotInstalled",
+    "hand_mjcf",
+    "hand_spec",
+    "load_mujoco",
+    "problem_parts",
+    "problem_spec",
+    "quasi_static_damping",
+]

@@ -1,0 +1,26 @@
+"""``finger-opt verify``: a problem solved by finger-opt and settled in its exported MuJoCo model.
+
+:mod:`.simulate` settles and pulls an exported model in MuJoCo; :mod:`.branch` decides
+whether a posture is an equilibrium of finger-opt's own model; :mod:`.compare` puts the
+two answers side by side.  Needs the ``sim`` extra (MuJoCo, imported lazily); nothing
+in the package below this layer imports it.
+"""
+
+from .branch import PostureCheck, check_posture
+from .compare import (
+    Row,
+    Tolerances,
+    Verification,
+    field_sample,
+    pullout_simulation,
+    verify_design,
+    verify_field,
+    verify_finger,
+    verify_problem,
+    verify_pullout,
+)
+from .simulate import PullResult, SettleSettings, SimState, Simulation, pull
+
+__all__ = ["PostureCheck", "PullResult", "Row", "SettleSettings", "SimState", "Simulation", "Tolerances",
+           "Verification", "check_posture", "field_sample", "pull", "pullout_simulation", "verify_design",
+           "verify_field", "verify_finger", "verify_problem", "verify_pullout"]
