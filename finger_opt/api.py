@@ -71,6 +71,10 @@ from .studies.search import run_search
 from .studies.spec import Study, load_study, study_from_text
 from .studies.sweep import run_sweep
 from .report.study import write_report
+# MuJoCo (the sim extra) is imported only when a model is built
+from .export.mjcf import hand_spec, problem_spec
+from .report.verify import verify_markdown, verify_to_dict
+from .verify import Tolerances, Verification, verify_design, verify_problem
 
 __all__ = [
     "AcquisitionRegion",
@@ -161,4 +165,12 @@ __all__ = [
     "study_from_text",
     "run_sweep",
     "write_report",
+    "hand_spec",
+    "problem_spec",
+    "Tolerances",
+    "Verification",
+    "verify_design",
+    "verify_markdown",
+    "verify_problem",
+    "verify_to_dict",
 ]

@@ -97,16 +97,18 @@ def test_designs_at_their_stops_settle_where_finger_opt_says(name):
     assert v.soft["stop_overshoot_deg"] < 1e-3 and v.soft["penetration_mm"] < 0.01
 
 
-def test_the_old_soft_limits_fail_at_a_stop(monkeypatch):
-    """MuJoCo's default limit impedance (the export before this test) lets the joint sink past
-    its stop by degrees: verify reports it, and the posture is no equilibrium of finger-opt's."""
+@pytest.mark.parametrize("name", list(STOPS))
+def test_the_old_soft_limits_fail_at_every_stop(name, monkeypatch):
+    """MuJoCo's default limit impedance (the export before this test) lets a loaded joint sink
+    past its stop: verify reports every one of the designs above, and MuJoCo's posture is then
+    no equilibrium of finger-opt's model (no branch diagnosis)."""
     monkeypatch.setattr(mjcf, "LIMIT_SOLREF", (0.02, 1.0))
     monkeypatch.setattr(mjcf, "LIMIT_SOLIMP", (0.9, 0.95, 0.001, 0.5, 2.0))
-    d, c, R, f, _ = _case("proximal lower, 3 ccw")
+    d, c, R, f, _ = _case(name)
     v = verify_design(d, c, R, f)
     assert not v.agrees
-    assert v.rows[0].error > 0.5 and not v.rows[0].diagnosis
-    assert v.soft["stop_overshoot_deg"] > 0.5
+    assert v.rows[0].error > 0.3 and not any(r.diagnosis for r in v.rows)
+    assert v.soft["stop_overshoot_deg"] > 0.3
 
 
 def test_pinch_cli_exit_0_and_the_markdown_is_the_library_table(capsys):
@@ -152,12 +154,18 @@ object: {radius_mm: 33, center_mm: [30, 66]}
 
 
 def test_another_branch_is_diagnosed_not_hidden():
-    """finger-opt's closing path and MuJoCo's can end on different stable equilibria.  Here
-    MuJoCo's state is proven an equilibrium of finger-opt's model: the row still disagrees
+    """finger-opt's closing path and MuJoCo's can end on different stable equilibria.  In this
+    design (drawn by benchmarks/verify_designs.py) finger-opt's answers jump between branches
+    as the tension rises, and its answer at 33.1 N is not the one its neighbours continue;
+    MuJoCo's state is proven an equilibrium of finger-opt's model: the rows still disagree
     (exit 1), with the diagnosis."""
-    d = design([51, 37, 27, 20], 6, [[20, 110], [-11, 81], [-15, 81], [0, 106]], [7.9, 11.1, 3.4, 8.3], 0.06,
-               [-35, -65, -63, -14], -27, "cw")
-    c, R, f = np.array([-28, 85]) * MM, 12 * MM, 31.0
+    d = design([55.22509997980768, 50.20239113825727, 45.63649639240271], 11.722078309235878,
+               [[-2.0200679834576167, 80.74691040450138], [-11.088837380358639, 71.05062443519436],
+                [-3.403026312371214, 106.49343687632016]],
+               [11.829851858570489, 5.597580367658973, 9.892482026590418],
+               [0.045997450276603624, 0.03570771331417311, 0.06519624104060129],
+               [-49.545442629146926, -14.341922194980746, -21.952587728481156], 1.3879583605604529)
+    c, R, f = np.array([-22.97540158805661, 93.74801514799944]) * MM, 26.048787162433932 * MM, 33.14244247076442
     v = verify_design(d, c, R, f)
     assert not v.agrees
     bad = v.disagreeing()
@@ -169,7 +177,7 @@ def test_another_branch_is_diagnosed_not_hidden():
     assert chk.force_on_object == pytest.approx(np.array(v.rows[1].mujoco), rel=0.01)
     # finger-opt's own answer passes the same check; a posture 1° off passes neither
     assert check_posture(d, c, R, f, np.radians(bad[0].finger_opt)).residual < 1e-9
-    assert not check_posture(d, c, R, f, q_mj + np.radians([1.0, 0, 0, 0])).is_equilibrium
+    assert not check_posture(d, c, R, f, q_mj + np.radians([1.0, 0, 0])).is_equilibrium
 
 
 def test_hand_field_sample(capsys):

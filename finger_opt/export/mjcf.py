@@ -52,10 +52,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 TIMESTEP = 2e-4                       # s; the constraints below are stiff at this step
 # Constraint impedance (MuJoCo's soft-constraint model): with an impedance this close
-# to 1 the settled overshoot of a loaded stop or lock is ~1e-4 degrees.  The time
-# constant is five steps: at two (the stiffest MuJoCo accepts) a stop and a light
-# contact on the same chain can chatter without coming to rest.
-LIMIT_SOLREF = (5 * TIMESTEP, 1.0)
+# to 1 the settled overshoot of a loaded stop or lock is below 1e-3 degrees.  The time
+# constant is ten steps (2 ms): at two to five steps (MuJoCo accepts two) a stop and a
+# light contact on the same chain can chatter without coming to rest.
+LIMIT_SOLREF = (10 * TIMESTEP, 1.0)
 LIMIT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 LOCK_SOLREF = LIMIT_SOLREF
 LOCK_SOLIMP = LIMIT_SOLIMP

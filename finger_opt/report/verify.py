@@ -13,9 +13,9 @@ import numpy as np
 # Printed decimals per unit: enough to show the tolerance's digit.
 _DECIMALS = {"deg": 2, "N": 3, "N·m": 4, "mm": 2}
 _HEAD = ("case", "quantity", "finger-opt", "MuJoCo", "difference", "tolerance", "agrees")
-_WHAT = {"finger": "the finger settled in the exported model (tension ramped from 0, joints overdamped, "
+_WHAT = {"finger": "the finger settled in the exported model (tension ramped slowly from 0, joints overdamped, "
                    "object fixed)",
-         "field": "field points, the hand settled in the exported model at each (tension ramped from 0, "
+         "field": "field points, the hand settled in the exported model at each (tension ramped slowly from 0, "
                   "joints overdamped, object fixed)",
          "pullout": "pullout forces, the exported hand pulled in MuJoCo (load ramped until the object escapes)"}
 
@@ -30,7 +30,7 @@ def _values(vals, unit: str) -> str:
 def _num(x: float) -> str:
     if not np.isfinite(x):
         return "—"
-    return "0" if x == 0 else f"{x:.2g}".replace("e-0", "e−").replace("e-", "e−").replace("-", "−")
+    return "0" if abs(x) < 1e-12 else f"{x:.2g}".replace("e-0", "e−").replace("e-", "e−").replace("-", "−")
 
 
 def _agrees(r) -> str:

@@ -1,8 +1,8 @@
 """``finger-opt verify``: a problem solved by finger-opt and settled in its exported MuJoCo model.
 
-:mod:`.simulate` settles and pulls an exported model in MuJoCo; :mod:`.branch` decides
-whether a posture is an equilibrium of finger-opt's own model; :mod:`.compare` puts the
-two answers side by side.  Needs the ``sim`` extra (MuJoCo, imported lazily); nothing
+:mod:`.simulate` settles an exported model in MuJoCo and :mod:`.pull` pulls its object
+out; :mod:`.branch` decides whether a posture is an equilibrium of finger-opt's own model;
+:mod:`.compare` puts the two answers side by side.  Needs the ``sim`` extra (MuJoCo, imported lazily); nothing
 in the package below this layer imports it.
 """
 
@@ -19,7 +19,8 @@ from .compare import (
     verify_problem,
     verify_pullout,
 )
-from .simulate import PullResult, SettleSettings, SimState, Simulation, pull
+from .pull import PullResult, pull
+from .simulate import SettleSettings, SimState, Simulation
 
 __all__ = ["PostureCheck", "PullResult", "Row", "SettleSettings", "SimState", "Simulation", "Tolerances",
            "Verification", "check_posture", "field_sample", "pull", "pullout_simulation", "verify_design",

@@ -30,7 +30,8 @@ from ..analyses.friction import FrictionModel, frictional_pullout
 from ..export.mjcf import hand_spec, load_mujoco, problem_parts, quasi_static_damping
 from ..statics.equilibrium import solve_equilibria
 from .branch import check_posture
-from .simulate import SettleSettings, Simulation, pull
+from .pull import pull
+from .simulate import SettleSettings, Simulation
 
 M_TO_MM = 1e3
 RAD_TO_DEG = 180.0 / np.pi

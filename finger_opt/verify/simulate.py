@@ -3,8 +3,9 @@
 The fingers close as the tendon tension is ramped slowly from zero, with the
 joints overdamped (:func:`~finger_opt.export.mjcf.quasi_static_damping`), the
 object held where the problem puts it; the state is read once nothing moves.
-A pull raises a force through the object's centre in increments, each ramped
-in and held until the hand comes to rest again or lets the object go.
+:class:`Simulation` holds the compiled model and its data and reads what the
+comparison needs (postures, forces on the object, stop and lock torques, the
+soft constraints' penetration and overshoot); pulls are in :mod:`.pull`.
 
 Everything MuJoCo needs is imported lazily (:func:`~finger_opt.export.mjcf.load_mujoco`).
 """
@@ -12,7 +13,7 @@ Everything MuJoCo needs is imported lazily (:func:`~finger_opt.export.mjcf.load_
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,7 +29,11 @@ class SettleSettings:
     Attributes
     ----------
     ramp : float
-        Time over which the tendon tension rises from 0 to its value [s].
+        Shortest time over which the tendon tension rises from 0 to its value [s].
+    ramp_time_constants : float
+        ... and at least this many of the slowest joint's time constant, damping over
+        stiffness: slow enough that the overdamped fingers follow the quasi-static
+        closing path (a faster ramp lets them lag and reach the object elsewhere).
     hold_min, hold_max : float
         Shortest and longest hold after a ramp [s]; a state still moving after
         ``hold_max`` is *not settled* and never compared as an answer.
@@ -41,7 +46,8 @@ class SettleSettings:
         (:func:`~finger_opt.export.mjcf.quasi_static_damping`): above 1, overdamped.
     object_damping : float
         Viscous damping of the object's slides [N·s/m] and, times R², of its rotation
-        [N·m·s/rad]: its motion under an unbalanced force is overdamped, like eq. 33's.
+        [N·m·s/rad].  Light: in the hand the object is damped through the overdamped
+        fingers it touches; out of it, it only has to leave quickly.
     load_rate : float
         How fast a pull's force is ramped [N/s].
     snapshot_every : float
@@ -53,6 +59,7 @@ class SettleSettings:
     """
 
     ramp: float = 1.0
+    ramp_time_constants: float = 20.0
     hold_min: float = 0.5
     hold_max: float = 20.0
     chunk: float = 0.01
@@ -216,8 +223,15 @@ class Simulation:
         """Ramp the tension from 0 to ``tendon`` (default: the model's) over ``settings.ramp``
         and hold until at rest; True when settled."""
         f = self.tendon if tendon is None else float(tendon)
-        self._advance(self.settings.ramp, float(self.d.ctrl[0]) if self.m.nu else 0.0, f)
+        self._advance(self.ramp_time(), float(self.d.ctrl[0]) if self.m.nu else 0.0, f)
         return self.hold()
+
+    def ramp_time(self) -> float:
+        """The closing ramp's duration [s] (see :class:`SettleSettings`)."""
+        m = self.m
+        tau = [m.dof_damping[m.jnt_dofadr[j]] / m.jnt_stiffness[j] for ids in self.joints for j in ids
+               if m.jnt_stiffness[j] > 0]
+        return max(self.settings.ramp, self.settings.ramp_time_constants * max(tau, default=0.0))
 
     # -- brakes -----------------------------------------------------------------------------------
     def lock(self, joints, angles=None) -> None:
@@ -362,106 +376,3 @@ class Simulation:
     def escaped(self) -> bool:
         """No finger has touched the object for ``settings.escape_time``."""
         return self.untouched >= self.settings.escape_time - 1e-9
-
-
-@dataclass
-class PullResult:
-    """One simulated pull along a direction.
-
-    Attributes
-    ----------
-    angle : float
-        [rad]
-    pullout : float
-        Largest load at which the hand still held the object [N] (bracketed to the tolerance).
-    reason : str
-        Why the pull ended.
-    escape_load : float
-        Load at which the object was seen to leave the fingers during the continuous ramp [N].
-    releases : list of dict
-        Brakes that slipped.
-    trials : int
-        Holds run to bracket the pullout force.
-    """
-
-    angle: float
-    pullout: float
-    reason: str
-    escape_load: float = float("nan")
-    releases: list = field(default_factory=list)
-    trials: int = 0
-
-
-def pull(sim: Simulation, angle: float, tolerance: float, max_force: float) -> PullResult:
-    """Ramp a force along ``angle`` [rad] through the object's centre until the object escapes.
-
-    The load rises continuously at ``settings.load_rate`` (slow against the settling of the
-    overdamped hand, so the object follows its quasi-static path, snaps included), with a
-    snapshot every ``settings.snapshot_every``.  Once the object has left the fingers, the
-    pullout force is bracketed to ``tolerance`` [N]: each trial goes back to the last
-    snapshot below its load, ramps on to it and holds it for ``settings.escape_hold``; the
-    largest load the hand holds through its hold is the pullout force.  ``sim`` must be at
-    rest with the object free; it is left at the start.
-    """
-    st = sim.settings
-    u = np.array([np.sin(angle), np.cos(angle)])
-    start = sim.snapshot()
-    snaps = [(0.0, start)]
-    s, escaped = 0.0, False
-    while s < max_force - 1e-12:
-        s1 = min(s + st.snapshot_every, max_force)
-        if _ramp(sim, s, s1, u):
-            escaped = True
-            break
-        s = s1
-        snaps.append((s, sim.snapshot()))
-    out = PullResult(float(angle), float(max_force), f"still held at the search limit {max_force:g} N")
-    if escaped:
-        hi, lo = s1, s
-        out.escape_load = float(hi)
-        trials = 0
-        while lo > 0 and _escapes(sim, snaps, lo, u):     # the ramp outran the path: step back
-            hi, lo = lo, max(0.0, lo - st.snapshot_every)
-            trials += 1
-        while hi - lo > tolerance:
-            mid = 0.5 * (lo + hi)
-            trials += 1
-            if _escapes(sim, snaps, mid, u):
-                hi = mid
-            else:
-                lo = mid
-        out.pullout, out.trials = float(lo), trials
-        out.reason = "the object leaves the fingers"
-    below = max((p for p in snaps if p[0] <= out.pullout), key=lambda p: p[0])
-    out.releases = list(below[1][2])
-    sim.restore(start)
-    return out
-
-
-def _ramp(sim: Simulation, s0: float, s1: float, u) -> bool:
-    """Raise the load from ``s0`` to ``s1`` [N] at the load rate; True once the object has left."""
-    st = sim.settings
-    steps = max(1, round((s1 - s0) / st.load_rate / st.chunk))
-    for k in range(steps):
-        a, b = s0 + (s1 - s0) * k / steps, s0 + (s1 - s0) * (k + 1) / steps
-        sim._advance(st.chunk, load0=a * u, load1=b * u)
-        if sim.escaped():
-            return True
-    return False
-
-
-def _escapes(sim: Simulation, snaps, s: float, u) -> bool:
-    """From the last snapshot below ``s``, ramp on to ``s`` and hold: does the object leave?"""
-    st = sim.settings
-    s0, snap = max((p for p in snaps if p[0] <= s), key=lambda p: p[0])
-    sim.restore(snap)
-    if _ramp(sim, s0, s, u):
-        return True
-    t_end = sim.d.time + st.escape_hold
-    while sim.d.time < t_end:
-        sim._advance(st.chunk)
-        if sim.escaped():
-            return True
-        if sim.moving() < st.velocity_tol:
-            return False
-    return False
