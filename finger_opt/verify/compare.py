@@ -21,7 +21,7 @@ dissipates energy).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -183,7 +183,7 @@ def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label
         if chk.is_equilibrium:
             why = (f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
                    f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch")
-            rows = [r if r.agrees else Row(**{**r.__dict__, "diagnosis": why}) for r in rows]
+            rows = [r if r.agrees else replace(r, diagnosis=why) for r in rows]
     return rows
 
 
@@ -366,8 +366,8 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
                       abs(f0 - res.pullout), max(tol.pullout_rel * abs(f0), 2 * problem.force_tol), note)
             if not row.agrees and ref.paths and ref.paths[a].snaps and \
                     abs(ref.paths[a].snaps[-1] - f0) <= problem.force_tol:
-                row = Row(**{**row.__dict__, "diagnosis": "finger-opt's pull ends in a snap: where a jump ends "
-                                                          "depends on how it dissipates energy"})
+                row = replace(row, diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
+                                             "how it dissipates energy")
             rows.append(row)
             bar.update(1)
     bar.close()

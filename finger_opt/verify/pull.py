@@ -95,7 +95,7 @@ def _ramp(sim: Simulation, s0: float, s1: float, u) -> bool:
     steps = max(1, round((s1 - s0) / st.load_rate / st.chunk))
     for k in range(steps):
         a, b = s0 + (s1 - s0) * k / steps, s0 + (s1 - s0) * (k + 1) / steps
-        sim._advance(st.chunk, load0=a * u, load1=b * u)
+        sim.advance(st.chunk, load0=a * u, load1=b * u)
         if sim.escaped():
             return True
     return False
@@ -110,7 +110,7 @@ def _escapes(sim: Simulation, snaps, s: float, u) -> bool:
         return True
     t_end = sim.d.time + st.escape_hold
     while sim.d.time < t_end:
-        sim._advance(st.chunk)
+        sim.advance(st.chunk)
         if sim.escaped():
             return True
         if sim.moving() < st.velocity_tol:

@@ -180,7 +180,7 @@ class Simulation:
         self.untouched = 0.0        # time since a finger last touched the object [s]
 
     # -- running ----------------------------------------------------------------------------------
-    def _advance(self, seconds: float, ctrl0: float | None = None, ctrl1: float | None = None,
+    def advance(self, seconds: float, ctrl0: float | None = None, ctrl1: float | None = None,
                  load0=None, load1=None) -> None:
         """Step ``seconds``, ramping the tension and the load linearly in chunks of 10 steps."""
         dt = self.m.opt.timestep
@@ -214,16 +214,16 @@ class Simulation:
         t_end = self.d.time + (st.hold_max if max_time is None else max_time)
         t_min = self.d.time + (st.hold_min if min_time is None else min_time)
         while self.d.time < t_end:
-            self._advance(st.chunk)
+            self.advance(st.chunk)
             if self.d.time >= t_min and self.moving() < st.velocity_tol:
                 return True
         return False
 
     def close(self, tendon: float | None = None) -> bool:
-        """Ramp the tension from 0 to ``tendon`` (default: the model's) over ``settings.ramp``
+        """Ramp the tension from 0 to ``tendon`` (default: the model's) over :meth:`ramp_time`
         and hold until at rest; True when settled."""
         f = self.tendon if tendon is None else float(tendon)
-        self._advance(self.ramp_time(), float(self.d.ctrl[0]) if self.m.nu else 0.0, f)
+        self.advance(self.ramp_time(), float(self.d.ctrl[0]) if self.m.nu else 0.0, f)
         return self.hold()
 
     def ramp_time(self) -> float:
@@ -236,12 +236,15 @@ class Simulation:
     # -- brakes -----------------------------------------------------------------------------------
     def lock(self, joints, angles=None) -> None:
         """Engage the model's inactive locks ``f{i}_lock{j}`` of ``joints`` (1-based) at the
-        current angles (or ``angles``, per finger (n_i,) [rad])."""
+        current angles (or ``angles``, per finger (n_i,) [rad]); a joint the problem locks
+        already (``f{i}_brake{j}``) stays as it is."""
         mj, m = self.mj, self.m
         for f in range(self.n_fingers):
             for j in joints:
                 e = mj.mj_name2id(m, mj.mjtObj.mjOBJ_EQUALITY, f"f{f}_lock{j}")
                 if e < 0:
+                    if mj.mj_name2id(m, mj.mjtObj.mjOBJ_EQUALITY, f"f{f}_brake{j}") >= 0:
+                        continue
                     raise ValueError(f"the model has no lock f{f}_lock{j}")
                 jid = self.joints[f][j - 1]
                 q = self.d.qpos[m.jnt_qposadr[jid]] if angles is None else angles[f][j - 1]
