@@ -23,6 +23,9 @@ Timing figures (benchmarks: ``timing=True``) cannot be checked for equality on a
 ``--write`` reruns them and rewrites the block, ``--check`` only checks the block's structure
 (it is there, it quotes its commands, and it prints numbers).
 
+A command whose own output is the block (a ``--markdown`` table) goes through
+``ctx.verbatim(ctx.run(command))``: its numbers are checked like any other.
+
 Adding a figure: a function ``fn(ctx) -> str`` decorated with ``@figure("name", commands=[...])``
 and the two marker lines in the README.  ``ctx.run("finger-opt ...")`` runs a quoted command
 (results under a temporary folder: ``--results-dir`` and ``--out`` are added or redirected);
@@ -87,6 +90,14 @@ class Context:
         text = text.replace("-", MINUS)
         self.numbers.append((float(value), text))
         return f"\x00{len(self.numbers) - 1}\x00"
+
+    def verbatim(self, text: str) -> str:
+        """``text`` (a command's own output) with every number recorded at its printed precision."""
+        def one(m):
+            got = m.group(0)
+            decimals = len(got.split(".")[1]) if "." in got else 0
+            return self.n(float(got.replace(MINUS, "-")), f".{decimals}f")
+        return re.sub(NUMBER, one, text)
 
     def run(self, command: str) -> str:
         """Run a quoted ``finger-opt`` command in this process; its stdout.  Output folders go to tmp."""

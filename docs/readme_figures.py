@@ -308,6 +308,20 @@ evaluated off the search's samples) is {'on the front' if st['on_front'] else 'd
     return text
 
 
+VERIFY_PINCH = "finger-opt verify problems/aukes2014_pinch.yaml --markdown"
+VERIFY_PULLOUT = "finger-opt verify problems/aukes2014_pullout_44mm.yaml --pullout --angles-deg 0,30,60 --markdown"
+
+
+@figure("verify-pinch", commands=[VERIFY_PINCH])
+def verify_pinch(ctx) -> str:
+    return ctx.verbatim(ctx.run(VERIFY_PINCH))
+
+
+@figure("verify-pullout-44mm", commands=[VERIFY_PULLOUT])
+def verify_pullout(ctx) -> str:
+    return ctx.verbatim(ctx.run(VERIFY_PULLOUT))
+
+
 BENCH_SWEEP = "python benchmarks/bench_sweep.py --repeat 5"
 BENCH_REPORT = "python benchmarks/bench_report.py --repeat 3"
 
