@@ -197,11 +197,14 @@ def test_polish_loop_equals_repeated_blocks(sri):
     assert np.array_equal(y[:, 2 * n + 1].astype(int), blocks)
 
 
-def test_stalled_descent_is_redone_with_the_conservative_model():
-    """With ``contact_curvature`` (the default): a 4-phalanx case (from the random-design property space)
-    where the Newton model with the contact penalty's curvature stalls at the proximal joint's
-    upper stop on the last tension level: the path is followed again with the conservative model,
-    and the answer is the one a ten times finer continuation finds."""
+def test_descent_near_a_stop_does_not_stall():
+    """A 4-phalanx case (from the random-design property space) where the Newton model with the
+    contact penalty's curvature used to stall at the proximal joint's upper stop on the last
+    tension level (the joint a hair below the stop, free in the model: every trial step clipped
+    there, none descending), to be rescued by following the path again with the conservative
+    model.  With the ε-binding set the descent holds that joint on its stop and converges at
+    once, in fewer iterations than the conservative model, to the answer a ten times finer
+    continuation finds."""
     from finger_opt.model.design import FingerDesign
     from finger_opt.statics.equilibrium import SolverOptions
     d = FingerDesign(links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473,
@@ -215,7 +218,7 @@ def test_stalled_descent_is_redone_with_the_conservative_model():
     centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
     eq = solve_equilibrium(d, centre, radius, f)                       # contact_curvature: the default
     conservative = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=False))
-    assert eq.iterations > conservative.iterations   # it did stall, and followed the path again
+    assert eq.iterations <= conservative.iterations   # no stall, no second pass
     fine = solve_equilibrium(d, centre, radius, f,
                              options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
     assert eq.converged and fine.converged

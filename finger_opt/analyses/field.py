@@ -120,7 +120,7 @@ def _concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
     kw = {}
     for name in BatchEquilibrium.__dataclass_fields__:
         vals = [getattr(p, name) for p in parts]
-        if name == "reason":
+        if name in ("reason", "path") and vals[0] is not None:
             kw[name] = [r for v in vals for r in v]
         elif vals[0] is None:
             kw[name] = None

@@ -23,6 +23,7 @@ def equilibrium_to_dict(eq: Equilibrium) -> dict:
         "valid": bool(eq.valid),
         "reason": eq.reason,
         "tendon_N": eq.tendon,
+        "residual_tol_Nm": float(eq.residual_tol),
     }
     if not eq.converged:
         out.update({"q_deg": None, "residual_Nm": None, "contacts": [],
@@ -63,7 +64,7 @@ def equilibrium_table(eq: Equilibrium, title: str = "") -> str:
         lines.append(f"{state}: {eq.reason}")
         return "\n".join(lines)
     lines.append(f"tendon tension      {eq.tendon:.3f} N")
-    lines.append(f"eq. 25 residual     {eq.residual:.2e} N·m")
+    lines.append(f"eq. 25 residual     {eq.residual:.2e} N·m (tolerance {eq.residual_tol:.1e} N·m)")
     lines.append("")
     lines.append(f"{'joint':>5} {'q [deg]':>10} {'stop':>7} {'stop torque':>12} {'locked':>7} {'brake torque':>13}")
     for i, qv in enumerate(eq.q):

@@ -65,6 +65,7 @@ import numpy as np
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import mapped
 from . import kernels
+from .path import ClosingPath, check_steps, follow_path, path_step_kernel
 
 
 @dataclass(frozen=True)
@@ -120,8 +121,13 @@ class SolverOptions:
         capped by this.
     max_polish : int
         Active-set corrections in the polish.
-    residual_tol : float
-        Largest accepted eq. 25 residual [N·m].
+    residual_tol, residual_rel_tol : float
+        Largest accepted eq. 25 residual: ``residual_tol`` [N·m], or
+        ``residual_rel_tol`` times the largest torque in eq. 25 (tendon, spring,
+        stop or brake torque of any joint) where that is larger — rounding alone
+        leaves a residual of about 1e-16 of that torque, so a fixed tolerance
+        would reject stiff springs or high tensions (the tolerance each answer
+        was checked against is its ``residual_tol``).
     penetration_tol : float
         Largest accepted penetration [m].
     force_tol : float
@@ -132,6 +138,11 @@ class SolverOptions:
         KKT Newton steps per compiled kernel call; the polish allows
         ``polish_calls`` calls per active-set round.
     polish_calls : int
+    path_refinements : int
+        Times a continuation step whose path would pass through the object is
+        halved before the point is reported not converged (see :mod:`.path`).
+    record_path : bool
+        Keep every problem's checked closing path (``BatchEquilibrium.path``).
     contact_curvature : bool
         Let the descent's Newton model keep the exact curvature also where it is
         convex only together with the penalty of the contacts penetrating at the
@@ -164,6 +175,7 @@ class SolverOptions:
     active_gap: float = 1e-4
     max_polish: int = 8
     residual_tol: float = 1e-9
+    residual_rel_tol: float = 1e-12
     penetration_tol: float = 1e-9
     force_tol: float = 1e-9
     hessian_tol: float = 1e-9
@@ -171,6 +183,8 @@ class SolverOptions:
     polish_block: int = 5
     polish_calls: int = 6
     contact_curvature: bool = True
+    path_refinements: int = 8
+    record_path: bool = False
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
 
 
@@ -248,6 +262,11 @@ class Equilibrium:
         Smallest eigenvalue of the reduced Hessian [N·m/rad] (≥ 0: local minimum).
     iterations : int
         Newton iterations spent on this point (descent and polish).
+    residual_tol : float
+        The residual tolerance this answer was checked against [N·m]
+        (``SolverOptions.residual_tol``, relative to the torques involved).
+    path : ClosingPath or None
+        The checked closing path (with ``SolverOptions.record_path``).
     """
 
     converged: bool
@@ -266,6 +285,8 @@ class Equilibrium:
     min_gap: float = float("nan")
     min_reduced_eig: float = float("nan")
     iterations: int = 0
+    residual_tol: float = float("nan")
+    path: ClosingPath | None = None
 
 
 @dataclass
@@ -279,7 +300,9 @@ class BatchEquilibrium:
     ``residual``, ``min_gap``, ``min_reduced_eig`` (N,); ``force_on_object``
     (N, 2) [N]; ``normal`` (N, 2, n); ``point`` (N, 2, n) [m]; ``u``, ``v``,
     ``t``, ``phi`` (N, n); ``iterations`` (N,); ``merged`` (N, n) contact on phalanx j also
-    touching phalanx j+1 at their shared joint.
+    touching phalanx j+1 at their shared joint; ``residual_tol`` (N,) the residual
+    tolerance each point was checked against [N·m]; ``path`` list of N
+    :class:`~.path.ClosingPath` (with ``SolverOptions.record_path``, else None).
     """
 
     q: np.ndarray
@@ -304,6 +327,8 @@ class BatchEquilibrium:
     iterations: np.ndarray
     merged: np.ndarray
     brake_limit: np.ndarray | None = None
+    residual_tol: np.ndarray | None = None
+    path: list | None = None
 
     def __len__(self) -> int:
         return len(self.converged)
@@ -318,7 +343,9 @@ class BatchEquilibrium:
                                joint_limit_torque=np.full(n, np.nan),
                                at_limit=[None] * n, brake_torque=np.full(n, np.nan),
                                locked=locked, residual=float(self.residual[k]),
-                               min_gap=float(self.min_gap[k]), iterations=int(self.iterations[k]))
+                               min_gap=float(self.min_gap[k]), iterations=int(self.iterations[k]),
+                               residual_tol=self._res_tol(k),
+                               path=None if self.path is None else self.path[k])
         contacts = []
         for j in np.flatnonzero(self.active[k]):
             t = self.t[k, j]
@@ -346,7 +373,11 @@ class BatchEquilibrium:
                            locked=locked, brake_holds=holds, residual=float(self.residual[k]),
                            min_gap=float(self.min_gap[k]),
                            min_reduced_eig=float(self.min_reduced_eig[k]),
-                           iterations=int(self.iterations[k]))
+                           iterations=int(self.iterations[k]), residual_tol=self._res_tol(k),
+                           path=None if self.path is None else self.path[k])
+
+    def _res_tol(self, k: int) -> float:
+        return float("nan") if self.residual_tol is None else float(self.residual_tol[k])
 
     def active_merged(self, k: int, j: int) -> bool:
         """Whether the contact on phalanx j+1 (0-based j) also touches phalanx j+2 at their joint."""
@@ -394,6 +425,7 @@ class _Evaluator:
         self._gaps = kernels.gaps_kernel(n)
         self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
         self.kappa = np.full(self.N, opt.kappa)
+        self._path = None
         self.set_tendon(tendon)
 
     def set_tendon(self, tendon: np.ndarray):
@@ -421,9 +453,10 @@ class _Evaluator:
         ``safe``: with the conservative Newton model (see :func:`kernels.descent_block`)."""
         m = idx.size
         o = self.opt
+        gt = np.broadcast_to(np.asarray(grad_tol, float), (self.N,))[idx].reshape(1, -1)
         cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
                 self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
-                self.kappa[idx].reshape(1, -1), np.full((1, m), grad_tol), np.full((1, m), o.trust_radius)]
+                self.kappa[idx].reshape(1, -1), gt, np.full((1, m), o.trust_radius)]
         kernel = self._descent
         if safe:
             if self._descent_safe is None:
@@ -465,6 +498,12 @@ class _Evaluator:
                 np.nan_to_num(locked_q).T, free.T.astype(float)]
         hit, f = self._call(self._first, idx, cols)
         return hit > 0.5, f
+
+    def path_kernel(self) -> "kernels.Packed":
+        """The compiled step check of :mod:`.path` (built on first use)."""
+        if self._path is None:
+            self._path = path_step_kernel(self.n)
+        return self._path
 
     def gaps(self, q):
         """Gaps (N, n) at postures q (N, n) of this batch."""
@@ -529,10 +568,13 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     f_final = np.broadcast_to(np.asarray(tendon, float), (N,)).copy()
     lk = np.full((N, n), np.nan) if locked is None else np.broadcast_to(
         np.asarray(locked, float), (N, n)).copy()
+    # A joint whose range has zero width is held where a brake would hold it: it
+    # is solved, checked and reported exactly as a joint locked at that angle.
+    lk = np.where(np.isnan(lk) & (lo >= hi), lo, lk)
     is_locked = ~np.isnan(lk)
     lo_eff = np.where(is_locked, lk, lo)
     hi_eff = np.where(is_locked, lk, hi)
-    fixed = is_locked | (lo_eff >= hi_eff)
+    fixed = is_locked
     kk = dv[:, 2 * n:3 * n]
     pp = dv[:, 3 * n:4 * n]
     rr = dv[:, n:2 * n]
@@ -569,28 +611,25 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     q = _free_path(kk, pp, rr, lo_eff, hi_eff, free, lk, np.where(hit, f_a, f_final))
     q = np.where(valid[:, None], q, q_open)
 
-    # --- 2. continuation in tension --------------------------------------------------------
+    # --- 2. continuation in tension, every step checked (see .path) --------------------
     iters = np.zeros(N, int)
-    S = opt.continuation_steps
-    levels = (np.arange(1, S + 1) / S) ** 2
     work = hit.copy()
     q_touch = q.copy()
+    record = [[] for _ in range(N)] if opt.record_path else None
+    path_broken = [""] * N
 
     def continuation(todo):
         nonlocal q, iters
-        stalled = np.zeros(N, bool)
-        for li, lev in enumerate(levels):
-            if not todo.any():
-                break
-            f_lev = np.where(todo, f_a + (f_final - f_a) * lev, f_final)
-            ev.set_tendon(f_lev)
-            tol = opt.grad_tol if li == len(levels) - 1 else opt.level_grad_tol
-            q, it, bad = _projected_newton(ev, q, lo_eff, hi_eff, fixed, todo, opt, tol)
-            iters += it
-            stalled |= bad & todo
-            if progress is not None:
-                progress((li + 1) / len(levels))
-        return stalled
+        rec = None if record is None else [[] for _ in range(N)]
+        q_new, it, stalled, why_path = follow_path(ev, _projected_newton, q, f_a, f_final, lo_eff, hi_eff,
+                                                   fixed, todo, opt, progress, rec)
+        q = np.where(todo[:, None], q_new, q)
+        iters += it
+        for k in np.flatnonzero(todo):
+            path_broken[k] = why_path[k]
+            if record is not None:
+                record[k] = [(float(f_a[k]), q_touch[k].copy())] + rec[k]
+        return stalled & todo
 
     # With ``contact_curvature``, a point whose descent stalls at some level (no
     # step length decreased the potential, or the iterations ran out) follows the
@@ -602,21 +641,14 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         stalled = continuation(work)
         if stalled.any():
             ev.safe = stalled.copy()
+            ev.kappa = np.where(stalled, opt.kappa, ev.kappa)
             q = np.where(stalled[:, None], q_touch, q)
             continuation(stalled)
     ev.set_tendon(f_final)
-    # Deep penalty penetration (small finger, high tension): stiffen the penalty.
-    links_min = D[0:n].min(axis=0)
-    for _ in range(opt.kappa_rounds):
-        deep = work & (-ev.gaps(q).min(axis=1) > opt.max_penalty_penetration * links_min)
-        if not deep.any():
-            break
-        ev.kappa = np.where(deep, 10.0 * ev.kappa, ev.kappa)
-        q, it, _ = _projected_newton(ev, q, lo_eff, hi_eff, fixed, deep, opt, opt.grad_tol)
-        iters += it
+    broke = np.array([bool(r) for r in path_broken])
 
     # --- 3. polish -------------------------------------------------------------------------
-    res = _polish(ev, q, lo_eff, hi_eff, fixed, is_locked, valid, opt)
+    res = _polish(ev, q, lo_eff, hi_eff, fixed, is_locked, valid & ~broke, opt)
     q_pen = q
     q, lam, active, hold, bound, ok, why, merged, pit = res
     iters += pit
@@ -625,12 +657,22 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     # two contacts meeting at a joint): stiffen the penalty, descend again from
     # the penalty solution and polish once more.
     for _ in range(opt.kappa_rounds):
-        retry = valid & ~ok
+        retry = valid & ~ok & ~broke
         if not retry.any():
             break
         ev.kappa = np.where(retry, 10.0 * ev.kappa, ev.kappa)
         q2, it, _ = _projected_newton(ev, q_pen, lo_eff, hi_eff, fixed, retry, opt, opt.grad_tol)
         iters += it
+        rows = np.flatnonzero(retry & work)
+        step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol)
+        for j, k in enumerate(rows):
+            if step.clean[j] and record is not None:
+                record[k].append((float(f_final[k]), q2[k].copy()))
+            elif not step.clean[j]:
+                broke[k] = True
+                path_broken[k] = (f"closing path broke at {f_final[k]:.6g} N (stiffer penalty): phalanx "
+                                  f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
+        retry &= ~broke
         q_pen = np.where(retry[:, None], q2, q_pen)
         res2 = _polish(ev, q_pen, lo_eff, hi_eff, fixed, is_locked, retry, opt)
         iters += np.where(retry, res2[8], 0)
@@ -640,9 +682,20 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         ok = np.where(retry, res2[5], ok)
         for k in np.flatnonzero(retry):
             why[k] = res2[6][k]
+    # the last step of the path: from the penalty solution to the exact equilibrium
+    rows = np.flatnonzero(work & ok & ~broke)
+    step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol)
+    for j, k in enumerate(rows):
+        if not step.clean[j]:
+            broke[k] = True
+            path_broken[k] = (f"closing path broke in the exact solve at {f_final[k]:.6g} N: phalanx "
+                              f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
+        elif record is not None:
+            record[k].append((float(f_final[k]), q[k].copy()))
+    ok &= ~broke
     converged = valid & ok
     for k in np.flatnonzero(valid & ~ok):
-        reason[k] = why[k] or "polish did not converge"
+        reason[k] = path_broken[k] or why[k] or "polish did not converge"
 
     # --- 4. proof --------------------------------------------------------------------------
     all_idx = np.arange(N)
@@ -655,16 +708,17 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     resid = ev._call(kernels.statics_kernel(n), all_idx,
                      [q.T, D, uu.T, vv.T, phi.T, f_c.T, f_final.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
     resid_max = np.max(np.abs(resid), axis=1)
+    res_tol = residual_tolerance(opt, torque_scale(q, kk, pp, rr, f_final, hold))
     min_gap = gap.min(axis=1)
     eig = _reduced_min_eig(ev, q, lam, active, bound, opt, np.flatnonzero(converged))
     with np.errstate(invalid="ignore"):
-        bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= opt.residual_tol))
+        bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= res_tol))
         bad_pen = converged & ~bad_res & (min_gap < -opt.penetration_tol)
         bad_eig = converged & ~bad_res & ~bad_pen & (eig < -opt.hessian_tol)
         bad_lim = converged & ~bad_res & ~bad_pen & ~bad_eig & (
             (q < lo_eff - 1e-12) | (q > hi_eff + 1e-12)).any(axis=1)
     for k in np.flatnonzero(bad_res):
-        reason[k] = f"eq. 25 residual {resid_max[k]:.2e} N·m above tolerance"
+        reason[k] = f"eq. 25 residual {resid_max[k]:.2e} N·m above its tolerance {res_tol[k]:.2e} N·m"
     for k in np.flatnonzero(bad_pen):
         reason[k] = f"penetration {-min_gap[k]:.2e} m above tolerance"
     for k in np.flatnonzero(bad_eig):
@@ -677,8 +731,30 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
                            bound=bound, converged=converged, valid=valid, reason=reason,
                            residual=resid_max, min_gap=min_gap, min_reduced_eig=eig,
                            force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t, phi=phi,
-                           tendon=f_final, iterations=iters, merged=merged, brake_limit=blim)
+                           tendon=f_final, iterations=iters, merged=merged, brake_limit=blim,
+                           residual_tol=res_tol)
+    if record is not None:
+        out.path = [ClosingPath(np.array([f for f, _ in r]), np.array([x for _, x in r]).reshape(-1, n))
+                    for r in record]
     return out
+
+
+def torque_scale(q, k, p, r, f, hold=None) -> np.ndarray:
+    """The largest torque in eq. 25 of each problem [N·m], shape (N,).
+
+    The largest of the tendon torques ``r f``, the spring torques ``k (q − p)``
+    and the stop or brake torques ``hold`` (the contact torques balance them);
+    NaN postures count as 0.
+    """
+    f = np.asarray(f, float).reshape(-1, 1)
+    terms = [np.abs(r * f), np.abs(k * (q - p))] + ([] if hold is None else [np.abs(hold)])
+    return np.nan_to_num(np.max(np.concatenate(terms, axis=1), axis=1))
+
+
+def residual_tolerance(opt: SolverOptions, scale) -> np.ndarray:
+    """Accepted eq. 25 residual [N·m]: ``residual_tol``, or ``residual_rel_tol`` of the
+    largest torque involved (``scale``, see :func:`torque_scale`) where that is larger."""
+    return np.maximum(opt.residual_tol, opt.residual_rel_tol * np.asarray(scale, float))
 
 
 def _projected_newton(ev: _Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
@@ -915,7 +991,9 @@ def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at
     lam = np.zeros(n)
     lam[A] = lam_a
     stat = gV - dgap.T @ lam
-    if np.max(np.abs(stat[free])) > opt.residual_tol:
+    d = ev.D_np[:, k]
+    scale = torque_scale(q[None], d[2 * n:3 * n], d[3 * n:4 * n], d[n:2 * n], ev.F[0, k])
+    if np.max(np.abs(stat[free])) > residual_tolerance(opt, scale)[0]:
         return None
     hold = np.where(held, -stat, 0.0)
     if (at_lo & (hold > opt.force_tol)).any() or (at_hi & (hold < -opt.force_tol)).any():

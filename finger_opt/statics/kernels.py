@@ -37,6 +37,10 @@ from .potential import solver_functions
 ARMIJO = 1e-4
 # Joints within this distance of a limit count as on it [rad].
 BOUND_EPS = 1e-12
+# Largest ε of the descent's ε-binding set [rad] (see _direction_head).  At least
+# trust_radius · 2^-(line_search - 1), so that a joint farther than ε from its stop
+# leaves the shortest trial step unclipped.
+BIND_EPS_MAX = 1e-3
 
 
 def _ldl(H: ca.SX, n: int, threshold: ca.SX | None = None):
@@ -144,10 +148,22 @@ def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol,
     val, gV, gap, A, HL = fs["penalty_data"](x, d, obj, f_t, kappa)
     pen = ca.fmin(gap, 0)
     G = gV + kappa * ca.mtimes(A.T, pen)
-    bind = ca.fmax(fixed, ca.fmax((x <= lo + BOUND_EPS) * (G > 0), (x >= hi - BOUND_EPS) * (G < 0)))
-    free = 1 - bind
-    pg_max = ca.mmax(ca.fabs(free * G))
+    # Convergence: the projected gradient, with the joints exactly at a stop and
+    # pressing on it left out.
+    on_stop = ca.fmax(fixed, ca.fmax((x <= lo + BOUND_EPS) * (G > 0), (x >= hi - BOUND_EPS) * (G < 0)))
+    pg_max = ca.mmax(ca.fabs((1 - on_stop) * G))
     done = ca.fmax(done, pg_max <= grad_tol)
+    # The Newton step's binding set is Bertsekas's ε-binding set: a joint within
+    # ε of a stop that it presses on is held and moved onto the stop (by the
+    # tail), with ε = min(BIND_EPS_MAX, |x − P(x − G/k)|∞).  With only the joints
+    # exactly at a stop held, a joint a hair's breadth below its stop stays free,
+    # the Newton step pushes it through the stop, and the projection of every
+    # trial step then clips that joint while the others move as if it had not
+    # been clipped: no step length descends, and the descent stalls.
+    w = ca.mmax(ca.fabs(x - ca.fmin(ca.fmax(x - G / k, lo), hi)) * (1 - fixed))
+    eps = ca.fmax(BOUND_EPS, ca.fmin(BIND_EPS_MAX, w))
+    bind = ca.fmax(fixed, ca.fmax((x <= lo + eps) * (G > 0), (x >= hi - eps) * (G < 0)))
+    free = 1 - bind
     # Exact model curvature where it is safely convex on the free joints whatever
     # contacts the passes close; else, where it is convex together with the penalty
     # of the contacts penetrating now, exact curvature with those contacts kept
@@ -193,6 +209,8 @@ def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, 
     """
     step = _finite_or_zero(step) * free
     step = ca.if_else(ca.dot(G, step) < 0, step, _finite_or_zero(step1) * free)
+    # the ε-binding joints move onto the stop they press on (0 for locked joints)
+    step = step + (1 - free) * ca.if_else(G > 0, lo - x, hi - x)
     step = step * (1 - done)
     size = ca.mmax(ca.fabs(step))
     step = step * ca.fmin(1, trust / ca.fmax(size, 1e-300))

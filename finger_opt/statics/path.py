@@ -1,0 +1,276 @@
+"""The closing path: the wrapping continuation, every step checked for passing through the object.
+
+The answer of :mod:`.equilibrium` is where the finger comes to rest as the
+tendon tension rises from zero.  After the exact contact-free closing to the
+first contact, the solver follows that path by continuation in tension: at
+each level it descends on the penalised potential from the previous level's
+posture.  A descent with bounded steps stays in the basin it starts in, but
+two postures one level apart can still lie on either side of the object — a
+penalty too soft for the tension (the penalised equilibrium sinks into the
+object and comes out through it), or a level spacing too coarse.  So every
+accepted step is checked here, and a point is converged only when its whole
+path is clean.
+
+What is checked
+---------------
+A step joins two postures ``q_a → q_b`` (consecutive levels; the last one
+ends at the exact equilibrium).  Along the joint-space segment
+``q(s) = q_a + s (q_b − q_a)`` every phalanx–object gap ``g_j(q(s))`` is
+sampled at ``PATH_SAMPLES + 1`` points, and between samples bounded below by
+the finger's motion: from ``s`` to ``s'`` no point of link ``j`` moves more than
+``B_j |s' − s|``, ``B_j = Σ_{i ≤ j} ℓ_ij |Δq_i|`` with ``ℓ_ij`` the length of the
+chain from joint ``i`` to the outboard end of link ``j``, so the gap changes by
+no more than that (:func:`path_step_kernel`).  The bound is conservative: a
+pass-through cannot hide between samples.
+
+* A phalanx **clear** of the object at both ends (gap above the following
+  depth ``δ``, below) must stay clear along the segment: gap ≥ −``penetration_tol``.
+* A phalanx **in contact** at either end (gap ≤ ``δ``: held, made or released
+  during the step) slides along the object's surface, which the straight
+  segment cuts by a second-order amount (up to 6 mm for the 4-level
+  continuation on random designs, more across a snap where a contact slips
+  off a fingertip).  The path the finger follows is the segment pushed out of
+  the object where it presses into it.  That push-out is well defined while
+  the link's core (the segment inside the capsule) stays off the object's
+  centre, so the segment may cut at most ``δ = ½ (R + ρ)`` (object and pad
+  radius) into the object.  A phalanx crossing the object passes its centre:
+  ``R + ρ`` deep.  (Sliding round the rounded end of a phalanx is not a
+  crossing: the push-out slides the fingertip round the object.)
+
+Where the bound cannot decide (samples clean, the bound between them not),
+the segment is sampled eight times finer.  A step that is not clean is
+refined — the tension increment halved, the descent repeated from the last
+accepted posture — up to ``SolverOptions.path_refinements`` times; then the
+point is reported not converged, with the tensions and the phalanx where the
+path broke.  Where the penalty solution of a level presses deeper than
+``max_penalty_penetration`` of the shortest link into the object, κ is raised
+tenfold and the level repeated: with the penetration bounded relative to the
+finger, a stiff enough penalty keeps the penalised path on the object's
+surface at any tension.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import batched, compiled
+from ..model.contact import OBJECT_SIZE
+from ..model.design import design_size
+from .kernels import Packed
+from .potential import solver_functions
+
+# Samples of a step's segment, ends included: PATH_SAMPLES + 1.
+PATH_SAMPLES = 8
+# Finer sampling of a segment the bound could not decide: this many sub-segments.
+PATH_SPLIT = 8
+# How deep the segment of a step may cut into the object where a phalanx slides along it,
+# as a fraction of R + ρ (the link's core then stays that far from the object's centre).
+FOLLOW_DEPTH = 0.5
+# Largest penalty stiffness, as a multiple of SolverOptions.kappa.
+KAPPA_MAX_FACTOR = 1e6
+
+
+@lru_cache(maxsize=None)
+def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
+    """Gaps along the joint-space segment of one continuation step, compiled.
+
+    ``path_step(q_a, q_b, design, object) -> lower, sampled, s_min, gap_a, gap_b``
+
+    ``q_a``, ``q_b`` (n,) [rad]: the ends of the step.  ``lower`` (n,) [m]: a
+    lower bound of each phalanx's gap along the whole segment (the sampled
+    values less the motion bound between samples); ``sampled`` (n,) [m]: the
+    smallest sampled gap, at segment parameter ``s_min`` (n,) in [0, 1];
+    ``gap_a``, ``gap_b`` (n,) [m]: the gaps at the ends.
+    """
+    fs = solver_functions(n)
+    q_a, q_b = ca.SX.sym("q_a", n), ca.SX.sym("q_b", n)
+    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE)
+    links = d[0:n]
+    dq = ca.fabs(q_b - q_a)
+    # motion bound of link j over the whole segment [m]
+    reach = [sum((links[m] for m in range(i, j + 1)), 0) for j in range(n) for i in range(j + 1)]
+    bound, r = [], 0
+    for j in range(n):
+        bound.append(sum((reach[r + i] * dq[i] for i in range(j + 1)), 0))
+        r += j + 1
+    B = ca.vertcat(*bound) / samples
+    gaps = [fs["free_gaps"](q_a + (k / samples) * (q_b - q_a), d, obj) for k in range(samples + 1)]
+    sampled, s_min, lower = gaps[0], ca.SX.zeros(n), gaps[0]
+    for k in range(1, samples + 1):
+        g = gaps[k]
+        lower = ca.fmin(lower, (gaps[k - 1] + g - B) / 2)
+        below = g < sampled
+        s_min = ca.if_else(below, k / samples, s_min)
+        sampled = ca.fmin(sampled, g)
+    lower = ca.fmin(lower, sampled)
+    fn = ca.Function(f"path_step_n{n}_s{samples}", [q_a, q_b, d, obj],
+                     [lower, sampled, s_min, gaps[0], gaps[-1]],
+                     ["q_a", "q_b", "design", "object"], ["lower", "sampled", "s_min", "gap_a", "gap_b"])
+    return Packed(fn)
+
+
+@dataclass
+class StepCheck:
+    """The check of a batch of steps (arrays over the steps).
+
+    ``clean`` (m,): the step is free of penetration (contacts followed);
+    ``phalanx`` (m,) 1-based phalanx of the worst violation (0 when clean);
+    ``depth`` (m,) [m] how deep it goes into the object there; ``s`` (m,) where
+    along the step (0 = start, 1 = end).
+    """
+
+    clean: np.ndarray
+    phalanx: np.ndarray
+    depth: np.ndarray
+    s: np.ndarray
+
+
+def _evaluate(ev, idx, q_a, q_b):
+    """Kernel outputs for the steps ``q_a → q_b`` (m, n) of problems ``idx``."""
+    kernel = ev.path_kernel()
+    return ev._call(kernel, idx, [q_a.T, q_b.T, ev.D_rows[idx].T, ev.O_rows[idx].T])
+
+
+def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: float) -> StepCheck:
+    """Check the steps ``q_a → q_b`` (m, n) of problems ``idx`` (see the module docstring)."""
+    m, n = q_a.shape
+    if m == 0:
+        return StepCheck(np.ones(0, bool), np.zeros(0, int), np.zeros(0), np.zeros(0))
+    lower, sampled, s_min, g_a, g_b = _evaluate(ev, idx, q_a, q_b)
+    obj = ev.O_rows[idx]
+    pad = ev.D_rows[idx][:, 5 * n]
+    follow_depth = FOLLOW_DEPTH * (obj[:, 2] + pad)
+    follow = (np.minimum(g_a, g_b) <= follow_depth[:, None])
+    allowed = np.where(follow, follow_depth[:, None], tol)
+    broken = (sampled < -allowed).any(axis=1)
+    unsure = ~broken & (lower < -allowed).any(axis=1)
+    if unsure.any():
+        # sample the undecided segments PATH_SPLIT times finer
+        u = np.flatnonzero(unsure)
+        t = np.arange(PATH_SPLIT + 1) / PATH_SPLIT
+        da = q_b[u] - q_a[u]
+        qa = (q_a[u][:, None] + t[:-1, None] * da[:, None]).reshape(-1, n)
+        qb = (q_a[u][:, None] + t[1:, None] * da[:, None]).reshape(-1, n)
+        lo2, sa2, sm2, _, _ = _evaluate(ev, np.repeat(idx[u], PATH_SPLIT), qa, qb)
+        lo2, sa2 = lo2.reshape(u.size, PATH_SPLIT, n), sa2.reshape(u.size, PATH_SPLIT, n)
+        sm2 = (sm2.reshape(u.size, PATH_SPLIT, n) + np.arange(PATH_SPLIT)[None, :, None]) / PATH_SPLIT
+        k = np.argmin(sa2, axis=1)
+        lower[u] = lo2.min(axis=1)
+        sampled[u] = np.take_along_axis(sa2, k[:, None], 1)[:, 0]
+        s_min[u] = np.take_along_axis(sm2, k[:, None], 1)[:, 0]
+        # still undecided: not proven clean, so refined like a broken step
+        broken[u] = (lower[u] < -allowed[u]).any(axis=1)
+    excess = np.where(lower < -allowed, -lower - allowed, -np.inf)
+    worst = np.argmax(excess, axis=1)
+    rows = np.arange(m)
+    return StepCheck(clean=~broken, phalanx=np.where(broken, worst + 1, 0),
+                     depth=np.where(broken, np.maximum(-sampled[rows, worst], -lower[rows, worst]), 0.0),
+                     s=np.where(broken, s_min[rows, worst], 0.0))
+
+
+@dataclass
+class ClosingPath:
+    """The checked closing path of one problem, from first contact to the answer.
+
+    ``tension`` (K,) [N] and ``q`` (K, n) [rad]: the free closing ends at the
+    first entry (the first contact); each later entry is an accepted
+    continuation posture (a penalty solution, which sits up to
+    ``max_penalty_penetration`` of the shortest link inside the object), the
+    last one the exact equilibrium.  Empty where the finger never touches the
+    object.
+    """
+
+    tension: np.ndarray
+    q: np.ndarray
+
+
+def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None,
+                record=None):
+    """Raise the tension from ``f_start`` to ``f_final`` on the points ``todo``, checking each step.
+
+    Parameters
+    ----------
+    ev : equilibrium._Evaluator
+    descend : callable
+        ``descend(ev, q, lo, hi, fixed, work, opt, grad_tol) -> q, iterations, failed``
+        (the projected-Newton descent; ``grad_tol`` per point).
+    q : ndarray, shape (N, n)
+        Postures at ``f_start`` [rad] (the first contact).
+    f_start, f_final : ndarray, shape (N,)
+        [N]
+    todo : ndarray of bool, shape (N,)
+    record : list of lists, optional
+        Per point, ``(tension, q)`` of every accepted posture is appended.
+
+    Returns
+    -------
+    q : ndarray, shape (N, n)
+        The penalty solutions at ``f_final``.
+    iterations : ndarray of int, shape (N,)
+    stalled : ndarray of bool, shape (N,)
+        A descent stalled on an accepted step.
+    broken : list of str
+        Per point, why the path broke ('' where it did not).
+    """
+    N, n = q.shape
+    S = opt.continuation_steps
+    levels = (np.arange(1, S + 1) / S) ** 2
+    lam_acc = np.zeros(N)
+    lam_try = np.full(N, levels[0])
+    halvings = np.zeros(N, int)
+    iters = np.zeros(N, int)
+    stalled = np.zeros(N, bool)
+    broken = [""] * N
+    q = q.copy()
+    links_min = ev.D_np[0:n].min(axis=0)
+    kappa_max = opt.kappa * KAPPA_MAX_FACTOR
+    active = todo.copy()
+    while active.any():
+        idx = np.flatnonzero(active)
+        f_try = f_start + (f_final - f_start) * lam_try
+        ev.set_tendon(np.where(active, f_try, f_final))
+        tol = np.where(lam_try >= 1.0, opt.grad_tol, opt.level_grad_tol)
+        q_new, it, bad = descend(ev, q, lo, hi, fixed, active, opt, tol)
+        iters += it
+        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol)
+        depth = -ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx]).min(axis=1)
+        deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
+        # a penalty too soft for the tension: stiffen it and repeat the level (from
+        # the new posture if the step to it is clean, else from the last accepted one)
+        ev.kappa[idx[deep]] *= 10.0
+        ok = chk.clean
+        acc = idx[ok]
+        q[acc] = q_new[acc]
+        stalled[acc] |= bad[acc]
+        if record is not None:
+            for k in acc:
+                record[k].append((float(f_try[k]), q_new[k].copy()))
+        lam_acc[acc] = lam_try[acc]
+        reached = acc[~deep[ok] & (lam_try[acc] >= 1.0)]
+        active[reached] = False
+        nxt = acc[~deep[ok] & (lam_try[acc] < 1.0)]
+        lam_try[nxt] = levels[np.minimum(np.searchsorted(levels, lam_acc[nxt], side="right"), S - 1)]
+        halvings[acc] = 0
+        # a broken step: with a stiffer penalty repeat it, else halve the tension increment
+        bad_idx = idx[~ok]
+        refine = bad_idx[~deep[~ok]]
+        halvings[refine] += 1
+        lam_try[refine] = 0.5 * (lam_acc[refine] + lam_try[refine])
+        give_up = refine[halvings[refine] > opt.path_refinements]
+        quit_ = np.zeros(N, bool)
+        quit_[give_up] = True
+        for j, k in zip(np.flatnonzero(~ok), bad_idx):
+            if quit_[k]:
+                fa = f_start[k] + (f_final[k] - f_start[k]) * lam_acc[k]
+                broken[k] = (f"closing path broke between {fa:.6g} and {f_try[k]:.6g} N: phalanx "
+                             f"{chk.phalanx[j]} would pass {chk.depth[j] * 1e3:.3g} mm into the object "
+                             f"(at {chk.s[j] * 100:.0f} % of the step)")
+        active[give_up] = False
+        if progress is not None and todo.any():
+            progress(float(np.mean(np.where(active, lam_acc, 1.0)[todo])))
+    ev.set_tendon(f_final)
+    return q, iters, stalled, broken
