@@ -1,0 +1,246 @@
+"""The closing path: every accepted step is one the finger can follow, never through the object."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import DEG, MM, ROOT, sri_design
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from finger_opt.config.problem import load_problem
+from finger_opt.model.design import FingerDesign, design_vector
+from finger_opt.model.finger import finger_functions
+from finger_opt.statics.equilibrium import (
+    SolverOptions,
+    solve_equilibria,
+    solve_equilibrium,
+)
+
+PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
+TOL = 1e-9
+
+
+def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
+    """Every step of ``eq.path`` is followed by a continuous path that penetrates nowhere (1e-9 m).
+
+    Each step is walked along the object's surface as the solver's check does
+    (:func:`finger_opt.statics.path.trace_steps`), but with eight times the
+    increments, and every posture of the walk is checked with the model's own gap
+    Function (CasADi's, not the solver's closed-form kernels); so are the step's
+    straight segment (sampled every 1e-3 rad) where no phalanx is in contact, and the
+    contact-free closing up to the first contact.
+    """
+    from finger_opt.statics import path as P
+    from finger_opt.statics.equilibrium import _Evaluator
+
+    fns = finger_functions(d.n)
+    dv = design_vector(d)
+    lk = np.full(d.n, np.nan) if locked is None else np.asarray(locked, float)
+    fixed = ~np.isnan(lk)
+    lo, hi = np.where(fixed, lk, d.lower), np.where(fixed, lk, d.upper)
+    path = eq.path
+    if len(path.tension) == 0:
+        return 0
+    f = np.linspace(0.0, path.tension[0], 400)
+    free = np.where(fixed, lk, np.clip(d.preload + f[:, None] * d.pulley_radii / d.stiffness, lo, hi))
+    assert _gaps(fns, free, dv, obj).min() >= -TOL
+    assert np.all(np.diff(path.tension) >= 0)
+    np.testing.assert_array_equal(path.q[-1], eq.q)
+    ev = _Evaluator(d.n, dv[:, None], np.asarray(obj, float)[:, None], np.array([eq.tendon]),
+                    SolverOptions())
+    for a, b in zip(path.q[:-1], path.q[1:]):
+        samples = int(max(64, np.ceil(np.abs(b - a).max() / 1e-3)))
+        s = np.linspace(0.0, 1.0, samples + 1)
+        g = _gaps(fns, a[None] + s[:, None] * (b - a)[None], dv, obj)
+        if g.min() >= -TOL:
+            continue                         # the segment itself is clean
+        walk = []
+        ok, depth = P.trace_steps(ev, np.array([0]), a[None], b[None], lo[None], hi[None], fixed[None],
+                                  substeps=8 * P.TRACE_SUBSTEPS, increment=P.TRACE_INCREMENT / 8,
+                                  walk=walk)
+        assert ok[0], f"step not followable (depth {depth[0]:.3g} m)"
+        assert _gaps(fns, np.concatenate(walk), dv, obj).min() >= -TOL
+    return len(path.tension) - 1
+
+
+def _gaps(fns, Q, dv, obj):
+    """Gaps (M, n) at postures Q (M, n), from the model's own CasADi Function."""
+    return np.asarray(fns.phalanx_gaps.map(Q.shape[0])(Q.T, dv, obj)[0]).T
+
+
+design_st = st.fixed_dictionaries({
+    "n": st.sampled_from([2, 3, 4]),
+    "link": st.floats(20, 70), "ratio": st.floats(0.5, 1.0),
+    "pad": st.floats(4, 12), "r1": st.floats(4, 15), "beta": st.floats(0.3, 1.0),
+    "k": st.floats(0.02, 0.2), "pre": st.floats(-70, -5),
+    "log_f": st.floats(math.log10(0.5), math.log10(5000.0)), "R": st.floats(5, 60),
+    "cx": st.floats(-100, 120), "cy": st.floats(0, 200),
+})
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(p=design_st)
+def test_every_accepted_step_is_free_of_penetration(p):
+    """Random designs, tensions from 0.5 N to 5 kN: the recorded closing path of every
+    converged answer (first contact, each accepted continuation posture, the exact answer)
+    is joined step by step by a continuous path with no penetration beyond 1e-9 m — the
+    segment between two postures, pushed out of the object where a phalanx sliding along it
+    cuts into it — and the contact-free closing before it penetrates nowhere either."""
+    n = p["n"]
+    d = FingerDesign(
+        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM,
+        pad_radius=p["pad"] * MM,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG,
+        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM,
+        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG, base=[0.033, 0.0])
+    obj = np.array([p["cx"] * MM, p["cy"] * MM, p["R"] * MM])
+    eq = solve_equilibrium(d, obj[:2], obj[2], 10 ** p["log_f"], options=SolverOptions(record_path=True))
+    assume(eq.valid)
+    if not eq.converged:
+        assert eq.reason and np.all(np.isnan(eq.q))
+        return
+    assert_path_clean(d, obj, eq)
+
+
+def test_path_of_the_worked_example(sri):
+    eq = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, options=SolverOptions(record_path=True))
+    assert eq.converged
+    assert assert_path_clean(sri, np.array([0.0, 0.09, 0.02]), eq) >= 4   # the levels and the polish
+    # recording the path changes nothing
+    plain = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0)
+    np.testing.assert_array_equal(plain.q, eq.q)
+
+
+def _pinch(tendon):
+    prob = load_problem(PINCH)
+    opt = SolverOptions(record_path=True)
+    return prob, solve_equilibrium(prob.design, prob.object_center, prob.object_radius, tendon,
+                                   locked=prob.locked, options=opt)
+
+
+@pytest.mark.parametrize("tendon", [25.0, 250.0, 2500.0, 4400.0, 4500.0, 25e3, 250e3, 2.5e6])
+def test_pinch_at_tensions_rising_by_decades_stays_the_pinch(tendon):
+    """The pinch of §4.4 is stable from 25 N up (its reduced Hessian's smallest eigenvalue
+    grows with the tension) and its contact stays on the distal pad: raising the tension by
+    decades must keep the pinch, or say it did not converge — never return the fully flexed
+    finger that got there through the object (what the solver did at 4500 N)."""
+    prob, eq = _pinch(tendon)
+    if not eq.converged:
+        assert "closing path" in eq.reason or eq.reason
+        return
+    (ct,) = eq.contacts
+    assert ct.phalanx == 3 and ct.region == "pad"
+    assert 14e-3 < ct.u < 28e-3 and eq.min_reduced_eig > 0
+    np.testing.assert_allclose(np.degrees(eq.q), [72, 37, 20], atol=9)
+    # the contact force carries the tendon: about 0.136 N per N of tension from 250 N up
+    assert ct.normal_force > 0.07 * tendon
+    assert_path_clean(prob.design, np.r_[prob.object_center, prob.object_radius], eq)
+
+
+def test_pinch_4500_N_is_the_pinch():
+    """The issue's case: 4400 N gives the distal pinch at q = 71.13/36.40/25.97°, 598.6 N;
+    4500 N must continue it (it returned 120/100/100° with no contact, 29.9 mm through the
+    object)."""
+    _, a = _pinch(4400.0)
+    _, b = _pinch(4500.0)
+    assert a.converged and b.converged
+    np.testing.assert_allclose(np.degrees(a.q), [71.1316, 36.3975, 25.9735], atol=1e-3)
+    assert a.contacts[0].normal_force == pytest.approx(598.63, abs=0.01)
+    np.testing.assert_allclose(b.q, a.q, atol=2e-3)
+    assert [c.phalanx for c in b.contacts] == [3]
+    assert b.contacts[0].u == pytest.approx(25.6e-3, abs=0.1e-3)
+
+
+def test_a_broken_path_is_reported_not_converged(sri):
+    """Where no refinement can make a step clean the point is not converged, and the reason
+    says between which tensions and on which phalanx the path broke.  Forced here by a penalty
+    capped far too soft (no stiffening rounds, 1 N/m): the penalised finger sinks through the
+    object at once."""
+    from finger_opt.statics import path
+
+    opt = SolverOptions(kappa=1.0, path_refinements=2, kappa_rounds=0)
+    old = path.KAPPA_MAX_FACTOR
+    path.KAPPA_MAX_FACTOR = 1.0
+    try:
+        eq = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, options=opt)
+    finally:
+        path.KAPPA_MAX_FACTOR = old
+    assert not eq.converged and np.all(np.isnan(eq.q))
+    assert eq.reason.startswith("closing path broke between"), eq.reason
+    assert "phalanx" in eq.reason and "N:" in eq.reason
+
+
+# ---- the related cases of the issue ---------------------------------------------------------
+def test_zero_width_range_is_a_locked_joint(sri):
+    """joint_limits [30, 30] for joint 2 is joint 2 locked at 30°: the same answer bit for bit
+    (it never converged: 'exact solve left the basin'), and over a batch of object positions the
+    same answers to 1e-9."""
+    lim = sri.joint_limits.copy()
+    lim[1] = [30 * DEG, 30 * DEG]
+    zw = sri_design(joint_limits=lim)
+    a = solve_equilibrium(zw, [0.0, 0.09], 0.02, 25.0)
+    b = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, locked=[np.nan, 30 * DEG, np.nan])
+    assert a.converged, a.reason
+    np.testing.assert_allclose(np.degrees(a.q), [77.5619, 30.0, 15.1231], atol=1e-3)
+    for name in ("q", "force_on_object", "brake_torque", "joint_limit_torque", "locked"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    rng = np.random.default_rng(5)
+    objs = np.c_[rng.uniform(-0.05, 0.07, 60), rng.uniform(0.03, 0.14, 60), rng.uniform(0.01, 0.04, 60)]
+    A = solve_equilibria(zw, objs, 25.0)
+    B = solve_equilibria(sri, objs, 25.0, locked=[np.nan, 30 * DEG, np.nan])
+    assert A.converged.sum() > 40
+    np.testing.assert_array_equal(A.converged, B.converged)
+    np.testing.assert_array_equal(A.bound, B.bound)
+    for name in ("q", "lam", "hold"):      # the design vectors differ in joint 2's lower limit
+        np.testing.assert_allclose(getattr(A, name), getattr(B, name), atol=1e-9)
+
+
+def _isolated():
+    return FingerDesign(links=np.array([44.17, 30.03]) * MM, pad_radius=4.55 * MM,
+                        joint_limits=np.array([[-17.2, 96], [-15.1, 97.9]]) * DEG,
+                        pulley_radii=np.array([3.06, 10.19]) * MM, stiffness=np.array([0.1213, 0.1763]),
+                        preload=np.array([-45.1, -35.4]) * DEG, base=[-38.7 * MM, 0], flexion="cw")
+
+
+def test_isolated_failure_at_59_2_N_converges():
+    """A 2-phalanx design that failed at 59.2 N ('left the basin') but not at 59.0 or 59.5 N.
+    The descent had stalled with joint 2 3.6e-6 rad below its upper stop, which it pressed on:
+    free in the Newton model, clipped in every trial step while joint 1 moved as if it were
+    not — no step descended.  With the ε-binding set every tension around it converges on
+    the same branch (outboard-end contact of phalanx 2, joint 2 on its stop)."""
+    d = _isolated()
+    f = np.linspace(58.5, 60.0, 31)
+    assert 59.2 in np.round(f, 6)
+    b = solve_equilibria(d, np.tile([-40.22 * MM, 47.39 * MM, 36.1 * MM], (f.size, 1)), f)
+    assert b.converged.all(), [r for r in b.reason if r]
+    np.testing.assert_allclose(np.degrees(b.q), np.tile([2.2456, 97.9], (f.size, 1)), atol=1e-3)
+    assert (b.active == [False, True]).all() and (b.t[:, 1] >= 1.0).all()
+    assert np.all(np.diff(b.lam[:, 1]) > 0) and 1.75 < b.lam[0, 1] < b.lam[-1, 1] < 1.90
+
+
+def test_stiff_springs_residual_tolerance_scales_with_the_torques(sri):
+    """k = 1e9 N·m/rad: the springs hold the finger on its lower stops with 7e8 N·m; rounding
+    leaves 4.8e-8 N·m of eq. 25, which an absolute 1e-9 N·m tolerance rejected.  The tolerance
+    is 1e-12 of the largest torque involved (at least 1e-9 N·m), and the answer says which."""
+    d = sri_design(stiffness=1e9)
+    eq = solve_equilibrium(d, [0.0, 0.09], 0.02, 25.0)
+    assert eq.converged, eq.reason
+    np.testing.assert_allclose(eq.q, d.open_posture)
+    scale = np.max(np.abs(d.stiffness * (d.open_posture - d.preload)))
+    assert eq.residual_tol == pytest.approx(1e-12 * scale)
+    assert 1e-9 < eq.residual <= eq.residual_tol
+    # an ordinary finger keeps the absolute tolerance
+    assert solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0).residual_tol == 1e-9
+
+
+def test_cli_json_states_the_residual_tolerance(tmp_path, capsys):
+    import json
+
+    from finger_opt.cli import main
+    p = tmp_path / "stiff.yaml"
+    p.write_text(PINCH.read_text().replace("stiffness_Nm_per_rad: 0.063", "stiffness_Nm_per_rad: 1000000000"))
+    assert main(["equilibrium", str(p), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["converged"] and out["residual_Nm"] <= out["residual_tol_Nm"]
+    assert out["residual_tol_Nm"] == pytest.approx(1e-12 * 1e9 * math.radians(40), rel=1e-9)   # spring at a stop 40° from rest
