@@ -65,7 +65,7 @@ import numpy as np
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import mapped
 from . import kernels
-from .path import ClosingPath, check_steps, follow_path, gap_jacobian_kernel, path_step_kernel
+from .path import ClosingPath, check_steps, follow_path, path_step_kernel
 
 
 @dataclass(frozen=True)
@@ -505,10 +505,6 @@ class _Evaluator:
             self._path = path_step_kernel(self.n)
         return self._path
 
-    def gap_jacobian_kernel(self) -> "kernels.Packed":
-        """Gaps and their Jacobian, compiled (for following a contact, :mod:`.path`)."""
-        return gap_jacobian_kernel(self.n)
-
     def gaps(self, q):
         """Gaps (N, n) at postures q (N, n) of this batch."""
         return self.gaps_many(q, self.D_np, self.O_np)
@@ -668,7 +664,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         q2, it, _ = _projected_newton(ev, q_pen, lo_eff, hi_eff, fixed, retry, opt, opt.grad_tol)
         iters += it
         rows = np.flatnonzero(retry & work)
-        step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol, lo_eff, hi_eff, fixed)
+        step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol)
         for j, k in enumerate(rows):
             if step.clean[j] and record is not None:
                 record[k].append((float(f_final[k]), q2[k].copy()))
@@ -688,7 +684,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
             why[k] = res2[6][k]
     # the last step of the path: from the penalty solution to the exact equilibrium
     rows = np.flatnonzero(work & ok & ~broke)
-    step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol, lo_eff, hi_eff, fixed)
+    step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol)
     for j, k in enumerate(rows):
         if not step.clean[j]:
             broke[k] = True

@@ -57,7 +57,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from ..model.contact import OBJECT_SIZE, gap_derivatives
+from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
 from .kernels import Packed
 from .potential import solver_functions
@@ -69,15 +69,6 @@ PATH_SPLIT = 8
 # How deep the segment of a step may cut into the object where a phalanx slides along it,
 # as a fraction of R + ρ (the link's core then stays that far from the object's centre).
 FOLLOW_DEPTH = 0.5
-# Increments of a step walked along the object's surface (trace_steps), and the
-# Gauss-Newton iterations pushing each out of the object.
-TRACE_SUBSTEPS = 16
-TRACE_NEWTON = 10
-# Largest increment of such a walk [rad] (more increments where the step is longer, up to
-# TRACE_MAX_SUBSTEPS): a move of ten increments, 0.05 rad, cannot carry a link across an
-# object (that takes 2 (R + ρ) over the link's reach, 0.09 rad at the least here).
-TRACE_INCREMENT = 5e-3
-TRACE_MAX_SUBSTEPS = 2000
 # Largest penalty stiffness, as a multiple of SolverOptions.kappa.
 KAPPA_MAX_FACTOR = 1e6
 
@@ -121,89 +112,6 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
     return Packed(fn)
 
 
-@cache
-def gap_jacobian_kernel(n: int) -> Packed:
-    """``gap_jacobian(q, design, object) -> gap (n), dgap (n, n)`` in closed form, compiled
-    (:func:`finger_opt.model.contact.gap_derivatives`)."""
-    q, d = ca.SX.sym("q", n), ca.SX.sym("design", design_size(n))
-    obj = ca.SX.sym("object", OBJECT_SIZE)
-    gd = gap_derivatives(q, d, obj, n, ca.SX.zeros(n))
-    fn = ca.Function(f"gap_jacobian_n{n}", [q, d, obj], [gd["gap"], gd["dgap"]],
-                     ["q", "design", "object"], ["gap", "dgap"], {"cse": True})
-    return Packed(fn, matrices=("dgap",))
-
-
-def trace_steps(ev, idx, q_a, q_b, lo, hi, fixed, substeps: int = TRACE_SUBSTEPS,
-                increment: float | None = None, walk: list | None = None):
-    """Follow the steps ``q_a → q_b`` (m, n) as the finger slides along the object.
-
-    The segment is walked in ``substeps`` equal increments: each point of it is
-    pushed out of the object by the least joint motion (Gauss-Newton on the
-    penetrating gaps; locked joints and joints on a stop that the motion would
-    push past it held), and where that point lands more than ten increments
-    from the last one (pushed out from deep inside, it came out on another
-    side), the last one moved on by an increment and pushed out instead.
-    Returns ``followed`` (m,): the walk stayed out of the object (gap ≥ −1e-9 m),
-    never moved more than ten increments (of at least ``TRACE_INCREMENT``) at
-    once, and ended within ten increments of the step's end pushed out; ``depth`` (m,) [m] the deepest gap
-    it could not remove.  ``increment`` [rad] overrides ``TRACE_INCREMENT``; the
-    postures walked (each (m, n)) are appended to ``walk`` where given.
-    """
-    m, n = q_a.shape
-    kern = ev.gap_jacobian_kernel()
-    D, O = ev.D_rows[idx].T, ev.O_rows[idx].T
-    lo, hi, fixed = lo[idx], hi[idx], fixed[idx]
-    eye = np.eye(n)
-
-    def push(x):
-        for _ in range(TRACE_NEWTON):
-            g, J = ev._call(kern, idx, [x.T, D, O])
-            viol = g < -1e-13
-            if not viol.any():
-                break
-            held = fixed.copy()
-            for _pass in range(n + 1):
-                Jv = np.where(viol[:, :, None], J, 0.0) * ~held[:, None, :]
-                A = Jv @ Jv.transpose(0, 2, 1) + np.where(viol, 0.0, 1.0)[:, :, None] * eye
-                A += 1e-14 * eye
-                y = np.linalg.solve(A, np.where(viol, g, 0.0)[:, :, None])[:, :, 0]
-                dx = -np.einsum("kji,kj->ki", Jv, y)
-                stop = ((x <= lo) & (dx < 0)) | ((x >= hi) & (dx > 0))
-                if not (stop & ~held).any():
-                    break
-                held |= stop
-            x = np.clip(x + dx, lo, hi)
-        return x, ev._call(kern, idx, [x.T, D, O])[0]
-
-    # increments of at most TRACE_INCREMENT: a jump of ten can hide no crossing of the object
-    increment = TRACE_INCREMENT if increment is None else increment
-    substeps = int(min(TRACE_MAX_SUBSTEPS, max(substeps, np.ceil(np.abs(q_b - q_a).max() / increment))))
-    inc = (q_b - q_a) / substeps
-    # moves are measured in increments, at least TRACE_INCREMENT: the push-out of a penalty
-    # posture (force/κ inside) can exceed the increment of a short step
-    size = np.maximum(np.abs(inc).max(axis=1), increment)
-    x, g = push(q_a.copy())
-    depth, ratio = np.maximum(-g.min(axis=1), 0.0), np.zeros(m)
-    if walk is not None:
-        walk.append(x)
-    for k in range(1, substeps + 1):
-        # the segment's point pushed out; where that jumps (the push-out from deep inside
-        # lands on another side), the last position moved on by the increment and pushed out
-        y, g = push(q_a + k * inc)
-        jump = np.abs(y - x).max(axis=1) > 10.0 * size
-        if jump.any():
-            y2, g2 = push(np.clip(x + inc, lo, hi))
-            y, g = np.where(jump[:, None], y2, y), np.where(jump[:, None], g2, g)
-        depth = np.maximum(depth, -g.min(axis=1))
-        ratio = np.maximum(ratio, np.abs(y - x).max(axis=1) / size)
-        x = y
-        if walk is not None:
-            walk.append(x)
-    end, _ = push(q_b.copy())
-    arrived = np.abs(x - end).max(axis=1) <= 10.0 * size
-    return (depth <= 1e-9) & (ratio <= 10.0) & arrived, depth
-
-
 @dataclass
 class StepCheck:
     """The check of a batch of steps (arrays over the steps).
@@ -226,19 +134,11 @@ def _evaluate(ev, idx, q_a, q_b):
     return ev._call(kernel, idx, [q_a.T, q_b.T, ev.D_rows[idx].T, ev.O_rows[idx].T])
 
 
-def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: float,
-                lo=None, hi=None, fixed=None) -> StepCheck:
-    """Check the steps ``q_a → q_b`` (m, n) of problems ``idx`` (see the module docstring).
-
-    ``lo``, ``hi``, ``fixed`` (N, n): joint limits and locked joints of the whole batch
-    (for following a contact; default: the design's limits, nothing locked).
-    """
+def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: float) -> StepCheck:
+    """Check the steps ``q_a → q_b`` (m, n) of problems ``idx`` (see the module docstring)."""
     m, n = q_a.shape
     if m == 0:
         return StepCheck(np.ones(0, bool), np.zeros(0, int), np.zeros(0), np.zeros(0))
-    if lo is None:
-        low = ev.D_rows[:, 4 * n:5 * n]
-        lo, hi, fixed = low, np.full_like(low, np.inf), np.zeros(low.shape, bool)
     lower, sampled, s_min, g_a, g_b = _evaluate(ev, idx, q_a, q_b)
     obj = ev.O_rows[idx]
     pad = ev.D_rows[idx][:, 5 * n]
@@ -263,13 +163,7 @@ def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: floa
         s_min[u] = np.take_along_axis(sm2, k[:, None], 1)[:, 0]
         # still undecided: not proven clean, so refined like a broken step
         broken[u] = (lower[u] < -allowed[u]).any(axis=1)
-    # a sliding contact that cuts into the object: walk the step along the surface
-    dips = ~broken & (follow & (lower < -tol)).any(axis=1)
-    if dips.any():
-        w = np.flatnonzero(dips)
-        ok, _ = trace_steps(ev, idx[w], q_a[w], q_b[w], lo, hi, fixed)
-        broken[w[~ok]] = True
-    excess = np.where(lower < -tol, -lower, -np.inf)
+    excess = np.where(lower < -allowed, -lower - allowed, -np.inf)
     worst = np.argmax(excess, axis=1)
     rows = np.arange(m)
     return StepCheck(clean=~broken, phalanx=np.where(broken, worst + 1, 0),
@@ -341,7 +235,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         tol = np.where(lam_try >= 1.0, opt.grad_tol, opt.level_grad_tol)
         q_new, it, bad = descend(ev, q, lo, hi, fixed, active, opt, tol)
         iters += it
-        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol, lo, hi, fixed)
+        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol)
         depth = -ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx]).min(axis=1)
         deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
         # a penalty too soft for the tension: stiffen it and repeat the level (from
