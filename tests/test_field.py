@@ -250,3 +250,26 @@ def test_field_properties_random_hands(link, ratio, spacing, R, f, pre):
         assert np.all(b.lam[conv] >= 0)
     none = h.ok & (h.contacts.sum(axis=0) == 0)
     assert np.all(h.force[none] == 0)
+
+
+def test_integrate_keeps_only_the_drawn_paths_and_the_same_answers(hp33, coarse_field):
+    """Keeping the whole path of a few trajectories only (those drawn) changes no position:
+    ends, outcomes and the kept paths equal those of keeping every path."""
+    from finger_opt.analyses.acquisition import FieldVelocity, drawn
+
+    ff = coarse_field
+    fv = FieldVelocity(ff, hp33.hand)
+    starts = np.c_[ff.forces.points[ff.forces.ok, 0],
+                   np.maximum(ff.forces.points[ff.forces.ok, 1], ff.radius)]
+    bounds = (ff.xs[0], ff.xs[-1], ff.radius, ff.ys[-1])
+    step = 0.25 * min(np.diff(ff.xs).min(), np.diff(ff.ys).min())
+    every = integrate(fv, starts, ff.radius, bounds, step)
+    pick = drawn(starts.shape[0], limit=7)
+    some = integrate(fv, starts, ff.radius, bounds, step, keep_paths=pick)
+    np.testing.assert_array_equal(some.end, every.end)
+    np.testing.assert_array_equal(some.outcome, every.outcome)
+    for j in range(starts.shape[0]):
+        if j in pick:
+            np.testing.assert_array_equal(some.paths[j], every.paths[j])
+        else:
+            np.testing.assert_array_equal(some.paths[j], [every.paths[j][0], every.end[j]])

@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
@@ -78,7 +77,8 @@ class AcquisitionRegion:
     hull : ndarray, shape (K, 2)
         Hull vertices [m] (empty when fewer than three points are acquired).
     trajectories : Trajectories
-        From every valid grid point.
+        From every valid grid point (whole paths of the drawn ones, :func:`drawn`; the
+        others start and end only).
     cells : ndarray, shape (C, 5)
         Refined cells ``[cx, cy, w, h, acquired]`` [m].
     goal : tuple
@@ -160,7 +160,7 @@ class ExactVelocity:
 
 def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 0.0),
               max_steps: int = 4000, force_scale: float | None = None,
-              rest_force: float | None = None) -> Trajectories:
+              rest_force: float | None = None, keep_paths=None) -> Trajectories:
     """Integrate eq. 33 from every start point at once (explicit, step-length limited).
 
     Each step moves ``min(step, τ |f|)`` along ``f = f_hand + f_ext`` with
@@ -186,11 +186,20 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
         Constant external force [N], one for all or one per start point.
     force_scale, rest_force : float, optional
         [N]; default from the first evaluation (largest |f| and 1e-3 of it).
+    keep_paths : array_like of int, optional
+        Start points whose whole path is kept (default: all).  The others keep
+        their start and end only: the positions are the same either way, but a
+        Python list of every point of every path cost most of the time.
     """
     x = np.array(starts, float, copy=True)
     M = x.shape[0]
     f_ext = np.broadcast_to(np.asarray(f_ext, float), (M, 2))
-    paths = [[p.copy()] for p in x]
+    keep = np.arange(M) if keep_paths is None else np.unique(np.asarray(keep_paths, int))
+    kept = np.zeros(M, bool)
+    kept[keep] = True
+    # rows of the kept paths, one array per step (positions of the kept starts only)
+    trail = [x[keep].copy()]
+    last = np.zeros(keep.size, int)      # the step each kept path last moved at
     outcome = np.array(["max_steps"] * M, dtype=object)
     active = np.ones(M, bool)
     anchor = x.copy()
@@ -221,8 +230,11 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
         h = np.minimum(tau, step / sp)
         x[i2] += f[move] * h[:, None]
         x[i2, 1] = np.maximum(x[i2, 1], radius)
-        for j in i2:
-            paths[j].append(x[j].copy())
+        if keep.size:
+            trail.append(x[keep].copy())
+            moved = np.zeros(M, bool)
+            moved[i2] = True
+            last = np.where(moved[keep], k + 1, last)
         out = (x[i2, 0] < xmin) | (x[i2, 0] > xmax) | (x[i2, 1] < ymin) | (x[i2, 1] > ymax)
         outcome[i2[out]] = "left"
         active[i2[out]] = False
@@ -231,11 +243,25 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
             outcome[still] = "rest"
             active[still] = False
             anchor = x.copy()
-    return Trajectories(np.asarray(starts, float), [np.array(p) for p in paths], x, outcome,
-                        np.zeros(M, bool))
+    T = np.stack(trail)                  # (steps + 1, kept, 2)
+    paths = [None] * M
+    start = np.asarray(starts, float)
+    for c, j in enumerate(keep):
+        paths[j] = T[:last[c] + 1, c]
+    for j in np.flatnonzero(~kept):
+        paths[j] = np.array([start[j], x[j]])
+    return Trajectories(start, paths, x, outcome, np.zeros(M, bool))
 
 
 GOALS = ("palm", "grasp")
+# Trajectories drawn in the acquisition plot (evenly spread over the start points): the
+# only ones whose whole path is kept.
+DRAWN_PATHS = 400
+
+
+def drawn(count: int, limit: int = DRAWN_PATHS) -> np.ndarray:
+    """Indices of the trajectories drawn of ``count`` (all when there are at most ``limit``)."""
+    return np.arange(count) if count <= limit else np.linspace(0, count - 1, limit).astype(int)
 
 
 def _in_goal(end, outcome, radius, half_width, gap, goal="palm", contact=None):
@@ -315,7 +341,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         return hf.ok & (hf.contacts.sum(axis=0) > 0)
 
     tr = integrate(vel, np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], R, bounds, step,
-                   external_force, max_steps, force_scale=scale)
+                   external_force, max_steps, force_scale=scale, keep_paths=drawn(starts.shape[0]))
     tr.acquired = _in_goal(tr.end, tr.outcome, R, goal_half_width, goal_gap, goal, contact)
     acquired = np.zeros(pts.shape[0], bool)
     acquired[ok] = tr.acquired
@@ -334,7 +360,8 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         inside = kids[:, 1] >= R
         kids = kids[inside]
         if kids.size:
-            sub = integrate(vel, kids[:, :2], R, bounds, step, external_force, max_steps, force_scale=scale)
+            sub = integrate(vel, kids[:, :2], R, bounds, step, external_force, max_steps, force_scale=scale,
+                            keep_paths=())
             kids[:, 4] = _in_goal(sub.end, sub.outcome, R, goal_half_width, goal_gap, goal, contact)
         cells = np.concatenate([cells[~edge], kids])
     area = float(np.sum(cells[:, 2] * cells[:, 3] * cells[:, 4]))
@@ -342,6 +369,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     hull = np.zeros((0, 2))
     hull_area = 0.0
     if acq_pts.shape[0] >= 3:
+        from scipy.spatial import ConvexHull, QhullError
         try:
             h = ConvexHull(acq_pts)
             hull, hull_area = acq_pts[h.vertices], float(h.volume)

@@ -15,7 +15,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
@@ -173,9 +172,11 @@ class ForceField:
     def ok(self) -> np.ndarray:
         return self.grid(self.forces.ok)
 
-    def frame(self) -> pd.DataFrame:
+    def frame(self) -> "pd.DataFrame":
         """One row per grid point: ``x_mm, y_mm, valid, status, fx_N, fy_N``, per finger
         ``finger{i}_fx_N, finger{i}_fy_N, finger{i}_contacts``, and ``reason``."""
+        import pandas as pd
+
         h = self.forces
         status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
         df = pd.DataFrame({"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3,

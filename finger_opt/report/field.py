@@ -95,15 +95,16 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
     plt.close(fig)
 
 
-def plot_acquisition(acq, hand, path, title="", max_paths=400) -> None:
+def plot_acquisition(acq, hand, path, title="") -> None:
     """Trajectories, acquired cells shaded, the convex hull outlined, the goal marked."""
     from matplotlib.patches import Rectangle
 
     ff = acq.field
     fig, ax, plt = _axes(ff, hand, title or "acquisition region")
     tr = acq.trajectories
-    n = len(tr.paths)
-    pick = np.arange(n) if n <= max_paths else np.linspace(0, n - 1, max_paths).astype(int)
+    from ..analyses.acquisition import drawn
+
+    pick = drawn(len(tr.paths))     # the trajectories whose whole path was kept
     for i in pick:
         p = tr.paths[i] * MM
         ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55",
