@@ -130,11 +130,24 @@ def _library(fn: ca.Function) -> Path | None:
     cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
     cg.add(fn)
     source = cg.dump() + _DRIVER.format(name=name)
+    lib = c_library(name, source, "using CasADi's virtual machine (slower)")
+    if lib is not None:
+        _LIBS[id(fn)] = (fn, lib)
+    return lib
+
+
+def c_library(name: str, source: str, fallback: str = "") -> Path | None:
+    """Shared library compiled from C ``source`` (cached like the kernels), or None.
+
+    None where compiling is disabled or fails (logged once, with ``fallback``:
+    what the caller does instead).
+    """
+    if not compile_enabled():
+        return None
     cc = _compiler()
     key = hashlib.sha256("\n".join([source, cc, *_CFLAGS, ca.__version__]).encode()).hexdigest()[:20]
     lib = cache_dir() / f"{name}_{key}.so"
     if lib.exists():
-        _LIBS[id(fn)] = (fn, lib)
         return lib
     try:
         lib.parent.mkdir(parents=True, exist_ok=True)
@@ -145,11 +158,9 @@ def _library(fn: ca.Function) -> Path | None:
             subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
                            capture_output=True, text=True, timeout=600)
             os.replace(out, lib)
-        _LIBS[id(fn)] = (fn, lib)
     except (OSError, subprocess.SubprocessError) as exc:
         detail = getattr(exc, "stderr", "") or str(exc)
-        _warn_once(name, f"finger-opt: could not compile kernel {name!r} ({detail.strip()[:200]}); "
-                         "using CasADi's virtual machine (slower)")
+        _warn_once(name, f"finger-opt: could not compile {name!r} ({detail.strip()[:200]}); {fallback}")
         return None
     return lib
 

@@ -273,3 +273,52 @@ def test_integrate_keeps_only_the_drawn_paths_and_the_same_answers(hp33, coarse_
             np.testing.assert_array_equal(some.paths[j], every.paths[j])
         else:
             np.testing.assert_array_equal(some.paths[j], [every.paths[j][0], every.end[j]])
+
+
+@pytest.mark.parametrize("name, goal, refine", [
+    ("aukes2014_spacing_33", "palm", 0), ("aukes2014_spacing_33", "grasp", 1),
+    ("aukes2014_spacing_60", "palm", 1), ("aukes2014_spacing_60", "grasp", 0),
+    ("aukes2014_study1", "palm", 0), ("aukes2014_pullout_44mm", "grasp", 0),
+])
+def test_basin_equals_the_integration_cell_by_cell(name, goal, refine):
+    """The basin with shared outcomes (compiled) acquires exactly the cells that integrating
+    every trajectory to its end acquires, on the bundled hand problems (both goals, with and
+    without boundary refinement)."""
+    from finger_opt.analyses.basin import basin_trajectories
+    from finger_opt.codegen import compile_enabled
+
+    if not compile_enabled():
+        pytest.skip("no C compiler: the basin falls back to the integration")
+    hp = load_hand_problem(ROOT / "problems" / f"{name}.yaml")
+    ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon, progress=False)
+    kw = dict(goal=goal, refine=refine)
+    a = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force, **kw)
+    b = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force,
+                           method="integrate", **kw)
+    assert basin_trajectories is not None
+    np.testing.assert_array_equal(a.acquired, b.acquired)
+    np.testing.assert_array_equal(a.cells, b.cells)
+    assert a.area == b.area and a.hull_area == b.hull_area
+    # the drawn trajectories are whole paths from their start
+    from finger_opt.analyses.acquisition import drawn
+    for j in drawn(len(a.trajectories.paths))[:50]:
+        p = a.trajectories.paths[j]
+        np.testing.assert_array_equal(p[0], a.trajectories.starts[j])
+
+
+def test_basin_on_the_benchmark_finger():
+    """One Table 3 finger, object r 20 mm, 25 N (the benchmark's hand) on a 41² grid: the
+    same acquired cells and area as the integration, for both goals."""
+    from finger_opt.model.design import FingerDesign
+    d = FingerDesign(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
+                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
+                     preload=np.radians([-40, -60, -40]), base=[0.033, 0.0])
+    hand = Hand((d,))
+    ff = force_field(hand, np.linspace(-0.06, 0.06, 41), np.linspace(0.025, 0.15, 41), 0.02, 25.0,
+                     progress=False)
+    for goal in ("palm", "grasp"):
+        a = acquisition_region(hand, ff, goal=goal)
+        b = acquisition_region(hand, ff, goal=goal, method="integrate")
+        np.testing.assert_array_equal(a.acquired, b.acquired)
+        assert a.area == b.area

@@ -297,7 +297,8 @@ def _boundary(cells: np.ndarray) -> np.ndarray:
 def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3,
                        goal_gap: float = 1e-3, external_force=(0.0, 0.0), refine: int = 0,
                        exact: bool = False, step: float | None = None, max_steps: int = 4000,
-                       options: SolverOptions | None = None, goal: str = "palm") -> AcquisitionRegion:
+                       options: SolverOptions | None = None, goal: str = "palm",
+                       method: str = "basin") -> AcquisitionRegion:
     """Integrate from every valid grid point and measure where the object is acquired.
 
     Parameters
@@ -321,9 +322,16 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         paper's Fig. 12, upper); ``grasp``: at rest anywhere with at least one
         finger touching the object (a stable grasp, e.g. the locked-joint
         equilibrium of Fig. 12, lower).
+    method : {'basin', 'integrate'}
+        On the interpolated field: ``basin`` (default) follows the trajectories in
+        compiled code, sharing outcomes between them (:mod:`.basin`; the same
+        acquired cells); ``integrate`` every trajectory to its end in numpy (the
+        reference it is tested against; also the fallback without a C compiler).
     """
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
+    if method not in ("basin", "integrate"):
+        raise ValueError(f"method must be 'basin' or 'integrate', not {method!r}")
     R = ff.radius
     dx = float(np.diff(ff.xs).min()) if ff.xs.size > 1 else 1e-3
     dy = float(np.diff(ff.ys).min()) if ff.ys.size > 1 else 1e-3
@@ -337,11 +345,23 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     starts = pts[ok]
 
     def contact(end):
-        hf = hand_forces(hand, end, R, ff.tendon, options)
-        return hf.ok & (hf.contacts.sum(axis=0) > 0)
+        # one exact solve per distinct end point (trajectories that took a cell's outcome
+        # share the end of the one they took it from)
+        uniq, inv = np.unique(end, axis=0, return_inverse=True)
+        hf = hand_forces(hand, uniq, R, ff.tendon, options)
+        return (hf.ok & (hf.contacts.sum(axis=0) > 0))[np.ravel(inv)]
 
-    tr = integrate(vel, np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], R, bounds, step,
-                   external_force, max_steps, force_scale=scale, keep_paths=drawn(starts.shape[0]))
+    def trajectories(points, keep):
+        if not exact and method == "basin":
+            from .basin import basin_trajectories
+            tr = basin_trajectories(fv, points, R, bounds, step, external_force, max_steps, scale, keep,
+                                    goal, goal_half_width, goal_gap)
+            if tr is not None:
+                return tr
+        return integrate(vel, points, R, bounds, step, external_force, max_steps, force_scale=scale,
+                         keep_paths=keep)
+
+    tr = trajectories(np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], drawn(starts.shape[0]))
     tr.acquired = _in_goal(tr.end, tr.outcome, R, goal_half_width, goal_gap, goal, contact)
     acquired = np.zeros(pts.shape[0], bool)
     acquired[ok] = tr.acquired
@@ -360,8 +380,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         inside = kids[:, 1] >= R
         kids = kids[inside]
         if kids.size:
-            sub = integrate(vel, kids[:, :2], R, bounds, step, external_force, max_steps, force_scale=scale,
-                            keep_paths=())
+            sub = trajectories(kids[:, :2], ())
             kids[:, 4] = _in_goal(sub.end, sub.outcome, R, goal_half_width, goal_gap, goal, contact)
         cells = np.concatenate([cells[~edge], kids])
     area = float(np.sum(cells[:, 2] * cells[:, 3] * cells[:, 4]))
