@@ -322,3 +322,13 @@ def test_basin_on_the_benchmark_finger():
         b = acquisition_region(hand, ff, goal=goal, method="integrate")
         np.testing.assert_array_equal(a.acquired, b.acquired)
         assert a.area == b.area
+
+
+def test_field_csv_is_the_frame_as_csv(hp33):
+    """field.csv is written without pandas, byte for byte as ``frame().to_csv()``."""
+    from finger_opt.report.field import field_csv
+
+    ff = force_field(hp33.hand, np.linspace(-0.06, 0.06, 7), np.linspace(0.0, 0.15, 6), 0.045, 25.0,
+                     progress=False)
+    assert (ff.frame().status != "ok").any() and any("," in r or " " in r for r in ff.forces.reason)
+    assert field_csv(ff) == ff.frame().to_csv(index=False)

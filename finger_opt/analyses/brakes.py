@@ -33,9 +33,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING
 
+import numpy as np
+
+if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s at start-up)
+    import pandas as pd
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
 from ..statics.equilibrium import Equilibrium, solve_equilibrium
@@ -295,6 +298,8 @@ def gamma_curve(coef: BrakeCoefficients, gammas, mu: float) -> pd.DataFrame:
             rows.append({"gamma": float(g), "joint": i + 1, "torque_Nm": float(base[i]),
                          "low_Nm": float(min(lo[i], hi[i])), "high_Nm": float(max(lo[i], hi[i])),
                          "required_Nm": float(req[i])})
+    import pandas as pd
+
     return pd.DataFrame(rows)
 
 

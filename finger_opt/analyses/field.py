@@ -172,22 +172,25 @@ class ForceField:
     def ok(self) -> np.ndarray:
         return self.grid(self.forces.ok)
 
+    def columns(self) -> dict:
+        """The columns of :meth:`frame` as arrays, in order (no pandas needed)."""
+        h = self.forces
+        status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
+        cols = {"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3, "valid": h.valid,
+                "status": status, "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]}
+        for i in range(h.finger_force.shape[0]):
+            cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
+            cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
+            cols[f"finger{i + 1}_contacts"] = h.contacts[i]
+        cols["reason"] = np.asarray(h.reason, dtype=object)
+        return cols
+
     def frame(self) -> "pd.DataFrame":
         """One row per grid point: ``x_mm, y_mm, valid, status, fx_N, fy_N``, per finger
         ``finger{i}_fx_N, finger{i}_fy_N, finger{i}_contacts``, and ``reason``."""
         import pandas as pd
 
-        h = self.forces
-        status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
-        df = pd.DataFrame({"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3,
-                           "valid": h.valid, "status": status,
-                           "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]})
-        for i in range(h.finger_force.shape[0]):
-            df[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
-            df[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
-            df[f"finger{i + 1}_contacts"] = h.contacts[i]
-        df["reason"] = h.reason
-        return df
+        return pd.DataFrame(self.columns())
 
 
 def force_field(hand: Hand, xs, ys, radius: float, tendon: float,

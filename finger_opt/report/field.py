@@ -46,6 +46,21 @@ def field_summary(ff, acq, pin) -> dict:
     }
 
 
+def field_csv(ff) -> str:
+    """``field.csv``: :meth:`ForceField.frame` as CSV, written without pandas (whose import
+    costs a third of a small field command), in the same format as ``frame().to_csv()``."""
+    import csv
+    import io
+
+    cols = ff.columns()
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for row in zip(*(c.tolist() for c in cols.values())):
+        w.writerow(row)
+    return buf.getvalue()
+
+
 def _axes(ff, hand, title, figsize=(6.6, 6.6)):
     import matplotlib
     matplotlib.use("Agg")
@@ -134,7 +149,7 @@ def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = Tr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "field.csv", out / "summary.json"]
-    atomic_write_text(paths[0], ff.frame().to_csv(index=False))
+    atomic_write_text(paths[0], field_csv(ff))
     summary = {"name": name, **field_summary(ff, acq, pin)}
     atomic_write_json(paths[1], summary)
     if plots:
