@@ -18,6 +18,12 @@ rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
 
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
                                      [--threads N] [--repeats 5] [--no-contact-curvature]
+    python benchmarks/bench_field.py --command [--markdown]
+
+``--command`` times the whole ``finger-opt field`` command (a fresh process, start-up
+included) on a 101² grid of one Table 3 finger (object r 20 mm, tendon 25 N, x −60…60 mm,
+y 25…150 mm) against per-point IPOPT on the same points, and prints field solve,
+acquisition, start-up and total with the ratios (``--markdown``: as the README block).
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
@@ -65,6 +71,84 @@ def finger(n: int) -> FingerDesign:
                         stiffness=0.063, preload=np.array(pre) * DEG, base=[0.033, 0.0])
 
 
+COMMAND_HAND = """name: bench-field-command
+hand:
+  finger: {links_mm: [57, 40, 28], pad_radius_mm: 10, joint_limits_deg: [[0, 120], [-20, 100], [0, 100]],
+           pulley_radii_mm: [12, 8.4, 3.5], stiffness_Nm_per_rad: 0.063, preload_deg: [-40, -60, -40]}
+  fingers: [{base_mm: [33, 0], flexion: ccw}]
+tendon_N: 25
+object: {radius_mm: 20}
+field: {x_mm: [-60, 60, 101], y_mm: [25, 150, 101]}
+"""
+
+
+def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
+    """The whole ``finger-opt field`` command on the 101² grid against per-point IPOPT.
+
+    The command runs as a user runs it (a fresh process, ``--no-plots``), ``repeats``
+    times, interleaved with shares of the IPOPT solves of a random sample of its valid
+    points (IPOPT's total is its mean per point times the valid points); the medians are
+    reported.  Field solve and acquisition are the command's own timings
+    (``summary.json``); start-up is the rest of its wall time (imports, problem, kernels,
+    pull-in, tables).
+    """
+    import json
+    import subprocess
+    import tempfile
+
+    from finger_opt.config.hand import hand_problem_from_text
+
+    hp = hand_problem_from_text(COMMAND_HAND)
+    d = hp.hand.fingers[0]
+    S = ipopt_solver(d.n)
+    dv = design_vector(d)
+    X, Y = np.meshgrid(hp.xs, hp.ys)
+    pts = np.c_[X.ravel(), Y.ravel()]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        prob = Path(tmp) / "hand.yaml"
+        prob.write_text(COMMAND_HAND)
+        cmd = [sys.executable, "-m", "finger_opt.cli", "field", str(prob), "--out", str(Path(tmp) / "out"),
+               "--no-plots"]
+        subprocess.run(cmd, check=True, capture_output=True)      # untimed: compiles the kernels once
+        summ = json.loads((Path(tmp) / "out" / "summary.json").read_text())
+        valid = summ["n_valid"]
+        rng = np.random.default_rng(1)
+        sample = rng.choice(pts.shape[0], min(ipopt_max, pts.shape[0]), replace=False)
+        t_ip, n_ip = 0.0, 0
+        for chunk in np.array_split(sample, repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            summ = json.loads((Path(tmp) / "out" / "summary.json").read_text())
+            rows.append((wall, summ["solve_seconds"], summ["acquisition_seconds"]))
+            for k in chunk:
+                p = np.r_[dv, pts[k], hp.object_radius, hp.tendon]
+                t1 = time.perf_counter()
+                S(x0=d.open_posture, p=p, lbx=d.lower, ubx=d.upper, lbg=0, ubg=np.inf)
+                t_ip += time.perf_counter() - t1
+                n_ip += 1
+    wall, solve, acq = (float(np.median([r[i] for r in rows])) for i in range(3))
+    startup = wall - solve - acq
+    ipopt = t_ip / n_ip * valid
+    lines = [
+        "| `finger-opt field`, 101² grid, one Table 3 finger | time [s] | IPOPT / this |",
+        "|---|---|---|",
+        f"| field solve ({pts.shape[0]} points, {valid} valid) | {solve:.2f} | {ipopt / solve:.0f}× |",
+        f"| acquisition | {acq:.2f} ({acq / solve * 100:.0f} % of the solve) | |",
+        f"| start-up and the rest (imports, kernels, pull-in, tables) | {startup:.2f} | |",
+        f"| **whole command** | **{wall:.2f}** | **{ipopt / wall:.1f}×** |",
+        f"| per-point IPOPT on the {valid} valid points ({t_ip / n_ip * 1e3:.2f} ms each) | {ipopt:.1f} | 1× |",
+    ]
+    if markdown:
+        print("<!-- figure: field-command-speed -->")
+        print("\n".join(lines))
+        print("<!-- /figure: field-command-speed -->")
+    else:
+        print(f"whole command on the 101² grid (median of {repeats}; IPOPT: {n_ip} points, extrapolated)")
+        print("\n".join(lines))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--grids", default="21,41,81")
@@ -79,7 +163,14 @@ def main():
                     help="finger-opt threads (default: SolverOptions default, the machine's cores)")
     ap.add_argument("--no-contact-curvature", action="store_true",
                     help="SolverOptions(contact_curvature=False): the conservative Newton model throughout")
+    ap.add_argument("--command", action="store_true",
+                    help="only the whole `finger-opt field` command on the 101² grid against IPOPT")
+    ap.add_argument("--markdown", action="store_true",
+                    help="with --command: print the README's <!-- figure: field-command-speed --> block")
     args = ap.parse_args()
+    if args.command or args.markdown:
+        command_row(args.ipopt_max, args.repeats, args.markdown)
+        return
     R = args.radius_mm * MM
     rng = np.random.default_rng(0)
     kw = {} if args.threads is None else {"threads": args.threads}

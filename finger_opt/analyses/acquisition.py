@@ -26,6 +26,7 @@ interpolation error.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +89,8 @@ class AcquisitionRegion:
     external_force : ndarray, shape (2,)
         [N]
     exact : bool
+    seconds : float
+        Wall time of the acquisition (trajectories, goal tests, refinement) [s].
     """
 
     field: ForceField
@@ -102,6 +105,7 @@ class AcquisitionRegion:
     external_force: np.ndarray
     exact: bool = False
     goal_kind: str = "palm"
+    seconds: float = 0.0
 
 
 class FieldVelocity:
@@ -328,6 +332,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         acquired cells); ``integrate`` every trajectory to its end in numpy (the
         reference it is tested against; also the fallback without a C compiler).
     """
+    t0 = time.perf_counter()
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
     if method not in ("basin", "integrate"):
@@ -396,7 +401,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
             pass
     return AcquisitionRegion(ff, ff.grid(acquired), area, grid_area, hull_area, hull, tr, cells,
                              (goal_half_width, goal_gap), np.asarray(external_force, float), exact,
-                             goal)
+                             goal, time.perf_counter() - t0)
 
 
 @dataclass

@@ -42,6 +42,7 @@ def field_summary(ff, acq, pin) -> dict:
         "max_pull_in_position_mm": (None if not math.isfinite(pin.max_force)
                                     else [float(v * MM) for v in pin.max_position]),
         "solve_seconds": ff.seconds,
+        "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * 1e6,
     }
 

@@ -238,6 +238,8 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol)
         depth = -ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx]).min(axis=1)
         deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
+        # at an intermediate level a deep penalty solution matters only where it breaks the path
+        deep &= ~chk.clean | (lam_try[idx] >= 1.0)
         # a penalty too soft for the tension: stiffen it and repeat the level (from
         # the new posture if the step to it is clean, else from the last accepted one)
         ev.kappa[idx[deep]] *= 10.0
@@ -253,7 +255,9 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         active[reached] = False
         nxt = acc[~deep[ok] & (lam_try[acc] < 1.0)]
         lam_try[nxt] = levels[np.minimum(np.searchsorted(levels, lam_acc[nxt], side="right"), S - 1)]
-        halvings[acc] = 0
+        # the refinements of one scheduled step count together (a break that halving cannot
+        # remove, such as a snap, is given up after path_refinements tries, not bisected)
+        halvings[acc[np.isin(lam_try[acc], levels)]] = 0
         # a broken step: with a stiffer penalty repeat it, else halve the tension increment
         bad_idx = idx[~ok]
         refine = bad_idx[~deep[~ok]]
