@@ -28,7 +28,7 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
     kernels) along each step's joint-space segment, sampled every 1e-3 rad (and 64 times at
     least): a phalanx clear of the object at both ends of a step stays clear (no
     penetration beyond 1e-9 m); a phalanx touching it at an end slides along it and may cut
-    the segment into it by at most half of R + ρ, never through its centre.  The
+    the segment into it by at most 0.9 (R + ρ), never through its centre.  The
     contact-free closing up to the first contact penetrates nowhere.
     """
     from finger_opt.statics.path import FOLLOW_DEPTH

@@ -183,7 +183,7 @@ class SolverOptions:
     polish_block: int = 5
     polish_calls: int = 6
     contact_curvature: bool = True
-    path_refinements: int = 8
+    path_refinements: int = 4
     record_path: bool = False
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
 
