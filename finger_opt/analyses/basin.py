@@ -86,7 +86,7 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
             long* rep, int* steps) {
   const double radius = par[0], xmin = par[1], xmax = par[2], ymin = par[3], ymax = par[4];
   const double step = par[5], tau = par[6], rest = par[7], hw = par[8], gap = par[9];
-  const int window = 40, cx = nx - 1, cy = ny - 1;
+  const int window = 40, cx = nx - 1, cy = ny - 1, margin = max_steps / 10;
   const long cells = (long)cx * cy;
   /* per cell: the outcome class of the trajectories that crossed it (-1 none yet, -3 mixed;
      0 ran out of steps, 1 left, 2 + in the palm goal: at rest, or 4 + the cell it rests in);
@@ -119,8 +119,8 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
         /* budget: a class reached within rem[c] steps needs that many left (with a margin);
            running out of steps (class 0) is shared only with less budget left than its
            trajectories had there */
-        int budget = cls[c] > 0 ? k + rem[c] + max_steps / 10 <= max_steps
-                                : max_steps - k + max_steps / 10 <= rem[c];
+        int budget = cls[c] > 0 ? k + rem[c] + margin <= max_steps
+                                : max_steps - k + margin <= rem[c];
         if (share && cls[c] >= 0 && budget) {
           int i0 = (int)(c % cx), j0 = (int)(c / cx), same = 1;
           for (int dj = -1; dj <= 1 && same; ++dj)
@@ -261,4 +261,5 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
         out_paths[j] = np.array([start[j], end[back[j]]])
     tr = Trajectories(start, out_paths, end[back], _OUTCOMES[outcome[back]], np.zeros(M, bool))
     tr.source = order[rep[back]]          # the trajectory whose end each one has
+    tr.steps = steps[back]                # steps integrated (plus those of the shared end)
     return tr

@@ -965,13 +965,13 @@ def _overdetermined(ev: _Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at
     active, hold, at_lo, at_hi)`` or None if this is not a consistent
     equilibrium either.
     """
-    from scipy.optimize import nnls
-
     n = q0.size
     held = fixed | at_lo | at_hi
     free = ~held
     if not active.any() or active.sum() < free.sum():
         return None            # not over-determined: the regular polish applies
+    # (imported here, past that test: scipy.optimize costs 0.3 s to import)
+    from scipy.optimize import nnls
     idx = np.array([k])
     q = q0.copy()
     A = np.flatnonzero(active)
