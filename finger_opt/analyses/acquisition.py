@@ -124,6 +124,10 @@ class FieldVelocity:
         palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], R, ff.tendon, options)
         Fp = np.where(palm.ok[:, None], palm.force, np.nan)[None]
         self.values = np.concatenate([Fp, F], axis=0)
+        # where some finger touches the object (the grid of values; for the basin's classes)
+        touch = ff.grid((ff.forces.contacts.sum(axis=0) > 0) & ff.forces.ok)[keep]
+        touch_palm = ((palm.contacts.sum(axis=0) > 0) & palm.ok)[None]
+        self.touching = np.concatenate([touch_palm, touch], axis=0)
         self.palm = palm
         self.ys, self.xs = ys, ff.xs
 

@@ -9,7 +9,9 @@ same floating-point operations — runs per trajectory in a small compiled C
 loop, and trajectories share their outcome: each grid cell remembers the
 outcome class of the trajectories that crossed it (at rest at the goal, at
 rest elsewhere in a given cell, left the grid).  A trajectory entering a cell
-whose 3 × 3 neighbourhood was crossed only by trajectories of one class, with
+whose 3 × 3 neighbourhood was crossed only by trajectories of one class (for
+the grasp goal, at rest where the hand touches the object at every corner of
+the cell, or at none; a trajectory resting in a cell of both shares nothing), with
 enough step budget left, takes that class and the end point of the one that
 first crossed it, and stops.  Near a boundary of the basin (cells of mixed
 classes) and for trajectories that ran out of steps nothing is shared, so
@@ -35,6 +37,7 @@ _SOURCE = r"""
 #include <stdlib.h>
 
 enum { MAXSTEPS = 0, LEFT = 1, REST = 2 };
+#define SHARE_R 1   /* the neighbourhood that must agree: (2 SHARE_R + 1)² cells */
 
 static int locate(const double* a, int n, double v) {
   /* numpy: clip(searchsorted(a, v, 'right') - 1, 0, n - 2): the last a[i] <= v.  Guessed
@@ -81,7 +84,8 @@ static int velocity(int nx, int ny, const double* xs, const double* ys, const do
 
 /* par: radius, xmin, xmax, ymin, ymax, step, tau, rest_force, goal_half_width, goal_gap */
 int acquire(long M, const double* S, const double* E, int nx, int ny, const double* xs,
-            const double* ys, const double* V, const double* par, int max_steps, int goal_palm,
+            const double* ys, const double* V, const unsigned char* touching, const double* par,
+            int max_steps, int goal_palm,
             long n_full, double* paths, int* plen, int memo, double* end, int* outcome,
             long* rep, int* steps) {
   const double radius = par[0], xmin = par[1], xmax = par[2], ymin = par[3], ymax = par[4];
@@ -123,8 +127,8 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
                                 : max_steps - k + margin <= rem[c];
         if (share && cls[c] >= 0 && budget) {
           int i0 = (int)(c % cx), j0 = (int)(c / cx), same = 1;
-          for (int dj = -1; dj <= 1 && same; ++dj)
-            for (int di = -1; di <= 1 && same; ++di) {
+          for (int dj = -SHARE_R; dj <= SHARE_R && same; ++dj)
+            for (int di = -SHARE_R; di <= SHARE_R && same; ++di) {
               int i = i0 + di, j = j0 + dj;
               if (i >= 0 && i < cx && j >= 0 && j < cy && cls[(long)j * cx + i] != cls[c]) same = 0;
             }
@@ -163,7 +167,7 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
       out = outcome[from];
       end[2 * t] = end[2 * from]; end[2 * t + 1] = end[2 * from + 1];
       rep[t] = rep[from];
-      klass = cls[vc[nv - 1]];
+      klass = cls[vc[nv - 1]];           /* (>= 0: it was shared) */
       k = k + rem[vc[nv - 1]];
     } else {
       end[2 * t] = x; end[2 * t + 1] = y;
@@ -171,8 +175,15 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
       if (out == REST) {
         long ce = (long)locate(ys, ny, y) * cx + locate(xs, nx, x);
         int in_goal = goal_palm && fabs(x) <= hw && y - radius <= gap;
-        /* the palm goal needs only in or out of it; any other at rest by where it rests */
-        klass = goal_palm ? 2 + in_goal : 4 + ce;
+        /* the palm goal: in it or not; the grasp goal: touching at all four corners of the
+           cell it rests in, or at none (a cell of both shares nothing) */
+        if (goal_palm) klass = 2 + in_goal;
+        else {
+          int i = (int)(ce % cx), j = (int)(ce / cx);
+          int touch = touching[(long)j * nx + i] + touching[(long)j * nx + i + 1]
+                    + touching[(long)(j + 1) * nx + i] + touching[(long)(j + 1) * nx + i + 1];
+          klass = touch == 4 ? 3 : (touch == 0 ? 2 : -3);
+        }
       } else {
         klass = out == LEFT ? 1 : 0;
       }
@@ -183,7 +194,8 @@ int acquire(long M, const double* S, const double* E, int nx, int ny, const doub
     for (long v = 0; v < nv; ++v) {
       long c = vc[v];
       int left = k - vk[v];
-      if (cls[c] == -1) { cls[c] = klass; first[c] = t; rem[c] = left; entry[c] = vk[v]; }
+      if (klass == -3) cls[c] = -3;
+      else if (cls[c] == -1) { cls[c] = klass; first[c] = t; rem[c] = left; entry[c] = vk[v]; }
       else if (cls[c] != klass) cls[c] = -3;
       else if (klass > 0 ? left > rem[c] : left < rem[c]) rem[c] = left;
     }
@@ -207,7 +219,7 @@ def _library():
     f = lib.acquire
     f.restype = ctypes.c_int
     P, L, I = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
-    f.argtypes = [L, P, P, I, I, P, P, P, P, I, I, L, P, P, I, P, P, P, P]
+    f.argtypes = [L, P, P, I, I, P, P, P, P, P, I, I, L, P, P, I, P, P, P, P]
     return f
 
 
@@ -237,6 +249,7 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     S, E = np.ascontiguousarray(S[order]), np.ascontiguousarray(E[order])
     xs, ys = np.ascontiguousarray(fv.xs, float), np.ascontiguousarray(fv.ys, float)
     V = np.ascontiguousarray(fv.values, float)
+    touching = np.ascontiguousarray(fv.touching, np.uint8)
     tau = step / (0.05 * force_scale)
     par = np.array([radius, *bounds, step, tau, 1e-3 * force_scale, goal_half_width, goal_gap], float)
     paths = np.zeros((keep.size, max_steps + 1, 2))
@@ -246,7 +259,7 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     rep = np.zeros(M, np.int_)
     steps = np.zeros(M, np.intc)
     flag = fn(M, S.ctypes.data, E.ctypes.data, xs.size, ys.size, xs.ctypes.data, ys.ctypes.data,
-              V.ctypes.data, par.ctypes.data, max_steps, int(goal == "palm"), keep.size,
+              V.ctypes.data, touching.ctypes.data, par.ctypes.data, max_steps, int(goal == "palm"), keep.size,
               paths.ctypes.data, plen.ctypes.data, memo, end.ctypes.data, outcome.ctypes.data,
               rep.ctypes.data, steps.ctypes.data)
     if flag:
