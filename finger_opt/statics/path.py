@@ -271,7 +271,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         g_acc[first] = ev.gaps_many(q[first], ev.D_np[:, first], ev.O_np[:, first])
     while active.any():
         idx = np.flatnonzero(active)
-        f_try = f_start + (f_final - f_start) * lam_try
+        f_try = np.where(lam_try >= 1.0, f_final, f_start + (f_final - f_start) * lam_try)
         ev.set_tendon(np.where(active, f_try, f_final))
         tol = np.where(lam_try >= 1.0, opt.grad_tol, opt.level_grad_tol)
         q_new, it, bad = descend(ev, q, lo, hi, fixed, active, opt, tol)
