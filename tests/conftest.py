@@ -20,6 +20,20 @@ def sri_design(**over) -> FingerDesign:
     return FingerDesign(**kw)
 
 
+def random_design(p: dict):
+    """The finger and object ``[cx, cy, R]`` [m] of a property test's draw ``p`` (mm, deg):
+    ``n`` phalanges, links ``link·ratio^i``, pulley radii ``r1·beta^i``, one stiffness and
+    preload for every joint."""
+    n = p["n"]
+    d = FingerDesign(
+        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM,
+        pad_radius=p["pad"] * MM,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG,
+        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM,
+        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG, base=[0.033, 0.0])
+    return d, np.array([p["cx"] * MM, p["cy"] * MM, p["R"] * MM])
+
+
 @pytest.fixture
 def sri():
     return sri_design()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
-from conftest import DEG, MM, sri_design
+from conftest import DEG, MM, random_design, sri_design
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium
@@ -233,14 +233,8 @@ design_st = st.fixed_dictionaries({
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(p=design_st, seed=st.integers(0, 2**16))
 def test_properties_random_designs(p, seed):
-    n = p["n"]
-    d = FingerDesign(
-        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM,
-        pad_radius=p["pad"] * MM,
-        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG,
-        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM,
-        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG, base=[0.033, 0.0])
-    obj = np.array([p["cx"] * MM, p["cy"] * MM, p["R"] * MM])
+    d, obj = random_design(p)
+    n = d.n
     eq = solve_equilibrium(d, obj[:2], obj[2], p["f"])
     assume(eq.valid)
     if not eq.converged:

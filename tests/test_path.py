@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, ROOT, sri_design
+from conftest import DEG, MM, ROOT, random_design, sri_design
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -80,14 +80,7 @@ def test_every_accepted_step_is_free_of_penetration(p):
     no phalanx clear of the object at the ends of a step penetrates it beyond 1e-9 m, none
     in contact passes through it, and the contact-free closing before it penetrates nowhere
     (see assert_path_clean)."""
-    n = p["n"]
-    d = FingerDesign(
-        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM,
-        pad_radius=p["pad"] * MM,
-        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG,
-        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM,
-        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG, base=[0.033, 0.0])
-    obj = np.array([p["cx"] * MM, p["cy"] * MM, p["R"] * MM])
+    d, obj = random_design(p)
     eq = solve_equilibrium(d, obj[:2], obj[2], 10 ** p["log_f"], options=SolverOptions(record_path=True))
     assume(eq.valid)
     if not eq.converged:
