@@ -26,10 +26,10 @@ interpolation error.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
@@ -78,7 +78,8 @@ class AcquisitionRegion:
     hull : ndarray, shape (K, 2)
         Hull vertices [m] (empty when fewer than three points are acquired).
     trajectories : Trajectories
-        From every valid grid point.
+        From every valid grid point (whole paths of the drawn ones, :func:`drawn`; the
+        others start and end only).
     cells : ndarray, shape (C, 5)
         Refined cells ``[cx, cy, w, h, acquired]`` [m].
     goal : tuple
@@ -88,6 +89,8 @@ class AcquisitionRegion:
     external_force : ndarray, shape (2,)
         [N]
     exact : bool
+    seconds : float
+        Wall time of the acquisition (trajectories, goal tests, refinement) [s].
     """
 
     field: ForceField
@@ -102,6 +105,7 @@ class AcquisitionRegion:
     external_force: np.ndarray
     exact: bool = False
     goal_kind: str = "palm"
+    seconds: float = 0.0
 
 
 class FieldVelocity:
@@ -120,6 +124,10 @@ class FieldVelocity:
         palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], R, ff.tendon, options)
         Fp = np.where(palm.ok[:, None], palm.force, np.nan)[None]
         self.values = np.concatenate([Fp, F], axis=0)
+        # where some finger touches the object (the grid of values; for the basin's classes)
+        touch = ff.grid((ff.forces.contacts.sum(axis=0) > 0) & ff.forces.ok)[keep]
+        touch_palm = ((palm.contacts.sum(axis=0) > 0) & palm.ok)[None]
+        self.touching = np.concatenate([touch_palm, touch], axis=0)
         self.palm = palm
         self.ys, self.xs = ys, ff.xs
 
@@ -160,7 +168,7 @@ class ExactVelocity:
 
 def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 0.0),
               max_steps: int = 4000, force_scale: float | None = None,
-              rest_force: float | None = None) -> Trajectories:
+              rest_force: float | None = None, keep_paths=None) -> Trajectories:
     """Integrate eq. 33 from every start point at once (explicit, step-length limited).
 
     Each step moves ``min(step, τ |f|)`` along ``f = f_hand + f_ext`` with
@@ -186,11 +194,20 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
         Constant external force [N], one for all or one per start point.
     force_scale, rest_force : float, optional
         [N]; default from the first evaluation (largest |f| and 1e-3 of it).
+    keep_paths : array_like of int, optional
+        Start points whose whole path is kept (default: all).  The others keep
+        their start and end only: the positions are the same either way, but a
+        Python list of every point of every path cost most of the time.
     """
     x = np.array(starts, float, copy=True)
     M = x.shape[0]
     f_ext = np.broadcast_to(np.asarray(f_ext, float), (M, 2))
-    paths = [[p.copy()] for p in x]
+    keep = np.arange(M) if keep_paths is None else np.unique(np.asarray(keep_paths, int))
+    kept = np.zeros(M, bool)
+    kept[keep] = True
+    # rows of the kept paths, one array per step (positions of the kept starts only)
+    trail = [x[keep].copy()]
+    last = np.zeros(keep.size, int)      # the step each kept path last moved at
     outcome = np.array(["max_steps"] * M, dtype=object)
     active = np.ones(M, bool)
     anchor = x.copy()
@@ -221,8 +238,11 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
         h = np.minimum(tau, step / sp)
         x[i2] += f[move] * h[:, None]
         x[i2, 1] = np.maximum(x[i2, 1], radius)
-        for j in i2:
-            paths[j].append(x[j].copy())
+        if keep.size:
+            trail.append(x[keep].copy())
+            moved = np.zeros(M, bool)
+            moved[i2] = True
+            last = np.where(moved[keep], k + 1, last)
         out = (x[i2, 0] < xmin) | (x[i2, 0] > xmax) | (x[i2, 1] < ymin) | (x[i2, 1] > ymax)
         outcome[i2[out]] = "left"
         active[i2[out]] = False
@@ -231,11 +251,25 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
             outcome[still] = "rest"
             active[still] = False
             anchor = x.copy()
-    return Trajectories(np.asarray(starts, float), [np.array(p) for p in paths], x, outcome,
-                        np.zeros(M, bool))
+    T = np.stack(trail)                  # (steps + 1, kept, 2)
+    paths = [None] * M
+    start = np.asarray(starts, float)
+    for c, j in enumerate(keep):
+        paths[j] = T[:last[c] + 1, c]
+    for j in np.flatnonzero(~kept):
+        paths[j] = np.array([start[j], x[j]])
+    return Trajectories(start, paths, x, outcome, np.zeros(M, bool))
 
 
 GOALS = ("palm", "grasp")
+# Trajectories drawn in the acquisition plot (evenly spread over the start points): the
+# only ones whose whole path is kept.
+DRAWN_PATHS = 400
+
+
+def drawn(count: int, limit: int = DRAWN_PATHS) -> np.ndarray:
+    """Indices of the trajectories drawn of ``count`` (all when there are at most ``limit``)."""
+    return np.arange(count) if count <= limit else np.linspace(0, count - 1, limit).astype(int)
 
 
 def _in_goal(end, outcome, radius, half_width, gap, goal="palm", contact=None):
@@ -271,7 +305,8 @@ def _boundary(cells: np.ndarray) -> np.ndarray:
 def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3,
                        goal_gap: float = 1e-3, external_force=(0.0, 0.0), refine: int = 0,
                        exact: bool = False, step: float | None = None, max_steps: int = 4000,
-                       options: SolverOptions | None = None, goal: str = "palm") -> AcquisitionRegion:
+                       options: SolverOptions | None = None, goal: str = "palm",
+                       method: str = "basin") -> AcquisitionRegion:
     """Integrate from every valid grid point and measure where the object is acquired.
 
     Parameters
@@ -295,9 +330,17 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         paper's Fig. 12, upper); ``grasp``: at rest anywhere with at least one
         finger touching the object (a stable grasp, e.g. the locked-joint
         equilibrium of Fig. 12, lower).
+    method : {'basin', 'integrate'}
+        On the interpolated field: ``basin`` (default) follows the trajectories in
+        compiled code, sharing outcomes between them (:mod:`.basin`; the same
+        acquired cells); ``integrate`` every trajectory to its end in numpy (the
+        reference it is tested against; also the fallback without a C compiler).
     """
+    t0 = time.perf_counter()
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
+    if method not in ("basin", "integrate"):
+        raise ValueError(f"method must be 'basin' or 'integrate', not {method!r}")
     R = ff.radius
     dx = float(np.diff(ff.xs).min()) if ff.xs.size > 1 else 1e-3
     dy = float(np.diff(ff.ys).min()) if ff.ys.size > 1 else 1e-3
@@ -311,11 +354,23 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     starts = pts[ok]
 
     def contact(end):
-        hf = hand_forces(hand, end, R, ff.tendon, options)
-        return hf.ok & (hf.contacts.sum(axis=0) > 0)
+        # one exact solve per distinct end point (trajectories that took a cell's outcome
+        # share the end of the one they took it from)
+        uniq, inv = np.unique(end, axis=0, return_inverse=True)
+        hf = hand_forces(hand, uniq, R, ff.tendon, options)
+        return (hf.ok & (hf.contacts.sum(axis=0) > 0))[np.ravel(inv)]
 
-    tr = integrate(vel, np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], R, bounds, step,
-                   external_force, max_steps, force_scale=scale)
+    def trajectories(points, keep):
+        if not exact and method == "basin":
+            from .basin import basin_trajectories
+            tr = basin_trajectories(fv, points, R, bounds, step, external_force, max_steps, scale, keep,
+                                    goal, goal_half_width, goal_gap)
+            if tr is not None:
+                return tr
+        return integrate(vel, points, R, bounds, step, external_force, max_steps, force_scale=scale,
+                         keep_paths=keep)
+
+    tr = trajectories(np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], drawn(starts.shape[0]))
     tr.acquired = _in_goal(tr.end, tr.outcome, R, goal_half_width, goal_gap, goal, contact)
     acquired = np.zeros(pts.shape[0], bool)
     acquired[ok] = tr.acquired
@@ -334,7 +389,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
         inside = kids[:, 1] >= R
         kids = kids[inside]
         if kids.size:
-            sub = integrate(vel, kids[:, :2], R, bounds, step, external_force, max_steps, force_scale=scale)
+            sub = trajectories(kids[:, :2], ())
             kids[:, 4] = _in_goal(sub.end, sub.outcome, R, goal_half_width, goal_gap, goal, contact)
         cells = np.concatenate([cells[~edge], kids])
     area = float(np.sum(cells[:, 2] * cells[:, 3] * cells[:, 4]))
@@ -342,6 +397,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     hull = np.zeros((0, 2))
     hull_area = 0.0
     if acq_pts.shape[0] >= 3:
+        from scipy.spatial import ConvexHull, QhullError
         try:
             h = ConvexHull(acq_pts)
             hull, hull_area = acq_pts[h.vertices], float(h.volume)
@@ -349,7 +405,7 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
             pass
     return AcquisitionRegion(ff, ff.grid(acquired), area, grid_area, hull_area, hull, tr, cells,
                              (goal_half_width, goal_gap), np.asarray(external_force, float), exact,
-                             goal)
+                             goal, time.perf_counter() - t0)
 
 
 @dataclass

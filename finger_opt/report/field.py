@@ -42,8 +42,24 @@ def field_summary(ff, acq, pin) -> dict:
         "max_pull_in_position_mm": (None if not math.isfinite(pin.max_force)
                                     else [float(v * MM) for v in pin.max_position]),
         "solve_seconds": ff.seconds,
+        "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * 1e6,
     }
+
+
+def field_csv(ff) -> str:
+    """``field.csv``: :meth:`ForceField.frame` as CSV, written without pandas (whose import
+    costs a third of a small field command), in the same format as ``frame().to_csv()``."""
+    import csv
+    import io
+
+    cols = ff.columns()
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for row in zip(*(c.tolist() for c in cols.values())):
+        w.writerow(row)
+    return buf.getvalue()
 
 
 def _axes(ff, hand, title, figsize=(6.6, 6.6)):
@@ -95,15 +111,16 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
     plt.close(fig)
 
 
-def plot_acquisition(acq, hand, path, title="", max_paths=400) -> None:
+def plot_acquisition(acq, hand, path, title="") -> None:
     """Trajectories, acquired cells shaded, the convex hull outlined, the goal marked."""
     from matplotlib.patches import Rectangle
 
     ff = acq.field
     fig, ax, plt = _axes(ff, hand, title or "acquisition region")
     tr = acq.trajectories
-    n = len(tr.paths)
-    pick = np.arange(n) if n <= max_paths else np.linspace(0, n - 1, max_paths).astype(int)
+    from ..analyses.acquisition import drawn
+
+    pick = drawn(len(tr.paths))     # the trajectories whose whole path was kept
     for i in pick:
         p = tr.paths[i] * MM
         ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55",
@@ -139,7 +156,7 @@ def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = Tr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "field.csv", out / "summary.json"]
-    atomic_write_text(paths[0], ff.frame().to_csv(index=False))
+    atomic_write_text(paths[0], field_csv(ff))
     summary = {"name": name, **field_summary(ff, acq, pin)}
     atomic_write_json(paths[1], summary)
     if plots:
