@@ -322,6 +322,18 @@ def verify_pullout(ctx) -> str:
     return ctx.verbatim(ctx.run(VERIFY_PULLOUT))
 
 
+BENCH_FIELD_COMMAND = "python benchmarks/bench_field.py --command --markdown"
+
+
+@figure("field-command-speed", commands=[BENCH_FIELD_COMMAND], timing=True)
+def field_command_speed(ctx) -> str:
+    """The whole ``finger-opt field`` command against per-point IPOPT (``bench_field.py --command``)."""
+    r = subprocess.run([sys.executable, *BENCH_FIELD_COMMAND.split()[1:]], cwd=ROOT, capture_output=True,
+                       text=True, check=True)
+    table = "\n".join(line for line in r.stdout.strip().splitlines() if not line.startswith("<!-- "))
+    return f"`{BENCH_FIELD_COMMAND}` on the 2-core development machine:\n\n{table}\n"
+
+
 BENCH_SWEEP = "python benchmarks/bench_sweep.py --repeat 5"
 BENCH_REPORT = "python benchmarks/bench_report.py --repeat 3"
 
