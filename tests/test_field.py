@@ -279,6 +279,7 @@ def test_integrate_keeps_only_the_drawn_paths_and_the_same_answers(hp33, coarse_
     ("aukes2014_spacing_33", "palm", 0), ("aukes2014_spacing_33", "grasp", 1),
     ("aukes2014_spacing_60", "palm", 1), ("aukes2014_spacing_60", "grasp", 0),
     ("aukes2014_study1", "palm", 0), ("aukes2014_pullout_44mm", "grasp", 0),
+    ("aukes2014_spacing_33", "grasp", 2),   # one refined cell differed before the slower-trajectory allowance
 ])
 def test_basin_equals_the_integration_cell_by_cell(name, goal, refine):
     """The basin with shared outcomes (compiled) acquires exactly the cells that integrating
@@ -322,6 +323,44 @@ def test_basin_on_the_benchmark_finger():
         b = acquisition_region(hand, ff, goal=goal, method="integrate")
         np.testing.assert_array_equal(a.acquired, b.acquired)
         assert a.area == b.area
+
+
+@pytest.mark.slow
+def test_basin_on_the_benchmark_101_grid():
+    """The command benchmark's 101² grid (one Table 3 finger, r 20 mm, 25 N): the same acquired
+    cells as the integration for both goals — also the start at (−39.6, 80) mm that leaves the grid
+    beside the corner rest point at (−59.2, 20) mm, which the neighbourhood rule took from its
+    neighbours before cells beyond the workspace's edge counted as left.  The 691 trajectories
+    that run out of steps crawling along the palm are followed to their fate once and shared: a
+    twentieth of the steps the integration takes (it was a quarter)."""
+    import sys
+
+    from finger_opt.analyses.acquisition import FieldVelocity
+    from finger_opt.analyses.basin import basin_trajectories
+    from finger_opt.codegen import compile_enabled
+
+    if not compile_enabled():
+        pytest.skip("no C compiler: the basin falls back to the integration")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_field import COMMAND_HAND
+
+    hp = hand_problem_from_text(COMMAND_HAND)
+    ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon, progress=False)
+    for goal in ("palm", "grasp"):
+        a = acquisition_region(hp.hand, ff, goal=goal)
+        b = acquisition_region(hp.hand, ff, goal=goal, method="integrate")
+        np.testing.assert_array_equal(a.acquired, b.acquired)
+        assert a.area == b.area and a.hull_area == b.hull_area
+        assert (b.trajectories.outcome == "max_steps").sum() == 691
+    # the palm goal of the command: every trajectory's own steps, past its budget included
+    fv = FieldVelocity(ff, hp.hand)
+    pts = ff.forces.points[ff.forces.ok]
+    step = 0.25 * min(np.diff(ff.xs).min(), np.diff(ff.ys).min())
+    scale = float(np.nanmax(np.linalg.norm(fv.values, axis=-1)))
+    tr = basin_trajectories(fv, np.c_[pts[:, 0], np.maximum(pts[:, 1], ff.radius)], ff.radius,
+                            (ff.xs[0], ff.xs[-1], ff.radius, ff.ys[-1]), step, (0.0, 0.0), 4000, scale,
+                            (), "palm", 5e-3, 1e-3)
+    assert tr.steps.sum() < 1_000_000      # the integration: 12.9 million
 
 
 def test_field_csv_is_the_frame_as_csv(hp33):
