@@ -115,168 +115,253 @@ enum { NONE = -1, MIXED = -3, UNRESOLVED = 0, NOT_ACQUIRED = 1, LATE = 2, ACQUIR
 /* a trajectory may take 1 + 1/SLOWER times as many steps from a cell as those before it */
 #define SLOWER 2
 
+/* Trajectories in flight at once: each step is a chain of dependent divisions and a square
+   root, so a few independent ones interleaved keep the processor busy. */
+#define LANES 4
+
+typedef struct {
+  long t, nv, cap_v, from, cell;
+  long* vc;                 /* cells visited */
+  int* vk;                  /* and the step each was entered at */
+  double x, y, ax, ay, ex, ey;
+  double* P;                /* its path (drawn trajectories), else NULL */
+  /* real: the outcome within the budget is known (own: this trajectory's own, at step kr) */
+  int k, i, j, out, real, own, kr, klass, lo, hi;
+} Lane;
+
+typedef struct {
+  int nx, ny, cx, cy, max_steps, cap, margin, memo, goal_palm;
+  const double *xs, *ys, *Vz;
+  const unsigned char *fin, *touching;
+  double radius, xmin, xmax, ymin, ymax, step, tau, rest, hw, gap;
+  long *cls, *first;
+  int *rlo, *rhi, *entry;
+  double *end, *fate_end, *paths;
+  int *plen, *outcome, *steps;
+  long* rep;
+} Basin;
+
+static void begin(const Basin* b, Lane* L, long t, const double* S, const double* E, long n_full) {
+  L->t = t; L->nv = 0; L->from = -1; L->cell = -1;
+  L->x = L->ax = S[2 * t]; L->y = L->ay = S[2 * t + 1];
+  L->ex = E[2 * t]; L->ey = E[2 * t + 1];
+  L->P = t < n_full ? b->paths + 2 * (long)(b->max_steps + 1) * t : NULL;
+  if (L->P) { L->P[0] = L->x; L->P[1] = L->y; }
+  b->end[2 * t] = L->x; b->end[2 * t + 1] = L->y;
+  L->k = 0; L->out = MAXSTEPS; L->real = L->own = L->kr = 0; L->klass = NONE; L->lo = L->hi = 0;
+  L->i = locate(b->xs, b->nx, L->x); L->j = locate(b->ys, b->ny, L->y);
+}
+
+static void set_end(const Basin* b, Lane* L, int out) {
+  L->real = L->own = 1; L->kr = L->k; L->out = out;
+  b->end[2 * L->t] = L->x; b->end[2 * L->t + 1] = L->y;
+}
+
+/* One step of a trajectory (or its end): 1 when it has ended, -1 out of memory. */
+static int advance(const Basin* b, Lane* L) {
+  const double* xs = b->xs; const double* ys = b->ys;
+  const int nx = b->nx, ny = b->ny, cx = b->cx, cy = b->cy, max_steps = b->max_steps;
+  if (L->k >= b->cap) return 1;
+  if (L->k == max_steps && !L->real) set_end(b, L, MAXSTEPS);   /* the budget is spent: the
+                                                                    outcome; its fate goes on */
+  double x = L->x, y = L->y;
+  int i = L->i, j = L->j, k = L->k;
+  /* the cell: as locate(), which is only called when the position left the last one */
+  if (!((x >= xs[i] || i == 0) && (x < xs[i + 1] || i == nx - 2))) i = locate(xs, nx, x);
+  if (!((y >= ys[j] || j == 0) && (y < ys[j + 1] || j == ny - 2))) j = locate(ys, ny, y);
+  L->i = i; L->j = j;
+  long c = (long)j * cx + i;
+  if (c != L->cell) {
+    L->cell = c;
+    if (L->nv == L->cap_v) {
+      L->cap_v *= 2;
+      L->vc = realloc(L->vc, sizeof(long) * L->cap_v); L->vk = realloc(L->vk, sizeof(int) * L->cap_v);
+      if (!L->vc || !L->vk) return -1;
+    }
+    L->vc[L->nv] = c; L->vk[L->nv] = k; ++L->nv;
+    long f = b->cls[c];
+    int same = b->memo && f >= 0;
+    for (int dj = -SHARE_R; dj <= SHARE_R && same; ++dj)
+      for (int di = -SHARE_R; di <= SHARE_R && same; ++di) {
+        /* beyond the workspace's edge the object has left (the palm, below, cannot be crossed) */
+        int ii = i + di, jj = j + dj;
+        if (jj < 0) continue;
+        if (ii < 0 || ii >= cx || jj >= cy) { if (f != NOT_ACQUIRED) same = 0; }
+        else if (b->cls[(long)jj * cx + ii] != f) same = 0;
+      }
+    if (same) {
+      /* the fate of the neighbourhood; whether the budget sees it depends on the steps it
+         takes: those of the trajectories that crossed it give the range (with margins) */
+      int take = 0;
+      int lo = b->rlo[c], hi = b->rhi[c];
+      if (f == NOT_ACQUIRED || L->real) take = 1;   /* not acquired however many steps; or
+                                                       only its fate is sought, past the budget */
+      else if (k + hi + hi / SLOWER + b->margin <= max_steps) take = f == ACQUIRED;
+      if (!take && !L->real && k + lo - lo / (SLOWER + 1) >= max_steps + b->margin) {
+        set_end(b, L, MAXSTEPS);                    /* it runs out of steps before its fate */
+        take = 1;
+      }
+      if (take) { L->from = b->first[c]; L->klass = (int)f; L->lo = k + lo; L->hi = k + hi; return 1; }
+    }
+  }
+  double fx, fy;
+  int inside = (x >= xs[0]) && (x <= xs[nx - 1]) && (y >= ys[0]) && (y <= ys[ny - 1]);
+  int ok = velocity(nx, xs, ys, b->Vz, b->fin, inside, i, j, x, y, &fx, &fy);
+  fx = fx + L->ex; fy = fy + L->ey;
+  if (y <= b->radius + 1e-12 && fy < 0) fy = 0.0;
+  int stop = -1;
+  if (!ok) stop = LEFT;
+  else {
+    double speed = sqrt(fx * fx + fy * fy);
+    if (speed <= b->rest) stop = REST;
+    else {
+      double h = b->step / speed;
+      h = b->tau < h ? b->tau : h;
+      x = x + fx * h; y = y + fy * h;
+      y = y > b->radius ? y : b->radius;
+      L->x = x; L->y = y;
+      if (L->P && !L->real) { L->P[2 * (k + 1)] = x; L->P[2 * (k + 1) + 1] = y; }
+      if (x < b->xmin || x > b->xmax || y < b->ymin || y > b->ymax) { stop = LEFT; ++k; }
+      else if ((k + 1) % 40 == 0) {                  /* the 40-step window */
+        double dx = x - L->ax, dy = y - L->ay;
+        if (sqrt(dx * dx + dy * dy) < b->step) { stop = REST; ++k; }
+        L->ax = x; L->ay = y;
+      }
+    }
+  }
+  L->k = stop >= 0 ? k : k + 1;
+  if (stop < 0) return 0;
+  if (!L->real) set_end(b, L, stop);
+  if (stop == LEFT) L->klass = NOT_ACQUIRED;
+  else if (b->goal_palm) L->klass = fabs(x) <= b->hw && y - b->radius <= b->gap ? ACQUIRED : NOT_ACQUIRED;
+  else {
+    /* the grasp goal: touching at all four corners of the cell it rests in, or at none (a
+       cell of both shares nothing) */
+    int i2 = locate(xs, nx, x), j2 = locate(ys, ny, y);
+    const unsigned char* T = b->touching;
+    int touch = T[(long)j2 * nx + i2] + T[(long)j2 * nx + i2 + 1] + T[(long)(j2 + 1) * nx + i2]
+              + T[(long)(j2 + 1) * nx + i2 + 1];
+    L->klass = touch == 4 ? ACQUIRED : (touch == 0 ? NOT_ACQUIRED : MIXED);
+  }
+  L->lo = L->hi = k;
+  return 1;
+}
+
+/* The ended trajectory's outcome, end and path, and its fate into the cells it crossed. */
+static void finish(const Basin* b, Lane* L) {
+  const long t = L->t, from = L->from;
+  int k = L->k;
+  if (L->klass == NONE) { L->klass = UNRESOLVED; L->lo = L->hi = k; }     /* ran FOLLOW budgets */
+  /* acquired only past the budget: not acquired, and told apart from the acquired (a
+     neighbourhood of both shares nothing) */
+  if (L->klass == ACQUIRED && L->own && L->out == MAXSTEPS) L->klass = LATE;
+  if (!L->real && from < 0) set_end(b, L, MAXSTEPS);
+  b->fate_end[2 * t] = L->x; b->fate_end[2 * t + 1] = L->y;
+  b->rep[t] = t;
+  if (from >= 0) {
+    b->rep[t] = b->rep[from];
+    b->fate_end[2 * t] = b->fate_end[2 * from]; b->fate_end[2 * t + 1] = b->fate_end[2 * from + 1];
+  }
+  if (from >= 0 && !L->own) {
+    /* the outcome of the trajectory that first crossed the cell, and its end (for the
+       acquired fate, where it was acquired, in however many steps) */
+    if (L->klass == ACQUIRED) {
+      L->out = REST; b->end[2 * t] = b->fate_end[2 * from]; b->end[2 * t + 1] = b->fate_end[2 * from + 1];
+    } else {
+      L->out = b->outcome[from]; b->end[2 * t] = b->end[2 * from]; b->end[2 * t + 1] = b->end[2 * from + 1];
+    }
+    if (L->P) {
+      /* a drawn path goes on along the (drawn, earlier) one whose outcome it took */
+      const double* Q = b->paths + 2 * (long)(b->max_steps + 1) * from;
+      int n = k + 1;
+      for (int m = b->entry[L->cell] + 1; m < b->plen[from] && n <= b->max_steps; ++m, ++n) {
+        L->P[2 * n] = Q[2 * m]; L->P[2 * n + 1] = Q[2 * m + 1];
+      }
+      b->plen[t] = n;
+    }
+  } else if (L->P) {
+    b->plen[t] = L->kr + 1;
+  }
+  b->outcome[t] = L->out;
+  b->steps[t] = k;
+  for (long v = 0; v < L->nv; ++v) {
+    long c = L->vc[v];
+    int lo = L->lo - L->vk[v], hi = L->hi - L->vk[v];
+    if (L->klass == MIXED) b->cls[c] = MIXED;
+    else if (b->cls[c] == NONE) {
+      b->cls[c] = L->klass; b->first[c] = t; b->rlo[c] = lo; b->rhi[c] = hi; b->entry[c] = L->vk[v];
+    }
+    else if (b->cls[c] != L->klass) b->cls[c] = MIXED;
+    else { if (lo < b->rlo[c]) b->rlo[c] = lo; if (hi > b->rhi[c]) b->rhi[c] = hi; }
+  }
+}
+
 /* par: radius, xmin, xmax, ymin, ymax, step, tau, rest_force, goal_half_width, goal_gap */
 int acquire(long M, const double* S, const double* E, int nx, int ny, const double* xs,
             const double* ys, const double* V, const unsigned char* touching, const double* par,
             int max_steps, int goal_palm,
             long n_full, double* paths, int* plen, int memo, double* end, int* outcome,
             long* rep, int* steps) {
-  const double radius = par[0], xmin = par[1], xmax = par[2], ymin = par[3], ymax = par[4];
-  const double step = par[5], tau = par[6], rest = par[7], hw = par[8], gap = par[9];
-  const int window = 40, cx = nx - 1, cy = ny - 1, margin = max_steps / 10;
-  const int cap = FOLLOW * max_steps;
-  const long cells = (long)cx * cy;
+  Basin b;
+  b.nx = nx; b.ny = ny; b.cx = nx - 1; b.cy = ny - 1; b.max_steps = max_steps;
+  b.cap = FOLLOW * max_steps; b.margin = max_steps / 10; b.memo = memo; b.goal_palm = goal_palm;
+  b.xs = xs; b.ys = ys; b.touching = touching;
+  b.radius = par[0]; b.xmin = par[1]; b.xmax = par[2]; b.ymin = par[3]; b.ymax = par[4];
+  b.step = par[5]; b.tau = par[6]; b.rest = par[7]; b.hw = par[8]; b.gap = par[9];
+  b.end = end; b.paths = paths; b.plen = plen; b.outcome = outcome; b.steps = steps; b.rep = rep;
+  const long cells = (long)b.cx * b.cy, nodes = (long)nx * ny;
   /* per cell: the fate of the trajectories that crossed it (NONE yet, MIXED when they
      differ); the first of them and the step it entered at; the fewest and the most steps
      they took from there to their end (for UNRESOLVED: the steps they ran from there) */
-  long* cls = malloc(sizeof(long) * cells);
-  long* first = malloc(sizeof(long) * cells);
-  int* rlo = malloc(sizeof(int) * cells);
-  int* rhi = malloc(sizeof(int) * cells);
-  int* entry = malloc(sizeof(int) * cells);
-  double* fin = malloc(sizeof(double) * 2 * (M > 0 ? M : 1));  /* where each one's fate was met */
-  long cap_v = 1024;
-  long* vc = malloc(sizeof(long) * cap_v);       /* cells visited by this trajectory */
-  int* vk = malloc(sizeof(int) * cap_v);         /* and the step each was entered at */
-  double* Vz = malloc(sizeof(double) * 2 * nx * ny);
-  unsigned char* ok_v = malloc(nx * ny);
-  if (!cls || !first || !rlo || !rhi || !entry || !fin || !vc || !vk || !Vz || !ok_v) return 2;
-  for (long m = 0; m < (long)nx * ny; ++m) {
-    ok_v[m] = isfinite(V[2 * m]) && isfinite(V[2 * m + 1]);
+  b.cls = malloc(sizeof(long) * cells); b.first = malloc(sizeof(long) * cells);
+  b.rlo = malloc(sizeof(int) * cells); b.rhi = malloc(sizeof(int) * cells);
+  b.entry = malloc(sizeof(int) * cells);
+  b.fate_end = malloc(sizeof(double) * 2 * (M > 0 ? M : 1));   /* where each one met its fate */
+  double* Vz = malloc(sizeof(double) * 2 * nodes);
+  unsigned char* fin = malloc(nodes);
+  Lane lanes[LANES];
+  int bad = !b.cls || !b.first || !b.rlo || !b.rhi || !b.entry || !b.fate_end || !Vz || !fin;
+  for (int l = 0; l < LANES; ++l) {
+    lanes[l].cap_v = 1024;
+    lanes[l].vc = malloc(sizeof(long) * 1024); lanes[l].vk = malloc(sizeof(int) * 1024);
+    bad |= !lanes[l].vc || !lanes[l].vk;
+  }
+  if (bad) return 2;
+  for (long c = 0; c < cells; ++c) { b.cls[c] = NONE; b.first[c] = -1; b.rlo[c] = b.rhi[c] = b.entry[c] = 0; }
+  for (long m = 0; m < nodes; ++m) {
+    fin[m] = isfinite(V[2 * m]) && isfinite(V[2 * m + 1]);
     Vz[2 * m] = isfinite(V[2 * m]) ? V[2 * m] : 0.0;
     Vz[2 * m + 1] = isfinite(V[2 * m + 1]) ? V[2 * m + 1] : 0.0;
   }
-  for (long c = 0; c < cells; ++c) { cls[c] = NONE; first[c] = -1; rlo[c] = rhi[c] = entry[c] = 0; }
-  for (long t = 0; t < M; ++t) {
-    double x = S[2 * t], y = S[2 * t + 1], ax = x, ay = y;
-    const double ex = E[2 * t], ey = E[2 * t + 1];
-    /* real: the outcome within the budget is known (own: this trajectory's own, at step kr) */
-    int out = MAXSTEPS, k, real = 0, own = 0, kr = 0, klass = NONE, lo = 0, hi = 0;
-    long nv = 0, from = -1, cell = -1;
-    int i = locate(xs, nx, x), j = locate(ys, ny, y);
-    double* P = t < n_full ? paths + 2 * (long)(max_steps + 1) * t : NULL;
-    if (P) { P[0] = x; P[1] = y; }
-    end[2 * t] = x; end[2 * t + 1] = y;
-    for (k = 0; k < cap; ++k) {
-      double fx, fy;
-      if (k == max_steps && !real) {        /* the budget is spent: the outcome; its fate goes on */
-        real = own = 1; kr = k; out = MAXSTEPS; end[2 * t] = x; end[2 * t + 1] = y;
+  b.Vz = Vz; b.fin = fin;
+  /* the trajectories in order, LANES of them in flight; a trajectory sees the fates of those
+     that ended before it entered a cell */
+  /* (the drawn ones all end before the others begin: a drawn path goes on along a drawn one) */
+  long next = 0, drawn_left = n_full < M ? n_full : M;
+  int busy[LANES], flag = 0;
+  for (int l = 0; l < LANES; ++l) busy[l] = 0;
+  for (int any = 1; any && !flag;) {
+    any = 0;
+    for (int l = 0; l < LANES; ++l) {
+      if (!busy[l] && next < M && (next < n_full || drawn_left == 0)) {
+        begin(&b, &lanes[l], next++, S, E, n_full);
+        busy[l] = 1;
       }
-      /* the cell: as locate(), which is only called when the position left the last one */
-      if (!((x >= xs[i] || i == 0) && (x < xs[i + 1] || i == nx - 2))) i = locate(xs, nx, x);
-      if (!((y >= ys[j] || j == 0) && (y < ys[j + 1] || j == ny - 2))) j = locate(ys, ny, y);
-      long c = (long)j * cx + i;
-      if (c != cell) {
-        cell = c;
-        if (nv == cap_v) { cap_v *= 2; vc = realloc(vc, sizeof(long) * cap_v); vk = realloc(vk, sizeof(int) * cap_v);
-                           if (!vc || !vk) return 2; }
-        vc[nv] = c; vk[nv] = k; ++nv;
-        long f = cls[c];
-        int same = memo && f >= 0;
-        for (int dj = -SHARE_R; dj <= SHARE_R && same; ++dj)
-          for (int di = -SHARE_R; di <= SHARE_R && same; ++di) {
-            /* beyond the workspace's edge the object has left (the palm, below, cannot be
-               crossed) */
-            int ii = i + di, jj = j + dj;
-            if (jj < 0) continue;
-            if (ii < 0 || ii >= cx || jj >= cy) { if (f != NOT_ACQUIRED) same = 0; }
-            else if (cls[(long)jj * cx + ii] != f) same = 0;
-          }
-        if (same) {
-          /* the fate of the neighbourhood; whether the budget sees it depends on the steps
-             it takes, those of the trajectories that crossed it give the range (with a margin) */
-          int take = 0;
-          if (f == NOT_ACQUIRED || real) take = 1;   /* not acquired however many steps; or only
-                                                        its fate is sought, past the budget */
-          else if (k + rhi[c] + rhi[c] / SLOWER + margin <= max_steps) take = f == ACQUIRED;
-          if (!take && !real && k + rlo[c] - rlo[c] / (SLOWER + 1) >= max_steps + margin) {
-            /* it runs out of steps before its fate: that is its outcome (here) */
-            real = own = 1; kr = k; out = MAXSTEPS; end[2 * t] = x; end[2 * t + 1] = y;
-            take = 1;
-          }
-          if (take) { from = first[c]; klass = f; lo = k + rlo[c]; hi = k + rhi[c]; break; }
-        }
+      if (!busy[l]) continue;
+      any = 1;
+      int r = advance(&b, &lanes[l]);
+      if (r < 0) { flag = 2; break; }
+      if (r) {
+        finish(&b, &lanes[l]);
+        busy[l] = 0;
+        if (lanes[l].t < n_full) --drawn_left;
+        any |= next < M;
       }
-      int inside = (x >= xs[0]) && (x <= xs[nx - 1]) && (y >= ys[0]) && (y <= ys[ny - 1]);
-      int ok = velocity(nx, xs, ys, Vz, ok_v, inside, i, j, x, y, &fx, &fy);
-      fx = fx + ex; fy = fy + ey;
-      if (y <= radius + 1e-12 && fy < 0) fy = 0.0;
-      int stop = -1;
-      if (!ok) stop = LEFT;
-      else {
-        double speed = sqrt(fx * fx + fy * fy);
-        if (speed <= rest) stop = REST;
-        else {
-          double h = step / speed;
-          h = tau < h ? tau : h;
-          x = x + fx * h; y = y + fy * h;
-          y = y > radius ? y : radius;
-          if (P && !real) { P[2 * (k + 1)] = x; P[2 * (k + 1) + 1] = y; }
-          if (x < xmin || x > xmax || y < ymin || y > ymax) { stop = LEFT; ++k; }
-          else if ((k + 1) % window == 0) {
-            double dx = x - ax, dy = y - ay;
-            if (sqrt(dx * dx + dy * dy) < step) { stop = REST; ++k; }
-            ax = x; ay = y;
-          }
-        }
-      }
-      if (stop >= 0) {
-        if (!real) { real = own = 1; kr = k; out = stop; end[2 * t] = x; end[2 * t + 1] = y; }
-        if (stop == LEFT) klass = NOT_ACQUIRED;
-        else if (goal_palm) klass = fabs(x) <= hw && y - radius <= gap ? ACQUIRED : NOT_ACQUIRED;
-        else {
-          /* the grasp goal: touching at all four corners of the cell it rests in, or at none
-             (a cell of both shares nothing) */
-          int i2 = locate(xs, nx, x), j2 = locate(ys, ny, y);
-          int touch = touching[(long)j2 * nx + i2] + touching[(long)j2 * nx + i2 + 1]
-                    + touching[(long)(j2 + 1) * nx + i2] + touching[(long)(j2 + 1) * nx + i2 + 1];
-          klass = touch == 4 ? ACQUIRED : (touch == 0 ? NOT_ACQUIRED : MIXED);
-        }
-        lo = hi = k;
-        break;
-      }
-    }
-    if (klass == NONE) { klass = UNRESOLVED; lo = hi = k; }    /* ran FOLLOW budgets */
-    /* acquired only past the budget: not acquired, and told apart from the acquired (a
-       neighbourhood of both shares nothing) */
-    if (klass == ACQUIRED && own && out == MAXSTEPS) klass = LATE;
-    if (!real && from < 0) { real = own = 1; kr = k; out = MAXSTEPS; end[2 * t] = x; end[2 * t + 1] = y; }
-    fin[2 * t] = x; fin[2 * t + 1] = y;
-    rep[t] = t;
-    if (from >= 0) {
-      rep[t] = rep[from];
-      fin[2 * t] = fin[2 * from]; fin[2 * t + 1] = fin[2 * from + 1];
-    }
-    if (from >= 0 && !own) {
-      /* the outcome of the trajectory that first crossed the cell, and its end (for the
-         acquired fate, where it was acquired, in however many steps) */
-      if (klass == ACQUIRED) { out = REST; end[2 * t] = fin[2 * from]; end[2 * t + 1] = fin[2 * from + 1]; }
-      else { out = outcome[from]; end[2 * t] = end[2 * from]; end[2 * t + 1] = end[2 * from + 1]; }
-      if (P) {
-        /* a drawn path goes on along the (drawn, earlier) one whose outcome it took */
-        const double* Q = paths + 2 * (long)(max_steps + 1) * from;
-        int n = k + 1;
-        for (int m = entry[cell] + 1; m < plen[from] && n <= max_steps; ++m, ++n) {
-          P[2 * n] = Q[2 * m]; P[2 * n + 1] = Q[2 * m + 1];
-        }
-        plen[t] = n;
-      }
-    } else if (P) {
-      plen[t] = kr + 1;
-    }
-    outcome[t] = out;
-    steps[t] = k;
-    for (long v = 0; v < nv; ++v) {
-      long c = vc[v];
-      int a = lo - vk[v], b = hi - vk[v];
-      if (klass == MIXED) cls[c] = MIXED;
-      else if (cls[c] == NONE) { cls[c] = klass; first[c] = t; rlo[c] = a; rhi[c] = b; entry[c] = vk[v]; }
-      else if (cls[c] != klass) cls[c] = MIXED;
-      else { if (a < rlo[c]) rlo[c] = a; if (b > rhi[c]) rhi[c] = b; }
     }
   }
-  free(cls); free(first); free(rlo); free(rhi); free(entry); free(fin); free(vc); free(vk); free(Vz); free(ok_v);
-  return 0;
+  for (int l = 0; l < LANES; ++l) { free(lanes[l].vc); free(lanes[l].vk); }
+  free(b.cls); free(b.first); free(b.rlo); free(b.rhi); free(b.entry); free(b.fate_end); free(Vz); free(fin);
+  return flag;
 }
 """
 
@@ -322,7 +407,9 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     M = S.shape[0]
     E = np.ascontiguousarray(np.broadcast_to(np.asarray(f_ext, float), (M, 2)))
     memo = int(np.all(E == E[:1])) if M else 0
-    keep = np.unique(np.asarray(keep_paths, int)) if keep_paths is not None else np.arange(M)
+    # (sorted and distinct; np.unique would import numpy.ma, 15 ms, in a fresh process)
+    keep = np.sort(np.asarray(keep_paths, int).ravel()) if keep_paths is not None else np.arange(M)
+    keep = keep[np.r_[True, keep[1:] != keep[:-1]]] if keep.size else keep
     rest = np.ones(M, bool)
     rest[keep] = False
     order = np.r_[keep, np.flatnonzero(rest)]
