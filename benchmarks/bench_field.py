@@ -90,9 +90,13 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
     points (IPOPT's total is its mean per point times the valid points); the medians are
     reported.  Field solve and acquisition are the command's own timings
     (``summary.json``); start-up is the rest of its wall time (imports, problem, kernels,
-    pull-in, tables).
+    pull-in, tables).  The command runs with Python's bytecode cache, as on a user's
+    machine (an install compiles it, or the first import writes it): an environment with
+    ``PYTHONDONTWRITEBYTECODE`` set, as the development machine's is, would compile the
+    31 modules it imports from source on every run (0.05 s).
     """
     import json
+    import os
     import subprocess
     import tempfile
 
@@ -110,7 +114,9 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
         prob.write_text(COMMAND_HAND)
         cmd = [sys.executable, "-m", "finger_opt.cli", "field", str(prob), "--out", str(Path(tmp) / "out"),
                "--no-plots"]
-        subprocess.run(cmd, check=True, capture_output=True)      # untimed: compiles the kernels once
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        # untimed: compiles the kernels (once per machine) and writes the bytecode cache
+        subprocess.run(cmd, check=True, capture_output=True, env=env)
         summ = json.loads((Path(tmp) / "out" / "summary.json").read_text())
         valid = summ["n_valid"]
         rng = np.random.default_rng(1)
@@ -118,7 +124,7 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
         t_ip, n_ip = 0.0, 0
         for chunk in np.array_split(sample, repeats):
             t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
             wall = time.perf_counter() - t0
             summ = json.loads((Path(tmp) / "out" / "summary.json").read_text())
             rows.append((wall, summ["solve_seconds"], summ["acquisition_seconds"]))

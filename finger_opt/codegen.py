@@ -32,7 +32,9 @@ large batch.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
+import json
 import logging
 import os
 import shutil
@@ -223,6 +225,7 @@ class Batched:
         self.nnz_out = int(sp.nnz())
         # Column-major positions of the stored output entries (all, when dense).
         self._rows = None if sp.is_dense() else np.asarray(sp.find(), int)
+        self.library = Path(lib)
         self._dll = ctypes.CDLL(str(lib))
         f = getattr(self._dll, f"{self.name}_batch")
         f.restype = ctypes.c_int
@@ -304,3 +307,74 @@ def batched(fn: ca.Function) -> Batched | None:
                                              f"{fn.name()!r} ({exc}); using CasADi's map (slower)")
             return None
     return hit
+
+
+# ---- kernels kept across processes ----------------------------------------------------------
+@functools.cache
+def _package_sources() -> str:
+    """Hash of every source file of the package (and the versions its kernels depend on)."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    cc = _compiler() or ""
+    h.update("\n".join([cc, *_CFLAGS, ca.__version__, np.__version__]).encode())
+    return h.hexdigest()
+
+
+class _Manifest:
+    """One builder product's manifest file (JSON), read and written atomically."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def load(self) -> dict | None:
+        try:
+            info = json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            return None
+        return info if Path(info.get("library", "")).exists() else None
+
+    def save(self, info: dict) -> None:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=self.path.parent, suffix=".tmp")
+            with os.fdopen(fd, "w") as fh:
+                json.dump(info, fh)
+            os.replace(tmp, self.path)
+        except OSError:
+            pass        # an optimisation only: the next process builds the kernel again
+
+
+def stored_manifest(builder: str, args: tuple, kwargs: dict) -> _Manifest | None:
+    """The manifest of ``builder(*args, **kwargs)``'s compiled kernel (see
+    :func:`finger_opt.statics.kernels.stored`), or None where compiling is disabled."""
+    if not compile_enabled():
+        return None
+    key = hashlib.sha256(repr((builder, args, sorted(kwargs.items()), _package_sources())).encode())
+    return _Manifest(cache_dir() / f"manifest_{key.hexdigest()[:24]}.json")
+
+
+def load_library_function(name: str, lib: str):
+    """``(compiled Function, Batched)`` of the Function ``name`` in the library ``lib``
+    (built by :func:`compiled`), or ``(None, None)`` where it cannot be loaded."""
+    path = str(lib)
+    try:
+        fn = _LOADED.get(path) or ca.external(name, path)
+        _LOADED[path] = fn
+        hit = _BATCHED.get(path)
+        if hit is None:
+            hit = _BATCHED[path] = Batched(fn, Path(path))
+    except (RuntimeError, OSError, AttributeError):
+        return None, None
+    _LIBS[id(fn)] = (fn, Path(path))
+    return fn, hit
+
+
+def library_of(fn: ca.Function) -> Path | None:
+    """The library a Function returned by :func:`compiled` was loaded from (None if not)."""
+    for path, loaded in _LOADED.items():
+        if loaded is fn:
+            return Path(path)
+    return None

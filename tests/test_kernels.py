@@ -252,3 +252,48 @@ def test_descent_does_not_stop_where_the_semismooth_passes_cycle(penalised):
     G = gV.ravel() + 3e4 * A.T @ np.minimum(gap.ravel(), 0)
     free = ~(((q <= d.lower + 1e-12) & (G > 0)) | ((q >= d.upper - 1e-12) & (G < 0)))
     assert np.max(np.abs(G[free])) <= 1e-6
+
+
+def test_stored_kernels_load_without_building(tmp_path):
+    """A second process with the same sources loads every kernel from its manifest — no
+    symbolic graph, no generated source — and solves bit for bit the same; another key (here
+    another numpy version string) is not read."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from finger_opt import codegen
+
+    if not codegen.compile_enabled():
+        pytest.skip("no C compiler here")
+    code = """
+import json, sys
+import numpy as np
+from finger_opt import codegen
+from finger_opt.config.problem import load_problem
+from finger_opt.statics.equilibrium import solve_equilibrium
+if len(sys.argv) > 2:
+    codegen.np.__version__ = sys.argv[2]
+generated = []
+orig = codegen._library
+codegen._library = lambda fn: (generated.append(fn.name()), orig(fn))[1]
+p = load_problem(sys.argv[1])
+eq = solve_equilibrium(p.design, p.object_center, p.object_radius, p.tendon, locked=p.locked)
+print(json.dumps({"q": eq.q.tolist(), "generated": len(generated), "converged": bool(eq.converged)}))
+"""
+    env = dict(os.environ, FINGER_OPT_CACHE=str(tmp_path))
+    from conftest import ROOT
+
+    pinch = str(ROOT / "problems" / "aukes2014_pinch.yaml")
+
+    def run(*extra):
+        r = subprocess.run([sys.executable, "-c", code, pinch, *extra], env=env, capture_output=True,
+                           text=True, check=True)
+        return json.loads(r.stdout.splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["converged"] and first["generated"] >= 5
+    assert second["generated"] == 0 and second["q"] == first["q"]
+    assert len(list(tmp_path.glob("manifest_*.json"))) >= 5
+    assert run("0.0-other")["generated"] == first["generated"]

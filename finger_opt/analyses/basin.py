@@ -437,7 +437,7 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     # the others' paths: start and end, views of one array
     out_paths = list(np.stack([start, end[back]], axis=1))
     for c, j in enumerate(keep):
-        out_paths[j] = paths[c, :plen[c]].copy()
+        out_paths[j] = paths[c, :plen[c]]      # (views: only the pages written are ever touched)
     tr = Trajectories(start, out_paths, end[back], _OUTCOMES[outcome[back]], np.zeros(M, bool))
     tr.source = order[rep[back]]          # the trajectory whose end each one has
     tr.steps = steps[back]                # steps integrated by each itself

@@ -23,12 +23,13 @@ test with a margin ``1e-3·min k`` on each pivot.
 
 from __future__ import annotations
 
+import functools
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-from ..codegen import batched, compiled
+from ..codegen import batched, compiled, library_of, load_library_function, stored_manifest
 from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
 from .potential import solver_functions
@@ -138,6 +139,49 @@ class Packed:
             else:  # vec() is column-major: element (i, j) sits at row j*rows + i
                 out.append(block.reshape(cols, rows, m).transpose(2, 1, 0))
         return out
+
+
+def stored(builder):
+    """Keep a kernel builder's product across processes, not only within one.
+
+    Building a kernel's symbolic graph and generating its C source (to find its
+    compiled library) costs 5–60 ms per kernel, 0.13 s for the kernels of a
+    force field — in every process, although the library is compiled once per
+    machine.  So the first build also writes a small manifest (library path and
+    the :class:`Packed` layout) keyed by the builder, its arguments and a hash of
+    every source file of the package (:func:`finger_opt.codegen.stored_manifest`);
+    a later process with the same sources loads the library straight from it.
+    Any change to the package's sources, CasADi, numpy, the compiler or its flags
+    is another key: a stale manifest cannot be read.  Without compiling, or with
+    ``compile=False``, the builder runs as before.
+    """
+
+    @functools.wraps(builder)
+    def wrapper(*args, **kwargs):
+        if not kwargs.get("compile", True):
+            return builder(*args, **kwargs)
+        store = stored_manifest(f"{builder.__module__}.{builder.__qualname__}", args, kwargs)
+        if store is None:
+            return builder(*args, **kwargs)
+        info = store.load()
+        if info is not None:
+            fn, batch = load_library_function(info["name"], info["library"])
+            if fn is not None and batch is not None:
+                res = Packed.__new__(Packed)
+                res.in_sizes = list(info["in_sizes"])
+                res.out_shapes = [tuple(s) for s in info["out_shapes"]]
+                res.scalar, res.matrix = list(info["scalar"]), list(info["matrix"])
+                res.fn, res.batch = fn, batch
+                return res
+        res = builder(*args, **kwargs)
+        lib = library_of(res.fn)
+        if lib is not None and res.batch is not None:
+            store.save({"name": res.fn.name(), "library": str(lib), "in_sizes": res.in_sizes,
+                        "out_shapes": [list(s) for s in res.out_shapes], "scalar": res.scalar,
+                        "matrix": res.matrix})
+        return res
+
+    return wrapper
 
 
 def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised=True):
@@ -270,6 +314,7 @@ _DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
 
 
 @lru_cache(maxsize=None)
+@stored
 def descent_block(n: int, iterations: int, line_search: int, compile: bool = True,
                   penalised: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
@@ -313,6 +358,7 @@ _DESCENT_INNER = 6
 
 
 @lru_cache(maxsize=None)
+@stored
 def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool = True) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
@@ -467,6 +513,7 @@ def _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
 
 
 @lru_cache(maxsize=None)
+@stored
 def polish_block(n: int, iterations: int) -> Packed:
     """``iterations`` Newton steps on the KKT equations of a given active set, compiled.
 
@@ -491,6 +538,7 @@ def polish_block(n: int, iterations: int) -> Packed:
 
 
 @lru_cache(maxsize=None)
+@stored
 def polish_loop(n: int, block: int, calls: int) -> Packed:
     """Up to ``calls`` blocks of ``block`` KKT Newton steps in one compiled call, stopping early.
 
@@ -568,6 +616,7 @@ def _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free):
 
 
 @lru_cache(maxsize=None)
+@stored
 def first_contact_dense(n: int, samples: int, bisection: int) -> Packed:
     """:func:`first_contact_kernel` evaluating every sample (the reference it must equal)."""
     fs = solver_functions(n)
@@ -593,6 +642,7 @@ _SKIP_SAFETY = 0.75
 
 
 @lru_cache(maxsize=None)
+@stored
 def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     """First contact along the exact contact-free closing path, compiled.
 
@@ -698,18 +748,21 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
 
 
 @lru_cache(maxsize=None)
+@stored
 def gaps_kernel(n: int) -> Packed:
     """Packed, compiled ``free_gaps(q, design, object) -> gap`` (n,) [m]."""
     return Packed(solver_functions(n)["free_gaps"])
 
 
 @lru_cache(maxsize=None)
+@stored
 def kkt_kernel(n: int) -> Packed:
     """Packed, compiled ``kkt_data`` (see :func:`~finger_opt.statics.potential.solver_functions`)."""
     return Packed(solver_functions(n)["kkt_data"], matrices=("dgap", "hess_L"))
 
 
 @lru_cache(maxsize=None)
+@stored
 def geometry_kernel(n: int) -> Packed:
     """Packed, compiled ``phalanx_gaps`` (see :func:`finger_opt.model.contact.build_contact`)."""
     from ..model.finger import finger_functions
@@ -717,6 +770,7 @@ def geometry_kernel(n: int) -> Packed:
 
 
 @lru_cache(maxsize=None)
+@stored
 def statics_kernel(n: int) -> Packed:
     """Packed, compiled eq. 25 residual (:func:`finger_opt.statics.residual.statics_function`)."""
     from .residual import statics_function

@@ -66,7 +66,7 @@ import numpy as np
 
 from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
-from .kernels import Packed
+from .kernels import Packed, stored
 from .potential import solver_functions
 
 # Samples of a step's segment, ends included: PATH_SAMPLES + 1.
@@ -81,6 +81,7 @@ KAPPA_MAX_FACTOR = 1e6
 
 
 @cache
+@stored
 def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
     """Gaps along the joint-space segment of one continuation step, compiled.
 
