@@ -22,16 +22,23 @@ TOL = 1e-9
 
 
 def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
-    """Every step of ``eq.path`` is one the finger can follow.
+    """Every step of ``eq.path`` is one the finger can follow: the guarantee of
+    :mod:`finger_opt.statics.path`, checked with the model's own gap Function (CasADi's, not
+    the solver's closed-form kernels) along each joint-space segment, sampled every 1e-3 rad
+    (and 64 times at least).
 
-    Checked with the model's own gap Function (CasADi's, not the solver's closed-form
-    kernels) along each step's joint-space segment, sampled every 1e-3 rad (and 64 times at
-    least): a phalanx clear of the object at both ends of a step stays clear (no
-    penetration beyond 1e-9 m); a phalanx touching it at an end slides along it and may cut
-    the segment into it by at most 0.9 (R + ρ), never through its centre.  The
-    contact-free closing up to the first contact penetrates nowhere.
+    * The contact-free closing up to the first contact penetrates nowhere (1e-9 m).
+    * A step joins two accepted postures; where it has a followed path, through its
+      samples, each of which penetrates nowhere (1e-9 m).
+    * A phalanx clear of the object at both ends of the step (gap above
+      ``FOLLOW_CUT (R + ρ)``) penetrates it nowhere along the step (1e-9 m).
+    * A phalanx in contact at an end of the step slides on it: the segments between the
+      followed samples cut at most ``FOLLOW_CUT (R + ρ)`` into it.
+    * A step flagged a snap (no followed path found) only keeps the straight segment's
+      weaker guarantee: a phalanx within ``SNAP_DEPTH (R + ρ)`` of the object at an end cuts
+      at most that deep, the others penetrate nowhere (1e-9 m).
     """
-    from finger_opt.statics.path import FOLLOW_DEPTH
+    from finger_opt.statics.path import FOLLOW_CUT, SNAP_DEPTH
 
     fns = finger_functions(d.n)
     dv = design_vector(d)
@@ -46,15 +53,23 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
     assert _gaps(fns, free, dv, obj).min() >= -TOL
     assert np.all(np.diff(path.tension) >= 0)
     np.testing.assert_array_equal(path.q[-1], eq.q)
-    follow_depth = FOLLOW_DEPTH * (obj[2] + d.pad_radius)
-    for a, b in zip(path.q[:-1], path.q[1:]):
-        samples = int(max(64, np.ceil(np.abs(b - a).max() / 1e-3)))
-        s = np.linspace(0.0, 1.0, samples + 1)
-        g = _gaps(fns, a[None] + s[:, None] * (b - a)[None], dv, obj)
-        touching = np.minimum(g[0], g[-1]) <= follow_depth
-        assert np.all(g[:, ~touching] >= -TOL), g[:, ~touching].min()
-        assert np.all(g[:, touching] >= -follow_depth), g[:, touching].min()
-    return len(path.tension) - 1
+    followed = path.followed
+    assert not followed[0] and not followed[-1]
+    if followed.any():
+        assert _gaps(fns, path.q[followed], dv, obj).min() >= -TOL
+    ends = np.flatnonzero(~followed)
+    for a, b in zip(ends[:-1], ends[1:]):
+        eps = (SNAP_DEPTH if path.snap[b] else FOLLOW_CUT) * (obj[2] + d.pad_radius)
+        assert not path.snap[b] or b == a + 1          # a snap has no followed samples
+        g_ends = _gaps(fns, path.q[[a, b]], dv, obj)
+        touching = g_ends.min(axis=0) <= eps
+        for u, v in zip(path.q[a:b], path.q[a + 1:b + 1]):
+            samples = int(max(64, np.ceil(np.abs(v - u).max() / 1e-3)))
+            s = np.linspace(0.0, 1.0, samples + 1)
+            g = _gaps(fns, u[None] + s[:, None] * (v - u)[None], dv, obj)
+            assert np.all(g[:, ~touching] >= -TOL), g[:, ~touching].min()
+            assert np.all(g[:, touching] >= -eps), g[:, touching].min()
+    return len(ends) - 1
 
 
 def _gaps(fns, Q, dv, obj):

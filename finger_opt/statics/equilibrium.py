@@ -65,7 +65,7 @@ import numpy as np
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import mapped
 from . import kernels
-from .path import ClosingPath, check_steps, follow_path, path_step_kernel
+from .path import ClosingPath, check_steps, follow_path, path_step_kernel, push_out_kernel, record_step
 
 
 @dataclass(frozen=True)
@@ -426,6 +426,8 @@ class _Evaluator:
         self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
         self.kappa = np.full(self.N, opt.kappa)
         self._path = None
+        self._push = None
+        self._step1 = {}
         self.set_tendon(tendon)
 
     def set_tendon(self, tendon: np.ndarray):
@@ -468,6 +470,27 @@ class _Evaluator:
         qn, dn, st, it = self._call(kernel, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
 
+    def descent_step(self, idx, q, lo, hi, fixed, done, grad_tol):
+        """One projected-Newton iteration on problems ``idx`` (as :meth:`descent`, each with its
+        own Newton model; ``grad_tol`` (len(idx),)): the descent's iterates one at a time,
+        ``q_out, done``."""
+        o = self.opt
+        q_out, done_out = q.copy(), done.copy()
+        for safe in (False, True):
+            sel = np.flatnonzero(self.safe[idx] == safe)
+            if sel.size == 0:
+                continue
+            if safe not in self._step1:
+                self._step1[safe] = kernels.descent_loop(self.n, 1, o.line_search_steps, penalised=not safe)
+            rows = idx[sel]
+            gt = np.broadcast_to(np.asarray(grad_tol, float), idx.shape)[sel].reshape(1, -1)
+            cols = [q[sel].T, lo[sel].T, hi[sel].T, fixed[sel].T.astype(float),
+                    done[sel].reshape(1, -1).astype(float), self.D_rows[rows].T, self.O_rows[rows].T,
+                    self.F[:, rows], self.kappa[rows].reshape(1, -1), gt, np.full((1, sel.size), o.trust_radius)]
+            qn, dn, _, _ = self._call(self._step1[safe], rows, cols)
+            q_out[sel], done_out[sel] = qn, dn > 0.5
+        return q_out, done_out
+
     def polish(self, idx, q, lam, active, bound, bound_q):
         """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
         cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
@@ -504,6 +527,12 @@ class _Evaluator:
         if self._path is None:
             self._path = path_step_kernel(self.n)
         return self._path
+
+    def push_kernel(self) -> "kernels.Packed":
+        """The compiled push-out of :mod:`.path`'s followed paths (built on first use)."""
+        if self._push is None:
+            self._push = push_out_kernel(self.n)
+        return self._push
 
     def gaps(self, q):
         """Gaps (N, n) at postures q (N, n) of this batch."""
@@ -628,7 +657,7 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         for k in np.flatnonzero(todo):
             path_broken[k] = why_path[k]
             if record is not None:
-                record[k] = [(float(f_a[k]), q_touch[k].copy())] + rec[k]
+                record[k] = [(float(f_a[k]), q_touch[k].copy(), 0)] + rec[k]
         return stalled & todo
 
     # With ``contact_curvature``, a point whose descent stalls at some level (no
@@ -664,11 +693,12 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         q2, it, _ = _projected_newton(ev, q_pen, lo_eff, hi_eff, fixed, retry, opt, opt.grad_tol)
         iters += it
         rows = np.flatnonzero(retry & work)
-        step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol)
+        step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol,
+                           box=(lo_eff[rows], hi_eff[rows], fixed[rows]))
         for j, k in enumerate(rows):
-            if step.clean[j] and record is not None:
-                record[k].append((float(f_final[k]), q2[k].copy()))
-            elif not step.clean[j]:
+            if (step.clean[j] or step.snap[j]) and record is not None:
+                record_step(record[k], f_final[k], step.followed[j], q2[k], not step.clean[j])
+            elif not (step.clean[j] or step.snap[j]):
                 broke[k] = True
                 path_broken[k] = (f"closing path broke at {f_final[k]:.6g} N (stiffer penalty): phalanx "
                                   f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
@@ -684,14 +714,15 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
             why[k] = res2[6][k]
     # the last step of the path: from the penalty solution to the exact equilibrium
     rows = np.flatnonzero(work & ok & ~broke)
-    step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol)
+    step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol,
+                       box=(lo_eff[rows], hi_eff[rows], fixed[rows]))
     for j, k in enumerate(rows):
-        if not step.clean[j]:
+        if not (step.clean[j] or step.snap[j]):
             broke[k] = True
             path_broken[k] = (f"closing path broke in the exact solve at {f_final[k]:.6g} N: phalanx "
                               f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
         elif record is not None:
-            record[k].append((float(f_final[k]), q[k].copy()))
+            record_step(record[k], f_final[k], step.followed[j], q[k], not step.clean[j])
     ok &= ~broke
     converged = valid & ok
     for k in np.flatnonzero(valid & ~ok):
@@ -734,7 +765,8 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
                            tendon=f_final, iterations=iters, merged=merged, brake_limit=blim,
                            residual_tol=res_tol)
     if record is not None:
-        out.path = [ClosingPath(np.array([f for f, _ in r]), np.array([x for _, x in r]).reshape(-1, n))
+        out.path = [ClosingPath(np.array([f for f, _, _ in r]), np.array([x for _, x, _ in r]).reshape(-1, n),
+                                np.array([b == 1 for _, _, b in r], bool), np.array([b == 2 for _, _, b in r], bool))
                     for r in record]
     return out
 
