@@ -86,7 +86,7 @@ FOLLOW_MAX = 8
 SNAP_DEPTH = 0.9
 # Gauss–Newton iterations pushing a sample out of the object, the gap it aims at [m], and the
 # largest joint change per iteration [rad].
-PUSH_ITERATIONS = 6
+PUSH_ITERATIONS = 8
 PUSH_MARGIN = 1e-12
 PUSH_TRUST = 0.2
 # Largest penalty stiffness, as a multiple of SolverOptions.kappa.
@@ -406,13 +406,21 @@ def _descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
                      (~fixed[rows[who]]).astype(float))
     pushed = np.ones(m, bool)
     np.logical_and.at(pushed, who, (G >= -opt.penetration_tol).all(axis=1))
-    # sub-steps: q_a → P_0, P_k → P_k+1, P_last → q_b
+    # sub-steps: q_a → P_0, P_k → P_k+1, P_last → q_b; those the end gaps and the motion bound
+    # prove clean are not sampled
     first = pos == 0
     A = np.where(first[:, None], q_a[who], np.roll(P, 1, axis=0))
+    gA = np.where(first[:, None], g_ends[0][who], np.roll(G, 1, axis=0))
     sub_who = np.r_[who, cand]
-    A = np.vstack([A, P[np.cumsum(T) - 1]])
-    B = np.vstack([P, q_b[cand]])
-    broken = _straight(ev, rows[sub_who], A, B, opt.penetration_tol, 0.0, allowed[sub_who])[0]
+    A, B = np.vstack([A, P[np.cumsum(T) - 1]]), np.vstack([P, q_b[cand]])
+    gA, gB = np.vstack([gA, G[np.cumsum(T) - 1]]), np.vstack([G, g_ends[1][cand]])
+    al = allowed[sub_who]
+    bound = (gA + gB - motion_bound(ev.D_rows[rows[sub_who]][:, :n], B - A)) / 2
+    unproven = np.flatnonzero((np.minimum(bound, np.minimum(gA, gB)) < -al).any(axis=1))
+    broken = np.zeros(sub_who.size, bool)
+    if unproven.size:
+        u = unproven
+        broken[u] = _straight(ev, rows[sub_who[u]], A[u], B[u], opt.penetration_tol, 0.0, al[u])[0]
     bad = np.zeros(m, bool)
     np.logical_or.at(bad, sub_who, broken)
     starts = np.cumsum(T) - T
@@ -485,14 +493,8 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         g_new = ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx])
         chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol, g_acc[idx], g_new,
                           (lo[idx], hi[idx], fixed[idx]))
-        depth = -g_new.min(axis=1)
-        deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
-        # at an intermediate level a deep penalty solution matters only where it breaks the path
-        deep &= ~chk.clean | (lam_try[idx] >= 1.0)
-        # a penalty too soft for the tension: stiffen it and repeat the level (from
-        # the new posture if the step to it is clean, else from the last accepted one)
-        ev.kappa[idx[deep]] *= 10.0
-        # a snap (no followed path from the segment): the path the descent itself took
+        # a snap (no followed path from the segment): the path the descent itself took (before
+        # any change of the penalty, so that repeating it ends where the step ended)
         sn = np.flatnonzero(chk.snap & ~chk.clean)
         if sn.size:
             fol, smp = _descent_path(ev, idx[sn], q[idx[sn]], q_new[idx[sn]], lo, hi, fixed,
@@ -500,8 +502,16 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
             chk.clean[sn[fol]] = True
             for j in np.flatnonzero(fol):
                 chk.followed[sn[j]] = smp[j]
-        # a step with no followed path that is a snap within SNAP_DEPTH is accepted as such
-        ok = chk.clean | chk.snap
+        depth = -g_new.min(axis=1)
+        deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
+        # at an intermediate level a deep penalty solution matters only where it breaks the path
+        deep &= ~chk.clean | (lam_try[idx] >= 1.0)
+        # a penalty too soft for the tension: stiffen it and repeat the level (from
+        # the new posture if the step to it is clean, else from the last accepted one)
+        ev.kappa[idx[deep]] *= 10.0
+        # a step with no followed path that is a snap within SNAP_DEPTH is accepted as such,
+        # unless its penalty solution sank too deep (then the level is repeated stiffer)
+        ok = chk.clean | (chk.snap & ~deep)
         acc = idx[ok]
         q[acc] = q_new[acc]
         g_acc[acc] = g_new[ok]
