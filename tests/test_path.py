@@ -22,21 +22,19 @@ TOL = 1e-9
 
 
 def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
-    """Every step of ``eq.path`` is one the finger can follow: the guarantee of
-    :mod:`finger_opt.statics.path`, checked with the model's own gap Function (CasADi's, not
-    the solver's closed-form kernels) along each joint-space segment, sampled every 1e-3 rad
-    (and 64 times at least).
+    """Every step of ``eq.path`` keeps the guarantee of :mod:`finger_opt.statics.path`,
+    checked with the model's own gap Function (CasADi's, not the solver's closed-form
+    kernels) along each joint-space segment, sampled every 1e-3 rad (and 64 times at least).
 
     * The contact-free closing up to the first contact penetrates nowhere (1e-9 m).
-    * A step joins two accepted postures; where it has a followed path, through its
-      samples, each of which penetrates nowhere (1e-9 m).
-    * A phalanx clear of the object at both ends of the step (gap above
-      ``FOLLOW_CUT (R + ρ)``) penetrates it nowhere along the step (1e-9 m).
-    * A phalanx in contact at an end of the step slides on it: the segments between the
-      followed samples cut at most ``FOLLOW_CUT (R + ρ)`` into it.
-    * A step flagged a snap (no followed path found) only keeps the straight segment's
-      weaker guarantee: a phalanx within ``SNAP_DEPTH (R + ρ)`` of the object at an end cuts
-      at most that deep, the others penetrate nowhere (1e-9 m).
+    * Every step's straight segment: a phalanx within ``SNAP_DEPTH (R + ρ)`` of the object at
+      an end cuts at most that deep, the others penetrate nowhere (1e-9 m).
+    * Every step not flagged a snap has a followed path (through its followed samples, each
+      clear of the object to 1e-9 m): a phalanx farther than ``FOLLOW_CUT (R + ρ)`` from the
+      object at both ends of the step penetrates nowhere along it (1e-9 m); one nearer cuts at
+      most ``FOLLOW_CUT (R + ρ)`` deeper than the step's deeper end.
+
+    Returns the number of steps and of those flagged snaps.
     """
     from finger_opt.statics.path import FOLLOW_CUT, SNAP_DEPTH
 
@@ -47,29 +45,40 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
     lo, hi = np.where(fixed, lk, d.lower), np.where(fixed, lk, d.upper)
     path = eq.path
     if len(path.tension) == 0:
-        return 0
+        return 0, 0
     f = np.linspace(0.0, path.tension[0], 400)
     free = np.where(fixed, lk, np.clip(d.preload + f[:, None] * d.pulley_radii / d.stiffness, lo, hi))
     assert _gaps(fns, free, dv, obj).min() >= -TOL
     assert np.all(np.diff(path.tension) >= 0)
     np.testing.assert_array_equal(path.q[-1], eq.q)
     followed = path.followed
-    assert not followed[0] and not followed[-1]
+    assert not followed[0] and not followed[-1] and not path.snap[0]
     if followed.any():
         assert _gaps(fns, path.q[followed], dv, obj).min() >= -TOL
+    rho = obj[2] + d.pad_radius
     ends = np.flatnonzero(~followed)
     for a, b in zip(ends[:-1], ends[1:]):
-        eps = (SNAP_DEPTH if path.snap[b] else FOLLOW_CUT) * (obj[2] + d.pad_radius)
-        assert not path.snap[b] or b == a + 1          # a snap has no followed samples
         g_ends = _gaps(fns, path.q[[a, b]], dv, obj)
-        touching = g_ends.min(axis=0) <= eps
+        near = g_ends.min(axis=0)
+        g = _segment_gaps(fns, path.q[a], path.q[b], dv, obj)
+        rule = near <= SNAP_DEPTH * rho
+        assert np.all(g[:, ~rule] >= -TOL) and np.all(g[:, rule] >= -SNAP_DEPTH * rho)
+        if path.snap[b]:
+            assert b == a + 1                   # a snap has no followed samples
+            continue
+        touching = near <= FOLLOW_CUT * rho
+        allowed = FOLLOW_CUT * rho + np.maximum(-near, 0.0)
         for u, v in zip(path.q[a:b], path.q[a + 1:b + 1]):
-            samples = int(max(64, np.ceil(np.abs(v - u).max() / 1e-3)))
-            s = np.linspace(0.0, 1.0, samples + 1)
-            g = _gaps(fns, u[None] + s[:, None] * (v - u)[None], dv, obj)
+            g = _segment_gaps(fns, u, v, dv, obj)
             assert np.all(g[:, ~touching] >= -TOL), g[:, ~touching].min()
-            assert np.all(g[:, touching] >= -eps), g[:, touching].min()
-    return len(ends) - 1
+            assert np.all(g[:, touching] >= -allowed[touching]), (g[:, touching].min(axis=0), allowed)
+    return len(ends) - 1, int(path.snap.sum())
+
+
+def _segment_gaps(fns, u, v, dv, obj):
+    samples = int(max(64, np.ceil(np.abs(v - u).max() / 1e-3)))
+    s = np.linspace(0.0, 1.0, samples + 1)
+    return _gaps(fns, u[None] + s[:, None] * (v - u)[None], dv, obj)
 
 
 def _gaps(fns, Q, dv, obj):
@@ -107,7 +116,8 @@ def test_every_accepted_step_is_free_of_penetration(p):
 def test_path_of_the_worked_example(sri):
     eq = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, options=SolverOptions(record_path=True))
     assert eq.converged
-    assert assert_path_clean(sri, np.array([0.0, 0.09, 0.02]), eq) >= 4   # the levels and the polish
+    steps, snaps = assert_path_clean(sri, np.array([0.0, 0.09, 0.02]), eq)
+    assert steps >= 4 and snaps == 0      # the levels and the polish, each with a followed path
     # recording the path changes nothing
     plain = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0)
     np.testing.assert_array_equal(plain.q, eq.q)
@@ -245,3 +255,30 @@ def test_cli_json_states_the_residual_tolerance(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["converged"] and out["residual_Nm"] <= out["residual_tol_Nm"]
     assert out["residual_tol_Nm"] == pytest.approx(1e-12 * 1e9 * math.radians(40), rel=1e-9)   # spring at a stop 40° from rest
+
+
+def test_a_snap_is_followed_by_the_descents_own_path():
+    """A contact slipping off the fingertip (the benchmark's 3-phalanx Table 3 finger, object
+    r 20 mm at (−60, 67.5) mm, 25 N): the straight segment of the step cuts the distal phalanx
+    18 mm into the object, which the straight-segment rule allows but cannot tell from cutting
+    through it.  Its followed path is the descent's own iterates, pushed out of the object:
+    every sample clear to 1e-9 m, every chord within 5 % of R + ρ."""
+    d = FingerDesign(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
+                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
+                     preload=np.radians([-40, -60, -40]), base=[0.033, 0.0])
+    obj = np.array([-0.060, 0.0675, 0.020])
+    eq = solve_equilibrium(d, obj[:2], obj[2], 25.0, options=SolverOptions(record_path=True))
+    assert eq.converged
+    steps, snaps = assert_path_clean(d, obj, eq)
+    assert snaps == 0 and eq.path.followed.sum() >= 8
+    # the step with the followed samples: its straight segment cuts deep, a contact is released
+    fns, dv = finger_functions(3), design_vector(d)
+    k = np.flatnonzero(eq.path.followed)
+    a, b = eq.path.q[k[0] - 1], eq.path.q[k[-1] + 1]
+    g = _segment_gaps(fns, a, b, dv, obj)
+    assert g[:, 2].min() < -10e-3
+    ends = _gaps(fns, np.array([a, b]), dv, obj)
+    assert ends[0, 2] < 1e-3 < 20e-3 < ends[1, 2]
+    # recording the path changes nothing
+    np.testing.assert_array_equal(solve_equilibrium(d, obj[:2], obj[2], 25.0).q, eq.q)

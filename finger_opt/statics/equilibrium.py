@@ -65,7 +65,8 @@ import numpy as np
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import mapped
 from . import kernels
-from .path import ClosingPath, check_steps, follow_path, path_step_kernel, push_out_kernel, record_step
+from .follow import path_step_kernel, push_out_kernel
+from .path import ClosingPath, check_steps, follow_path, record_step
 
 
 @dataclass(frozen=True)
@@ -694,11 +695,11 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
         iters += it
         rows = np.flatnonzero(retry & work)
         step = check_steps(ev, rows, q_pen[rows], q2[rows], opt.penetration_tol,
-                           box=(lo_eff[rows], hi_eff[rows], fixed[rows]))
+                           box=None if record is None else (lo_eff[rows], hi_eff[rows], fixed[rows]))
         for j, k in enumerate(rows):
-            if (step.clean[j] or step.snap[j]) and record is not None:
-                record_step(record[k], f_final[k], step.followed[j], q2[k], not step.clean[j])
-            elif not (step.clean[j] or step.snap[j]):
+            if step.clean[j] and record is not None:
+                record_step(record[k], f_final[k], step.followed[j], q2[k], step.snap[j])
+            elif not step.clean[j]:
                 broke[k] = True
                 path_broken[k] = (f"closing path broke at {f_final[k]:.6g} N (stiffer penalty): phalanx "
                                   f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
@@ -715,14 +716,14 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     # the last step of the path: from the penalty solution to the exact equilibrium
     rows = np.flatnonzero(work & ok & ~broke)
     step = check_steps(ev, rows, q_pen[rows], q[rows], opt.penetration_tol,
-                       box=(lo_eff[rows], hi_eff[rows], fixed[rows]))
+                       box=None if record is None else (lo_eff[rows], hi_eff[rows], fixed[rows]))
     for j, k in enumerate(rows):
-        if not (step.clean[j] or step.snap[j]):
+        if not step.clean[j]:
             broke[k] = True
             path_broken[k] = (f"closing path broke in the exact solve at {f_final[k]:.6g} N: phalanx "
                               f"{step.phalanx[j]} would pass {step.depth[j] * 1e3:.3g} mm into the object")
         elif record is not None:
-            record_step(record[k], f_final[k], step.followed[j], q[k], not step.clean[j])
+            record_step(record[k], f_final[k], step.followed[j], q[k], step.snap[j])
     ok &= ~broke
     converged = valid & ok
     for k in np.flatnonzero(valid & ~ok):

@@ -23,8 +23,7 @@ test with a margin ``1e-3·min k`` on each pivot.
 
 from __future__ import annotations
 
-import functools
-from functools import lru_cache
+from functools import lru_cache, wraps
 
 import casadi as ca
 import numpy as np
@@ -156,7 +155,7 @@ def stored(builder):
     ``compile=False``, the builder runs as before.
     """
 
-    @functools.wraps(builder)
+    @wraps(builder)
     def wrapper(*args, **kwargs):
         if not kwargs.get("compile", True):
             return builder(*args, **kwargs)
