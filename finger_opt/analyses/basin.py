@@ -46,7 +46,8 @@ principle take another way.
 The drawn trajectories (:func:`~finger_opt.analyses.acquisition.drawn`) are
 integrated first (spread over the grid, they also seed it best); one that
 takes the outcome of an earlier one goes on, in the picture, along that
-one's path from where it entered the shared cell.  Where no C compiler is
+one's path from where it entered the shared cell (without the points nearer
+than a quarter step to the last one kept, where that one crawls).  Where no C compiler is
 available (or ``FINGER_OPT_COMPILE=0``) :func:`basin_trajectories` returns
 None and the caller integrates with numpy.
 """
@@ -271,11 +272,16 @@ static void finish(const Basin* b, Lane* L) {
       L->out = b->outcome[from]; b->end[2 * t] = b->end[2 * from]; b->end[2 * t + 1] = b->end[2 * from + 1];
     }
     if (L->P) {
-      /* a drawn path goes on along the (drawn, earlier) one whose outcome it took */
+      /* a drawn path goes on along the (drawn, earlier) one whose outcome it took: a picture of
+         where it goes, without the points nearer than a quarter step to the last one kept
+         (where that one crawls), and with its end */
       const double* Q = b->paths + 2 * (long)(b->max_steps + 1) * from;
+      const double near = 0.0625 * b->step * b->step;
       int n = k + 1;
-      for (int m = b->entry[L->cell] + 1; m < b->plen[from] && n <= b->max_steps; ++m, ++n) {
-        L->P[2 * n] = Q[2 * m]; L->P[2 * n + 1] = Q[2 * m + 1];
+      for (int m = b->entry[L->cell] + 1; m < b->plen[from] && n <= b->max_steps; ++m) {
+        double dx = Q[2 * m] - L->P[2 * (n - 1)], dy = Q[2 * m + 1] - L->P[2 * (n - 1) + 1];
+        if (dx * dx + dy * dy < near && m + 1 < b->plen[from]) continue;
+        L->P[2 * n] = Q[2 * m]; L->P[2 * n + 1] = Q[2 * m + 1]; ++n;
       }
       b->plen[t] = n;
     }

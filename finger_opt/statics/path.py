@@ -55,8 +55,9 @@ rule, and is not proven to be one the finger can follow.  On the benchmark
 fingers' 41² grids (2–4 phalanges) no step is flagged; on 1500 random designs
 (0.5 N–5 kN), 35 of 1949 accepted steps are (a descent iterate the push-out
 could not free, or a chord deeper than allowed).  The followed paths only
-certify — they cost 10–40 % of a field's time, so they are built where a
-path is recorded — and never change an answer.
+certify — a recorded field takes 2.1–2.6 times as long on the benchmark
+grids, so they are built where a path is recorded — and never change an
+answer.
 
 Not guaranteed: that the chords between followed samples stay within 1e-9 m
 of the object where a phalanx slides on it — that would take a sample every
