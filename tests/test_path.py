@@ -270,7 +270,7 @@ def test_a_snap_is_followed_by_the_descents_own_path():
     obj = np.array([-0.060, 0.0675, 0.020])
     eq = solve_equilibrium(d, obj[:2], obj[2], 25.0, options=SolverOptions(record_path=True))
     assert eq.converged
-    steps, snaps = assert_path_clean(d, obj, eq)
+    _, snaps = assert_path_clean(d, obj, eq)
     assert snaps == 0 and eq.path.followed.sum() >= 8
     # the step with the followed samples: its straight segment cuts deep, a contact is released
     fns, dv = finger_functions(3), design_vector(d)
@@ -279,6 +279,6 @@ def test_a_snap_is_followed_by_the_descents_own_path():
     g = _segment_gaps(fns, a, b, dv, obj)
     assert g[:, 2].min() < -10e-3
     ends = _gaps(fns, np.array([a, b]), dv, obj)
-    assert ends[0, 2] < 1e-3 < 20e-3 < ends[1, 2]
+    assert ends[0, 2] < 1e-3 and ends[1, 2] > 20e-3
     # recording the path changes nothing
     np.testing.assert_array_equal(solve_equilibrium(d, obj[:2], obj[2], 25.0).q, eq.q)

@@ -153,19 +153,28 @@ object: {radius_mm: 33, center_mm: [30, 66]}
     assert "disagreeing rows:" in out and out.count("posture [deg]") == 2
 
 
-def test_another_branch_is_diagnosed_not_hidden():
-    """finger-opt's closing path and MuJoCo's can end on different stable equilibria.  In this
-    design (drawn by benchmarks/verify_designs.py) finger-opt's answers jump between branches
-    as the tension rises, and its answer at 33.1 N is not the one its neighbours continue;
-    MuJoCo's state is proven an equilibrium of finger-opt's model: the rows still disagree
-    (exit 1), with the diagnosis."""
-    d = design([55.22509997980768, 50.20239113825727, 45.63649639240271], 11.722078309235878,
+def _design_268():
+    return design([55.22509997980768, 50.20239113825727, 45.63649639240271], 11.722078309235878,
                [[-2.0200679834576167, 80.74691040450138], [-11.088837380358639, 71.05062443519436],
                 [-3.403026312371214, 106.49343687632016]],
                [11.829851858570489, 5.597580367658973, 9.892482026590418],
                [0.045997450276603624, 0.03570771331417311, 0.06519624104060129],
                [-49.545442629146926, -14.341922194980746, -21.952587728481156], 1.3879583605604529)
-    c, R, f = np.array([-22.97540158805661, 93.74801514799944]) * MM, 26.048787162433932 * MM, 33.14244247076442
+
+
+C268, R268, F268 = np.array([-22.97540158805661, 93.74801514799944]) * MM, 26.048787162433932 * MM, 33.14244247076442
+
+
+def test_another_branch_is_diagnosed_not_hidden():
+    """finger-opt's closing path and MuJoCo's can end on different stable equilibria.  In this
+    design (benchmarks/verify_designs.py, design 268) the finger snaps at about 21.3 N (distal
+    and middle joints to their upper stops); finger-opt's answer at 33.1 N is where a
+    quasi-statically rising tension leaves it (the same as with a hundred times finer
+    continuation, below), MuJoCo's dynamic finger, closing with the tension ramped, settles
+    after the snap on another stable equilibrium of finger-opt's own model (Δq 76.6°).  The
+    state is proven an equilibrium of finger-opt's model: the rows still disagree (exit 1),
+    with the diagnosis."""
+    d, c, R, f = _design_268(), C268, R268, F268
     v = verify_design(d, c, R, f)
     assert not v.agrees
     bad = v.disagreeing()
@@ -178,6 +187,41 @@ def test_another_branch_is_diagnosed_not_hidden():
     # finger-opt's own answer passes the same check; a posture 1° off passes neither
     assert check_posture(d, c, R, f, np.radians(bad[0].finger_opt)).residual < 1e-9
     assert not check_posture(d, c, R, f, q_mj + np.radians([1.0, 0, 0])).is_equilibrium
+
+
+def _fine(d, objs, f):
+    from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria
+
+    return solve_equilibria(d, objs, f, options=SolverOptions(continuation_steps=400))
+
+
+def test_design_268_at_33_N_is_the_quasi_static_answer():
+    """The answer at 33.1 N equals that of a hundred times finer continuation (400 levels: the
+    tension rising all but continuously), which keeps the post-snap branch from 21.5 N up."""
+    from finger_opt.statics.equilibrium import solve_equilibria
+
+    d = _design_268()
+    f = np.array([22.0, 27.0, F268, 36.0])
+    objs = np.tile([C268[0], C268[1], R268], (f.size, 1))
+    fine = _fine(d, objs, f)
+    assert fine.converged.all()
+    np.testing.assert_allclose(np.degrees(fine.q), np.tile([41.33, 71.05, 106.49], (f.size, 1)), atol=0.01)
+    plain = solve_equilibria(d, objs[2:3], f[2:3])
+    np.testing.assert_allclose(plain.q[0], fine.q[2], atol=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="known: the 4-level continuation carries the snap at 21.3 N to "
+                                       "another basin at 24.5-32.5 N and from 38 N (README, verify)")
+def test_design_268_every_tension_is_the_quasi_static_answer():
+    """Between 24.5 and 32.5 N (and from 38 N) the default continuation's level from below the
+    snap lands on another branch than the quasi-static one; a jump test with bisection in
+    tension fixed it only at some tensions and tripled a field's cost (not adopted)."""
+    from finger_opt.statics.equilibrium import solve_equilibria
+
+    d = _design_268()
+    f = np.array([25.0, 30.0, 38.0])
+    objs = np.tile([C268[0], C268[1], R268], (f.size, 1))
+    np.testing.assert_allclose(solve_equilibria(d, objs, f).q, _fine(d, objs, f).q, atol=1e-6)
 
 
 def test_hand_field_sample(capsys):

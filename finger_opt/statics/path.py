@@ -95,7 +95,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .follow import FOLLOW_CUT, check_segments, descent_path, follow_allowance, motion_bound, pushed_path
+from .follow import (
+    FOLLOW_CUT,
+    check_segments,
+    descent_path,
+    follow_allowance,
+    motion_bound,
+    pushed_path,
+)
 
 # A step no followed path was found for (a snap: a contact slipping off a fingertip, where the
 # path jumps) may have its segment cut at most this fraction of R + ρ into the object where a
@@ -179,8 +186,7 @@ def _certify(ev, idx, q_a, q_b, tol, eps, clean, box, out, rows):
     """The followed paths of the clean steps ``q_a → q_b`` (into ``out`` at ``rows``): the
     segment where it cuts contacts at most ``eps``, else its samples pushed out (contacts
     held at both ends); ``snap`` where neither."""
-    broken, lower, sampled, s_min, allowed, contact, near, far = check_segments(ev, idx, q_a, q_b, tol, eps,
-                                                                                grow=True)
+    broken, lower, _, _, allowed, contact, _, far = check_segments(ev, idx, q_a, q_b, tol, eps, grow=True)
     # a step that only contacts held at both ends cut too deep: the segment pushed out of the
     # object (where a contact is made or released it jumps: a snap, see follow_path)
     cut = clean & broken & ~((lower < -allowed) & ~(contact & (far <= eps))).any(axis=1)
