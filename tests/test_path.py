@@ -96,7 +96,12 @@ design_st = st.fixed_dictionaries({
 })
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# 40 examples, or the profile's where it asks for more (`--hypothesis-profile explore`: 500; an
+# explicit max_examples would override the profile's)
+EXAMPLES = max(40, settings.default.max_examples) if settings.default.max_examples >= 500 else 40
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(p=design_st)
 def test_every_accepted_step_is_free_of_penetration(p):
     """Random designs, tensions from 0.5 N to 5 kN: along the recorded closing path of every
