@@ -364,6 +364,8 @@ SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
      "finger.profiles[1].vertices_mm: runs clockwise"),
     (lambda: phalanx_profile(SQUARE, -0.002, path="hand.fingers[0].profiles[2]"),
      "hand.fingers[0].profiles[2].radius_mm: must be >= 0"),
+    (lambda: phalanx_profile(SQUARE, 0.0, path="finger.profiles[0]"),
+     "finger.profiles[0].radius_mm: must be > 0 (a phalanx's profile is grown by its pad radius"),
     (lambda: capsule(0.0, 0.01), "finger.links_mm: must be > 0"),
 ])
 def test_invalid_shapes_name_the_key(build, expected):

@@ -270,8 +270,16 @@ def phalanx_profile(vertices, radius: float, *, path: str) -> Shape:
     palmar side (see :mod:`.phalanx`); the pose is the phalanx's own and is
     given by the kinematics.  ``path`` is the profile block's key path, e.g.
     ``finger.profiles[2]``.
+
+    The radius must be ``> 0``, as the capsule's pad radius is: every
+    finger–object pair then has ``r_A + r_B > 0``, so a penetrating contact
+    shows as a negative pair gap even against a sharp box (two sharp cores
+    could overlap with every vertex–edge distance positive).
     """
     v = validate_outline(vertices, radius, f"{path}.vertices_mm", f"{path}.radius_mm")
+    if not float(radius) > 0:
+        raise ConfigError(f"{path}.radius_mm", "must be > 0 (a phalanx's profile is grown by its pad "
+                                               "radius, as the capsule is)")
     return Shape(v, radius)
 
 
