@@ -292,6 +292,30 @@ def tendon_travel_mm(f: dict) -> float:
     return derived_values(f)["travel_mm"]
 
 
+def geometric_links(ratio, total, n: int) -> list:
+    """Links ``l_i = total · α^i / Σ_j α^j`` (i = 0 … n−1): the phalanx ratio at a total length.
+
+    Plain arithmetic, so it serves floats and CasADi symbols alike (exact derivatives of the
+    study's map, :mod:`.sensitivity`).
+    """
+    w = [ratio ** i for i in range(n)]
+    total_w = sum(w)
+    return [total * wi / total_w for wi in w]
+
+
+def radii_at_travel(betas, travel, deltas_rad) -> list:
+    """Radii ``r_i = r_1 Π_{k<i} β_k`` with ``r_1`` fixing ``s_t = Σ r_i Δ_i`` (eq. 36).
+
+    ``deltas_rad``: the joint ranges q⁺ − q⁻ [rad]; floats or CasADi symbols alike.
+    """
+    shape = [1.0]
+    for b in betas:
+        shape.append(shape[-1] * b)
+    weight = sum(s * x for s, x in zip(shape, deltas_rad))
+    r1 = travel / weight
+    return [r1 * s for s in shape]
+
+
 def _apply_lengths(f: dict, values: dict) -> None:
     links = [float(v) for v in f["links_mm"]]
     n = len(links)
@@ -300,8 +324,7 @@ def _apply_lengths(f: dict, values: dict) -> None:
         total = float(values.get("finger_length_mm", sum(links)))
         if not a > 0:
             raise ConfigError("phalanx_ratio", f"must be > 0, got {a:g}")
-        w = [a ** i for i in range(n)]
-        f["links_mm"] = [total * wi / sum(w) for wi in w]
+        f["links_mm"] = geometric_links(a, total, n)
     elif "finger_length_mm" in values:
         s = float(values["finger_length_mm"]) / sum(links)
         f["links_mm"] = [v * s for v in links]
@@ -317,15 +340,10 @@ def _apply_pulleys(f: dict, values: dict, base_travel: float) -> None:
             if not beta[k] > 0:
                 raise ConfigError(f"beta{k + 1}", f"must be > 0, got {beta[k]:g}")
     travel = float(values.get("tendon_travel_mm", base_travel))
-    # r_i = r_1 Π_{k<i} β_k, and s_t = r_1 Σ_i (Π_{k<i} β_k) Δ_i fixes r_1 (eq. 36)
-    shape = [1.0]
-    for b in beta:
-        shape.append(shape[-1] * b)
-    weight = sum(s * math.radians(x) for s, x in zip(shape, _deltas(f)))
-    if not weight > 0:
+    deltas = [math.radians(x) for x in _deltas(f)]
+    if not sum(deltas) > 0:
         raise ConfigError("tendon_travel_mm", "the joint ranges are zero: the tendon travel fixes no radius")
-    r1 = travel / weight
-    f["pulley_radii_mm"] = [r1 * s for s in shape]
+    f["pulley_radii_mm"] = radii_at_travel(beta, travel, deltas)
 
 
 def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None = None) -> dict:
@@ -366,4 +384,5 @@ def config_hash(data: Any) -> str:
 
 
 __all__ = ["Parameter", "apply", "check_direct_path", "check_derived", "config_hash", "derived_values",
-           "finger_paths", "is_derived", "parse_path", "problem_kind", "schema", "tendon_travel_mm"]
+           "finger_paths", "geometric_links", "is_derived", "parse_path", "problem_kind", "radii_at_travel",
+           "schema", "tendon_travel_mm"]
