@@ -8,6 +8,8 @@ traceback.
 
 from __future__ import annotations
 
+import re
+
 
 class FingerOptError(Exception):
     """Base class of finger-opt's own exceptions."""
@@ -40,3 +42,19 @@ def format_path(loc) -> str:
         else:
             out += ("." if out else "") + str(part)
     return out
+
+
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+
+def parse_path(path: str) -> tuple:
+    """``'hand.finger.links_mm[2]'`` → ``('hand', 'finger', 'links_mm', 2)`` (the inverse of
+    :func:`format_path`); ValueError if malformed."""
+    parts: list = []
+    for seg in path.split("."):
+        m = _TOKEN.fullmatch(seg)
+        if not m:
+            raise ValueError(f"malformed path {path!r} (write keys with dots and list items as [i])")
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return tuple(parts)

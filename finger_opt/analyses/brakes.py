@@ -261,7 +261,7 @@ class BrakeRequirements:
     holds : ndarray of bool or None
     margin : ndarray or None
         ``limit − required`` [N·m].
-    curve : pandas.DataFrame
+    curve : pandas.DataFrame or None
         Per γ and joint: ``torque_Nm`` (λ = 0) and the band ``low_Nm``..``high_Nm``
         over λ ∈ [−μ, μ] (brake torques, signed), and ``required_Nm``.
     sizing : list of BrakeSizing or None
@@ -279,7 +279,7 @@ class BrakeRequirements:
     limit: np.ndarray | None
     holds: np.ndarray | None
     margin: np.ndarray | None
-    curve: pd.DataFrame
+    curve: pd.DataFrame | None
     safety_factor: float
     sizing: list | None = None
     model: ElectrolaminateModel | None = None
@@ -307,7 +307,7 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
                        gamma: float = DEFAULT_GAMMA, mu: float = DEFAULT_MU, load_cases=(),
                        locked=None, curve=DEFAULT_CURVE, safety_factor: float = DEFAULT_SAFETY,
                        model: ElectrolaminateModel | None = None, max_outer_diameter=None,
-                       max_layers=None) -> BrakeRequirements:
+                       max_layers=None, equilibrium: Equilibrium | None = None) -> BrakeRequirements:
     """Required brake torques (and, given a brake model, brake sizes) for grip loads.
 
     Parameters
@@ -326,8 +326,8 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
         (NaN = free); every joint is then locked at the resulting equilibrium.
         At least one joint must be free, or the contact force is statically
         indeterminate.
-    curve : (start, stop, count)
-        γ grid of the required-torque curve.
+    curve : (start, stop, count) or None
+        γ grid of the required-torque curve (None: no curve, as the metrics need none).
     safety_factor : float
         Multiplies the required torque for sizing.
     model : ElectrolaminateModel, optional
@@ -335,6 +335,9 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     max_outer_diameter : array_like, shape (n,)
         [m]; required with ``model``.
     max_layers : array_like of int, shape (n,)
+    equilibrium : Equilibrium, optional
+        The equilibrium to lock at when it is solved already (with these arguments, e.g. in a
+        batch); by default it is solved here.
 
     Returns
     -------
@@ -355,7 +358,8 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
             raise BrakeAnalysisError(
                 "every joint locked while closing: the contact force is statically indeterminate; "
                 "leave at least one joint free")
-    eq = solve_equilibrium(design, object_center, object_radius, tendon, locked=locked)
+    eq = equilibrium if equilibrium is not None else solve_equilibrium(design, object_center, object_radius,
+                                                                        tendon, locked=locked)
     coef = brake_coefficients(design, eq)
     design_case = LoadCase(gamma=gamma, mu=mu, label=f"gamma={gamma:g} mu={mu:g}")
     results = []
@@ -373,8 +377,7 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     if limit is not None:
         margin = limit - required
         holds = margin >= 0
-    start, stop, count = curve
-    df = gamma_curve(coef, np.linspace(start, stop, int(count)), mu)
+    df = None if curve is None else gamma_curve(coef, np.linspace(curve[0], curve[1], int(curve[2])), mu)
     out = BrakeRequirements(equilibrium=eq, coefficients=coef, design_case=results[0],
                             cases=results, required=required, governing=governing,
                             worst_lambda=worst_lam, worst_torque=worst_signed, limit=limit,
@@ -388,13 +391,15 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     return out
 
 
-def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> BrakeRequirements:
+def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None,
+                       equilibrium: Equilibrium | None = None, curve: bool = True) -> BrakeRequirements:
     """Run the brake analysis a problem file describes, with overrides.
 
     ``gamma``, ``mu``, ``safety`` override the ``brakes:`` block (defaults 2,
     0.5 and 1.5 without one: the paper's §4.4 case); ``locked`` (n,) [rad, NaN
     free] overrides the file's ``locked_deg``.  Brakes are sized only when the
-    file has a ``brakes:`` block.
+    file has a ``brakes:`` block.  ``equilibrium``: the lock posture's equilibrium if solved already;
+    ``curve=False``: without the γ curve (what the metrics need).
     """
     b = prob.brakes
     g = gamma if gamma is not None else (b.gamma if b else DEFAULT_GAMMA)
@@ -404,10 +409,10 @@ def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> B
     return brake_requirements(
         prob.design, prob.object_center, prob.object_radius, prob.tendon, gamma=g, mu=m,
         load_cases=b.load_cases if b else (), locked=None if np.isnan(lk).all() else lk,
-        curve=b.curve if b else DEFAULT_CURVE, safety_factor=sf,
+        curve=(b.curve if b else DEFAULT_CURVE) if curve else None, safety_factor=sf,
         model=b.model if b else None,
         max_outer_diameter=b.max_outer_diameter if b else None,
-        max_layers=b.max_layers if b else None)
+        max_layers=b.max_layers if b else None, equilibrium=equilibrium)
 
 
 __all__ = ["BrakeAnalysisError", "LockPostureError", "LoadCase", "brakes_for_problem",

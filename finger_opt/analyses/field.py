@@ -78,16 +78,10 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
     """
     pts = np.atleast_2d(np.asarray(points, float))
     M = pts.shape[0]
-    F = len(hand)
     obj = np.c_[pts, np.full(M, radius)]
     ften = np.broadcast_to(np.asarray(tendon, float), (M,))
-    finger_force = np.zeros((F, M, 2))
-    contacts = np.zeros((F, M), int)
-    valid = np.ones(M, bool)
-    conv = np.ones(M, bool)
-    reason = [""] * M
     batches = []
-    for fi, (design, lk) in enumerate(zip(hand.fingers, hand.locked)):
+    for design, lk in zip(hand.fingers, hand.locked):
         parts = []
         size = -(-M // max(1, -(-M // CHUNK)))     # equal chunks, none of a few points
         for a in range(0, M, size):
@@ -95,8 +89,28 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
             parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
             if progress is not None:
                 progress(b - a)
-        batch = _concat(parts)
-        batches.append(batch)
+        batches.append(concat(parts))
+    return combine(batches, pts)
+
+
+def combine(batches: list[BatchEquilibrium], points) -> HandForces:
+    """The hand's forces at M object positions from each finger's batch of equilibria there.
+
+    Parameters
+    ----------
+    batches : list of BatchEquilibrium
+        One per finger, each of the M positions (in order).
+    points : array_like, shape (M, 2)
+        The object centres [m].
+    """
+    pts = np.atleast_2d(np.asarray(points, float))
+    M, F = pts.shape[0], len(batches)
+    finger_force = np.zeros((F, M, 2))
+    contacts = np.zeros((F, M), int)
+    valid = np.ones(M, bool)
+    conv = np.ones(M, bool)
+    reason = [""] * M
+    for fi, batch in enumerate(batches):
         finger_force[fi] = np.where(batch.converged[:, None], batch.force_on_object, 0.0)
         contacts[fi] = np.where(batch.converged, batch.active.sum(axis=1), 0)
         for k in np.flatnonzero(~batch.converged):
@@ -110,10 +124,26 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
             reason[k] = ""
     force = np.where(ok[:, None], finger_force.sum(axis=0), 0.0)
     finger_force = np.where(ok[None, :, None], finger_force, 0.0)
-    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, batches)
+    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches))
 
 
-def _concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
+def take(batch: BatchEquilibrium, rows) -> BatchEquilibrium:
+    """The problems ``rows`` of a batch, as a batch of their own."""
+    rows = np.asarray(rows)
+    kw = {}
+    for name in BatchEquilibrium.__dataclass_fields__:
+        v = getattr(batch, name)
+        if v is None:
+            kw[name] = None
+        elif isinstance(v, list):
+            kw[name] = [v[k] for k in rows]
+        else:
+            kw[name] = v[rows]
+    return BatchEquilibrium(**kw)
+
+
+def concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
+    """Batches of equilibria one after the other, as one batch."""
     if len(parts) == 1:
         return parts[0]
     kw = {}

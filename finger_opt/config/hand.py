@@ -25,12 +25,13 @@ from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from ..errors import ConfigError
 from ..model.hand import Hand
 from .problem import (_STRICT, DEG, MM, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
                       _check_lengths, _finger_design, validate_spec)
+from .tolerances import TolerancesSpec, tolerance_validator
 from .yaml_io import load_yaml, parse_yaml
 
 
@@ -125,6 +126,9 @@ class HandProblemSpec(BaseModel):
     pullout: PulloutSpec = PulloutSpec()
     brakes: Optional[BrakesSpec] = None
     friction: Optional[FrictionSpec] = None
+    tolerances: Optional[TolerancesSpec] = None
+
+    _tolerances = model_validator(mode="after")(tolerance_validator)
 
 
 @dataclass(frozen=True)

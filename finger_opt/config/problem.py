@@ -18,12 +18,13 @@ from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..analyses.brakes import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY
 from ..model.brake import DEFAULT_MAX_LAYERS, DEFAULT_MAX_OUTER_DIAMETER, ElectrolaminateModel
 from ..errors import ConfigError, format_path
 from ..model.design import FingerDesign
+from .tolerances import TolerancesSpec, tolerance_validator
 from .yaml_io import load_yaml, parse_yaml
 
 MM = 1e-3
@@ -149,6 +150,9 @@ class ProblemSpec(BaseModel):
     object: ObjectSpec
     locked_deg: Optional[list[Optional[float]]] = None
     brakes: Optional[BrakesSpec] = None
+    tolerances: Optional[TolerancesSpec] = None
+
+    _tolerances = model_validator(mode="after")(tolerance_validator)
 
 
 # ---- error translation -------------------------------------------------------------------------

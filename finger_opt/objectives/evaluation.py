@@ -82,28 +82,36 @@ class DesignEvaluation:
     @cached_property
     def equilibrium(self):
         """The finger's equilibrium with the problem's object (finger problems)."""
-        from ..statics.equilibrium import solve_equilibrium
-
-        p = self.problem
-        locked = None if np.isnan(p.locked).all() else p.locked
-        eq = solve_equilibrium(p.design, p.object_center, p.object_radius, p.tendon, locked=locked)
+        eq = self._solve_equilibrium()
         if not eq.converged:
             # an object overlapping the finger is the design's; a solve that did not converge is not
             raise (NotConverged if eq.valid else Infeasible)(f"no equilibrium: {eq.reason}")
         return eq
 
+    def _solve_equilibrium(self):
+        """The solve behind :attr:`equilibrium` (a batch of designs seeds it instead: ``studies.tolerance``)."""
+        from ..statics.equilibrium import solve_equilibrium
+
+        p = self.problem
+        locked = None if np.isnan(p.locked).all() else p.locked
+        return solve_equilibrium(p.design, p.object_center, p.object_radius, p.tendon, locked=locked)
+
     # ---- hand problems ------------------------------------------------------------------------
     @cached_property
     def reference_forces(self):
         """The hand's equilibria with the object at the problem's centre (pull-in position)."""
-        from ..analyses.field import hand_forces
-
-        p = self.problem
-        hf = hand_forces(p.hand, p.object_center[None], p.object_radius, p.tendon)
+        hf = self._solve_reference_forces()
         if not hf.ok[0]:
             raise (NotConverged if hf.valid[0] else Infeasible)(
                 f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}")
         return hf
+
+    def _solve_reference_forces(self):
+        """The solve behind :attr:`reference_forces`."""
+        from ..analyses.field import hand_forces
+
+        p = self.problem
+        return hand_forces(p.hand, p.object_center[None], p.object_radius, p.tendon)
 
     @cached_property
     def field(self):
@@ -125,6 +133,16 @@ class DesignEvaluation:
         return sorted(set(self._extra_angles) | {round(float(a), 9) for a in np.degrees(self.problem.angles)})
 
     @cached_property
+    def pullout_run(self):
+        """The frictionless pullout run behind :attr:`pullout` (a ``PulloutResult``, angles in
+        :meth:`pullout_angles_deg` order)."""
+        from ..analyses.pullout import pullout
+
+        p = self.problem
+        return pullout(p.hand, p.object_radius, p.tendon, p.object_center, np.radians(self.pullout_angles_deg()),
+                       lock_joints=p.lock_joints, max_force=p.max_force, tolerance=p.force_tol)
+
+    @cached_property
     def pullout(self):
         """One frictionless pullout run over every requested angle (the problem's lock joints and limits).
 
@@ -132,12 +150,8 @@ class DesignEvaluation:
         object did not settle, no equilibrium at zero load).  A branch that ended, or the
         search limit reached, is a force.
         """
-        from ..analyses.pullout import pullout
-
-        p = self.problem
         angles = self.pullout_angles_deg()
-        res = pullout(p.hand, p.object_radius, p.tendon, p.object_center, np.radians(angles),
-                      lock_joints=p.lock_joints, max_force=p.max_force, tolerance=p.force_tol)
+        res = self.pullout_run
         ended = ("search limit", "branch ended")
         return {a: (float(f) if not why or any(e in why for e in ended) else None, why)
                 for a, f, why in zip(angles, res.force, res.reason)}
@@ -167,16 +181,17 @@ class DesignEvaluation:
         p = self.problem
         try:
             if self.kind == "finger":
-                return [brakes_for_problem(p)]
+                return [brakes_for_problem(p, equilibrium=self._lock_equilibrium(0), curve=False)]
             b = p.brakes
             if b is None:
                 raise Infeasible("the hand problem has no brakes: block (grip load and brake model)")
             out = []
             for i, d in enumerate(p.hand.fingers):
                 req = brake_requirements(d, p.object_center, p.object_radius, p.tendon, gamma=b.gamma,
-                                         mu=b.mu, load_cases=b.load_cases, curve=b.curve,
+                                         mu=b.mu, load_cases=b.load_cases, curve=None,
                                          safety_factor=b.safety_factor, model=b.model,
-                                         max_outer_diameter=b.max_outer_diameter, max_layers=b.max_layers)
+                                         max_outer_diameter=b.max_outer_diameter, max_layers=b.max_layers,
+                                         equilibrium=self._lock_equilibrium(i))
                 if not req.equilibrium.contacts:
                     raise Infeasible(f"finger {i + 1} does not touch the object at the pull-in position: "
                                      "no grip load for its brakes")
@@ -187,6 +202,10 @@ class DesignEvaluation:
             raise (Infeasible if "overlaps" in str(exc) else NotConverged)(str(exc)) from None
         except BrakeAnalysisError as exc:
             raise Infeasible(str(exc)) from None
+
+    def _lock_equilibrium(self, finger: int):
+        """The equilibrium the brakes of ``finger`` lock at, if solved already (None: solve it)."""
+        return None
 
     # ---- focus problems -----------------------------------------------------------------------
     @cached_property

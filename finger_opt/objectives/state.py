@@ -139,4 +139,35 @@ class Directions:
         return np.vstack([dv, center, self.shared("radius")[None], self.shared("tendon")[None], held])
 
 
-__all__ = ["Directions", "ProblemState", "finger_state", "problem_state"]
+
+
+def design_from_state(template, row: np.ndarray, template_locked) -> tuple:
+    """``(design, locked, why)`` of one finger's state row: the inverse of :func:`finger_state`.
+
+    ``why`` is '' for a design the problem files accept, else what is wrong with it (a
+    non-positive length, radius or stiffness, a lower limit above the upper one, a lock angle
+    outside the limits); the design is then None.
+    """
+    n = template.n
+    s = design_slices(n)
+    D = design_size(n)
+    dv, upper, lock = row[:D], row[D:D + n], row[D + n:D + 2 * n]
+    lower = dv[s["lower"]]
+    locked = np.where(np.isfinite(np.asarray(template_locked, float)), lock, np.nan)
+    checks = (("a link length", dv[s["links"]] > 0), ("a pulley radius", dv[s["pulley_radii"]] > 0),
+              ("a stiffness", dv[s["stiffness"]] > 0), ("the pad radius", np.array([dv[s["pad_radius"]] > 0])))
+    for what, ok in checks:
+        if not ok.all():
+            return None, locked, f"{what} is not positive"
+    if (lower > upper).any():
+        return None, locked, "a lower joint limit is above the upper one"
+    lk = np.isfinite(locked)
+    if (lk & ((locked < lower - 1e-12) | (locked > upper + 1e-12))).any():
+        return None, locked, "a lock angle is outside its joint limits"
+    d = template.with_(links=dv[s["links"]], pulley_radii=dv[s["pulley_radii"]], stiffness=dv[s["stiffness"]],
+                       preload=dv[s["preload"]], joint_limits=np.c_[lower, upper],
+                       pad_radius=float(dv[s["pad_radius"]]), base=np.array([dv[s["base_x"]], dv[s["base_y"]]]))
+    return d, locked, ""
+
+
+__all__ = ["Directions", "ProblemState", "design_from_state", "finger_state", "problem_state"]

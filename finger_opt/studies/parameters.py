@@ -43,9 +43,8 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from ..errors import ConfigError, format_path
+from ..errors import ConfigError, format_path, parse_path
 
-_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 BETA = re.compile(r"beta([1-9][0-9]*)$")
 DERIVED_LENGTH = ("phalanx_ratio", "finger_length_mm")
 DERIVED_PULLEY = ("tendon_travel_mm",)
@@ -73,18 +72,6 @@ def schema(kind: str) -> type[BaseModel]:
         return FocusProblemSpec
     from ..config.problem import ProblemSpec
     return ProblemSpec
-
-
-def parse_path(path: str) -> tuple:
-    """``'hand.finger.links_mm[2]'`` → ``('hand', 'finger', 'links_mm', 2)``; ValueError if malformed."""
-    parts: list = []
-    for seg in path.split("."):
-        m = _TOKEN.fullmatch(seg)
-        if not m:
-            raise ValueError(f"malformed path {path!r} (write keys with dots and list items as [i])")
-        parts.append(m.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return tuple(parts)
 
 
 def is_derived(path: str) -> bool:

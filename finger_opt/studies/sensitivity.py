@@ -82,7 +82,7 @@ def check_parameter(path: str, data: dict, kind: str, where: str) -> str:
         raise ConfigError(where, f"{path!r} is not a design quantity the metrics are differentiated in "
                                  "(link lengths, pad radius, pulley radii, stiffness, preloads, joint limits, "
                                  "base positions, lock angles, tendon_N, the object, brakes.gamma and mu)")
-    if _get(data, P.parse_path(path)) is None:
+    if value_at(data, P.parse_path(path)) is None:
         raise ConfigError(where, f"{path!r} is not set in the problem file")
     return path
 
@@ -103,16 +103,16 @@ def default_parameters(data: dict, kind: str) -> list[str]:
             if differentiable(path, data, kind):
                 out.append(path)
     walk((), {k: v for k, v in data.items() if k != "tolerances"})
-    fps = [fp for fp in P.finger_paths(data, kind) if "pulley_radii_mm" in _get(data, fp)]
+    fps = [fp for fp in P.finger_paths(data, kind) if "pulley_radii_mm" in value_at(data, fp)]
     if fps:
-        n = len(_get(data, fps[0])["links_mm"])
+        n = len(value_at(data, fps[0])["links_mm"])
         out += [f"beta{k}" for k in range(1, n)] + ["tendon_travel_mm", "finger_length_mm"]
-        if n > 1 and all(_geometric(_get(data, fp)) for fp in fps):
+        if n > 1 and all(_geometric(value_at(data, fp)) for fp in fps):
             out.append("phalanx_ratio")
     return out
 
 
-def _get(data, parts):
+def value_at(data, parts):
     cur = data
     for p in parts:
         if isinstance(p, int):
@@ -151,7 +151,7 @@ class _Probe:
     def column(self, path: str) -> np.ndarray:
         """d state / d (the number at ``path``), exact for the affine conversion."""
         parts = P.parse_path(path)
-        v0 = float(_get(self.data, parts))
+        v0 = float(value_at(self.data, parts))
         h = 1e-3 * max(abs(v0), 1.0)
         up, down = self._at(parts, v0 + h), self._at(parts, v0 - h)
         if up is not None and down is not None:
@@ -216,7 +216,7 @@ def directions(data: dict, kind: str, params: list[str]) -> Directions:
             continue
         col = np.zeros_like(probe.s0)
         for fp in P.finger_paths(data, kind):
-            f = _get(data, fp)
+            f = value_at(data, fp)
             if not isinstance(f, dict) or "pulley_radii_mm" not in f:
                 continue
             fld, jac = _derived_jacobian(f, p)
