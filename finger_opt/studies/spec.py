@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from ..config.problem import _STRICT, validate_spec
+from ..config.tolerances import TolerancesSpec, check_tolerance_paths
 from ..config.yaml_io import load_yaml, parse_yaml
 from ..errors import ConfigError
 from ..objectives.registry import DIRECTIONS, MetricRef, resolve
@@ -133,6 +134,7 @@ class StudySpec(BaseModel):
     constraints: list[ConstraintSpec] = []
     search: Optional[SearchSpec] = None
     report: ReportSpec = ReportSpec()
+    tolerances: Optional[TolerancesSpec] = None
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,8 @@ class Study:
     description: str = ""
     base_travel: list = field(default_factory=list)
     references: dict = field(default_factory=dict)
+    tolerances: TolerancesSpec | None = None
+    base_tolerances: dict | None = None
 
     @property
     def n_points(self) -> int:
@@ -222,15 +226,18 @@ class Study:
         return P.apply(self.base, self.kind, values, self.base_travel or None)
 
     def config(self) -> dict:
-        """The resolved study: the file as validated plus the base problem inline."""
-        return {"study": self.spec.model_dump(mode="json"), "base_problem": self.base, "kind": self.kind,
+        """The resolved study: the file as validated plus the base problem inline (with its own
+        ``tolerances:`` block, which the study's points leave out)."""
+        base = self.base if self.base_tolerances is None else {**self.base, "tolerances": self.base_tolerances}
+        return {"study": self.spec.model_dump(mode="json"), "base_problem": base, "kind": self.kind,
                 "metrics": [m.label for m in self.metrics]}
 
     def config_hash(self) -> str:
-        """The hash of what decides the results: the study without its ``report:`` block and
-        description (changing how results are reported needs no new evaluation)."""
+        """The hash of what decides the results: the study without its ``report:`` block, description
+        and tolerances (changing how results are reported needs no new evaluation)."""
         cfg = self.config()
-        cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description")}
+        cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description", "tolerances")}
+        cfg["base_problem"] = self.base
         return P.config_hash(cfg)
 
     def metric_payload(self) -> dict:
@@ -364,6 +371,11 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
             raise ConfigError("problem", f"no such problem file: {ppath}")
         problem_data = load_yaml(ppath)
     kind = P.problem_kind(problem_data)
+    # the base problem's tolerances belong to the analysis of its designs, not to the points: they
+    # are kept beside it (a point's problem, and its hash, are the same with or without them)
+    base_tol = problem_data.get("tolerances") if isinstance(problem_data, dict) else None
+    if base_tol is not None:
+        problem_data = {k: v for k, v in problem_data.items() if k != "tolerances"}
     if spec.overrides:
         import copy
         problem_data = copy.deepcopy(problem_data)
@@ -375,10 +387,16 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     # the base problem itself must be valid: a study of an invalid design is a user's mistake
     from ..objectives.evaluation import DesignEvaluation
     try:
-        DesignEvaluation(problem_data, kind, str(ppath)).problem
+        base_problem = DesignEvaluation({**problem_data, **({"tolerances": base_tol} if base_tol else {})},
+                                        kind, str(ppath)).problem
     except ConfigError as exc:
         where = "overrides" if spec.overrides else "problem"
         raise ConfigError(f"{where} ({ppath})", str(exc)) from None
+    tolerances = spec.tolerances
+    if tolerances is not None:
+        check_tolerance_paths(base_problem.spec, tolerances)
+    elif base_tol is not None:
+        tolerances = base_problem.spec.tolerances
 
     params = _check_paths([g.path for g in spec.parameters],
                           [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind)
@@ -427,7 +445,8 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
                   parameters=params, grids=grids, metrics=refs, objectives=objectives,
                   constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
-                  spec=spec, description=spec.description, base_travel=travel)
+                  spec=spec, description=spec.description, base_travel=travel, tolerances=tolerances,
+                  base_tolerances=base_tol)
     study.references = _references(study, params)
     for k, v in spec.report.conditions.items():
         where = f"report.conditions.{k}"
