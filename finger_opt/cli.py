@@ -29,6 +29,9 @@ EPILOG_MAIN = """examples:
   finger-opt sweep sweeps/pulley_ratio.yaml
   finger-opt search sweeps/search_hand.yaml --workers 2
   finger-opt report results/pulley_ratio
+  finger-opt sensitivity problems/aukes2014_pinch.yaml
+  finger-opt tolerance sweeps/pulley_ratio.yaml --from knee
+  finger-opt refine sweeps/pulley_ratio.yaml --from knee --objective tip_force_N
   finger-opt metrics
 """
 
@@ -846,6 +849,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--storage", metavar="URL", help="refresh the tables from this storage first")
     rp.add_argument("--no-designs", action="store_true", help="skip the drawings of the best designs")
     rp.set_defaults(func=_cmd_report)
+    from .cli_design import add_commands
+    add_commands(sub, argparse.RawDescriptionHelpFormatter)
     me = sub.add_parser("metrics", help="list the metrics studies can compute")
     me.add_argument("--json", action="store_true")
     me.set_defaults(func=_cmd_metrics)

@@ -19,3 +19,18 @@ constraints:
 report:
   references:
     paper: {beta1: 0.7, beta2: 0.42}     # the design the paper selects (§5.1)
+# Manufacturing tolerances of the fingers (each finger is made separately, so each gets its own
+# draw), for the tolerance analysis of the recommended designs (`finger-opt tolerance
+# sweeps/pulley_ratio.yaml --from knee`): ± in the key's unit, or in % of the design's value.
+tolerances:
+  distribution: uniform
+  samples: 2000
+  seed: 1
+  quantities:
+    hand.finger.links_mm: 0.2               # machined phalanges
+    hand.finger.pad_radius_mm: 0.1
+    hand.finger.pulley_radii_mm: 0.05       # pulley radii (the study's beta1, beta2 set them)
+    hand.finger.stiffness_Nm_per_rad: 5%    # torsion springs
+    hand.finger.preload_deg: 1              # spring preload angles
+    hand.base_spacing_mm: 0.2
+    tendon_N: 2%                            # tendon tension control

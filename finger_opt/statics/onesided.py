@@ -150,8 +150,10 @@ class OneSided:
         s = np.sign(self.value)
         plus = np.where(zero[:, None], np.abs(self.plus), s[:, None] * self.plus)
         minus = np.where(zero[:, None], -np.abs(self.minus), s[:, None] * self.minus)
-        kinks = self.kinks + ((f"{what} at zero",) if zero.any() else ())
-        return OneSided(np.abs(self.value), plus, minus, _merge(kinks))
+        out = OneSided(np.abs(self.value), plus, minus, self.kinks)
+        # a kink is named where it matters along these directions (the one-sided derivatives differ)
+        bent = zero & ~out.differentiable().all(axis=1)
+        return OneSided(out.value, plus, minus, _merge(self.kinks, (f"{what} at zero",) if bent.any() else ()))
 
     def max(self, what: str = "a maximum") -> OneSided:
         """The largest entry; entries tied with it make a kink (``D₊ = max``, ``D₋ = min`` over them)."""
@@ -167,8 +169,10 @@ class OneSided:
         tied = np.flatnonzero(v >= top - _tol(self.value))
         plus = sense * (sense * self.plus[tied]).max(axis=0)
         minus = sense * (sense * self.minus[tied]).min(axis=0)
-        kinks = self.kinks + ((f"{what}: {tied.size} values tie",) if tied.size > 1 else ())
-        return OneSided(np.array([sense * top]), plus[None], minus[None], _merge(kinks))
+        out = OneSided(np.array([sense * top]), plus[None], minus[None], self.kinks)
+        bent = tied.size > 1 and not out.differentiable().all()
+        return OneSided(out.value, out.plus, out.minus,
+                        _merge(self.kinks, (f"{what}: {tied.size} values tie",) if bent else ()))
 
     def where(self, mask, other: OneSided) -> OneSided:
         """Entry-wise choice: ``self`` where ``mask``, else ``other`` (no kink: the choice is fixed)."""

@@ -246,6 +246,7 @@ class Sensitivity:
     minus: dict
     smooth: dict
     notes: dict = field(default_factory=dict)
+    parameter_values: list = field(default_factory=list)
 
     def derivative(self, metric: str) -> np.ndarray:
         """(m,) the derivative per parameter, NaN where only one-sided ones exist (or none)."""
@@ -274,6 +275,7 @@ class Sensitivity:
                                                                           self.minus[m])}
                             for m in self.metrics if self.plus.get(m) is not None}
         out["notes"] = dict(self.notes)
+        out["parameter_values"] = dict(zip(self.parameters, self.parameter_values))
         return out
 
 
@@ -326,8 +328,20 @@ def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: 
             notes[k] = "; ".join(r.kinks)
     names = list(rows)
     return Sensitivity(list(params), [parameter_unit(p) for p in params], names, units, values, plus, minus,
-                       smooth, notes)
+                       smooth, notes, [parameter_value(data, kind, p) for p in params])
+
+
+def parameter_value(data: dict, kind: str, path: str) -> float:
+    """A parameter's value at the design (file units; a derived one from the first finger)."""
+    if not P.is_derived(path):
+        return float(value_at(data, P.parse_path(path)))
+    fps = [fp for fp in P.finger_paths(data, kind) if "pulley_radii_mm" in (value_at(data, fp) or {})]
+    dv = P.derived_values(value_at(data, fps[0]))
+    m = P.BETA.match(path)
+    if m:
+        return float(dv["beta"][int(m.group(1)) - 1])
+    return float(dv["travel_mm"] if path == "tendon_travel_mm" else dv[path])
 
 
 __all__ = ["Sensitivity", "check_parameter", "default_parameters", "design_sensitivity", "differentiable",
-           "directions", "parameter_unit"]
+           "directions", "parameter_unit", "parameter_value", "value_at"]

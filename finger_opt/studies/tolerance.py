@@ -127,7 +127,7 @@ class MetricTolerance:
     smooth: bool = False                # differentiable at the design and no active-set change in the box
     note: str = ""
     slopes: dict = field(default_factory=dict)   # coordinate → [D+, D−]
-    mc: dict = field(default_factory=dict)       # n, mean, std, min, max, p01, p99, no_value
+    mc: dict = field(default_factory=dict)       # n, mean, std, min, max, p01, p99, no_value, linear_min/max
     linear_residual: float | None = None
 
 
@@ -296,10 +296,13 @@ def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: To
                          min=float(ok.min()), max=float(ok.max()), p01=float(np.quantile(ok, 0.01)),
                          p99=float(np.quantile(ok, 0.99)))
         if mt.std is not None and ok.size:
+            # the first-order model at the same samples: where the metric is smooth over the box its
+            # extremes are the Monte Carlo's, to second order
             grad = np.array([0.5 * (a + b) for a, b in mt.slopes.values()])
             lin = mt.nominal + dev @ grad
             res = np.abs(v - lin)[np.isfinite(v)]
             mt.linear_residual = float(res.max()) if res.size else None
+            mt.mc.update(linear_min=float(lin.min()), linear_max=float(lin.max()))
     cons = []
     for c in constraints:
         v = values.get(c.label)
