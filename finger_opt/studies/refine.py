@@ -234,5 +234,5 @@ def refine_front(study: Study, table, front: list[int], objective: str | None = 
     return [refine(study, table, i, objective, max_iter) for i in front]
 
 
-__all__ = ["Point", "Refinement", "continuous_space", "equilibrium_solves", "refine", "refine_front",
+__all__ = ["Refinement", "continuous_space", "refine", "refine_front",
            "study_design", "study_results", "violation", "write_refinements"]

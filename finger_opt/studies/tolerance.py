@@ -249,7 +249,7 @@ def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: To
     changes = active_set_changes(ctx, coords.widths)
     N = int(samples if samples is not None else spec.samples)
     sd = int(seed if seed is not None else spec.seed)
-    rows, corners, out = [], [], []
+    corners, out = [], []
     for m in metrics:
         mt = MetricTolerance(m.label, m.metric.unit, None)
         try:
