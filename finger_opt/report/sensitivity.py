@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from pathlib import Path
 
 import numpy as np
@@ -167,7 +166,7 @@ def write_sensitivity_outputs(sens, out_dir, name: str, quantities: dict, widths
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "sensitivity.json", out / "sensitivity.csv"]
-    atomic_write_json(written[0], _finite(sens.details()))
+    atomic_write_json(written[0], sens.details())
     atomic_write_text(written[1], sensitivity_csv(sens))
     for m in sens.metrics:
         data = tornado_data(sens, m, widths)
@@ -181,16 +180,6 @@ def write_sensitivity_outputs(sens, out_dir, name: str, quantities: dict, widths
 
 def slug(label: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in label).strip("_")
-
-
-def _finite(x):
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_finite(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 __all__ = ["cell", "num", "per_unit", "plot_tornado", "sensitivity_csv", "sensitivity_table", "slug",

@@ -170,6 +170,12 @@ def report_model(folder: Path) -> dict:
         else f"not available ({v['error']})") for o, v in imp.items()]
     m["cards"] = _cards(recs, params, [x for x in metrics if x not in dec["constant"]], objectives, info,
                         meta["type"] == "sweep")
+    from . import robustness
+
+    def quantity(label, unit=True):
+        return _quantity(label, info, unit)
+    robustness.add_to_cards(folder, m["cards"], [x for x in metrics if x not in dec["constant"]], quantity)
+    m["refinement"] = robustness.refinement(folder, params, objectives, quantity)
     m["_data"] = {"df": df, "cls": cls, "objectives": objectives, "info": info, "recs": recs, "params": params,
                   "metrics": metrics, "decision": dec, "imp": imp, "meta": meta}
     return m
@@ -311,6 +317,9 @@ def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: N
         add({"section": "importances", "title": "Parameter importances", "file": "importances.png",
                      "caption": "Optuna's PED-ANOVA importance per objective: how much each parameter matters "
                                 "for reaching its best values"})
+    from . import robustness
+    for f in robustness.draw(model, folder, plots, tick):
+        add(f)
     if designs:
         from ..studies.views import load_view
         vdir = folder / "designs"
@@ -359,7 +368,9 @@ def write_report(folder: str | Path, designs: bool | None = None, progress: bool
     import yaml
     cfg = yaml.safe_load((folder / "study.yaml").read_text())
     draw = (cfg["study"].get("report") or {}).get("designs", True) if designs is None else designs
-    bar = tqdm(total=4 + len(model["cards"]), desc=f"report {model['name']}", unit="figure", dynamic_ncols=True,
+    from .robustness import figure_count
+    bar = tqdm(total=4 + len(model["cards"]) + figure_count(model, folder), desc=f"report {model['name']}",
+               unit="figure", dynamic_ncols=True,
                disable=None if progress is None else not progress)
     try:
         figs = make_figures(model, folder, designs=draw, tick=lambda: bar.update(1))
@@ -372,6 +383,8 @@ def write_report(folder: str | Path, designs: bool | None = None, progress: bool
     for c in model["cards"]:
         if c.get("drawing"):
             uris[c["drawing"]["file"]] = _data_uri(folder / "plots" / c["drawing"]["file"])
+        for h in c.get("histograms", []):
+            uris[h["file"]] = _data_uri(folder / "plots" / h["file"])
     html = env.get_template("report.html.j2").render(m=model, figs=figs, uri=uris)
     atomic_write_text(folder / "report.html", html)
     return [folder / "report.md", folder / "report.html"]

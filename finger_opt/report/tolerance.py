@@ -30,7 +30,7 @@ def tolerance_rows(ta) -> list[list[str]]:
 
 
 HEADERS = ["metric", "nominal", "first-order worst case", "exact at its corners", "MC mean ± std (first order)",
-           "MC min … max", "(first order)", "smooth over the box"]
+           "MC min … max", "first order at the samples", "smooth over the box"]
 
 
 def tolerance_table(ta, title: str = "") -> str:

@@ -9,7 +9,9 @@ beside the table in ``results/<name>/``:
   sensitivities, where each reference design stands, the metrics constant over the study;
 - ``references.json``: the reference designs' own evaluations (those not in the table), kept so
   that a rerun does not evaluate them again;
-- ``designs/``: the drawings' data of every recommended design (:mod:`.views`).
+- ``designs/``: the drawings' data of every recommended design (:mod:`.views`);
+- ``sensitivities.json`` (and, with tolerances, ``tolerances.json``): their exact sensitivities and
+  tolerance analyses (:mod:`.robustness`).
 
 The report (:mod:`finger_opt.report.study`) reads these and only draws.
 """
@@ -123,6 +125,9 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     written += [folder / "recommended.csv", folder / "decision.json"]
     if views and study.report.designs:
         written.append(write_views(study, folder, decision, progress))
+    if views:
+        from .robustness import write_robustness
+        written += write_robustness(study, folder, decision, progress=progress)
     return Finished(annotated, decision, written)
 
 

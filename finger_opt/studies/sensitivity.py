@@ -276,7 +276,18 @@ class Sensitivity:
                             for m in self.metrics if self.plus.get(m) is not None}
         out["notes"] = dict(self.notes)
         out["parameter_values"] = dict(zip(self.parameters, self.parameter_values))
-        return out
+        return _finite(out)
+
+
+def _finite(x):
+    """JSON-ready: non-finite numbers as None."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: list[str],
