@@ -78,10 +78,7 @@ def tolerance_card(t: dict, quantity) -> tuple[dict | None, list]:
     """The card's tolerance table and its lines (constraints, notes), from one ``tolerances.json`` entry."""
     if "error" in t:
         return None, [f"no tolerance analysis: {t['error']}"]
-
-    class _TA:       # the stored summary in the shape tolerance_rows reads
-        metrics = [type("M", (), m) for m in t["metrics"]]
-    rows = tolerance_rows(_TA)
+    rows = tolerance_rows(t["metrics"])
     for r, m in zip(rows, t["metrics"]):
         unit = f" [{m['unit']}]" if m["unit"] not in ("", "1") else ""
         r[0] = quantity(m["label"], False) + unit
@@ -144,8 +141,8 @@ def refinement(folder: Path, params: list, objectives: list, quantity) -> dict |
 
 def draw(model: dict, folder: Path, plots: Path, tick=lambda: None) -> list[dict]:
     """Histograms of the cards' tolerance analyses and the refinement figure; the figures added."""
-    from .tolerance import plot_histogram
     from ..studies.robustness import load_samples
+    from .tolerance import plot_histogram
 
     d = model["_data"]
     tols = _read(folder / "tolerances.json")

@@ -14,18 +14,19 @@ def _range(a, b) -> str:
     return "—" if a is None or b is None else f"{num(a)} … {num(b)}"
 
 
-def tolerance_rows(ta) -> list[list[str]]:
-    """Per metric: metric [unit], nominal, first-order worst case, exact at its corners, MC mean ± std
-    (first-order std), MC min … max (the first-order model's at the same samples), smooth over the box."""
+def tolerance_rows(metrics: list[dict]) -> list[list[str]]:
+    """Per metric (a :class:`~finger_opt.studies.tolerance.MetricTolerance` as a dict): metric [unit],
+    nominal, first-order worst case, exact at its corners, MC mean ± std (first-order std), MC
+    min … max (the first-order model's at the same samples), smooth over the box."""
     rows = []
-    for m in ta.metrics:
-        unit = f" [{m.unit}]" if m.unit not in ("", "1") else ""
-        mc = m.mc
+    for m in metrics:
+        unit = f" [{m['unit']}]" if m["unit"] not in ("", "1") else ""
+        mc = m["mc"]
         spread = "—" if not mc.get("n") else (f"{num(mc['mean'])} ± {num(mc['std'], 3)}" +
-                                              (f" ({num(m.std, 3)})" if m.std is not None else ""))
-        rows.append([m.label + unit, num(m.nominal), _range(m.low, m.high), _range(m.corner_low, m.corner_high),
-                     spread, _range(mc.get("min"), mc.get("max")), _range(mc.get("linear_min"), mc.get("linear_max")),
-                     "yes" if m.smooth else "no"])
+                                              (f" ({num(m['std'], 3)})" if m["std"] is not None else ""))
+        rows.append([m["label"] + unit, num(m["nominal"]), _range(m["low"], m["high"]),
+                     _range(m["corner_low"], m["corner_high"]), spread, _range(mc.get("min"), mc.get("max")),
+                     _range(mc.get("linear_min"), mc.get("linear_max")), "yes" if m["smooth"] else "no"])
     return rows
 
 
@@ -44,7 +45,7 @@ def tolerance_table(ta, title: str = "") -> str:
     for c, t in zip(ta.coordinates, ta.texts):
         out.append(f"  {c.ljust(w)}{t}")
     out.append("")
-    rows = [HEADERS] + tolerance_rows(ta)
+    rows = [HEADERS] + tolerance_rows([m.__dict__ for m in ta.metrics])
     widths = [max(len(r[k]) for r in rows) + 2 for k in range(len(HEADERS))]
     for i, r in enumerate(rows):
         out.append("".join(r[0].ljust(widths[0]) if k == 0 else r[k].rjust(widths[k]) for k in range(len(r))).rstrip())
