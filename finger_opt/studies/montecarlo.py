@@ -96,7 +96,7 @@ def deviations(widths, count: int, distribution: str, sigmas: float, seed: int) 
     return rng.uniform(-1.0, 1.0, (count, w.size)) * w
 
 
-def _sample_problem(p, kind: str, state, row: np.ndarray):
+def sample_problem(p, kind: str, state, row: np.ndarray):
     """The problem of one state row, or ``(None, why)``."""
     fs = state.finger_slices()
     sh = state.shared_slices()
@@ -156,7 +156,7 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
     N = states.shape[0]
     built, why = [], Counter()
     for k in range(N):
-        sp, reason = _sample_problem(problem, kind, state, states[k])
+        sp, reason = sample_problem(problem, kind, state, states[k])
         built.append(sp)
         if sp is None:
             why[f"invalid design: {reason}"] += 1
@@ -220,4 +220,4 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
     return SampleValues(values, reasons, int(total), time.perf_counter() - t0, why)
 
 
-__all__ = ["FIELD_METRICS", "SampleEvaluation", "SampleValues", "deviations", "evaluate_states"]
+__all__ = ["FIELD_METRICS", "SampleEvaluation", "SampleValues", "deviations", "evaluate_states", "sample_problem"]

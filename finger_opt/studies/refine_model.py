@@ -277,7 +277,15 @@ class TrustRegionSQP:
         _, first = np.unique(np.round(np.c_[An, cn], 10), axis=0, return_index=True)
         keep = np.sort(first)
         mult = np.zeros(len(c))
-        d, m = self._qp_unique(z, g, B, cn[keep], An[keep], trust)
+        # the quasi-Newton model kept positive definite (eigenvalues ≥ 1e-8 of the largest): a
+        # nearly singular one (curvature learnt along a constraint only) stalls the QP solver
+        w, V = np.linalg.eigh(0.5 * (B + B.T))
+        Bpd = (V * np.maximum(w, 1e-8 * max(float(w.max()), 1e-12))) @ V.T
+        d, m, ok = self._qp_unique(z, g, Bpd, cn[keep], An[keep], trust)
+        if not ok:          # retry with the model's curvature forgotten
+            d, m, ok = self._qp_unique(z, g, np.eye(z.size) * max(float(w.max()), 1e-12), cn[keep], An[keep], trust)
+        if not ok:
+            d, m = self._restore(z, cn[keep], An[keep], trust)
         mult[keep] = m / norm[keep]
         return d, mult
 
@@ -292,10 +300,16 @@ class TrustRegionSQP:
         S = self._solver[1]
         lo, hi = np.maximum(-z, -trust), np.minimum(1.0 - z, trust)
         r = S(h=B, g=g, a=A, lba=-c, uba=np.full(len(c), np.inf), lbx=lo, ubx=hi)
-        if S.stats()["success"]:
-            d = np.clip(np.asarray(r["x"]).ravel(), lo, hi)
-            return d, np.maximum(-np.asarray(r["lam_a"]).ravel(), 0.0)
-        # least violation: minimise the squared violation (a QP in the step and slacks s ≥ 0)
+        if not S.stats()["success"]:
+            return np.zeros_like(z), np.zeros(len(c)), False
+        d = np.clip(np.asarray(r["x"]).ravel(), lo, hi)
+        return d, np.maximum(-np.asarray(r["lam_a"]).ravel(), 0.0), True
+
+    def _restore(self, z, c, A, trust):
+        """The step that violates the linearised constraints least (a QP in the step and slacks s ≥ 0)."""
+        import casadi as ca
+
+        lo, hi = np.maximum(-z, -trust), np.minimum(1.0 - z, trust)
         m, n = len(c), z.size
         sp = {"h": ca.Sparsity.dense(n + m, n + m), "a": ca.Sparsity.dense(m, n + m)}
         R = ca.conic("refine_restore", "qrqp", sp, {"print_iter": False, "print_header": False,
@@ -309,7 +323,7 @@ class TrustRegionSQP:
         pt = self.point(z)
         f, g, c, A = self.model(pt)
         B = np.eye(z.size) * max(float(np.abs(g).max()), 1e-12) / self.TRUST
-        trust, nu, mult = self.TRUST, 1.0, np.zeros(len(c))
+        trust, nu, mult, short = self.TRUST, 1.0, np.zeros(len(c)), 0
         for _k in range(max_iter):
             d, mult = self._qp(z, g, B, c, A, trust)
             nu = max(nu, 1.1 * float(np.abs(mult).max(initial=0.0)) + 1e-3)
@@ -337,6 +351,11 @@ class TrustRegionSQP:
             actual = (f + nu * self._viol(c)) - (f1 + nu * self._viol(c1))
             if actual > 0.75 * predicted and np.abs(d).max() >= 0.99 * trust:
                 trust = min(2 * trust, 0.5)
+            # steps far inside the trust region, again and again: the model's curvature is too
+            # large (learnt near a kink); start it afresh at the gradient's scale
+            short = short + 1 if np.abs(d).max() < 0.01 * trust else 0
+            if short >= 3:
+                B, short = np.eye(z.size) * max(float(np.abs(g1).max()), 1e-12) / trust, 0
             z, pt, f, g, c, A = z + d, trial, f1, g1, c1, A1
             iterates.append(pt)
         return f"stopped: {max_iter} iterations" + self._at_kink(c, mult)
