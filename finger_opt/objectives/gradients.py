@@ -48,10 +48,12 @@ SMOOTHNESS: dict[str, Smoothness] = {
     "tip_force_N": Smoothness(True, "smallest over a hand's fingers: one-sided where fingers tie (a "
                                     "symmetric hand, along an asymmetric change); " + _EQ),
     "contact_force_N": Smoothness(True, "|F|: one-sided where F = 0; " + _EQ),
-    "pullout_N": Smoothness(True, "where the branch ends in a fold of the object's equilibrium "
-                                  "(the fold's conditions differentiated); not where it ends otherwise "
-                                  "(a contact lost, a snap, the search limit, a wedged grasp)"),
-    "pullout_min_N": Smoothness(True, "smallest over the angles of pullout forces at folds"),
+    "pullout_N": Smoothness(True, "where the branch ends smoothly: a fold of the object's equilibrium, "
+                                  "a finger's contact losing its force or a stop event, or the object "
+                                  "lifting off the palm (the end's conditions differentiated: "
+                                  "analyses.fold); not with joints locked along the pull, nor where "
+                                  "the end cannot be located; one-sided where events tie"),
+    "pullout_min_N": Smoothness(True, "smallest over the angles of pullout_N (one-sided where two tie)"),
     "friction_pullout_N": Smoothness(False, "stick–slip transitions and load increments along a "
                                             "path-dependent pull: not smooth"),
     "friction_pullout_min_N": Smoothness(False, "as friction_pullout_N"),
@@ -282,16 +284,43 @@ def _brake_torque_total(ctx: GradientContext, arg) -> OneSided:
 
 
 def _pullout(ctx: GradientContext, arg) -> OneSided:
-    from ..analyses.fold import pullout_fold_gradient
-
     return pullout_fold_gradient(ctx, float(arg))
 
 
 def _pullout_min(ctx: GradientContext, arg) -> OneSided:
-    from ..analyses.fold import pullout_fold_gradient
-
     angles = np.degrees(ctx.ev.problem.angles)
     return minimum([pullout_fold_gradient(ctx, float(a)) for a in angles], "the smallest pullout force")
+
+
+def pullout_fold_gradient(ctx: GradientContext, angle: float) -> OneSided:
+    """The frictionless pullout force along ``angle`` [deg] with its derivatives, where its branch
+    ends smoothly (a fold, or a finger's contact or stop event: :mod:`finger_opt.analyses.fold`)."""
+    from ..analyses.fold import end_derivatives, event_value, locate_branch_end
+
+    ev, p = ctx.ev, ctx.ev.problem
+    key = round(float(angle), 9)
+    force, why = ev.pullout[key]
+    if force is None:
+        raise Infeasible(f"pullout at {angle:g}°: {why}")
+    if p.lock_joints:
+        raise Infeasible("not smooth here: the pull locks joints at their settled angles, which move "
+                         "with the design along the settling path")
+    if "search limit" in why:
+        return OneSided.constant(force, ctx.m)            # held beyond the limit: the limit itself
+    if "branch ended" not in why:
+        raise Infeasible(f"not smooth here: {why}")
+    run = ev.pullout_run
+    a = ev.pullout_angles_deg().index(key)
+    end = locate_branch_end(run.hand, p.object_radius, p.tendon, run.paths[a][-1][1:], np.radians(angle))
+    if not end.ok:
+        return OneSided.undefined(force, ctx.m, f"the pull at {angle:g}° does not end smoothly: {end.why}")
+    outs = [ctx.outputs(i, d, eq, end.x, p.object_radius, False, key=("pull end", key))
+            for i, (d, eq) in enumerate(zip(run.hand.fingers, end.state.equilibria))]
+    dF = sum(o.plus[output_slices(d.n)["force"]] for o, d in zip(outs, run.hand.fingers))
+    dh = [event_value(run.hand, end.state, e, outs[e.finger])[1] for e in end.events]
+    grads = end_derivatives(run.hand, end, np.radians(angle), dF, dh, ctx.dirs.shared("radius"))
+    cands = [OneSided.linear(force, g[None]) for g in grads]
+    return cands[0] if len(cands) == 1 else minimum(cands, f"the first of {len(cands)} events ending the pull")
 
 
 GRADIENTS = {"pull_in_N": _pull_in, "max_pull_in_N": _max_pull_in, "tip_force_N": _tip_force,
