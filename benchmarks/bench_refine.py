@@ -41,6 +41,7 @@ from finger_opt.studies.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTIVE = "tip_force_N"
+SHOWN = {"tpe": "TPE", "nsga2": "NSGA-II", "random": "random", "qmc": "QMC"}
 
 
 def constraints_of(ref) -> list:
@@ -151,7 +152,7 @@ def main():
         running, secs = run_optuna(study, params, bounds, cons, name, args.trials, args.seed)
         reach = next((k + 1 for k, b in enumerate(running) if b is not None and b >= target - 1e-9), None)
         at_same = running[min(ref.evaluations, len(running)) - 1]
-        rows.append((f"Optuna {name.upper() if name != 'nsga2' else 'NSGA-II'}"
+        rows.append((f"Optuna {SHOWN.get(name, name)}"
                      + (" (the study's own sampler)" if name == sampler_of(study) else ""),
                      running[-1], args.trials, secs, (reach, at_same)))
         ratios.append((name, running[-1], reach))
@@ -172,7 +173,7 @@ def main():
     for name, val, reach in ratios:
         ok = val is None or target >= val - 1e-9
         n = reach if reach is not None else args.trials
-        print(f"vs Optuna {name}: the refinement {'reaches' if ok else 'does NOT reach'} Optuna's best "
+        print(f"vs Optuna {SHOWN.get(name, name)}: the refinement {'reaches' if ok else 'does NOT reach'} Optuna's best "
               f"({fmt(target)} vs {fmt(val)} N) with {n / ref.evaluations:.1f}× fewer evaluations"
               + ("" if reach is not None else f" (at least: Optuna never reached it in {args.trials})"))
 

@@ -96,7 +96,7 @@ class Context:
         def one(m):
             got = m.group(0)
             decimals = len(got.split(".")[1]) if "." in got else 0
-            return self.n(float(got.replace(MINUS, "-")), f".{decimals}f")
+            return self.n(float(got.replace(MINUS, "-")), f".{decimals}f", plus=got.startswith("+"))
         return re.sub(NUMBER, one, text)
 
     def run(self, command: str) -> str:
@@ -113,7 +113,7 @@ class Context:
         if "--out" in argv:
             k = argv.index("--out")
             argv[k + 1] = str(self.tmp / argv[k + 1])
-        if argv[0] in ("sweep", "search") and "--results-dir" not in argv:
+        if (argv[0] in ("sweep", "search", "refine") or "--from" in argv) and "--results-dir" not in argv:
             argv += ["--results-dir", str(self.tmp / "results")]
         buf = io.StringIO()
         cwd = os.getcwd()

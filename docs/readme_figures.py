@@ -367,3 +367,95 @@ def sweep_speed(ctx) -> str:
             f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
             f"(target: less than the evaluations; ratio {ratio:.2f} cold). These were measured while other work\n"
             "shared the machine; the benchmarks time both sides in one run, so their ratios hold.\n")
+
+
+# ---- sensitivities, tolerances, refinement (issue 18) -------------------------------------------
+SENS_PINCH = ("finger-opt sensitivity problems/aukes2014_pinch.yaml --metrics tip_force_N,brake_torque_Nm[1] "
+              "--params finger.links_mm[0],finger.pulley_radii_mm[0],finger.stiffness_Nm_per_rad,tendon_N,beta1")
+SWEEP1 = "finger-opt sweep sweeps/pulley_ratio.yaml"
+TOL_KNEE = "finger-opt tolerance sweeps/pulley_ratio.yaml --from knee"
+REFINE_KNEE = "finger-opt refine sweeps/pulley_ratio.yaml --from knee --objective tip_force_N"
+
+
+@figure("sensitivity-pinch", commands=[SENS_PINCH])
+def sensitivity_pinch(ctx) -> str:
+    out = ctx.run(SENS_PINCH).rstrip("\n")
+    return f"```\n$ {SENS_PINCH}\n{ctx.verbatim(out)}\n```\n"
+
+
+@figure("tolerance-knee", commands=[SWEEP1, TOL_KNEE, TOL_KNEE + " --json"])
+def tolerance_knee(ctx) -> str:
+    n = ctx.n
+    ctx.run(SWEEP1)
+    text = ctx.run(TOL_KNEE)
+    # the table and the constraint's probability; the tolerance list is the study file's block, and
+    # the last line's seconds are a timing (bench_tolerance.py measures those)
+    lines = text.rstrip("\n").splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith("metric "))
+    table = "\n".join(line for line in lines[start:] if not line.startswith("first order ")).rstrip("\n")
+    js = json.loads(ctx.run(TOL_KNEE + " --json"))
+    m = {x["label"]: x for x in js["metrics"]}
+    pin, tip = m["pull_in_N"], m["tip_force_N"]
+    mc = pin["mc"]
+    k = len(js["tolerances"])
+    return f"""```
+$ {TOL_KNEE}
+...
+{ctx.verbatim(table)}
+```
+
+Pull-in is smooth over the whole box (no contact or stop changes at any corner of it), and there the two
+answers agree as they must. The first-order worst case, {n(pin['low'], '.3f')} … {n(pin['high'], '.3f')} N, is attained at two
+corners of the box; solved exactly (in the same batch as the samples) they give {n(pin['corner_low'], '.3f')} …
+{n(pin['corner_high'], '.3f')} N, the same to second order. The Monte Carlo's {n(js['samples'], '.0f')} samples span only {n(mc['min'], '.3f')} …
+{n(mc['max'], '.3f')} N: in a box of {n(k, '.0f')} independent tolerances no sample comes near a corner (the worst case needs every
+tolerance at its limit at once). The first-order model evaluated at the same samples spans {n(mc['linear_min'], '.3f')} …
+{n(mc['linear_max'], '.3f')} N, and it is never further than {n(pin['linear_residual'], '.4f')} N from the solved samples: the samples' extremes
+are the first-order extremes. The worst case is a guarantee for any design built within tolerance; the
+Monte Carlo says how likely each value is (here the spread is {n(mc['std'], '.3f')} N, the first-order standard deviation
+{n(pin['std'], '.3f')} N). The fingertip force of this symmetric hand is the smaller of its two fingers' forces, which tie at
+the nominal design: it has no single gradient there, so it gets no first-order worst case, only the Monte
+Carlo ({n(tip['mc']['min'], '.2f')} … {n(tip['mc']['max'], '.2f')} N, mean {n(tip['mc']['mean'], '.3f')} N, below the nominal {n(tip['nominal'], '.3f')} N because either finger's
+error lowers the minimum).
+"""
+
+
+@figure("refine-knee", commands=[SWEEP1, REFINE_KNEE + " --json --no-report"])
+def refine_knee(ctx) -> str:
+    n = ctx.n
+    ctx.run(SWEEP1)
+    r = json.loads(ctx.run(REFINE_KNEE + " --json --no-report"))["refinements"][0]
+    a, b = r["start_design"], r["refined"]
+    eps = next(c for c in r["constraints"] if c[3] == "epsilon")
+    if "contact on phalanx 2" not in r["stop"]:          # the prose below names this kink
+        raise RuntimeError(f"the refinement stops elsewhere now: {r['stop']}")
+    return f"""From the knee (β1 = {n(a['beta1'], '.2f')}, β2 = {n(a['beta2'], '.2f')}: pull-in {n(a['pull_in_N'], '.3f')} N, fingertip force
+{n(a['tip_force_N'], '.3f')} N) the refinement reaches a fingertip force of {n(b['tip_force_N'], '.3f')} N at β1 = {n(b['beta1'], '.4f')},
+β2 = {n(b['beta2'], '.4f')}, with the pull-in held at least at the knee's ({n(b['pull_in_N'], '.5f')} N ≥ {n(eps[2], '.5f')} N), in
+{n(r['iterations'], '.0f')} iterations and {n(r['evaluations'], '.0f')} evaluations of the design ({n(r['solves'], '.0f')} equilibrium solves). It stops where
+a metric has a kink, and says so instead of stepping across it:
+
+> {ctx.verbatim(r['stop'])}
+
+The second phalanx has come to touch the 70 mm object (a contact at zero force); beyond it the fingertip
+force follows another piece.
+"""
+
+
+BENCH_REFINE = "python benchmarks/bench_refine.py"
+BENCH_TOLERANCE = "python benchmarks/bench_tolerance.py"
+BENCH_SENSITIVITY = "python benchmarks/bench_sensitivity.py"
+
+
+@figure("design-speed", commands=[BENCH_REFINE, BENCH_TOLERANCE, BENCH_SENSITIVITY], timing=True)
+def design_speed(ctx) -> str:
+    outs = {}
+    for cmd in (BENCH_REFINE, BENCH_TOLERANCE, BENCH_SENSITIVITY):
+        r = subprocess.run([sys.executable, *cmd.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True)
+        outs[cmd] = r.stdout.strip()
+    sens = "\n".join(line for line in outs[BENCH_SENSITIVITY].splitlines()
+                     if line.startswith(("aukes2014", "largest", "time for")))
+    return (f"```\n$ {BENCH_REFINE}\n{outs[BENCH_REFINE]}\n\n$ {BENCH_TOLERANCE}\n{outs[BENCH_TOLERANCE]}\n\n"
+            f"$ {BENCH_SENSITIVITY}    (the summary lines; it prints every derivative beside its difference)\n"
+            f"{sens}\n```\n\nMeasured on the shared 2-core development machine while other work ran; each benchmark "
+            "times both sides in one run, so the ratios hold.\n")

@@ -172,3 +172,26 @@ def test_sensitivity_command_json_shape_and_table():
 def test_sensitivity_command_refuses_bad_arguments(args, message):
     r = _cli("sensitivity", "problems/aukes2014_pinch.yaml", *args)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_plots_name_quantities_not_key_paths():
+    """The tornado's bars and axis name the parameters and metrics in words with units, never by key."""
+    from finger_opt.report.sensitivity import tornado_data
+    from finger_opt.studies.sensitivity import output_quantity, parameter_quantity
+
+    assert parameter_quantity("finger.links_mm[0]") == "length of link 1"
+    assert parameter_quantity("hand.finger.pulley_radii_mm[1]") == "radius of pulley 2"
+    assert parameter_quantity("hand.fingers[1].base_mm[0]") == "finger 2: finger base x"
+    assert parameter_quantity("finger.joint_limits_deg[2][1]") == "upper limit of joint 3"
+    assert parameter_quantity("brakes.load_cases[0].mu") == "friction coefficient μ of load case 1"
+    assert parameter_quantity("beta2") == "pulley ratio β2"
+    assert output_quantity("q_deg[2]") == "angle of joint 2"
+    data = yaml.safe_load((ROOT / "problems/aukes2014_pinch.yaml").read_text())
+    params = default_parameters(data, "finger")
+    sens = design_sensitivity(data, "finger", [resolve("tip_force_N", "finger", "t")], params)
+    widths = {"finger.links_mm[0]": 0.2, "tendon_N": 0.5}
+    for w in (None, widths):
+        labels = [b[0] for b in tornado_data(sens, "q_deg[2]", w)["bars"]]
+        assert labels and not any("_" in lab for lab in labels), labels
+    assert {b[0] for b in tornado_data(sens, "tip_force_N", widths)["bars"]} == {"length of link 1 ±0.2 mm",
+                                                                                 "tendon tension ±0.5 N"}

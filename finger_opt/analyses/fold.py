@@ -31,7 +31,12 @@ import numpy as np
 
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
-from ..statics.sensitivity import equilibrium_sensitivity, output_slices, theta_size, theta_slices
+from ..statics.sensitivity import (
+    equilibrium_sensitivity,
+    output_slices,
+    theta_size,
+    theta_slices,
+)
 from .field import hand_forces
 
 X_TOL = 1e-12        # the end's position is refined to this [m]

@@ -157,10 +157,11 @@ def draw(model: dict, folder: Path, plots: Path, tick=lambda: None) -> list[dict
                 continue
             bounds = [x["bound"] for x in t["constraints"] if x["metric"] == m["label"]]
             name = f"{c['key']}_tolerance_{slug(m['label'])}.png"
+            q = d["info"].get(m["label"], {}).get("quantity", m["label"])
             plot_histogram({"values": v[np.isfinite(v)], "nominal": m["nominal"], "low": m["low"], "high": m["high"],
-                            "unit": m["unit"], "bounds": bounds}, plots / name, d["info"].get(m["label"], {}).get(
-                "quantity", m["label"]), title=f"{c['title']}: {m['label']} over {t['samples']} samples")
-            c["histograms"].append({"file": name, "caption": f"{m['label']}: the samples, the design (black), "
+                            "unit": m["unit"], "bounds": bounds}, plots / name, q,
+                           title=f"{c['title']}: {q} over {t['samples']} samples")
+            c["histograms"].append({"file": name, "caption": f"{q}: the samples, the design (black), "
                                                             "the first-order worst case (dashed)"})
             tick()
     figs = []

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+from ..studies.sensitivity import output_quantity, parameter_quantity
 
 MINUS = "−"
 WIDTH = 118          # characters per block of columns of the text table
@@ -122,11 +123,12 @@ def tornado_data(sens, metric: str, widths: dict | None = None) -> dict | None:
         if widths is not None:
             if name not in widths:
                 continue
-            step, label = widths[name], f"{name} ±{widths[name]:g} {sens.parameter_units[j]}".strip()
+            unit = sens.parameter_units[j] if sens.parameter_units[j] != "1" else ""
+            step, label = widths[name], f"{parameter_quantity(name)} ±{widths[name]:g} {unit}".strip()
         else:
             if base is None or base == 0:
                 continue
-            step, label = 0.01 * abs(base), f"{name} ±1 %"
+            step, label = 0.01 * abs(base), f"{parameter_quantity(name)} ±1 %"
         up, down = p[j] * step, -q[j] * step
         if not (np.isfinite(up) and np.isfinite(down)):
             continue
@@ -173,7 +175,8 @@ def write_sensitivity_outputs(sens, out_dir, name: str, quantities: dict, widths
         if data is None or not data["bars"]:
             continue
         path = out / f"tornado_{slug(m)}.png"
-        plot_tornado(data, path, quantities.get(m, m), title=f"{name}: {quantities.get(m, m)}")
+        q = quantities.get(m) or output_quantity(m)
+        plot_tornado(data, path, q, title=f"{name}: {q}")
         written.append(path)
     return written
 

@@ -8,9 +8,10 @@ the start's (ε-constraints) and meeting the study's constraints:
     maximise (or minimise) f₀(p)   s.t.   f_k(p) ≥ f_k(p_start) (maximised objectives; ≤ for minimised),
                                           the study's constraints,   lo ≤ p ≤ hi.
 
-The optimiser is scipy's SLSQP on the parameters scaled to [0, 1], with the exact gradients of
-:mod:`.sensitivity` (each evaluation of a design gives every metric and its gradient at once:
-one evaluation, its equilibrium solves counted).  Integer and categorical parameters and the
+The optimiser is a trust-region SQP on the parameters scaled to [0, 1]
+(:class:`~.refine_model.TrustRegionSQP`, its quadratic programs by CasADi's qrqp), with the exact
+gradients of :mod:`.sensitivity` (each evaluation of a design gives every metric and its gradient
+at once: one evaluation, its equilibrium solves counted).  Integer and categorical parameters and the
 report's conditions stay at the start's values.  It stops, and says why, where a metric it uses
 is not differentiable (two one-sided derivatives: a contact about to open, two fingers tied
 along a parameter) or where an accepted step changes an equilibrium's active set (a contact, a

@@ -215,7 +215,7 @@ class TrustRegionSQP:
 
     Each iteration solves the quadratic model (damped BFGS of the Lagrangian, exact gradients)
     under the linearised constraints — the ε-constraints, the study's, and the start's piece
-    (:class:`_Branch`) — the bounds and the trust region, with SLSQP, and accepts the step where
+    (:class:`_Branch`) — the bounds and the trust region, by CasADi's qrqp, and accepts the step where
     the merit ``f + ν Σ max(0, −c)`` falls by a fair part of what the model predicts (with one
     second-order correction onto a curved constraint first).  SLSQP or trust-constr alone on the
     whole problem take their first step across a kink of Study I's metrics, or wander off along

@@ -57,6 +57,52 @@ def parameter_unit(path: str) -> str:
     return "1"
 
 
+_DERIVED_WORDS = {"tendon_travel_mm": "tendon travel", "finger_length_mm": "finger length",
+                  "phalanx_ratio": "phalanx ratio"}
+_KEY_WORDS = {"links_mm": "length of link {}", "pulley_radii_mm": "radius of pulley {}",
+              "preload_deg": "spring preload of joint {}", "stiffness_Nm_per_rad": "spring stiffness",
+              "pad_radius_mm": "pad radius", "base_mm": "finger base {}", "locked_deg": "lock angle of joint {}",
+              "tendon_N": "tendon tension", "radius_mm": "object radius", "center_mm": "object centre {}",
+              "base_spacing_mm": "base spacing", "gamma": "grip load factor γ", "mu": "friction coefficient μ"}
+_LIMIT_WORDS = ("lower limit of joint {}", "upper limit of joint {}")
+
+
+def parameter_quantity(path: str) -> str:
+    """A parameter in words, for a plot's labels (``finger.links_mm[0]`` → ``length of link 1``;
+    ``beta1`` → ``pulley ratio β1``); a finger of several is named by its number."""
+    m = P.BETA.match(path)
+    if m:
+        return f"pulley ratio β{m.group(1)}"
+    if path in _DERIVED_WORDS:
+        return _DERIVED_WORDS[path]
+    parts = P.parse_path(path)
+    keys = [k for k in parts if isinstance(k, str)]
+    key = keys[-1]
+    idx = [k for k in parts[parts.index(key) + 1:] if isinstance(k, int)]
+    if key == "joint_limits_deg" and len(idx) == 2:
+        words = _LIMIT_WORDS[idx[1]].format(idx[0] + 1)
+    elif key in ("base_mm", "center_mm") and idx:
+        words = _KEY_WORDS[key].format("xy"[idx[0]])
+    elif key in _KEY_WORDS:
+        words = _KEY_WORDS[key].format(*(i + 1 for i in idx[:1]))
+    else:
+        words = path
+    if "load_cases" in keys:
+        words += f" of load case {next(k for k in parts if isinstance(k, int)) + 1}"
+    if "fingers" in keys:
+        words = f"finger {parts[parts.index('fingers') + 1] + 1}: " + words
+    return words
+
+
+def output_quantity(label: str) -> str:
+    """A finger equilibrium's own rows in words (``q_deg[2]`` → ``angle of joint 2``)."""
+    m = re.fullmatch(r"q_deg\[(\d+)\]", label)
+    if m:
+        return f"angle of joint {m.group(1)}"
+    m = re.fullmatch(r"force_on_object_N\[([xy])\]", label)
+    return f"force on the object, {m.group(1)}" if m else label
+
+
 def differentiable(path: str, data: dict, kind: str) -> bool:
     """Whether ``path`` names a number the smooth metrics depend on (a design quantity)."""
     if P.is_derived(path):
@@ -355,4 +401,4 @@ def parameter_value(data: dict, kind: str, path: str) -> float:
 
 
 __all__ = ["Sensitivity", "check_parameter", "default_parameters", "design_sensitivity", "differentiable",
-           "directions", "parameter_unit", "parameter_value", "value_at"]
+           "directions", "output_quantity", "parameter_quantity", "parameter_unit", "parameter_value", "value_at"]
