@@ -12,7 +12,6 @@ equilibrium beside one MuJoCo settle (same machine, same run).
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -21,8 +20,8 @@ from finger_opt.model.design import FingerDesign
 from finger_opt.report.verify import verify_markdown
 from finger_opt.statics.equilibrium import solve_equilibria
 from finger_opt.verify import verify_design
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
-MM, DEG = 1e-3, math.pi / 180
 
 
 def random_case(rng):
@@ -31,13 +30,13 @@ def random_case(rng):
     s = 1.0 if flexion == "ccw" else -1.0
     link, ratio = rng.uniform(25, 60), rng.uniform(0.6, 1.0)
     lower = np.r_[rng.uniform(-10, 20), rng.uniform(-20, 10, n - 1)]
-    d = FingerDesign(links=np.array([link * ratio ** i for i in range(n)]) * MM, pad_radius=rng.uniform(5, 12) * MM,
-                     joint_limits=np.c_[lower, lower + rng.uniform(60, 120, n)] * DEG,
-                     pulley_radii=np.array([rng.uniform(6, 14) * rng.uniform(0.4, 1.0) ** i for i in range(n)]) * MM,
-                     stiffness=rng.uniform(0.03, 0.1, n), preload=rng.uniform(-70, -10, n) * DEG,
-                     base=[s * rng.uniform(0, 40) * MM, 0.0], flexion=flexion)
-    R = rng.uniform(10, 35) * MM
-    c = np.array([s * rng.uniform(-40, 30) * MM, R + rng.uniform(5, 90) * MM])
+    d = FingerDesign(links=np.array([link * ratio ** i for i in range(n)]) * MM_TO_M, pad_radius=rng.uniform(5, 12) * MM_TO_M,
+                     joint_limits=np.c_[lower, lower + rng.uniform(60, 120, n)] * DEG_TO_RAD,
+                     pulley_radii=np.array([rng.uniform(6, 14) * rng.uniform(0.4, 1.0) ** i for i in range(n)]) * MM_TO_M,
+                     stiffness=rng.uniform(0.03, 0.1, n), preload=rng.uniform(-70, -10, n) * DEG_TO_RAD,
+                     base=[s * rng.uniform(0, 40) * MM_TO_M, 0.0], flexion=flexion)
+    R = rng.uniform(10, 35) * MM_TO_M
+    c = np.array([s * rng.uniform(-40, 30) * MM_TO_M, R + rng.uniform(5, 90) * MM_TO_M])
     return d, c, R, float(rng.uniform(5, 40))
 
 

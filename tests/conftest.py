@@ -1,21 +1,21 @@
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from finger_opt.model.design import FingerDesign
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 ROOT = Path(__file__).resolve().parents[1]
-MM, DEG = 1e-3, math.pi / 180
+MM, DEG = MM_TO_M, DEG_TO_RAD   # the old names, for test_path.py until it is edited
 
 
 def sri_design(**over) -> FingerDesign:
     """Table 3 of IJRR 2014 in SI, base at (33, 0) mm."""
-    kw = dict(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
-              joint_limits=np.array([[0, 120], [-20, 100], [0, 100]]) * DEG,
-              pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
-              preload=np.array([-40, -60, -40]) * DEG, base=[33 * MM, 0.0])
+    kw = dict(links=np.array([57, 40, 28]) * MM_TO_M, pad_radius=10 * MM_TO_M,
+              joint_limits=np.array([[0, 120], [-20, 100], [0, 100]]) * DEG_TO_RAD,
+              pulley_radii=np.array([12, 8.4, 3.5]) * MM_TO_M, stiffness=0.063,
+              preload=np.array([-40, -60, -40]) * DEG_TO_RAD, base=[33 * MM_TO_M, 0.0])
     kw.update(over)
     return FingerDesign(**kw)
 
@@ -26,12 +26,12 @@ def random_design(p: dict):
     preload for every joint."""
     n = p["n"]
     d = FingerDesign(
-        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM,
-        pad_radius=p["pad"] * MM,
-        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG,
-        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM,
-        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG, base=[0.033, 0.0])
-    return d, np.array([p["cx"] * MM, p["cy"] * MM, p["R"] * MM])
+        links=np.array([p["link"] * p["ratio"] ** i for i in range(n)]) * MM_TO_M,
+        pad_radius=p["pad"] * MM_TO_M,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG_TO_RAD,
+        pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM_TO_M,
+        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG_TO_RAD, base=[0.033, 0.0])
+    return d, np.array([p["cx"] * MM_TO_M, p["cy"] * MM_TO_M, p["R"] * MM_TO_M])
 
 
 @pytest.fixture

@@ -26,7 +26,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-MM, DEG = 1e-3, math.pi / 180
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
 
 

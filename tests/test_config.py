@@ -10,10 +10,10 @@ import yaml
 
 from finger_opt.config.problem import load_problem, parse_problem, problem_from_text
 from finger_opt.errors import ConfigError
+from finger_opt.units import DEG_TO_RAD
 
 PROBLEM = Path(__file__).parents[1] / "problems" / "aukes2014_pinch.yaml"
 TEXT = PROBLEM.read_text(encoding="utf-8")
-DEG = math.pi / 180
 
 
 def _edit(old: str, new: str) -> str:
@@ -84,12 +84,12 @@ def test_locked_deg_with_nulls():
     p = problem_from_text(TEXT + "locked_deg: [null, 30, null]\n")
     assert p.locked.shape == (3,)
     assert np.isnan(p.locked[0]) and np.isnan(p.locked[2])
-    assert p.locked[1] == pytest.approx(30 * DEG, abs=1e-15)
+    assert p.locked[1] == pytest.approx(30 * DEG_TO_RAD, abs=1e-15)
 
 
 def test_locked_deg_at_limit_is_accepted():
     p = problem_from_text(TEXT + "locked_deg: [120, -20, null]\n")
-    np.testing.assert_allclose(p.locked[:2], [120 * DEG, -20 * DEG])
+    np.testing.assert_allclose(p.locked[:2], [120 * DEG_TO_RAD, -20 * DEG_TO_RAD])
     assert np.isnan(p.locked[2])
 
 

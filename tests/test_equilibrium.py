@@ -6,15 +6,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
-from conftest import DEG, MM, random_design, sri_design
+from conftest import random_design, sri_design
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 
 def one_phalanx(**over):
-    kw = dict(links=[0.06], pad_radius=0.01, joint_limits=[[0, 120 * DEG]], pulley_radii=[0.01],
-              stiffness=0.05, preload=[-30 * DEG], base=[0.0, 0.0])
+    kw = dict(links=[0.06], pad_radius=0.01, joint_limits=[[0, 120 * DEG_TO_RAD]], pulley_radii=[0.01],
+              stiffness=0.05, preload=[-30 * DEG_TO_RAD], base=[0.0, 0.0])
     kw.update(over)
     return FingerDesign(**kw)
 
@@ -24,12 +25,12 @@ def test_one_phalanx_against_circle_closed_form(flexion):
     """θ* fixed by the object; λ = (r f − k(θ* − p)) / u from the single joint's moment balance."""
     d = one_phalanx(flexion=flexion)
     m = d.mirror
-    th, u, R, f = 40 * DEG, 0.04, 0.015, 10.0
+    th, u, R, f = 40 * DEG_TO_RAD, 0.04, 0.015, 10.0
     c = u * np.array([m * math.cos(th), math.sin(th)]) + (R + d.pad_radius) * np.array([-m * math.sin(th), math.cos(th)])
     eq = solve_equilibrium(d, c, R, f)
     assert eq.converged, eq.reason
     assert eq.q[0] == pytest.approx(th, abs=1e-12)
-    lam = (0.01 * f - 0.05 * (th + 30 * DEG)) / u
+    lam = (0.01 * f - 0.05 * (th + 30 * DEG_TO_RAD)) / u
     (ct,) = eq.contacts
     assert ct.phalanx == 1 and ct.region == "pad"
     assert ct.normal_force == pytest.approx(lam, rel=1e-10)
@@ -83,7 +84,7 @@ def test_published_posture_is_not_an_equilibrium_of_table3(sri):
     """Eq. 25 at the paper's q = 76/32/17° with its force on the object (−1.66, −1.18) N at u3 = 19 mm."""
     from finger_opt.statics.residual import statics_function
     S = statics_function(3)
-    q = np.array([76, 32, 17]) * DEG
+    q = np.array([76, 32, 17]) * DEG_TO_RAD
     fn = math.hypot(1.66, 1.18)
     u = np.array([0, 0, 0.019]); v = np.array([0, 0, 0.010]); phi = np.full(3, math.pi / 2)
     f = np.array([0, 0, 0, 0, fn, 0])
@@ -104,10 +105,10 @@ def test_published_posture_is_not_an_equilibrium_of_table3(sri):
 
 
 def test_locked_joint_brake_torque(sri):
-    locked = np.array([np.nan, 30 * DEG, np.nan])
+    locked = np.array([np.nan, 30 * DEG_TO_RAD, np.nan])
     eq = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, locked=locked)
     assert eq.converged, eq.reason
-    assert eq.q[1] == 30 * DEG
+    assert eq.q[1] == 30 * DEG_TO_RAD
     assert eq.locked.tolist() == [False, True, False]
     assert eq.brake_torque[0] == 0 and eq.brake_torque[2] == 0 and eq.brake_torque[1] != 0
     assert eq.residual <= 1e-9
@@ -122,7 +123,7 @@ def test_locked_joint_brake_torque(sri):
 
 def test_brake_holds_flag():
     d = sri_design(brake_limit=np.array([0.3, 0.001, 0.08]))
-    eq = solve_equilibrium(d, [0.0, 0.09], 0.02, 25.0, locked=[np.nan, 30 * DEG, np.nan])
+    eq = solve_equilibrium(d, [0.0, 0.09], 0.02, 25.0, locked=[np.nan, 30 * DEG_TO_RAD, np.nan])
     assert eq.brake_holds is not None and eq.brake_holds.tolist() == [True, False, True]
 
 
@@ -140,7 +141,7 @@ def test_contact_at_shared_joint():
     d = sri_design()
     fns = finger_functions(3)
     dv = design_vector(d)
-    th1, q2 = 50 * DEG, -20 * DEG
+    th1, q2 = 50 * DEG_TO_RAD, -20 * DEG_TO_RAD
     q = np.array([th1, q2, 0.0])
     J = np.asarray(fns.joint_positions(q, dv))
     ay1 = np.array([-math.sin(th1), math.cos(th1)])
@@ -256,11 +257,11 @@ def test_small_finger_high_tension_stiffens_the_penalty():
     """A 20/10 mm finger with 4 mm pads at 40 N presses ~1 mm into the object at the
     default penalty stiffness — far more than the polish can be trusted to remove —
     so the solver raises κ before polishing and still finds the exact equilibrium."""
-    d = FingerDesign(links=np.array([20, 10]) * MM, pad_radius=4 * MM,
-                     joint_limits=np.array([[0, 120], [-20, 100]]) * DEG,
-                     pulley_radii=np.array([12, 12 * 0.30078125]) * MM, stiffness=0.0234375,
-                     preload=np.full(2, -38) * DEG, base=[0.033, 0])
-    eq = solve_equilibrium(d, [0, 44 * MM], 24 * MM, 40.0)
+    d = FingerDesign(links=np.array([20, 10]) * MM_TO_M, pad_radius=4 * MM_TO_M,
+                     joint_limits=np.array([[0, 120], [-20, 100]]) * DEG_TO_RAD,
+                     pulley_radii=np.array([12, 12 * 0.30078125]) * MM_TO_M, stiffness=0.0234375,
+                     preload=np.full(2, -38) * DEG_TO_RAD, base=[0.033, 0])
+    eq = solve_equilibrium(d, [0, 44 * MM_TO_M], 24 * MM_TO_M, 40.0)
     assert eq.converged, eq.reason
     assert eq.residual <= 1e-9 and eq.min_gap >= -1e-9
     assert [c.phalanx for c in eq.contacts] == [2]
@@ -282,7 +283,7 @@ def test_reduced_hessian_eigenvalue_against_an_explicit_null_space(sri):
     rng = np.random.default_rng(11)
     objs = np.c_[rng.uniform(-0.03, 0.06, 120), rng.uniform(0.02, 0.13, 120), rng.uniform(0.01, 0.04, 120)]
     checked = {"tangent": 0, "trivial": 0}
-    for locked in (None, [np.nan, 30 * DEG, np.nan]):
+    for locked in (None, [np.nan, 30 * DEG_TO_RAD, np.nan]):
         b = solve_equilibria(sri, objs, 25.0, locked=locked)
         assert np.isnan(b.min_reduced_eig[~b.converged]).all()
         for k in np.flatnonzero(b.converged):

@@ -22,10 +22,10 @@ from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.model.hand import Hand
 from finger_opt.statics.residual import statics_function
+from finger_opt.units import DEG_TO_RAD
 
 ROOT = Path(__file__).resolve().parents[1]
 P44 = ROOT / "problems" / "aukes2014_pullout_44mm.yaml"
-DEG = np.pi / 180
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def hp():
 @pytest.fixture(scope="module")
 def run30(hp):
     """μ = 0.5, joints free, pulled at 30°: a path with stick, slip and separation."""
-    return frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG],
+    return frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD],
                               friction=0.5, progress=False)
 
 
@@ -136,7 +136,7 @@ def test_one_locked_finger_holds_until_mu_times_normal(mu, rotation):
     tau1 = d.pulley_radii[0] * f - d.stiffness[0] * (np.pi - d.preload[0])
     a = d.base[0] - xc
     expected = 2 * mu * tau1 / (a + mu * rho)
-    r = frictional_pullout(hand, R, f, [xc, R], [-90 * DEG], friction=fm, increment=0.05,
+    r = frictional_pullout(hand, R, f, [xc, R], [-90 * DEG_TO_RAD], friction=fm, increment=0.05,
                            tolerance=0.0005, progress=False)
     p = r.paths[0]
     assert abs(r.force[0] - expected) <= 0.001, (r.force[0], expected)
@@ -181,7 +181,7 @@ def test_brake_slip_releases_joint(hp):
 
 def test_metric_entry_point(hp):
     v = frictional_pullout_metric(hp, angles_deg=[30.0], mu=0.5, lock_joints=[])
-    ref = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG],
+    ref = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD],
                              friction=0.5, progress=False)
     assert v == pytest.approx(ref.force[0]) and v > 0.5
     # nothing to hold: an object far above the open hand is not grasped -> 0 N, not an error

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import DEG, sri_design
+from conftest import sri_design
 from finger_opt.model.design import design_vector, design_slices, design_size
 from finger_opt.model.finger import finger_functions, mapped
 from finger_opt.statics.residual import statics_function
+from finger_opt.units import DEG_TO_RAD
 
 
 def fd_jac(f, x, h=1e-7):
@@ -33,7 +34,7 @@ def test_design_vector_layout(sri):
 
 def test_joint_positions_by_hand(sri):
     fns = finger_functions(3)
-    q = np.array([76, 32, 17]) * DEG
+    q = np.array([76, 32, 17]) * DEG_TO_RAD
     J = np.asarray(fns.joint_positions(q, design_vector(sri)))
     th = np.cumsum(q)
     exp = [np.array([33e-3, 0])]
@@ -44,7 +45,7 @@ def test_joint_positions_by_hand(sri):
 
 def test_mirror_is_reflection(sri):
     fns = finger_functions(3)
-    q = np.array([50, 20, 10]) * DEG
+    q = np.array([50, 20, 10]) * DEG_TO_RAD
     a = np.asarray(fns.joint_positions(q, design_vector(sri)))
     b = np.asarray(fns.joint_positions(q, design_vector(sri.mirrored())))
     np.testing.assert_allclose(b, a * np.array([[-1], [1]]), atol=1e-15)
@@ -120,7 +121,7 @@ def test_statics_residual_by_hand(sri):
     S = statics_function(3)
     fns = finger_functions(3)
     dv = design_vector(sri)
-    q = np.array([76, 32, 17]) * DEG
+    q = np.array([76, 32, 17]) * DEG_TO_RAD
     u = np.array([0, 0, 0.019]); v = np.array([0, 0, 0.010]); phi = np.full(3, math.pi / 2)
     f = np.array([0, 0, 0, 0, 2.0, 0.3])  # normal 2 N, tangential 0.3 N on phalanx 3
     res = np.asarray(S(q, dv, u, v, phi, f, 25.0, np.zeros(3), np.zeros(3))).ravel()

@@ -8,7 +8,6 @@ with 2, 3 and 4 phalanges; with the export's old soft limits they fail (tested).
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -35,18 +34,18 @@ from finger_opt.verify import (
     verify_finger,
     verify_pullout,
 )
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 ROOT = Path(__file__).resolve().parents[1]
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
 PULLOUT = ROOT / "problems" / "aukes2014_pullout_44mm.yaml"
-MM, DEG = 1e-3, math.pi / 180
 
 
 def design(links, pad, limits, radii, k, preload, base, flexion="ccw") -> FingerDesign:
     """A design in problem-file units (mm, deg)."""
-    return FingerDesign(links=np.array(links) * MM, pad_radius=pad * MM, joint_limits=np.array(limits) * DEG,
-                        pulley_radii=np.array(radii) * MM, stiffness=k, preload=np.array(preload) * DEG,
-                        base=np.array([base, 0.0]) * MM, flexion=flexion)
+    return FingerDesign(links=np.array(links) * MM_TO_M, pad_radius=pad * MM_TO_M, joint_limits=np.array(limits) * DEG_TO_RAD,
+                        pulley_radii=np.array(radii) * MM_TO_M, stiffness=k, preload=np.array(preload) * DEG_TO_RAD,
+                        base=np.array([base, 0.0]) * MM_TO_M, flexion=flexion)
 
 
 # name: (design, object centre [mm], radius [mm], tension [N], expected stops: -1 lower, +1 upper)
@@ -79,7 +78,7 @@ STOPS = {
 
 def _case(name):
     d, c, R, f, stops = STOPS[name]
-    return d, np.array(c) * MM, R * MM, float(f), stops
+    return d, np.array(c) * MM_TO_M, R * MM_TO_M, float(f), stops
 
 
 @pytest.mark.parametrize("name", list(STOPS))
@@ -165,7 +164,7 @@ def test_another_branch_is_diagnosed_not_hidden():
                [11.829851858570489, 5.597580367658973, 9.892482026590418],
                [0.045997450276603624, 0.03570771331417311, 0.06519624104060129],
                [-49.545442629146926, -14.341922194980746, -21.952587728481156], 1.3879583605604529)
-    c, R, f = np.array([-22.97540158805661, 93.74801514799944]) * MM, 26.048787162433932 * MM, 33.14244247076442
+    c, R, f = np.array([-22.97540158805661, 93.74801514799944]) * MM_TO_M, 26.048787162433932 * MM_TO_M, 33.14244247076442
     v = verify_design(d, c, R, f)
     assert not v.agrees
     bad = v.disagreeing()
@@ -304,7 +303,7 @@ def test_property_random_designs_with_joints_at_stops(p):
     lower = np.r_[p["lower1"], np.full(n - 1, p["lower"])]
     d = design([p["link"] * p["ratio"] ** i for i in range(n)], p["pad"], np.c_[lower, lower + p["span"]],
                [p["r1"] * p["beta"] ** i for i in range(n)], p["k"], p["pre"][:n], s * p["base"], p["flexion"])
-    c, R = np.array([s * p["cx"], p["R"] + p["cy"]]) * MM, p["R"] * MM
+    c, R = np.array([s * p["cx"], p["R"] + p["cy"]]) * MM_TO_M, p["R"] * MM_TO_M
     b = solve_equilibria(d, np.r_[c, R][None], p["f"])
     assume(b.valid[0] and b.converged[0] and b.active[0].any() and (b.bound[0] != 0).any())
     v = verify_design(d, c, R, p["f"])

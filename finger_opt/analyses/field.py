@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
+from ..units import M_TO_MM
 
 # Largest number of points per batched solve: large enough to amortise the
 # per-call overhead (a few ms per solve), small enough for a progress bar that
@@ -176,7 +177,7 @@ class ForceField:
         """The columns of :meth:`frame` as arrays, in order (no pandas needed)."""
         h = self.forces
         status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
-        cols = {"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3, "valid": h.valid,
+        cols = {"x_mm": h.points[:, 0] * M_TO_MM, "y_mm": h.points[:, 1] * M_TO_MM, "valid": h.valid,
                 "status": status, "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]}
         for i in range(h.finger_force.shape[0]):
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]

@@ -28,7 +28,8 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
-from .problem import _STRICT, DEG, MM, FingerDesignSpec, _finger_design, validate_spec
+from ..units import DEG_TO_RAD, M_TO_MM, MM_TO_M
+from .problem import _STRICT, FingerDesignSpec, _finger_design, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
@@ -163,7 +164,7 @@ def _serial_hand(sp: "SerialHandSpec"):
                 raise ConfigError(f"{path}.base[{r}]", f"must have 4 items [r1, r2, r3, t_mm], got {len(row)}")
         base = np.eye(4)
         base[:3, :3] = np.array([row[:3] for row in f.base])
-        base[:3, 3] = np.array([row[3] for row in f.base]) * MM
+        base[:3, 3] = np.array([row[3] for row in f.base]) * MM_TO_M
         if not np.allclose(base[:3, :3] @ base[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(base[:3, :3]) < 0:
             raise ConfigError(f"{path}.base", "the 3 × 3 part must be a rotation")
         m = len(f.dh)
@@ -174,7 +175,7 @@ def _serial_hand(sp: "SerialHandSpec"):
         for r, row in enumerate(f.dh):
             if len(row) != 3:
                 raise ConfigError(f"{path}.dh[{r}]", f"must be [d_mm, a_mm, alpha_deg], got {len(row)} items")
-        dh = np.array([[row[0] * MM, row[1] * MM, row[2] * DEG] for row in f.dh])
+        dh = np.array([[row[0] * MM_TO_M, row[1] * MM_TO_M, row[2] * DEG_TO_RAD] for row in f.dh])
         C = np.eye(m) if f.coupling is None else np.array(f.coupling, float)
         if C.ndim != 2 or C.shape[0] != m:
             raise ConfigError(f"{path}.coupling", f"must have {m} rows (one per joint)")
@@ -188,7 +189,7 @@ def _serial_hand(sp: "SerialHandSpec"):
         if len(f.torque_limits_Nm) != m or min(f.torque_limits_Nm) <= 0:
             raise ConfigError(f"{path}.torque_limits_Nm", f"must have {m} values > 0")
         fingers.append(SerialFinger(f.name or f"finger{i}", base, dh, C,
-                                    np.array(f.joint_limits_deg) * DEG, np.array(f.torque_limits_Nm, float)))
+                                    np.array(f.joint_limits_deg) * DEG_TO_RAD, np.array(f.torque_limits_Nm, float)))
     o = sp.object
     xa, ya = np.array(o.x_axis, float), np.array(o.y_axis, float)
     for key, v in (("x_axis", xa), ("y_axis", ya)):
@@ -196,7 +197,7 @@ def _serial_hand(sp: "SerialHandSpec"):
             raise ConfigError(f"fingers.serial.object.{key}", f"must be a unit vector, |v| = {np.linalg.norm(v):g}")
     if abs(xa @ ya) > 1e-6:
         raise ConfigError("fingers.serial.object.y_axis", "must be perpendicular to x_axis")
-    return FocusHand(tuple(fingers), np.array(o.center_mm) * MM, np.array(o.x_axis, float),
+    return FocusHand(tuple(fingers), np.array(o.center_mm) * MM_TO_M, np.array(o.x_axis, float),
                      np.array(o.y_axis, float))
 
 
@@ -210,7 +211,7 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     psi = np.radians(f.contact_angles_deg)
     if len(set(np.round(np.mod(f.contact_angles_deg, 360), 9))) < 3:
         raise ConfigError("focus.contact_angles_deg", "the three contacts must be at different angles")
-    grasp = Grasp(f.object_radius_mm * MM, psi, f.friction, f.moment_Nm, f.grasp_force_N)
+    grasp = Grasp(f.object_radius_mm * MM_TO_M, psi, f.friction, f.moment_Nm, f.grasp_force_N)
     xs = focus_grid(grasp.radius, f.map.half_width_radii, f.map.points)
     rot = (np.zeros(1) if f.rotation_deg is None
            else np.radians(np.linspace(f.rotation_deg.start, f.rotation_deg.stop, f.rotation_deg.count)))
@@ -223,7 +224,7 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
         if fs.serial is not None:
             hand = _serial_hand(fs.serial)
         elif fs.utah_mit is not None:
-            c, xb, yb = utah_mit.cylinder_frame(fs.utah_mit.d3_mm * MM, fs.utah_mit.d4_mm * MM)
+            c, xb, yb = utah_mit.cylinder_frame(fs.utah_mit.d3_mm * MM_TO_M, fs.utah_mit.d4_mm * MM_TO_M)
             hand = FocusHand(utah_mit.fingers(), c, xb, yb)
         else:
             key = given[0]
@@ -238,7 +239,7 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
             if designs[0].n != 3:
                 raise ConfigError(f"fingers.{key}.finger.links_mm", "planar focus fingers need 3 phalanges")
             frames = tuple(np.radians(t.base_angles_deg))
-            centre = np.array(t.object_center_mm) * MM
+            centre = np.array(t.object_center_mm) * MM_TO_M
             if key == "planar":
                 lim = t.torque_limits_Nm
                 if len(lim) not in (1, 3) or min(lim) <= 0:
@@ -252,15 +253,15 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
                                       "required key is missing (brakes: true needs the brakes' limits)")
                 hand = TendonFocusHand(tuple(designs), centre, t.pad_position, frames,
                                        tendon_max=t.tendon_max_N, brakes=t.brakes)
-    err = None if f.error_radius_mm is None else f.error_radius_mm * MM
+    err = None if f.error_radius_mm is None else f.error_radius_mm * MM_TO_M
     w = xs[-1]
-    focus = np.array(f.focus_mm) * MM
+    focus = np.array(f.focus_mm) * MM_TO_M
     if np.any(np.abs(focus) > w + 1e-12):
-        raise ConfigError("focus.focus_mm", f"must lie inside the map (half-width {w * 1e3:g} mm)")
+        raise ConfigError("focus.focus_mm", f"must lie inside the map (half-width {w * M_TO_MM:g} mm)")
     if err is not None:
         if np.any(np.abs(focus) + err > w + 1e-12):
             raise ConfigError("focus.error_radius_mm",
-                              f"the error disk must lie inside the map (half-width {w * 1e3:g} mm)")
+                              f"the error disk must lie inside the map (half-width {w * M_TO_MM:g} mm)")
         if f.moment_Nm == 0:
             raise ConfigError("focus.moment_Nm", "must be non-zero with error_radius_mm: the maximum "
                                                  "moment scales the given moment at fixed c_map")
@@ -276,4 +277,4 @@ def focus_problem_from_text(text: str, source: str = "<string>") -> FocusProblem
     return parse_focus_problem(parse_yaml(text, source), source)
 
 
-__all__ = ["FocusProblem", "parse_focus_problem", "load_focus_problem", "focus_problem_from_text", "DEG"]
+__all__ = ["FocusProblem", "parse_focus_problem", "load_focus_problem", "focus_problem_from_text"]

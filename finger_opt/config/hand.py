@@ -29,7 +29,8 @@ from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
 from ..model.hand import Hand
-from .problem import (_STRICT, DEG, MM, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
+from ..units import DEG_TO_RAD, MM_TO_M
+from .problem import (_STRICT, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
                       _check_lengths, _finger_design, validate_spec)
 from .yaml_io import load_yaml, parse_yaml
 
@@ -210,7 +211,7 @@ def _locked(values, design, path: str) -> np.ndarray:
         lo, hi = np.degrees(design.joint_limits[i])
         if not lo - 1e-9 <= v <= hi + 1e-9:
             raise ConfigError(f"{path}[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
-        out[i] = v * DEG
+        out[i] = v * DEG_TO_RAD
     return out
 
 
@@ -246,7 +247,7 @@ def _grid(values, path: str) -> np.ndarray:
         raise ConfigError(f"{path}[2]", f"must be a whole number of points from 2 to 2001, got {count:g}")
     if not stop > start:
         raise ConfigError(f"{path}[1]", f"must be > start ({start:g}), got {stop:g}")
-    return np.linspace(start, stop, int(count)) * MM
+    return np.linspace(start, stop, int(count)) * MM_TO_M
 
 
 def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
@@ -281,9 +282,9 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
             locked.append(_locked(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
         else:
             locked.append(_locked(h.locked_deg, d, "hand.locked_deg"))
-    radius = spec.object.radius_mm * MM
+    radius = spec.object.radius_mm * MM_TO_M
     center = (np.array([0.0, radius]) if spec.object.center_mm is None
-              else np.array(spec.object.center_mm) * MM)
+              else np.array(spec.object.center_mm) * MM_TO_M)
     if center[1] < radius - 1e-12:
         raise ConfigError("object.center_mm[1]", f"must be >= radius_mm ({spec.object.radius_mm:g}): "
                                                  "the object would overlap the palm")
@@ -298,9 +299,9 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         name=spec.name or (Path(source).stem if source else ""),
         hand=Hand(tuple(fingers), tuple(locked)), tendon=float(spec.tendon_N),
         object_radius=radius, object_center=center, xs=xs, ys=ys,
-        goal=acq.goal, goal_half_width=acq.goal_half_width_mm * MM, goal_gap=acq.goal_gap_mm * MM,
+        goal=acq.goal, goal_half_width=acq.goal_half_width_mm * MM_TO_M, goal_gap=acq.goal_gap_mm * MM_TO_M,
         external_force=np.array(acq.external_force_N, float), refine=acq.refine, exact=acq.exact,
-        step=None if acq.step_mm is None else acq.step_mm * MM, max_steps=acq.max_steps,
+        step=None if acq.step_mm is None else acq.step_mm * MM_TO_M, max_steps=acq.max_steps,
         angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
         max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
         spec=spec, source=source,

@@ -25,11 +25,10 @@ from ..model.brake import DEFAULT_MAX_LAYERS, DEFAULT_MAX_OUTER_DIAMETER, Electr
 from ..errors import ConfigError, format_path
 from ..model.design import FingerDesign
 from .yaml_io import load_yaml, parse_yaml
+from ..units import DEG_TO_RAD, KPA_TO_PA, MM_TO_M, UM_TO_M
 
-MM = 1e-3
-UM = 1e-6
-DEG = math.pi / 180.0
-# Defaults of the brake block are the brake model's own (finger_opt.model.brake).
+# Defaults of the brake block are the brake model's own (finger_opt.model.brake), in user units:
+# divided by the factor the loader multiplies with, so that they convert back to the model's exactly.
 _EL = ElectrolaminateModel()
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
@@ -105,7 +104,7 @@ class ElectrostaticSpec(BaseModel):
     model: Literal["electrostatic"]
     relative_permittivity: float = Field(default=_EL.relative_permittivity, gt=0)
     voltage_V: float = Field(default=_EL.voltage, gt=0)
-    dielectric_thickness_um: float = Field(default=_EL.dielectric_thickness / UM, gt=0)
+    dielectric_thickness_um: float = Field(default=_EL.dielectric_thickness / UM_TO_M, gt=0)
 
 
 class CalibratedSpec(BaseModel):
@@ -130,11 +129,11 @@ class BrakesSpec(BaseModel):
     friction_coefficient: float = Field(default=_EL.friction_coefficient, gt=0)
     pressure: Union[ElectrostaticSpec, CalibratedSpec] = Field(
         default=ElectrostaticSpec(model="electrostatic"), discriminator="model")
-    inner_diameter_mm: float = Field(default=_EL.inner_diameter / MM, gt=0)
-    sheet_thickness_um: float = Field(default=_EL.sheet_thickness / UM, gt=0)
-    spacer_thickness_um: float = Field(default=_EL.spacer_thickness / UM, ge=0)
-    diameter_step_mm: float = Field(default=_EL.diameter_step / MM, gt=0)
-    max_outer_diameter_mm: PerJoint = DEFAULT_MAX_OUTER_DIAMETER / MM
+    inner_diameter_mm: float = Field(default=_EL.inner_diameter / MM_TO_M, gt=0)
+    sheet_thickness_um: float = Field(default=_EL.sheet_thickness / UM_TO_M, gt=0)
+    spacer_thickness_um: float = Field(default=_EL.spacer_thickness / UM_TO_M, ge=0)
+    diameter_step_mm: float = Field(default=_EL.diameter_step / MM_TO_M, gt=0)
+    max_outer_diameter_mm: PerJoint = DEFAULT_MAX_OUTER_DIAMETER / MM_TO_M
     max_layers: Union[int, list[int]] = DEFAULT_MAX_LAYERS
 
 
@@ -350,15 +349,15 @@ def _finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None,
                 raise ConfigError(f"{prefix}.brake_limit_Nm[{i}]", "must be >= 0")
         brake = np.array(f.brake_limit_Nm)
     return FingerDesign(
-        links=np.array(f.links_mm) * MM,
-        pad_radius=f.pad_radius_mm * MM,
-        joint_limits=np.array(f.joint_limits_deg) * DEG,
-        pulley_radii=np.array(f.pulley_radii_mm) * MM,
+        links=np.array(f.links_mm) * MM_TO_M,
+        pad_radius=f.pad_radius_mm * MM_TO_M,
+        joint_limits=np.array(f.joint_limits_deg) * DEG_TO_RAD,
+        pulley_radii=np.array(f.pulley_radii_mm) * MM_TO_M,
         stiffness=np.array(stiff),
-        preload=np.array(f.preload_deg) * DEG,
+        preload=np.array(f.preload_deg) * DEG_TO_RAD,
         damping=np.array(damp),
         brake_limit=brake,
-        base=np.array(base if base is not None else getattr(f, "base_mm", [0.0, 0.0])) * MM,
+        base=np.array(base if base is not None else getattr(f, "base_mm", [0.0, 0.0])) * MM_TO_M,
         flexion=flexion or getattr(f, "flexion", "ccw"),
     )
 
@@ -394,19 +393,19 @@ def _brake_settings(b: BrakesSpec, n: int) -> BrakeSettings:
             sub = f"[{i}]" if isinstance(b.max_layers, list) else ""
             raise ConfigError(f"brakes.max_layers{sub}", "must be >= 1")
     pr = b.pressure
-    common = dict(friction_coefficient=b.friction_coefficient, inner_diameter=b.inner_diameter_mm * MM,
-                  sheet_thickness=b.sheet_thickness_um * UM, spacer_thickness=b.spacer_thickness_um * UM,
-                  diameter_step=b.diameter_step_mm * MM)
+    common = dict(friction_coefficient=b.friction_coefficient, inner_diameter=b.inner_diameter_mm * MM_TO_M,
+                  sheet_thickness=b.sheet_thickness_um * UM_TO_M, spacer_thickness=b.spacer_thickness_um * UM_TO_M,
+                  diameter_step=b.diameter_step_mm * MM_TO_M)
     if isinstance(pr, CalibratedSpec):
         model = ElectrolaminateModel(pressure_model="calibrated",
-                                     holding_stress=pr.holding_stress_kPa * 1e3, **common)
+                                     holding_stress=pr.holding_stress_kPa * KPA_TO_PA, **common)
     else:
         model = ElectrolaminateModel(relative_permittivity=pr.relative_permittivity,
                                      voltage=pr.voltage_V,
-                                     dielectric_thickness=pr.dielectric_thickness_um * UM, **common)
+                                     dielectric_thickness=pr.dielectric_thickness_um * UM_TO_M, **common)
     return BrakeSettings(gamma=b.gamma, mu=b.mu, safety_factor=b.safety_factor, load_cases=cases,
                          curve=(b.gamma_curve.start, b.gamma_curve.stop, b.gamma_curve.count),
-                         model=model, max_outer_diameter=np.array(od, float) * MM,
+                         model=model, max_outer_diameter=np.array(od, float) * MM_TO_M,
                          max_layers=np.array(layers, int))
 
 
@@ -440,13 +439,13 @@ def parse_problem(data: Any, source: str = "") -> Problem:
             lo, hi = spec.finger.joint_limits_deg[i]
             if not lo <= v <= hi:
                 raise ConfigError(f"locked_deg[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
-            locked[i] = v * DEG
+            locked[i] = v * DEG_TO_RAD
     brakes = None if spec.brakes is None else _brake_settings(spec.brakes, n)
     return Problem(
         name=spec.name or (Path(source).stem if source else ""),
         design=design, tendon=float(spec.tendon_N),
-        object_center=np.array(spec.object.center_mm) * MM,
-        object_radius=spec.object.radius_mm * MM,
+        object_center=np.array(spec.object.center_mm) * MM_TO_M,
+        object_radius=spec.object.radius_mm * MM_TO_M,
         locked=locked, spec=spec, source=source, brakes=brakes,
     )
 

@@ -44,6 +44,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..units import M_TO_MM
+
 VACUUM_PERMITTIVITY = 8.8541878128e-12  # F/m
 # Packaging limits of a joint unless given: the paper's proximal brake.
 DEFAULT_MAX_OUTER_DIAMETER = 24e-3  # m
@@ -197,10 +199,10 @@ def size_brake(model: ElectrolaminateModel, design_torque: float, max_outer_diam
     if per > 0:
         need = math.ceil(design_torque / per - 1e-12)
         note = (f"needs {design_torque:.3f} N·m; the largest allowed brake ({max_layers} layers, "
-                f"{od * 1e3:.1f} mm) holds {hold:.3f} N·m, short by {design_torque - hold:.3f} N·m; "
-                f"{need} layers at {od * 1e3:.1f} mm would hold")
+                f"{od * M_TO_MM:.1f} mm) holds {hold:.3f} N·m, short by {design_torque - hold:.3f} N·m; "
+                f"{need} layers at {od * M_TO_MM:.1f} mm would hold")
     else:
-        note = (f"no active area: the outer diameter limit {max_outer_diameter * 1e3:.1f} mm is not "
-                f"above the inner diameter {ri * 1e3:.1f} mm plus one step")
+        note = (f"no active area: the outer diameter limit {max_outer_diameter * M_TO_MM:.1f} mm is not "
+                f"above the inner diameter {ri * M_TO_MM:.1f} mm plus one step")
     return BrakeSizing(design_torque, False, max_layers, od, ri, hold, hold - design_torque,
                        model.stack_height(max_layers), note)

@@ -10,9 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from .registry import Infeasible, metric
+from ..units import M2_TO_MM2, M3_TO_MM3, M_TO_MM
 
-M2_TO_MM2 = 1e6
-M3_TO_MM3 = 1e9
 
 
 # ---- hands: pull-in, acquisition, pullout -----------------------------------------------------
@@ -166,7 +165,7 @@ def tendon_travel(design, arg):
     ds = [d for d in design.designs if hasattr(d, "pulley_radii")]
     if not ds:
         raise Infeasible("the problem's fingers have no pulley radii")
-    return max(float(np.dot(d.pulley_radii, d.joint_limits[:, 1] - d.joint_limits[:, 0])) for d in ds) * 1e3
+    return max(float(np.dot(d.pulley_radii, d.joint_limits[:, 1] - d.joint_limits[:, 0])) for d in ds) * M_TO_MM
 
 
 # ---- grasp-force focus --------------------------------------------------------------------------

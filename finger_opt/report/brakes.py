@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import pandas as pd
 
 from ..analyses.brakes import BrakeRequirements
 from ..io import atomic_savefig, atomic_write_text
+from ..units import KPA_TO_PA, M_TO_MM, RAD_TO_DEG
 
-MM = 1e3
-DEG = 180.0 / math.pi
 
 
 def _r(x, nd=9):
@@ -24,11 +22,11 @@ def brakes_to_dict(res: BrakeRequirements) -> dict:
     eq = res.equilibrium
     n = coef.n
     out = {
-        "locked_q_deg": [_r(v * DEG) for v in coef.q],
+        "locked_q_deg": [_r(v * RAD_TO_DEG) for v in coef.q],
         "tendon_N": coef.tendon,
         "residual_Nm": float(eq.residual),
         "contacts": [{"phalanx": c.phalanx, "region": c.region,
-                      "point_mm": [_r(v * MM) for v in c.point],
+                      "point_mm": [_r(v * M_TO_MM) for v in c.point],
                       "normal": [_r(v, 12) for v in c.normal],
                       "normal_force_N": _r(c.normal_force, 12)} for c in eq.contacts],
         "stops_at_lock": [{1: "upper", -1: "lower"}.get(int(s)) for s in coef.stop],
@@ -64,10 +62,10 @@ def brakes_to_dict(res: BrakeRequirements) -> dict:
         out["sizing"] = [{
             "joint": i + 1, "feasible": s.feasible,
             "design_torque_Nm": _r(s.design_torque, 12),
-            "layers": s.layers, "outer_diameter_mm": _r(s.outer_diameter * MM, 6),
-            "inner_diameter_mm": _r(s.inner_diameter * MM, 6),
+            "layers": s.layers, "outer_diameter_mm": _r(s.outer_diameter * M_TO_MM, 6),
+            "inner_diameter_mm": _r(s.inner_diameter * M_TO_MM, 6),
             "holding_torque_Nm": _r(s.holding_torque, 12), "margin_Nm": _r(s.margin, 12),
-            "stack_height_mm": _r(s.stack_height * MM, 6), "note": s.note,
+            "stack_height_mm": _r(s.stack_height * M_TO_MM, 6), "note": s.note,
         } for i, s in enumerate(res.sizing)]
     return out
 
@@ -79,7 +77,7 @@ def brakes_table(res: BrakeRequirements, title: str = "") -> str:
     L = []
     if title:
         L += [title, "=" * len(title)]
-    q = ", ".join(f"{v * DEG:.2f}" for v in coef.q)
+    q = ", ".join(f"{v * RAD_TO_DEG:.2f}" for v in coef.q)
     L.append(f"brakes locked at q = ({q}) deg, tendon {coef.tendon:g} N, "
              f"eq. 25 residual {res.equilibrium.residual:.1e} N·m")
     if len(coef.phalanges):
@@ -122,12 +120,12 @@ def brakes_table(res: BrakeRequirements, title: str = "") -> str:
         m = res.model
         L.append("")
         L.append(f"electrolaminate brakes (safety factor {res.safety_factor:g}; holding stress "
-                 f"{m.shear_stress / 1e3:.2f} kPa per layer, inner diameter {m.inner_diameter * MM:.1f} mm)")
+                 f"{m.shear_stress / KPA_TO_PA:.2f} kPa per layer, inner diameter {m.inner_diameter * M_TO_MM:.1f} mm)")
         L.append(f"{'joint':>5} {'design':>10} {'layers':>7} {'OD [mm]':>8} {'holds':>10} "
                  f"{'margin':>10} {'stack [mm]':>11}")
         for i, s in enumerate(res.sizing):
-            row = (f"{i + 1:>5} {s.design_torque:>7.4f} Nm {s.layers:>7d} {s.outer_diameter * MM:>8.1f} "
-                   f"{s.holding_torque:>7.4f} Nm {s.margin:>+7.4f} Nm {s.stack_height * MM:>11.2f}")
+            row = (f"{i + 1:>5} {s.design_torque:>7.4f} Nm {s.layers:>7d} {s.outer_diameter * M_TO_MM:>8.1f} "
+                   f"{s.holding_torque:>7.4f} Nm {s.margin:>+7.4f} Nm {s.stack_height * M_TO_MM:>11.2f}")
             if not s.feasible:
                 row += f"   NONE FITS: {s.note}"
             L.append(row)
@@ -139,7 +137,7 @@ def brakes_frame(res: BrakeRequirements) -> pd.DataFrame:
     coef = res.coefficients
     rows = []
     for i in range(coef.n):
-        row = {"joint": i + 1, "locked_q_deg": coef.q[i] * DEG, "constant_Nm": coef.constant[i]}
+        row = {"joint": i + 1, "locked_q_deg": coef.q[i] * RAD_TO_DEG, "constant_Nm": coef.constant[i]}
         for k, ph in enumerate(coef.phalanges):
             row[f"normal_Nm_phalanx{ph}"] = coef.normal[i, k]
             row[f"tangential_Nm_phalanx{ph}"] = coef.tangential[i, k]
@@ -151,9 +149,9 @@ def brakes_frame(res: BrakeRequirements) -> pd.DataFrame:
         if res.sizing is not None:
             s = res.sizing[i]
             row.update(design_torque_Nm=s.design_torque, feasible=s.feasible, layers=s.layers,
-                       outer_diameter_mm=s.outer_diameter * MM, inner_diameter_mm=s.inner_diameter * MM,
+                       outer_diameter_mm=s.outer_diameter * M_TO_MM, inner_diameter_mm=s.inner_diameter * M_TO_MM,
                        holding_torque_Nm=s.holding_torque, sizing_margin_Nm=s.margin,
-                       stack_height_mm=s.stack_height * MM, note=s.note)
+                       stack_height_mm=s.stack_height * M_TO_MM, note=s.note)
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import finger_functions
+from ..units import M_TO_MM
 
 
 def finger_outline(design: FingerDesign, q: np.ndarray) -> np.ndarray:
@@ -14,7 +15,7 @@ def finger_outline(design: FingerDesign, q: np.ndarray) -> np.ndarray:
     return np.asarray(fns.joint_positions(q, design_vector(design))).T
 
 
-def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=1e3, label=None):
+def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=M_TO_MM, label=None):
     """Draw the capsule phalanges of ``design`` at ``q`` onto ``ax`` (in mm by default)."""
     pts = finger_outline(design, np.asarray(q, float)) * scale
     return draw_capsules(ax, pts, design.pad_radius * scale, color=color, alpha=alpha, label=label)
@@ -46,8 +47,8 @@ def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
     from matplotlib.patches import Circle
 
     fig, ax = plt.subplots(figsize=(6.4, 6.4))
-    c = np.asarray(center) * 1e3
-    R = radius * 1e3
+    c = np.asarray(center) * M_TO_MM
+    R = radius * M_TO_MM
     ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
     q = eq.q if eq.converged else design.open_posture
     pts = draw_finger(ax, design, q, label="finger" if eq.converged else "finger (open; no solution)")
@@ -59,7 +60,7 @@ def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
         fmax = max(c_.normal_force for c_ in eq.contacts) or 1.0
         arrow_len = 0.5 * R
         for ct in eq.contacts:
-            p = ct.point * 1e3
+            p = ct.point * M_TO_MM
             f = ct.force_on_object / fmax * arrow_len
             ax.annotate("", xy=p + f, xytext=p, arrowprops=dict(arrowstyle="->", color="tab:red", lw=2))
             ax.text(*(p + f), f" {ct.normal_force:.2f} N", color="tab:red", fontsize=9)

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from .draw import draw_finger
+from ..units import M2_TO_MM2, M_TO_MM
 
-MM = 1e3
 
 
 def field_summary(ff, acq, pin) -> dict:
@@ -24,26 +24,26 @@ def field_summary(ff, acq, pin) -> dict:
         "n_valid": int(h.valid.sum()),
         "n_ok": int(h.ok.sum()),
         "n_failed": int((h.valid & ~h.ok).sum()),
-        "object_radius_mm": ff.radius * MM,
+        "object_radius_mm": ff.radius * M_TO_MM,
         "tendon_N": ff.tendon,
-        "acquisition_area_mm2": acq.area * 1e6,
-        "acquisition_grid_area_mm2": acq.grid_area * 1e6,
-        "convex_hull_area_mm2": acq.hull_area * 1e6,
+        "acquisition_area_mm2": acq.area * M2_TO_MM2,
+        "acquisition_grid_area_mm2": acq.grid_area * M2_TO_MM2,
+        "convex_hull_area_mm2": acq.hull_area * M2_TO_MM2,
         "hull_overestimate": (acq.hull_area / acq.area - 1.0) if acq.area > 0 else None,
         "acquired_points": int(acq.acquired.sum()),
-        "goal_half_width_mm": acq.goal[0] * MM,
-        "goal_gap_mm": acq.goal[1] * MM,
+        "goal_half_width_mm": acq.goal[0] * M_TO_MM,
+        "goal_gap_mm": acq.goal[1] * M_TO_MM,
         "external_force_N": [float(v) for v in acq.external_force],
         "exact_trajectories": bool(acq.exact),
         "pull_in_N": None if not math.isfinite(pin.force) else pin.force,
-        "pull_in_position_mm": [float(v * MM) for v in pin.position],
+        "pull_in_position_mm": [float(v * M_TO_MM) for v in pin.position],
         "pull_in_resultant_N": [float(v) for v in pin.resultant],
         "max_pull_in_N": None if not math.isfinite(pin.max_force) else pin.max_force,
         "max_pull_in_position_mm": (None if not math.isfinite(pin.max_force)
-                                    else [float(v * MM) for v in pin.max_position]),
+                                    else [float(v * M_TO_MM) for v in pin.max_position]),
         "solve_seconds": ff.seconds,
         "acquisition_seconds": acq.seconds,
-        "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * 1e6,
+        "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * M2_TO_MM2,
     }
 
 
@@ -73,8 +73,8 @@ def _axes(ff, hand, title, figsize=(6.6, 6.6)):
     ax.axhline(0, color="0.3", lw=1)
     for d in hand.fingers:
         draw_finger(ax, d, d.open_posture, color="0.6", alpha=0.35)
-    ax.set_xlim(ff.xs[0] * MM - 10, ff.xs[-1] * MM + 10)
-    ax.set_ylim(-15, ff.ys[-1] * MM + 10)
+    ax.set_xlim(ff.xs[0] * M_TO_MM - 10, ff.xs[-1] * M_TO_MM + 10)
+    ax.set_ylim(-15, ff.ys[-1] * M_TO_MM + 10)
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(title, fontsize=10)
@@ -88,7 +88,7 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
     """
     fig, ax, plt = _axes(ff, hand, title or "resultant force on the object")
     h = ff.forces
-    P = h.points * MM
+    P = h.points * M_TO_MM
     ok = h.ok
     F = h.force
     mag = np.linalg.norm(F, axis=1)
@@ -104,7 +104,7 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
             if qq is not None and np.all(np.isfinite(qq)):
                 draw_finger(ax, d, qq, color="tab:blue", alpha=0.5)
         from matplotlib.patches import Circle
-        ax.add_patch(Circle(np.asarray(c) * MM, ff.radius * MM, fc="none", ec="tab:blue", ls="--"))
+        ax.add_patch(Circle(np.asarray(c) * M_TO_MM, ff.radius * M_TO_MM, fc="none", ec="tab:blue", ls="--"))
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=150)
@@ -122,29 +122,29 @@ def plot_acquisition(acq, hand, path, title="") -> None:
 
     pick = drawn(len(tr.paths))     # the trajectories whose whole path was kept
     for i in pick:
-        p = tr.paths[i] * MM
+        p = tr.paths[i] * M_TO_MM
         ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55",
                 lw=0.6, alpha=0.7)
     for cx, cy, w, hgt, a in acq.cells:
         if a:
-            ax.add_patch(Rectangle(((cx - w / 2) * MM, (cy - hgt / 2) * MM), w * MM, hgt * MM,
+            ax.add_patch(Rectangle(((cx - w / 2) * M_TO_MM, (cy - hgt / 2) * M_TO_MM), w * M_TO_MM, hgt * M_TO_MM,
                                    fc="gold", ec="none", alpha=0.55))
     if len(acq.hull):
-        hv = np.vstack([acq.hull, acq.hull[:1]]) * MM
+        hv = np.vstack([acq.hull, acq.hull[:1]]) * M_TO_MM
         ax.plot(hv[:, 0], hv[:, 1], "--", color="darkorange", lw=1.2, label="convex hull (paper)")
     if getattr(acq, "goal_kind", "palm") == "grasp":
         # the goal is any stable grasp: mark where the acquired paths come to rest, not the palm
-        ends = tr.end[tr.acquired] * MM if len(tr.paths) else np.zeros((0, 2))
+        ends = tr.end[tr.acquired] * M_TO_MM if len(tr.paths) else np.zeros((0, 2))
         ax.plot(ends[:, 0], ends[:, 1], "o", color="tab:green", ms=4, zorder=4,
                 label="goal: at rest in a grasp (end points)")
     else:
         hw, gap = acq.goal
         R = ff.radius
-        ax.add_patch(Rectangle((-hw * MM, R * MM), 2 * hw * MM, gap * MM, fc="tab:green", ec="tab:green",
+        ax.add_patch(Rectangle((-hw * M_TO_MM, R * M_TO_MM), 2 * hw * M_TO_MM, gap * M_TO_MM, fc="tab:green", ec="tab:green",
                                alpha=0.8, label="goal: object centre against the palm"))
     ax.plot([], [], "-", color="tab:red", label="acquired trajectory")
     ax.plot([], [], "-", color="0.55", label="other trajectory")
-    ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * 1e6:.0f} mm²"))
+    ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * M2_TO_MM2:.0f} mm²"))
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=150)

@@ -8,38 +8,38 @@ import numpy as np
 import pandas as pd
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+from ..units import M2_TO_MM2, M_TO_MM
 
-MM = 1e3
 
 
 def focus_summary(fm, robust=None, best_focus=None) -> dict:
     """``summary.json`` of ``finger-opt focus`` (mm², N, N·m, deg)."""
     g = fm.grasp
     out = {
-        "object_radius_mm": g.radius * MM, "contact_angles_deg": [float(v) for v in np.degrees(g.angles)],
+        "object_radius_mm": g.radius * M_TO_MM, "contact_angles_deg": [float(v) for v in np.degrees(g.angles)],
         "friction": g.friction, "moment_Nm": g.moment, "grasp_force_N": g.grasp_force,
         "c_map": g.c_map, "map_points": int(fm.xs.size),
-        "map_half_width_mm": float(fm.xs[-1] * MM),
-        "stable_area_mm2": float(fm.stable.sum() * fm.cell_area * 1e6),
+        "map_half_width_mm": float(fm.xs[-1] * M_TO_MM),
+        "stable_area_mm2": float(fm.stable.sum() * fm.cell_area * M2_TO_MM2),
     }
     if fm.torque_ratio is not None:
         sas = fm.sas()
         out["rotation_deg"] = [float(v) for v in np.degrees(fm.rotations)]
         out["reachable"] = [[bool(v) for v in row] for row in fm.reachable]
-        out["sas_area_mm2"] = [float(a.sum() * fm.cell_area * 1e6) for a in sas]
+        out["sas_area_mm2"] = [float(a.sum() * fm.cell_area * M2_TO_MM2) for a in sas]
         net = fm.net_sas()
-        out["net_sas_area_mm2"] = float(net.sum() * fm.cell_area * 1e6)
+        out["net_sas_area_mm2"] = float(net.sum() * fm.cell_area * M2_TO_MM2)
         out["limiting_joints"] = fm.limiting_joints()
         if best_focus is not None:   # None where the net region is empty
             finite = bool(np.all(np.isfinite(best_focus[0])))
-            out["robust_focus_mm"] = [float(v * MM) for v in best_focus[0]] if finite else None
-            out["clearance_mm"] = float(best_focus[1] * MM) if finite else None
+            out["robust_focus_mm"] = [float(v * M_TO_MM) for v in best_focus[0]] if finite else None
+            out["clearance_mm"] = float(best_focus[1] * M_TO_MM) if finite else None
     if robust is not None:
-        out.update({"error_radius_mm": robust.error_radius * MM, "focus_mm": [float(v * MM) for v in robust.centre],
+        out.update({"error_radius_mm": robust.error_radius * M_TO_MM, "focus_mm": [float(v * M_TO_MM) for v in robust.centre],
                     "max_moment_Nm": robust.moment, "max_moment_grasp_force_N": robust.grasp_force,
                     "max_moment_limited_by": robust.limiting,
                     "best_single_focus_mm": (None if robust.best_point is None
-                                             else [float(v * MM) for v in robust.best_point]),
+                                             else [float(v * M_TO_MM) for v in robust.best_point]),
                     "best_single_focus_moment_Nm": (None if robust.best_point is None
                                                     else robust.best_point_moment)})
     return out
@@ -47,7 +47,7 @@ def focus_summary(fm, robust=None, best_focus=None) -> dict:
 
 def focus_frame(fm) -> pd.DataFrame:
     """One row per focus: x_mm, y_mm, code, stable, per rotation sample sas_<deg>, and net_sas."""
-    X, Y = np.meshgrid(fm.xs * MM, fm.xs * MM)
+    X, Y = np.meshgrid(fm.xs * M_TO_MM, fm.xs * M_TO_MM)
     df = pd.DataFrame({"x_mm": X.ravel(), "y_mm": Y.ravel(), "code": fm.code.ravel(),
                        "stable": fm.stable.ravel()})
     if fm.torque_ratio is not None:
@@ -72,7 +72,7 @@ def plot_focus(fm, path, sample: int | None = None, title: str = "") -> None:
     from matplotlib.patches import Circle
 
     g = fm.grasp
-    xs = fm.xs * MM
+    xs = fm.xs * M_TO_MM
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
     codes = np.unique(fm.code)
     lut = {c: i for i, c in enumerate(codes)}
@@ -97,16 +97,16 @@ def plot_focus(fm, path, sample: int | None = None, title: str = "") -> None:
                     if label not in labelled:   # one label per limit line
                         labelled.add(label)
                         ax.clabel(cs, fmt={1.0: label}, fontsize=7)
-    circ = Circle((0, 0), g.radius * MM, fill=False, color="0.2", lw=1.2)
+    circ = Circle((0, 0), g.radius * M_TO_MM, fill=False, color="0.2", lw=1.2)
     ax.add_patch(circ)
-    h = 0.08 * min(abs(xs[0]), g.radius * MM)   # the centre cross-hair
+    h = 0.08 * min(abs(xs[0]), g.radius * M_TO_MM)   # the centre cross-hair
     ax.plot([-h, h], [0, 0], "k-", lw=0.6)
     ax.plot([0, 0], [-h, h], "k-", lw=0.6)
-    for j, p in enumerate(g.contact_points() * MM):
+    for j, p in enumerate(g.contact_points() * M_TO_MM):
         ax.plot(*p, "ko", ms=5)
         ax.annotate(f"C{j}", p, textcoords="offset points", xytext=(5, 5), fontsize=8)
     # the whole section when the map covers it, else the map (the contacts lie outside it)
-    lim = (g.radius * MM * 1.05 if abs(xs[0]) >= 0.6 * g.radius * MM else abs(xs[0]) * 1.02)
+    lim = (g.radius * M_TO_MM * 1.05 if abs(xs[0]) >= 0.6 * g.radius * M_TO_MM else abs(xs[0]) * 1.02)
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")

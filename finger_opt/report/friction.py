@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 
 from ..io import atomic_savefig
+from ..units import M_TO_MM
 
-MM = 1e3
 
 
 def run_label(r) -> str:
@@ -22,7 +22,7 @@ def run_label(r) -> str:
 
 def frictional_pullout_to_dict(results) -> dict:
     """Summary of several runs (free/locked × with/without friction) from one settled grasp [mm, N, s]."""
-    out = {"start_mm": [float(v * MM) for v in results[0].start], "runs": []}
+    out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
     for r in results:
         fm = r.friction
         out["runs"].append({
@@ -112,7 +112,7 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
         ok = h.ok & (mag > 0)
         if ok.any():
             scale = np.percentile(mag[ok], 90)
-            ax.quiver(h.points[ok, 0] * MM, h.points[ok, 1] * MM, F[ok, 0] / scale, F[ok, 1] / scale,
+            ax.quiver(h.points[ok, 0] * M_TO_MM, h.points[ok, 1] * M_TO_MM, F[ok, 0] / scale, F[ok, 1] / scale,
                       color="0.5", angles="xy", scale_units="xy", scale=1 / 4.0, width=0.0025, zorder=1)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, r in enumerate(results):
@@ -120,13 +120,13 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
             ang = float(np.degrees(p.angle))
             if angles_deg is not None and not any(abs(ang - a) < 1e-9 for a in angles_deg):
                 continue
-            xy = p.positions * MM
+            xy = p.positions * M_TO_MM
             style = "-" if not r.friction.frictionless else "--"
             ax.plot(xy[:, 0], xy[:, 1], style, color=colors[k % len(colors)], lw=1.6,
                     label=f"{run_label(r)}, {ang:g}°", zorder=3)
             ax.plot(xy[-1, 0], xy[-1, 1], "x", color=colors[k % len(colors)], zorder=4)
-    ax.add_patch(Circle(r0.start * MM, r0.radius * MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
-    allxy = np.concatenate([p.positions for r in results for p in r.paths] or [np.zeros((1, 2))]) * MM
+    ax.add_patch(Circle(r0.start * M_TO_MM, r0.radius * M_TO_MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
+    allxy = np.concatenate([p.positions for r in results for p in r.paths] or [np.zeros((1, 2))]) * M_TO_MM
     ax.set_xlim(min(-60, allxy[:, 0].min() - 15), max(60, allxy[:, 0].max() + 15))
     ax.set_ylim(-5, max(110, allxy[:, 1].max() + 30))
     ax.set_xlabel("x [mm]")

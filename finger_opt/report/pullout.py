@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..io import atomic_savefig
+from ..units import M_TO_MM
 
 
 def pullout_to_dict(results, lock_joints=()) -> dict:
     """``finger-opt pullout --json``: per run (free, then locked) the force per angle."""
-    out = {"start_mm": [float(v * 1e3) for v in results[0].start], "runs": []}
+    out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
     for k, r in enumerate(results):
         out["runs"].append({
             "locked_joints": [] if k == 0 else list(lock_joints),

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write_bytes
+from ..units import M_TO_MM
 
-M_TO_MM = 1e3
 FIELD_POINTS = 25          # per axis of the drawing's field window
 
 

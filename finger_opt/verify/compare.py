@@ -32,9 +32,8 @@ from ..statics.equilibrium import solve_equilibria
 from .branch import check_posture
 from .pull import pull
 from .simulate import SettleSettings, Simulation
+from ..units import M_TO_MM, RAD_TO_DEG
 
-M_TO_MM = 1e3
-RAD_TO_DEG = 180.0 / np.pi
 
 
 @dataclass(frozen=True)
