@@ -18,9 +18,10 @@ import time
 
 import numpy as np
 
-from finger_opt.analyses.focus import (FocusHand, Grasp, contact_codes, focus_grid, focus_map,
-                                       internal_forces, particular_forces)
+from finger_opt.analyses.focus import focus_map
 from finger_opt.model import utah_mit as U
+from finger_opt.model.focus_hand import FocusHand
+from finger_opt.model.grasp import Grasp, contact_codes, focus_grid, internal_forces, particular_forces
 
 
 def main():

@@ -16,18 +16,13 @@ from .analyses.brakes import (
                               BrakeAnalysisError,
                               BrakeCoefficients,
                               BrakeRequirements,
-                              LoadCase,
                               brake_coefficients,
                               brake_requirements,
                               brakes_for_problem,
 )
 from .analyses.field import ForceField, HandForces, force_field, hand_forces
 from .analyses.focus import (
-                              FocusHand,
                               FocusMap,
-                              Grasp,
-                              PlanarFocusHand,
-                              TendonFocusHand,
                               focus_map,
                               most_robust_focus,
                               robust_maximum_moment,
@@ -37,7 +32,6 @@ from .analyses.friction import (
                               FrictionalPath,
                               FrictionalPulloutError,
                               FrictionalPulloutResult,
-                              FrictionModel,
                               FrictionOptions,
                               StepState,
                               frictional_pullout,
@@ -47,12 +41,16 @@ from .analyses.friction import (
 from .analyses.pullout import PulloutResult, holding_capacity, pullout, settle
 from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
 from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
-from .config.problem import Problem, load_problem, parse_problem, problem_from_text
+from .config.problem import FingerProblem, Problem, load_problem, parse_problem, problem_from_text
 from .errors import ConfigError, FingerOptError
 from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from .model.design import FingerDesign, design_vector
 from .model.finger import FingerFunctions, finger_functions
+from .model.focus_hand import FocusHand, PlanarFocusHand, TendonFocusHand
+from .model.friction import FrictionModel
+from .model.grasp import Grasp
 from .model.hand import Hand, opposed_pair
+from .model.load import LoadCase
 from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
 from .report.equilibrium import equilibrium_table, equilibrium_to_dict
 from .statics.equilibrium import (
@@ -91,6 +89,7 @@ __all__ = [
     "Equilibrium",
     "FingerDesign",
     "FingerFunctions",
+    "FingerProblem",
     "FingerOptError",
     "FocusHand",
     "FocusMap",

@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from finger_opt.analyses.focus import (Grasp, TendonFocusHand, contact_codes, focus_grid,
-                                       focus_map, internal_forces, most_robust_focus,
-                                       particular_forces, robust_maximum_moment)
+from finger_opt.analyses.focus import focus_map, most_robust_focus, robust_maximum_moment
 from finger_opt.cli import main
 from finger_opt.config.focus import focus_problem_from_text, load_focus_problem
 from finger_opt.errors import ConfigError
 from finger_opt.model import utah_mit as U
+from finger_opt.model.focus_hand import TendonFocusHand
+from finger_opt.model.grasp import Grasp, contact_codes, focus_grid, internal_forces, particular_forces
 
 ROOT = Path(__file__).resolve().parents[1]
 PSI = np.radians([90, -50, -130])
@@ -257,12 +257,12 @@ def test_tendon_feasibility_equals_an_lp():
     """min over f_t ∈ [0, f_max] of the largest brake utilisation, by scipy's linprog."""
     from scipy.optimize import linprog
 
-    from finger_opt.analyses.focus import _minimax_tension
+    from finger_opt.model.focus_hand import minimax_tension
     rng = np.random.default_rng(5)
     r = np.array([[0.012], [0.0084], [0.0035]])
     L = np.array([[0.3], [0.15], [0.08]])
     c = rng.normal(0, 0.2, (3, 30))
-    f_best, val = _minimax_tension(c, r, L, 40.0)
+    f_best, val = minimax_tension(c, r, L, 40.0)
     for k in range(30):
         # variables (f, t): min t s.t. ±(r f − c)/L ≤ t, 0 ≤ f ≤ 40
         A = np.r_[np.c_[r[:, 0] / L[:, 0], -np.ones(3)], np.c_[-r[:, 0] / L[:, 0], -np.ones(3)]]
@@ -359,7 +359,7 @@ def test_serial_fingers_from_the_file_equal_the_preset():
 
 def test_fingers_with_different_joint_counts():
     """A finger with fewer joints pads its torque rows; the padding must not fail every focus."""
-    from finger_opt.analyses.focus import FocusHand
+    from finger_opt.model.focus_hand import FocusHand
     from finger_opt.model.serial_chain import SerialFinger
     fs = list(U.fingers())
     t = fs[0]

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from finger_opt.analyses.friction import FrictionModel
+from finger_opt.model.friction import FrictionModel
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
 from finger_opt.config.problem import load_problem, problem_from_text

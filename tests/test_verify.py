@@ -15,7 +15,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from finger_opt.analyses.friction import FrictionModel, frictional_pullout
+from finger_opt.analyses.friction import frictional_pullout
+from finger_opt.model.friction import FrictionModel
 from finger_opt.cli import main
 from finger_opt.config.hand import load_hand_problem
 from finger_opt.config.problem import load_problem, problem_from_text

@@ -31,7 +31,7 @@ friction box λ_k ∈ [−μ, μ] its extremes lie at vertices — ``λ_k = ∓�
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from typing import TYPE_CHECKING
 
@@ -41,16 +41,9 @@ if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s a
     import pandas as pd
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
+from ..model.load import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY, LoadCase
 from ..statics.equilibrium import Equilibrium, solve_equilibrium
 from ..statics.residual import joint_load_function
-
-
-# The paper's §4.4 case: twice the equilibrium normal force, friction up to 0.5.
-DEFAULT_GAMMA = 2.0
-DEFAULT_MU = 0.5
-# A common machine-design safety factor on a friction device's holding torque.
-DEFAULT_SAFETY = 1.5
-DEFAULT_CURVE = (0.0, 3.0, 31)
 
 
 class BrakeAnalysisError(ValueError):
@@ -59,37 +52,6 @@ class BrakeAnalysisError(ValueError):
 
 class LockPostureError(BrakeAnalysisError):
     """The equilibrium to lock at did not converge (a numerical failure, not a user mistake)."""
-
-
-@dataclass(frozen=True)
-class LoadCase:
-    """One grip load on the locked finger.
-
-    Attributes
-    ----------
-    gamma : float
-        Scale of every contact's equilibrium normal force.
-    mu : float
-        Friction bound: λ_k ranges over [−μ, μ] (0 = frictionless).
-    extra_forces : dict of int to ndarray, shape (2,)
-        Extra force on the object at the contact on phalanx ``k`` (1-based),
-        palm frame [N], added to the scaled load.
-    label : str
-    """
-
-    gamma: float = 1.0
-    mu: float = 0.0
-    extra_forces: dict = field(default_factory=dict)
-    label: str = ""
-
-    def name(self) -> str:
-        if self.label:
-            return self.label
-        s = f"gamma={self.gamma:g} mu={self.mu:g}"
-        if self.extra_forces:
-            s += " + " + ", ".join(f"F{k}=({v[0]:g}, {v[1]:g}) N"
-                                   for k, v in sorted(self.extra_forces.items()))
-        return s
 
 
 @dataclass

@@ -119,6 +119,7 @@ import pandas as pd
 from ..errors import FingerOptError
 from ..model.contact import phalanx_gaps
 from ..model.design import design_size, design_vector
+from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.phalanx import unpack
 from ..statics.kernels import Packed
@@ -131,49 +132,6 @@ IPOPT_TOL = 1e-10    # the active-set guess; every answer is then solved exactly
 
 
 # ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FrictionModel:
-    """Coulomb coefficients and what the object may do.
-
-    Attributes
-    ----------
-    mu : tuple of ndarray, shape (n_i,)
-        Friction coefficient of each finger's phalanges (finger order of the hand).
-    palm_mu : float
-        Friction coefficient between object and palm.
-    rotation : {'free', 'fixed'}
-        The object turns freely (no rolling resistance: friction moments must
-        cancel) or is held at its orientation.
-    """
-
-    mu: tuple
-    palm_mu: float = 0.0
-    rotation: str = "free"
-
-    def __post_init__(self):
-        if self.rotation not in ("free", "fixed"):
-            raise ValueError(f"rotation must be 'free' or 'fixed', not {self.rotation!r}")
-        mu = tuple(np.asarray(m, float).ravel() for m in self.mu)
-        if any((m < 0).any() or not np.isfinite(m).all() for m in mu) or not self.palm_mu >= 0:
-            raise ValueError("friction coefficients must be finite and >= 0")
-        object.__setattr__(self, "mu", mu)
-
-    @classmethod
-    def uniform(cls, hand: Hand, mu: float, palm_mu: float | None = None,
-                rotation: str = "free") -> FrictionModel:
-        """The same μ on every phalanx (and on the palm unless ``palm_mu`` is given)."""
-        return cls(tuple(np.full(f.n, float(mu)) for f in hand.fingers),
-                   float(mu if palm_mu is None else palm_mu), rotation)
-
-    def contact_mu(self) -> np.ndarray:
-        """μ per contact: every finger's phalanges in order, then the palm, shape (C,)."""
-        return np.r_[np.concatenate(self.mu), self.palm_mu]
-
-    @property
-    def frictionless(self) -> bool:
-        return not (self.contact_mu() > 0).any()
-
-
 @dataclass(frozen=True)
 class FrictionOptions:
     """Tolerances (SI) of the incremental solver.

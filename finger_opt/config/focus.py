@@ -28,19 +28,22 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
+from ..model.focus_hand import FocusHand, PlanarFocusHand, TendonFocusHand
+from ..model.grasp import Grasp, focus_grid
 from ..units import DEG_TO_RAD, M_TO_MM, MM_TO_M
-from .problem import _STRICT, FingerDesignSpec, _finger_design, validate_spec
+from .finger import FingerDesignSpec, finger_design
+from .validate import STRICT, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
 class MapSpec(BaseModel):
-    model_config = _STRICT
+    model_config = STRICT
     half_width_radii: float = Field(default=1.0, gt=0, le=10)
     points: int = Field(default=201, ge=3, le=4001)
 
 
 class RotationSpec(BaseModel):
-    model_config = _STRICT
+    model_config = STRICT
     start: float
     stop: float
     count: int = Field(ge=1, le=721)
@@ -49,7 +52,7 @@ class RotationSpec(BaseModel):
 class FocusSpec(BaseModel):
     """``focus:`` — the grasp and the map."""
 
-    model_config = _STRICT
+    model_config = STRICT
     object_radius_mm: float = Field(gt=0)
     contact_angles_deg: list[float] = Field(min_length=3, max_length=3)
     friction: float = Field(gt=0)
@@ -64,7 +67,7 @@ class FocusSpec(BaseModel):
 class UtahMITSpec(BaseModel):
     """``fingers.utah_mit`` — the thesis's hand at an object pose."""
 
-    model_config = _STRICT
+    model_config = STRICT
     d3_mm: float
     d4_mm: float = Field(gt=0)
 
@@ -72,7 +75,7 @@ class UtahMITSpec(BaseModel):
 class SerialFingerSpec(BaseModel):
     """``fingers.serial.fingers[i]`` — a spatial serial finger from DH parameters."""
 
-    model_config = _STRICT
+    model_config = STRICT
     name: str = ""
     base: list[list[float]] = Field(min_length=3, max_length=3)   # 3 × 4 [R | t], t in mm
     dh: list[list[float]] = Field(min_length=1)                    # [d_mm, a_mm, alpha_deg] per joint
@@ -82,7 +85,7 @@ class SerialFingerSpec(BaseModel):
 
 
 class SerialObjectSpec(BaseModel):
-    model_config = _STRICT
+    model_config = STRICT
     center_mm: list[float] = Field(min_length=3, max_length=3)
     x_axis: list[float] = Field(min_length=3, max_length=3)
     y_axis: list[float] = Field(min_length=3, max_length=3)
@@ -91,7 +94,7 @@ class SerialObjectSpec(BaseModel):
 class SerialHandSpec(BaseModel):
     """``fingers.serial`` — fully actuated spatial fingers and the object section's pose (palm frame)."""
 
-    model_config = _STRICT
+    model_config = STRICT
     fingers: list[SerialFingerSpec] = Field(min_length=3, max_length=3)
     object: SerialObjectSpec
 
@@ -99,7 +102,7 @@ class SerialHandSpec(BaseModel):
 class _PlanarFingersSpec(BaseModel):
     """What planar focus hands share: one finger design at three placements around the object."""
 
-    model_config = _STRICT
+    model_config = STRICT
     finger: FingerDesignSpec
     bases_mm: list[list[float]] = Field(min_length=3, max_length=3)
     flexion: list[str] = Field(min_length=3, max_length=3)
@@ -122,7 +125,7 @@ class TendonHandSpec(_PlanarFingersSpec):
 
 
 class FingersSpec(BaseModel):
-    model_config = _STRICT
+    model_config = STRICT
     utah_mit: Optional[UtahMITSpec] = None
     serial: Optional[SerialHandSpec] = None
     planar: Optional[PlanarHandSpec] = None
@@ -130,7 +133,7 @@ class FingersSpec(BaseModel):
 
 
 class FocusProblemSpec(BaseModel):
-    model_config = _STRICT
+    model_config = STRICT
     name: str = ""
     focus: FocusSpec
     fingers: Optional[FingersSpec] = None
@@ -153,7 +156,6 @@ class FocusProblem:
 
 
 def _serial_hand(sp: "SerialHandSpec"):
-    from ..analyses.focus import FocusHand
     from ..model.serial_chain import SerialFinger
 
     fingers = []
@@ -203,7 +205,6 @@ def _serial_hand(sp: "SerialHandSpec"):
 
 def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
     """Validate a parsed focus problem and convert it to SI (one-line key-path errors)."""
-    from ..analyses.focus import FocusHand, Grasp, PlanarFocusHand, TendonFocusHand, focus_grid
     from ..model import utah_mit
 
     spec = validate_spec(FocusProblemSpec, data, source)
@@ -235,7 +236,7 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
                     raise ConfigError(f"fingers.{key}.bases_mm[{i}]", f"must be [x, y], got {len(b)} items")
                 if fl not in ("ccw", "cw"):
                     raise ConfigError(f"fingers.{key}.flexion[{i}]", "must be one of ('ccw', 'cw')")
-                designs.append(_finger_design(t.finger, f"fingers.{key}.finger", base=b, flexion=fl))
+                designs.append(finger_design(t.finger, f"fingers.{key}.finger", base=b, flexion=fl))
             if designs[0].n != 3:
                 raise ConfigError(f"fingers.{key}.finger.links_mm", "planar focus fingers need 3 phalanges")
             frames = tuple(np.radians(t.base_angles_deg))

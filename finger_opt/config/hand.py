@@ -28,17 +28,19 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
+from ..model.friction import FrictionModel
 from ..model.hand import Hand
-from ..units import DEG_TO_RAD, MM_TO_M
-from .problem import (_STRICT, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
-                      _check_lengths, _finger_design, validate_spec)
+from ..units import MM_TO_M
+from .brakes import BrakeSettings, BrakesSpec, brake_settings
+from .finger import FingerDesignSpec, finger_design, locked_angles
+from .validate import STRICT, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
 class HandFingerSpec(BaseModel):
     """``hand.fingers[i]`` — one finger's placement (and, optionally, its own design)."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     base_mm: list[float] = Field(min_length=2, max_length=2)
     flexion: Literal["ccw", "cw"] = "ccw"
@@ -49,7 +51,7 @@ class HandFingerSpec(BaseModel):
 class HandSpec(BaseModel):
     """``hand:`` — the fingers around the object."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     finger: Optional[FingerDesignSpec] = None
     base_spacing_mm: Optional[float] = Field(default=None, gt=0)
@@ -60,7 +62,7 @@ class HandSpec(BaseModel):
 class HandObjectSpec(BaseModel):
     """``object:`` of a hand problem; the centre is optional."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     radius_mm: float = Field(gt=0)
     center_mm: Optional[list[float]] = Field(default=None, min_length=2, max_length=2)
@@ -69,7 +71,7 @@ class HandObjectSpec(BaseModel):
 class FieldSpec(BaseModel):
     """``field:`` — the grid of object positions, ``[start, stop, count]`` per axis."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     x_mm: list[float] = Field(default=[-60.0, 60.0, 41], min_length=3, max_length=3)
     y_mm: list[float] = Field(default=[0.0, 150.0, 41], min_length=3, max_length=3)
@@ -78,7 +80,7 @@ class FieldSpec(BaseModel):
 class AcquisitionSpec(BaseModel):
     """``acquisition:`` — trajectories and the goal region."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     goal_half_width_mm: float = Field(default=5.0, gt=0)
     goal_gap_mm: float = Field(default=1.0, gt=0)
@@ -93,7 +95,7 @@ class AcquisitionSpec(BaseModel):
 class PulloutSpec(BaseModel):
     """``pullout:`` — pull directions and locked joints."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     angles_deg: list[float] = Field(default=[0.0, 15.0, 30.0, 45.0, 60.0], min_length=1)
     lock_joints: list[int] = []
@@ -105,7 +107,7 @@ class PulloutSpec(BaseModel):
 class FrictionSpec(BaseModel):
     """``friction:`` — Coulomb friction for the frictional pullout (finger_opt.analyses.friction)."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     mu: Union[float, list[float]]
     palm_mu: Optional[float] = None
@@ -115,7 +117,7 @@ class FrictionSpec(BaseModel):
 class HandProblemSpec(BaseModel):
     """A hand problem file."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     name: str = ""
     hand: HandSpec
@@ -199,28 +201,10 @@ class HandProblem:
     increment: float = 0.1
 
 
-def _locked(values, design, path: str) -> np.ndarray:
-    n = design.n
-    out = np.full(n, np.nan)
-    if values is None:
-        return out
-    _check_lengths(values, n, path)
-    for i, v in enumerate(values):
-        if v is None:
-            continue
-        lo, hi = np.degrees(design.joint_limits[i])
-        if not lo - 1e-9 <= v <= hi + 1e-9:
-            raise ConfigError(f"{path}[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
-        out[i] = v * DEG_TO_RAD
-    return out
-
-
 def _friction(spec: FrictionSpec | None, fingers) -> Any:
     """The ``friction:`` block as a FrictionModel (or None)."""
     if spec is None:
         return None
-    from ..analyses.friction import FrictionModel
-
     def coefficient(v, path):
         if not np.isfinite(v) or v < 0:
             raise ConfigError(path, f"must be a finite number >= 0, got {v:g}")
@@ -276,12 +260,12 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
             raise ConfigError(f"hand.fingers[{i}].finger", "required key is missing (no hand.finger to default to)")
         fspec = pl.finger if pl.finger is not None else h.finger
         prefix = f"hand.fingers[{i}].finger" if pl.finger is not None else "hand.finger"
-        d = _finger_design(fspec, prefix, base=pl.base_mm, flexion=pl.flexion)
+        d = finger_design(fspec, prefix, base=pl.base_mm, flexion=pl.flexion)
         fingers.append(d)
         if pl.locked_deg is not None:
-            locked.append(_locked(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
+            locked.append(locked_angles(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
         else:
-            locked.append(_locked(h.locked_deg, d, "hand.locked_deg"))
+            locked.append(locked_angles(h.locked_deg, d, "hand.locked_deg"))
     radius = spec.object.radius_mm * MM_TO_M
     center = (np.array([0.0, radius]) if spec.object.center_mm is None
               else np.array(spec.object.center_mm) * MM_TO_M)
@@ -305,7 +289,7 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
         max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
         spec=spec, source=source,
-        brakes=None if spec.brakes is None else _brake_settings(spec.brakes, nmin),
+        brakes=None if spec.brakes is None else brake_settings(spec.brakes, nmin),
         friction=_friction(spec.friction, fingers), increment=spec.pullout.increment_N)
 
 

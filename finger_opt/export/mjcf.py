@@ -48,7 +48,7 @@ from ..model.design import FingerDesign
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
 
-    from ..analyses.friction import FrictionModel
+    from ..model.friction import FrictionModel
 
 TIMESTEP = 2e-4                       # s; the constraints below are stiff at this step
 # Constraint impedance (MuJoCo's soft-constraint model): with an impedance this close

@@ -40,7 +40,7 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, Field
 
-from ..config.problem import _STRICT, validate_spec
+from ..config.validate import STRICT, validate_spec
 from ..config.yaml_io import load_yaml, parse_yaml
 from ..errors import ConfigError
 from ..objectives.registry import DIRECTIONS, MetricRef, resolve
@@ -53,7 +53,7 @@ _NAME_CHARS = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 class GridSpec(BaseModel):
     """``parameters[i]`` — one swept parameter: ``values``, or ``start``/``stop``/``count``."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     path: str
     values: Optional[list[Number]] = None
@@ -66,7 +66,7 @@ class GridSpec(BaseModel):
 class SearchParameterSpec(BaseModel):
     """``search.parameters[i]`` — a range (float, int, log, step) or categorical ``choices``."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     path: str
     low: Optional[Number] = None
@@ -80,7 +80,7 @@ class SearchParameterSpec(BaseModel):
 class ConstraintSpec(BaseModel):
     """``constraints[i]`` — a bound on a metric; Optuna's g ≤ 0 convention inside."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     metric: str
     max: Optional[float] = None
@@ -90,7 +90,7 @@ class ConstraintSpec(BaseModel):
 class SearchSpec(BaseModel):
     """``search:`` — what the sampler may vary, how, and for how long."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     parameters: list[SearchParameterSpec] = Field(min_length=1)
     sampler: Literal["auto", "nsga2", "tpe", "random", "qmc"] = "auto"
@@ -110,7 +110,7 @@ class ReportSpec(BaseModel):
     recommendations are taken among the designs at those values, the tables cover them all.
     """
 
-    model_config = _STRICT
+    model_config = STRICT
 
     designs: bool = True
     spread: int = Field(default=3, ge=0, le=10)
@@ -121,7 +121,7 @@ class ReportSpec(BaseModel):
 class StudySpec(BaseModel):
     """A sweep / search file."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     name: str = Field(pattern=_NAME_CHARS, max_length=80)
     problem: str

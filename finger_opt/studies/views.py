@@ -88,7 +88,8 @@ class FocusView:
 
     def focus_map(self):
         """The :class:`FocusMap` to draw (forces left out: a drawing needs none)."""
-        from ..analyses.focus import FocusMap, Grasp
+        from ..analyses.focus import FocusMap
+        from ..model.grasp import Grasp
 
         g = Grasp(self.radius, np.asarray(self.angles), self.friction, self.moment, self.grasp_force)
         P = self.xs.size

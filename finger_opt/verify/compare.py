@@ -26,8 +26,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..analyses.field import hand_forces
-from ..analyses.friction import FrictionModel, frictional_pullout
+from ..analyses.friction import frictional_pullout
 from ..export.mjcf import hand_spec, load_mujoco, problem_parts, quasi_static_damping
+from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
 from .branch import check_posture
 from .pull import pull
@@ -340,7 +341,7 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
     hand = problem.hand
     angles = problem.angles if angles is None else np.atleast_1d(np.asarray(angles, float))
     lock_joints = problem.lock_joints if lock_joints is None else list(lock_joints)
-    fm = friction or problem.friction or FrictionModel(tuple(np.zeros(f.n) for f in hand.fingers), 0.0, "free")
+    fm = friction or problem.friction or FrictionModel.none(hand)
     runs = [()] + ([tuple(lock_joints)] if lock_joints else [])
     mu = ", ".join(f"{v:g}" for v in np.unique(fm.contact_mu()))
     rows, states = [], []
