@@ -1,9 +1,10 @@
-"""Exceptions that separate a user's mistake from a bug.
+"""Exceptions that separate a user's mistake and an analysis without an answer from a bug.
 
 A :class:`ConfigError` is raised for anything wrong in a problem file or in
 arguments a user typed; the CLI prints ``str(err)`` (one line, naming the key
-path) and exits with status 2.  Everything else is a bug and keeps its
-traceback.
+path) and exits with status 2.  An :class:`AnalysisError` says that an analysis
+ran but found no valid answer (exit status 1).  Everything else is a bug and
+keeps its traceback.
 """
 
 from __future__ import annotations
@@ -29,6 +30,10 @@ class ConfigError(FingerOptError):
         self.path = path
         self.message = message
         super().__init__(f"{path}: {message}" if path else message)
+
+
+class AnalysisError(FingerOptError):
+    """An analysis ran but found no valid answer (a solve that did not converge); exit status 1."""
 
 
 def format_path(loc) -> str:

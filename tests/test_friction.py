@@ -9,18 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from finger_opt.analyses.friction import (
-    FrictionModel,
-    frictional_pullout,
-    frictional_pullout_metric,
-)
+from finger_opt.analyses.friction import frictional_pullout
 from finger_opt.analyses.pullout import pullout
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
 from finger_opt.errors import ConfigError
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
+from finger_opt.model.friction import FrictionModel
 from finger_opt.model.hand import Hand
+from finger_opt.objectives.scalars import frictional_pullout_metric
 from finger_opt.statics.residual import statics_function
 from finger_opt.units import DEG_TO_RAD
 

@@ -437,6 +437,7 @@ def test_bundled_studies_recommend(readme_check, name, roles):
 def test_views_round_trip_without_pickles(tmp_path):
     """The drawings' data are stored as plain arrays and read back equal (hand, finger, focus)."""
     from finger_opt.config.yaml_io import load_yaml
+    from finger_opt.objectives.evaluation import DesignEvaluation
     from finger_opt.studies.views import compute_view, load_view, save_view
 
     from test_studies import small_focus
@@ -444,7 +445,7 @@ def test_views_round_trip_without_pickles(tmp_path):
     cases = [(load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"), (load_yaml(PINCH), "finger"),
              (small_focus(), "focus")]
     for data, kind in cases:
-        v = compute_view(data, kind)
+        v = compute_view(DesignEvaluation.of(data, kind))
         save_view(v, tmp_path / f"{kind}.npz")
         w = load_view(tmp_path / f"{kind}.npz")
         assert type(w) is type(v) and w.kind == kind

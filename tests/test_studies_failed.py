@@ -16,6 +16,7 @@ HAND = load_yaml(ROOT / "problems" / "aukes2014_hand_search.yaml")
 def _not_converging(monkeypatch):
     """The real solver, with its answer marked not converged (as the solver reports one that is not)."""
     import finger_opt.analyses.brakes as B
+    import finger_opt.analyses.equilibrium as A
     import finger_opt.statics.equilibrium as E
 
     real = E.solve_equilibrium
@@ -25,6 +26,7 @@ def _not_converging(monkeypatch):
 
     monkeypatch.setattr(E, "solve_equilibrium", solve)
     monkeypatch.setattr(B, "solve_equilibrium", solve)
+    monkeypatch.setattr(A, "solve_equilibrium", solve)
 
 
 def test_not_converged_is_failed(monkeypatch):
@@ -41,6 +43,7 @@ def test_not_converged_is_failed(monkeypatch):
 
 def test_hand_not_converged_is_failed(monkeypatch):
     import finger_opt.analyses.field as F
+    import finger_opt.analyses.field_analysis as FA
 
     real = F.hand_forces
 
@@ -49,6 +52,7 @@ def test_hand_not_converged_is_failed(monkeypatch):
         return dataclasses.replace(hf, ok=np.zeros_like(hf.ok), reason=["finger 1: polish did not converge"] * len(hf.ok))
 
     monkeypatch.setattr(F, "hand_forces", forces)
+    monkeypatch.setattr(FA, "hand_forces", forces)
     res = evaluate(HAND, "hand", [resolve("pull_in_N", "hand", "m")])
     assert res.status == "failed" and "finger 1: polish did not converge" in res.reason
 

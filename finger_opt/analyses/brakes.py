@@ -39,6 +39,7 @@ import numpy as np
 
 if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s at start-up)
     import pandas as pd
+from ..errors import FingerOptError
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
 from ..model.load import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY, LoadCase
@@ -46,12 +47,44 @@ from ..statics.equilibrium import Equilibrium, solve_equilibrium
 from ..statics.residual import joint_load_function
 
 
-class BrakeAnalysisError(ValueError):
-    """The brake analysis cannot be set up (e.g. every joint locked: contact force indeterminate)."""
+class BrakeAnalysisError(FingerOptError, ValueError):
+    """The brake analysis cannot be set up; the subclass says why."""
+
+
+class LockedJointsError(BrakeAnalysisError):
+    """The joints locked while closing cannot be: every joint locked (the contact force is
+    statically indeterminate), or not one value per joint."""
+
+
+class LoadCaseError(BrakeAnalysisError):
+    """A load case cannot be applied: an extra force on a phalanx without contact.
+
+    ``case`` is its index among the load cases given (the design case ``(gamma, mu)`` not counted).
+    """
+
+    def __init__(self, message: str, case: int | None = None):
+        super().__init__(message)
+        self.case = case
+
+
+class NoGripLoadError(BrakeAnalysisError):
+    """A finger of a hand does not touch the object at the lock posture: there is no grip load."""
 
 
 class LockPostureError(BrakeAnalysisError):
-    """The equilibrium to lock at did not converge (a numerical failure, not a user mistake)."""
+    """The equilibrium to lock at did not converge (a numerical failure, not a user mistake).
+
+    ``reason`` is the equilibrium's own.
+    """
+
+    def __init__(self, message: str, reason: str = ""):
+        super().__init__(message)
+        self.reason = reason
+
+
+class ObjectPlacementError(LockPostureError):
+    """There is no posture to lock at: the object overlaps the palm or the open finger (the
+    problem's mistake, not the solver's)."""
 
 
 @dataclass
@@ -102,7 +135,7 @@ class BrakeCoefficients:
         for ph, f in extra_forces.items():
             hit = np.flatnonzero(self.phalanges == ph)
             if hit.size == 0:
-                raise BrakeAnalysisError(
+                raise LoadCaseError(
                     f"extra force on phalanx {ph}: that phalanx has no contact at the locked "
                     f"posture (contacts on {', '.join(map(str, self.phalanges)) or 'none'})")
             k = hit[0]
@@ -157,7 +190,8 @@ def brake_coefficients(design: FingerDesign, eq: Equilibrium) -> BrakeCoefficien
         Converged; its contacts and forces are the reference load (γ = 1).
     """
     if not eq.converged:
-        raise LockPostureError(f"the lock posture is not a converged equilibrium: {eq.reason}")
+        error = LockPostureError if eq.valid else ObjectPlacementError
+        raise error(f"the lock posture is not a converged equilibrium: {eq.reason}", eq.reason)
     n = design.n
     u = np.zeros(n)
     v = np.zeros(n)
@@ -312,17 +346,21 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     if locked is not None:
         lk = np.asarray(locked, float)
         if lk.shape != (n,):
-            raise BrakeAnalysisError(f"locked angles must have {n} values, got {lk.size}")
+            raise LockedJointsError(f"locked angles must have {n} values, got {lk.size}")
         if not np.isnan(lk).any():
-            raise BrakeAnalysisError(
+            raise LockedJointsError(
                 "every joint locked while closing: the contact force is statically indeterminate; "
                 "leave at least one joint free")
     eq = solve_equilibrium(design, object_center, object_radius, tendon, locked=locked)
     coef = brake_coefficients(design, eq)
     design_case = LoadCase(gamma=gamma, mu=mu, label=f"gamma={gamma:g} mu={mu:g}")
     results = []
-    for case in [design_case, *load_cases]:
-        req, signed, lam = coef.worst_case(case)
+    for k, case in enumerate([design_case, *load_cases]):
+        try:
+            req, signed, lam = coef.worst_case(case)
+        except LoadCaseError as exc:
+            exc.case = k - 1
+            raise
         results.append(CaseResult(case, req, signed, lam))
     table = np.stack([r.required for r in results])     # (cases, n)
     pick = np.argmax(table, axis=0)
@@ -372,5 +410,33 @@ def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> B
         max_layers=b.max_layers if b else None)
 
 
-__all__ = ["BrakeAnalysisError", "LockPostureError", "LoadCase", "brakes_for_problem",
-           "BrakeCoefficients", "brake_coefficients", "CaseResult", "BrakeRequirements", "brake_requirements", "gamma_curve", "BrakeSizing"]
+def hand_brakes_for_problem(problem) -> list[BrakeRequirements]:
+    """The brake analysis of every finger of a hand problem, at its pull-in position.
+
+    Each finger closes on the object at ``object.center_mm`` (its joints free) and locks there;
+    the grip loads and the brake model are the problem's ``brakes:`` block.
+
+    Raises
+    ------
+    BrakeAnalysisError
+        No ``brakes:`` block; :class:`NoGripLoadError` where a finger does not touch the object;
+        the errors of :func:`brake_requirements`.
+    """
+    b = problem.brakes
+    if b is None:
+        raise BrakeAnalysisError("the hand problem has no brakes: block (grip load and brake model)")
+    out = []
+    for i, d in enumerate(problem.hand.fingers):
+        req = brake_requirements(d, problem.object_center, problem.object_radius, problem.tendon, gamma=b.gamma,
+                                 mu=b.mu, load_cases=b.load_cases, curve=b.curve, safety_factor=b.safety_factor,
+                                 model=b.model, max_outer_diameter=b.max_outer_diameter, max_layers=b.max_layers)
+        if not req.equilibrium.contacts:
+            raise NoGripLoadError(f"finger {i + 1} does not touch the object at the pull-in position: "
+                                  "no grip load for its brakes")
+        out.append(req)
+    return out
+
+
+__all__ = ["BrakeAnalysisError", "BrakeCoefficients", "BrakeRequirements", "BrakeSizing", "CaseResult", "LoadCase",
+           "LoadCaseError", "LockPostureError", "LockedJointsError", "NoGripLoadError", "ObjectPlacementError",
+           "brake_coefficients", "brake_requirements", "brakes_for_problem", "gamma_curve", "hand_brakes_for_problem"]

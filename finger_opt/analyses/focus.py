@@ -177,7 +177,7 @@ class RobustMoment:
     centre: np.ndarray
     limiting: str
     best_point: np.ndarray
-    best_point_moment: float
+    best_point_moment: float | None
 
 
 def robust_maximum_moment(fm: FocusMap, error_radius: float, centre=(0.0, 0.0)) -> RobustMoment:
@@ -274,3 +274,58 @@ def robust_maximum_moment_search(grasp: Grasp, xs, hand, rotations, error_radius
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if holds(mid) else (lo, mid)
     return c * grasp.radius * lo, lo
+
+
+def focus_map_for_problem(problem) -> FocusMap:
+    """:func:`focus_map` of a focus problem: its grasp, map grid, fingers and rotation samples."""
+    return focus_map(problem.grasp, problem.xs, problem.hand, problem.rotations)
+
+
+def robust_moment_for_problem(problem, fm: FocusMap | None = None) -> RobustMoment | None:
+    """The robust maximum moment of a focus problem over its error disk about ``focus.focus_mm``.
+
+    Exact from the map's torque ratios where the hand's limits are linear in the contact forces
+    (:func:`robust_maximum_moment`), else by bisection on m_g (:func:`robust_maximum_moment_search`,
+    tendon hands).  None where the problem has no fingers or no ``focus.error_radius_mm``.
+
+    Parameters
+    ----------
+    problem : FocusProblem
+    fm : FocusMap, optional
+        The problem's map, if already computed (:func:`focus_map_for_problem`).
+    """
+    if problem.hand is None or problem.error_radius is None:
+        return None
+    fm = focus_map_for_problem(problem) if fm is None else fm
+    if fm.linear:
+        return robust_maximum_moment(fm, problem.error_radius, problem.focus)
+    mom, mg = robust_maximum_moment_search(problem.grasp, problem.xs, problem.hand, problem.rotations,
+                                           problem.error_radius, problem.focus)
+    return RobustMoment(moment=mom, grasp_force=mg, error_radius=problem.error_radius, centre=problem.focus,
+                        limiting="bisection on m_g at fixed c_map", best_point=None, best_point_moment=None)
+
+
+@dataclass
+class FocusAnalysis:
+    """What ``finger-opt focus`` computes of a focus problem.
+
+    Attributes
+    ----------
+    map : FocusMap
+    best_focus : (ndarray (2,), float) or None
+        The most robust focus of the net SAS region and its clearance [m] (:func:`most_robust_focus`);
+        None without fingers.
+    robust : RobustMoment or None
+        :func:`robust_moment_for_problem`.
+    """
+
+    map: FocusMap
+    best_focus: tuple | None
+    robust: RobustMoment | None
+
+
+def focus_analysis_for_problem(problem) -> FocusAnalysis:
+    """The focus map, the most robust focus and the robust maximum moment of a focus problem."""
+    fm = focus_map_for_problem(problem)
+    best = most_robust_focus(fm.net_sas(), problem.xs) if problem.hand is not None else None
+    return FocusAnalysis(fm, best, robust_moment_for_problem(problem, fm))

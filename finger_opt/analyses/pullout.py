@@ -26,17 +26,27 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
-from .acquisition import ExactVelocity, integrate
+from .acquisition import integrate
 from .field import hand_forces
+from .settle import settle
 
 FD_STEP = 2e-5       # m: central differences of f_hand (its curvature scale is millimetres)
 NEWTON_TOL = 1e-7    # N: equilibrium residual accepted
 TRUST = 2e-3         # m: largest Newton step
 MAX_NEWTON = 25
+
+# How each pull ended (``PulloutResult.outcome``): the force is a pullout force where the branch
+# ended or the search limit was reached (a lower bound, then); a wedged grasp reports its holding
+# capacity, an unsettled or unstable start no force.
+ENDED = "ended"            # no equilibrium beyond this load: the end of the branch
+HELD = "held"              # still held at the search limit
+WEDGED = "wedged"          # a wedged grasp: the rigid model's holding capacity (no branch followed)
+UNSETTLED = "unsettled"    # the object did not settle in a stable grasp
+UNSTABLE = "unstable"      # no stable equilibrium at zero load along this direction
+MEASURED = (ENDED, HELD)
 
 
 @dataclass
@@ -60,6 +70,9 @@ class PulloutResult:
         Why each branch ended.
     evaluations : int
         Hand-force evaluations (each one equilibrium solve per finger).
+    outcome : list of str
+        How each pull ended: :data:`ENDED`, :data:`HELD`, :data:`WEDGED`, :data:`UNSETTLED` or
+        :data:`UNSTABLE`.
     """
 
     angles: np.ndarray
@@ -70,11 +83,12 @@ class PulloutResult:
     reason: list
     evaluations: int = 0
     hand: Hand = field(default=None, repr=False)
+    outcome: list = field(default_factory=list)
 
-    def frame(self) -> pd.DataFrame:
-        return pd.DataFrame({"angle_deg": np.degrees(self.angles), "pullout_N": self.force,
-                             "locked": any(bool(np.isfinite(v).any()) for v in self.locked),
-                             "reason": self.reason})
+    @property
+    def measured(self) -> np.ndarray:
+        """(A,) bool: the force is a pullout force (the branch ended, or the search limit held)."""
+        return np.array([o in MEASURED for o in self.outcome], bool)
 
 
 class _Forces:
@@ -260,16 +274,6 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
     return out
 
 
-def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
-           step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
-    """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
-    vel = ExactVelocity(hand, radius, tendon, options)
-    big = 10.0
-    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step,
-                   max_steps=max_steps)
-    return tr.end[0], str(tr.outcome[0])
-
-
 def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints=(),
             max_force: float = 200.0, tolerance: float = 0.01, options: SolverOptions | None = None,
             method: str = "bisection", increment: float | None = None) -> PulloutResult:
@@ -328,29 +332,30 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
             forces.count += len(h)
             why = ["wedged grasp: holding capacity of the rigid model at the settled posture (LP)"] * A
             return PulloutResult(angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why,
-                                 forces.count, h)
+                                 forces.count, h, [WEDGED] * A)
     u = np.c_[np.sin(angles), np.cos(angles)]
     x = np.tile(x0, (A, 1))
     s_ok = np.zeros(A)
     x_ok = x.copy()
     paths = [[np.r_[0.0, x0]] for _ in range(A)]
     reason = [""] * A
+    outcome = [""] * A
     x, ok0 = _equilibria(forces, x.copy(), np.zeros(A), u, radius)
     x_ok = x.copy()
     if not ok0.any():
         why = f"the object did not settle in a stable grasp (settling: {outcome})"
         return PulloutResult(angles, np.zeros(A), x0, locked, [np.array(p) for p in paths],
-                             [why] * A, forces.count, h)
+                             [why] * A, forces.count, h, [UNSETTLED] * A)
     active = ok0.copy()
     for a in np.flatnonzero(~ok0):
-        reason[a] = "no stable equilibrium at zero load"
+        reason[a], outcome[a] = "no stable equilibrium at zero load", UNSTABLE
     if method == "incremental":
         ds = np.full(A, increment or max(tolerance, 0.005 * max_force))
         while active.any():
             s_try = s_ok + ds
             over = active & (s_try > max_force)
             for a in np.flatnonzero(over):
-                reason[a] = f"still held at the search limit {max_force:g} N"
+                reason[a], outcome[a] = f"still held at the search limit {max_force:g} N", HELD
             active &= ~over
             idx = np.flatnonzero(active)
             if idx.size == 0:
@@ -362,7 +367,8 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
                     paths[a].append(np.r_[s_ok[a], xn[k]])
                 else:
                     active[a] = False
-                    reason[a] = reason[a] or "no equilibrium beyond this load (branch ended)"
+                    if not reason[a]:
+                        reason[a], outcome[a] = "no equilibrium beyond this load (branch ended)", ENDED
     else:
         ds = np.full(A, max(0.02 * max_force, 4 * tolerance))
         s_fail = np.full(A, np.inf)
@@ -378,11 +384,78 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
                     ds[a] *= 1.5
                     if s_ok[a] >= max_force:
                         active[a] = False
-                        reason[a] = f"still held at the search limit {max_force:g} N"
+                        reason[a], outcome[a] = f"still held at the search limit {max_force:g} N", HELD
                 else:
                     s_fail[a] = s_try[a]
                 if np.isfinite(s_fail[a]) and s_fail[a] - s_ok[a] <= tolerance:
                     active[a] = False
-                    reason[a] = "no equilibrium beyond this load (branch ended)"
+                    reason[a], outcome[a] = "no equilibrium beyond this load (branch ended)", ENDED
     return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths],
-                         reason, forces.count, h)
+                         reason, forces.count, h, outcome)
+
+
+def pullout_for_problem(problem, angles=None, lock_joints=None, method: str = "bisection") -> PulloutResult:
+    """:func:`pullout` of a hand problem: its hand, object (settling from ``object.center_mm``),
+    tendon and ``pullout:`` block (angles, lock_joints, max_force_N, tolerance_N).
+
+    ``angles`` [rad] and ``lock_joints`` (1-based) override the block's.
+    """
+    return pullout(problem.hand, problem.object_radius, problem.tendon, problem.object_center,
+                   problem.angles if angles is None else angles,
+                   lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
+                   max_force=problem.max_force, tolerance=problem.force_tol, method=method)
+
+
+@dataclass
+class PulloutAnalysis:
+    """What ``finger-opt pullout`` computes of a hand problem: the pulls from one settled grasp.
+
+    Attributes
+    ----------
+    frictional : bool
+        Incremental loading with Coulomb friction, or the frictionless bisection.
+    runs : list
+        Frictionless: :class:`PulloutResult` of the free hand, then with ``lock_joints`` locked.
+        Frictional: :class:`~.friction.FrictionalPulloutResult` without friction (free, locked),
+        then with it (free, locked) unless the friction model is frictionless.
+    lock_joints : list of int
+    start : ndarray, shape (2,)
+        Where the object settled [m].
+    friction : FrictionModel or None
+        The friction model of the frictional runs.
+    field : ForceField or None
+        With ``field=True`` (frictional): the hand's frictionless force field over the file's grid,
+        which the paths are drawn over.
+    """
+
+    frictional: bool
+    runs: list
+    lock_joints: list
+    start: np.ndarray
+    friction: object = None
+    field: object = None
+
+
+def pullout_analysis_for_problem(problem, angles=None, lock_joints=None, friction: float | None = None,
+                                 frictionless: bool = False, increment: float | None = None,
+                                 field: bool = False) -> PulloutAnalysis:
+    """The pulls of ``finger-opt pullout``: frictional with ``friction`` (μ at every contact and the
+    palm) or the problem's ``friction:`` block (unless ``frictionless``), else frictionless.
+
+    ``angles`` [rad], ``lock_joints`` and ``increment`` [N] override the ``pullout:`` block's.
+    """
+    from .friction import friction_for_problem, frictional_runs_for_problem
+
+    lock = list(problem.lock_joints if lock_joints is None else lock_joints)
+    if friction is not None or (problem.friction is not None and not frictionless):
+        fm = friction_for_problem(problem, friction)
+        grasp, runs = frictional_runs_for_problem(problem, angles, lock, fm, increment)
+        ff = None
+        if field:
+            from .field_analysis import force_field_for_problem
+            ff = force_field_for_problem(problem)
+        return PulloutAnalysis(True, runs, lock, grasp.position, fm, ff)
+    runs = [pullout_for_problem(problem, angles, lock_joints=())]
+    if lock:
+        runs.append(pullout_for_problem(problem, angles, lock_joints=lock))
+    return PulloutAnalysis(False, runs, lock, runs[0].start)

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, ClassVar, Optional
 
 import numpy as np
 from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
+from ..model.design import FingerDesign
 from ..model.focus_hand import FocusHand, PlanarFocusHand, TendonFocusHand
 from ..model.grasp import Grasp, focus_grid
 from ..units import DEG_TO_RAD, M_TO_MM, MM_TO_M
@@ -153,6 +154,12 @@ class FocusProblem:
     focus: np.ndarray
     spec: FocusProblemSpec
     source: str = ""
+    kind: ClassVar[str] = "focus"
+
+    @property
+    def designs(self) -> list:
+        """The planar finger designs of the hand (planar and tendon hands; none for DH chains)."""
+        return [f for f in (getattr(self.hand, "fingers", ()) or ()) if isinstance(f, FingerDesign)]
 
 
 def _serial_hand(sp: "SerialHandSpec"):

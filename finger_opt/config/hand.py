@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Any, ClassVar, Literal, Optional, Union
 
 import numpy as np
 from pydantic import BaseModel, Field
@@ -30,6 +30,7 @@ from pydantic import BaseModel, Field
 from ..errors import ConfigError
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
+from ..model.scene import Scene
 from ..units import MM_TO_M
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerDesignSpec, finger_design, locked_angles
@@ -199,6 +200,16 @@ class HandProblem:
     brakes: Optional[BrakeSettings] = None
     friction: Any = None
     increment: float = 0.1
+    kind: ClassVar[str] = "hand"
+
+    @property
+    def designs(self) -> list:
+        """The finger designs of the problem, one per finger."""
+        return list(self.hand.fingers)
+
+    def scene(self) -> Scene:
+        """The hand and its object at ``object.center_mm``, with the ``friction:`` block."""
+        return Scene(self.hand, self.object_center, self.object_radius, self.tendon, self.friction, self.name)
 
 
 def _friction(spec: FrictionSpec | None, fingers) -> Any:

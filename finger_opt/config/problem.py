@@ -11,12 +11,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, ClassVar, Optional
 
 import numpy as np
 from pydantic import BaseModel, Field
 
 from ..model.design import FingerDesign
+from ..model.hand import Hand
+from ..model.scene import Scene
 from ..units import MM_TO_M
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerSpec, finger_design, locked_angles
@@ -79,6 +81,17 @@ class FingerProblem:
     spec: ProblemSpec
     source: str = ""
     brakes: Optional[BrakeSettings] = None
+    kind: ClassVar[str] = "finger"
+
+    @property
+    def designs(self) -> list[FingerDesign]:
+        """The finger designs of the problem: its one finger."""
+        return [self.design]
+
+    def scene(self) -> Scene:
+        """The finger (a hand of one, its ``locked_deg``) with its object, frictionless."""
+        return Scene(Hand((self.design,), (self.locked,)), self.object_center, self.object_radius, self.tendon,
+                     None, self.name)
 
 
 def parse_problem(data: Any, source: str = "") -> FingerProblem:

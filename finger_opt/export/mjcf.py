@@ -42,8 +42,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..config.kinds import KINDS, exporting_kinds
 from ..errors import ConfigError
 from ..model.design import FingerDesign
+from ..model.scene import Scene
 
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
@@ -260,22 +262,19 @@ def quasi_static_damping(fingers: Sequence[FingerDesign], ratio: float = QUASI_S
     return out
 
 
-def problem_parts(problem) -> dict:
-    """The model's ingredients from a finger ``Problem`` or a ``HandProblem`` (SI).
+def problem_scene(problem) -> Scene:
+    """The hand, object, tension and friction of a finger or hand problem (SI).
 
-    Returns
-    -------
-    dict
-        ``fingers``, ``locked``, ``object_center``, ``object_radius``, ``tendon``,
-        ``friction`` (the ``friction:`` block or None), ``name``.
+    Raises
+    ------
+    ConfigError
+        For a problem kind MuJoCo cannot simulate (a grasp-focus file).
     """
-    if hasattr(problem, "hand"):
-        return {"fingers": list(problem.hand.fingers), "locked": list(problem.hand.locked),
-                "object_center": problem.object_center, "object_radius": problem.object_radius,
-                "tendon": problem.tendon, "friction": problem.friction, "name": problem.name}
-    return {"fingers": [problem.design], "locked": [problem.locked], "object_center": problem.object_center,
-            "object_radius": problem.object_radius, "tendon": problem.tendon, "friction": None,
-            "name": problem.name}
+    kind = KINDS[problem.kind]
+    if not kind.exports:
+        takes = " or ".join(KINDS[k].describe() for k in exporting_kinds())
+        raise ConfigError("problem", f"{kind.describe()} has no MuJoCo model; export and verify take {takes}")
+    return problem.scene()
 
 
 def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel | None = None,
@@ -284,7 +283,7 @@ def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel 
 
     Parameters
     ----------
-    problem : Problem or HandProblem
+    problem : FingerProblem or HandProblem
     free_object : bool
         Let the object move: it translates, and turns too unless the file's
         ``friction.object_rotation`` is ``fixed``.  Default: welded in place.
@@ -294,14 +293,14 @@ def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel 
     quasi_static : bool
         Write :func:`quasi_static_damping` instead of the file's damping.
     """
-    p = problem_parts(problem)
-    fr = p["friction"] if friction is None else friction
+    sc = problem_scene(problem)
+    fr = sc.friction if friction is None else friction
     rotation = "free" if fr is None else fr.rotation
     motion = "fixed" if not free_object else ("free" if rotation == "free" else "translate")
-    damping = quasi_static_damping(p["fingers"]) if quasi_static else None
-    return hand_spec(p["fingers"], p["object_center"], p["object_radius"], p["tendon"], locked=p["locked"],
+    damping = quasi_static_damping(sc.fingers) if quasi_static else None
+    return hand_spec(sc.fingers, sc.object_center, sc.object_radius, sc.tendon, locked=sc.locked,
                      friction=fr, object_motion=motion, brakes=brakes, damping=damping,
-                     name=_model_name(p["name"]))
+                     name=_model_name(sc.name))
 
 
 def _model_name(name: str) -> str:
@@ -326,7 +325,7 @@ __all__ = [
     "hand_mjcf",
     "hand_spec",
     "load_mujoco",
-    "problem_parts",
+    "problem_scene",
     "problem_spec",
     "quasi_static_damping",
 ]

@@ -97,11 +97,6 @@ class FingerDesign:
         """Posture at zero tendon tension: spring rest angles clipped to the limits [rad]."""
         return np.clip(self.preload, self.lower, self.upper)
 
-    @property
-    def tendon_travel_capacity(self) -> float:
-        """Tendon travel from all-lower to all-upper limits, eq. 36 [m]."""
-        return float(np.sum(self.pulley_radii * (self.upper - self.lower)))
-
     def with_(self, **changes) -> "FingerDesign":
         """A copy with some attributes replaced."""
         return replace(self, **changes)

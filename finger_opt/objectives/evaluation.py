@@ -1,14 +1,14 @@
-"""Evaluating metrics on one design: the analyses, computed once and shared.
+"""Evaluating metrics on one design: the problem parsed once, the analyses computed once and shared.
 
-:class:`DesignEvaluation` wraps one problem mapping (a point of a study) and
-computes each analysis the first time a metric asks for it — the force field
-once for pull-in maximum and acquisition area, one pullout run for every
-requested angle.  :func:`evaluate` runs a list of metrics and turns every
-failure into data: an invalid design (its problem file does not validate), a
-metric without a value (:class:`~finger_opt.objectives.registry.Infeasible`),
-an analysis that did not converge
-(:class:`~finger_opt.objectives.registry.NotConverged`) or an unexpected
-exception become a recorded status and reason, never a crash of the study.
+A :class:`DesignEvaluation` wraps one problem mapping (a point of a study) and computes each analysis
+the first time a metric asks for it — the force field once for pull-in maximum and acquisition area,
+one pullout run for every requested angle.  There is one class per problem kind
+(:data:`EVALUATIONS`), each offering the analyses its kind has; a metric asking a kind for what it
+has not gets :class:`~finger_opt.objectives.registry.Infeasible`.  :func:`evaluate` runs a list of
+metrics and turns every failure into data: an invalid design (its problem file does not validate), a
+metric without a value (``Infeasible``), an analysis that did not converge
+(:class:`~finger_opt.objectives.registry.NotConverged`) or an unexpected exception become a recorded
+status and reason, never a crash of the study.
 """
 
 from __future__ import annotations
@@ -16,185 +16,257 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import ClassVar
 
-import numpy as np
-
+from ..config.kinds import KINDS
 from ..errors import ConfigError
 from .registry import Infeasible, MetricRef, NotConverged
 
 # ok; infeasible: the design cannot do it; failed: a solver did not converge (the value is
 # unknown, the design may be fine); error: an evaluation raised (a bug or a dead worker process)
 STATUSES = ("ok", "infeasible", "failed", "error")
+# metrics whose argument is a pull direction: every one requested goes into the one pullout run
+PULL_ANGLE_METRICS = ("pullout_N", "friction_pullout_N")
+
+
+class _OtherKinds:
+    """An analysis of other problem kinds: reading it raises Infeasible naming the kinds that have it."""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        kinds = [k for k, cls in EVALUATIONS.items() if not isinstance(getattr(cls, self.name), _OtherKinds)]
+        raise Infeasible(f"needs a {' or '.join(kinds)} problem")
 
 
 class DesignEvaluation:
-    """One design, its problem parsed and its analyses cached.
+    """One design of some problem kind, its problem parsed and its analyses cached.
+
+    Make one with :meth:`of`; the subclass is the problem kind's (:data:`EVALUATIONS`).
 
     Parameters
     ----------
     data : dict
         The problem mapping (user units), as a problem file would hold it.
-    kind : {'finger', 'hand', 'focus'}
     source : str
         Where it came from (for messages).
     pullout_angles_deg : iterable of float
-        Extra pull directions to include in the one pullout run.
+        Extra pull directions to include in the one pullout run (hand problems).
+    problem : optional
+        The mapping already parsed (not parsed again).
     """
 
-    def __init__(self, data: dict, kind: str, source: str = "<study point>", pullout_angles_deg=()):
+    kind: ClassVar[str] = ""
+
+    def __init__(self, data: dict, source: str = "<study point>", pullout_angles_deg=(), problem=None):
         self.data = data
-        self.kind = kind
         self.source = source
         self._extra_angles = sorted({round(float(a), 9) for a in pullout_angles_deg})
+        if problem is not None:
+            self.__dict__["problem"] = problem
 
-    # ---- the problem ------------------------------------------------------------------------
+    @staticmethod
+    def of(data: dict, kind: str, source: str = "<study point>", pullout_angles_deg=(),
+           problem=None) -> DesignEvaluation:
+        """The evaluation of a ``kind`` problem mapping."""
+        return EVALUATIONS[kind](data, source, pullout_angles_deg, problem)
+
     @cached_property
     def problem(self):
         """The validated problem (raises ConfigError for an invalid design)."""
-        if self.kind == "hand":
-            from ..config.hand import parse_hand_problem
-            return parse_hand_problem(self.data, self.source)
-        if self.kind == "focus":
-            from ..config.focus import parse_focus_problem
-            return parse_focus_problem(self.data, self.source)
-        from ..config.problem import parse_problem
-        return parse_problem(self.data, self.source)
-
-    def _need(self, *kinds):
-        if self.kind not in kinds:
-            raise Infeasible(f"needs a {' or '.join(kinds)} problem")
+        return KINDS[self.kind].parse(self.data, self.source)
 
     @property
     def designs(self) -> list:
         """The finger designs of the problem."""
-        p = self.problem
-        if self.kind == "hand":
-            return list(p.hand.fingers)
-        if self.kind == "finger":
-            return [p.design]
-        from ..model.design import FingerDesign
-        # planar and tendon focus hands hold FingerDesigns; the Utah/MIT hand holds DH chains
-        return [f for f in (getattr(p.hand, "fingers", ()) or ()) if isinstance(f, FingerDesign)]
+        return self.problem.designs
 
-    # ---- finger problems ----------------------------------------------------------------------
+    # the analyses of the kinds: a metric asking a design of another kind for one does not apply
+    equilibrium_result = _OtherKinds()
+    equilibrium = _OtherKinds()
+    tip_forces = _OtherKinds()
+    brakes = _OtherKinds()
+    reference_equilibria = _OtherKinds()
+    reference_forces = _OtherKinds()
+    field = _OtherKinds()
+    acquisition = _OtherKinds()
+    pullout = _OtherKinds()
+    frictional_pullout = _OtherKinds()
+    focus_map = _OtherKinds()
+    robust_moment = _OtherKinds()
+
+
+class FingerEvaluation(DesignEvaluation):
+    """A finger problem: its equilibrium and its brakes."""
+
+    kind = "finger"
+
     @cached_property
-    def equilibrium(self):
-        """The finger's equilibrium with the problem's object (finger problems)."""
-        from ..statics.equilibrium import solve_equilibrium
+    def equilibrium_result(self):
+        """The finger's equilibrium with the problem's object, converged or not."""
+        from ..analyses.equilibrium import equilibrium_for_problem
 
-        p = self.problem
-        locked = None if np.isnan(p.locked).all() else p.locked
-        eq = solve_equilibrium(p.design, p.object_center, p.object_radius, p.tendon, locked=locked)
+        return equilibrium_for_problem(self.problem)
+
+    @property
+    def equilibrium(self):
+        """The converged equilibrium (Infeasible where the object overlaps, NotConverged where the
+        solve failed)."""
+        eq = self.equilibrium_result
         if not eq.converged:
             # an object overlapping the finger is the design's; a solve that did not converge is not
             raise (NotConverged if eq.valid else Infeasible)(f"no equilibrium: {eq.reason}")
         return eq
 
-    # ---- hand problems ------------------------------------------------------------------------
-    @cached_property
-    def reference_forces(self):
-        """The hand's equilibria with the object at the problem's centre (pull-in position)."""
-        from ..analyses.field import hand_forces
+    @property
+    def tip_forces(self) -> list[float]:
+        """Normal force of the distal phalanx on the object [N], per finger (one)."""
+        n = self.problem.design.n
+        return [float(sum(c.normal_force for c in self.equilibrium.contacts if c.phalanx == n))]
 
-        p = self.problem
-        hf = hand_forces(p.hand, p.object_center[None], p.object_radius, p.tendon)
+    @cached_property
+    def brakes(self) -> list:
+        """Brake requirements for the problem's grip load (``brakes:`` block), per finger (one)."""
+        from ..analyses.brakes import brakes_for_problem
+
+        with brake_outcomes():
+            return [brakes_for_problem(self.problem)]
+
+
+class HandEvaluation(DesignEvaluation):
+    """A hand problem: its equilibria at the pull-in position, field, acquisition, pullouts, brakes."""
+
+    kind = "hand"
+
+    @cached_property
+    def reference_equilibria(self):
+        """The hand's equilibria with the object at the problem's centre (pull-in position)."""
+        from ..analyses.field_analysis import hand_forces_for_problem
+
+        return hand_forces_for_problem(self.problem)
+
+    @property
+    def reference_forces(self):
+        """:attr:`reference_equilibria` where every finger converged (Infeasible / NotConverged else)."""
+        hf = self.reference_equilibria
         if not hf.ok[0]:
             raise (NotConverged if hf.valid[0] else Infeasible)(
                 f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}")
         return hf
 
+    @property
+    def tip_forces(self) -> list[float]:
+        """Normal force of each finger's distal phalanx at the pull-in position [N] (0: no contact)."""
+        return [b.lam[0, -1] if b.active[0, -1] else 0.0 for b in self.reference_forces.batches]
+
     @cached_property
     def field(self):
-        from ..analyses.field import force_field
+        from ..analyses.field_analysis import force_field_for_problem
 
-        p = self.problem
-        return force_field(p.hand, p.xs, p.ys, p.object_radius, p.tendon, progress=False)
+        return force_field_for_problem(self.problem, progress=False)
 
     @cached_property
     def acquisition(self):
-        from ..analyses.acquisition import acquisition_region
+        from ..analyses.field_analysis import acquisition_for_problem
 
-        p = self.problem
-        return acquisition_region(p.hand, self.field, p.goal_half_width, p.goal_gap, p.external_force,
-                                  refine=p.refine, exact=p.exact, step=p.step, max_steps=p.max_steps,
-                                  goal=p.goal)
+        return acquisition_for_problem(self.problem, self.field)
 
     def pullout_angles_deg(self) -> list[float]:
-        return sorted(set(self._extra_angles) | {round(float(a), 9) for a in np.degrees(self.problem.angles)})
+        """Every requested pull direction [deg]: the problem's and the metrics'."""
+        from ..units import rad_to_deg
+
+        return sorted(set(self._extra_angles) | {round(float(a), 9) for a in rad_to_deg(self.problem.angles)})
 
     @cached_property
-    def pullout(self):
+    def pullout(self) -> dict:
         """One frictionless pullout run over every requested angle (the problem's lock joints and limits).
 
-        Angle [deg] → ``(force [N], why)``; force None where the run has no pullout force (the
-        object did not settle, no equilibrium at zero load).  A branch that ended, or the
-        search limit reached, is a force.
+        Angle [deg] → ``(force [N], why)``; force None where the run measured no pullout force (the
+        object did not settle, no stable equilibrium at zero load, a wedged grasp).  A branch that
+        ended, or the search limit reached, is a force.
         """
-        from ..analyses.pullout import pullout
+        from ..analyses.pullout import pullout_for_problem
+        from ..units import deg_to_rad
 
-        p = self.problem
         angles = self.pullout_angles_deg()
-        res = pullout(p.hand, p.object_radius, p.tendon, p.object_center, np.radians(angles),
-                      lock_joints=p.lock_joints, max_force=p.max_force, tolerance=p.force_tol)
-        ended = ("search limit", "branch ended")
-        return {a: (float(f) if not why or any(e in why for e in ended) else None, why)
-                for a, f, why in zip(angles, res.force, res.reason)}
+        res = pullout_for_problem(self.problem, deg_to_rad(angles))
+        return {a: (float(f) if measured else None, why)
+                for a, f, why, measured in zip(angles, res.force, res.reason, res.measured)}
 
     @cached_property
-    def frictional_pullout(self):
+    def frictional_pullout(self) -> dict:
         """One frictional pullout run over every requested angle (the problem's friction: block);
         the same form as :attr:`pullout`."""
-        from ..analyses.friction import START_FAILED, frictional_pullout_problem
+        from ..analyses.friction import frictional_pullout_for_problem
+        from ..units import deg_to_rad
 
-        p = self.problem
-        if p.friction is None:
+        if self.problem.friction is None:
             raise Infeasible("needs a friction: block in the hand problem (friction coefficients)")
         angles = self.pullout_angles_deg()
-        res = frictional_pullout_problem(p, np.radians(angles))
-        table = {}
-        for a, f, why in zip(angles, res.force, res.reason):
-            table[a] = (None, why) if why.startswith(START_FAILED) else (float(f), why)
-        return table
+        res = frictional_pullout_for_problem(self.problem, deg_to_rad(angles))
+        return {a: (None if failed else float(f), why)
+                for a, f, why, failed in zip(angles, res.force, res.reason, res.start_failed)}
 
-    # ---- brakes -------------------------------------------------------------------------------
     @cached_property
     def brakes(self) -> list:
-        """Brake requirements per finger for the problem's grip load (``brakes:`` block)."""
-        from ..analyses.brakes import BrakeAnalysisError, LockPostureError, brake_requirements, brakes_for_problem
+        """Brake requirements per finger at the pull-in position for the ``brakes:`` block."""
+        from ..analyses.brakes import hand_brakes_for_problem
 
-        p = self.problem
-        try:
-            if self.kind == "finger":
-                return [brakes_for_problem(p)]
-            b = p.brakes
-            if b is None:
-                raise Infeasible("the hand problem has no brakes: block (grip load and brake model)")
-            out = []
-            for i, d in enumerate(p.hand.fingers):
-                req = brake_requirements(d, p.object_center, p.object_radius, p.tendon, gamma=b.gamma,
-                                         mu=b.mu, load_cases=b.load_cases, curve=b.curve,
-                                         safety_factor=b.safety_factor, model=b.model,
-                                         max_outer_diameter=b.max_outer_diameter, max_layers=b.max_layers)
-                if not req.equilibrium.contacts:
-                    raise Infeasible(f"finger {i + 1} does not touch the object at the pull-in position: "
-                                     "no grip load for its brakes")
-                out.append(req)
-            return out
-        except LockPostureError as exc:
-            # the lock posture's equilibrium: the design's if the object overlaps it, else the solver's
-            raise (Infeasible if "overlaps" in str(exc) else NotConverged)(str(exc)) from None
-        except BrakeAnalysisError as exc:
-            raise Infeasible(str(exc)) from None
+        with brake_outcomes():
+            return hand_brakes_for_problem(self.problem)
 
-    # ---- focus problems -----------------------------------------------------------------------
+
+class FocusEvaluation(DesignEvaluation):
+    """A grasp-focus problem: its focus map and robust maximum moment."""
+
+    kind = "focus"
+
     @cached_property
     def focus_map(self):
-        from ..analyses.focus import focus_map
+        from ..analyses.focus import focus_map_for_problem
+
+        return focus_map_for_problem(self.problem)
+
+    @cached_property
+    def robust_moment(self):
+        """The robust maximum moment (Infeasible without fingers or ``focus.error_radius_mm``)."""
+        from ..analyses.focus import robust_moment_for_problem
 
         p = self.problem
-        return focus_map(p.grasp, p.xs, p.hand, p.rotations)
+        if p.hand is None:
+            raise Infeasible("SAS regions need fingers: in the focus problem")
+        if p.error_radius is None:
+            raise Infeasible("needs focus.error_radius_mm")
+        return robust_moment_for_problem(p, self.focus_map)
+
+
+EVALUATIONS: dict[str, type[DesignEvaluation]] = {
+    cls.kind: cls for cls in (FingerEvaluation, HandEvaluation, FocusEvaluation)}
+"""Problem kind → its :class:`DesignEvaluation` (one per kind of :data:`finger_opt.config.kinds.KINDS`)."""
+
+
+
+@contextmanager
+def brake_outcomes():
+    """The brake analysis's typed errors as metric outcomes: an object overlapping the finger, a
+    load case that cannot be applied or no grip load are the design's (Infeasible); a lock posture
+    that did not converge is the solver's (NotConverged)."""
+    from ..analyses.brakes import BrakeAnalysisError, LockPostureError, ObjectPlacementError
+
+    try:
+        yield
+    except ObjectPlacementError as exc:
+        raise Infeasible(str(exc)) from None
+    except LockPostureError as exc:
+        raise NotConverged(str(exc)) from None
+    except BrakeAnalysisError as exc:
+        raise Infeasible(str(exc)) from None
 
 
 @dataclass
@@ -223,15 +295,26 @@ class PointResult:
                 "seconds": self.seconds}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PointResult":
+    def from_dict(cls, d: dict) -> PointResult:
         return cls(dict(d["values"]), d["status"], d.get("reason", ""), float(d.get("seconds", 0.0)))
 
 
-def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>") -> PointResult:
-    """Every metric of ``metrics`` for the design ``data``; failures become status and reason."""
+def evaluation_for(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>",
+                   problem=None) -> DesignEvaluation:
+    """The evaluation of ``data`` that computes ``metrics`` (every requested pull angle in one run)."""
+    angles = [r.arg for r in metrics if r.metric.name in PULL_ANGLE_METRICS]
+    return DesignEvaluation.of(data, kind, source, pullout_angles_deg=angles, problem=problem)
+
+
+def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>",
+             evaluation: DesignEvaluation | None = None) -> PointResult:
+    """Every metric of ``metrics`` for the design ``data``; failures become status and reason.
+
+    ``evaluation`` (of the same ``data``, from :func:`evaluation_for`) is used instead of a new one,
+    so that its analyses serve the caller afterwards.
+    """
     t0 = time.perf_counter()
-    angles = [r.arg for r in metrics if r.metric.name in ("pullout_N", "friction_pullout_N")]
-    ev = DesignEvaluation(data, kind, source, pullout_angles_deg=angles)
+    ev = evaluation if evaluation is not None else evaluation_for(data, kind, metrics, source)
     values = {r.label: None for r in metrics}
     try:
         ev.problem

@@ -1,6 +1,6 @@
 """The registry of named metrics: what a sweep or search can measure of a design.
 
-A metric is one small function ``fn(design, arg) -> float`` of a
+A metric is one small function ``fn(ev, arg) -> float`` of a
 :class:`~finger_opt.objectives.evaluation.DesignEvaluation` (which computes
 and caches the analyses a metric needs), plus its registry entry: name, unit,
 direction, the problem kinds it applies to and a one-line description.
@@ -18,8 +18,8 @@ Adding a metric::
 ``quantity`` is the metric's name in words, as axes and tables show it
 (``fingertip force [N] ↑``); for a metric with an argument it may hold
 ``{arg}`` (``"pullout force at {arg}°"``).
-    def tip_force(design, arg):
-        ...
+    def tip_force(ev, arg):
+        return float(min(ev.tip_forces))
 """
 
 from __future__ import annotations
@@ -28,10 +28,10 @@ import re
 from dataclasses import dataclass
 from typing import Callable
 
+from ..config.kinds import KINDS
 from ..errors import ConfigError
 
 DIRECTIONS = ("maximize", "minimize")
-KINDS = ("finger", "hand", "focus")
 _NAME = re.compile(r"([a-z][A-Za-z0-9_]*)(?:\[([^\]]+)\])?$")
 
 
@@ -61,7 +61,7 @@ class Metric:
     kinds : tuple of str
         Problem kinds it is defined for.
     fn : callable
-        ``fn(design, arg) -> float``.
+        ``fn(ev, arg) -> float`` of a :class:`~.evaluation.DesignEvaluation`.
     doc : str
     arg : str or None
         What the bracketed argument means (None: takes none).
@@ -93,7 +93,7 @@ def metric(name: str, *, unit: str, direction: str, kinds: tuple, doc: str, quan
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be one of {DIRECTIONS}")
     if not set(kinds) <= set(KINDS):
-        raise ValueError(f"kinds must be among {KINDS}")
+        raise ValueError(f"kinds must be among {tuple(KINDS)}")
 
     def register(fn):
         if name in REGISTRY:
@@ -116,8 +116,8 @@ class MetricRef:
     def direction(self) -> str:
         return self.metric.direction
 
-    def __call__(self, design) -> float:
-        return float(self.metric.fn(design, self.arg))
+    def __call__(self, ev) -> float:
+        return float(self.metric.fn(ev, self.arg))
 
     @property
     def quantity(self) -> str:
@@ -138,9 +138,6 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
     ConfigError
         At ``where``: unknown name, missing or bad argument, wrong problem kind.
     """
-    from . import metrics  # registers the built-in metrics
-
-    del metrics
     m = _NAME.match(label) if isinstance(label, str) else None
     if m is None:
         raise ConfigError(where, f"must be a metric name such as 'pull_in_N' or 'pullout_N[30]', got {label!r}")
@@ -171,9 +168,6 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
 
 def describe() -> list[dict]:
     """Every registered metric as a row (for ``finger-opt metrics`` and the docs)."""
-    from . import metrics  # registers the built-in metrics
-
-    del metrics
     return [{"name": m.name + (f"[{m.arg}]" if m.arg else ""), "quantity": m.quantity, "unit": m.unit,
              "direction": m.direction,
              "problems": ",".join(m.kinds), "description": m.doc} for m in REGISTRY.values()]

@@ -47,6 +47,25 @@ def field_summary(ff, acq, pin) -> dict:
     }
 
 
+def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
+    """What ``finger-opt field`` prints: the solve, the pull-in and the acquisition area, from
+    :func:`field_summary`."""
+    lines = [f"{name}: {summ['n_points']} points ({summ['n_valid']} valid, {summ['n_failed']} failed) "
+             f"x {fingers} fingers in {summ['solve_seconds']:.2f} s "
+             f"({summ['us_per_point_per_finger']:.0f} µs per point per finger)"]
+    pi, mx = summ["pull_in_N"], summ["max_pull_in_N"]
+    lines.append(f"pull-in at ({summ['pull_in_position_mm'][0]:.1f}, {summ['pull_in_position_mm'][1]:.1f}) mm: "
+                 f"{'n/a' if pi is None else f'{pi:.3f} N'}; maximum over the field "
+                 + ("n/a (no valid point)" if mx is None else
+                    f"{mx:.3f} N at ({summ['max_pull_in_position_mm'][0]:.1f}, "
+                    f"{summ['max_pull_in_position_mm'][1]:.1f}) mm"))
+    over = summ["hull_overestimate"]
+    lines.append(f"acquisition ({goal_kind} goal): {summ['acquisition_area_mm2']:.0f} mm² "
+                 f"(convex hull {summ['convex_hull_area_mm2']:.0f} mm²"
+                 + (f", {over * 100:+.0f} %" if over is not None else "") + ")")
+    return "\n".join(lines)
+
+
 def field_csv(ff) -> str:
     """``field.csv``: :meth:`ForceField.frame` as CSV, written without pandas (whose import
     costs a third of a small field command), in the same format as ``frame().to_csv()``."""

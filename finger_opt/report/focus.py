@@ -45,6 +45,28 @@ def focus_summary(fm, robust=None, best_focus=None) -> dict:
     return out
 
 
+def focus_text(name: str, summ: dict) -> str:
+    """What ``finger-opt focus`` prints, from :func:`focus_summary`."""
+    lines = [f"{name}: c_map = {summ['c_map']:.4f}; stable region {summ['stable_area_mm2']:.1f} mm²"]
+    if "net_sas_area_mm2" in summ:
+        lines.append("SAS per rotation sample [mm²]: " + ", ".join(
+            f"{p:g}°: {a:.1f}" for p, a in zip(summ["rotation_deg"], summ["sas_area_mm2"])))
+        rf = summ["robust_focus_mm"]
+        lines.append(f"net SAS {summ['net_sas_area_mm2']:.1f} mm²; limiting: "
+                     f"{', '.join(summ['limiting_joints'][:6]) or 'none'}")
+        lines.append("most robust focus " + ("none (empty net region)" if rf is None else
+                     f"({rf[0]:.2f}, {rf[1]:.2f}) mm, clearance {summ['clearance_mm']:.2f} mm"))
+    if "max_moment_Nm" in summ:
+        lines.append(f"robust maximum moment (error disk {summ['error_radius_mm']:g} mm): "
+                     f"{summ['max_moment_Nm']:.4f} N·m at m_g = {summ['max_moment_grasp_force_N']:.2f} N, "
+                     f"limited by {summ['max_moment_limited_by']}")
+        bf = summ["best_single_focus_mm"]
+        if bf is not None:
+            lines.append(f"best single-point focus ({bf[0]:.2f}, {bf[1]:.2f}) mm: "
+                         f"{summ['best_single_focus_moment_Nm']:.4f} N·m")
+    return "\n".join(lines)
+
+
 def focus_frame(fm) -> pd.DataFrame:
     """One row per focus: x_mm, y_mm, code, stable, per rotation sample sas_<deg>, and net_sas."""
     X, Y = np.meshgrid(fm.xs * M_TO_MM, fm.xs * M_TO_MM)

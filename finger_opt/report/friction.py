@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..io import atomic_savefig
+from ..analyses.friction_step import STATES
+from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M_TO_MM
 
 
@@ -44,14 +45,64 @@ def frictional_pullout_to_dict(results) -> dict:
     return out
 
 
+def frictional_pullout_frame(r) -> pd.DataFrame:
+    """One run (a ``FrictionalPulloutResult``) as a table, one row per direction:
+    ``angle_deg, pullout_N, mu, locked, brake_releases, steps, reason``."""
+    mu = float(np.max(r.friction.contact_mu())) if len(r.friction.mu) else 0.0
+    return pd.DataFrame({
+        "angle_deg": np.degrees(r.angles), "pullout_N": r.force, "mu": mu,
+        "locked": ",".join(map(str, r.lock_joints)),
+        "brake_releases": [len(p.releases) for p in r.paths],
+        "steps": [len(p.steps) for p in r.paths], "reason": r.reason})
+
+
+def contact_names(hand) -> list[str]:
+    """``f{i}p{j}`` (finger i, phalanx j, 1-based) for every phalanx of the hand, then ``palm``."""
+    return [f"f{f + 1}p{j + 1}" for f, d in enumerate(hand.fingers) for j in range(d.n)] + ["palm"]
+
+
+def frictional_trajectories_frame(r) -> pd.DataFrame:
+    """One run's paths as a table, one row per step of every path: load, object pose and every
+    contact's state.
+
+    Columns ``angle_deg, mu, locked, step, load_N, x_mm, y_mm, rotation_deg``; per
+    contact ``f{i}p{j}`` (finger i, phalanx j) and ``palm``: ``_state`` (separated,
+    stick, slip), ``_normal_N``, ``_tangential_N``, ``_slip_mm``; per joint
+    ``q{i}_{j}_deg`` and the stop/brake torque ``hold{i}_{j}_Nm``; ``residual``.
+    """
+    names = contact_names(r.hand)
+    mu = float(np.max(r.friction.contact_mu()))
+    rows = []
+    for p in r.paths:
+        for k, s in enumerate(p.steps):
+            row = {"angle_deg": float(np.degrees(p.angle)), "mu": mu,
+                   "locked": ",".join(map(str, r.lock_joints)), "step": k,
+                   "load_N": s.load, "x_mm": s.z[-3] * M_TO_MM, "y_mm": s.z[-2] * M_TO_MM,
+                   "rotation_deg": float(np.degrees(s.z[-1]))}
+            for c, nm in enumerate(names):
+                row[f"{nm}_state"] = STATES[int(s.state[c])]
+                row[f"{nm}_normal_N"] = s.normal[c]
+                row[f"{nm}_tangential_N"] = s.tangential[c]
+                row[f"{nm}_slip_mm"] = s.slip[c] * M_TO_MM
+            off = 0
+            for f, d in enumerate(r.hand.fingers):
+                for j in range(d.n):
+                    row[f"q{f + 1}_{j + 1}_deg"] = float(np.degrees(s.z[off + j]))
+                    row[f"hold{f + 1}_{j + 1}_Nm"] = float(s.hold[off + j])
+                off += d.n
+            row["residual"] = s.residual
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def pullout_table(results) -> pd.DataFrame:
     """One row per run and angle."""
-    return pd.concat([r.frame() for r in results], ignore_index=True)
+    return pd.concat([frictional_pullout_frame(r) for r in results], ignore_index=True)
 
 
 def trajectories_table(results) -> pd.DataFrame:
-    """Every step of every path of every run (see ``FrictionalPulloutResult.trajectories``)."""
-    return pd.concat([r.trajectories() for r in results], ignore_index=True)
+    """Every step of every path of every run (:func:`frictional_trajectories_frame`)."""
+    return pd.concat([frictional_trajectories_frame(r) for r in results], ignore_index=True)
 
 
 def plot_polar(results, path, title="") -> None:
@@ -136,3 +187,55 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=150)
     plt.close(fig)
+
+
+def frictional_summary(pa, name: str, radius: float, tendon: float) -> dict:
+    """``pullout.json`` (and ``--json``) of the frictional runs of a :class:`PulloutAnalysis`."""
+    data = frictional_pullout_to_dict(pa.runs)
+    data.update(problem=name, object_radius_mm=radius * M_TO_MM, tendon_N=tendon)
+    return data
+
+
+def write_friction_outputs(pa, out_dir, name: str, radius: float, tendon: float, plots: bool = True) -> list:
+    """``pullout.csv``, ``trajectories.csv``, ``pullout.json`` and (with ``plots``) the polar plot and
+    the paths over the force field (``pa.field``) of a frictional :class:`PulloutAnalysis`."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    results = pa.runs
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "pullout.csv", out / "trajectories.csv", out / "pullout.json"]
+    atomic_write_text(files[0], pullout_table(results).to_csv(index=False))
+    atomic_write_text(files[1], trajectories_table(results).to_csv(index=False))
+    atomic_write_json(files[2], frictional_summary(pa, name, radius, tendon))
+    if plots:
+        plot_polar(results, out / "pullout_polar.png", title=f"{name}: pullout force [N]")
+        files.append(out / "pullout_polar.png")
+        degs = np.degrees(results[0].angles)
+        show = [a for a in (0.0, 30.0) if np.any(np.abs(degs - a) < 1e-9)] or [float(degs[0])]
+        plot_trajectories(results, pa.field, out / "trajectories.png", angles_deg=show,
+                          title=f"{name}: object paths at {', '.join(f'{a:g}°' for a in show)}")
+        files.append(out / "trajectories.png")
+    return files
+
+
+def frictional_text(pa, name: str, tendon: float, data: dict) -> str:
+    """What ``finger-opt pullout`` prints for the frictional runs: force per run and angle, the brakes
+    that slipped, time and the largest residual (``data``: :func:`frictional_summary`)."""
+    results = pa.runs
+    x0 = pa.start
+    lines = [f"{name}: frictional pullout (incremental, Coulomb; object rotation {pa.friction.rotation}), "
+             f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {tendon:g} N"]
+    labels = [run_label(r) for r in results]
+    lines.append(f"{'angle [deg]':>11} " + " ".join(f"{lb:>24}" for lb in labels))
+    for a in range(len(results[0].angles)):
+        lines.append(f"{np.degrees(results[0].angles[a]):>11.1f} " + " ".join(f"{r.force[a]:>24.3f}" for r in results))
+    for r in results:
+        for p in r.paths:
+            for ev in p.releases:
+                lines.append(f"{run_label(r)}, {np.degrees(p.angle):g}°: brake of finger {ev['finger']} joint "
+                             f"{ev['joint']} slipped at {ev['load_N']:.3f} N ({ev['torque_Nm']:.4f} N·m > "
+                             f"{ev['limit_Nm']:g} N·m); the joint is free from there")
+    largest = max((m for m in (run["max_residual"] for run in data["runs"]) if m is not None), default=float("nan"))
+    lines.append(f"solved in {sum(r.seconds for r in results):.1f} s; largest equilibrium residual {largest:.1e}")
+    return "\n".join(lines)

@@ -1,11 +1,16 @@
-"""Views of pullout results: JSON and the polar plot of Fig. 17."""
+"""Views of frictionless pullout results: JSON, CSV, the terminal table and the polar plot of Fig. 17."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..io import atomic_savefig
+from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M_TO_MM
+
+if TYPE_CHECKING:   # pandas is imported where a table is made
+    import pandas as pd
 
 
 def pullout_to_dict(results, lock_joints=()) -> dict:
@@ -20,6 +25,16 @@ def pullout_to_dict(results, lock_joints=()) -> dict:
             "evaluations": int(r.evaluations),
         })
     return out
+
+
+def pullout_frame(results) -> pd.DataFrame:
+    """``pullout.csv``: one row per run (free, then locked) and angle:
+    ``angle_deg, pullout_N, locked, reason``."""
+    import pandas as pd
+
+    return pd.concat([pd.DataFrame({"angle_deg": np.degrees(r.angles), "pullout_N": r.force,
+                                    "locked": any(bool(np.isfinite(v).any()) for v in r.locked),
+                                    "reason": r.reason}) for r in results])
 
 
 def polar_axes(figsize):
@@ -48,3 +63,36 @@ def plot_pullout(results, path, title="") -> None:
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=150)
     plt.close(fig)
+
+
+def write_pullout_outputs(results, lock_joints, out_dir, name: str) -> list:
+    """``pullout.csv``, ``pullout.json`` and ``pullout.png`` of the frictionless runs."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "pullout.csv", out / "pullout.json", out / "pullout.png"]
+    atomic_write_text(files[0], pullout_frame(results).to_csv(index=False))
+    atomic_write_json(files[1], pullout_to_dict(results, lock_joints))
+    plot_pullout(results, files[2], title=f"{name}: pullout force")
+    return files
+
+
+def pullout_text(results, lock_joints, name: str) -> str:
+    """What ``finger-opt pullout`` prints for the frictionless runs: the force per angle, free and locked."""
+    from ..analyses.pullout import WEDGED
+
+    lock = list(lock_joints)
+    lines = [f"{name}: frictionless pullout, object settled at "
+             f"({results[0].start[0] * M_TO_MM:.1f}, {results[0].start[1] * M_TO_MM:.1f}) mm"]
+    head = f"{'angle [deg]':>11} {'free [N]':>10}" + (f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}"
+                                                      if lock else "")
+    if lock and WEDGED in results[1].outcome:
+        lines.append("(locked: the wedged grasp's holding capacity before the object moves, a lower bound)")
+    lines.append(head)
+    for a in range(len(results[0].angles)):
+        row = f"{np.degrees(results[0].angles[a]):>11.1f} {results[0].force[a]:>10.3f}"
+        if lock:
+            row += f" {results[1].force[a]:>16.3f}"
+        lines.append(row)
+    return "\n".join(lines)

@@ -375,3 +375,22 @@ def write_report(folder: str | Path, designs: bool | None = None, progress: bool
     html = env.get_template("report.html.j2").render(m=model, figs=figs, uri=uris)
     atomic_write_text(folder / "report.html", html)
     return [folder / "report.md", folder / "report.html"]
+
+
+def study_summary_text(folder: str | Path, parameter_paths, objectives) -> str:
+    """What ``finger-opt sweep`` / ``search`` print at the end: the counts and the recommended
+    designs (``decision.json``, ``recommended.csv``)."""
+    folder = Path(folder)
+    dec = json.loads((folder / "decision.json").read_text())
+    lines = [f"{dec['n_designs']} designs: " + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
+             + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front"]
+    if dec["n_feasible"] == 0 and dec["n_designs"]:
+        lines.append("no design meets the constraints: the recommendations are the least-violating designs")
+    rec = pd.read_csv(folder / "recommended.csv", dtype={"index": "Int64"})
+    if len(rec):
+        cols = ["role", "index", *[c for c in rec.columns if c in parameter_paths],
+                *[o for o, _ in objectives], "feasible"]
+        lines.append("recommended designs (recommended.csv; the rules are in the report):")
+        lines.append(rec[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}", na_rep="-"))
+    return "\n".join(lines)
+

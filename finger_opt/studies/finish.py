@@ -27,7 +27,7 @@ from ..io import atomic_write_json, atomic_write_text
 from . import parameters as P
 from .decision import Decision, annotate, decide, recommended_frame, violations
 from .results import write_tables
-from .spec import Study, _py
+from .spec import Study, python_number
 
 VIEWS_DIR = "designs"
 
@@ -51,9 +51,14 @@ def _row_values(row, params) -> dict:
     return out
 
 
-def reference_results(study: Study, folder: Path, table: pd.DataFrame, params) -> dict:
-    """Each reference design's result: the table's row where it is one, else its own evaluation."""
-    from .runner import evaluate_payload
+def reference_results(study: Study, folder: Path, table: pd.DataFrame, params,
+                      evaluations: dict | None = None) -> dict:
+    """Each reference design's result: the table's row where it is one, else its own evaluation.
+
+    ``evaluations`` (design hash → DesignEvaluation) receives the evaluations made here, so that the
+    drawings reuse their parsed problems and analyses.
+    """
+    from .runner import evaluate_point
 
     cache_path = folder / "references.json"
     try:
@@ -72,7 +77,9 @@ def reference_results(study: Study, folder: Path, table: pd.DataFrame, params) -
             continue
         res = cache.get(h)
         if res is None:
-            res = evaluate_payload(study.metric_payload(), values)
+            res, ev = evaluate_point(study.metric_payload(), values)
+            if evaluations is not None and ev is not None:
+                evaluations[h] = ev
         keep[h] = res
         one = pd.DataFrame([{**{m: (float("nan") if res["values"].get(m) is None else res["values"][m])
                                 for m in res["values"]}, "status": res["status"]}])
@@ -111,7 +118,8 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     metrics = [m.label for m in study.metrics]
     cond = dict(study.report.conditions)
     annotated = annotate(table, study.objectives, study.constraints, params, cond)
-    refs = reference_results(study, folder, annotated, params)
+    evaluations: dict = {}
+    refs = reference_results(study, folder, annotated, params, evaluations)
     decision = decide(annotated, study.objectives, study.constraints, params, metrics, grids, refs,
                       spread=study.report.spread, conditions=cond)
     written = write_tables(annotated, folder)
@@ -122,7 +130,7 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     atomic_write_json(folder / "decision.json", payload)
     written += [folder / "recommended.csv", folder / "decision.json"]
     if views and study.report.designs:
-        written.append(write_views(study, folder, decision, progress))
+        written.append(write_views(study, folder, decision, progress, evaluations))
     return Finished(annotated, decision, written)
 
 
@@ -131,7 +139,7 @@ def _space(study: Study, search: bool) -> tuple[list, dict | None]:
     if search:
         return [p.path for p in study.search], None
     return ([p.path for p in study.parameters],
-            {p.path: [_py(v) for v in g] for p, g in zip(study.parameters, study.grids)})
+            {p.path: [python_number(v) for v in g] for p, g in zip(study.parameters, study.grids)})
 
 
 def finish_run(study: Study, folder: Path, table: pd.DataFrame, interrupted: bool = False, views: bool = True,
@@ -153,12 +161,16 @@ def view_key(rec) -> str:
     return f"design_{rec.index}" if rec.index is not None else f"reference_{rec.role.split(':', 1)[1]}"
 
 
-def write_views(study: Study, folder: Path, decision: Decision, progress=None) -> Path:
+def write_views(study: Study, folder: Path, decision: Decision, progress=None,
+                evaluations: dict | None = None) -> Path:
     """The drawings' data of every recommended design, ``designs/<key>.npz`` and ``designs/index.json``.
 
     A view already stored for the same design (its problem hash) is kept; one that cannot be
     computed is recorded with the reason (the report says so instead of drawing it).
+    ``evaluations`` (design hash → DesignEvaluation) are designs this run already evaluated: their
+    parsed problems and analyses are reused.
     """
+    from ..objectives.evaluation import DesignEvaluation
     from .views import compute_view, save_view
 
     vdir = folder / VIEWS_DIR
@@ -185,14 +197,15 @@ def write_views(study: Study, folder: Path, decision: Decision, progress=None) -
             index[key] = old[key]
             continue
         index[key] = {"hash": h}
-        todo.append((key, data))
+        todo.append((key, data, h))
     bar = None
     if todo and progress is not False:
         from .runner import progress_bar
         bar = progress_bar(len(todo), 0, "drawing data", progress)
-    for key, data in todo:
+    for key, data, h in todo:
         try:
-            view = compute_view(data, study.kind, f"{study.name} {key}")
+            ev = (evaluations or {}).get(h) or DesignEvaluation.of(data, study.kind, f"{study.name} {key}")
+            view = compute_view(ev)
             save_view(view, vdir / f"{key}.npz")
             index[key]["file"] = f"{key}.npz"
         except Exception as exc:     # noqa: BLE001 — a drawing must not lose the study

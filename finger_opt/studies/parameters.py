@@ -43,7 +43,9 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from ..config.kinds import KINDS, kind_of
 from ..errors import ConfigError, format_path
+from ..model.pulley import tendon_travel
 
 _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 BETA = re.compile(r"beta([1-9][0-9]*)$")
@@ -52,27 +54,13 @@ DERIVED_PULLEY = ("tendon_travel_mm",)
 
 
 def problem_kind(data: Any) -> str:
-    """``finger``, ``hand`` or ``focus``: which problem file a mapping is."""
-    if isinstance(data, dict):
-        if "hand" in data:
-            return "hand"
-        if "focus" in data:
-            return "focus"
-        if "finger" in data:
-            return "finger"
-    raise ConfigError("problem", "must be a finger (finger:), hand (hand:) or focus (focus:) problem file")
+    """``finger``, ``hand`` or ``focus``: which problem file a mapping is (:func:`~finger_opt.config.kinds.kind_of`)."""
+    return kind_of(data).name
 
 
 def schema(kind: str) -> type[BaseModel]:
     """The pydantic model of a problem kind."""
-    if kind == "hand":
-        from ..config.hand import HandProblemSpec
-        return HandProblemSpec
-    if kind == "focus":
-        from ..config.focus import FocusProblemSpec
-        return FocusProblemSpec
-    from ..config.problem import ProblemSpec
-    return ProblemSpec
+    return KINDS[kind].schema
 
 
 def parse_path(path: str) -> tuple:
@@ -212,31 +200,18 @@ def check_direct_path(path: str, base: dict, kind: str, where: str, numeric: boo
 
 def finger_paths(base: dict, kind: str) -> list[tuple]:
     """Key paths of every finger design (links, pulleys, limits) in a problem mapping."""
-    out = []
-    if kind == "finger":
-        out.append(("finger",))
-    elif kind == "hand":
-        h = base.get("hand") or {}
-        if isinstance(h.get("finger"), dict):
-            out.append(("hand", "finger"))
-        for i, f in enumerate(h.get("fingers") or []):
-            if isinstance(f, dict) and isinstance(f.get("finger"), dict):
-                out.append(("hand", "fingers", i, "finger"))
-    else:
-        fs = base.get("fingers") or {}
-        for key in ("planar", "tendon"):
-            if isinstance(fs.get(key), dict) and isinstance(fs[key].get("finger"), dict):
-                out.append(("fingers", key, "finger"))
-    return out
+    return KINDS[kind].finger_paths(base)
 
 
-def _get(data, parts):
+def get_path(data, parts: tuple):
+    """The value at key path ``parts`` of a mapping."""
     for p in parts:
         data = data[p]
     return data
 
 
-def _set(data: dict, parts: tuple, value) -> None:
+def set_path(data: dict, parts: tuple, value) -> None:
+    """Set the value at key path ``parts`` (creating missing mappings on the way)."""
     cur = data
     for p in parts[:-1]:
         if isinstance(p, str) and p not in cur:
@@ -251,7 +226,7 @@ def check_derived(path: str, base: dict, kind: str, where: str, direct: list[str
     if not fps:
         raise ConfigError(where, f"{path!r} needs a finger design (links_mm, pulley_radii_mm) in the base "
                                  f"problem; this {kind} problem has none")
-    f0 = _get(base, fps[0])
+    f0 = get_path(base, fps[0])
     n = len(f0.get("links_mm", []))
     m = BETA.match(path)
     if m and not 1 <= int(m.group(1)) <= n - 1:
@@ -283,7 +258,7 @@ def derived_values(f: dict) -> dict:
     ratio = (sum(links[i + 1] / links[i] for i in range(len(links) - 1)) / (len(links) - 1)
              if len(links) > 1 else 1.0)
     return {"beta": [radii[i + 1] / radii[i] for i in range(len(radii) - 1)],
-            "travel_mm": sum(r * math.radians(x) for r, x in zip(radii, d)),
+            "travel_mm": tendon_travel(radii, [math.radians(x) for x in d]),
             "phalanx_ratio": ratio, "finger_length_mm": total}
 
 
@@ -321,7 +296,7 @@ def _apply_pulleys(f: dict, values: dict, base_travel: float) -> None:
     shape = [1.0]
     for b in beta:
         shape.append(shape[-1] * b)
-    weight = sum(s * math.radians(x) for s, x in zip(shape, _deltas(f)))
+    weight = tendon_travel(shape, [math.radians(x) for x in _deltas(f)])
     if not weight > 0:
         raise ConfigError("tendon_travel_mm", "the joint ranges are zero: the tendon travel fixes no radius")
     r1 = travel / weight
@@ -347,12 +322,12 @@ def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None =
     derived = {k: v for k, v in values.items() if is_derived(k)}
     for path, v in values.items():
         if not is_derived(path):
-            _set(data, parse_path(path), v)
+            set_path(data, parse_path(path), v)
     if derived:
         for i, fp in enumerate(finger_paths(data, kind)):
-            f = _get(data, fp)
+            f = get_path(data, fp)
             travel = (base_travel[i] if base_travel is not None
-                      else tendon_travel_mm(_get(base, fp)))
+                      else tendon_travel_mm(get_path(base, fp)))
             _apply_lengths(f, derived)
             if any(BETA.match(k) for k in derived) or "tendon_travel_mm" in derived:
                 _apply_pulleys(f, derived, travel)
@@ -366,4 +341,5 @@ def config_hash(data: Any) -> str:
 
 
 __all__ = ["Parameter", "apply", "check_direct_path", "check_derived", "config_hash", "derived_values",
-           "finger_paths", "is_derived", "parse_path", "problem_kind", "schema", "tendon_travel_mm"]
+           "finger_paths", "get_path", "is_derived", "parse_path", "problem_kind", "schema", "set_path",
+           "tendon_travel_mm"]

@@ -40,6 +40,7 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, Field
 
+from ..config.kinds import KINDS
 from ..config.validate import STRICT, validate_spec
 from ..config.yaml_io import load_yaml, parse_yaml
 from ..errors import ConfigError
@@ -215,7 +216,7 @@ class Study:
         """``(index, {path: value})`` for every grid point, last parameter fastest."""
         paths = [p.path for p in self.parameters]
         for i, combo in enumerate(itertools.product(*[list(g) for g in self.grids])):
-            yield i, {p: _py(v) for p, v in zip(paths, combo)}
+            yield i, {p: python_number(v) for p, v in zip(paths, combo)}
 
     def point_problem(self, values: dict) -> dict:
         """The problem mapping of one point (raises ConfigError for a value the design cannot take)."""
@@ -249,7 +250,7 @@ class Study:
         return {m.label: m.info() for m in self.metrics}
 
 
-def _py(v):
+def python_number(v):
     """numpy scalars → Python numbers (for JSON and YAML)."""
     if isinstance(v, (np.integer,)):
         return int(v)
@@ -369,13 +370,12 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
         problem_data = copy.deepcopy(problem_data)
         for path, value in spec.overrides.items():
             try:
-                P._set(problem_data, P.parse_path(path), value)
+                P.set_path(problem_data, P.parse_path(path), value)
             except (ValueError, KeyError, IndexError, TypeError) as exc:
                 raise ConfigError(f"overrides.{path}", f"cannot set it in the base problem ({exc})") from None
     # the base problem itself must be valid: a study of an invalid design is a user's mistake
-    from ..objectives.evaluation import DesignEvaluation
     try:
-        DesignEvaluation(problem_data, kind, str(ppath)).problem
+        KINDS[kind].parse(problem_data, str(ppath))
     except ConfigError as exc:
         where = "overrides" if spec.overrides else "problem"
         raise ConfigError(f"{where} ({ppath})", str(exc)) from None
@@ -422,8 +422,8 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
             raise ConfigError("objectives", "a search needs objectives (metric: maximize|minimize)")
 
     fps = P.finger_paths(problem_data, kind)
-    travel = [P.tendon_travel_mm(P._get(problem_data, fp)) for fp in fps
-              if "pulley_radii_mm" in P._get(problem_data, fp)]
+    travel = [P.tendon_travel_mm(P.get_path(problem_data, fp)) for fp in fps
+              if "pulley_radii_mm" in P.get_path(problem_data, fp)]
     study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
                   parameters=params, grids=grids, metrics=refs, objectives=objectives,
                   constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
@@ -478,8 +478,7 @@ def _references(study: Study, grid_params: list) -> dict:
             point[k] = v
         try:
             data = study.point_problem(point)
-            from ..objectives.evaluation import DesignEvaluation
-            DesignEvaluation(data, study.kind, where).problem
+            KINDS[study.kind].parse(data, where)
         except ConfigError as exc:
             raise ConfigError(where, f"not a design this study can take ({exc})") from None
         out[name] = point

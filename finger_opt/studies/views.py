@@ -106,55 +106,62 @@ def _outline(design, q) -> np.ndarray:
                                                                   design_vector(design))).T * M_TO_MM
 
 
-def compute_view(data: dict, kind: str, source: str = "<design>"):
-    """The view of one design's problem mapping (this solves: call it from the study stage)."""
-    if kind == "hand":
-        from ..analyses.field import force_field, hand_forces
-        from ..config.hand import parse_hand_problem
+def _hand_view(ev) -> HandView:
+    from ..analyses.field import force_field
 
-        hp = parse_hand_problem(data, source)
-        fingers = hp.hand.fingers
-        # a window around the whole hand (the problem's own field may be a small one near the palm)
-        reach = max(float(np.abs(d.base[0])) + float(d.links.sum()) * 0.8 for d in fingers)
-        R = hp.object_radius
-        xs = np.linspace(-reach, reach, FIELD_POINTS)
-        ys = np.linspace(R, max(float(d.links.sum()) for d in fingers) + 1.5 * R, FIELD_POINTS)
-        ff = force_field(hp.hand, xs, ys, R, hp.tendon, progress=False)
-        ref = hand_forces(hp.hand, hp.object_center[None], R, hp.tendon)
-        qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
-        h = ff.forces
-        return HandView(h.points * M_TO_MM, h.force, h.ok, h.valid, R * M_TO_MM, hp.tendon,
-                        np.asarray(hp.object_center) * M_TO_MM, np.array([d.pad_radius * M_TO_MM for d in fingers]),
-                        [_outline(d, d.open_posture) for d in fingers],
-                        [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q)
-                         for d, q in zip(fingers, qs)],
-                        caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
-                                "the fingers at the pull-in position")
-    if kind == "finger":
-        from ..config.problem import parse_problem
-        from ..statics.equilibrium import solve_equilibrium
+    hp = ev.problem
+    fingers = hp.hand.fingers
+    # a window around the whole hand (the problem's own field may be a small one near the palm)
+    reach = max(float(np.abs(d.base[0])) + float(d.links.sum()) * 0.8 for d in fingers)
+    R = hp.object_radius
+    xs = np.linspace(-reach, reach, FIELD_POINTS)
+    ys = np.linspace(R, max(float(d.links.sum()) for d in fingers) + 1.5 * R, FIELD_POINTS)
+    ff = force_field(hp.hand, xs, ys, R, hp.tendon, progress=False)
+    ref = ev.reference_equilibria
+    qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
+    h = ff.forces
+    return HandView(h.points * M_TO_MM, h.force, h.ok, h.valid, R * M_TO_MM, hp.tendon,
+                    np.asarray(hp.object_center) * M_TO_MM, np.array([d.pad_radius * M_TO_MM for d in fingers]),
+                    [_outline(d, d.open_posture) for d in fingers],
+                    [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q)
+                     for d, q in zip(fingers, qs)],
+                    caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
+                            "the fingers at the pull-in position")
 
-        pb = parse_problem(data, source)
-        d = pb.design
-        eq = solve_equilibrium(d, pb.object_center, pb.object_radius, pb.tendon,
-                               locked=None if np.isnan(pb.locked).all() else pb.locked)
-        cs = eq.contacts if eq.converged else []
-        return FingerView(_outline(d, eq.q if eq.converged else d.open_posture), d.pad_radius * M_TO_MM,
-                          np.asarray(pb.object_center) * M_TO_MM, pb.object_radius * M_TO_MM,
-                          np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
-                          np.array([c.force_on_object for c in cs]).reshape(-1, 2),
-                          np.array([c.normal_force for c in cs]), np.degrees(eq.q), bool(eq.converged),
-                          "" if eq.converged else str(eq.reason),
-                          caption="the finger at equilibrium with its contact forces")
-    from ..analyses.focus import focus_map
-    from ..config.focus import parse_focus_problem
 
-    fp = parse_focus_problem(data, source)
-    fm = focus_map(fp.grasp, fp.xs, fp.hand, fp.rotations)
+def _finger_view(ev) -> FingerView:
+    pb = ev.problem
+    d = pb.design
+    eq = ev.equilibrium_result
+    cs = eq.contacts if eq.converged else []
+    return FingerView(_outline(d, eq.q if eq.converged else d.open_posture), d.pad_radius * M_TO_MM,
+                      np.asarray(pb.object_center) * M_TO_MM, pb.object_radius * M_TO_MM,
+                      np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
+                      np.array([c.force_on_object for c in cs]).reshape(-1, 2),
+                      np.array([c.normal_force for c in cs]), np.degrees(eq.q), bool(eq.converged),
+                      "" if eq.converged else str(eq.reason),
+                      caption="the finger at equilibrium with its contact forces")
+
+
+def _focus_view(ev) -> FocusView:
+    fm = ev.focus_map
     g = fm.grasp
     return FocusView(g.radius, np.asarray(g.angles), g.friction, g.moment, g.grasp_force, fm.xs, fm.code,
                      fm.rotations, fm.torque_ratio, fm.reachable, [list(n) for n in fm.names],
                      caption="the grasp-force-focus map")
+
+
+_COMPUTE = {"hand": _hand_view, "finger": _finger_view, "focus": _focus_view}
+
+
+def compute_view(ev):
+    """The view of one design (this solves: call it from the study stage).
+
+    ``ev`` is the design's :class:`~finger_opt.objectives.evaluation.DesignEvaluation`: its parsed
+    problem and the analyses it already computed (the equilibrium, the hand at the pull-in
+    position, the focus map) are reused.
+    """
+    return _COMPUTE[ev.kind](ev)
 
 
 _VIEWS = {"hand": HandView, "finger": FingerView, "focus": FocusView}

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..analyses.field import hand_forces
 from ..analyses.friction import frictional_pullout
-from ..export.mjcf import hand_spec, load_mujoco, problem_parts, quasi_static_damping
+from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
 from .branch import check_posture
@@ -252,21 +252,20 @@ def verify_field(problem, points: int = 12, seed: int = 0, settings: SettleSetti
     """
     mj = load_mujoco()
     settings, tol = settings or SettleSettings(), tolerances or Tolerances()
-    parts = problem_parts(problem)
+    sc = problem_scene(problem)
     pts = field_sample(problem, points, seed)
     hf = hand_forces(problem.hand, pts, problem.object_radius, problem.tendon)
-    damping = quasi_static_damping(parts["fingers"], settings.damping_ratio)
+    damping = quasi_static_damping(sc.fingers, settings.damping_ratio)
     rows, states = [], []
     bar = _progress(len(pts), "verify field", progress)
     for k, x in enumerate(pts):
-        spec = hand_spec(parts["fingers"], x, parts["object_radius"], parts["tendon"], locked=parts["locked"],
-                         damping=damping)
+        spec = hand_spec(sc.fingers, x, sc.object_radius, sc.tendon, locked=sc.locked, damping=damping)
         sim = Simulation(spec, settings)
         st = sim.state(sim.close())
         states.append(st)
         case = f"({x[0] * M_TO_MM + 0.0:.1f}, {x[1] * M_TO_MM + 0.0:.1f}) mm".replace("-", "−")
         for f, batch in enumerate(hf.batches):
-            fg = _Finger(parts["fingers"][f], x, parts["object_radius"], parts["tendon"], parts["locked"][f])
+            fg = _Finger(sc.fingers[f], x, sc.object_radius, sc.tendon, sc.locked[f])
             rows += _finger_rows(case, fg, batch, k, st, f, tol, label=f"finger {f + 1} ")
         rows.append(_force_row(case, "hand force on the object", hf.force[k], st.force, tol,
                                "" if st.settled else "MuJoCo did not come to rest"))
@@ -292,13 +291,13 @@ def pullout_simulation(problem, friction: FrictionModel, lock_joints=(), setting
     """
     mj = load_mujoco()
     settings = settings or SettleSettings()
-    parts = problem_parts(problem)
+    sc = problem_scene(problem)
     motion = "free" if friction.rotation == "free" else "translate"
-    spec = hand_spec(parts["fingers"], parts["object_center"], parts["object_radius"], parts["tendon"],
-                     locked=parts["locked"], friction=friction, object_motion=motion,
-                     damping=quasi_static_damping(parts["fingers"], settings.damping_ratio),
+    spec = hand_spec(sc.fingers, sc.object_center, sc.object_radius, sc.tendon,
+                     locked=sc.locked, friction=friction, object_motion=motion,
+                     damping=quasi_static_damping(sc.fingers, settings.damping_ratio),
                      lockable=tuple(lock_joints), name="verify_pullout")
-    R = parts["object_radius"]
+    R = sc.object_radius
     for jn, c in (("object_x", settings.object_damping), ("object_y", settings.object_damping),
                   ("object_rotation", settings.object_damping * R * R)):
         j = spec.joint(jn)
@@ -382,11 +381,12 @@ def verify_problem(problem, *, points: int = 12, seed: int = 0, pullout: bool = 
                    tolerances: Tolerances | None = None, progress: bool | None = None) -> Verification:
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
-    if hasattr(problem, "hand"):
-        if pullout:
-            return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances,
-                                  progress=progress)
-        return verify_field(problem, points, seed, settings, tolerances, progress)
-    if pullout:
+    problem_scene(problem)       # a kind MuJoCo cannot simulate fails here, with its name
+    if pullout and problem.kind != "hand":
         raise ValueError("a pullout needs a hand problem (hand: block)")
-    return verify_finger(problem, settings, tolerances)
+    if pullout:
+        return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances,
+                              progress=progress)
+    compare = {"finger": lambda: verify_finger(problem, settings, tolerances),
+               "hand": lambda: verify_field(problem, points, seed, settings, tolerances, progress)}
+    return compare[problem.kind]()

@@ -1,0 +1,58 @@
+"""Where the object comes to rest in a hand: the start of every pullout (IJRR 2014 §4.6).
+
+From where it is put, the object follows eq. 33 with exact equilibria at every step (the hand's
+force, no friction — the paper shakes the object before each test so that it starts from the same
+equilibrium) until it rests.  Joints to lock are locked there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.hand import Hand
+from ..statics.equilibrium import SolverOptions
+from .acquisition import ExactVelocity, integrate
+from .field import hand_forces
+
+
+def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
+           step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
+    """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
+    vel = ExactVelocity(hand, radius, tendon, options)
+    big = 10.0
+    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step,
+                   max_steps=max_steps)
+    return tr.end[0], str(tr.outcome[0])
+
+
+@dataclass
+class SettledGrasp:
+    """The frictionless grasp the object settles in.
+
+    Attributes
+    ----------
+    position : ndarray, shape (2,)
+        The object's centre at rest [m].
+    postures : list of ndarray, shape (n_i,)
+        Each finger's joint angles there [rad].
+    outcome : str
+        How settling ended (``rest``, ``left``, ``max_steps``).
+    held : bool
+        Every finger's solve converged there and some finger touches the object.
+    """
+
+    position: np.ndarray
+    postures: list
+    outcome: str
+    held: bool
+
+
+def settled_grasp(hand: Hand, radius: float, tendon: float, start,
+                  options: SolverOptions | None = None) -> SettledGrasp:
+    """:func:`settle` from ``start``, and the fingers' postures where the object rests."""
+    x0, outcome = settle(hand, radius, tendon, start, options)
+    hf = hand_forces(hand, x0[None], radius, tendon, options)
+    held = bool(hf.ok[0]) and bool(hf.contacts[:, 0].sum() > 0)
+    return SettledGrasp(x0, [b.q[0] for b in hf.batches], outcome, held)
