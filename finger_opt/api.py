@@ -100,7 +100,7 @@ from .objectives import Infeasible, PointResult, evaluate, metric, resolve
 from .objectives.scalars import frictional_pullout_metric
 # studies: sweeps, searches, decisions
 from .studies.decision import annotate, decide, recommended_frame
-from .studies.finish import finish_folder
+from .studies.folder import finish_folder
 from .studies.results import pareto_mask, read_table
 from .studies.search import run_search
 from .studies.spec import Study, load_study, study_from_text

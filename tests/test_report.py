@@ -387,7 +387,7 @@ def test_any_status_is_reported(small_report, tmp_path):
     """A status the study stage adds later (issue 16's 'failed') is counted, drawn and labelled."""
     import shutil
 
-    from finger_opt.studies.finish import finish_folder
+    from finger_opt.studies.folder import finish_folder
     from finger_opt.studies.results import write_tables
 
     _, out = small_report

@@ -20,7 +20,7 @@ class ReportCommand(Command):
         from pathlib import Path
 
         from ..report.study import write_report
-        from ..studies.finish import finish_folder
+        from ..studies.folder import finish_folder
 
         folder = Path(args.folder)
         if not (folder / "study.json").is_file():

@@ -58,7 +58,7 @@ def reference_results(study: Study, folder: Path, table: pd.DataFrame, params,
     ``evaluations`` (design hash → DesignEvaluation) receives the evaluations made here, so that the
     drawings reuse their parsed problems and analyses.
     """
-    from .runner import evaluate_point
+    from .point import evaluate_point
 
     cache_path = folder / "references.json"
     try:
@@ -134,7 +134,7 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     return Finished(annotated, decision, written)
 
 
-def _space(study: Study, search: bool) -> tuple[list, dict | None]:
+def parameter_space(study: Study, search: bool) -> tuple[list, dict | None]:
     """The parameter columns of a sweep's (or search's) table, and the grid (None for a search)."""
     if search:
         return [p.path for p in study.search], None
@@ -148,7 +148,7 @@ def finish_run(study: Study, folder: Path, table: pd.DataFrame, interrupted: boo
 
     An interrupted run writes the annotated tables only (no reference evaluations, no views).
     """
-    params, grids = _space(study, search)
+    params, grids = parameter_space(study, search)
     if interrupted:
         table = annotate(table, study.objectives, study.constraints, params, dict(study.report.conditions))
         return table, write_tables(table, folder)
@@ -220,44 +220,3 @@ def write_views(study: Study, folder: Path, decision: Decision, progress=None,
             stale.unlink()
     atomic_write_json(ipath, index)
     return ipath
-
-
-def finish_folder(folder: Path, storage: str | None = None, views: bool = True, progress=None) -> Finished:
-    """Decide again from a stored study (``finger-opt report``): its table, or the storage's.
-
-    With ``storage`` (or without a stored table) the table is read from the study's storage
-    first, e.g. after other machines finished their share.
-    """
-    import yaml
-
-    from .results import read_meta, read_table
-    from .runner import local_url
-    from .spec import parse_study
-
-    folder = Path(folder)
-    meta = read_meta(folder)
-    cfg = yaml.safe_load((folder / "study.yaml").read_text())
-    st = parse_study(cfg["study"], meta.get("source", "<stored>"), problem_data=cfg["base_problem"])
-    search = meta["type"] == "search"
-    if storage or not (folder / "results.parquet").is_file():
-        from .backend import storage_errors
-
-        url = storage or local_url(folder)
-        if search:
-            from .search import open_study, search_table
-            ost, _ = open_study(st, url, 60.0, False)
-            with storage_errors(url):
-                table = search_table(ost, st)
-        else:
-            from .storage import PointStore
-            from .sweep import sweep_table
-            store = PointStore(url, st.name, st.config_hash(), st.config())
-            try:
-                with storage_errors(url):
-                    table = sweep_table(store, st)
-            finally:
-                store.close()
-    else:
-        table = read_table(folder)
-    params, grids = _space(st, search)
-    return finish_study(st, folder, table, params, grids=grids, views=views, progress=progress)

@@ -155,7 +155,7 @@ class WorkerPool:
 
     def wait(self, timeout: float | None = None) -> list:
         """Finished ``(key, result)`` pairs; a design whose worker died gets its error result."""
-        from .runner import error_result
+        from .point import error_result
 
         out: list = []
         if not self._workers:

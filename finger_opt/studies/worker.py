@@ -108,7 +108,7 @@ def main(argv: list[str]) -> int:
         what = f"running {hello['main']}" if hello.get("main") else "importing the metrics' modules"
         conn.send(("boot-error", f"{what} failed: {type(exc).__name__}: {exc}"))
         return 3
-    from .runner import error_result, evaluate_payload
+    from .point import error_result, evaluate_payload
 
     conn.send(("ready", os.getpid()))
     while True:
