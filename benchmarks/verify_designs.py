@@ -42,7 +42,10 @@ def random_case(rng):
 
 def stop_kinds(bound) -> list[str]:
     n = len(bound)
-    where = lambda j: "proximal" if j == 0 else ("distal" if j == n - 1 else "middle")
+
+    def where(j):
+        return "proximal" if j == 0 else ("distal" if j == n - 1 else "middle")
+
     return sorted({f"{where(j)} {'upper' if bound[j] > 0 else 'lower'}" for j in np.flatnonzero(bound)})
 
 

@@ -2,6 +2,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings as _hs
 
 from finger_opt.model.design import FingerDesign
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
@@ -53,8 +54,6 @@ def pg_url():
 
 # Deterministic property tests: CI must not turn red on a new random draw.  The
 # exploratory profile (`--hypothesis-profile explore`) draws afresh and more.
-from hypothesis import settings as _hs
-
 _hs.register_profile("ci", derandomize=True, print_blob=True)
 _hs.register_profile("explore", max_examples=500, derandomize=False)
 _hs.load_profile("ci")

@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from badconfig import assert_config_error
 from finger_opt.analyses.brakes import (BrakeAnalysisError, LoadCase, brake_coefficients,
                                         brake_requirements, brakes_for_problem)
 from finger_opt.cli import main
 from finger_opt.config.problem import load_problem, problem_from_text
-from finger_opt.errors import ConfigError
 from finger_opt.model.brake import ElectrolaminateModel, size_brake
 from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
@@ -233,9 +233,7 @@ BASE = PINCH.read_text()
 ])
 def test_bad_brake_blocks(block, path):
     text = BASE[:BASE.index("brakes:")] + block + "\n"
-    with pytest.raises(ConfigError) as exc:
-        problem_from_text(text)
-    assert str(exc.value).startswith(path + ":"), str(exc.value)
+    assert_config_error(problem_from_text, text, path + ":")
 
 
 def test_brake_block_converted_to_si():

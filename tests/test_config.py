@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from badconfig import assert_config_error
 from finger_opt.config.problem import load_problem, parse_problem, problem_from_text
 from finger_opt.errors import ConfigError
 from finger_opt.units import DEG_TO_RAD
@@ -191,15 +192,9 @@ TEXT_CASES = [
 @pytest.mark.parametrize("text, prefix, keywords", [c[1:] for c in TEXT_CASES],
                          ids=[c[0] for c in TEXT_CASES])
 def test_bad_problem_text(text, prefix, keywords):
-    with pytest.raises(ConfigError) as ei:
-        problem_from_text(text)
-    msg = str(ei.value)
-    assert "\n" not in msg
-    assert msg.startswith(prefix), msg
-    for kw in keywords:
-        assert kw in msg, f"{kw!r} not in {msg!r}"
+    err = assert_config_error(problem_from_text, text, prefix, *keywords)
     # the exception's path attribute is the prefix without the colon
-    assert ei.value.path == prefix[:-1]
+    assert err.path == prefix[:-1]
 
 
 # ---- bad input: dicts through parse_problem -----------------------------------------------------
@@ -287,13 +282,7 @@ DICT_CASES = [
 def test_bad_problem_dict(mod, prefix, keywords):
     data = _data()
     mod(data)
-    with pytest.raises(ConfigError) as ei:
-        parse_problem(data)
-    msg = str(ei.value)
-    assert "\n" not in msg
-    assert msg.startswith(prefix), msg
-    for kw in keywords:
-        assert kw in msg, f"{kw!r} not in {msg!r}"
+    assert_config_error(parse_problem, data, prefix, *keywords)
 
 
 def test_case_ids_unique():

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from badconfig import assert_config_error
 from finger_opt.analyses.acquisition import acquisition_region, integrate, pull_in
 from finger_opt.analyses.field import force_field, hand_forces
 from finger_opt.analyses.pullout import pullout
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
-from finger_opt.errors import ConfigError
 from finger_opt.model.hand import Hand, opposed_pair
 from finger_opt.statics.equilibrium import solve_equilibrium
 
@@ -153,9 +153,7 @@ BASE = SPACING33.read_text()
 ])
 def test_bad_hand_files(old, new, path):
     assert old in BASE
-    with pytest.raises(ConfigError) as exc:
-        hand_problem_from_text(BASE.replace(old, new, 1))
-    assert str(exc.value).startswith(path + ":"), str(exc.value)
+    assert_config_error(hand_problem_from_text, BASE.replace(old, new, 1), path + ":")
 
 
 def test_hand_forms_agree():

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from badconfig import assert_config_error
 from finger_opt.analyses.focus import focus_map, most_robust_focus, robust_maximum_moment
 from finger_opt.cli import main
 from finger_opt.config.focus import focus_problem_from_text, load_focus_problem
@@ -236,9 +237,7 @@ TEXT = (ROOT / "problems" / "zayas1992_robust_50deg.yaml").read_text()
 ])
 def test_bad_focus_files(old, new, path):
     assert old in TEXT
-    with pytest.raises(ConfigError) as exc:
-        focus_problem_from_text(TEXT.replace(old, new))
-    assert str(exc.value).startswith(path + ":"), str(exc.value)
+    assert_config_error(focus_problem_from_text, TEXT.replace(old, new), path + ":")
 
 
 def test_cli_focus(tmp_path, capsys):
@@ -415,6 +414,4 @@ def test_bad_serial_and_focus_values(edit, path):
     data = json.loads(json.dumps(data, default=float))
     parse_focus_problem(copy.deepcopy(data))          # names with spaces are fine
     edit(data)
-    with pytest.raises(ConfigError) as exc:
-        parse_focus_problem(data)
-    assert str(exc.value).startswith(path + ":"), str(exc.value)
+    assert_config_error(parse_focus_problem, data, path + ":")

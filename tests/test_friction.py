@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from badconfig import assert_config_error
 from finger_opt.analyses.friction import frictional_pullout
 from finger_opt.analyses.pullout import pullout
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
-from finger_opt.errors import ConfigError
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.model.friction import FrictionModel
@@ -214,9 +214,7 @@ BASE = P44.read_text()
 ])
 def test_bad_friction_config(old, new, path):
     assert old in BASE
-    with pytest.raises(ConfigError) as exc:
-        hand_problem_from_text(BASE.replace(old, new, 1))
-    assert str(exc.value).startswith(path + ":") or str(exc.value).startswith(path + "["), str(exc.value)
+    assert_config_error(hand_problem_from_text, BASE.replace(old, new, 1), path)
 
 
 def test_per_phalanx_friction():

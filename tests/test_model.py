@@ -86,7 +86,10 @@ def test_gap_jacobian_matches_fd(q, c, R):
     dv = design_vector(d)
     obj = np.array([c[0], c[1], R])
     qq = np.array(q)
-    gap = lambda x: np.asarray(fns.phalanx_gaps(x, dv, obj)[0]).ravel()
+
+    def gap(x):
+        return np.asarray(fns.phalanx_gaps(x, dv, obj)[0]).ravel()
+
     # the gap is C1 away from the link axis; skip configurations on the axis
     t = np.asarray(fns.phalanx_gaps(qq, dv, obj)[1]).ravel()
     g = gap(qq)

@@ -427,7 +427,7 @@ def test_bundled_studies_recommend(readme_check, name, roles):
     front = t[t["pareto"]]
     assert len(front) and front["feasible"].all() and front["hash"].is_unique
     for c in s.constraints:
-        assert (front[c.label].map(lambda v: c.g(v) <= 0)).all()
+        assert all(c.g(v) <= 0 for v in front[c.label])
     md = (folder / "report.md").read_text()
     assert "Reference “paper”" in md
     if len(s.objectives) >= 3:

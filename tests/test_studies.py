@@ -1,7 +1,6 @@
 """Sweeps, searches, metrics, parameters and reports (issue 6)."""
 
 import copy
-import math
 
 import numpy as np
 import pandas as pd
@@ -12,7 +11,7 @@ from hypothesis import strategies as st
 from finger_opt.cli import main
 from finger_opt.config.yaml_io import load_yaml
 from finger_opt.errors import ConfigError
-from finger_opt.objectives import REGISTRY, evaluate, resolve
+from finger_opt.objectives import evaluate, resolve
 from finger_opt.objectives.evaluation import PointResult
 from finger_opt.studies import parameters as P
 from finger_opt.studies.results import pareto_mask, read_table
@@ -26,14 +25,6 @@ from conftest import ROOT
 PINCH = load_yaml(ROOT / "problems" / "aukes2014_pinch.yaml")
 HAND = load_yaml(ROOT / "problems" / "aukes2014_hand_search.yaml")
 FOCUS = load_yaml(ROOT / "problems" / "zayas1992_robust_50deg.yaml")
-
-
-def small_hand():
-    d = copy.deepcopy(HAND)
-    d["field"] = {"x_mm": [-40, 40, 5], "y_mm": [45, 125, 5]}
-    d["pullout"] = {"angles_deg": [0, 30], "increment_N": 0.25}
-    d["friction"] = {"mu": 0.3}
-    return d
 
 
 def small_focus():
@@ -130,50 +121,7 @@ def test_derived_and_direct_compose_and_conflict():
         P.check_derived("beta1", FOCUS, "focus", "p", [])
 
 
-# ---- metrics: the contract every registered metric passes -----------------------------------------
-def _problems():
-    return {"finger": PINCH, "hand": small_hand(), "focus": small_focus()}
-
-
-ARGS = {"pullout_N": "30", "brake_torque_Nm": "2", "friction_pullout_N": "30"}
-
-
-@pytest.fixture(scope="module")
-def contract_results():
-    probs = _problems()
-    out = {}
-    for kind, data in probs.items():
-        labels = [m.name + (f"[{ARGS[m.name]}]" if m.arg else "") for m in REGISTRY.values() if kind in m.kinds]
-        refs = [resolve(lb, kind, "metrics") for lb in labels]
-        out[kind] = (refs, evaluate(data, kind, refs))
-    return out
-
-
-def test_metric_registry_contract(contract_results):
-    assert len(REGISTRY) >= 15
-    for m in REGISTRY.values():
-        assert m.direction in ("maximize", "minimize") and m.kinds and m.doc and m.unit
-    for kind, (refs, res) in contract_results.items():
-        assert res.status in ("ok", "infeasible"), (kind, res.reason)
-        for r in refs:
-            v = res.values[r.label]
-            # a value is finite, or its absence has a reason naming the metric
-            assert (v is not None and math.isfinite(v)) or f"{r.label}:" in res.reason, (kind, r.label)
-
-
-def test_metric_values_match_analyses(contract_results):
-    from finger_opt.analyses.brakes import brakes_for_problem
-    from finger_opt.config.problem import parse_problem
-
-    refs, res = contract_results["finger"]
-    req = brakes_for_problem(parse_problem(PINCH))
-    assert res.values["brake_torque_Nm[2]"] == pytest.approx(req.required[1])
-    assert res.values["brake_torque_total_Nm"] == pytest.approx(req.required.sum())
-    assert res.values["tendon_travel_mm"] == pytest.approx(12 * 2.0944 + 8.4 * 2.0944 + 3.5 * 1.74533, rel=1e-4)
-    _, res = contract_results["focus"]
-    assert res.values["net_sas_area_mm2"] <= res.values["sas_area_mm2"] <= res.values["stable_area_mm2"]
-
-
+# ---- metrics (their contract and golden values: test_metrics.py) ------------------------------------
 def test_metric_infeasible_is_data():
     d = copy.deepcopy(PINCH)
     d["finger"]["links_mm"][1] = -3

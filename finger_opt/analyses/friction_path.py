@@ -91,7 +91,7 @@ class FrictionalPull(StepSolver):
             if not (lam[:-1] > self.opt.force_tol).any():
                 return None, "the object leaves the fingers"
             # the equilibrium is sought relative to the state before this move
-            st = self.settle(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, cur.z)
+            st = self.exact_from_guess(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, cur.z)
             if st is not None:
                 self.n_solves["snap"] += 1
                 return st, ""

@@ -116,7 +116,7 @@ class StepSolver:
     """One load increment of the frictional pullout, for one hand, object and friction model.
 
     :meth:`step` finds the equilibrium at a load from the previous one: the previous active set by
-    Newton's method, else IPOPT's maximum-dissipation guess settled exactly (:meth:`settle`).  Every
+    Newton's method, else IPOPT's maximum-dissipation guess made exact (:meth:`exact_from_guess`).  Every
     state it returns passed :meth:`verify`.
     """
 
@@ -345,7 +345,7 @@ class StepSolver:
             masks = new
         return None
 
-    def settle(self, z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, z_prev):
+    def exact_from_guess(self, z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, z_prev):
         """The exact Coulomb equilibrium suggested by a maximum-dissipation solution
         ``(z, lam, zeta, nu)``: contact states from it, then Newton on that active set, or
         the HiGHS force problem where stuck contacts wedge a locked finger (:mod:`.friction_wedge`).
@@ -428,7 +428,7 @@ class StepSolver:
             z, lam, zeta, nu = self.ipopt(prev, P, self.mu * lam_bar, locked, lockval)
             if np.max(np.abs(z[-3:-1] - prev.z[-3:-1])) >= self.opt.trust * (1 - 1e-6):
                 break             # the minimum lies beyond the trust box: no equilibrium near
-            st = self.settle(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, prev.z)
+            st = self.exact_from_guess(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, prev.z)
             if st is not None:
                 return st
             if np.max(np.abs(lam - lam_bar)) <= 1e-9 * max(1.0, lam.max()):

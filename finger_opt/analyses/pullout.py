@@ -10,8 +10,8 @@ object rests on it) is followed as ``s`` grows, by damped Newton steps from
 the previous equilibrium with a finite-difference Jacobian of the exact
 ``f_hand`` — or, where the force jumps (a locked finger with more contacts
 than free joints wedges the object, and its contact forces are then not
-unique), by following eq. 33 under the load until the object rests; the pullout force is the largest ``s`` for which a stable
-equilibrium still exists — the end of the branch, located by bisection to
+unique), by following eq. 33 under the load until the object rests; the pullout force is the
+largest ``s`` for which a stable equilibrium still exists — the end of the branch, located by bisection to
 ``tolerance``.  Every force evaluation is an exact equilibrium solve of every
 finger (batched over the pull directions and the difference stencil), not the
 interpolated field.
@@ -233,7 +233,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         u = np.array([np.sin(th), np.cos(th)])
         A_eq, b_eq = [], []
         k0 = h0 = 0
-        for JRn, bfree, nrm, kind, lim in blocks:
+        for JRn, bfree, _, _, _ in blocks:
             nK, nH = JRn.shape[1], JRn.shape[0]
             for i in range(nH):
                 row = np.zeros(nv)
@@ -246,7 +246,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         for c in range(2):
             row = np.zeros(nv)
             col = 0
-            for JRn, _, nrm, _, _ in blocks:
+            for _, _, nrm, _, _ in blocks:
                 row[col:col + nrm.shape[1]] = nrm[c]
                 col += nrm.shape[1]
             row[K + H] = 1.0 if c == 1 else 0.0

@@ -10,6 +10,8 @@ from .base import Command
 class MetricsCommand(Command):
     name = "metrics"
     help = "list the metrics studies can compute"
+    description = ("The metrics a study file can name (metrics:, objectives:, constraints:): name, the better "
+                   "direction, the problem kinds they apply to, what they measure.")
 
     def add_arguments(self, parser):
         parser.add_argument("--json", action="store_true")

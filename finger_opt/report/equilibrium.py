@@ -71,7 +71,8 @@ def equilibrium_table(eq: Equilibrium, title: str = "") -> str:
                      f" {'yes' if eq.locked[i] else 'no':>7} {eq.brake_torque[i]:>11.4f} Nm")
     lines.append("")
     if eq.contacts:
-        lines.append(f"{'phalanx':>7} {'region':>12} {'point [mm]':>18} {'u, v [mm]':>16} {'normal force':>13} {'force on object [N]':>22}")
+        lines.append(f"{'phalanx':>7} {'region':>12} {'point [mm]':>18} {'u, v [mm]':>16} {'normal force':>13} "
+                     f"{'force on object [N]':>22}")
         for c in eq.contacts:
             p = f"({c.point[0] * M_TO_MM:.2f}, {c.point[1] * M_TO_MM:.2f})"
             uv = f"({c.u * M_TO_MM:.2f}, {c.v * M_TO_MM:.2f})"

@@ -120,13 +120,17 @@ def report_model(folder: Path) -> dict:
     recs = dec["recommendations"]
     olabels = [o[0] for o in objectives]
     counts = [(CLASS_WORDS.get(c, c), n) for c, n in dec["counts"].items()]
+
+    def bound(c) -> str:
+        unit = info.get(c["metric"], {}).get("unit", "1")
+        return f"{fmt(c['bound'])}{' ' + unit if unit != '1' else ''}"
+
     m = {"name": meta["name"], "type": meta["type"], "description": (cfg["study"].get("description") or "").strip(),
          "storage": meta.get("storage", ""), "n_designs": dec["n_designs"], "n_unique": dec["n_unique"],
          "counts": ", ".join(f"{n} {w}" for w, n in counts) or "none",
          "objectives": [f"{_quantity(lab, info)} ({d})" for lab, d in objectives],
          "constraints": [f"{_quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} "
-                         f"{fmt(c['bound'])}{' ' + info.get(c['metric'], {}).get('unit', '') if info.get(c['metric'], {}).get('unit', '1') != '1' else ''}"
-                         for c in meta.get("constraints", [])],
+                         f"{bound(c)}" for c in meta.get("constraints", [])],
          "n_feasible": dec["n_feasible"], "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
          "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]}, "knee": dec["knee"],
          "constant": [f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "

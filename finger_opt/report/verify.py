@@ -79,7 +79,10 @@ def verify_table(v, only_disagreeing: bool = False) -> str:
     """The comparison as an aligned text table (``only_disagreeing``: those rows alone)."""
     cells = [c for c, r in zip(_cells(v), v.rows) if not (only_disagreeing and r.agrees)]
     widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(_HEAD)]
-    fmt = lambda row: "  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip()
+
+    def fmt(row):
+        return "  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip()
+
     lines = [fmt(_HEAD), fmt(tuple("-" * w for w in widths))] + [fmt(c) for c in cells]
     return "\n".join(lines)
 

@@ -144,7 +144,10 @@ class Simulation:
         self.d.ctrl[:] = 0.0
         mj.mj_forward(self.m, self.d)
         m = self.m
-        name = lambda kind, i: mj.mj_id2name(m, kind, i) or ""
+
+        def name(kind, i):
+            return mj.mj_id2name(m, kind, i) or ""
+
         self.n_fingers = m.nu
         self.joints = []            # per finger: joint ids
         for f in range(self.n_fingers):
