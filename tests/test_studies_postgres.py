@@ -150,6 +150,7 @@ report: {{designs: false}}
 """
 
 
+@pytest.mark.slow
 def test_search_two_workers_share_budget(tmp_path, pg_url):
     f = tmp_path / "search.yaml"
     f.write_text(SEARCH.format(name="pg_search", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))

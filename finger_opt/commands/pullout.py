@@ -82,14 +82,14 @@ examples:
 
         from ..report.friction import frictional_summary, frictional_text, write_friction_outputs
 
-        data = frictional_summary(pa, hp.name, hp.object_radius, hp.tendon)
+        data = frictional_summary(pa, hp.name)
         written = []
         if out is not None:
-            written = write_friction_outputs(pa, out, hp.name, hp.object_radius, hp.tendon, plots=not args.no_plots)
+            written = write_friction_outputs(pa, out, hp.name, plots=not args.no_plots)
         if args.json:
             print(json.dumps(data))
             return 0
-        print(frictional_text(pa, hp.name, hp.tendon, data))
+        print(frictional_text(pa, hp.name, data))
         for w in written:
             print(f"written {w}")
         return 0 if all(np.isfinite(r.force).all() and len(r.paths) for r in pa.runs) else 1

@@ -189,14 +189,14 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
     plt.close(fig)
 
 
-def frictional_summary(pa, name: str, radius: float, tendon: float) -> dict:
+def frictional_summary(pa, name: str) -> dict:
     """``pullout.json`` (and ``--json``) of the frictional runs of a :class:`PulloutAnalysis`."""
     data = frictional_pullout_to_dict(pa.runs)
-    data.update(problem=name, object_radius_mm=radius * M_TO_MM, tendon_N=tendon)
+    data.update(problem=name, object_radius_mm=pa.runs[0].radius * M_TO_MM, tendon_N=pa.runs[0].tendon)
     return data
 
 
-def write_friction_outputs(pa, out_dir, name: str, radius: float, tendon: float, plots: bool = True) -> list:
+def write_friction_outputs(pa, out_dir, name: str, plots: bool = True) -> list:
     """``pullout.csv``, ``trajectories.csv``, ``pullout.json`` and (with ``plots``) the polar plot and
     the paths over the force field (``pa.field``) of a frictional :class:`PulloutAnalysis`."""
     from pathlib import Path
@@ -207,7 +207,7 @@ def write_friction_outputs(pa, out_dir, name: str, radius: float, tendon: float,
     files = [out / "pullout.csv", out / "trajectories.csv", out / "pullout.json"]
     atomic_write_text(files[0], pullout_table(results).to_csv(index=False))
     atomic_write_text(files[1], trajectories_table(results).to_csv(index=False))
-    atomic_write_json(files[2], frictional_summary(pa, name, radius, tendon))
+    atomic_write_json(files[2], frictional_summary(pa, name))
     if plots:
         plot_polar(results, out / "pullout_polar.png", title=f"{name}: pullout force [N]")
         files.append(out / "pullout_polar.png")
@@ -219,13 +219,13 @@ def write_friction_outputs(pa, out_dir, name: str, radius: float, tendon: float,
     return files
 
 
-def frictional_text(pa, name: str, tendon: float, data: dict) -> str:
+def frictional_text(pa, name: str, data: dict) -> str:
     """What ``finger-opt pullout`` prints for the frictional runs: force per run and angle, the brakes
     that slipped, time and the largest residual (``data``: :func:`frictional_summary`)."""
     results = pa.runs
     x0 = pa.start
     lines = [f"{name}: frictional pullout (incremental, Coulomb; object rotation {pa.friction.rotation}), "
-             f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {tendon:g} N"]
+             f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {results[0].tendon:g} N"]
     labels = [run_label(r) for r in results]
     lines.append(f"{'angle [deg]':>11} " + " ".join(f"{lb:>24}" for lb in labels))
     for a in range(len(results[0].angles)):

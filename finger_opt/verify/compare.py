@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..analyses.field import hand_forces
-from ..analyses.friction import frictional_pullout
+from ..analyses.friction import frictional_pullout_for_problem
 from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
@@ -347,9 +347,7 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
     bar = _progress(len(runs) * (len(angles) + 1), "verify pullout", progress)
     for lj in runs:
         label = ("free" if not lj else "locked " + ",".join(map(str, lj))) + f", μ = {mu}"
-        ref = frictional_pullout(hand, problem.object_radius, problem.tendon, problem.object_center, angles,
-                                 friction=fm, lock_joints=lj, max_force=problem.max_force,
-                                 increment=problem.increment, tolerance=problem.force_tol, progress=False)
+        ref = frictional_pullout_for_problem(problem, angles, fm, lj)
         bar.update(1)
         sim = pullout_simulation(problem, fm, lj, settings)
         start = sim.state(sim.moving() < settings.velocity_tol)
