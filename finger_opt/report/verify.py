@@ -36,9 +36,11 @@ def _num(x: float) -> str:
 def _agrees(r) -> str:
     if r.agrees:
         return "yes"
-    if r.diagnosis.endswith("another branch"):
+    from ..verify.compare import BRANCH, SNAP
+
+    if r.cause == BRANCH:
         return "no (another branch)"
-    if "snap" in r.diagnosis:
+    if r.cause == SNAP:
         return "no (ends in a snap)"
     return "no" + (f" ({r.note})" if r.note else "")
 

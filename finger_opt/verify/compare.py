@@ -66,6 +66,11 @@ class Tolerances:
     position_mm: float = 0.5
 
 
+# What a disagreement was traced to (Row.cause)
+BRANCH = "branch"
+SNAP = "snap"
+
+
 @dataclass(frozen=True)
 class Row:
     """One quantity, finger-opt beside MuJoCo.
@@ -73,7 +78,9 @@ class Row:
     ``error`` and ``tolerance`` are in the quantity's unit: the largest component
     difference for postures and scalars, the norm of the difference for forces.
     ``note`` says why a row could not be compared (it then disagrees);
-    ``diagnosis`` what a disagreement was traced to.
+    ``diagnosis`` what a disagreement was traced to, in words, and ``cause`` its kind:
+    :data:`BRANCH` (MuJoCo settled in another equilibrium of finger-opt's own model) or
+    :data:`SNAP` (finger-opt's pull ends in a snap, whose end depends on how it dissipates).
     """
 
     case: str
@@ -85,6 +92,7 @@ class Row:
     tolerance: float
     note: str = ""
     diagnosis: str = ""
+    cause: str = ""
 
     @property
     def agrees(self) -> bool:
@@ -183,7 +191,7 @@ def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label
         if chk.is_equilibrium:
             why = (f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
                    f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch")
-            rows = [r if r.agrees else replace(r, diagnosis=why) for r in rows]
+            rows = [r if r.agrees else replace(r, diagnosis=why, cause=BRANCH) for r in rows]
     return rows
 
 
@@ -363,7 +371,8 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
                       abs(f0 - res.pullout), max(tol.pullout_rel * abs(f0), 2 * problem.force_tol), note)
             if not row.agrees and ref.paths and ref.paths[a].snaps and \
                     abs(ref.paths[a].snaps[-1] - f0) <= problem.force_tol:
-                row = replace(row, diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
+                row = replace(row, cause=SNAP,
+                              diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
                                              "how it dissipates energy")
             rows.append(row)
             bar.update(1)
