@@ -29,8 +29,9 @@ def worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
 
 
-class Evaluator:
-    """Runs evaluations inline (``workers == 1``) or in worker processes (:class:`.pool.WorkerPool`).
+class PointRunner:
+    """Runs the points of a study (:func:`.point.evaluate_point`) inline (``workers == 1``) or in worker
+    processes (:class:`.pool.WorkerPool`).
 
     ``submit(key, payload, values)`` while ``free() > 0``; ``wait(timeout)`` returns finished
     ``(key, result)`` pairs, an evaluation that raised, or whose worker process died, as its

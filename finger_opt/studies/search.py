@@ -49,7 +49,7 @@ from .backend import check_sqlite, engine_kwargs, masked, storage_errors, storag
 from .budget import EVALUATED, BudgetLock, budget, fail_orphans
 from .finish import finish_run
 from .results import results_frame
-from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
+from .runner import (Heartbeat, InterruptFlag, PointRunner, best_postfix, note_lost_results, progress_bar,
                      study_folder, update_best, worker_id)
 from .spec import Study
 from .sweep import DEFAULT_STALE_AFTER, write_config
@@ -311,7 +311,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
            stale_after: float) -> tuple[int, int]:
     """Ask, evaluate and tell until the budget is spent and no trial runs anywhere;
     returns (evaluated, stop signal or 0)."""
-    ev = Evaluator(workers)
+    points = PointRunner(workers)
     payload = study.metric_payload()
     dists = _distributions(study)
     bar = progress_bar(total, min(budget(ost)[0], total), f"search {study.name}", progress)
@@ -325,7 +325,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
     flag = InterruptFlag().__enter__()
     try:
         while True:
-            while ev.free() > 0:
+            while points.free() > 0:
                 trial = _ask(ost, rdb, dists, total, lock, running)
                 if trial is None:
                     break
@@ -340,10 +340,10 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
                     evaluated += 1
                     bar.update(1)
                     continue
-                ev.submit(trial.number, payload, values)
+                points.submit(trial.number, payload, values)
                 if workers == 1:
                     break
-            finished = ev.wait(timeout=1.0)
+            finished = points.wait(timeout=1.0)
             flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not told
             for num, res in finished:
                 _tell(ost, study, running.pop(num), res, me)
@@ -366,10 +366,10 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
                     time.sleep(min(5.0, stale_after / 4))
     except KeyboardInterrupt:
         interrupted = True
-        ev.shutdown(kill=True)
+        points.shutdown(kill=True)
         _hand_back(ost, running)
     except BaseException:
-        ev.shutdown(kill=True)
+        points.shutdown(kill=True)
         try:
             _hand_back(ost, running)
         except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
@@ -378,7 +378,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
     finally:
         flag.__exit__()
         hb.stop()
-        ev.shutdown()
+        points.shutdown()
         bar.close()
     return evaluated, (flag.signum or 2) if interrupted else 0
 

@@ -23,7 +23,7 @@ from . import parameters as P
 from .backend import StorageError, damaged_hint, masked, storage_errors
 from .finish import finish_run
 from .results import results_frame, write_meta
-from .runner import (Evaluator, Heartbeat, InterruptFlag, best_postfix, note_lost_results, progress_bar,
+from .runner import (Heartbeat, InterruptFlag, PointRunner, best_postfix, note_lost_results, progress_bar,
                      study_folder, update_best, worker_id)
 from .spec import Study
 from .storage import PointStore
@@ -155,7 +155,7 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
 def _drive(study: Study, store: PointStore, workers: int, progress, max_points) -> tuple[int, int]:
     """Claim, evaluate and store until every point is done; returns (evaluated, stop signal or 0)."""
     me = worker_id()
-    ev = Evaluator(workers)
+    points = PointRunner(workers)
     payload = study.metric_payload()
     counts = store.counts()
     bar = progress_bar(study.n_points, counts["done"], f"sweep {study.name}", progress)
@@ -175,17 +175,17 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
     flag = InterruptFlag().__enter__()
     try:
         while True:
-            while ev.free() > 0 and (claimed or wanted()):
+            while points.free() > 0 and (claimed or wanted()):
                 got = claimed.pop() if claimed else store.claim(me)
                 if got is None:
                     exhausted = True
                     break
                 idx, values = got
                 running.add(idx)
-                ev.submit(idx, payload, values)
+                points.submit(idx, payload, values)
                 if workers == 1:
                     break
-            finished = ev.wait(timeout=1.0)
+            finished = points.wait(timeout=1.0)
             flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not stored
             for idx, res in finished:
                 running.discard(idx)
@@ -226,12 +226,12 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                     exhausted = False
     except KeyboardInterrupt:
         interrupted = True
-        ev.shutdown(kill=True)
+        points.shutdown(kill=True)
         # every point this run holds, also one claimed in the instant the signal arrived
         store.release(me)
         running.clear()
     except BaseException:
-        ev.shutdown(kill=True)
+        points.shutdown(kill=True)
         try:
             store.release(me)
         except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
@@ -240,7 +240,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
     finally:
         flag.__exit__()
         hb.stop()
-        ev.shutdown()
+        points.shutdown()
         bar.close()
     return evaluated, (flag.signum or 2) if interrupted else 0
 
