@@ -11,112 +11,105 @@ object and comes out through it), or a level spacing too coarse.  So every
 accepted step is checked here, and a point is converged only when its whole
 path is clean.
 
-What is checked
----------------
+What is guaranteed
+------------------
 A step joins two postures ``q_a → q_b`` (consecutive levels; the last one
-ends at the exact equilibrium).  Along the joint-space segment
-``q(s) = q_a + s (q_b − q_a)`` every phalanx–object gap ``g_j(q(s))`` is
-sampled at ``PATH_SAMPLES + 1`` points, and between samples bounded below by
-the finger's motion: from ``s`` to ``s'`` no point of link ``j`` moves more than
+ends at the exact equilibrium).  Every accepted step, and so every answer's
+whole path, satisfies the *straight-segment rule*: along the joint-space
+segment ``q_a + s (q_b − q_a)`` a phalanx farther than ``SNAP_DEPTH (R + ρ)``
+(0.9 of object and pad radius) from the object at both ends penetrates it
+nowhere (gap ≥ −``penetration_tol``, 1e-9 m), and one nearer cuts at most
+that deep — its link's core stays off the object's centre, which a link
+crossing the object passes over (``R + ρ`` deep).  That rule alone cannot
+tell a fingertip sliding round an object's edge from one cutting through it,
+so with ``SolverOptions.record_path`` every accepted step also gets its
+*followed path*: a chain of joint-space segments from ``q_a`` to ``q_b``
+along which
+
+* a phalanx clear of the object at both ends of the step (gap above
+  ``ε = FOLLOW_CUT (R + ρ)``, 5 % of object and pad radius) penetrates it
+  nowhere (1e-9 m);
+* a phalanx in contact at an end (gap ≤ ε: held, made or released) slides on
+  the object: the chords cut at most ε deeper than the deeper end (the
+  accepted postures are penalty solutions, up to ``max_penalty_penetration``
+  of the shortest link inside the object);
+* every posture where the path bends (a followed sample,
+  ``ClosingPath.followed``) is clear of the object to 1e-9 m.
+
+The followed path is, in this order of preference: the straight segment
+itself (most steps: the chord of a sliding contact cuts about
+``D² / (8 (R + ρ))`` for a slide of length ``D``); where only contacts held at
+both ends cut deeper, the segment's samples at ``s = k/K`` (K = 2, 4, 8), each
+pushed out of the object by Gauss–Newton in joint space
+(:func:`.follow.push_out_kernel`: the posture nearest the sample that the
+object leaves free, started from the previous one so that the path slides on
+one side of the object; ``K`` doubles while the deepest chord falls at least
+twofold); where a contact is made or released — a *snap*, such as a contact
+slipping off a fingertip, where the pushed-out samples jump from one side of
+the object to the other — the descent's own iterates from ``q_a`` at the new
+tension (at most ``trust_radius`` apart; the descent is repeated one
+iteration at a time and, being deterministic, ends at ``q_b``), each pushed
+out of the object: the path the dissipative finger takes.  A step with none
+of them is flagged (``ClosingPath.snap``): it has only the straight-segment
+rule, and is not proven to be one the finger can follow.  On the benchmark
+fingers' 41² grids (2–4 phalanges) no step is flagged; on 1500 random designs
+(0.5 N–5 kN), 35 of 1949 accepted steps are (a descent iterate the push-out
+could not free, or a chord deeper than allowed).  The followed paths only
+certify — a recorded field takes 2.1–2.6 times as long on the benchmark
+grids, so they are built where a path is recorded — and never change an
+answer.
+
+Not guaranteed: that the chords between followed samples stay within 1e-9 m
+of the object where a phalanx slides on it — that would take a sample every
+few micrometres of sliding (a chord cuts ``D² / (8 (R + ρ))``: 1e-9 m for
+``D`` ≈ 15 µm), thousands per snap.
+
+How it is checked
+-----------------
+Along a segment every phalanx–object gap ``g_j`` is sampled at
+``PATH_SAMPLES + 1`` points, and between samples bounded below by the finger's
+motion: from ``s`` to ``s'`` no point of link ``j`` moves more than
 ``B_j |s' − s|``, ``B_j = Σ_{i ≤ j} ℓ_ij |Δq_i|`` with ``ℓ_ij`` the length of the
 chain from joint ``i`` to the outboard end of link ``j``, so the gap changes by
-no more than that (:func:`path_step_kernel`).  The bound is conservative: a
-pass-through cannot hide between samples.  Most steps need no samples: where the
-gaps at the two ends already exceed half the motion bound of the whole step
-(``(g_a + g_b − B) / 2``, also a lower bound along it), the step is proven clean
-from the gaps the continuation computes anyway.
+no more than that (:func:`.follow.path_step_kernel`).  The bound is conservative: a
+pass-through cannot hide between samples.  Where the gaps at the two ends
+already exceed half the motion bound of the whole segment
+(``(g_a + g_b − B) / 2``, also a lower bound along it), it is proven clean
+without sampling.  Where the bound cannot decide (samples clean, the bound
+between them not), the segment is sampled eight times finer.
 
-* A phalanx **clear** of the object at both ends (gap above the following
-  depth ``δ``, below) must stay clear along the segment: gap ≥ −``penetration_tol``.
-* A phalanx **in contact** at either end (gap ≤ ``δ``: held, made or released
-  during the step) slides along the object's surface, which the straight
-  segment cuts by a second-order amount (up to 6 mm for the 4-level
-  continuation on random designs, more across a snap where a contact slips
-  off a fingertip).  The path the finger follows is the segment pushed out of
-  the object where it presses into it.  That push-out is well defined while
-  the link's core (the segment inside the capsule) stays off the object's
-  centre, so the segment may cut at most ``δ = 0.9 (R + ρ)`` (object and pad
-  radius) into the object.  A link crossing the object passes its core over
-  the centre: ``R + ρ`` deep (the lower bound between samples sees it).  This
-  is a test of the straight segment, not a construction of the sliding path:
-  across a snap (a contact slipping off a fingertip, a step no refinement
-  shortens; on the benchmark grids such segments cut 15–25 mm into a 20 mm
-  object with 10 mm pads) it does not tell a fingertip sliding round the
-  object's edge from one cutting through the edge.
-
-Where the bound cannot decide (samples clean, the bound between them not),
-the segment is sampled eight times finer.  A step that is not clean is
-refined — the tension increment halved, the descent repeated from the last
-accepted posture — up to ``SolverOptions.path_refinements`` times; then the
-point is reported not converged, with the tensions and the phalanx where the
-path broke.  Where the penalty solution of a level presses deeper than
-``max_penalty_penetration`` of the shortest link into the object, κ is raised
-tenfold and the level repeated: with the penetration bounded relative to the
-finger, a stiff enough penalty keeps the penalised path on the object's
-surface at any tension.
+A step that breaks the straight-segment rule is refined — the
+tension increment halved, the descent repeated from the last accepted posture
+— up to ``SolverOptions.path_refinements`` times; then the point is reported
+not converged, with the tensions and the phalanx where the path broke.  Where
+the penalty solution of a level presses deeper than ``max_penalty_penetration``
+of the shortest link into the object (at an intermediate level: where its step
+is not clean), κ is raised tenfold and the level repeated: with the penetration
+bounded relative to the finger, a stiff enough penalty keeps the penalised path
+on the object's surface at any tension.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
-import casadi as ca
 import numpy as np
 
-from ..model.contact import OBJECT_SIZE
-from ..model.design import design_size
-from .kernels import Packed
-from .potential import solver_functions
+from .follow import (
+    FOLLOW_CUT,
+    check_segments,
+    descent_path,
+    follow_allowance,
+    motion_bound,
+    pushed_path,
+)
 
-# Samples of a step's segment, ends included: PATH_SAMPLES + 1.
-PATH_SAMPLES = 8
-# Finer sampling of a segment the bound could not decide: this many sub-segments.
-PATH_SPLIT = 8
-# How deep the segment of a step may cut into the object where a phalanx slides along it,
-# as a fraction of R + ρ (the link's core then stays a tenth of that off the object's centre).
-FOLLOW_DEPTH = 0.9
+# A step no followed path was found for (a snap: a contact slipping off a fingertip, where the
+# path jumps) may have its segment cut at most this fraction of R + ρ into the object where a
+# phalanx is that near it at an end (the link's core stays off the object's centre).
+SNAP_DEPTH = 0.9
 # Largest penalty stiffness, as a multiple of SolverOptions.kappa.
 KAPPA_MAX_FACTOR = 1e6
-
-
-@cache
-def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
-    """Gaps along the joint-space segment of one continuation step, compiled.
-
-    ``path_step(q_a, q_b, design, object) -> lower, sampled, s_min, gap_a, gap_b``
-
-    ``q_a``, ``q_b`` (n,) [rad]: the ends of the step.  ``lower`` (n,) [m]: a
-    lower bound of each phalanx's gap along the whole segment (the sampled
-    values less the motion bound between samples); ``sampled`` (n,) [m]: the
-    smallest sampled gap, at segment parameter ``s_min`` (n,) in [0, 1];
-    ``gap_a``, ``gap_b`` (n,) [m]: the gaps at the ends.
-    """
-    fs = solver_functions(n)
-    q_a, q_b = ca.SX.sym("q_a", n), ca.SX.sym("q_b", n)
-    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE)
-    links = d[0:n]
-    dq = ca.fabs(q_b - q_a)
-    # motion bound of link j over the whole segment [m]
-    reach = [sum((links[m] for m in range(i, j + 1)), 0) for j in range(n) for i in range(j + 1)]
-    bound, r = [], 0
-    for j in range(n):
-        bound.append(sum((reach[r + i] * dq[i] for i in range(j + 1)), 0))
-        r += j + 1
-    B = ca.vertcat(*bound) / samples
-    gaps = [fs["free_gaps"](q_a + (k / samples) * (q_b - q_a), d, obj) for k in range(samples + 1)]
-    sampled, s_min, lower = gaps[0], ca.SX.zeros(n), gaps[0]
-    for k in range(1, samples + 1):
-        g = gaps[k]
-        lower = ca.fmin(lower, (gaps[k - 1] + g - B) / 2)
-        below = g < sampled
-        s_min = ca.if_else(below, k / samples, s_min)
-        sampled = ca.fmin(sampled, g)
-    lower = ca.fmin(lower, sampled)
-    fn = ca.Function(f"path_step_n{n}_s{samples}", [q_a, q_b, d, obj],
-                     [lower, sampled, s_min, gaps[0], gaps[-1]],
-                     ["q_a", "q_b", "design", "object"], ["lower", "sampled", "s_min", "gap_a", "gap_b"])
-    return Packed(fn)
 
 
 @dataclass
@@ -126,86 +119,84 @@ class StepCheck:
     ``clean`` (m,): the step is free of penetration (contacts followed);
     ``phalanx`` (m,) 1-based phalanx of the worst violation (0 when clean);
     ``depth`` (m,) [m] how deep it goes into the object there; ``s`` (m,) where
-    along the step (0 = start, 1 = end).
+    along the step (0 = start, 1 = end); ``followed`` (m,) list: for a step whose
+    segment a contact cut deeper than allowed, the followed path's samples
+    (K − 1, n) [rad] between its ends, each pushed out of the object, else None;
+    ``snap`` (m,): not clean, but a snap (no followed path; clear phalanges clean,
+    contacts cut at most ``SNAP_DEPTH (R + ρ)``).
     """
 
     clean: np.ndarray
     phalanx: np.ndarray
     depth: np.ndarray
     s: np.ndarray
-
-
-def _evaluate(ev, idx, q_a, q_b):
-    """Kernel outputs for the steps ``q_a → q_b`` (m, n) of problems ``idx``."""
-    kernel = ev.path_kernel()
-    return ev._call(kernel, idx, [q_a.T, q_b.T, ev.D_rows[idx].T, ev.O_rows[idx].T])
-
-
-def motion_bound(links: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """How far any point of each link can move along a joint-space segment [m], (m, n).
-
-    ``links`` (m, n) [m], ``dq`` (m, n) the segment's joint change [rad]:
-    ``B_j = Σ_{i ≤ j} ℓ_ij |Δq_i|``, ``ℓ_ij`` the chain length from joint ``i`` to the
-    outboard end of link ``j``.
-    """
-    C = np.concatenate([np.zeros((links.shape[0], 1)), np.cumsum(links, axis=1)], axis=1)
-    a = np.abs(dq)
-    n = links.shape[1]
-    return np.stack([sum((C[:, j + 1] - C[:, i]) * a[:, i] for i in range(j + 1)) for j in range(n)], axis=1)
+    followed: list | None = None
+    snap: np.ndarray | None = None
 
 
 def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: float,
-                g_a: np.ndarray | None = None, g_b: np.ndarray | None = None) -> StepCheck:
+                g_a: np.ndarray | None = None, g_b: np.ndarray | None = None,
+                box=None) -> StepCheck:
     """Check the steps ``q_a → q_b`` (m, n) of problems ``idx`` (see the module docstring).
 
-    With the gaps at both ends, ``g_a``, ``g_b`` (m, n) [m], a step that the motion bound
-    alone proves clean (each gap at least ``(g_a + g_b − B) / 2`` along it) is not sampled.
+    ``clean``: the straight segment keeps every phalanx within ``SNAP_DEPTH (R + ρ)`` of the
+    object at an end within that depth of it and every other clear to ``tol`` (the rule
+    every accepted step satisfies).  With the gaps at both ends, ``g_a``, ``g_b`` (m, n)
+    [m], a step that the motion bound alone proves clean (each gap at least
+    ``(g_a + g_b − B) / 2`` along it) is not sampled.  ``box``: ``(lo, hi, fixed)`` (m, n)
+    of the steps' joints; with it each clean step also gets its followed path
+    (``followed``, None where the segment itself is one), or ``snap`` where it has none
+    from the segment (:func:`follow_path` then tries the descent's own path).
     """
     m, n = q_a.shape
     if m == 0:
-        return StepCheck(np.ones(0, bool), np.zeros(0, int), np.zeros(0), np.zeros(0))
-    obj = ev.O_rows[idx]
-    pad = ev.D_rows[idx][:, 5 * n]
-    follow_depth = FOLLOW_DEPTH * (obj[:, 2] + pad)
+        return StepCheck(np.ones(0, bool), np.zeros(0, int), np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
+    eps = follow_allowance(ev, idx)[:, None]
+    deep = (SNAP_DEPTH / FOLLOW_CUT) * eps
+    out = StepCheck(np.ones(m, bool), np.zeros(m, int), np.zeros(m), np.zeros(m), [None] * m,
+                    np.zeros(m, bool))
+    rest = np.arange(m)
     if g_a is not None and g_b is not None:
-        follow = np.minimum(g_a, g_b) <= follow_depth[:, None]
-        allowed = np.where(follow, follow_depth[:, None], tol)
+        allowed = np.where(np.minimum(g_a, g_b) <= deep, deep, tol)
         bound = (g_a + g_b - motion_bound(ev.D_rows[idx][:, :n], q_b - q_a)) / 2
-        proven = (np.minimum(bound, np.minimum(g_a, g_b)) >= -allowed).all(axis=1)
-        out = StepCheck(np.ones(m, bool), np.zeros(m, int), np.zeros(m), np.zeros(m))
+        lower = np.minimum(bound, np.minimum(g_a, g_b))
+        proven = (lower >= -allowed).all(axis=1)
+        # (a step proven clean by the strict allowance needs no followed path either)
+        strict = (lower >= -np.where(np.minimum(g_a, g_b) <= eps, eps, tol)).all(axis=1)
         rest = np.flatnonzero(~proven)
-        if rest.size:
-            sub = check_steps(ev, idx[rest], q_a[rest], q_b[rest], tol)
-            for name in ("clean", "phalanx", "depth", "s"):
-                getattr(out, name)[rest] = getattr(sub, name)
-        return out
-    lower, sampled, s_min, g_a, g_b = _evaluate(ev, idx, q_a, q_b)
-    follow = (np.minimum(g_a, g_b) <= follow_depth[:, None])
-    allowed = np.where(follow, follow_depth[:, None], tol)
-    broken = (sampled < -allowed).any(axis=1)
-    unsure = ~broken & (lower < -allowed).any(axis=1)
-    if unsure.any():
-        # sample the undecided segments PATH_SPLIT times finer
-        u = np.flatnonzero(unsure)
-        t = np.arange(PATH_SPLIT + 1) / PATH_SPLIT
-        da = q_b[u] - q_a[u]
-        qa = (q_a[u][:, None] + t[:-1, None] * da[:, None]).reshape(-1, n)
-        qb = (q_a[u][:, None] + t[1:, None] * da[:, None]).reshape(-1, n)
-        lo2, sa2, sm2, _, _ = _evaluate(ev, np.repeat(idx[u], PATH_SPLIT), qa, qb)
-        lo2, sa2 = lo2.reshape(u.size, PATH_SPLIT, n), sa2.reshape(u.size, PATH_SPLIT, n)
-        sm2 = (sm2.reshape(u.size, PATH_SPLIT, n) + np.arange(PATH_SPLIT)[None, :, None]) / PATH_SPLIT
-        k = np.argmin(sa2, axis=1)
-        lower[u] = lo2.min(axis=1)
-        sampled[u] = np.take_along_axis(sa2, k[:, None], 1)[:, 0]
-        s_min[u] = np.take_along_axis(sm2, k[:, None], 1)[:, 0]
-        # still undecided: not proven clean, so refined like a broken step
-        broken[u] = (lower[u] < -allowed[u]).any(axis=1)
-    excess = np.where(lower < -allowed, -lower - allowed, -np.inf)
-    worst = np.argmax(excess, axis=1)
-    rows = np.arange(m)
-    return StepCheck(clean=~broken, phalanx=np.where(broken, worst + 1, 0),
-                     depth=np.where(broken, np.maximum(-sampled[rows, worst], -lower[rows, worst]), 0.0),
-                     s=np.where(broken, s_min[rows, worst], 0.0))
+        if box is not None:
+            rest = np.flatnonzero(~strict)
+    if rest.size:
+        q_a, q_b, ids = q_a[rest], q_b[rest], idx[rest]
+        # the rule: a phalanx near the object at an end (within SNAP_DEPTH (R + ρ)) may cut that deep
+        broken, lower, sampled, s_min, allowed = check_segments(ev, ids, q_a, q_b, tol, deep[rest])[:5]
+        excess = np.where(broken[:, None] & (lower < -allowed), -lower - allowed, -np.inf)
+        worst = np.argmax(excess, axis=1)
+        rows = np.arange(rest.size)
+        out.clean[rest] = ~broken
+        out.phalanx[rest] = np.where(broken, worst + 1, 0)
+        out.depth[rest] = np.where(broken, np.maximum(-sampled[rows, worst], -lower[rows, worst]), 0.0)
+        out.s[rest] = np.where(broken, s_min[rows, worst], 0.0)
+        if box is not None:
+            _certify(ev, ids, q_a, q_b, tol, eps[rest], ~broken, [b[rest] for b in box], out, rest)
+    return out
+
+
+def _certify(ev, idx, q_a, q_b, tol, eps, clean, box, out, rows):
+    """The followed paths of the clean steps ``q_a → q_b`` (into ``out`` at ``rows``): the
+    segment where it cuts contacts at most ``eps``, else its samples pushed out (contacts
+    held at both ends); ``snap`` where neither."""
+    broken, lower, _, _, allowed, contact, _, far = check_segments(ev, idx, q_a, q_b, tol, eps, grow=True)
+    # a step that only contacts held at both ends cut too deep: the segment pushed out of the
+    # object (where a contact is made or released it jumps: a snap, see follow_path)
+    cut = clean & broken & ~((lower < -allowed) & ~(contact & (far <= eps))).any(axis=1)
+    if cut.any():
+        r = np.flatnonzero(cut)
+        ok, samples = pushed_path(ev, idx[r], q_a[r], q_b[r], tol, allowed[r], *(b[r] for b in box))
+        broken[r[ok]] = False
+        for j in np.flatnonzero(ok):
+            out.followed[rows[r[j]]] = samples[j]
+    out.snap[rows] = clean & broken
 
 
 @dataclass
@@ -216,12 +207,25 @@ class ClosingPath:
     first entry (the first contact); each later entry is an accepted
     continuation posture (a penalty solution, which sits up to
     ``max_penalty_penetration`` of the shortest link inside the object), the
-    last one the exact equilibrium.  Empty where the finger never touches the
-    object.
+    last one the exact equilibrium; between them, where a step's segment cut a
+    contact deeper than allowed, the samples of its followed path (pushed out of
+    the object), flagged in ``followed`` (K,); ``snap`` (K,) flags the ends of
+    the steps accepted as snaps (no followed path).  Empty where the finger never
+    touches the object.
     """
 
     tension: np.ndarray
     q: np.ndarray
+    followed: np.ndarray | None = None
+    snap: np.ndarray | None = None
+
+
+def record_step(path: list, tension: float, followed, q, snap: bool = False) -> None:
+    """Append an accepted step to a recorded closing path: its followed samples (flag 1), then
+    its end (flag 2 after a snap, else 0)."""
+    for p in () if followed is None else followed:
+        path.append((float(tension), p.copy(), 1))
+    path.append((float(tension), q.copy(), 2 if snap else 0))
 
 
 def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None,
@@ -277,7 +281,17 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         q_new, it, bad = descend(ev, q, lo, hi, fixed, active, opt, tol)
         iters += it
         g_new = ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx])
-        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol, g_acc[idx], g_new)
+        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol, g_acc[idx], g_new,
+                          None if record is None else (lo[idx], hi[idx], fixed[idx]))
+        # a snap (no followed path from the segment): the path the descent itself took (before
+        # any change of the penalty, so that repeating it ends where the step ended)
+        sn = np.flatnonzero(chk.snap)
+        if sn.size:
+            fol, smp = descent_path(ev, idx[sn], q[idx[sn]], q_new[idx[sn]], lo, hi, fixed,
+                                    tol[idx[sn]], opt)
+            chk.snap[sn[fol]] = False
+            for j in np.flatnonzero(fol):
+                chk.followed[sn[j]] = smp[j]
         depth = -g_new.min(axis=1)
         deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
         # at an intermediate level a deep penalty solution matters only where it breaks the path
@@ -291,8 +305,8 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         g_acc[acc] = g_new[ok]
         stalled[acc] |= bad[acc]
         if record is not None:
-            for k in acc:
-                record[k].append((float(f_try[k]), q_new[k].copy()))
+            for j, k in zip(np.flatnonzero(ok), acc):
+                record_step(record[k], f_try[k], chk.followed[j], q_new[k], chk.snap[j])
         lam_acc[acc] = lam_try[acc]
         reached = acc[~deep[ok] & (lam_try[acc] >= 1.0)]
         active[reached] = False
