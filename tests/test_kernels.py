@@ -78,7 +78,7 @@ def test_ldl_pivot_test_is_positive_definiteness(n, seed):
     B = rng.normal(size=(n, n))
     H = B @ B.T + rng.uniform(-2.0, 2.0) * np.eye(n)
     Hs = ca.SX.sym("H", n, n)
-    ok = ca.Function("pd", [Hs], [kernels._ldl_min_pivot_ok(Hs, n, ca.SX(0.0))])
+    ok = ca.Function("pd", [Hs], [kernels.ldl_pivots_ok(Hs, n, ca.SX(0.0))])
     lam_min = np.linalg.eigvalsh(H)[0]
     if abs(lam_min) < 1e-9:
         return

@@ -40,9 +40,6 @@ LAYERS = {
 }
 MAX_LINES = 500
 MAX_CLI_LINES = 300
-# TEMPORARY (issue 17): cut once issue 14b (statics, acquisition/basin) has landed
-PENDING_LOOPS = [["finger_opt.analyses.acquisition", "finger_opt.analyses.basin"]]
-PENDING_SIZE = {"finger_opt.statics.equilibrium", "finger_opt.statics.kernels"}
 
 
 def _modules() -> dict[str, Path]:
@@ -152,7 +149,7 @@ def _cycles(graph: dict) -> list[list[str]]:
 
 
 def test_no_import_loops():
-    loops = [c for c in _cycles(GRAPH) if c not in PENDING_LOOPS]
+    loops = _cycles(GRAPH)
     assert not loops, "import loops: " + "; ".join(" <-> ".join(c) for c in loops)
 
 
@@ -166,8 +163,7 @@ def test_no_private_name_crosses_a_module():
     assert not private, "\n".join(private)
 
 
-@pytest.mark.parametrize("module", [pytest.param(m, marks=pytest.mark.xfail(strict=True)) if m in PENDING_SIZE else m
-                                    for m in sorted(MODULES)])
+@pytest.mark.parametrize("module", sorted(MODULES))
 def test_module_size(module):
     n = len(MODULES[module].read_text(encoding="utf-8").splitlines())
     limit = MAX_CLI_LINES if module == "finger_opt.cli" else MAX_LINES

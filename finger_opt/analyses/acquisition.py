@@ -34,30 +34,7 @@ import numpy as np
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
 from .field import ForceField, HandForces, hand_forces
-
-
-@dataclass
-class Trajectories:
-    """Quasi-static object paths from M start points.
-
-    Attributes
-    ----------
-    starts : ndarray, shape (M, 2)
-        [m]
-    paths : list of ndarray, shape (K_i, 2)
-        Positions visited [m].
-    end : ndarray, shape (M, 2)
-        Final positions [m].
-    outcome : ndarray of str, shape (M,)
-        'rest', 'left' (the grid or the valid region), 'max_steps'.
-    acquired : ndarray of bool, shape (M,)
-    """
-
-    starts: np.ndarray
-    paths: list
-    end: np.ndarray
-    outcome: np.ndarray
-    acquired: np.ndarray
+from .trajectories import Trajectories
 
 
 @dataclass

@@ -59,6 +59,8 @@ from functools import cache
 
 import numpy as np
 
+from .trajectories import Trajectories
+
 _SOURCE = r"""
 #include <math.h>
 #include <stdlib.h>
@@ -404,8 +406,6 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     its budget (following it to its fate) included; ``source`` (M,): the trajectory whose
     end it has.
     """
-    from .acquisition import Trajectories
-
     fn = _library()
     if fn is None:
         return None

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..units import M_TO_MM
 from .friction_step import StepSolver, StepState
 
 # How a pull ended (FrictionalPath.outcome)
@@ -99,7 +100,7 @@ class FrictionalPull(StepSolver):
             cur = StepState(s, z, lam_bar, np.zeros(self.C), np.zeros(self.C), np.zeros(self.C, int),
                             np.zeros(self.Nz), np.zeros(self.Nz, int), np.nan, np.nan,
                             np.zeros(self.C), None, None)
-        return None, f"the object still moves after {max_moves} moves of up to {self.opt.trust * 1e3:g} mm"
+        return None, f"the object still moves after {max_moves} moves of up to {self.opt.trust * M_TO_MM:g} mm"
 
     # -- the start and the pull --------------------------------------------------------------------
     def start(self, x0, q_fingers, locked, lockval):

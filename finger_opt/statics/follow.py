@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.contact import OBJECT_SIZE, gap_derivatives
-from ..model.design import design_size
+from ..model.design import design_size, design_slices
 from .kernels import Packed, spd_solve, stored
 from .potential import solver_functions
 
@@ -53,7 +53,7 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
     fs = solver_functions(n)
     q_a, q_b = ca.SX.sym("q_a", n), ca.SX.sym("q_b", n)
     d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE)
-    links = d[0:n]
+    links = d[design_slices(n)["links"]]
     dq = ca.fabs(q_b - q_a)
     # motion bound of link j over the whole segment [m]
     reach = [sum((links[m] for m in range(i, j + 1)), 0) for j in range(n) for i in range(j + 1)]
@@ -117,7 +117,7 @@ def push_out_kernel(n: int, iterations: int = PUSH_ITERATIONS) -> Packed:
 
 def _evaluate(ev, kernel, idx, *cols):
     """Outputs of ``kernel`` for rows ``cols`` (each (m, ·)) of problems ``idx``."""
-    return ev._call(kernel, idx, [c.T for c in cols] + [ev.D_rows[idx].T, ev.O_rows[idx].T])
+    return ev.call(kernel, idx, [c.T for c in cols] + [ev.D_rows[idx].T, ev.O_rows[idx].T])
 
 
 def motion_bound(links: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -136,7 +136,7 @@ def motion_bound(links: np.ndarray, dq: np.ndarray) -> np.ndarray:
 def follow_allowance(ev, idx) -> np.ndarray:
     """How deep a chord of a phalanx in contact may cut [m] (m,): ``FOLLOW_CUT (R + ρ)``."""
     n = ev.n
-    return FOLLOW_CUT * (ev.O_rows[idx][:, 2] + ev.D_rows[idx][:, 5 * n])
+    return FOLLOW_CUT * (ev.O_rows[idx][:, 2] + ev.D_rows[idx][:, design_slices(n)["pad_radius"]])
 
 
 def check_segments(ev, idx, q_a, q_b, tol, eps, allowed=None, grow=False):

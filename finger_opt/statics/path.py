@@ -95,6 +95,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.design import design_slices
+from ..units import M_TO_MM
 from .follow import (
     FOLLOW_CUT,
     check_segments,
@@ -158,7 +160,7 @@ def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: floa
     rest = np.arange(m)
     if g_a is not None and g_b is not None:
         allowed = np.where(np.minimum(g_a, g_b) <= deep, deep, tol)
-        bound = (g_a + g_b - motion_bound(ev.D_rows[idx][:, :n], q_b - q_a)) / 2
+        bound = (g_a + g_b - motion_bound(ev.D_rows[idx][:, design_slices(n)["links"]], q_b - q_a)) / 2
         lower = np.minimum(bound, np.minimum(g_a, g_b))
         proven = (lower >= -allowed).all(axis=1)
         # (a step proven clean by the strict allowance needs no followed path either)
@@ -234,7 +236,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
 
     Parameters
     ----------
-    ev : equilibrium._Evaluator
+    ev : evaluator.Evaluator
     descend : callable
         ``descend(ev, q, lo, hi, fixed, work, opt, grad_tol) -> q, iterations, failed``
         (the projected-Newton descent; ``grad_tol`` per point).
@@ -266,7 +268,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
     stalled = np.zeros(N, bool)
     broken = [""] * N
     q = q.copy()
-    links_min = ev.D_np[0:n].min(axis=0)
+    links_min = ev.D_np[design_slices(n)["links"]].min(axis=0)
     kappa_max = opt.kappa * KAPPA_MAX_FACTOR
     active = todo.copy()
     g_acc = np.zeros((N, n))                 # gaps at the last accepted posture
@@ -327,7 +329,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
             if quit_[k]:
                 fa = f_start[k] + (f_final[k] - f_start[k]) * lam_acc[k]
                 broken[k] = (f"closing path broke between {fa:.6g} and {f_try[k]:.6g} N: phalanx "
-                             f"{chk.phalanx[j]} would pass {chk.depth[j] * 1e3:.3g} mm into the object "
+                             f"{chk.phalanx[j]} would pass {chk.depth[j] * M_TO_MM:.3g} mm into the object "
                              f"(at {chk.s[j] * 100:.0f} % of the step)")
         active[give_up] = False
         if progress is not None and todo.any():

@@ -1,0 +1,210 @@
+"""The solver's compiled kernels evaluated on the points of a batch still working, and the descent
+over a batch in blocks of iterations."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.finger import mapped
+from . import kernels
+from .follow import path_step_kernel, push_out_kernel
+from .options import SolverOptions
+
+
+def bucket(count: int) -> int:
+    """Batch size a kernel is mapped to: ``count`` rounded up to one of eight sizes per
+    octave (at most 12.5 % padding, and few distinct maps to build)."""
+    if count <= 8:
+        return max(count, 1)
+    step = 1 << max((count - 1).bit_length() - 3, 0)
+    return -(-count // step) * step
+
+
+class Evaluator:
+    """Batched evaluation of the compiled solver kernels on subsets of a batch of N problems.
+
+    Each call takes the indices of the problems still working, pads them to a
+    bucket of a few sizes per octave (so only a handful of mapped Functions are ever built)
+    and evaluates the kernel on that subset only: a point that has converged
+    costs nothing more.
+    """
+
+    def __init__(self, n: int, design_cols: np.ndarray, obj_cols: np.ndarray,
+                 tendon: np.ndarray, opt: SolverOptions):
+        self.n, self.N = n, design_cols.shape[1]
+        self.opt = opt
+        self.D_np = design_cols  # (D, N)
+        self.O_np = obj_cols     # (3, N)
+        # row-major copies: gathering the rows of a subset is a contiguous copy
+        self.D_rows = np.ascontiguousarray(design_cols.T)
+        self.O_rows = np.ascontiguousarray(obj_cols.T)
+        self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
+                         if opt.newton_block <= 0 else
+                         kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
+        self._descent_safe = None       # the conservative model, built on first need
+        # points that follow the conservative Newton model throughout (see solve_equilibria)
+        self.safe = np.zeros(self.N, bool)
+        self._polish = kernels.polish_block(n, opt.polish_block)
+        self.polish_loop = (kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
+                             if opt.polish_block > 0 and opt.polish_calls > 0 else None)
+        self._kkt = kernels.kkt_kernel(n)
+        self._gaps = kernels.gaps_kernel(n)
+        self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
+        self.kappa = np.full(self.N, opt.kappa)
+        self._path = None
+        self._push = None
+        self._step1 = {}
+        self.set_tendon(tendon)
+
+    def set_tendon(self, tendon: np.ndarray):
+        self.F = np.broadcast_to(np.asarray(tendon, float), (self.N,)).reshape(1, -1)
+
+    def call(self, kernel: kernels.Packed, idx: np.ndarray, cols: list[np.ndarray]) -> list[np.ndarray]:
+        """Evaluate a packed kernel on inputs ``cols`` (each (rows, len(idx))), padded to a bucket.
+
+        Returns each output as an array (len(idx), *shape).
+        """
+        m = idx.size
+        if kernel.batch is not None:
+            # one row per point, straight into the compiled C loop
+            z = np.concatenate([np.asarray(c, float).reshape(-1, m).T for c in cols], axis=1)
+            return kernel.split(kernel.batch(z, threads=self.opt.threads).T)
+        size = bucket(m)
+        z = np.concatenate([np.asarray(c, float).reshape(-1, m) for c in cols], axis=0)
+        if size > m:
+            z = np.concatenate([z, np.repeat(z[:, :1], size - m, axis=1)], axis=1)
+        y = mapped(kernel.fn, size, threads=self.opt.threads)(z)
+        return kernel.split(np.asarray(y)[:, :m])
+
+    def descent(self, idx, q, lo, hi, fixed, done, grad_tol: float, safe: bool = False):
+        """One block of projected-Newton iterations on problems ``idx``; arrays (len(idx), n).
+        ``safe``: with the conservative Newton model (see :func:`kernels.descent_block`)."""
+        m = idx.size
+        o = self.opt
+        gt = np.broadcast_to(np.asarray(grad_tol, float), (self.N,))[idx].reshape(1, -1)
+        cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
+                self.kappa[idx].reshape(1, -1), gt, np.full((1, m), o.trust_radius)]
+        kernel = self._descent
+        if safe:
+            if self._descent_safe is None:
+                self._descent_safe = (
+                    kernels.descent_loop(self.n, o.max_newton, o.line_search_steps, penalised=False)
+                    if o.newton_block <= 0 else
+                    kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False))
+            kernel = self._descent_safe
+        qn, dn, st, it = self.call(kernel, idx, cols)
+        return qn, dn > 0.5, st > 0.5, it.astype(int)
+
+    def descent_step(self, idx, q, lo, hi, fixed, done, grad_tol):
+        """One projected-Newton iteration on problems ``idx`` (as :meth:`descent`, each with its
+        own Newton model; ``grad_tol`` (len(idx),)): the descent's iterates one at a time,
+        ``q_out, done``."""
+        o = self.opt
+        q_out, done_out = q.copy(), done.copy()
+        for safe in (False, True):
+            sel = np.flatnonzero(self.safe[idx] == safe)
+            if sel.size == 0:
+                continue
+            if safe not in self._step1:
+                self._step1[safe] = kernels.descent_loop(self.n, 1, o.line_search_steps, penalised=not safe)
+            rows = idx[sel]
+            gt = np.broadcast_to(np.asarray(grad_tol, float), idx.shape)[sel].reshape(1, -1)
+            cols = [q[sel].T, lo[sel].T, hi[sel].T, fixed[sel].T.astype(float),
+                    done[sel].reshape(1, -1).astype(float), self.D_rows[rows].T, self.O_rows[rows].T,
+                    self.F[:, rows], self.kappa[rows].reshape(1, -1), gt, np.full((1, sel.size), o.trust_radius)]
+            qn, dn, _, _ = self.call(self._step1[safe], rows, cols)
+            q_out[sel], done_out[sel] = qn, dn > 0.5
+        return q_out, done_out
+
+    def polish(self, idx, q, lam, active, bound, bound_q):
+        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
+        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        qn, ln, conv = self.call(self._polish, idx, cols)
+        return qn, ln, conv > 0.5
+
+    def polish_all(self, idx, q, lam, active, bound, bound_q):
+        """KKT Newton steps on problems ``idx`` until each converges, at most
+        ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
+        number of blocks each took (as calling :meth:`polish` until converged)."""
+        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
+                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        qn, ln, conv, blocks = self.call(self.polish_loop, idx, cols)
+        return qn, ln, conv > 0.5, blocks.astype(int)
+
+    def kkt(self, q, lam, idx=None):
+        """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
+        (default: the whole batch)."""
+        idx = np.arange(self.N) if idx is None else idx
+        return tuple(self.call(self._kkt, idx, [q.T, lam.T, self.D_rows[idx].T, self.O_rows[idx].T,
+                                                 self.F[:, idx]]))
+
+    def first_contact(self, f_start, f_end, lo, hi, locked_q, free):
+        """``hit`` (N,) and the tension just before first contact (N,) on the free path."""
+        idx = np.arange(self.N)
+        cols = [f_start.reshape(1, -1), f_end.reshape(1, -1), self.D_np, self.O_np, lo.T, hi.T,
+                np.nan_to_num(locked_q).T, free.T.astype(float)]
+        hit, f = self.call(self._first, idx, cols)
+        return hit > 0.5, f
+
+    def path_kernel(self) -> kernels.Packed:
+        """The compiled step check of :mod:`.path` (built on first use)."""
+        if self._path is None:
+            self._path = path_step_kernel(self.n)
+        return self._path
+
+    def push_kernel(self) -> kernels.Packed:
+        """The compiled push-out of :mod:`.path`'s followed paths (built on first use)."""
+        if self._push is None:
+            self._push = push_out_kernel(self.n)
+        return self._push
+
+    def gaps(self, q):
+        """Gaps (N, n) at postures q (N, n) of this batch."""
+        return self.gaps_many(q, self.D_np, self.O_np)
+
+    def gaps_many(self, qs, D, O):
+        """Gaps (M, n) at postures qs (M, n) with design and object columns D, O (·, M)."""
+        idx = np.arange(qs.shape[0])
+        return self.call(self._gaps, idx, [qs.T, D, O])[0]
+
+
+
+def projected_newton(ev: Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
+                      grad_tol: float):
+    """Minimise the penalised potential over the box, for the points flagged in ``work``.
+
+    Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
+    that predicts which contacts a step closes, a trust region on the joint
+    step and an Armijo line search (:func:`.kernels.descent_block`), in blocks
+    of ``newton_block`` iterations on the points not yet converged; the points
+    flagged in ``ev.safe`` use the conservative Newton model.
+
+    Returns
+    -------
+    q : ndarray, shape (N, n)
+    iterations : ndarray of int, shape (N,)
+    failed : ndarray of bool, shape (N,)
+        The descent stalled with a large gradient or ran out of iterations.
+    """
+    N, n = q.shape
+    q = q.copy()
+    done = ~work
+    iters = np.zeros(N, int)
+    bad = np.zeros(N, bool)
+    blocks = 1 if opt.newton_block <= 0 else -(-opt.max_newton // opt.newton_block)
+    for _ in range(blocks):
+        for safe in (False, True):
+            idx = np.flatnonzero(~done & (ev.safe == safe))
+            if idx.size == 0:
+                continue
+            qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
+                                           grad_tol, safe)
+            q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
+            bad[idx] |= stuck
+        if done.all():
+            break
+    bad |= ~done
+    return q, iters, bad
+
