@@ -28,38 +28,47 @@ def validate_spec(model: type[BaseModel], data: Any, source: str = ""):
         raise _first_error(exc, model) from None
 
 
-def _message(err: dict) -> str:
-    kind, ctx = err["type"], err.get("ctx", {})
-    if kind == "greater_than":
-        return f"must be > {ctx['gt']:g}"
-    if kind == "greater_than_equal":
-        return f"must be >= {ctx['ge']:g}"
-    if kind == "less_than_equal":
-        return f"must be <= {ctx['le']:g}"
-    if kind == "extra_forbidden":
-        return "unknown key"
-    if kind == "missing":
-        return "required key is missing"
-    if kind == "int_type" and isinstance(err.get("input"), float):
-        return _not_whole(err["input"])
-    if kind in ("float_type", "int_type", "float_parsing"):
-        return f"must be a number, not {type(err.get('input')).__name__}"
-    if kind == "finite_number":
-        return "must be a finite number"
-    if kind == "list_type":
-        return f"must be a list, not {type(err.get('input')).__name__}"
-    if kind == "too_short":
-        exp = ctx.get("min_length")
-        return f"must have at least {exp} item{'s' if exp != 1 else ''}, got {ctx.get('actual_length')}"
-    if kind == "too_long":
+def _type_name(err: dict) -> str:
+    return type(err.get("input")).__name__
+
+
+def _length(err: dict, ctx: dict) -> str:
+    if err["type"] == "too_long":
         return f"must have at most {ctx.get('max_length')} items, got {ctx.get('actual_length')}"
-    if kind == "literal_error":
-        return f"must be one of {ctx.get('expected')}"
-    if kind == "string_type":
-        return "must be a string"
-    if kind in ("model_type", "dict_type", "model_attributes_type"):
-        return f"must be a mapping of keys, not {type(err.get('input')).__name__}"
-    return err["msg"]
+    exp = ctx.get("min_length")
+    return f"must have at least {exp} item{'s' if exp != 1 else ''}, got {ctx.get('actual_length')}"
+
+
+def _number(err: dict, ctx: dict) -> str:
+    if err["type"] == "int_type" and isinstance(err.get("input"), float):
+        return _not_whole(err["input"])
+    return f"must be a number, not {_type_name(err)}"
+
+
+# pydantic's error types → the one-line message (err, ctx) -> str; any other: pydantic's own text
+_MESSAGES = {
+    "greater_than": lambda err, ctx: f"must be > {ctx['gt']:g}",
+    "greater_than_equal": lambda err, ctx: f"must be >= {ctx['ge']:g}",
+    "less_than_equal": lambda err, ctx: f"must be <= {ctx['le']:g}",
+    "extra_forbidden": lambda err, ctx: "unknown key",
+    "missing": lambda err, ctx: "required key is missing",
+    "int_type": _number,
+    "float_type": _number,
+    "float_parsing": _number,
+    "finite_number": lambda err, ctx: "must be a finite number",
+    "list_type": lambda err, ctx: f"must be a list, not {_type_name(err)}",
+    "too_short": _length,
+    "too_long": _length,
+    "literal_error": lambda err, ctx: f"must be one of {ctx.get('expected')}",
+    "string_type": lambda err, ctx: "must be a string",
+    **dict.fromkeys(("model_type", "dict_type", "model_attributes_type"),
+                    lambda err, ctx: f"must be a mapping of keys, not {_type_name(err)}"),
+}
+
+
+def _message(err: dict) -> str:
+    rule = _MESSAGES.get(err["type"])
+    return err["msg"] if rule is None else rule(err, err.get("ctx", {}))
 
 
 def _not_whole(v: float) -> str:
