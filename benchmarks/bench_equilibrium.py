@@ -11,8 +11,8 @@ checks that both find the same posture.
 from __future__ import annotations
 
 import argparse
-import time
 import sys
+import time
 from pathlib import Path
 
 import numpy as np

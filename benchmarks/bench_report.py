@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_sweep import plain_loop as evaluations  # noqa: E402  (the analyses alone, as bench_sweep times them)
+
 from finger_opt.studies.spec import load_study  # noqa: E402
 from finger_opt.studies.sweep import run_sweep  # noqa: E402
 
@@ -42,7 +43,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--study", default=str(ROOT / "sweeps" / "pulley_ratio.yaml"))
     args = ap.parse_args()
-    from finger_opt.studies.finish import finish_study, VIEWS_DIR
+    from finger_opt.studies.finish import VIEWS_DIR, finish_study
 
     study = load_study(args.study)
     tmp = Path(tempfile.mkdtemp(prefix="bench-report-"))

@@ -19,9 +19,8 @@ import numpy as np
 from finger_opt.model.design import FingerDesign
 from finger_opt.report.verify import verify_markdown
 from finger_opt.statics.equilibrium import solve_equilibria
-from finger_opt.verify import verify_design
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
-
+from finger_opt.verify import verify_design
 
 
 def random_case(rng):

@@ -8,7 +8,6 @@ import sys
 
 import pandas as pd
 import yaml
-
 from figures import ROOT, figure
 
 FIELD = "finger-opt field problems/aukes2014_spacing_{s}.yaml --out spacing{s}{g} --no-plots{goal}"

@@ -9,33 +9,6 @@ metrics call too; the functions with explicit inputs beside it are what the entr
 """
 
 # model: the finger, its transmission, springs, brakes, contacts; hands and scenes
-from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
-from .model.design import FingerDesign, design_vector
-from .model.finger import FingerFunctions, finger_functions
-from .model.focus_hand import FocusHand, PlanarFocusHand, TendonFocusHand
-from .model.friction import FrictionModel
-from .model.grasp import Grasp
-from .model.hand import Hand, opposed_pair
-from .model.load import LoadCase
-from .model.pulley import tendon_travel
-from .model.scene import Scene
-# config: problem files, strict, converted to SI; the problem kinds
-from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
-from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
-from .config.kinds import KINDS, ProblemKind, kind_of, load_any, parse_any
-from .config.problem import FingerProblem, Problem, load_problem, parse_problem, problem_from_text
-from .errors import AnalysisError, ConfigError, FingerOptError
-# statics: eq. 25 and the equilibrium solver
-from .statics.equilibrium import (
-    BatchEquilibrium,
-    Contact,
-    Equilibrium,
-    SolverOptions,
-    solve_equilibria,
-    solve_equilibrium,
-)
-from .statics.potential import solver_functions
-from .statics.residual import joint_load_function, statics_function
 # analyses: each with its entry for a problem (``*_for_problem``)
 from .analyses.acquisition import AcquisitionRegion, PullIn, Trajectories, acquisition_region, pull_in
 from .analyses.brakes import (
@@ -43,8 +16,8 @@ from .analyses.brakes import (
     BrakeCoefficients,
     BrakeRequirements,
     LoadCaseError,
-    LockPostureError,
     LockedJointsError,
+    LockPostureError,
     NoGripLoadError,
     ObjectPlacementError,
     brake_coefficients,
@@ -94,10 +67,51 @@ from .analyses.pullout import (
     settle,
 )
 from .analyses.settle import SettledGrasp, settled_grasp
+
+# config: problem files, strict, converted to SI; the problem kinds
+from .config.focus import FocusProblem, focus_problem_from_text, load_focus_problem
+from .config.hand import HandProblem, hand_problem_from_text, load_hand_problem
+from .config.kinds import KINDS, ProblemKind, kind_of, load_any, parse_any
+from .config.problem import FingerProblem, Problem, load_problem, parse_problem, problem_from_text
+from .errors import AnalysisError, ConfigError, FingerOptError
+
+# MuJoCo (the sim extra) is imported only when a model is built
+from .export.mjcf import hand_spec, problem_scene, problem_spec
+from .model.brake import BrakeSizing, ElectrolaminateModel, size_brake
+from .model.design import FingerDesign, design_vector
+from .model.finger import FingerFunctions, finger_functions
+from .model.focus_hand import FocusHand, PlanarFocusHand, TendonFocusHand
+from .model.friction import FrictionModel
+from .model.grasp import Grasp
+from .model.hand import Hand, opposed_pair
+from .model.load import LoadCase
+from .model.pulley import tendon_travel
+from .model.scene import Scene
+
 # objectives: named metrics of a design
 from .objectives import REGISTRY as METRICS
 from .objectives import Infeasible, PointResult, evaluate, metric, resolve
 from .objectives.scalars import frictional_pullout_metric
+
+# report: tables, JSON, drawings (draws only)
+from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
+from .report.equilibrium import equilibrium_table, equilibrium_to_dict
+from .report.friction import frictional_pullout_frame, frictional_trajectories_frame
+from .report.study import write_report
+from .report.verify import verify_markdown, verify_to_dict
+
+# statics: eq. 25 and the equilibrium solver
+from .statics.equilibrium import (
+    BatchEquilibrium,
+    Contact,
+    Equilibrium,
+    SolverOptions,
+    solve_equilibria,
+    solve_equilibrium,
+)
+from .statics.potential import solver_functions
+from .statics.residual import joint_load_function, statics_function
+
 # studies: sweeps, searches, decisions
 from .studies.decision import annotate, decide, recommended_frame
 from .studies.folder import finish_folder
@@ -105,14 +119,6 @@ from .studies.results import pareto_mask, read_table
 from .studies.search import run_search
 from .studies.spec import Study, load_study, study_from_text
 from .studies.sweep import run_sweep
-# report: tables, JSON, drawings (draws only)
-from .report.brakes import brakes_frame, brakes_table, brakes_to_dict, plot_gamma_curve
-from .report.equilibrium import equilibrium_table, equilibrium_to_dict
-from .report.friction import frictional_pullout_frame, frictional_trajectories_frame
-from .report.study import write_report
-from .report.verify import verify_markdown, verify_to_dict
-# MuJoCo (the sim extra) is imported only when a model is built
-from .export.mjcf import hand_spec, problem_scene, problem_spec
 from .verify import Tolerances, Verification, verify_design, verify_problem
 
 __all__ = [

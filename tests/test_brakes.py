@@ -5,15 +5,21 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from badconfig import assert_config_error
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from badconfig import assert_config_error
-from finger_opt.analyses.brakes import (BrakeAnalysisError, LoadCase, brake_coefficients,
-                                        brake_requirements, brakes_for_problem)
+from finger_opt.analyses.brakes import (
+    BrakeAnalysisError,
+    LoadCase,
+    brake_coefficients,
+    brake_requirements,
+    brakes_for_problem,
+)
 from finger_opt.cli import main
 from finger_opt.config.problem import load_problem, problem_from_text
 from finger_opt.model.brake import ElectrolaminateModel, size_brake
@@ -21,8 +27,6 @@ from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import solve_equilibrium
 from finger_opt.statics.residual import joint_load_function, statics_function
-
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from badconfig import assert_config_error
+
 from finger_opt.config.problem import load_problem, parse_problem, problem_from_text
 from finger_opt.errors import ConfigError
 from finger_opt.units import DEG_TO_RAD

@@ -4,9 +4,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
-
 from conftest import random_design, sri_design
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from badconfig import assert_config_error
+
 from finger_opt.analyses.acquisition import acquisition_region, integrate, pull_in
 from finger_opt.analyses.field import force_field, hand_forces
 from finger_opt.analyses.pullout import pullout

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from badconfig import assert_config_error
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from badconfig import assert_config_error
 from finger_opt.analyses.focus import focus_map, most_robust_focus, robust_maximum_moment
 from finger_opt.cli import main
 from finger_opt.config.focus import focus_problem_from_text, load_focus_problem

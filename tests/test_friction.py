@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from badconfig import assert_config_error
+
 from finger_opt.analyses.friction import frictional_pullout
 from finger_opt.analyses.pullout import pullout
 from finger_opt.cli import main

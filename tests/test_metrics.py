@@ -162,6 +162,6 @@ def test_a_metric_asking_another_kind_is_infeasible():
     ev = DesignEvaluation.of(copy.deepcopy(_problem("aukes2014_pinch")), "finger")
 
     with pytest.raises(Infeasible, match="needs a hand problem"):
-        ev.field
+        _ = ev.field
     with pytest.raises(Infeasible, match="needs a focus problem"):
-        ev.focus_map
+        _ = ev.focus_map

@@ -10,7 +10,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from finger_opt.model.friction import FrictionModel
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
 from finger_opt.config.problem import load_problem, problem_from_text
@@ -21,6 +20,7 @@ from finger_opt.export.mjcf import (
     problem_spec,
     quasi_static_damping,
 )
+from finger_opt.model.friction import FrictionModel
 
 ROOT = Path(__file__).resolve().parents[1]
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"

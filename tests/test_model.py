@@ -4,10 +4,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
 from conftest import sri_design
-from finger_opt.model.design import design_vector, design_slices, design_size
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from finger_opt.model.design import design_size, design_slices, design_vector
 from finger_opt.model.finger import finger_functions, mapped
 from finger_opt.statics.residual import statics_function
 from finger_opt.units import DEG_TO_RAD

@@ -10,6 +10,8 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from cdp import Browser, chromium_path
+from conftest import ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,9 +23,6 @@ from finger_opt.studies.decision import annotate, decide, design_class, knee_of,
 from finger_opt.studies.results import read_table
 from finger_opt.studies.spec import Constraint, linear_grid, load_study, study_from_text
 from finger_opt.studies.sweep import run_sweep
-
-from cdp import Browser, chromium_path
-from conftest import ROOT
 
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
 SMALL = f"""
@@ -436,11 +435,11 @@ def test_bundled_studies_recommend(readme_check, name, roles):
 
 def test_views_round_trip_without_pickles(tmp_path):
     """The drawings' data are stored as plain arrays and read back equal (hand, finger, focus)."""
+    from test_studies import small_focus
+
     from finger_opt.config.yaml_io import load_yaml
     from finger_opt.objectives.evaluation import DesignEvaluation
     from finger_opt.studies.views import compute_view, load_view, save_view
-
-    from test_studies import small_focus
 
     cases = [(load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"), (load_yaml(PINCH), "finger"),
              (small_focus(), "focus")]

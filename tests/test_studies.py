@@ -5,6 +5,7 @@ import copy
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -13,14 +14,12 @@ from finger_opt.config.yaml_io import load_yaml
 from finger_opt.errors import ConfigError
 from finger_opt.objectives import evaluate, resolve
 from finger_opt.objectives.evaluation import PointResult
+from finger_opt.report.study import write_report
 from finger_opt.studies import parameters as P
 from finger_opt.studies.results import pareto_mask, read_table
 from finger_opt.studies.search import run_search
 from finger_opt.studies.spec import study_from_text
 from finger_opt.studies.sweep import run_sweep
-from finger_opt.report.study import write_report
-
-from conftest import ROOT
 
 PINCH = load_yaml(ROOT / "problems" / "aukes2014_pinch.yaml")
 HAND = load_yaml(ROOT / "problems" / "aukes2014_hand_search.yaml")

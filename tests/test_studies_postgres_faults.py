@@ -13,8 +13,7 @@ import sysconfig
 from pathlib import Path
 
 import pytest
-from faults import (HELD_STUDY, ROOT, alive, cli, descendants, env, held,
-                    held_study, kill_all, one_line, wait_for)
+from faults import HELD_STUDY, ROOT, alive, cli, descendants, env, held, held_study, kill_all, one_line, wait_for
 
 psycopg = pytest.importorskip("psycopg")
 

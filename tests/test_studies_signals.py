@@ -12,8 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from faults import (HELD_STUDY, ROOT, alive, cli, descendants, env, held,
-                    held_study, kill_all, one_line, wait_for)
+from faults import HELD_STUDY, ROOT, alive, cli, descendants, env, held, held_study, kill_all, one_line, wait_for
 
 
 def _rows(db):

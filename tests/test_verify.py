@@ -16,14 +16,15 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from finger_opt.analyses.friction import frictional_pullout
-from finger_opt.model.friction import FrictionModel
 from finger_opt.cli import main
 from finger_opt.config.hand import load_hand_problem
 from finger_opt.config.problem import load_problem, problem_from_text
 from finger_opt.export import mjcf
 from finger_opt.model.design import FingerDesign
+from finger_opt.model.friction import FrictionModel
 from finger_opt.report.verify import verify_markdown, verify_to_dict
 from finger_opt.statics.equilibrium import solve_equilibria
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
 from finger_opt.verify import (
     SettleSettings,
     Tolerances,
@@ -35,7 +36,6 @@ from finger_opt.verify import (
     verify_finger,
     verify_pullout,
 )
-from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 ROOT = Path(__file__).resolve().parents[1]
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"

@@ -386,8 +386,8 @@ def _library():
     lib = ctypes.CDLL(str(path))
     f = lib.acquire
     f.restype = ctypes.c_int
-    P, L, I = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
-    f.argtypes = [L, P, P, I, I, P, P, P, P, P, I, I, L, P, P, I, P, P, P, P]
+    P, L, Ci = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
+    f.argtypes = [L, P, P, Ci, Ci, P, P, P, P, P, Ci, Ci, L, P, P, Ci, P, P, P, P]
     return f
 
 

@@ -32,7 +32,6 @@ friction box λ_k ∈ [−μ, μ] its extremes lie at vertices — ``λ_k = ∓�
 from __future__ import annotations
 
 from dataclasses import dataclass
-
 from typing import TYPE_CHECKING
 
 import numpy as np

@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
 from ..units import M_TO_MM
+
+if TYPE_CHECKING:   # (pandas is imported where a frame is built: 0.3 s)
+    import pandas as pd
 
 # Largest number of points per batched solve: large enough to amortise the
 # per-call overhead (a few ms per solve), small enough for a progress bar that

@@ -65,8 +65,13 @@ examples:
         parser.add_argument("--out", metavar="DIR", help="also write CSV tables and the torque-vs-gamma plot here")
 
     def run(self, args) -> int:
-        from ..analyses.brakes import (LoadCaseError, LockedJointsError, LockPostureError, ObjectPlacementError,
-                                       brakes_for_problem)
+        from ..analyses.brakes import (
+            LoadCaseError,
+            LockedJointsError,
+            LockPostureError,
+            ObjectPlacementError,
+            brakes_for_problem,
+        )
         from ..config.problem import load_problem
         from ..report.brakes import brakes_table, brakes_to_dict, write_brake_outputs
 

@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .serial_chain import SerialFinger
 from ..units import DEG_TO_RAD, IN_TO_M
-
+from .serial_chain import SerialFinger
 
 L1, L2, L3 = 1.7 * IN_TO_M, 1.3 * IN_TO_M, 0.735 * IN_TO_M
 H0 = 0.4 * IN_TO_M

@@ -317,7 +317,7 @@ def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<st
     ev = evaluation if evaluation is not None else evaluation_for(data, kind, metrics, source)
     values = {r.label: None for r in metrics}
     try:
-        ev.problem       # parsed first: an invalid design has no metric at all
+        _ = ev.problem   # parsed first: an invalid design has no metric at all
     except ConfigError as exc:
         return PointResult(values, "infeasible", f"invalid design: {exc}", time.perf_counter() - t0)
     reasons, status = [], "ok"

@@ -13,7 +13,6 @@ from ..units import M2_TO_MM2, M3_TO_MM3, M_TO_MM
 from .registry import Infeasible, metric
 
 
-
 # ---- hands: pull-in, acquisition, pullout -----------------------------------------------------
 @metric("pull_in_N", quantity="pull-in force", unit="N", direction="maximize", kinds=("hand",),
         doc="resultant force into the palm (−F_y) with the object at object.center_mm "

@@ -11,7 +11,6 @@ from ..io import atomic_savefig, atomic_write_text
 from ..units import KPA_TO_PA, M_TO_MM, RAD_TO_DEG
 
 
-
 def _r(x, nd=9):
     return float(round(float(x), nd))
 

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..statics.equilibrium import Equilibrium
 from ..units import M_TO_MM, RAD_TO_DEG
-
 
 
 def _r(x, nd=9):

@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
-from .draw import draw_finger
 from ..units import M2_TO_MM2, M_TO_MM
-
+from .draw import draw_finger
 
 
 def field_summary(ff, acq, pin) -> dict:

@@ -11,7 +11,6 @@ from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M2_TO_MM2, M_TO_MM
 
 
-
 def focus_summary(fm, robust=None, best_focus=None) -> dict:
     """``summary.json`` of ``finger-opt focus`` (mm², N, N·m, deg)."""
     g = fm.grasp

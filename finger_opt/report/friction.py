@@ -13,7 +13,6 @@ from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M_TO_MM
 
 
-
 def run_label(r) -> str:
     """``'μ=0.5, joints 2 locked'``-style label of one run."""
     mu = float(np.max(r.friction.contact_mu()))

@@ -61,8 +61,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..units import M_TO_MM
 from ..model.design import FingerDesign, design_slices, design_vector
+from ..units import M_TO_MM
 from .evaluator import Evaluator, projected_newton
 from .options import SolverOptions, residual_tolerance, torque_scale
 from .path import ClosingPath, check_steps, follow_path, record_step

@@ -164,10 +164,10 @@ class Evaluator:
         """Gaps (N, n) at postures q (N, n) of this batch."""
         return self.gaps_many(q, self.D_np, self.O_np)
 
-    def gaps_many(self, qs, D, O):
-        """Gaps (M, n) at postures qs (M, n) with design and object columns D, O (·, M)."""
+    def gaps_many(self, qs, design_cols, object_cols):
+        """Gaps (M, n) at postures qs (M, n) with design and object columns (·, M)."""
         idx = np.arange(qs.shape[0])
-        return self.call(self._gaps, idx, [qs.T, D, O])[0]
+        return self.call(self._gaps, idx, [qs.T, design_cols, object_cols])[0]
 
 
 

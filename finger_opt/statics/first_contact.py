@@ -104,7 +104,7 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     f0, f1, d, obj, lo, hi, lq, free = syms
     sl = design_slices(n)
     links, r, k, p = d[sl["links"]], d[sl["pulley_radii"]], d[sl["stiffness"]], d[sl["preload"]]
-    reach = ca.vertcat(*[sum((ca.fabs(links[l]) for l in range(i, n)), 0) for i in range(n)])
+    reach = ca.vertcat(*[sum((ca.fabs(links[m]) for m in range(i, n)), 0) for i in range(n)])
     last = max(samples - 1, 1)
 
     def tension(j):

@@ -22,16 +22,15 @@ def prove(ev: Evaluator, opt: SolverOptions, res: Polished, converged, valid, re
     """
     q, lam, active, hold, bound = res.q, res.lam, res.active, res.hold, res.bound
     N, n = q.shape
-    D, O = ev.D_np, ev.O_np
     all_idx = np.arange(N)
-    gap, t, normal, point, uu, vv, phi = ev.call(kernels.geometry_kernel(n), all_idx, [q.T, D, O])
+    gap, t, normal, point, uu, vv, phi = ev.call(kernels.geometry_kernel(n), all_idx, [q.T, ev.D_np, ev.O_np])
     f_c = np.zeros((N, 2 * n))
     f_c[:, 0::2] = np.where(active, lam, 0.0)
     tau_lim = np.where(np.abs(bound) == 1, hold, 0.0)
     tau_brk = np.where(bound == 2, hold, 0.0)
     # eq. 25 from Kane's contact Jacobian: independent of the gap gradients the solver used
     resid = ev.call(kernels.statics_kernel(n), all_idx,
-                    [q.T, D, uu.T, vv.T, phi.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
+                    [q.T, ev.D_np, uu.T, vv.T, phi.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
     resid_max = np.max(np.abs(resid), axis=1)
     res_tol = residual_tolerance(opt, torque_scale(q, k, p, r, tendon, hold))
     min_gap = gap.min(axis=1)

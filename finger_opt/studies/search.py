@@ -33,12 +33,11 @@ import json
 import math
 import random
 import time
+import warnings
 import zlib
 from dataclasses import dataclass
 from decimal import Decimal
 from pathlib import Path
-
-import warnings
 
 import optuna
 import sqlalchemy as sa
@@ -49,8 +48,17 @@ from .backend import check_sqlite, engine_kwargs, masked, storage_errors, storag
 from .budget import EVALUATED, BudgetLock, budget, fail_orphans
 from .finish import finish_run
 from .results import results_frame
-from .runner import (Heartbeat, InterruptFlag, PointRunner, best_postfix, note_lost_results, progress_bar,
-                     study_folder, update_best, worker_id)
+from .runner import (
+    Heartbeat,
+    InterruptFlag,
+    PointRunner,
+    best_postfix,
+    note_lost_results,
+    progress_bar,
+    study_folder,
+    update_best,
+    worker_id,
+)
 from .spec import Study
 from .sweep import DEFAULT_STALE_AFTER, write_config
 from .worker import stop_if_importing_in_worker

@@ -23,8 +23,17 @@ from . import parameters as P
 from .backend import StorageError, damaged_hint, masked, storage_errors
 from .finish import finish_run
 from .results import results_frame, write_meta
-from .runner import (Heartbeat, InterruptFlag, PointRunner, best_postfix, note_lost_results, progress_bar,
-                     study_folder, update_best, worker_id)
+from .runner import (
+    Heartbeat,
+    InterruptFlag,
+    PointRunner,
+    best_postfix,
+    note_lost_results,
+    progress_bar,
+    study_folder,
+    update_best,
+    worker_id,
+)
 from .spec import Study
 from .storage import PointStore
 from .worker import stop_if_importing_in_worker

@@ -30,11 +30,10 @@ from ..analyses.friction import frictional_pullout_for_problem
 from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
+from ..units import M_TO_MM, RAD_TO_DEG
 from .branch import check_posture
 from .pull import pull
 from .simulate import SettleSettings, Simulation
-from ..units import M_TO_MM, RAD_TO_DEG
-
 
 
 @dataclass(frozen=True)
