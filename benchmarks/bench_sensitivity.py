@@ -42,7 +42,7 @@ def moved(data, kind, path, value):
     if P.is_derived(path):
         return P.apply(data, kind, {path: value})
     d = copy.deepcopy(data)
-    P._set(d, P.parse_path(path), value)
+    P.set_path(d, P.parse_path(path), value)
     return d
 
 

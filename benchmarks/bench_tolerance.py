@@ -10,7 +10,7 @@ Two designs, N samples each (default 2000, the tolerances' own distribution and 
 
 The batch is :func:`finger_opt.studies.montecarlo.evaluate_states` (every sample's equilibria in
 one call of the batch solver per finger), what ``finger-opt tolerance`` runs.  The baseline is a
-loop over the same samples, each design solved on its own (:class:`SampleEvaluation` with nothing
+loop over the same samples, each design solved on its own (:func:`sample_evaluation` with nothing
 seeded: the metrics' own solves, as a study evaluates a point), on the first ``--loop`` samples
 (the whole N with ``--loop N``); its time for N is that rate times N.  The loop's values are
 checked against the batch's (they are the same designs).
@@ -32,9 +32,9 @@ from finger_opt.config.tolerances import TolerancesSpec
 from finger_opt.objectives.evaluation import DesignEvaluation
 from finger_opt.objectives.registry import Infeasible, resolve
 from finger_opt.studies.montecarlo import (
-    SampleEvaluation,
     deviations,
     evaluate_states,
+    sample_evaluation,
     sample_problem,
 )
 from finger_opt.studies.refine import study_design
@@ -66,7 +66,7 @@ def compare(label, data, kind, refs, spec, samples: int, loop: int) -> None:
     co = coordinates(data, kind, tols)
     dev = deviations(co.widths, samples, spec.distribution, spec.sigmas, spec.seed)
     states = co.dirs.state.vector()[None] + dev @ co.dirs.matrix.T
-    problem = DesignEvaluation(data, kind).problem
+    problem = DesignEvaluation.of(data, kind).problem
     evaluate_states(problem, kind, states[:2], refs, progress=False)       # the kernels built (once a machine)
     t0 = time.perf_counter()
     batch = evaluate_states(problem, kind, states, refs, progress=False)
@@ -78,7 +78,7 @@ def compare(label, data, kind, refs, spec, samples: int, loop: int) -> None:
         sp, _ = sample_problem(problem, kind, co.dirs.state, states[k])
         if sp is None:
             continue
-        ev = SampleEvaluation(sp, kind)              # nothing seeded: each design solves on its own
+        ev = sample_evaluation(sp, kind)            # nothing seeded: each design solves on its own
         for r in refs:
             try:
                 v = float(r(ev))

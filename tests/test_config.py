@@ -7,13 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from badconfig import assert_config_error
 
 from finger_opt.config.problem import load_problem, parse_problem, problem_from_text
 from finger_opt.errors import ConfigError
+from finger_opt.units import DEG_TO_RAD
 
 PROBLEM = Path(__file__).parents[1] / "problems" / "aukes2014_pinch.yaml"
 TEXT = PROBLEM.read_text(encoding="utf-8")
-DEG = math.pi / 180
 
 
 def _edit(old: str, new: str) -> str:
@@ -84,12 +85,12 @@ def test_locked_deg_with_nulls():
     p = problem_from_text(TEXT + "locked_deg: [null, 30, null]\n")
     assert p.locked.shape == (3,)
     assert np.isnan(p.locked[0]) and np.isnan(p.locked[2])
-    assert p.locked[1] == pytest.approx(30 * DEG, abs=1e-15)
+    assert p.locked[1] == pytest.approx(30 * DEG_TO_RAD, abs=1e-15)
 
 
 def test_locked_deg_at_limit_is_accepted():
     p = problem_from_text(TEXT + "locked_deg: [120, -20, null]\n")
-    np.testing.assert_allclose(p.locked[:2], [120 * DEG, -20 * DEG])
+    np.testing.assert_allclose(p.locked[:2], [120 * DEG_TO_RAD, -20 * DEG_TO_RAD])
     assert np.isnan(p.locked[2])
 
 
@@ -191,15 +192,9 @@ TEXT_CASES = [
 @pytest.mark.parametrize("text, prefix, keywords", [c[1:] for c in TEXT_CASES],
                          ids=[c[0] for c in TEXT_CASES])
 def test_bad_problem_text(text, prefix, keywords):
-    with pytest.raises(ConfigError) as ei:
-        problem_from_text(text)
-    msg = str(ei.value)
-    assert "\n" not in msg
-    assert msg.startswith(prefix), msg
-    for kw in keywords:
-        assert kw in msg, f"{kw!r} not in {msg!r}"
+    err = assert_config_error(problem_from_text, text, prefix, *keywords)
     # the exception's path attribute is the prefix without the colon
-    assert ei.value.path == prefix[:-1]
+    assert err.path == prefix[:-1]
 
 
 # ---- bad input: dicts through parse_problem -----------------------------------------------------
@@ -287,13 +282,7 @@ DICT_CASES = [
 def test_bad_problem_dict(mod, prefix, keywords):
     data = _data()
     mod(data)
-    with pytest.raises(ConfigError) as ei:
-        parse_problem(data)
-    msg = str(ei.value)
-    assert "\n" not in msg
-    assert msg.startswith(prefix), msg
-    for kw in keywords:
-        assert kw in msg, f"{kw!r} not in {msg!r}"
+    assert_config_error(parse_problem, data, prefix, *keywords)
 
 
 def test_case_ids_unique():

@@ -15,15 +15,14 @@ import sys
 import numpy as np
 import pytest
 import yaml
-
 from conftest import ROOT
+
 from finger_opt.errors import ConfigError
 from finger_opt.objectives.evaluation import DesignEvaluation, evaluate
 from finger_opt.objectives.gradients import SMOOTHNESS, GradientContext, metric_gradient
 from finger_opt.objectives.registry import REGISTRY, Infeasible, resolve
 from finger_opt.studies import parameters as P
-from finger_opt.studies.sensitivity import (default_parameters, design_sensitivity, directions,
-                                            parameter_value)
+from finger_opt.studies.sensitivity import default_parameters, design_sensitivity, directions, parameter_value
 
 RTOL = 1e-6
 
@@ -36,12 +35,12 @@ def _moved(data, kind, path, value):
     if P.is_derived(path):
         return P.apply(data, kind, {path: value})
     d = copy.deepcopy(data)
-    P._set(d, P.parse_path(path), value)
+    P.set_path(d, P.parse_path(path), value)
     return d
 
 
 def _signature(data, kind):
-    ev = DesignEvaluation(data, kind)
+    ev = DesignEvaluation.of(data, kind)
     eqs = [ev.equilibrium] if kind == "finger" else [b.point_result(0) for b in ev.reference_forces.batches]
     return [([c.phalanx for c in e.contacts], list(e.at_limit)) for e in eqs]
 
@@ -132,7 +131,7 @@ def test_every_registered_metric_states_its_smoothness():
 
     gradients._check_registry()
     assert set(REGISTRY) <= set(SMOOTHNESS)
-    ev = DesignEvaluation(_load("aukes2014_study1.yaml"), "hand")
+    ev = DesignEvaluation.of(_load("aukes2014_study1.yaml"), "hand")
     ctx = GradientContext(ev, directions(ev.data, "hand", ["beta1"]))
     with pytest.raises(Infeasible, match="not smooth: counts grid cells"):
         metric_gradient(resolve("acquisition_area_mm2", "hand", "t"), ctx)

@@ -4,12 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from conftest import sri_design
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from conftest import DEG, sri_design
-from finger_opt.model.design import design_vector, design_slices, design_size
+from finger_opt.model.design import design_size, design_slices, design_vector
 from finger_opt.model.finger import finger_functions, mapped
 from finger_opt.statics.residual import statics_function
+from finger_opt.units import DEG_TO_RAD
 
 
 def fd_jac(f, x, h=1e-7):
@@ -33,7 +35,7 @@ def test_design_vector_layout(sri):
 
 def test_joint_positions_by_hand(sri):
     fns = finger_functions(3)
-    q = np.array([76, 32, 17]) * DEG
+    q = np.array([76, 32, 17]) * DEG_TO_RAD
     J = np.asarray(fns.joint_positions(q, design_vector(sri)))
     th = np.cumsum(q)
     exp = [np.array([33e-3, 0])]
@@ -44,7 +46,7 @@ def test_joint_positions_by_hand(sri):
 
 def test_mirror_is_reflection(sri):
     fns = finger_functions(3)
-    q = np.array([50, 20, 10]) * DEG
+    q = np.array([50, 20, 10]) * DEG_TO_RAD
     a = np.asarray(fns.joint_positions(q, design_vector(sri)))
     b = np.asarray(fns.joint_positions(q, design_vector(sri.mirrored())))
     np.testing.assert_allclose(b, a * np.array([[-1], [1]]), atol=1e-15)
@@ -85,7 +87,10 @@ def test_gap_jacobian_matches_fd(q, c, R):
     dv = design_vector(d)
     obj = np.array([c[0], c[1], R])
     qq = np.array(q)
-    gap = lambda x: np.asarray(fns.phalanx_gaps(x, dv, obj)[0]).ravel()
+
+    def gap(x):
+        return np.asarray(fns.phalanx_gaps(x, dv, obj)[0]).ravel()
+
     # the gap is C1 away from the link axis; skip configurations on the axis
     t = np.asarray(fns.phalanx_gaps(qq, dv, obj)[1]).ravel()
     g = gap(qq)
@@ -120,7 +125,7 @@ def test_statics_residual_by_hand(sri):
     S = statics_function(3)
     fns = finger_functions(3)
     dv = design_vector(sri)
-    q = np.array([76, 32, 17]) * DEG
+    q = np.array([76, 32, 17]) * DEG_TO_RAD
     u = np.array([0, 0, 0.019]); v = np.array([0, 0, 0.010]); phi = np.full(3, math.pi / 2)
     f = np.array([0, 0, 0, 0, 2.0, 0.3])  # normal 2 N, tangential 0.3 N on phalanx 3
     res = np.asarray(S(q, dv, u, v, phi, f, 25.0, np.zeros(3), np.zeros(3))).ravel()

@@ -13,8 +13,8 @@ import copy
 import numpy as np
 import pytest
 import yaml
-
 from conftest import ROOT
+
 from finger_opt.analyses.fold import BranchEnd, HandState, end_derivatives, locate_branch_end
 from finger_opt.objectives.evaluation import DesignEvaluation
 from finger_opt.objectives.gradients import GradientContext, metric_gradient
@@ -31,7 +31,7 @@ PARAMS = ["hand.finger.links_mm[1]", "hand.finger.pulley_radii_mm[0]", "tendon_N
 def test_pullout_derivative_against_the_end_located_again(problem, angle, kind):
     data = yaml.safe_load((ROOT / "problems" / problem).read_text())
     data["pullout"]["angles_deg"] = [angle]
-    ev = DesignEvaluation(data, "hand")
+    ev = DesignEvaluation.of(data, "hand")
     ctx = GradientContext(ev, directions(data, "hand", PARAMS))
     g = metric_gradient(resolve(f"pullout_N[{angle:g}]", "hand", "t"), ctx)
     assert g.differentiable().all(), g.kinks
@@ -41,13 +41,13 @@ def test_pullout_derivative_against_the_end_located_again(problem, angle, kind):
     assert end.ok and end.kind == kind
     assert run.force[0] <= end.s <= run.force[0] + ev.problem.force_tol       # the bisection's bracket
     for j, p in enumerate(PARAMS):
-        v0 = float(P._get(data, P.parse_path(p)))
+        v0 = float(P.get_path(data, P.parse_path(p)))
         h = 1e-4 * max(abs(v0), 1.0)
         s = []
         for sign in (1, -1):
             d = copy.deepcopy(data)
-            P._set(d, P.parse_path(p), v0 + sign * h)
-            pr = DesignEvaluation(d, "hand").problem
+            P.set_path(d, P.parse_path(p), v0 + sign * h)
+            pr = DesignEvaluation.of(d, "hand").problem
             e = locate_branch_end(pr.hand, pr.object_radius, pr.tendon, start, np.radians(angle))
             assert e.ok and e.kind == kind
             s.append(e.s)

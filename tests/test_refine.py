@@ -16,7 +16,6 @@ import sys
 import pandas as pd
 import pytest
 import yaml
-
 from conftest import ROOT
 
 STUDY = {

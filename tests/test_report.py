@@ -10,6 +10,8 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from cdp import Browser, chromium_path
+from conftest import ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,9 +23,6 @@ from finger_opt.studies.decision import annotate, decide, design_class, knee_of,
 from finger_opt.studies.results import read_table
 from finger_opt.studies.spec import Constraint, linear_grid, load_study, study_from_text
 from finger_opt.studies.sweep import run_sweep
-
-from cdp import Browser, chromium_path
-from conftest import ROOT
 
 PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
 SMALL = f"""
@@ -387,7 +386,7 @@ def test_any_status_is_reported(small_report, tmp_path):
     """A status the study stage adds later (issue 16's 'failed') is counted, drawn and labelled."""
     import shutil
 
-    from finger_opt.studies.finish import finish_folder
+    from finger_opt.studies.folder import finish_folder
     from finger_opt.studies.results import write_tables
 
     _, out = small_report
@@ -427,7 +426,7 @@ def test_bundled_studies_recommend(readme_check, name, roles):
     front = t[t["pareto"]]
     assert len(front) and front["feasible"].all() and front["hash"].is_unique
     for c in s.constraints:
-        assert (front[c.label].map(lambda v: c.g(v) <= 0)).all()
+        assert all(c.g(v) <= 0 for v in front[c.label])
     md = (folder / "report.md").read_text()
     assert "Reference “paper”" in md
     if len(s.objectives) >= 3:
@@ -436,15 +435,16 @@ def test_bundled_studies_recommend(readme_check, name, roles):
 
 def test_views_round_trip_without_pickles(tmp_path):
     """The drawings' data are stored as plain arrays and read back equal (hand, finger, focus)."""
-    from finger_opt.config.yaml_io import load_yaml
-    from finger_opt.studies.views import compute_view, load_view, save_view
-
     from test_studies import small_focus
+
+    from finger_opt.config.yaml_io import load_yaml
+    from finger_opt.objectives.evaluation import DesignEvaluation
+    from finger_opt.studies.views import compute_view, load_view, save_view
 
     cases = [(load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"), (load_yaml(PINCH), "finger"),
              (small_focus(), "focus")]
     for data, kind in cases:
-        v = compute_view(data, kind)
+        v = compute_view(DesignEvaluation.of(data, kind))
         save_view(v, tmp_path / f"{kind}.npz")
         w = load_view(tmp_path / f"{kind}.npz")
         assert type(w) is type(v) and w.kind == kind

@@ -10,16 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import DEG, MM, random_design, sri_design
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import DEG, MM, random_design, sri_design
 from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.statics.equilibrium import solve_equilibrium
 from finger_opt.statics.onesided import OneSided, maximum, minimum
-from finger_opt.statics.sensitivity import (equilibrium_sensitivity, output_slices, theta_slices,
-                                            theta_vector)
+from finger_opt.statics.sensitivity import equilibrium_sensitivity, output_slices, theta_slices, theta_vector
 
 RTOL = 1e-6
 BLOCKS = ("q", "lam", "tau", "force")

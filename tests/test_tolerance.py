@@ -7,18 +7,17 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 import yaml
-
 from conftest import ROOT
+
 from finger_opt.config.problem import parse_problem
 from finger_opt.config.tolerances import TolerancesSpec
 from finger_opt.errors import ConfigError
 from finger_opt.objectives.evaluation import evaluate
 from finger_opt.objectives.registry import resolve
 from finger_opt.studies import parameters as P
-from finger_opt.studies.montecarlo import SampleEvaluation, deviations, evaluate_states
+from finger_opt.studies.montecarlo import deviations, evaluate_states, sample_evaluation
 from finger_opt.studies.tolerance import coordinates, resolve_tolerances, tolerance_analysis
 
 PINCH_TOL = {"finger.links_mm": 0.2, "finger.pulley_radii_mm[0]": 0.05, "finger.stiffness_Nm_per_rad": "5%",
@@ -40,12 +39,12 @@ def test_monte_carlo_samples_are_the_files_they_stand_for():
     states = co.dirs.state.vector()[None] + dev @ co.dirs.matrix.T
     refs = [resolve(m, "finger", "t") for m in ("tip_force_N", "brake_torque_Nm[1]", "tendon_travel_mm")]
     from finger_opt.objectives.evaluation import DesignEvaluation
-    batch = evaluate_states(DesignEvaluation(data, "finger").problem, "finger", states, refs)
+    batch = evaluate_states(DesignEvaluation.of(data, "finger").problem, "finger", states, refs)
     for k in range(dev.shape[0]):
         d = copy.deepcopy(data)
         for t, x in zip(tols, dev[k]):
             parts = P.parse_path(t.path)
-            P._set(d, parts, float(P._get(data, parts)) + float(x))
+            P.set_path(d, parts, float(P.get_path(data, parts)) + float(x))
         res = evaluate(d, "finger", refs)
         for r in refs:
             assert batch.values[r.label][k] == pytest.approx(res.values[r.label], rel=1e-9, abs=1e-12)
@@ -64,12 +63,12 @@ def test_batch_equals_a_loop_of_single_solves():
     refs = [resolve(m, "hand", "t") for m in ("pull_in_N", "tip_force_N", "max_pull_in_N")]
     from finger_opt.objectives.evaluation import DesignEvaluation
     from finger_opt.studies.montecarlo import sample_problem
-    p = DesignEvaluation(data, "hand").problem
+    p = DesignEvaluation.of(data, "hand").problem
     batch = evaluate_states(p, "hand", states, refs)
     for k in range(states.shape[0]):
         sp, why = sample_problem(p, "hand", co.dirs.state, states[k])
         assert not why
-        ev = SampleEvaluation(sp, "hand")               # nothing seeded: it solves on its own
+        ev = sample_evaluation(sp, "hand")             # nothing seeded: it solves on its own
         for r in refs:
             assert batch.values[r.label][k] == pytest.approx(r(ev), rel=1e-10, abs=1e-12)
 

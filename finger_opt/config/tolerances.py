@@ -114,6 +114,32 @@ def check_tolerance_paths(spec: BaseModel, tolerances: TolerancesSpec | None, wh
             plus_minus(tolerances.quantities[key], nominal, at)
 
 
+def split_tolerances(problem_data):
+    """``(the problem mapping without its tolerances: block, the block or None)``.
+
+    A base problem's tolerances belong to the analysis of its designs, not to a study's points:
+    they are kept beside it (a point's problem, and its hash, are the same with or without them).
+    """
+    if not isinstance(problem_data, dict) or problem_data.get("tolerances") is None:
+        return problem_data, None
+    return {k: v for k, v in problem_data.items() if k != "tolerances"}, problem_data["tolerances"]
+
+
+def with_tolerances(problem_data: dict, tolerances: TolerancesSpec | None) -> dict:
+    """The problem mapping with ``tolerances`` as its block (unchanged for None): what
+    :func:`split_tolerances` took off, as validated."""
+    return problem_data if tolerances is None else {**problem_data, "tolerances": tolerances.model_dump(mode="json")}
+
+
+def study_tolerances(study_block: TolerancesSpec | None, base_spec: BaseModel) -> TolerancesSpec | None:
+    """A study's tolerances: its own block (checked against the base problem's keys), else the base
+    problem's (``base_spec``, the validated base problem file)."""
+    if study_block is not None:
+        check_tolerance_paths(base_spec, study_block)
+        return study_block
+    return getattr(base_spec, "tolerances", None)
+
+
 def _flat(v) -> list:
     return [x for item in v for x in _flat(item)] if isinstance(v, (list, tuple)) else [float(v)]
 
@@ -124,4 +150,5 @@ def tolerance_validator(self):
     return self
 
 
-__all__ = ["TolerancesSpec", "check_tolerance_paths", "plus_minus", "tolerance_validator"]
+__all__ = ["TolerancesSpec", "check_tolerance_paths", "plus_minus", "split_tolerances", "study_tolerances",
+           "tolerance_validator", "with_tolerances"]

@@ -296,6 +296,7 @@ def pullout_fold_gradient(ctx: GradientContext, angle: float) -> OneSided:
     """The frictionless pullout force along ``angle`` [deg] with its derivatives, where its branch
     ends smoothly (a fold, or a finger's contact or stop event: :mod:`finger_opt.analyses.fold`)."""
     from ..analyses.fold import end_derivatives, event_value, locate_branch_end
+    from ..analyses.pullout import ENDED, HELD
 
     ev, p = ctx.ev, ctx.ev.problem
     key = round(float(angle), 9)
@@ -305,12 +306,12 @@ def pullout_fold_gradient(ctx: GradientContext, angle: float) -> OneSided:
     if p.lock_joints:
         raise Infeasible("not smooth here: the pull locks joints at their settled angles, which move "
                          "with the design along the settling path")
-    if "search limit" in why:
-        return OneSided.constant(force, ctx.m)            # held beyond the limit: the limit itself
-    if "branch ended" not in why:
-        raise Infeasible(f"not smooth here: {why}")
     run = ev.pullout_run
     a = ev.pullout_angles_deg().index(key)
+    if run.outcome[a] == HELD:
+        return OneSided.constant(force, ctx.m)            # held beyond the limit: the limit itself
+    if run.outcome[a] != ENDED:
+        raise Infeasible(f"not smooth here: {why}")
     end = locate_branch_end(run.hand, p.object_radius, p.tendon, run.paths[a][-1][1:], np.radians(angle))
     if not end.ok:
         return OneSided.undefined(force, ctx.m, f"the pull at {angle:g}° does not end smoothly: {end.why}")

@@ -120,13 +120,17 @@ def report_model(folder: Path) -> dict:
     recs = dec["recommendations"]
     olabels = [o[0] for o in objectives]
     counts = [(CLASS_WORDS.get(c, c), n) for c, n in dec["counts"].items()]
+
+    def bound(c) -> str:
+        unit = info.get(c["metric"], {}).get("unit", "1")
+        return f"{fmt(c['bound'])}{' ' + unit if unit != '1' else ''}"
+
     m = {"name": meta["name"], "type": meta["type"], "description": (cfg["study"].get("description") or "").strip(),
          "storage": meta.get("storage", ""), "n_designs": dec["n_designs"], "n_unique": dec["n_unique"],
          "counts": ", ".join(f"{n} {w}" for w, n in counts) or "none",
          "objectives": [f"{_quantity(lab, info)} ({d})" for lab, d in objectives],
          "constraints": [f"{_quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} "
-                         f"{fmt(c['bound'])}{' ' + info.get(c['metric'], {}).get('unit', '') if info.get(c['metric'], {}).get('unit', '1') != '1' else ''}"
-                         for c in meta.get("constraints", [])],
+                         f"{bound(c)}" for c in meta.get("constraints", [])],
          "n_feasible": dec["n_feasible"], "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
          "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]}, "knee": dec["knee"],
          "constant": [f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
@@ -388,3 +392,22 @@ def write_report(folder: str | Path, designs: bool | None = None, progress: bool
     html = env.get_template("report.html.j2").render(m=model, figs=figs, uri=uris)
     atomic_write_text(folder / "report.html", html)
     return [folder / "report.md", folder / "report.html"]
+
+
+def study_summary_text(folder: str | Path, parameter_paths, objectives) -> str:
+    """What ``finger-opt sweep`` / ``search`` print at the end: the counts and the recommended
+    designs (``decision.json``, ``recommended.csv``)."""
+    folder = Path(folder)
+    dec = json.loads((folder / "decision.json").read_text())
+    lines = [f"{dec['n_designs']} designs: " + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
+             + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front"]
+    if dec["n_feasible"] == 0 and dec["n_designs"]:
+        lines.append("no design meets the constraints: the recommendations are the least-violating designs")
+    rec = pd.read_csv(folder / "recommended.csv", dtype={"index": "Int64"})
+    if len(rec):
+        cols = ["role", "index", *[c for c in rec.columns if c in parameter_paths],
+                *[o for o, _ in objectives], "feasible"]
+        lines.append("recommended designs (recommended.csv; the rules are in the report):")
+        lines.append(rec[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}", na_rep="-"))
+    return "\n".join(lines)
+

@@ -6,7 +6,7 @@ numbers to SI is affine (:mod:`.sensitivity`).  The sampled fingers are solved t
 call of the batch solver (:func:`~finger_opt.statics.equilibrium.solve_equilibria`: one design
 per row) per finger, at the reference object position, and for metrics that need it over the
 field grid as well; each sample's metrics are then the registry's own functions, run on a
-:class:`SampleEvaluation` that holds the sample's problem and its batch's equilibria (so a
+:func:`sample_evaluation` that holds the sample's problem and its batch's equilibria (so a
 Monte Carlo value is what a study would record for that design, not a re-implementation).
 """
 
@@ -30,39 +30,31 @@ from ..statics.equilibrium import solve_equilibria
 FIELD_METRICS = ("max_pull_in_N",)
 
 
-class SampleEvaluation(DesignEvaluation):
-    """A sampled design's evaluation whose equilibria were solved in a batch.
+def sample_evaluation(problem, kind: str, equilibrium=None, reference=None, forces=None,
+                      lock=None) -> DesignEvaluation:
+    """A sampled design's evaluation, seeded with what its batch solved (the rest it solves itself).
 
     Parameters
     ----------
-    problem : Problem or HandProblem
+    problem : FingerProblem or HandProblem
         The sample's problem (SI), built from its state.
     kind : {'finger', 'hand'}
     equilibrium : Equilibrium, optional
         Finger problems: the sample's equilibrium.
     reference : HandForces, optional
-        Hand problems: the sample's forces at the pull-in position.
+        Hand problems: the sample's equilibria at the pull-in position.
     forces : ForceField, optional
         Hand problems: its force field (for the metrics that need one).
     lock : list of Equilibrium, optional
         Per finger, the equilibrium its brakes lock at (None: solved when a metric asks).
     """
-
-    def __init__(self, problem, kind: str, equilibrium=None, reference=None, forces=None, lock=None):
-        super().__init__({}, kind, "<Monte Carlo sample>")
-        self.problem = problem          # the cached property's value, set (it is not parsed from data)
-        self._eq, self._ref, self._lock = equilibrium, reference, lock
-        if forces is not None:
-            self.field = forces
-
-    def _solve_equilibrium(self):
-        return self._eq if self._eq is not None else super()._solve_equilibrium()
-
-    def _solve_reference_forces(self):
-        return self._ref if self._ref is not None else super()._solve_reference_forces()
-
-    def _lock_equilibrium(self, finger: int):
-        return None if self._lock is None else self._lock[finger]
+    ev = DesignEvaluation.of({}, kind, "<Monte Carlo sample>", problem=problem)
+    # the evaluation's cached analyses, set to the batch's (the metrics read them as they would
+    # read their own solves)
+    seeds = {"equilibrium_result": equilibrium, "reference_equilibria": reference, "field": forces}
+    ev.__dict__.update({k: v for k, v in seeds.items() if v is not None})
+    ev.lock_equilibria = lock
+    return ev
 
 
 @dataclass
@@ -200,7 +192,7 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
     for j, k in enumerate(idx):
         if kind == "finger":
             eq = batches[0].point_result(j)
-            ev = SampleEvaluation(built[k], kind, equilibrium=eq, lock=[eq])
+            ev = sample_evaluation(built[k], kind, equilibrium=eq, lock=[eq])
         else:
             ref = _slice(hf, [j])
             forces = None
@@ -209,7 +201,7 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
                 forces = ForceField(problem.xs, problem.ys, built[k].object_radius, built[k].tendon,
                                     _slice(fields, rows), 0.0)
             lock = [b.point_result(0) for b in ref.batches] if no_locks else None
-            ev = SampleEvaluation(built[k], kind, reference=ref, forces=forces, lock=lock)
+            ev = sample_evaluation(built[k], kind, reference=ref, forces=forces, lock=lock)
         for m in metrics:
             try:
                 values[m.label][k] = float(m(ev))
@@ -220,4 +212,4 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
     return SampleValues(values, reasons, int(total), time.perf_counter() - t0, why)
 
 
-__all__ = ["FIELD_METRICS", "SampleEvaluation", "SampleValues", "deviations", "evaluate_states", "sample_problem"]
+__all__ = ["FIELD_METRICS", "SampleValues", "deviations", "evaluate_states", "sample_evaluation", "sample_problem"]

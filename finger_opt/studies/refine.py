@@ -35,7 +35,7 @@ from .refine_model import (
     RefinementStop,
     TrustRegionSQP,
 )
-from .spec import Study, _py
+from .spec import Study, python_number
 
 
 @dataclass
@@ -129,7 +129,7 @@ def refine(study: Study, table, start: int, objective: str | None = None, max_it
     if rows.empty:
         raise ConfigError("--from", f"design {start} is not in the study's results")
     row = rows.iloc[0]
-    fixed = {p: _py(row[p]) for p in study.parameter_paths if p not in params}
+    fixed = {p: python_number(row[p]) for p in study.parameter_paths if p not in params}
     x0 = np.array([float(row[p]) for p in params])
     cons = [(lab, "min" if d == "maximize" else "max", None, "epsilon") for lab, d in study.objectives if lab != obj]
     cons += [(c.label, c.sense, c.bound, "study") for c in study.constraints]
@@ -189,7 +189,7 @@ def study_design(study: Study, folder, which: str) -> tuple[int, dict]:
     rows = table[table["index"] == idx]
     if rows.empty:
         raise ConfigError("--from", f"design {idx} is not in the study's results ({len(table)} designs)")
-    return idx, {p: _py(rows.iloc[0][p]) for p in study.parameter_paths}
+    return idx, {p: python_number(rows.iloc[0][p]) for p in study.parameter_paths}
 
 
 def write_refinements(folder, study: Study, refinements: list) -> list:

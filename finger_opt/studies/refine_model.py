@@ -51,7 +51,7 @@ def equilibrium_solves(ev: DesignEvaluation) -> int:
     if "problem" not in done:
         return 0
     F = 1 if ev.kind == "finger" else len(getattr(ev.problem, "hand", ()) or ())
-    n = int("equilibrium" in done) + (F if "reference_forces" in done else 0)
+    n = int("equilibrium_result" in done) + (F if "reference_equilibria" in done else 0)
     if "field" in done:
         n += F * int(done["field"].forces.points.shape[0])
     if "brakes" in done:
@@ -82,7 +82,7 @@ class DesignPoints:
         vals = dict(zip(self.params, (float(v) for v in values)))
         try:
             data = self.study.point_problem({**self.fixed, **vals})
-            ev = DesignEvaluation(data, self.study.kind, "<refinement>")
+            ev = DesignEvaluation.of(data, self.study.kind, "<refinement>")
             _ = ev.problem          # parse (an invalid design raises here)
         except ConfigError as exc:
             pt = Point(vals, {m.label: None for m in self.study.metrics}, {}, "infeasible", f"invalid design: {exc}")

@@ -15,58 +15,23 @@ import os
 import signal
 import socket
 import threading
-import time
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ConfigError
+from .point import error_result, evaluate_payload
 
 log = logging.getLogger("finger_opt.studies")
-
-_REFS: dict = {}
-
 
 def worker_id() -> str:
     """``host:pid:random`` — unique per coordinator run."""
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
 
 
-def evaluate_payload(payload: dict, values: dict) -> dict:
-    """Evaluate one design (in a worker process or inline) → a result mapping.
-
-    ``payload`` is :meth:`Study.metric_payload`; ``values`` the point's parameters.
-    """
-    from ..objectives.evaluation import PointResult, evaluate
-    from ..objectives.registry import resolve
-    from . import parameters as P
-
-    key = (payload["kind"], tuple(payload["metrics"]))
-    refs = _REFS.get(key)
-    if refs is None:
-        refs = _REFS[key] = [resolve(m, payload["kind"], "metrics") for m in payload["metrics"]]
-    t0 = time.perf_counter()
-    try:
-        data = P.apply(payload["base"], payload["kind"], values, payload.get("base_travel") or None)
-    except ConfigError as exc:
-        res = PointResult({r.label: None for r in refs}, "infeasible", f"invalid design: {exc}",
-                          time.perf_counter() - t0)
-    else:
-        res = evaluate(data, payload["kind"], refs, source=f"{payload['name']} point")
-        res.extra["hash"] = P.config_hash(data)
-    out = res.to_dict()
-    out["hash"] = res.extra.get("hash", "")
-    return out
-
-
-def error_result(labels, exc: BaseException) -> dict:
-    """The recorded result of a design whose evaluation raised (a bug or a dead worker process)."""
-    return {"values": {m: None for m in labels}, "status": "error",
-            "reason": f"{type(exc).__name__}: {exc}", "seconds": 0.0, "hash": ""}
-
-
-class Evaluator:
-    """Runs evaluations inline (``workers == 1``) or in worker processes (:class:`.pool.WorkerPool`).
+class PointRunner:
+    """Runs the points of a study (:func:`.point.evaluate_point`) inline (``workers == 1``) or in worker
+    processes (:class:`.pool.WorkerPool`).
 
     ``submit(key, payload, values)`` while ``free() > 0``; ``wait(timeout)`` returns finished
     ``(key, result)`` pairs, an evaluation that raised, or whose worker process died, as its

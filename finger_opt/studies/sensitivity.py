@@ -181,16 +181,16 @@ class _Probe:
 
     def __init__(self, data: dict, kind: str):
         self.data, self.kind = data, kind
-        self.state = problem_state(DesignEvaluation(data, kind).problem, kind)
+        self.state = problem_state(DesignEvaluation.of(data, kind).problem, kind)
         self.s0 = self.state.vector()
 
     def _at(self, parts, value) -> np.ndarray | None:
         import copy
 
         data = copy.deepcopy(self.data)
-        P._set(data, parts, value)
+        P.set_path(data, parts, value)
         try:
-            return problem_state(DesignEvaluation(data, self.kind).problem, self.kind).vector()
+            return problem_state(DesignEvaluation.of(data, self.kind).problem, self.kind).vector()
         except ConfigError:
             return None
 
@@ -353,7 +353,7 @@ def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: 
     ev : DesignEvaluation, optional
         The design's evaluation if it has one already (its analyses are reused).
     """
-    ev = ev or DesignEvaluation(data, kind)
+    ev = ev or DesignEvaluation.of(data, kind)
     ctx = GradientContext(ev, directions(data, kind, params))
     rows: dict = {}
     units, notes = {}, {}

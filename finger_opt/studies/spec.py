@@ -40,8 +40,9 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, Field
 
-from ..config.problem import _STRICT, validate_spec
-from ..config.tolerances import TolerancesSpec, check_tolerance_paths
+from ..config.kinds import KINDS
+from ..config.tolerances import TolerancesSpec, split_tolerances, study_tolerances, with_tolerances
+from ..config.validate import STRICT, validate_spec
 from ..config.yaml_io import load_yaml, parse_yaml
 from ..errors import ConfigError
 from ..objectives.registry import DIRECTIONS, MetricRef, resolve
@@ -54,7 +55,7 @@ _NAME_CHARS = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 class GridSpec(BaseModel):
     """``parameters[i]`` — one swept parameter: ``values``, or ``start``/``stop``/``count``."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     path: str
     values: Optional[list[Number]] = None
@@ -67,7 +68,7 @@ class GridSpec(BaseModel):
 class SearchParameterSpec(BaseModel):
     """``search.parameters[i]`` — a range (float, int, log, step) or categorical ``choices``."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     path: str
     low: Optional[Number] = None
@@ -81,7 +82,7 @@ class SearchParameterSpec(BaseModel):
 class ConstraintSpec(BaseModel):
     """``constraints[i]`` — a bound on a metric; Optuna's g ≤ 0 convention inside."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     metric: str
     max: Optional[float] = None
@@ -91,7 +92,7 @@ class ConstraintSpec(BaseModel):
 class SearchSpec(BaseModel):
     """``search:`` — what the sampler may vary, how, and for how long."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     parameters: list[SearchParameterSpec] = Field(min_length=1)
     sampler: Literal["auto", "nsga2", "tpe", "random", "qmc"] = "auto"
@@ -111,7 +112,7 @@ class ReportSpec(BaseModel):
     recommendations are taken among the designs at those values, the tables cover them all.
     """
 
-    model_config = _STRICT
+    model_config = STRICT
 
     designs: bool = True
     spread: int = Field(default=3, ge=0, le=10)
@@ -122,7 +123,7 @@ class ReportSpec(BaseModel):
 class StudySpec(BaseModel):
     """A sweep / search file."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     name: str = Field(pattern=_NAME_CHARS, max_length=80)
     problem: str
@@ -209,7 +210,6 @@ class Study:
     base_travel: list = field(default_factory=list)
     references: dict = field(default_factory=dict)
     tolerances: TolerancesSpec | None = None
-    base_tolerances: dict | None = None
 
     @property
     def n_points(self) -> int:
@@ -219,22 +219,20 @@ class Study:
         """``(index, {path: value})`` for every grid point, last parameter fastest."""
         paths = [p.path for p in self.parameters]
         for i, combo in enumerate(itertools.product(*[list(g) for g in self.grids])):
-            yield i, {p: _py(v) for p, v in zip(paths, combo)}
+            yield i, {p: python_number(v) for p, v in zip(paths, combo)}
 
     def point_problem(self, values: dict) -> dict:
         """The problem mapping of one point (raises ConfigError for a value the design cannot take)."""
         return P.apply(self.base, self.kind, values, self.base_travel or None)
 
     def config(self) -> dict:
-        """The resolved study: the file as validated plus the base problem inline (with its own
-        ``tolerances:`` block, which the study's points leave out)."""
-        base = self.base if self.base_tolerances is None else {**self.base, "tolerances": self.base_tolerances}
+        """The resolved study: the file as validated plus the base problem inline (its tolerances: too)."""
+        base = self.base if self.spec.tolerances is not None else with_tolerances(self.base, self.tolerances)
         return {"study": self.spec.model_dump(mode="json"), "base_problem": base, "kind": self.kind,
                 "metrics": [m.label for m in self.metrics]}
 
     def config_hash(self) -> str:
-        """The hash of what decides the results: the study without its ``report:`` block, description
-        and tolerances (changing how results are reported needs no new evaluation)."""
+        """The hash of what decides the results: the study less its report:, description and tolerances."""
         cfg = self.config()
         cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description", "tolerances")}
         cfg["base_problem"] = self.base
@@ -256,7 +254,7 @@ class Study:
         return {m.label: m.info() for m in self.metrics}
 
 
-def _py(v):
+def python_number(v):
     """numpy scalars → Python numbers (for JSON and YAML)."""
     if isinstance(v, (np.integer,)):
         return int(v)
@@ -371,32 +369,22 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
             raise ConfigError("problem", f"no such problem file: {ppath}")
         problem_data = load_yaml(ppath)
     kind = P.problem_kind(problem_data)
-    # the base problem's tolerances belong to the analysis of its designs, not to the points: they
-    # are kept beside it (a point's problem, and its hash, are the same with or without them)
-    base_tol = problem_data.get("tolerances") if isinstance(problem_data, dict) else None
-    if base_tol is not None:
-        problem_data = {k: v for k, v in problem_data.items() if k != "tolerances"}
+    problem_data, base_tol = split_tolerances(problem_data)
     if spec.overrides:
         import copy
         problem_data = copy.deepcopy(problem_data)
         for path, value in spec.overrides.items():
             try:
-                P._set(problem_data, P.parse_path(path), value)
+                P.set_path(problem_data, P.parse_path(path), value)
             except (ValueError, KeyError, IndexError, TypeError) as exc:
                 raise ConfigError(f"overrides.{path}", f"cannot set it in the base problem ({exc})") from None
     # the base problem itself must be valid: a study of an invalid design is a user's mistake
-    from ..objectives.evaluation import DesignEvaluation
     try:
-        base_problem = DesignEvaluation({**problem_data, **({"tolerances": base_tol} if base_tol else {})},
-                                        kind, str(ppath)).problem
+        base_problem = KINDS[kind].parse({**problem_data, **({"tolerances": base_tol} if base_tol else {})}, str(ppath))
     except ConfigError as exc:
         where = "overrides" if spec.overrides else "problem"
         raise ConfigError(f"{where} ({ppath})", str(exc)) from None
-    tolerances = spec.tolerances
-    if tolerances is not None:
-        check_tolerance_paths(base_problem.spec, tolerances)
-    elif base_tol is not None:
-        tolerances = base_problem.spec.tolerances
+    tolerances = study_tolerances(spec.tolerances, base_problem.spec)
 
     params = _check_paths([g.path for g in spec.parameters],
                           [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind)
@@ -440,13 +428,12 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
             raise ConfigError("objectives", "a search needs objectives (metric: maximize|minimize)")
 
     fps = P.finger_paths(problem_data, kind)
-    travel = [P.tendon_travel_mm(P._get(problem_data, fp)) for fp in fps
-              if "pulley_radii_mm" in P._get(problem_data, fp)]
+    travel = [P.tendon_travel_mm(P.get_path(problem_data, fp)) for fp in fps
+              if "pulley_radii_mm" in P.get_path(problem_data, fp)]
     study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
                   parameters=params, grids=grids, metrics=refs, objectives=objectives,
                   constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
-                  spec=spec, description=spec.description, base_travel=travel, tolerances=tolerances,
-                  base_tolerances=base_tol)
+                  spec=spec, description=spec.description, base_travel=travel, tolerances=tolerances)
     study.references = _references(study, params)
     for k, v in spec.report.conditions.items():
         where = f"report.conditions.{k}"
@@ -497,8 +484,7 @@ def _references(study: Study, grid_params: list) -> dict:
             point[k] = v
         try:
             data = study.point_problem(point)
-            from ..objectives.evaluation import DesignEvaluation
-            DesignEvaluation(data, study.kind, where).problem
+            KINDS[study.kind].parse(data, where)
         except ConfigError as exc:
             raise ConfigError(where, f"not a design this study can take ({exc})") from None
         out[name] = point

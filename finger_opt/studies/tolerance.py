@@ -244,7 +244,7 @@ def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: To
     t0 = time.perf_counter()
     tols = resolve_tolerances(spec, data, kind)
     coords = coordinates(data, kind, tols)
-    ev = DesignEvaluation(data, kind)
+    ev = DesignEvaluation.of(data, kind)
     ctx = GradientContext(ev, coords.dirs)
     changes = active_set_changes(ctx, coords.widths)
     N = int(samples if samples is not None else spec.samples)

@@ -26,15 +26,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..analyses.field import hand_forces
-from ..analyses.friction import FrictionModel, frictional_pullout
-from ..export.mjcf import hand_spec, load_mujoco, problem_parts, quasi_static_damping
+from ..analyses.friction import frictional_pullout_for_problem
+from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
+from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
+from ..units import M_TO_MM, RAD_TO_DEG
 from .branch import check_posture
 from .pull import pull
 from .simulate import SettleSettings, Simulation
-
-M_TO_MM = 1e3
-RAD_TO_DEG = 180.0 / np.pi
 
 
 @dataclass(frozen=True)
@@ -66,6 +65,11 @@ class Tolerances:
     position_mm: float = 0.5
 
 
+# What a disagreement was traced to (Row.cause)
+BRANCH = "branch"
+SNAP = "snap"
+
+
 @dataclass(frozen=True)
 class Row:
     """One quantity, finger-opt beside MuJoCo.
@@ -73,7 +77,9 @@ class Row:
     ``error`` and ``tolerance`` are in the quantity's unit: the largest component
     difference for postures and scalars, the norm of the difference for forces.
     ``note`` says why a row could not be compared (it then disagrees);
-    ``diagnosis`` what a disagreement was traced to.
+    ``diagnosis`` what a disagreement was traced to, in words, and ``cause`` its kind:
+    :data:`BRANCH` (MuJoCo settled in another equilibrium of finger-opt's own model) or
+    :data:`SNAP` (finger-opt's pull ends in a snap, whose end depends on how it dissipates).
     """
 
     case: str
@@ -85,6 +91,7 @@ class Row:
     tolerance: float
     note: str = ""
     diagnosis: str = ""
+    cause: str = ""
 
     @property
     def agrees(self) -> bool:
@@ -183,7 +190,7 @@ def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label
         if chk.is_equilibrium:
             why = (f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
                    f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch")
-            rows = [r if r.agrees else replace(r, diagnosis=why) for r in rows]
+            rows = [r if r.agrees else replace(r, diagnosis=why, cause=BRANCH) for r in rows]
     return rows
 
 
@@ -252,21 +259,20 @@ def verify_field(problem, points: int = 12, seed: int = 0, settings: SettleSetti
     """
     mj = load_mujoco()
     settings, tol = settings or SettleSettings(), tolerances or Tolerances()
-    parts = problem_parts(problem)
+    sc = problem_scene(problem)
     pts = field_sample(problem, points, seed)
     hf = hand_forces(problem.hand, pts, problem.object_radius, problem.tendon)
-    damping = quasi_static_damping(parts["fingers"], settings.damping_ratio)
+    damping = quasi_static_damping(sc.fingers, settings.damping_ratio)
     rows, states = [], []
     bar = _progress(len(pts), "verify field", progress)
     for k, x in enumerate(pts):
-        spec = hand_spec(parts["fingers"], x, parts["object_radius"], parts["tendon"], locked=parts["locked"],
-                         damping=damping)
+        spec = hand_spec(sc.fingers, x, sc.object_radius, sc.tendon, locked=sc.locked, damping=damping)
         sim = Simulation(spec, settings)
         st = sim.state(sim.close())
         states.append(st)
         case = f"({x[0] * M_TO_MM + 0.0:.1f}, {x[1] * M_TO_MM + 0.0:.1f}) mm".replace("-", "−")
         for f, batch in enumerate(hf.batches):
-            fg = _Finger(parts["fingers"][f], x, parts["object_radius"], parts["tendon"], parts["locked"][f])
+            fg = _Finger(sc.fingers[f], x, sc.object_radius, sc.tendon, sc.locked[f])
             rows += _finger_rows(case, fg, batch, k, st, f, tol, label=f"finger {f + 1} ")
         rows.append(_force_row(case, "hand force on the object", hf.force[k], st.force, tol,
                                "" if st.settled else "MuJoCo did not come to rest"))
@@ -292,13 +298,13 @@ def pullout_simulation(problem, friction: FrictionModel, lock_joints=(), setting
     """
     mj = load_mujoco()
     settings = settings or SettleSettings()
-    parts = problem_parts(problem)
+    sc = problem_scene(problem)
     motion = "free" if friction.rotation == "free" else "translate"
-    spec = hand_spec(parts["fingers"], parts["object_center"], parts["object_radius"], parts["tendon"],
-                     locked=parts["locked"], friction=friction, object_motion=motion,
-                     damping=quasi_static_damping(parts["fingers"], settings.damping_ratio),
+    spec = hand_spec(sc.fingers, sc.object_center, sc.object_radius, sc.tendon,
+                     locked=sc.locked, friction=friction, object_motion=motion,
+                     damping=quasi_static_damping(sc.fingers, settings.damping_ratio),
                      lockable=tuple(lock_joints), name="verify_pullout")
-    R = parts["object_radius"]
+    R = sc.object_radius
     for jn, c in (("object_x", settings.object_damping), ("object_y", settings.object_damping),
                   ("object_rotation", settings.object_damping * R * R)):
         j = spec.joint(jn)
@@ -341,16 +347,14 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
     hand = problem.hand
     angles = problem.angles if angles is None else np.atleast_1d(np.asarray(angles, float))
     lock_joints = problem.lock_joints if lock_joints is None else list(lock_joints)
-    fm = friction or problem.friction or FrictionModel(tuple(np.zeros(f.n) for f in hand.fingers), 0.0, "free")
+    fm = friction or problem.friction or FrictionModel.none(hand)
     runs = [()] + ([tuple(lock_joints)] if lock_joints else [])
     mu = ", ".join(f"{v:g}" for v in np.unique(fm.contact_mu()))
     rows, states = [], []
     bar = _progress(len(runs) * (len(angles) + 1), "verify pullout", progress)
     for lj in runs:
         label = ("free" if not lj else "locked " + ",".join(map(str, lj))) + f", μ = {mu}"
-        ref = frictional_pullout(hand, problem.object_radius, problem.tendon, problem.object_center, angles,
-                                 friction=fm, lock_joints=lj, max_force=problem.max_force,
-                                 increment=problem.increment, tolerance=problem.force_tol, progress=False)
+        ref = frictional_pullout_for_problem(problem, angles, fm, lj)
         bar.update(1)
         sim = pullout_simulation(problem, fm, lj, settings)
         start = sim.state(sim.moving() < settings.velocity_tol)
@@ -366,7 +370,8 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
                       abs(f0 - res.pullout), max(tol.pullout_rel * abs(f0), 2 * problem.force_tol), note)
             if not row.agrees and ref.paths and ref.paths[a].snaps and \
                     abs(ref.paths[a].snaps[-1] - f0) <= problem.force_tol:
-                row = replace(row, diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
+                row = replace(row, cause=SNAP,
+                              diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
                                              "how it dissipates energy")
             rows.append(row)
             bar.update(1)
@@ -382,11 +387,12 @@ def verify_problem(problem, *, points: int = 12, seed: int = 0, pullout: bool = 
                    tolerances: Tolerances | None = None, progress: bool | None = None) -> Verification:
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
-    if hasattr(problem, "hand"):
-        if pullout:
-            return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances,
-                                  progress=progress)
-        return verify_field(problem, points, seed, settings, tolerances, progress)
-    if pullout:
+    problem_scene(problem)       # a kind MuJoCo cannot simulate fails here, with its name
+    if pullout and problem.kind != "hand":
         raise ValueError("a pullout needs a hand problem (hand: block)")
-    return verify_finger(problem, settings, tolerances)
+    if pullout:
+        return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances,
+                              progress=progress)
+    compare = {"finger": lambda: verify_finger(problem, settings, tolerances),
+               "hand": lambda: verify_field(problem, points, seed, settings, tolerances, progress)}
+    return compare[problem.kind]()
