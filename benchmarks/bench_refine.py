@@ -85,7 +85,7 @@ def run_optuna(study, params, bounds, cons, sampler_name: str, trials: int, seed
         trial = ost.ask()
         values = {p: trial.suggest_float(p, lo, hi) for p, (lo, hi) in zip(params, bounds)}
         res = evaluate(study.point_problem(values), study.kind, study.metrics).values
-        for k, (lab, sense, bound) in enumerate(cons):    # feasible where every value is <= 0
+        for k, (lab, sense, bound) in enumerate(cons):  # feasible where every value is <= 0
             m = res.get(lab)
             trial.set_constraint(f"{k}:{lab}", 1e9 if m is None else (bound - m if sense == "min" else m - bound))
         v = res.get(OBJECTIVE)
@@ -118,8 +118,10 @@ def main():
     ap.add_argument("--study", default=str(ROOT / "sweeps" / "pulley_ratio.yaml"))
     ap.add_argument("--trials", type=int, default=300, help="Optuna trials per sampler (default 300)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--results-dir", help="the study's finished results are in DIR/<name>/ (default: swept "
-                                          "afresh into a temporary folder)")
+    ap.add_argument(
+        "--results-dir",
+        help="the study's finished results are in DIR/<name>/ (default: swept afresh into a temporary folder)",
+    )
     args = ap.parse_args()
     study = load_study(args.study)
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,23 +140,36 @@ def main():
     grid = [feasible_value(dict(r), cons) for _, r in table.iterrows()]
     grid_best = max((g for g in grid if g is not None), default=None)
 
-    print(f"{study.name}: maximise {OBJECTIVE} over {', '.join(params)} within "
-          + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in bounds) + " subject to "
-          + ", ".join(f"{lab} {'≥' if s == 'min' else '≤'} {b:.6g}" for lab, s, b in cons)
-          + f" (the ε-constraint at the knee, design {knee})")
-    print(f"the knee: {OBJECTIVE} = {start.metrics[OBJECTIVE]:.4f} N at "
-          + ", ".join(f"{p} = {start.values[p]:g}" for p in params))
-    rows = [("sweep (the study's grid)", grid_best, len(table), t_sweep if not args.results_dir else None, None),
-            ("refine from the knee (exact gradients)", best.metrics[OBJECTIVE], ref.evaluations, ref.seconds, None)]
+    print(
+        f"{study.name}: maximise {OBJECTIVE} over {', '.join(params)} within "
+        + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in bounds)
+        + " subject to "
+        + ", ".join(f"{lab} {'≥' if s == 'min' else '≤'} {b:.6g}" for lab, s, b in cons)
+        + f" (the ε-constraint at the knee, design {knee})"
+    )
+    print(
+        f"the knee: {OBJECTIVE} = {start.metrics[OBJECTIVE]:.4f} N at "
+        + ", ".join(f"{p} = {start.values[p]:g}" for p in params)
+    )
+    rows = [
+        ("sweep (the study's grid)", grid_best, len(table), t_sweep if not args.results_dir else None, None),
+        ("refine from the knee (exact gradients)", best.metrics[OBJECTIVE], ref.evaluations, ref.seconds, None),
+    ]
     target = best.metrics[OBJECTIVE]
     ratios = []
     for name in dict.fromkeys(["tpe", sampler_of(study)]):
         running, secs = run_optuna(study, params, bounds, cons, name, args.trials, args.seed)
         reach = next((k + 1 for k, b in enumerate(running) if b is not None and b >= target - 1e-9), None)
         at_same = running[min(ref.evaluations, len(running)) - 1]
-        rows.append((f"Optuna {SHOWN.get(name, name)}"
-                     + (" (the study's own sampler)" if name == sampler_of(study) else ""),
-                     running[-1], args.trials, secs, (reach, at_same)))
+        rows.append(
+            (
+                f"Optuna {SHOWN.get(name, name)}" + (" (the study's own sampler)" if name == sampler_of(study) else ""),
+                running[-1],
+                args.trials,
+                secs,
+                (reach, at_same),
+            )
+        )
         ratios.append((name, running[-1], reach))
     print()
     head = f"{'method':<48}{'best ' + OBJECTIVE + ' [N]':>20}{'evaluations':>13}{'seconds':>9}   notes"
@@ -164,18 +179,23 @@ def main():
         note = ""
         if extra is not None:
             reach, at_same = extra
-            note = (f"best after {ref.evaluations} trials {fmt(at_same)}; reached the refinement's value "
-                    + (f"at trial {reach}" if reach else f"in none of {n} trials"))
+            note = f"best after {ref.evaluations} trials {fmt(at_same)}; reached the refinement's value " + (
+                f"at trial {reach}" if reach else f"in none of {n} trials"
+            )
         st = "—" if secs is None else f"{secs:.1f}"
         print(f"{name:<48}{fmt(val):>20}{n:>13}{st:>9}   {note}")
-    print(f"\nthe refinement: {len(ref.iterates) - 1} iterations, {ref.evaluations} evaluations "
-          f"({ref.solves} equilibrium solves), {ref.stop}")
+    print(
+        f"\nthe refinement: {len(ref.iterates) - 1} iterations, {ref.evaluations} evaluations "
+        f"({ref.solves} equilibrium solves), {ref.stop}"
+    )
     for name, val, reach in ratios:
         ok = val is None or target >= val - 1e-9
         n = reach if reach is not None else args.trials
-        print(f"vs Optuna {SHOWN.get(name, name)}: the refinement {'reaches' if ok else 'does NOT reach'} Optuna's best "
-              f"({fmt(target)} vs {fmt(val)} N) with {n / ref.evaluations:.1f}× fewer evaluations"
-              + ("" if reach is not None else f" (at least: Optuna never reached it in {args.trials})"))
+        print(
+            f"vs Optuna {SHOWN.get(name, name)}: the refinement {'reaches' if ok else 'does NOT reach'} Optuna's best "
+            f"({fmt(target)} vs {fmt(val)} N) with {n / ref.evaluations:.1f}× fewer evaluations"
+            + ("" if reach is not None else f" (at least: Optuna never reached it in {args.trials})")
+        )
 
 
 if __name__ == "__main__":

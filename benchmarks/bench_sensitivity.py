@@ -27,14 +27,43 @@ from finger_opt.studies.sensitivity import design_sensitivity, parameter_value
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = [
-    ("aukes2014_pinch.yaml", "finger", ["tip_force_N", "contact_force_N", "brake_torque_Nm[1]", "brake_torque_Nm[3]"],
-     ["finger.links_mm[0]", "finger.links_mm[1]", "finger.pad_radius_mm", "finger.pulley_radii_mm[0]",
-      "finger.pulley_radii_mm[2]", "finger.stiffness_Nm_per_rad", "finger.preload_deg[1]", "tendon_N",
-      "object.center_mm[0]", "object.radius_mm", "beta1", "beta2"]),
-    ("aukes2014_study1.yaml", "hand", ["pull_in_N", "tip_force_N", "max_pull_in_N"],
-     ["beta1", "beta2", "tendon_travel_mm", "finger_length_mm", "hand.finger.links_mm[0]",
-      "hand.finger.pulley_radii_mm[1]", "hand.finger.stiffness_Nm_per_rad", "hand.base_spacing_mm",
-      "tendon_N", "object.radius_mm", "object.center_mm[0]"]),
+    (
+        "aukes2014_pinch.yaml",
+        "finger",
+        ["tip_force_N", "contact_force_N", "brake_torque_Nm[1]", "brake_torque_Nm[3]"],
+        [
+            "finger.links_mm[0]",
+            "finger.links_mm[1]",
+            "finger.pad_radius_mm",
+            "finger.pulley_radii_mm[0]",
+            "finger.pulley_radii_mm[2]",
+            "finger.stiffness_Nm_per_rad",
+            "finger.preload_deg[1]",
+            "tendon_N",
+            "object.center_mm[0]",
+            "object.radius_mm",
+            "beta1",
+            "beta2",
+        ],
+    ),
+    (
+        "aukes2014_study1.yaml",
+        "hand",
+        ["pull_in_N", "tip_force_N", "max_pull_in_N"],
+        [
+            "beta1",
+            "beta2",
+            "tendon_travel_mm",
+            "finger_length_mm",
+            "hand.finger.links_mm[0]",
+            "hand.finger.pulley_radii_mm[1]",
+            "hand.finger.stiffness_Nm_per_rad",
+            "hand.base_spacing_mm",
+            "tendon_N",
+            "object.radius_mm",
+            "object.center_mm[0]",
+        ],
+    ),
 ]
 
 
@@ -58,7 +87,7 @@ def main():
     for name, kind, metrics, params in CASES:
         data = yaml.safe_load((ROOT / "problems" / name).read_text())
         refs = [resolve(m, kind, "bench") for m in metrics]
-        design_sensitivity(data, kind, refs, params[:1])          # builds the Functions (once per machine)
+        design_sensitivity(data, kind, refs, params[:1])  # builds the Functions (once per machine)
         t0 = time.perf_counter()
         sens = design_sensitivity(data, kind, refs, params, posture=False)
         t_exact = time.perf_counter() - t0
@@ -67,13 +96,18 @@ def main():
         for p in params:
             v0 = parameter_value(data, kind, p)
             h = args.step * max(abs(v0), 1.0)
-            up, down = evaluate(moved(data, kind, p, v0 + h), kind, refs), evaluate(moved(data, kind, p, v0 - h), kind, refs)
+            up, down = (
+                evaluate(moved(data, kind, p, v0 + h), kind, refs),
+                evaluate(moved(data, kind, p, v0 - h), kind, refs),
+            )
             for m in metrics:
                 a, b = up.values[m], down.values[m]
                 fd[m, p] = np.nan if a is None or b is None else (a - b) / (2 * h)
         t_fd = time.perf_counter() - t0
-        print(f"\n{name} ({kind}): ∂ metric / ∂ parameter, exact (implicit differentiation) and central "
-              f"differences of re-solved designs (step {args.step:g} of the value)")
+        print(
+            f"\n{name} ({kind}): ∂ metric / ∂ parameter, exact (implicit differentiation) and central "
+            f"differences of re-solved designs (step {args.step:g} of the value)"
+        )
         head = ["metric", "parameter", "exact", "finite differences", "relative difference"]
         rows = []
         worst = 0.0
@@ -101,8 +135,10 @@ def main():
             for r in rows:
                 print("".join(c.ljust(w[k]) for k, c in enumerate(r)))
         print(f"largest relative difference where the derivative exists (and is not 0): {worst:.1e}")
-        print(f"time for the table of {len(metrics)} metrics × {len(params)} parameters: exact {t_exact:.3f} s, "
-              f"finite differences {t_fd:.3f} s ({2 * len(params)} re-solved designs): ratio {t_fd / t_exact:.1f}")
+        print(
+            f"time for the table of {len(metrics)} metrics × {len(params)} parameters: exact {t_exact:.3f} s, "
+            f"finite differences {t_fd:.3f} s ({2 * len(params)} re-solved designs): ratio {t_fd / t_exact:.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -43,10 +43,22 @@ from finger_opt.studies.sweep import run_sweep
 from finger_opt.studies.tolerance import coordinates, resolve_tolerances
 
 ROOT = Path(__file__).resolve().parents[1]
-PINCH_TOLERANCES = {"finger.links_mm": 0.2, "finger.pulley_radii_mm[0]": 0.05, "finger.stiffness_Nm_per_rad": "5%",
-                    "finger.preload_deg": 1.0, "object.center_mm[1]": 0.5, "tendon_N": "2%"}
-PINCH_METRICS = ["tip_force_N", "contact_force_N", "brake_torque_Nm[1]", "brake_torque_Nm[2]", "brake_torque_Nm[3]",
-                 "tendon_travel_mm"]
+PINCH_TOLERANCES = {
+    "finger.links_mm": 0.2,
+    "finger.pulley_radii_mm[0]": 0.05,
+    "finger.stiffness_Nm_per_rad": "5%",
+    "finger.preload_deg": 1.0,
+    "object.center_mm[1]": 0.5,
+    "tendon_N": "2%",
+}
+PINCH_METRICS = [
+    "tip_force_N",
+    "contact_force_N",
+    "brake_torque_Nm[1]",
+    "brake_torque_Nm[2]",
+    "brake_torque_Nm[3]",
+    "tendon_travel_mm",
+]
 
 
 def knee(results_dir: str | None):
@@ -67,7 +79,7 @@ def compare(label, data, kind, refs, spec, samples: int, loop: int) -> None:
     dev = deviations(co.widths, samples, spec.distribution, spec.sigmas, spec.seed)
     states = co.dirs.state.vector()[None] + dev @ co.dirs.matrix.T
     problem = DesignEvaluation.of(data, kind).problem
-    evaluate_states(problem, kind, states[:2], refs, progress=False)       # the kernels built (once a machine)
+    evaluate_states(problem, kind, states[:2], refs, progress=False)  # the kernels built (once a machine)
     t0 = time.perf_counter()
     batch = evaluate_states(problem, kind, states, refs, progress=False)
     t_batch = time.perf_counter() - t0
@@ -78,7 +90,7 @@ def compare(label, data, kind, refs, spec, samples: int, loop: int) -> None:
         sp, _ = sample_problem(problem, kind, co.dirs.state, states[k])
         if sp is None:
             continue
-        ev = sample_evaluation(sp, kind)            # nothing seeded: each design solves on its own
+        ev = sample_evaluation(sp, kind)  # nothing seeded: each design solves on its own
         for r in refs:
             try:
                 v = float(r(ev))
@@ -89,27 +101,44 @@ def compare(label, data, kind, refs, spec, samples: int, loop: int) -> None:
                 worst = max(worst, abs(v - b) / max(abs(b), 1e-12) if np.isfinite(v) and np.isfinite(b) else np.inf)
     t_loop = time.perf_counter() - t0
     per = t_loop / L
-    print(f"\n{label}: {len(co.names)} toleranced quantities, {samples} samples ({spec.distribution}, seed "
-          f"{spec.seed}), metrics {', '.join(r.label for r in refs)}")
-    print(f"  batch solver (finger-opt tolerance's Monte Carlo): {t_batch:8.2f} s   ({batch.solves} equilibrium "
-          f"solves, {1e3 * t_batch / samples:.2f} ms a sample)")
+    print(
+        f"\n{label}: {len(co.names)} toleranced quantities, {samples} samples ({spec.distribution}, seed "
+        f"{spec.seed}), metrics {', '.join(r.label for r in refs)}"
+    )
+    print(
+        f"  batch solver (finger-opt tolerance's Monte Carlo): {t_batch:8.2f} s   ({batch.solves} equilibrium "
+        f"solves, {1e3 * t_batch / samples:.2f} ms a sample)"
+    )
     how = "timed over all of them" if L == samples else f"timed over the first {L}, × {samples / L:g}"
-    print(f"  loop of single solves:                            {per * samples:8.2f} s   "
-          f"({1e3 * per:.2f} ms a sample; {how})")
-    print(f"  ratio loop / batch: {per * samples / t_batch:.1f}   largest relative difference of the loop's values "
-          f"from the batch's: {worst:.1e}")
+    print(
+        f"  loop of single solves:                            {per * samples:8.2f} s   "
+        f"({1e3 * per:.2f} ms a sample; {how})"
+    )
+    print(
+        f"  ratio loop / batch: {per * samples / t_batch:.1f}   largest relative difference of the loop's values "
+        f"from the batch's: {worst:.1e}"
+    )
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--samples", type=int, default=2000)
     ap.add_argument("--loop", type=int, default=200, help="samples the loop is timed over (default 200)")
-    ap.add_argument("--results-dir", help="Study I's finished sweep is in DIR/pulley_ratio/ (default: swept "
-                                          "afresh into a temporary folder)")
+    ap.add_argument(
+        "--results-dir",
+        help="Study I's finished sweep is in DIR/pulley_ratio/ (default: swept afresh into a temporary folder)",
+    )
     args = ap.parse_args()
     pinch = yaml.safe_load((ROOT / "problems" / "aukes2014_pinch.yaml").read_text())
-    compare("aukes2014_pinch.yaml (one finger)", pinch, "finger", [resolve(m, "finger", "bench") for m in PINCH_METRICS],
-            TolerancesSpec(quantities=PINCH_TOLERANCES), args.samples, args.loop)
+    compare(
+        "aukes2014_pinch.yaml (one finger)",
+        pinch,
+        "finger",
+        [resolve(m, "finger", "bench") for m in PINCH_METRICS],
+        TolerancesSpec(quantities=PINCH_TOLERANCES),
+        args.samples,
+        args.loop,
+    )
     label, data, kind, refs, spec = knee(args.results_dir)
     compare(label, data, kind, refs, spec, args.samples, args.loop)
 

@@ -75,8 +75,9 @@ def case_brakes(tmp_path, capsys):
 
 
 def case_field(tmp_path, capsys):
-    rc, out, _ = _run(capsys, "field", ROOT / "problems" / "aukes2014_study1.yaml", "--out", tmp_path / "f",
-                      "--no-plots")
+    rc, out, _ = _run(
+        capsys, "field", ROOT / "problems" / "aukes2014_study1.yaml", "--out", tmp_path / "f", "--no-plots"
+    )
     assert rc == 0 and "pull-in at" in out and "acquisition (palm goal)" in out
     summary = json.loads((tmp_path / "f" / "summary.json").read_text())
     assert summary["n_points"] == 35 and summary["pull_in_N"] > 0
@@ -105,8 +106,10 @@ def case_export_mjcf(tmp_path, capsys):
     # a focus file has no MuJoCo model: one line saying so, naming the kinds that have one
     rc, out, err = _run(capsys, "export-mjcf", _focus(tmp_path), "-o", tmp_path / "focus.xml")
     assert rc == 2 and out == "" and not (tmp_path / "focus.xml").exists()
-    assert err.strip().endswith("export-mjcf takes a finger problem file (finger:) or a hand problem file "
-                                "(hand:); this is a focus problem file (focus:)"), err
+    assert err.strip().endswith(
+        "export-mjcf takes a finger problem file (finger:) or a hand problem file "
+        "(hand:); this is a focus problem file (focus:)"
+    ), err
 
 
 def case_verify(tmp_path, capsys):
@@ -150,8 +153,9 @@ def case_metrics(tmp_path, capsys):
 
 
 def case_sensitivity(tmp_path, capsys):
-    rc, out, _ = _run(capsys, "sensitivity", PINCH, "--metrics", "tip_force_N", "--params", "finger.links_mm[0],beta1",
-                      "--json")
+    rc, out, _ = _run(
+        capsys, "sensitivity", PINCH, "--metrics", "tip_force_N", "--params", "finger.links_mm[0],beta1", "--json"
+    )
     d = json.loads(out)
     assert rc == 0 and d["parameters"] == ["finger.links_mm[0]", "beta1"] and d["smooth"]["tip_force_N"]
     assert set(d["gradient"]["tip_force_N"]) == {"finger.links_mm[0]", "beta1"}
@@ -166,21 +170,36 @@ def case_tolerance(tmp_path, capsys):
     p.write_text(yaml.safe_dump(data))
     rc, out, _ = _run(capsys, "tolerance", p, "--metrics", "tip_force_N", "--json")
     d = json.loads(out)
-    assert rc == 0 and d["samples"] == 20 and d["metrics"][0]["low"] < d["metrics"][0]["nominal"] < d["metrics"][0]["high"]
+    assert (
+        rc == 0 and d["samples"] == 20 and d["metrics"][0]["low"] < d["metrics"][0]["nominal"] < d["metrics"][0]["high"]
+    )
     rc, _, err = _run(capsys, "tolerance", PINCH)
     assert rc == 2 and "no tolerances: block" in err
 
 
 def case_refine(tmp_path, capsys):
     assert _run(capsys, "sweep", _study(tmp_path), "--results-dir", tmp_path / "r", "--no-report")[0] == 0
-    rc, out, _ = _run(capsys, "refine", _study(tmp_path), "--from", "0", "--objective", "tip_force_N", "--max-iter",
-                      "3", "--results-dir", tmp_path / "r", "--no-report", "--json")
+    rc, out, _ = _run(
+        capsys,
+        "refine",
+        _study(tmp_path),
+        "--from",
+        "0",
+        "--objective",
+        "tip_force_N",
+        "--max-iter",
+        "3",
+        "--results-dir",
+        tmp_path / "r",
+        "--no-report",
+        "--json",
+    )
     r = json.loads(out)["refinements"][0]
     assert rc == 0 and r["start"] == 0 and r["refined"]["tip_force_N"] >= r["start_design"]["tip_force_N"]
     assert (tmp_path / "r" / "tiny" / "refine.csv").is_file()
 
 
-CASES = {name[len("case_"):].replace("_", "-"): fn for name, fn in globals().items() if name.startswith("case_")}
+CASES = {name[len("case_") :].replace("_", "-"): fn for name, fn in globals().items() if name.startswith("case_")}
 
 
 def test_every_command_has_a_case():

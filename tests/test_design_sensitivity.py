@@ -59,7 +59,7 @@ def _check_against_differences(data, kind, labels, params=None):
             if _signature(up, kind) != base or _signature(down, kind) != base:
                 continue
         except ConfigError:
-            continue                   # the value is at the edge of its range (a friction bound μ = 0)
+            continue  # the value is at the edge of its range (a friction bound μ = 0)
         ru, rd = evaluate(up, kind, refs), evaluate(down, kind, refs)
         for m in labels:
             if not sens.smooth[m] and not np.isfinite(sens.derivative(m)[j]):
@@ -68,8 +68,11 @@ def _check_against_differences(data, kind, labels, params=None):
             ex = sens.derivative(m)[j]
             # the differences' rounding: ~1e-13 of the metric over the step
             noise = 1e-12 * max(abs(sens.values[m]), 1.0) / h
-            scale = max(np.nanmax(np.abs(sens.derivative(m) * np.maximum(np.abs(sens.parameter_values), 1.0)))
-                        / max(abs(v0), 1.0), noise)
+            scale = max(
+                np.nanmax(np.abs(sens.derivative(m) * np.maximum(np.abs(sens.parameter_values), 1.0)))
+                / max(abs(v0), 1.0),
+                noise,
+            )
             assert abs(fd - ex) <= RTOL * max(abs(ex), 1e-3 * scale) + noise, (m, p, fd, ex)
             compared += 1
     return sens, compared
@@ -88,9 +91,19 @@ def test_study1_hand_metrics_against_differences():
     """Study I's hand: pull-in (both fingers summed), tip force (smallest over the fingers),
     the largest pull-in over the field, in the file's paths and beta1, beta2 at constant travel."""
     data = _load("aukes2014_study1.yaml")
-    params = ["beta1", "beta2", "tendon_travel_mm", "finger_length_mm", "hand.finger.links_mm[1]",
-              "hand.finger.pulley_radii_mm[0]", "hand.finger.stiffness_Nm_per_rad", "hand.base_spacing_mm",
-              "tendon_N", "object.radius_mm", "object.center_mm[1]"]
+    params = [
+        "beta1",
+        "beta2",
+        "tendon_travel_mm",
+        "finger_length_mm",
+        "hand.finger.links_mm[1]",
+        "hand.finger.pulley_radii_mm[0]",
+        "hand.finger.stiffness_Nm_per_rad",
+        "hand.base_spacing_mm",
+        "tendon_N",
+        "object.radius_mm",
+        "object.center_mm[1]",
+    ]
     sens, n = _check_against_differences(data, "hand", ["pull_in_N", "tip_force_N", "max_pull_in_N"], params)
     assert n >= 25
 
@@ -146,8 +159,15 @@ def _cli(*args, cwd=ROOT):
 
 
 def test_sensitivity_command_json_shape_and_table():
-    r = _cli("sensitivity", "problems/aukes2014_pinch.yaml", "--json", "--metrics", "tip_force_N,brake_volume_mm3",
-             "--params", "finger.links_mm[0],beta1,tendon_N")
+    r = _cli(
+        "sensitivity",
+        "problems/aukes2014_pinch.yaml",
+        "--json",
+        "--metrics",
+        "tip_force_N,brake_volume_mm3",
+        "--params",
+        "finger.links_mm[0],beta1,tendon_N",
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert list(out) == ["parameters", "metrics", "values", "gradient", "smooth"]
@@ -157,17 +177,24 @@ def test_sensitivity_command_json_shape_and_table():
     assert out["smooth"]["tip_force_N"] and not out["smooth"]["brake_volume_mm3"]
     assert out["gradient"]["brake_volume_mm3"] == {p: None for p in out["parameters"]}
     assert out["values"]["tip_force_N"] == pytest.approx(1.8624, abs=1e-4)
-    r = _cli("sensitivity", "problems/aukes2014_pinch.yaml", "--metrics", "tip_force_N", "--params",
-             "finger.links_mm[0]")
+    r = _cli(
+        "sensitivity", "problems/aukes2014_pinch.yaml", "--metrics", "tip_force_N", "--params", "finger.links_mm[0]"
+    )
     assert r.returncode == 0 and "per mm" in r.stdout and "tip_force_N [N]" in r.stdout
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--params", "finger.damping_Nms_per_rad"], "--params[0]: 'finger.damping_Nms_per_rad' is not a design quantity"),
-    (["--params", "finger.linkz_mm[0]"], "--params[0]: unknown parameter path"),
-    (["--metrics", "acquisition_area_mm2"], "needs a hand problem"),
-    (["--from", "knee"], "--from: takes a study file"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["--params", "finger.damping_Nms_per_rad"],
+            "--params[0]: 'finger.damping_Nms_per_rad' is not a design quantity",
+        ),
+        (["--params", "finger.linkz_mm[0]"], "--params[0]: unknown parameter path"),
+        (["--metrics", "acquisition_area_mm2"], "needs a hand problem"),
+        (["--from", "knee"], "--from: takes a study file"),
+    ],
+)
 def test_sensitivity_command_refuses_bad_arguments(args, message):
     r = _cli("sensitivity", "problems/aukes2014_pinch.yaml", *args)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
@@ -192,5 +219,7 @@ def test_plots_name_quantities_not_key_paths():
     for w in (None, widths):
         labels = [b[0] for b in tornado_data(sens, "q_deg[2]", w)["bars"]]
         assert labels and not any("_" in lab for lab in labels), labels
-    assert {b[0] for b in tornado_data(sens, "tip_force_N", widths)["bars"]} == {"length of link 1 ±0.2 mm",
-                                                                                 "tendon tension ±0.5 N"}
+    assert {b[0] for b in tornado_data(sens, "tip_force_N", widths)["bars"]} == {
+        "length of link 1 ±0.2 mm",
+        "tendon tension ±0.5 N",
+    }

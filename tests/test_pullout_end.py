@@ -22,12 +22,18 @@ from finger_opt.objectives.registry import resolve
 from finger_opt.studies import parameters as P
 from finger_opt.studies.sensitivity import directions
 
-PARAMS = ["hand.finger.links_mm[1]", "hand.finger.pulley_radii_mm[0]", "tendon_N", "hand.base_spacing_mm",
-          "hand.finger.preload_deg[2]"]
+PARAMS = [
+    "hand.finger.links_mm[1]",
+    "hand.finger.pulley_radii_mm[0]",
+    "tendon_N",
+    "hand.base_spacing_mm",
+    "hand.finger.preload_deg[2]",
+]
 
 
-@pytest.mark.parametrize("problem, angle, kind", [("aukes2014_spacing_33.yaml", 30.0, "event"),
-                                                  ("aukes2014_spacing_60.yaml", 45.0, "palm")])
+@pytest.mark.parametrize(
+    "problem, angle, kind", [("aukes2014_spacing_33.yaml", 30.0, "event"), ("aukes2014_spacing_60.yaml", 45.0, "palm")]
+)
 def test_pullout_derivative_against_the_end_located_again(problem, angle, kind):
     data = yaml.safe_load((ROOT / "problems" / problem).read_text())
     data["pullout"]["angles_deg"] = [angle]
@@ -39,7 +45,7 @@ def test_pullout_derivative_against_the_end_located_again(problem, angle, kind):
     start = run.paths[0][-1][1:]
     end = locate_branch_end(run.hand, ev.problem.object_radius, ev.problem.tendon, start, np.radians(angle))
     assert end.ok and end.kind == kind
-    assert run.force[0] <= end.s <= run.force[0] + ev.problem.force_tol       # the bisection's bracket
+    assert run.force[0] <= end.s <= run.force[0] + ev.problem.force_tol  # the bisection's bracket
     for j, p in enumerate(PARAMS):
         v0 = float(P.get_path(data, P.parse_path(p)))
         h = 1e-4 * max(abs(v0), 1.0)
@@ -58,7 +64,7 @@ def test_fold_formula_on_a_known_fold():
     """F(x) = (−k x, −(A − B (y − y0)²)): pulled along +y, s = A − B (y − y0)² peaks at y0 (J singular
     there); ds*/dA = 1, ds*/dB = 0, ds*/dy0 = 0 (by the formula, with the fold's left null vector)."""
     k, A, B, y0 = 50.0, 3.0, 200.0, 0.05
-    J = np.array([[-k, 0.0], [0.0, 0.0]])                      # ∂F/∂x at the fold (y = y0)
+    J = np.array([[-k, 0.0], [0.0, 0.0]])  # ∂F/∂x at the fold (y = y0)
     st = HandState(np.array([0.0, y0]), np.array([0.0, -A]), J, [], [], True)
     end = BranchEnd(True, "", "fold", st.x, A, st, w=np.linalg.svd(J)[0][:, -1])
     dF = np.array([[0.0, 0.0, 0.0], [-1.0, 0.0, -2 * B * 0.0]])  # ∂F/∂(A, B, y0) at y = y0

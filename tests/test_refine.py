@@ -26,8 +26,11 @@ STUDY = {
     "objectives": {"pull_in_N": "maximize", "tip_force_N": "maximize"},
     "constraints": [{"metric": "pull_in_N", "min": 0}],
     "report": {"designs": False},
-    "tolerances": {"samples": 200, "seed": 1, "quantities": {"hand.finger.links_mm": 0.2,
-                                                             "hand.finger.pulley_radii_mm": 0.05}},
+    "tolerances": {
+        "samples": 200,
+        "seed": 1,
+        "quantities": {"hand.finger.links_mm": 0.2, "hand.finger.pulley_radii_mm": 0.05},
+    },
 }
 
 
@@ -47,13 +50,23 @@ def swept(tmp_path_factory):
 def test_refine_improves_the_knee_under_its_epsilon_constraint(swept):
     table = pd.read_parquet(swept / "res/refine_small/results.parquet")
     start = int(table[(table.beta1 == 0.7) & (table.beta2 == 0.3)]["index"].iloc[0])
-    r = _run("refine", "study.yaml", "--from", str(start), "--objective", "tip_force_N", "--results-dir", "res",
-             "--json", cwd=swept)
+    r = _run(
+        "refine",
+        "study.yaml",
+        "--from",
+        str(start),
+        "--objective",
+        "tip_force_N",
+        "--results-dir",
+        "res",
+        "--json",
+        cwd=swept,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)["refinements"][0]
     a, b = out["start_design"], out["refined"]
-    assert b["tip_force_N"] > a["tip_force_N"] + 0.1                  # about +0.13 N
-    assert b["pull_in_N"] >= a["pull_in_N"] * (1 - 1e-10)             # the ε-constraint holds
+    assert b["tip_force_N"] > a["tip_force_N"] + 0.1  # about +0.13 N
+    assert b["pull_in_N"] >= a["pull_in_N"] * (1 - 1e-10)  # the ε-constraint holds
     assert 0.65 <= b["beta1"] <= 0.75 and 0.25 <= b["beta2"] <= 0.35
     assert "contact on phalanx 2" in out["stop"] and "not differentiable" in out["stop"]
     assert out["evaluations"] <= 30

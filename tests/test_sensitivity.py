@@ -57,8 +57,11 @@ def _quantities(n):
 
 def _step(what, design, tendon):
     kind, i = what
-    scale = {"stiffness": float(design.stiffness[i] if kind == "stiffness" else 0), "preload": 1.0,
-             "tendon": tendon}.get(kind, 0.03)
+    scale = {
+        "stiffness": float(design.stiffness[i] if kind == "stiffness" else 0),
+        "preload": 1.0,
+        "tendon": tendon,
+    }.get(kind, 0.03)
     return 1e-6 * max(scale, 1e-2)
 
 
@@ -94,7 +97,7 @@ def _check_central(design, center, radius, tendon, locked=None, quantities=None)
         ep = solve_equilibrium(*up, locked=locked)
         em = solve_equilibrium(*down, locked=locked)
         if not (ep.converged and em.converged) or _state(ep) != _state(eq) or _state(em) != _state(eq):
-            continue                            # the step changes the active set: no derivative to compare
+            continue  # the step changes the active set: no derivative to compare
         op, om = _outputs(ep, n), _outputs(em, n)
         for b in BLOCKS:
             fd = (op[b] - om[b]) / (2 * h)
@@ -140,14 +143,22 @@ def test_locked_joint_and_a_stop():
     assert fd == pytest.approx(ex.plus[output_slices(3)["tau"], 0], rel=1e-6, abs=1e-9)
 
 
-design_st = st.fixed_dictionaries({
-    "n": st.sampled_from([2, 3, 4]),
-    "link": st.floats(20, 70), "ratio": st.floats(0.5, 1.0),
-    "pad": st.floats(4, 12), "r1": st.floats(4, 15), "beta": st.floats(0.3, 1.0),
-    "k": st.floats(0.02, 0.2), "pre": st.floats(-70, -5),
-    "f": st.floats(0.5, 50), "R": st.floats(5, 40),
-    "cx": st.floats(-40, 80), "cy": st.floats(20, 130),     # within the fingers' reach mostly
-})
+design_st = st.fixed_dictionaries(
+    {
+        "n": st.sampled_from([2, 3, 4]),
+        "link": st.floats(20, 70),
+        "ratio": st.floats(0.5, 1.0),
+        "pad": st.floats(4, 12),
+        "r1": st.floats(4, 15),
+        "beta": st.floats(0.3, 1.0),
+        "k": st.floats(0.02, 0.2),
+        "pre": st.floats(-70, -5),
+        "f": st.floats(0.5, 50),
+        "R": st.floats(5, 40),
+        "cx": st.floats(-40, 80),
+        "cy": st.floats(20, 130),  # within the fingers' reach mostly
+    }
+)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -172,9 +183,11 @@ def test_random_designs_random_directions(p, seed):
             for wi, what in zip(w, _quantities(n)):
                 out = _move(*out, what, sign * h * wi * _step(what, d, p["f"]) / 1e-6)
             return out
+
         up, down = moved(1), moved(-1)
-        v = (theta_vector(*up, eq.at_limit, np.full(n, np.nan)) -
-             theta_vector(*down, eq.at_limit, np.full(n, np.nan))) / (2 * h)
+        v = (
+            theta_vector(*up, eq.at_limit, np.full(n, np.nan)) - theta_vector(*down, eq.at_limit, np.full(n, np.nan))
+        ) / (2 * h)
         ex = S.directional(v[:, None])
         ep, em = solve_equilibrium(*up), solve_equilibrium(*down)
         if not (ep.converged and em.converged) or _state(ep) != _state(eq) or _state(em) != _state(eq):
@@ -222,6 +235,7 @@ def test_contact_without_force_has_one_sided_derivatives():
     def gap(f):
         q = np.clip(d.preload + f * d.pulley_radii / d.stiffness, d.lower, d.upper)
         return float(np.min(np.asarray(gaps(q, design_vector(d), obj)[0])))
+
     lo, hi = 0.0, 25.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -239,7 +253,7 @@ def test_contact_without_force_has_one_sided_derivatives():
     ep, em = solve_equilibrium(d, c, R, f + h), solve_equilibrium(d, c, R, f - h)
     assert o.plus[sl["q"], 0] == pytest.approx((ep.q - eq.q) / h, rel=1e-5, abs=1e-8)
     assert o.minus[sl["q"], 0] == pytest.approx((eq.q - em.q) / h, rel=1e-5, abs=1e-8)
-    lam = lambda e: sum(x.normal_force for x in e.contacts)   # noqa: E731
+    lam = lambda e: sum(x.normal_force for x in e.contacts)  # noqa: E731
     assert o.plus[sl["lam"], 0][2] == pytest.approx((lam(ep) - lam(eq)) / h, rel=1e-5)
     assert o.minus[sl["lam"], 0][2] == 0.0
 
@@ -267,7 +281,7 @@ def test_onesided_rules_against_one_sided_differences():
 
 def test_sensitivity_refuses_an_unconverged_equilibrium():
     d = sri_design()
-    eq = solve_equilibrium(d, [0, 0.005], 0.02, 25.0)       # overlaps the palm
+    eq = solve_equilibrium(d, [0, 0.005], 0.02, 25.0)  # overlaps the palm
     assert not eq.converged
     with pytest.raises(ValueError, match="did not converge"):
         equilibrium_sensitivity(d, eq, [0, 0.005], 0.02)

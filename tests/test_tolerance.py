@@ -20,8 +20,14 @@ from finger_opt.studies import parameters as P
 from finger_opt.studies.montecarlo import deviations, evaluate_states, sample_evaluation
 from finger_opt.studies.tolerance import coordinates, resolve_tolerances, tolerance_analysis
 
-PINCH_TOL = {"finger.links_mm": 0.2, "finger.pulley_radii_mm[0]": 0.05, "finger.stiffness_Nm_per_rad": "5%",
-             "finger.preload_deg": 1.0, "object.center_mm[1]": 0.5, "tendon_N": "2%"}
+PINCH_TOL = {
+    "finger.links_mm": 0.2,
+    "finger.pulley_radii_mm[0]": 0.05,
+    "finger.stiffness_Nm_per_rad": "5%",
+    "finger.preload_deg": 1.0,
+    "object.center_mm[1]": 0.5,
+    "tendon_N": "2%",
+}
 
 
 def _pinch():
@@ -39,6 +45,7 @@ def test_monte_carlo_samples_are_the_files_they_stand_for():
     states = co.dirs.state.vector()[None] + dev @ co.dirs.matrix.T
     refs = [resolve(m, "finger", "t") for m in ("tip_force_N", "brake_torque_Nm[1]", "tendon_travel_mm")]
     from finger_opt.objectives.evaluation import DesignEvaluation
+
     batch = evaluate_states(DesignEvaluation.of(data, "finger").problem, "finger", states, refs)
     for k in range(dev.shape[0]):
         d = copy.deepcopy(data)
@@ -52,23 +59,26 @@ def test_monte_carlo_samples_are_the_files_they_stand_for():
 
 def test_batch_equals_a_loop_of_single_solves():
     """The Monte Carlo's batch of sampled hands gives the metrics a loop of single solves gives."""
-    data = P.apply(yaml.safe_load((ROOT / "problems/aukes2014_study1.yaml").read_text()), "hand",
-                   {"beta1": 0.7, "beta2": 0.3})
-    spec = TolerancesSpec(quantities={"hand.finger.links_mm": 0.2, "hand.finger.preload_deg": 1.0,
-                                      "hand.base_spacing_mm": 0.2})
+    data = P.apply(
+        yaml.safe_load((ROOT / "problems/aukes2014_study1.yaml").read_text()), "hand", {"beta1": 0.7, "beta2": 0.3}
+    )
+    spec = TolerancesSpec(
+        quantities={"hand.finger.links_mm": 0.2, "hand.finger.preload_deg": 1.0, "hand.base_spacing_mm": 0.2}
+    )
     co = coordinates(data, "hand", resolve_tolerances(spec, data, "hand"))
-    assert len(co.names) == 3 * 2 + 3 * 2 + 1        # each finger its own draw, the spacing one
+    assert len(co.names) == 3 * 2 + 3 * 2 + 1  # each finger its own draw, the spacing one
     dev = deviations(co.widths, 8, "normal", 3.0, seed=1)
     states = co.dirs.state.vector()[None] + dev @ co.dirs.matrix.T
     refs = [resolve(m, "hand", "t") for m in ("pull_in_N", "tip_force_N", "max_pull_in_N")]
     from finger_opt.objectives.evaluation import DesignEvaluation
     from finger_opt.studies.montecarlo import sample_problem
+
     p = DesignEvaluation.of(data, "hand").problem
     batch = evaluate_states(p, "hand", states, refs)
     for k in range(states.shape[0]):
         sp, why = sample_problem(p, "hand", co.dirs.state, states[k])
         assert not why
-        ev = sample_evaluation(sp, "hand")             # nothing seeded: it solves on its own
+        ev = sample_evaluation(sp, "hand")  # nothing seeded: it solves on its own
         for r in refs:
             assert batch.values[r.label][k] == pytest.approx(r(ev), rel=1e-10, abs=1e-12)
 
@@ -96,8 +106,9 @@ def test_first_order_worst_case_against_the_exact_corners_and_the_samples():
 def test_a_kink_has_no_first_order_worst_case():
     """The smallest tip force of two tied fingers, each made separately: no first-order model,
     the Monte Carlo only (and its mean sits below the design's: either finger's error lowers it)."""
-    data = P.apply(yaml.safe_load((ROOT / "problems/aukes2014_study1.yaml").read_text()), "hand",
-                   {"beta1": 0.7, "beta2": 0.3})
+    data = P.apply(
+        yaml.safe_load((ROOT / "problems/aukes2014_study1.yaml").read_text()), "hand", {"beta1": 0.7, "beta2": 0.3}
+    )
     spec = TolerancesSpec(quantities={"hand.finger.links_mm": 0.2}, samples=200, seed=1)
     ta = tolerance_analysis(data, "hand", [resolve("tip_force_N", "hand", "t")], spec)
     m = ta.metrics[0]
@@ -105,14 +116,17 @@ def test_a_kink_has_no_first_order_worst_case():
     assert m.mc["mean"] < m.nominal
 
 
-@pytest.mark.parametrize("quantities, message", [
-    ({"finger.linkz_mm": 0.2}, "tolerances.quantities.finger.linkz_mm: no key 'linkz_mm' there"),
-    ({"finger.links_mm[3]": 0.2}, "tolerances.quantities.finger.links_mm[3]: index 3 is out of range"),
-    ({"finger.links_mm": "ten"}, "must be a number (in the key's unit) or a percentage"),
-    ({"finger.links_mm": -0.1}, "must be >= 0"),
-    ({"finger.base_mm[1]": "5%"}, "a percentage of 0 is 0"),
-    ({"finger.flexion": 1.0}, "must name a number or a list of numbers"),
-])
+@pytest.mark.parametrize(
+    "quantities, message",
+    [
+        ({"finger.linkz_mm": 0.2}, "tolerances.quantities.finger.linkz_mm: no key 'linkz_mm' there"),
+        ({"finger.links_mm[3]": 0.2}, "tolerances.quantities.finger.links_mm[3]: index 3 is out of range"),
+        ({"finger.links_mm": "ten"}, "must be a number (in the key's unit) or a percentage"),
+        ({"finger.links_mm": -0.1}, "must be >= 0"),
+        ({"finger.base_mm[1]": "5%"}, "a percentage of 0 is 0"),
+        ({"finger.flexion": 1.0}, "must name a number or a list of numbers"),
+    ],
+)
 def test_tolerances_block_is_validated_with_key_paths(quantities, message):
     data = _pinch()
     data["tolerances"] = {"quantities": quantities}
@@ -126,8 +140,9 @@ def test_tolerances_of_no_design_quantity_or_twice():
     with pytest.raises(ConfigError, match="not a design quantity"):
         resolve_tolerances(TolerancesSpec(quantities={"finger.damping_Nms_per_rad": 0.1}), data, "finger")
     with pytest.raises(ConfigError, match="already has a tolerance"):
-        resolve_tolerances(TolerancesSpec(quantities={"finger.links_mm": 0.1, "finger.links_mm[1]": 0.2}),
-                           data, "finger")
+        resolve_tolerances(
+            TolerancesSpec(quantities={"finger.links_mm": 0.1, "finger.links_mm[1]": 0.2}), data, "finger"
+        )
 
 
 def test_tolerance_command_on_a_problem_file(tmp_path):
@@ -135,14 +150,33 @@ def test_tolerance_command_on_a_problem_file(tmp_path):
     data["tolerances"] = {"samples": 300, "seed": 3, "quantities": PINCH_TOL}
     path = tmp_path / "pinch.yaml"
     path.write_text(yaml.safe_dump(data))
-    r = subprocess.run([sys.executable, "-m", "finger_opt", "tolerance", str(path), "--json", "--metrics",
-                        "tip_force_N", "--out", str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "finger_opt",
+            "tolerance",
+            str(path),
+            "--json",
+            "--metrics",
+            "tip_force_N",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["samples"] == 300 and out["metrics"][0]["label"] == "tip_force_N"
     assert out["metrics"][0]["mc"]["n"] == 300
     assert (tmp_path / "out" / "histogram_tip_force_N.png").is_file()
     assert (tmp_path / "out" / "tolerance_samples.csv").read_text().count("\n") == 301
-    r = subprocess.run([sys.executable, "-m", "finger_opt", "tolerance", "problems/aukes2014_pinch.yaml"],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "finger_opt", "tolerance", "problems/aukes2014_pinch.yaml"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 2 and "no tolerances: block" in r.stderr

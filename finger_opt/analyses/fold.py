@@ -39,12 +39,12 @@ from ..statics.sensitivity import (
 )
 from .field import hand_forces
 
-X_TOL = 1e-12        # the end's position is refined to this [m]
+X_TOL = 1e-12  # the end's position is refined to this [m]
 MAX_STEPS = 40
-MAX_MOVE = 2e-3      # the largest step along the curve [m]
-SINGULAR = 1e-4      # J counts as singular at a fold below this ratio of its singular values
-EVENT_TOL = 1e-9     # an event this close [m] along the object's motion has happened (within it the
-                     # contact's force is zero to the equilibria's own tolerance: not smooth)
+MAX_MOVE = 2e-3  # the largest step along the curve [m]
+SINGULAR = 1e-4  # J counts as singular at a fold below this ratio of its singular values
+EVENT_TOL = 1e-9  # an event this close [m] along the object's motion has happened (within it the
+# contact's force is zero to the equilibria's own tolerance: not smooth)
 
 
 @dataclass
@@ -60,13 +60,15 @@ class Event:
     index: int
     block: str
     sign: float
-    offset: float = 0.0       # h = sign · (output − offset) (a joint limit)
+    offset: float = 0.0  # h = sign · (output − offset) (a joint limit)
 
     def describe(self) -> str:
-        what = {"force": f"the contact on phalanx {self.index + 1} loses its force",
-                "gap": f"phalanx {self.index + 1} touches the object",
-                "torque": f"joint {self.index + 1} leaves its stop",
-                "room": f"joint {self.index + 1} reaches its stop"}[self.kind]
+        what = {
+            "force": f"the contact on phalanx {self.index + 1} loses its force",
+            "gap": f"phalanx {self.index + 1} touches the object",
+            "torque": f"joint {self.index + 1} leaves its stop",
+            "room": f"joint {self.index + 1} reaches its stop",
+        }[self.kind]
         return f"finger {self.finger + 1}: {what}"
 
 
@@ -78,7 +80,7 @@ class HandState:
     force: np.ndarray
     J: np.ndarray
     equilibria: list
-    outputs: list            # per finger OneSided outputs along (cx, cy)
+    outputs: list  # per finger OneSided outputs along (cx, cy)
     smooth: bool
     why: str = ""
 
@@ -88,7 +90,9 @@ def hand_state(hand: Hand, x, radius: float, tendon: float, options: SolverOptio
     x = np.asarray(x, float)
     hf = hand_forces(hand, x[None], radius, tendon, options)
     if not hf.ok[0]:
-        return HandState(x, np.full(2, np.nan), np.full((2, 2), np.nan), [], [], False, hf.reason[0] or "no equilibrium")
+        return HandState(
+            x, np.full(2, np.nan), np.full((2, 2), np.nan), [], [], False, hf.reason[0] or "no equilibrium"
+        )
     J, eqs, outs, why = np.zeros((2, 2)), [], [], []
     for i, (d, b) in enumerate(zip(hand.fingers, hf.batches)):
         eq = b.point_result(0)
@@ -153,8 +157,9 @@ def _active(eqs) -> list:
     return [([c.phalanx for c in e.contacts], list(e.at_limit)) for e in eqs]
 
 
-def locate_branch_end(hand: Hand, radius: float, tendon: float, x0, angle: float,
-                      options: SolverOptions | None = None) -> BranchEnd:
+def locate_branch_end(
+    hand: Hand, radius: float, tendon: float, x0, angle: float, options: SolverOptions | None = None
+) -> BranchEnd:
     """The end of the pull along ``angle`` [rad] nearest its equilibrium ``x0`` [m] (see the module docstring)."""
     u = np.array([np.sin(angle), np.cos(angle)])
     up = np.array([-u[1], u[0]])
@@ -184,7 +189,7 @@ def locate_branch_end(hand: Hand, radius: float, tendon: float, x0, angle: float
         t = np.array([-grad[1], grad[0]]) / np.linalg.norm(grad)
         if t_prev is not None and t @ t_prev < 0:
             t = -t
-        phi = -(st.J.T @ u) @ t                      # ds/dl
+        phi = -(st.J.T @ u) @ t  # ds/dl
         if t_prev is None and phi < 0:
             t, phi = -t, -phi
         # how far along t each event would happen, and the fold (a secant on ds/dl)
@@ -200,12 +205,12 @@ def locate_branch_end(hand: Hand, radius: float, tendon: float, x0, angle: float
             if curv < 0:
                 ahead.append((phi / -curv, None))
         if not ahead:
-            step = 1e-3 * radius            # nothing predicted yet: a probe step
+            step = 1e-3 * radius  # nothing predicted yet: a probe step
         else:
             step, first = min(ahead, key=lambda a: a[0])
             if first is not None:
                 if step <= EVENT_TOL:
-                    break                   # at the event
+                    break  # at the event
                 # just short of it: the equilibria keep their active sets, and the next
                 # Newton step on the event's quantity lands a thousand times closer
                 step *= 0.999
@@ -216,7 +221,7 @@ def locate_branch_end(hand: Hand, radius: float, tendon: float, x0, angle: float
             nxt = onto(state(st.x + step * t))
             if nxt.smooth and _active(nxt.equilibria) == base:
                 break
-            step *= 0.5                     # past an event already: back off
+            step *= 0.5  # past an event already: back off
         else:
             return BranchEnd(False, "the branch cannot be followed to its end", "", st.x, -u @ st.force, st)
         prev, t_prev, st = (st.x, phi), t, nxt
@@ -259,7 +264,7 @@ def _classify(hand, st, evs, u, up) -> BranchEnd:
     hit, dist = [], []
     for e in evs:
         h, dh = event_value(hand, st, e)
-        if abs(h) <= EVENT_TOL * np.linalg.norm(dh) + 1e-12:      # within EVENT_TOL of it
+        if abs(h) <= EVENT_TOL * np.linalg.norm(dh) + 1e-12:  # within EVENT_TOL of it
             hit.append(e)
             dist.append(h / -(dh @ t) if dh @ t < 0 else 0.0)
     sv = np.linalg.svd(st.J, compute_uv=False)
@@ -268,12 +273,14 @@ def _classify(hand, st, evs, u, up) -> BranchEnd:
         return BranchEnd(True, "", "event", st.x, s + phi * min(dist), st, events=hit)
     if sv[-1] <= SINGULAR * sv[0]:
         return BranchEnd(True, "", "fold", st.x, s, st, w=np.linalg.svd(st.J)[0][:, -1])
-    return BranchEnd(False, f"no end of the branch near the last equilibrium (σ_min/σ_max = {sv[-1] / sv[0]:.1e})",
-                     "", st.x, s, st)
+    return BranchEnd(
+        False, f"no end of the branch near the last equilibrium (σ_min/σ_max = {sv[-1] / sv[0]:.1e})", "", st.x, s, st
+    )
 
 
-def end_derivatives(hand: Hand, end: BranchEnd, angle: float, dF_dp: np.ndarray, dh_dp: list,
-                    dR_dp: np.ndarray) -> list[np.ndarray]:
+def end_derivatives(
+    hand: Hand, end: BranchEnd, angle: float, dF_dp: np.ndarray, dh_dp: list, dR_dp: np.ndarray
+) -> list[np.ndarray]:
     """ds*/dp (m,) per way the branch ends: the fold's, or each simultaneous event's.
 
     ``dF_dp`` (2, m): the hand's force derivatives at the end with the object held; ``dh_dp``: per
@@ -283,7 +290,7 @@ def end_derivatives(hand: Hand, end: BranchEnd, angle: float, dF_dp: np.ndarray,
     u = np.array([np.sin(angle), np.cos(angle)])
     if end.kind == "fold":
         return [-(end.w @ dF_dp) / (end.w @ u)]
-    if end.kind == "palm":        # the object stays on the palm, y = R: its position moves with the radius
+    if end.kind == "palm":  # the object stays on the palm, y = R: its position moves with the radius
         K = np.c_[end.state.J[:, 0], u]
         return [np.linalg.solve(K, -(dF_dp + np.outer(end.state.J[:, 1], dR_dp)))[1]]
     out = []
@@ -294,5 +301,13 @@ def end_derivatives(hand: Hand, end: BranchEnd, angle: float, dF_dp: np.ndarray,
     return out
 
 
-__all__ = ["BranchEnd", "Event", "HandState", "end_derivatives", "event_value", "events", "hand_state",
-           "locate_branch_end"]
+__all__ = [
+    "BranchEnd",
+    "Event",
+    "HandState",
+    "end_derivatives",
+    "event_value",
+    "events",
+    "hand_state",
+    "locate_branch_end",
+]

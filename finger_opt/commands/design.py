@@ -46,7 +46,7 @@ def load_target(path: str, which: str | None, results_dir: str) -> Target:
     if which is not None:
         raise ConfigError("--from", "takes a study file (sweeps/*.yaml); this is a problem file")
     kind = problem_kind(raw)
-    prob = KINDS[kind].parse(raw, str(path))                  # validated (tolerances too)
+    prob = KINDS[kind].parse(raw, str(path))  # validated (tolerances too)
     data = {k: v for k, v in raw.items() if k != "tolerances"}
     return Target(prob.name or Path(path).stem, data, kind, tolerances=getattr(prob.spec, "tolerances", None))
 
@@ -65,8 +65,13 @@ def default_metrics(target: Target) -> list:
     d = target.data
     if target.kind == "finger":
         n = len(d["finger"]["links_mm"])
-        labels = ["tip_force_N", "contact_force_N", "tendon_travel_mm",
-                  *[f"brake_torque_Nm[{j}]" for j in range(1, n + 1)], "brake_torque_total_Nm"]
+        labels = [
+            "tip_force_N",
+            "contact_force_N",
+            "tendon_travel_mm",
+            *[f"brake_torque_Nm[{j}]" for j in range(1, n + 1)],
+            "brake_torque_total_Nm",
+        ]
     elif target.kind == "hand":
         labels = ["pull_in_N", "tip_force_N", "max_pull_in_N", "tendon_travel_mm"]
         if d.get("brakes") is not None:
@@ -89,10 +94,18 @@ def metrics(target: Target, text: str | None) -> list:
 def add_target_arguments(parser) -> None:
     """PROBLEM, ``--from``, ``--results-dir``, ``--metrics``, ``--json``, ``--out``."""
     parser.add_argument("problem", metavar="PROBLEM", help="problem file, or a study file with --from")
-    parser.add_argument("--from", dest="from_", metavar="knee|INDEX",
-                        help="with a study file: its knee or the design of this index (default: knee)")
-    parser.add_argument("--results-dir", default="results", metavar="DIR",
-                        help="the study's results are in DIR/<name>/ (default: results)")
+    parser.add_argument(
+        "--from",
+        dest="from_",
+        metavar="knee|INDEX",
+        help="with a study file: its knee or the design of this index (default: knee)",
+    )
+    parser.add_argument(
+        "--results-dir",
+        default="results",
+        metavar="DIR",
+        help="the study's results are in DIR/<name>/ (default: results)",
+    )
     parser.add_argument("--metrics", metavar="M,..", help="metrics (default: the study's, or the smooth ones)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--out", metavar="DIR", help="also write the tables and plots here")

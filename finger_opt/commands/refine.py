@@ -29,10 +29,13 @@ examples:
         parser.add_argument("--from", dest="from_", metavar="knee|INDEX", help="start design (default: knee)")
         parser.add_argument("--front", action="store_true", help="refine every design of the front in turn")
         parser.add_argument("--objective", metavar="M", help="the objective to improve (default: the study's first)")
-        parser.add_argument("--max-iter", type=int, default=30, metavar="K",
-                            help="iterations per design (default 30)")
-        parser.add_argument("--results-dir", default="results", metavar="DIR",
-                            help="the study's results are in DIR/<name>/ (default: results)")
+        parser.add_argument("--max-iter", type=int, default=30, metavar="K", help="iterations per design (default 30)")
+        parser.add_argument(
+            "--results-dir",
+            default="results",
+            metavar="DIR",
+            help="the study's results are in DIR/<name>/ (default: results)",
+        )
         parser.add_argument("--json", action="store_true", help="print one JSON object")
         parser.add_argument("--no-report", action="store_true", help="do not rewrite report.md and report.html")
 
@@ -62,6 +65,7 @@ examples:
             print(refine_table(done, st))
         if not args.no_report:
             from ..report.study import write_report
+
             written += write_report(folder)
         if not args.json:
             for w in written:

@@ -27,8 +27,9 @@ examples:
 
     def add_arguments(self, parser):
         add_target_arguments(parser)
-        parser.add_argument("--params", metavar="P,..",
-                            help="parameters (default: the study's, or every design quantity of the file)")
+        parser.add_argument(
+            "--params", metavar="P,..", help="parameters (default: the study's, or every design quantity of the file)"
+        )
 
     def run(self, args) -> int:
         from ..report.sensitivity import sensitivity_table, write_sensitivity_outputs
@@ -46,8 +47,11 @@ examples:
         if args.json:
             print(json.dumps(sens.to_json()))
         else:
-            print(sensitivity_table(sens, title=f"{t.name}: exact sensitivities (∂ metric / ∂ parameter, "
-                                                 "in the file's units)"))
+            print(
+                sensitivity_table(
+                    sens, title=f"{t.name}: exact sensitivities (∂ metric / ∂ parameter, in the file's units)"
+                )
+            )
         if args.out:
             quantities = {r.label: r.quantity for r in refs}
             for w in write_sensitivity_outputs(sens, args.out, t.name, quantities, _widths(t, params)):

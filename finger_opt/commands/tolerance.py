@@ -40,8 +40,17 @@ examples:
             raise ConfigError("tolerances", "the file has no tolerances: block (± per quantity; see the README)")
         refs = metrics(t, args.metrics)
         cons = t.study.constraints if t.study is not None else ()
-        ta = tolerance_analysis(t.data, t.kind, refs, t.tolerances, cons, args.samples, args.seed, t.name,
-                                progress=None if not args.json else False)
+        ta = tolerance_analysis(
+            t.data,
+            t.kind,
+            refs,
+            t.tolerances,
+            cons,
+            args.samples,
+            args.seed,
+            t.name,
+            progress=None if not args.json else False,
+        )
         if args.json:
             print(json.dumps(ta.to_json()))
         else:

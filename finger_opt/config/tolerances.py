@@ -48,8 +48,9 @@ def plus_minus(value, nominal: float, where: str) -> tuple[float, bool]:
     if isinstance(value, str):
         m = _PERCENT.fullmatch(value)
         if m is None:
-            raise ConfigError(where, f"must be a number (in the key's unit) or a percentage such as '10%', "
-                                     f"got {value!r}")
+            raise ConfigError(
+                where, f"must be a number (in the key's unit) or a percentage such as '10%', got {value!r}"
+            )
         if nominal == 0:
             raise ConfigError(where, "a percentage of 0 is 0: give the tolerance in the key's unit")
         return abs(nominal) * float(m.group(1)) / 100.0, True
@@ -150,5 +151,12 @@ def tolerance_validator(self):
     return self
 
 
-__all__ = ["TolerancesSpec", "check_tolerance_paths", "plus_minus", "split_tolerances", "study_tolerances",
-           "tolerance_validator", "with_tolerances"]
+__all__ = [
+    "TolerancesSpec",
+    "check_tolerance_paths",
+    "plus_minus",
+    "split_tolerances",
+    "study_tolerances",
+    "tolerance_validator",
+    "with_tolerances",
+]

@@ -36,36 +36,54 @@ class Smoothness:
     note: str
 
 
-_EQ = ("differentiable where each finger keeps its contacts and stops and none carries zero force "
-       "(there: one-sided derivatives)")
+_EQ = (
+    "differentiable where each finger keeps its contacts and stops and none carries zero force "
+    "(there: one-sided derivatives)"
+)
 SMOOTHNESS: dict[str, Smoothness] = {
     "pull_in_N": Smoothness(True, "sum over the fingers; " + _EQ),
-    "max_pull_in_N": Smoothness(True, "largest of the pull-in forces at the grid points and the pull-in "
-                                      "position: one-sided where two points tie; " + _EQ),
-    "acquisition_area_mm2": Smoothness(False, "counts grid cells whose trajectories reach the goal: "
-                                              "piecewise constant in the design"),
+    "max_pull_in_N": Smoothness(
+        True,
+        "largest of the pull-in forces at the grid points and the pull-in "
+        "position: one-sided where two points tie; " + _EQ,
+    ),
+    "acquisition_area_mm2": Smoothness(
+        False, "counts grid cells whose trajectories reach the goal: piecewise constant in the design"
+    ),
     "convex_hull_area_mm2": Smoothness(False, "hull of acquired grid points: piecewise constant"),
-    "tip_force_N": Smoothness(True, "smallest over a hand's fingers: one-sided where fingers tie (a "
-                                    "symmetric hand, along an asymmetric change); " + _EQ),
+    "tip_force_N": Smoothness(
+        True,
+        "smallest over a hand's fingers: one-sided where fingers tie (a "
+        "symmetric hand, along an asymmetric change); " + _EQ,
+    ),
     "contact_force_N": Smoothness(True, "|F|: one-sided where F = 0; " + _EQ),
-    "pullout_N": Smoothness(True, "where the branch ends smoothly: a fold of the object's equilibrium, "
-                                  "a finger's contact losing its force or a stop event, or the object "
-                                  "lifting off the palm (the end's conditions differentiated: "
-                                  "analyses.fold); not with joints locked along the pull, nor where "
-                                  "the end cannot be located; one-sided where events tie"),
+    "pullout_N": Smoothness(
+        True,
+        "where the branch ends smoothly: a fold of the object's equilibrium, "
+        "a finger's contact losing its force or a stop event, or the object "
+        "lifting off the palm (the end's conditions differentiated: "
+        "analyses.fold); not with joints locked along the pull, nor where "
+        "the end cannot be located; one-sided where events tie",
+    ),
     "pullout_min_N": Smoothness(True, "smallest over the angles of pullout_N (one-sided where two tie)"),
-    "friction_pullout_N": Smoothness(False, "stick–slip transitions and load increments along a "
-                                            "path-dependent pull: not smooth"),
+    "friction_pullout_N": Smoothness(
+        False, "stick–slip transitions and load increments along a path-dependent pull: not smooth"
+    ),
     "friction_pullout_min_N": Smoothness(False, "as friction_pullout_N"),
-    "brake_torque_Nm": Smoothness(True, "worst over friction vertices and load cases at the locked "
-                                        "posture: one-sided where two tie, a stop takes over or the "
-                                        "torque is zero; " + _EQ),
+    "brake_torque_Nm": Smoothness(
+        True,
+        "worst over friction vertices and load cases at the locked "
+        "posture: one-sided where two tie, a stop takes over or the "
+        "torque is zero; " + _EQ,
+    ),
     "brake_torque_total_Nm": Smoothness(True, "sum of brake_torque_Nm"),
-    "brake_volume_mm3": Smoothness(False, "whole layers and outer diameters in steps of "
-                                          "brakes.diameter_step_mm: piecewise constant"),
+    "brake_volume_mm3": Smoothness(
+        False, "whole layers and outer diameters in steps of brakes.diameter_step_mm: piecewise constant"
+    ),
     "brake_layers_total": Smoothness(False, "whole numbers"),
-    "tendon_travel_mm": Smoothness(True, "eq. 36 is linear in the radii and limits; largest over the "
-                                         "fingers (one-sided where fingers tie)"),
+    "tendon_travel_mm": Smoothness(
+        True, "eq. 36 is linear in the radii and limits; largest over the fingers (one-sided where fingers tie)"
+    ),
     "stable_area_mm2": Smoothness(False, "counts map cells: piecewise constant"),
     "sas_area_mm2": Smoothness(False, "counts map cells: piecewise constant"),
     "net_sas_area_mm2": Smoothness(False, "counts map cells: piecewise constant"),
@@ -92,8 +110,7 @@ class GradientContext:
     def m(self) -> int:
         return self.dirs.m
 
-    def outputs(self, finger: int, design, eq, center, radius: float, center_moves: bool,
-                key=None) -> OneSided:
+    def outputs(self, finger: int, design, eq, center, radius: float, center_moves: bool, key=None) -> OneSided:
         """An equilibrium's outputs (:func:`~finger_opt.statics.sensitivity.output_slices`) along
         the directions."""
         key = (finger, center_moves, key if key is not None else tuple(np.round(center, 12)))
@@ -156,8 +173,12 @@ def norm(v: OneSided, what: str) -> OneSided:
     if r > 1e-12 * max(1.0, float(np.abs(v.value).max())):
         u = v.value / r
         return OneSided(np.array([r]), (u @ v.plus)[None], (u @ v.minus)[None], v.kinks)
-    return OneSided(np.array([r]), np.linalg.norm(v.plus, axis=0)[None],
-                    -np.linalg.norm(v.minus, axis=0)[None], v.kinks + (f"{what} is zero",))
+    return OneSided(
+        np.array([r]),
+        np.linalg.norm(v.plus, axis=0)[None],
+        -np.linalg.norm(v.minus, axis=0)[None],
+        v.kinks + (f"{what} is zero",),
+    )
 
 
 def _max_pull_in(ctx: GradientContext, arg) -> OneSided:
@@ -181,8 +202,10 @@ def _max_pull_in(ctx: GradientContext, arg) -> OneSided:
             parts.append(_pull_in(ctx, None))
             continue
         c = h.points[k]
-        fs = [_part(ctx.outputs(i, d, b.point_result(k), c, p.object_radius, False, key=("grid", k)),
-                    d.n, "force")[1] for i, (d, b) in enumerate(zip(p.hand.fingers, h.batches))]
+        fs = [
+            _part(ctx.outputs(i, d, b.point_result(k), c, p.object_radius, False, key=("grid", k)), d.n, "force")[1]
+            for i, (d, b) in enumerate(zip(p.hand.fingers, h.batches))
+        ]
         parts.append(-_sum(fs, ctx.m))
     return maximum(parts, "the largest pull-in force over the field")
 
@@ -195,7 +218,7 @@ def _tendon_travel(ctx: GradientContext, arg) -> OneSided:
         n, F = d.n, dirs.finger(i)
         s = design_slices(n)
         D = F.shape[0] - 2 * n
-        dr, dlo, dhi = F[s["pulley_radii"]], F[s["lower"]], F[D:D + n]
+        dr, dlo, dhi = F[s["pulley_radii"]], F[s["lower"]], F[D : D + n]
         span = d.upper - d.lower
         grad = span @ dr + d.pulley_radii @ (dhi - dlo)
         out.append(OneSided.linear(float(d.pulley_radii @ span) * M_TO_MM, grad[None] * M_TO_MM))
@@ -217,8 +240,12 @@ def _required(ctx: GradientContext) -> list[OneSided]:
         o = ctx.outputs(i, d, req.equilibrium, p.object_center, p.object_radius, True, key="brakes")
         per_finger.append(_finger_required(d, req, o, loads, ctx.m))
     n = min(len(r) for r in per_finger)
-    out = [maximum([r[j] for r in per_finger], f"the worst finger at joint {j + 1}") if len(per_finger) > 1
-           else per_finger[0][j] for j in range(n)]
+    out = [
+        maximum([r[j] for r in per_finger], f"the worst finger at joint {j + 1}")
+        if len(per_finger) > 1
+        else per_finger[0][j]
+        for j in range(n)
+    ]
     ctx._cache["brakes"] = out
     return out
 
@@ -227,38 +254,46 @@ def _finger_required(d, req, o: OneSided, loads: np.ndarray, m: int) -> list[One
     n = d.n
     s = output_slices(n)
     b = o[s["hold_free"]]
-    JR = o[s["JR"]]                 # column-major (n, 2n)
+    JR = o[s["JR"]]  # column-major (n, 2n)
     lam = o[s["lam"]]
-    nrm = o[s["normal"]]            # column-major (2, n)
+    nrm = o[s["normal"]]  # column-major (2, n)
     coef = req.coefficients
     ks = [int(k) - 1 for k in coef.phalanges]
     col = lambda i, c: JR[i + n * c]
     cases = req.cases
     # the grip loads: γ, μ of the design case and of each load case, as the state orders them
-    gm = [(OneSided.linear(c.case.gamma, loads[2 * k][None] if loads.size else np.zeros((1, m))),
-           OneSided.linear(c.case.mu, loads[2 * k + 1][None] if loads.size else np.zeros((1, m))))
-          for k, c in enumerate(cases)]
+    gm = [
+        (
+            OneSided.linear(c.case.gamma, loads[2 * k][None] if loads.size else np.zeros((1, m))),
+            OneSided.linear(c.case.mu, loads[2 * k + 1][None] if loads.size else np.zeros((1, m))),
+        )
+        for k, c in enumerate(cases)
+    ]
     out = []
     for i in range(n):
         worst = []
         for (gamma, mu), c in zip(gm, cases):
             an = _sum([col(i, 2 * k) * lam[k] for k in ks], m)
-            spread = _sum([(col(i, 2 * k + 1) * lam[k]).abs(f"the tangential coefficient a_t of joint "
-                                                             f"{i + 1}") for k in ks], m)
+            spread = _sum(
+                [(col(i, 2 * k + 1) * lam[k]).abs(f"the tangential coefficient a_t of joint {i + 1}") for k in ks], m
+            )
             extra = OneSided.constant(0.0, m)
             for ph, f in c.case.extra_forces.items():
                 k = ph - 1
                 f = np.asarray(f, float)
-                nk = nrm[2 * k:2 * k + 2]
+                nk = nrm[2 * k : 2 * k + 2]
                 fn = nk.dot(f)
                 ft = nk.dot(d.mirror * np.array([-f[1], f[0]]))  # t = mirror (n_y, −n_x): t·f
                 extra = extra + col(i, 2 * k) * fn + col(i, 2 * k + 1) * ft
             center = b[i] - gamma * an - extra
             width = gamma * mu * spread
             hi, lo = _brake(center + width, coef.stop[i]), _brake(center - width, coef.stop[i])
-            worst.append(maximum([hi.abs(f"the brake torque of joint {i + 1}"),
-                                  lo.abs(f"the brake torque of joint {i + 1}")],
-                                 f"the worst friction vertex at joint {i + 1}"))
+            worst.append(
+                maximum(
+                    [hi.abs(f"the brake torque of joint {i + 1}"), lo.abs(f"the brake torque of joint {i + 1}")],
+                    f"the worst friction vertex at joint {i + 1}",
+                )
+            )
         out.append(maximum(worst, f"the governing load case at joint {i + 1}") if len(worst) > 1 else worst[0])
     return out
 
@@ -304,19 +339,23 @@ def pullout_fold_gradient(ctx: GradientContext, angle: float) -> OneSided:
     if force is None:
         raise Infeasible(f"pullout at {angle:g}°: {why}")
     if p.lock_joints:
-        raise Infeasible("not smooth here: the pull locks joints at their settled angles, which move "
-                         "with the design along the settling path")
+        raise Infeasible(
+            "not smooth here: the pull locks joints at their settled angles, which move "
+            "with the design along the settling path"
+        )
     run = ev.pullout_run
     a = ev.pullout_angles_deg().index(key)
     if run.outcome[a] == HELD:
-        return OneSided.constant(force, ctx.m)            # held beyond the limit: the limit itself
+        return OneSided.constant(force, ctx.m)  # held beyond the limit: the limit itself
     if run.outcome[a] != ENDED:
         raise Infeasible(f"not smooth here: {why}")
     end = locate_branch_end(run.hand, p.object_radius, p.tendon, run.paths[a][-1][1:], np.radians(angle))
     if not end.ok:
         return OneSided.undefined(force, ctx.m, f"the pull at {angle:g}° does not end smoothly: {end.why}")
-    outs = [ctx.outputs(i, d, eq, end.x, p.object_radius, False, key=("pull end", key))
-            for i, (d, eq) in enumerate(zip(run.hand.fingers, end.state.equilibria))]
+    outs = [
+        ctx.outputs(i, d, eq, end.x, p.object_radius, False, key=("pull end", key))
+        for i, (d, eq) in enumerate(zip(run.hand.fingers, end.state.equilibria))
+    ]
     dF = sum(o.plus[output_slices(d.n)["force"]] for o, d in zip(outs, run.hand.fingers))
     dh = [event_value(run.hand, end.state, e, outs[e.finger])[1] for e in end.events]
     grads = end_derivatives(run.hand, end, np.radians(angle), dF, dh, ctx.dirs.shared("radius"))
@@ -324,10 +363,17 @@ def pullout_fold_gradient(ctx: GradientContext, angle: float) -> OneSided:
     return cands[0] if len(cands) == 1 else minimum(cands, f"the first of {len(cands)} events ending the pull")
 
 
-GRADIENTS = {"pull_in_N": _pull_in, "max_pull_in_N": _max_pull_in, "tip_force_N": _tip_force,
-             "contact_force_N": _contact_force, "tendon_travel_mm": _tendon_travel,
-             "brake_torque_Nm": _brake_torque, "brake_torque_total_Nm": _brake_torque_total,
-             "pullout_N": _pullout, "pullout_min_N": _pullout_min}
+GRADIENTS = {
+    "pull_in_N": _pull_in,
+    "max_pull_in_N": _max_pull_in,
+    "tip_force_N": _tip_force,
+    "contact_force_N": _contact_force,
+    "tendon_travel_mm": _tendon_travel,
+    "brake_torque_Nm": _brake_torque,
+    "brake_torque_total_Nm": _brake_torque_total,
+    "pullout_N": _pullout,
+    "pullout_min_N": _pullout_min,
+}
 
 
 def metric_gradient(ref: MetricRef, ctx: GradientContext) -> OneSided:

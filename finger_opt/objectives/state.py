@@ -55,8 +55,12 @@ class ProblemState:
 
     def shared_slices(self) -> dict[str, slice | int]:
         k = sum(f.size for f in self.fingers)
-        return {"center": slice(k, k + 2), "radius": k + 2, "tendon": k + 3,
-                "loads": slice(k + 4, k + 4 + self.loads.size)}
+        return {
+            "center": slice(k, k + 2),
+            "radius": k + 2,
+            "tendon": k + 3,
+            "loads": slice(k + 4, k + 4 + self.loads.size),
+        }
 
 
 def finger_state(design, locked) -> np.ndarray:
@@ -129,16 +133,15 @@ class Directions:
         """
         F = self.finger(i)
         D = design_size(n)
-        dv, upper, lock = F[:D], F[D:D + n], F[D + n:D + 2 * n]
+        dv, upper, lock = F[:D], F[D : D + n], F[D + n : D + 2 * n]
         lower = dv[design_slices(n)["lower"]]
         at = np.array([a if a is not None else "" for a in at_limit])
         lk = np.asarray(locked, bool)
-        held = np.where(lk[:, None], lock, np.where((at == "upper")[:, None], upper,
-                                                    np.where((at == "lower")[:, None], lower, 0.0)))
+        held = np.where(
+            lk[:, None], lock, np.where((at == "upper")[:, None], upper, np.where((at == "lower")[:, None], lower, 0.0))
+        )
         center = self.shared("center") if center_moves else np.zeros((2, self.m))
         return np.vstack([dv, center, self.shared("radius")[None], self.shared("tendon")[None], held])
-
-
 
 
 def design_from_state(template, row: np.ndarray, template_locked) -> tuple:
@@ -151,11 +154,15 @@ def design_from_state(template, row: np.ndarray, template_locked) -> tuple:
     n = template.n
     s = design_slices(n)
     D = design_size(n)
-    dv, upper, lock = row[:D], row[D:D + n], row[D + n:D + 2 * n]
+    dv, upper, lock = row[:D], row[D : D + n], row[D + n : D + 2 * n]
     lower = dv[s["lower"]]
     locked = np.where(np.isfinite(np.asarray(template_locked, float)), lock, np.nan)
-    checks = (("a link length", dv[s["links"]] > 0), ("a pulley radius", dv[s["pulley_radii"]] > 0),
-              ("a stiffness", dv[s["stiffness"]] > 0), ("the pad radius", np.array([dv[s["pad_radius"]] > 0])))
+    checks = (
+        ("a link length", dv[s["links"]] > 0),
+        ("a pulley radius", dv[s["pulley_radii"]] > 0),
+        ("a stiffness", dv[s["stiffness"]] > 0),
+        ("the pad radius", np.array([dv[s["pad_radius"]] > 0])),
+    )
     for what, ok in checks:
         if not ok.all():
             return None, locked, f"{what} is not positive"
@@ -164,9 +171,15 @@ def design_from_state(template, row: np.ndarray, template_locked) -> tuple:
     lk = np.isfinite(locked)
     if (lk & ((locked < lower - 1e-12) | (locked > upper + 1e-12))).any():
         return None, locked, "a lock angle is outside its joint limits"
-    d = template.with_(links=dv[s["links"]], pulley_radii=dv[s["pulley_radii"]], stiffness=dv[s["stiffness"]],
-                       preload=dv[s["preload"]], joint_limits=np.c_[lower, upper],
-                       pad_radius=float(dv[s["pad_radius"]]), base=np.array([dv[s["base_x"]], dv[s["base_y"]]]))
+    d = template.with_(
+        links=dv[s["links"]],
+        pulley_radii=dv[s["pulley_radii"]],
+        stiffness=dv[s["stiffness"]],
+        preload=dv[s["preload"]],
+        joint_limits=np.c_[lower, upper],
+        pad_radius=float(dv[s["pad_radius"]]),
+        base=np.array([dv[s["base_x"]], dv[s["base_y"]]]),
+    )
     return d, locked, ""
 
 

@@ -27,10 +27,16 @@ def refine_table(refinements, study) -> str:
     heads = ["start", *params, *dict.fromkeys([*objectives, *cons]), "evaluations", "equilibrium solves"]
     rows = [heads] + refine_rows(summaries, params, objectives, cons)
     widths = [max(len(r[k]) for r in rows) + 2 for k in range(len(heads))]
-    out = [f"refinement of {study.name}: " + ", ".join(
-        f"{s['objective'][1]} {s['objective'][0]}" for s in summaries[:1]) +
-        (" with " + ", ".join(f"{c[0]} {'≥' if c[1] == 'min' else '≤'} {c[2]:.6g}" for c in summaries[0]["constraints"])
-         if summaries and summaries[0]["constraints"] else "")]
+    out = [
+        f"refinement of {study.name}: "
+        + ", ".join(f"{s['objective'][1]} {s['objective'][0]}" for s in summaries[:1])
+        + (
+            " with "
+            + ", ".join(f"{c[0]} {'≥' if c[1] == 'min' else '≤'} {c[2]:.6g}" for c in summaries[0]["constraints"])
+            if summaries and summaries[0]["constraints"]
+            else ""
+        )
+    ]
     out.append("")
     for i, r in enumerate(rows):
         out.append("".join(c.ljust(widths[k]) if k == 0 else c.rjust(widths[k]) for k, c in enumerate(r)).rstrip())
@@ -39,10 +45,12 @@ def refine_table(refinements, study) -> str:
     out.append("")
     for s in summaries:
         gain = s["improvement"]
-        out.append(f"design {s['start']}: {s['iterations']} iterations, {s['evaluations']} evaluations "
-                   f"(each: the objective and constraint metrics with their exact gradients; {s['solves']} equilibrium solves in all), "
-                   f"{s['seconds']:.1f} s; {s['objective'][0]} "
-                   f"{'+' if gain is not None and gain >= 0 else ''}{num(gain)}; {s['stop']}")
+        out.append(
+            f"design {s['start']}: {s['iterations']} iterations, {s['evaluations']} evaluations "
+            f"(each: the objective and constraint metrics with their exact gradients; {s['solves']} equilibrium solves in all), "
+            f"{s['seconds']:.1f} s; {s['objective'][0]} "
+            f"{'+' if gain is not None and gain >= 0 else ''}{num(gain)}; {s['stop']}"
+        )
     return "\n".join(out)
 
 

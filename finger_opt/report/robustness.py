@@ -32,10 +32,12 @@ class _Stored:
     def __init__(self, d: dict):
         self.parameters = d["parameters"]
         self.values = d["values"]
-        self.plus = {m: np.array([np.nan if v[0] is None else v[0] for v in d["one_sided"][m].values()])
-                     for m in d["one_sided"]}
-        self.minus = {m: np.array([np.nan if v[1] is None else v[1] for v in d["one_sided"][m].values()])
-                      for m in d["one_sided"]}
+        self.plus = {
+            m: np.array([np.nan if v[0] is None else v[0] for v in d["one_sided"][m].values()]) for m in d["one_sided"]
+        }
+        self.minus = {
+            m: np.array([np.nan if v[1] is None else v[1] for v in d["one_sided"][m].values()]) for m in d["one_sided"]
+        }
         self.parameter_values = [d["parameter_values"][p] or 0.0 for p in self.parameters]
 
     def derivative(self, metric):
@@ -82,17 +84,24 @@ def tolerance_card(t: dict, quantity) -> tuple[dict | None, list]:
     for r, m in zip(rows, t["metrics"]):
         unit = f" [{m['unit']}]" if m["unit"] not in ("", "1") else ""
         r[0] = quantity(m["label"], False) + unit
-    lines = [f"{t['samples']} samples, {t['distribution']} over ± (seed {t['seed']}), each finger made "
-             "separately: " + ", ".join(f"{x['coordinate']} {x['given']}" for x in t["tolerances"][:6]) +
-             (" …" if len(t["tolerances"]) > 6 else "")]
+    lines = [
+        f"{t['samples']} samples, {t['distribution']} over ± (seed {t['seed']}), each finger made "
+        "separately: "
+        + ", ".join(f"{x['coordinate']} {x['given']}" for x in t["tolerances"][:6])
+        + (" …" if len(t["tolerances"]) > 6 else "")
+    ]
     for c in t["constraints"]:
         rel = "≥" if c["sense"] == "min" else "≤"
-        lines.append(f"{quantity(c['metric'], False)} {rel} {c['bound']:g}: met by {100 * c['probability']:.1f} % "
-                     f"of the samples (± {100 * c['stderr']:.1f} %)")
+        lines.append(
+            f"{quantity(c['metric'], False)} {rel} {c['bound']:g}: met by {100 * c['probability']:.1f} % "
+            f"of the samples (± {100 * c['stderr']:.1f} %)"
+        )
     lines += [f"{quantity(m['label'], False)}: {m['note']}" for m in t["metrics"] if m.get("note")]
     if t.get("field_metrics"):
-        lines.append(", ".join(t["field_metrics"]) + " need a force field per sample: "
-                     "`finger-opt tolerance STUDY --from INDEX` gives them")
+        lines.append(
+            ", ".join(t["field_metrics"]) + " need a force field per sample: "
+            "`finger-opt tolerance STUDY --from INDEX` gives them"
+        )
     return {"columns": HEADERS, "rows": [{"cells": _cells(r), "cls": ""} for r in rows]}, lines
 
 
@@ -100,10 +109,12 @@ def add_to_cards(folder: Path, cards: list, metrics: list, quantity) -> None:
     """Attach ``gradient``/``gradient_notes`` and ``tolerance``/``tolerance_lines`` to the cards."""
     sens, tols = _read(folder / "sensitivities.json"), _read(folder / "tolerances.json")
     for c in cards:
-        c["gradient"], c["gradient_notes"] = (sensitivity_card(sens[c["key"]], metrics, quantity)
-                                              if c["key"] in sens else (None, []))
-        c["tolerance"], c["tolerance_lines"] = (tolerance_card(tols[c["key"]], quantity)
-                                                if c["key"] in tols else (None, []))
+        c["gradient"], c["gradient_notes"] = (
+            sensitivity_card(sens[c["key"]], metrics, quantity) if c["key"] in sens else (None, [])
+        )
+        c["tolerance"], c["tolerance_lines"] = (
+            tolerance_card(tols[c["key"]], quantity) if c["key"] in tols else (None, [])
+        )
         c["histograms"] = []
         c["refined"] = ""
     for r in _read(folder / "refine.json").get("refinements", []):
@@ -112,8 +123,10 @@ def add_to_cards(folder: Path, cards: list, metrics: list, quantity) -> None:
                 a, b = r["start_design"], r["refined"]
                 obj = r["objective"][0]
                 moved = ", ".join(f"{p} {num(a[p], 6)} → {num(b[p], 6)}" for p in r["parameters"])
-                c["refined"] = (f"Refined (finger-opt refine, {r['evaluations']} evaluations): {moved}; "
-                                f"{quantity(obj)} {num(a[obj])} → {num(b[obj])}; {r['stop']}.")
+                c["refined"] = (
+                    f"Refined (finger-opt refine, {r['evaluations']} evaluations): {moved}; "
+                    f"{quantity(obj)} {num(a[obj])} → {num(b[obj])}; {r['stop']}."
+                )
 
 
 def refinement(folder: Path, params: list, objectives: list, quantity) -> dict | None:
@@ -125,18 +138,40 @@ def refinement(folder: Path, params: list, objectives: list, quantity) -> dict |
     rows = []
     for r in ref:
         a, b = r["start_design"], r["refined"]
-        rows.append({"cells": _cells([str(r["start"]), *[f"{num(a.get(p), 6)} → {num(b.get(p), 6)}" for p in params],
-                                      *[f"{num(a.get(m))} → {num(b.get(m))}" for m in labels],
-                                      str(r["evaluations"]), str(r["solves"])]), "cls": ""})
+        rows.append(
+            {
+                "cells": _cells(
+                    [
+                        str(r["start"]),
+                        *[f"{num(a.get(p), 6)} → {num(b.get(p), 6)}" for p in params],
+                        *[f"{num(a.get(m))} → {num(b.get(m))}" for m in labels],
+                        str(r["evaluations"]),
+                        str(r["solves"]),
+                    ]
+                ),
+                "cls": "",
+            }
+        )
     obj = ref[0]["objective"]
-    lines = [f"design {r['start']}: {r['iterations']} iterations, {r['evaluations']} evaluations "
-             f"({r['solves']} equilibrium solves); {r['stop']}" for r in ref]
-    cons = ", ".join(f"{quantity(c[0], False)} {'≥' if c[1] == 'min' else '≤'} {c[2]:.6g}"
-                     + (" (the start's)" if c[3] == "epsilon" else "") for c in ref[0]["constraints"])
-    return {"table": {"columns": ["start", *params, *[quantity(m) for m in labels], "evaluations", "equilibrium solves"],
-                      "rows": rows},
-            "lines": lines, "goal": f"{obj[1]} {quantity(obj[0], False)}" + (f" subject to {cons}" if cons else ""),
-            "data": ref}
+    lines = [
+        f"design {r['start']}: {r['iterations']} iterations, {r['evaluations']} evaluations "
+        f"({r['solves']} equilibrium solves); {r['stop']}"
+        for r in ref
+    ]
+    cons = ", ".join(
+        f"{quantity(c[0], False)} {'≥' if c[1] == 'min' else '≤'} {c[2]:.6g}"
+        + (" (the start's)" if c[3] == "epsilon" else "")
+        for c in ref[0]["constraints"]
+    )
+    return {
+        "table": {
+            "columns": ["start", *params, *[quantity(m) for m in labels], "evaluations", "equilibrium solves"],
+            "rows": rows,
+        },
+        "lines": lines,
+        "goal": f"{obj[1]} {quantity(obj[0], False)}" + (f" subject to {cons}" if cons else ""),
+        "data": ref,
+    }
 
 
 def draw(model: dict, folder: Path, plots: Path, tick=lambda: None) -> list[dict]:
@@ -158,22 +193,45 @@ def draw(model: dict, folder: Path, plots: Path, tick=lambda: None) -> list[dict
             bounds = [x["bound"] for x in t["constraints"] if x["metric"] == m["label"]]
             name = f"{c['key']}_tolerance_{slug(m['label'])}.png"
             q = d["info"].get(m["label"], {}).get("quantity", m["label"])
-            plot_histogram({"values": v[np.isfinite(v)], "nominal": m["nominal"], "low": m["low"], "high": m["high"],
-                            "unit": m["unit"], "bounds": bounds}, plots / name, q,
-                           title=f"{c['title']}: {q} over {t['samples']} samples")
-            c["histograms"].append({"file": name, "caption": f"{q}: the samples, the design (black), "
-                                                            "the first-order worst case (dashed)"})
+            plot_histogram(
+                {
+                    "values": v[np.isfinite(v)],
+                    "nominal": m["nominal"],
+                    "low": m["low"],
+                    "high": m["high"],
+                    "unit": m["unit"],
+                    "bounds": bounds,
+                },
+                plots / name,
+                q,
+                title=f"{c['title']}: {q} over {t['samples']} samples",
+            )
+            c["histograms"].append(
+                {"file": name, "caption": f"{q}: the samples, the design (black), the first-order worst case (dashed)"}
+            )
             tick()
     figs = []
     ref = model.get("refinement")
     if ref and len(d["objectives"]) >= 2 and len(d["df"]):
-        plot_refinement(d["df"], d["cls"], d["objectives"], d["info"], ref["data"], plots / "refinement.png",
-                        title=f"{model['name']}: the front before and after refinement")
-        figs.append({"section": "refinement", "title": "The front before and after refinement",
-                     "file": "refinement.png",
-                     "caption": "grey: every feasible design; red: the front; green: the refined designs, each "
-                                "with an arrow from the design it started from; the dashed staircase is the "
-                                "front of the designs and the refined ones together"})
+        plot_refinement(
+            d["df"],
+            d["cls"],
+            d["objectives"],
+            d["info"],
+            ref["data"],
+            plots / "refinement.png",
+            title=f"{model['name']}: the front before and after refinement",
+        )
+        figs.append(
+            {
+                "section": "refinement",
+                "title": "The front before and after refinement",
+                "file": "refinement.png",
+                "caption": "grey: every feasible design; red: the front; green: the refined designs, each "
+                "with an arrow from the design it started from; the dashed staircase is the "
+                "front of the designs and the refined ones together",
+            }
+        )
         tick()
     return figs
 
@@ -181,8 +239,11 @@ def draw(model: dict, folder: Path, plots: Path, tick=lambda: None) -> list[dict
 def figure_count(model: dict, folder: Path) -> int:
     """How many figures :func:`draw` will draw (for the report's progress bar)."""
     tols = _read(Path(folder) / "tolerances.json")
-    n = sum(len(t.get("metrics", [])) for k, t in tols.items() if "error" not in t
-            and any(c["key"] == k for c in model["cards"]))
+    n = sum(
+        len(t.get("metrics", []))
+        for k, t in tols.items()
+        if "error" not in t and any(c["key"] == k for c in model["cards"])
+    )
     return n + (1 if model.get("refinement") else 0)
 
 
@@ -190,6 +251,7 @@ def plot_refinement(df, cls, objectives, info, refinements: list, path, title: s
     """The first two objectives: feasible designs, the front, the refined designs with arrows from their
     starts, and the staircase of the front of both together."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -217,6 +279,7 @@ def plot_refinement(df, cls, objectives, info, refinements: list, path, title: s
     allx, ally = np.r_[x[front], px], np.r_[y[front], py]
     if allx.size:
         from ..studies.results import pareto_mask
+
         keep = pareto_mask(np.c_[allx, ally], [da, db])
         sx, sy = staircase(allx[keep], ally[keep], [da, db])
         ax.plot(sx, sy, "--", color="tab:green", lw=1, label="the front after refinement")
@@ -227,8 +290,17 @@ def plot_refinement(df, cls, objectives, info, refinements: list, path, title: s
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
     from ..io import atomic_savefig
+
     atomic_savefig(fig, path, dpi=130)
     plt.close(fig)
 
 
-__all__ = ["add_to_cards", "draw", "figure_count", "plot_refinement", "refinement", "sensitivity_card", "tolerance_card"]
+__all__ = [
+    "add_to_cards",
+    "draw",
+    "figure_count",
+    "plot_refinement",
+    "refinement",
+    "sensitivity_card",
+    "tolerance_card",
+]

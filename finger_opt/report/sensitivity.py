@@ -16,7 +16,7 @@ from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..studies.sensitivity import output_quantity, parameter_quantity
 
 MINUS = "−"
-WIDTH = 118          # characters per block of columns of the text table
+WIDTH = 118  # characters per block of columns of the text table
 
 
 def num(v, digits: int = 4, sign: bool = False) -> str:
@@ -64,8 +64,10 @@ def sensitivity_table(sens, title: str = "") -> str:
     w0 = max([len(r) for r in rows] + [len("metric")]) + 2
     w1 = max([len(v) for v in vals] + [len("value")]) + 2
     units = [("per " + u if u not in ("", "1") else "per unit") for u in sens.parameter_units]
-    widths = [max(len(p), len(u), *(len(cell(sens, m, j)) for m in sens.metrics)) + 2
-              for j, (p, u) in enumerate(zip(sens.parameters, units))]
+    widths = [
+        max(len(p), len(u), *(len(cell(sens, m, j)) for m in sens.metrics)) + 2
+        for j, (p, u) in enumerate(zip(sens.parameters, units))
+    ]
     j = 0
     while j < len(sens.parameters) or (j == 0 and not sens.parameters):
         k, used = j, w0 + w1
@@ -82,16 +84,24 @@ def sensitivity_table(sens, title: str = "") -> str:
             break
         j = k
     out.append("")
-    out.append("each cell: ∂ metric / ∂ parameter in the metric's unit per the parameter's, e.g. "
-               + (f"∂ {sens.metrics[0]} / ∂ {sens.parameters[0]} in "
-                  f"{per_unit(sens.units.get(sens.metrics[0], ''), sens.parameter_units[0])}"
-                  if sens.metrics and sens.parameters else "N/mm"))
+    out.append(
+        "each cell: ∂ metric / ∂ parameter in the metric's unit per the parameter's, e.g. "
+        + (
+            f"∂ {sens.metrics[0]} / ∂ {sens.parameters[0]} in "
+            f"{per_unit(sens.units.get(sens.metrics[0], ''), sens.parameter_units[0])}"
+            if sens.metrics and sens.parameters
+            else "N/mm"
+        )
+    )
     if any("*" in cell(sens, m, c) for m in sens.metrics for c in range(len(sens.parameters))):
         out.append("a/b*: not differentiable there: the right / left derivatives (a kink of the metric)")
     for m in sens.metrics:
         if sens.notes.get(m):
-            out.append(f"{m}: at a kink ({sens.notes[m]}), yet differentiable in every parameter here"
-                       if sens.smooth[m] else f"{m}: not smooth here — {sens.notes[m]}")
+            out.append(
+                f"{m}: at a kink ({sens.notes[m]}), yet differentiable in every parameter here"
+                if sens.smooth[m]
+                else f"{m}: not smooth here — {sens.notes[m]}"
+            )
     return "\n".join(out)
 
 
@@ -105,9 +115,17 @@ def sensitivity_csv(sens) -> str:
         for j, p in enumerate(sens.parameters):
             plus = "" if sens.plus.get(m) is None else repr(float(sens.plus[m][j]))
             minus = "" if sens.minus.get(m) is None else repr(float(sens.minus[m][j]))
-            w.writerow([m, p, "" if sens.values[m] is None else repr(float(sens.values[m])),
-                        "" if not np.isfinite(d[j]) else repr(float(d[j])), plus, minus,
-                        per_unit(sens.units.get(m, ""), sens.parameter_units[j])])
+            w.writerow(
+                [
+                    m,
+                    p,
+                    "" if sens.values[m] is None else repr(float(sens.values[m])),
+                    "" if not np.isfinite(d[j]) else repr(float(d[j])),
+                    plus,
+                    minus,
+                    per_unit(sens.units.get(m, ""), sens.parameter_units[j]),
+                ]
+            )
     return buf.getvalue()
 
 
@@ -134,13 +152,19 @@ def tornado_data(sens, metric: str, widths: dict | None = None) -> dict | None:
             continue
         bars.append((label, down, up))
     bars.sort(key=lambda b: -max(abs(b[1]), abs(b[2])))
-    return {"metric": metric, "value": sens.values[metric], "unit": sens.units.get(metric, ""),
-            "bars": bars, "scaled": "tolerance" if widths is not None else "1 %"}
+    return {
+        "metric": metric,
+        "value": sens.values[metric],
+        "unit": sens.units.get(metric, ""),
+        "bars": bars,
+        "scaled": "tolerance" if widths is not None else "1 %",
+    }
 
 
 def plot_tornado(data: dict, path, quantity: str, title: str = "", top: int = 15) -> None:
     """Draw :func:`tornado_data`: the metric's change at each parameter's −/+ step."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -185,5 +209,14 @@ def slug(label: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in label).strip("_")
 
 
-__all__ = ["cell", "num", "per_unit", "plot_tornado", "sensitivity_csv", "sensitivity_table", "slug",
-           "tornado_data", "write_sensitivity_outputs"]
+__all__ = [
+    "cell",
+    "num",
+    "per_unit",
+    "plot_tornado",
+    "sensitivity_csv",
+    "sensitivity_table",
+    "slug",
+    "tornado_data",
+    "write_sensitivity_outputs",
+]

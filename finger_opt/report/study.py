@@ -25,8 +25,13 @@ from . import study_plots as SP
 
 MAX_MD_ROWS = 200
 MINUS = "−"
-CLASS_WORDS = {"pareto": "on the front", "dominated": "feasible, dominated", "violates": "violate a constraint",
-               "duplicate": "repeat an earlier design", "other condition": "feasible at another condition"}
+CLASS_WORDS = {
+    "pareto": "on the front",
+    "dominated": "feasible, dominated",
+    "violates": "violate a constraint",
+    "duplicate": "repeat an earlier design",
+    "other condition": "feasible at another condition",
+}
 
 
 def fmt(v, digits: int = 4) -> str:
@@ -125,27 +130,49 @@ def report_model(folder: Path) -> dict:
         unit = info.get(c["metric"], {}).get("unit", "1")
         return f"{fmt(c['bound'])}{' ' + unit if unit != '1' else ''}"
 
-    m = {"name": meta["name"], "type": meta["type"], "description": (cfg["study"].get("description") or "").strip(),
-         "storage": meta.get("storage", ""), "n_designs": dec["n_designs"], "n_unique": dec["n_unique"],
-         "counts": ", ".join(f"{n} {w}" for w, n in counts) or "none",
-         "objectives": [f"{_quantity(lab, info)} ({d})" for lab, d in objectives],
-         "constraints": [f"{_quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} "
-                         f"{bound(c)}" for c in meta.get("constraints", [])],
-         "n_feasible": dec["n_feasible"], "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
-         "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]}, "knee": dec["knee"],
-         "constant": [f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
-                      "evaluated design (not drawn)".replace(" 1 for", " for") for k, v in dec["constant"].items()]}
+    m = {
+        "name": meta["name"],
+        "type": meta["type"],
+        "description": (cfg["study"].get("description") or "").strip(),
+        "storage": meta.get("storage", ""),
+        "n_designs": dec["n_designs"],
+        "n_unique": dec["n_unique"],
+        "counts": ", ".join(f"{n} {w}" for w, n in counts) or "none",
+        "objectives": [f"{_quantity(lab, info)} ({d})" for lab, d in objectives],
+        "constraints": [
+            f"{_quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} {bound(c)}"
+            for c in meta.get("constraints", [])
+        ],
+        "n_feasible": dec["n_feasible"],
+        "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
+        "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]},
+        "knee": dec["knee"],
+        "constant": [
+            f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
+            "evaluated design (not drawn)".replace(" 1 for", " for")
+            for k, v in dec["constant"].items()
+        ],
+    }
     secs = float(df["seconds"].sum()) if len(df) else 0.0
     m["seconds"] = f"{secs:.1f} s in total ({secs / max(len(df), 1):.3f} s per design)"
     m["front_size"] = len(dec["front"])
 
     # recommendations table and the reference designs' standing
     rcols = ["role", "index", *params, *olabels, "feasible", "violation"]
-    rdf = pd.DataFrame([{"role": _role_words(r["role"], info),
-                         "index": r["index"] if r["index"] is not None else "off the grid",
-                         **{p: r["values"].get(p) for p in params},
-                         **{o: r["values"].get(o) for o in olabels}, "feasible": r["feasible"],
-                         "violation": r["violation"]} for r in recs], columns=rcols)
+    rdf = pd.DataFrame(
+        [
+            {
+                "role": _role_words(r["role"], info),
+                "index": r["index"] if r["index"] is not None else "off the grid",
+                **{p: r["values"].get(p) for p in params},
+                **{o: r["values"].get(o) for o in olabels},
+                "feasible": r["feasible"],
+                "violation": r["violation"],
+            }
+            for r in recs
+        ],
+        columns=rcols,
+    )
     m["recommended"] = table(rdf, {o: _quantity(o, info) for o in olabels}, params)
     m["references"] = [_standing_text(r, params, info, objectives) for r in recs if r["role"].startswith("reference:")]
 
@@ -159,29 +186,52 @@ def report_model(folder: Path) -> dict:
     if len(df):
         shown.insert(1, "class", cls.values)
     drop = [c for c in ("hash", "worker") if c in shown.columns]
-    m["all"] = table(shown.drop(columns=drop), {x: _quantity(x, info) for x in metrics}, params,
-                     cls if len(df) else None)
-    m["all_md"] = table(shown.drop(columns=drop).head(MAX_MD_ROWS), {x: _quantity(x, info) for x in metrics},
-                        params, cls.head(MAX_MD_ROWS) if len(df) else None)
+    m["all"] = table(
+        shown.drop(columns=drop), {x: _quantity(x, info) for x in metrics}, params, cls if len(df) else None
+    )
+    m["all_md"] = table(
+        shown.drop(columns=drop).head(MAX_MD_ROWS),
+        {x: _quantity(x, info) for x in metrics},
+        params,
+        cls.head(MAX_MD_ROWS) if len(df) else None,
+    )
     m["all_truncated"] = len(shown) > MAX_MD_ROWS
     m["study_yaml"] = yaml.safe_dump(_clean(cfg["study"]), sort_keys=False, allow_unicode=True).strip()
     m["base_yaml"] = yaml.safe_dump(cfg["base_problem"], sort_keys=False, allow_unicode=True).strip()
     imp = {}
     if (folder / "importances.json").is_file():
         imp = json.loads((folder / "importances.json").read_text())
-    m["importances"] = [f"{_quantity(o, info, unit=False)}: " + (", ".join(
-        f"{k} {x:.2f}" for k, x in sorted(v.items(), key=lambda kv: -kv[1])) if "error" not in v
-        else f"not available ({v['error']})") for o, v in imp.items()]
-    m["cards"] = _cards(recs, params, [x for x in metrics if x not in dec["constant"]], objectives, info,
-                        meta["type"] == "sweep")
+    m["importances"] = [
+        f"{_quantity(o, info, unit=False)}: "
+        + (
+            ", ".join(f"{k} {x:.2f}" for k, x in sorted(v.items(), key=lambda kv: -kv[1]))
+            if "error" not in v
+            else f"not available ({v['error']})"
+        )
+        for o, v in imp.items()
+    ]
+    m["cards"] = _cards(
+        recs, params, [x for x in metrics if x not in dec["constant"]], objectives, info, meta["type"] == "sweep"
+    )
     from . import robustness
 
     def quantity(label, unit=True):
         return _quantity(label, info, unit)
+
     robustness.add_to_cards(folder, m["cards"], [x for x in metrics if x not in dec["constant"]], quantity)
     m["refinement"] = robustness.refinement(folder, params, objectives, quantity)
-    m["_data"] = {"df": df, "cls": cls, "objectives": objectives, "info": info, "recs": recs, "params": params,
-                  "metrics": metrics, "decision": dec, "imp": imp, "meta": meta}
+    m["_data"] = {
+        "df": df,
+        "cls": cls,
+        "objectives": objectives,
+        "info": info,
+        "recs": recs,
+        "params": params,
+        "metrics": metrics,
+        "decision": dec,
+        "imp": imp,
+        "meta": meta,
+    }
     return m
 
 
@@ -198,23 +248,37 @@ def _standing_text(r, params, info, objectives) -> str:
     if st.get("on_front"):
         return f"{head}: on the front: no feasible design dominates it." + _rank_text(r, info)
     best = next(d for d in st["dominated_by"] if d["index"] == st["best_dominator"])
-    imp = ", ".join(signed(best["improvement"][o], info.get(o, {}).get("unit", "")) + " " +
-                    _quantity(o, info, unit=False) for o, _ in objectives)
+    imp = ", ".join(
+        signed(best["improvement"][o], info.get(o, {}).get("unit", "")) + " " + _quantity(o, info, unit=False)
+        for o, _ in objectives
+    )
     n = len(st["dominated_by"])
-    return (f"{head}: not on the front: dominated by {n} front design{'s' if n > 1 else ''}; "
-            f"most clearly by design {best['index']} ({imp})." + _rank_text(r, info))
+    return (
+        f"{head}: not on the front: dominated by {n} front design{'s' if n > 1 else ''}; "
+        f"most clearly by design {best['index']} ({imp})." + _rank_text(r, info)
+    )
 
 
 def _rank_text(r, info) -> str:
     rk = r.get("ranks") or {}
     out = ""
     if rk:
-        out = " Rank among the feasible designs: " + ", ".join(
-            f"{v[0]} of {v[1]} in {_quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None) + "."
+        out = (
+            " Rank among the feasible designs: "
+            + ", ".join(
+                f"{v[0]} of {v[1]} in {_quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None
+            )
+            + "."
+        )
     tr = r.get("trade") or {}
     if tr and any(v != 0 for v in tr.values()):
-        out += " Against the knee: " + ", ".join(
-            f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}" for o, v in tr.items()) + "."
+        out += (
+            " Against the knee: "
+            + ", ".join(
+                f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}" for o, v in tr.items()
+            )
+            + "."
+        )
     return out
 
 
@@ -227,21 +291,42 @@ def _cards(recs, params, metrics, objectives, info, grid: bool) -> list[dict]:
             by_key[key]["roles"].append(_role_words(r["role"], info))
             continue
         title = f"Design {r['index']}" if r["index"] is not None else f"Reference “{r['role'].split(':', 1)[1]}”"
-        c = {"key": key, "title": title, "roles": [_role_words(r["role"], info)],
-             "params": ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params),
-             "status": r["status"], "feasible": r["feasible"], "violation": fmt(r["violation"]),
-             "drawing": None, "drawing_note": ""}
+        c = {
+            "key": key,
+            "title": title,
+            "roles": [_role_words(r["role"], info)],
+            "params": ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params),
+            "status": r["status"],
+            "feasible": r["feasible"],
+            "violation": fmt(r["violation"]),
+            "drawing": None,
+            "drawing_note": "",
+        }
         rows = []
         for mm in metrics:
             rk = (r.get("ranks") or {}).get(mm)
-            rows.append({"cells": [{"text": _quantity(mm, info), "sort": ""}, _cell(r["values"].get(mm)),
-                                   {"text": "" if not rk or rk[0] is None else f"{rk[0]} of {rk[1]}",
-                                    "sort": "" if not rk or rk[0] is None else str(rk[0])}], "cls": ""})
+            rows.append(
+                {
+                    "cells": [
+                        {"text": _quantity(mm, info), "sort": ""},
+                        _cell(r["values"].get(mm)),
+                        {
+                            "text": "" if not rk or rk[0] is None else f"{rk[0]} of {rk[1]}",
+                            "sort": "" if not rk or rk[0] is None else str(rk[0]),
+                        },
+                    ],
+                    "cls": "",
+                }
+            )
         c["metrics"] = {"columns": ["metric", "value", "rank among feasible designs"], "rows": rows}
         tr = r.get("trade") or {}
-        c["trade"] = ("" if not tr or r["role"] == "knee" else
-                      ", ".join(f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}"
-                                for o, v in tr.items()))
+        c["trade"] = (
+            ""
+            if not tr or r["role"] == "knee"
+            else ", ".join(
+                f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}" for o, v in tr.items()
+            )
+        )
         c["sensitivity"] = _sensitivity_table(r.get("sensitivity") or {}, metrics, info) if grid else None
         by_key[key] = c
         cards.append(c)
@@ -260,12 +345,15 @@ def _sensitivity_table(sens: dict, metrics, info):
             if s is None:
                 continue
             step = float(f"{s['step']:.12g}") if isinstance(s["step"], float) else s["step"]
-            cells = [{"text": f"{p} → {fmt_param(s['value'])} ({'+' if step > 0 else ''}{fmt_param(step)})",
-                      "sort": ""}, {"text": f"{s['index']}", "sort": str(s["index"])}]
+            cells = [
+                {"text": f"{p} → {fmt_param(s['value'])} ({'+' if step > 0 else ''}{fmt_param(step)})", "sort": ""},
+                {"text": f"{s['index']}", "sort": str(s["index"])},
+            ]
             for mm in metrics:
                 d = s["delta"].get(mm)
-                cells.append({"text": s["status"] if d is None else signed(d, ""),
-                              "sort": "" if d is None else repr(float(d))})
+                cells.append(
+                    {"text": s["status"] if d is None else signed(d, ""), "sort": "" if d is None else repr(float(d))}
+                )
             rows.append({"cells": cells, "cls": ""})
     return {"columns": ["neighbour", "design", *[f"Δ {_quantity(mm, info)}" for mm in metrics]], "rows": rows}
 
@@ -280,52 +368,113 @@ def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: N
     plots = folder / "plots"
     plots.mkdir(exist_ok=True)
     for old in plots.glob("*.png"):
-        old.unlink()                 # figures of a previous report (designs no longer recommended)
+        old.unlink()  # figures of a previous report (designs no longer recommended)
     figs = []
 
     def add(fig):
         figs.append(fig)
         tick()
+
     name = model["name"]
-    legend = ("every design by its class (legend); front points labelled with their index; "
-              "the knee, the extremes and the reference designs marked")
+    legend = (
+        "every design by its class (legend); front points labelled with their index; "
+        "the knee, the extremes and the reference designs marked"
+    )
     if len(df) and objectives:
         if len(objectives) <= 2:
-            SP.plot_front(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives",
-                          constraints=d["meta"].get("constraints", []))
-            add({"section": "front", "title": "Objectives" + (" — the front" if len(objectives) == 2 else ""),
-                         "file": "pareto.png", "caption": legend + (
-                             "; the line is the front's attainment staircase (the boundary of what it dominates)"
-                             if len(objectives) == 2 else "")})
+            SP.plot_front(
+                df,
+                cls,
+                objectives,
+                info,
+                recs,
+                plots / "pareto.png",
+                title=f"{name}: objectives",
+                constraints=d["meta"].get("constraints", []),
+            )
+            add(
+                {
+                    "section": "front",
+                    "title": "Objectives" + (" — the front" if len(objectives) == 2 else ""),
+                    "file": "pareto.png",
+                    "caption": legend
+                    + (
+                        "; the line is the front's attainment staircase (the boundary of what it dominates)"
+                        if len(objectives) == 2
+                        else ""
+                    ),
+                }
+            )
         else:
             SP.plot_pairs(df, cls, objectives, info, recs, plots / "pareto.png", title=f"{name}: objectives, pairs")
-            add({"section": "front", "title": "Objectives in pairs", "file": "pareto.png",
-                         "caption": "every pair of objectives; the front in red (its distribution on the diagonal)"})
+            add(
+                {
+                    "section": "front",
+                    "title": "Objectives in pairs",
+                    "file": "pareto.png",
+                    "caption": "every pair of objectives; the front in red (its distribution on the diagonal)",
+                }
+            )
             front = df[df["pareto"]]
             if len(front):
-                SP.plot_parallel(front, objectives, info, d["decision"]["scale"], recs, plots / "parallel.png",
-                                 title=f"{name}: the front, parallel coordinates")
-                add({"section": "front", "title": "The front in parallel coordinates",
-                             "file": "parallel.png",
-                             "caption": "each front design is a line; each objective scaled over the front, "
-                                        "top = best (its worst and best values printed)"})
+                SP.plot_parallel(
+                    front,
+                    objectives,
+                    info,
+                    d["decision"]["scale"],
+                    recs,
+                    plots / "parallel.png",
+                    title=f"{name}: the front, parallel coordinates",
+                )
+                add(
+                    {
+                        "section": "front",
+                        "title": "The front in parallel coordinates",
+                        "file": "parallel.png",
+                        "caption": "each front design is a line; each objective scaled over the front, "
+                        "top = best (its worst and best values printed)",
+                    }
+                )
     drawn = [mm for mm in d["metrics"] if mm not in d["decision"]["constant"]]
     if len(df) and drawn:
-        SP.plot_metrics(df, d["params"], drawn, info, plots / "metrics.png", grid=d["meta"]["type"] == "sweep",
-                        title=f"{name}: metrics over the parameters", recs=recs)
-        add({"section": "metrics", "title": "Metrics over the parameters", "file": "metrics.png",
-                     "caption": "crosses: designs without a value; on heatmaps the front's designs ringed in red, "
-                                "the knee a star, the reference designs triangles"})
-    if d["imp"] and SP.plot_importances(d["imp"], info, plots / "importances.png",
-                                        title=f"{name}: parameter importances"):
-        add({"section": "importances", "title": "Parameter importances", "file": "importances.png",
-                     "caption": "Optuna's PED-ANOVA importance per objective: how much each parameter matters "
-                                "for reaching its best values"})
+        SP.plot_metrics(
+            df,
+            d["params"],
+            drawn,
+            info,
+            plots / "metrics.png",
+            grid=d["meta"]["type"] == "sweep",
+            title=f"{name}: metrics over the parameters",
+            recs=recs,
+        )
+        add(
+            {
+                "section": "metrics",
+                "title": "Metrics over the parameters",
+                "file": "metrics.png",
+                "caption": "crosses: designs without a value; on heatmaps the front's designs ringed in red, "
+                "the knee a star, the reference designs triangles",
+            }
+        )
+    if d["imp"] and SP.plot_importances(
+        d["imp"], info, plots / "importances.png", title=f"{name}: parameter importances"
+    ):
+        add(
+            {
+                "section": "importances",
+                "title": "Parameter importances",
+                "file": "importances.png",
+                "caption": "Optuna's PED-ANOVA importance per objective: how much each parameter matters "
+                "for reaching its best values",
+            }
+        )
     from . import robustness
+
     for f in robustness.draw(model, folder, plots, tick):
         add(f)
     if designs:
         from ..studies.views import load_view
+
         vdir = folder / "designs"
         index = json.loads((vdir / "index.json").read_text()) if (vdir / "index.json").is_file() else {}
         for c in model["cards"]:
@@ -350,11 +499,14 @@ def _data_uri(path: Path) -> str:
 def _env():
     import jinja2
 
-    env = jinja2.Environment(loader=jinja2.PackageLoader("finger_opt.report", "templates"),
-                             autoescape=jinja2.select_autoescape(enabled_extensions=("html.j2",),
-                                                                 default_for_string=False),
-                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-                             undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("finger_opt.report", "templates"),
+        autoescape=jinja2.select_autoescape(enabled_extensions=("html.j2",), default_for_string=False),
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        undefined=jinja2.StrictUndefined,
+    )
     env.filters["md"] = lambda s: str(s).replace("|", "\\|").replace("\n", " ")
     return env
 
@@ -370,12 +522,18 @@ def write_report(folder: str | Path, designs: bool | None = None, progress: bool
     folder = Path(folder)
     model = report_model(folder)
     import yaml
+
     cfg = yaml.safe_load((folder / "study.yaml").read_text())
     draw = (cfg["study"].get("report") or {}).get("designs", True) if designs is None else designs
     from .robustness import figure_count
-    bar = tqdm(total=4 + len(model["cards"]) + figure_count(model, folder), desc=f"report {model['name']}",
-               unit="figure", dynamic_ncols=True,
-               disable=None if progress is None else not progress)
+
+    bar = tqdm(
+        total=4 + len(model["cards"]) + figure_count(model, folder),
+        desc=f"report {model['name']}",
+        unit="figure",
+        dynamic_ncols=True,
+        disable=None if progress is None else not progress,
+    )
     try:
         figs = make_figures(model, folder, designs=draw, tick=lambda: bar.update(1))
     finally:
@@ -399,15 +557,22 @@ def study_summary_text(folder: str | Path, parameter_paths, objectives) -> str:
     designs (``decision.json``, ``recommended.csv``)."""
     folder = Path(folder)
     dec = json.loads((folder / "decision.json").read_text())
-    lines = [f"{dec['n_designs']} designs: " + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
-             + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front"]
+    lines = [
+        f"{dec['n_designs']} designs: "
+        + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
+        + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front"
+    ]
     if dec["n_feasible"] == 0 and dec["n_designs"]:
         lines.append("no design meets the constraints: the recommendations are the least-violating designs")
     rec = pd.read_csv(folder / "recommended.csv", dtype={"index": "Int64"})
     if len(rec):
-        cols = ["role", "index", *[c for c in rec.columns if c in parameter_paths],
-                *[o for o, _ in objectives], "feasible"]
+        cols = [
+            "role",
+            "index",
+            *[c for c in rec.columns if c in parameter_paths],
+            *[o for o, _ in objectives],
+            "feasible",
+        ]
         lines.append("recommended designs (recommended.csv; the rules are in the report):")
         lines.append(rec[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}", na_rep="-"))
     return "\n".join(lines)
-

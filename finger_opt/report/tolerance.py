@@ -22,23 +22,48 @@ def tolerance_rows(metrics: list[dict]) -> list[list[str]]:
     for m in metrics:
         unit = f" [{m['unit']}]" if m["unit"] not in ("", "1") else ""
         mc = m["mc"]
-        spread = "—" if not mc.get("n") else (f"{num(mc['mean'])} ± {num(mc['std'], 3)}" +
-                                              (f" ({num(m['std'], 3)})" if m["std"] is not None else ""))
-        rows.append([m["label"] + unit, num(m["nominal"]), _range(m["low"], m["high"]),
-                     _range(m["corner_low"], m["corner_high"]), spread, _range(mc.get("min"), mc.get("max")),
-                     _range(mc.get("linear_min"), mc.get("linear_max")), "yes" if m["smooth"] else "no"])
+        spread = (
+            "—"
+            if not mc.get("n")
+            else (
+                f"{num(mc['mean'])} ± {num(mc['std'], 3)}" + (f" ({num(m['std'], 3)})" if m["std"] is not None else "")
+            )
+        )
+        rows.append(
+            [
+                m["label"] + unit,
+                num(m["nominal"]),
+                _range(m["low"], m["high"]),
+                _range(m["corner_low"], m["corner_high"]),
+                spread,
+                _range(mc.get("min"), mc.get("max")),
+                _range(mc.get("linear_min"), mc.get("linear_max")),
+                "yes" if m["smooth"] else "no",
+            ]
+        )
     return rows
 
 
-HEADERS = ["metric", "nominal", "first-order worst case", "exact at its corners", "MC mean ± std (first order)",
-           "MC min … max", "first order at the samples", "smooth over the box"]
+HEADERS = [
+    "metric",
+    "nominal",
+    "first-order worst case",
+    "exact at its corners",
+    "MC mean ± std (first order)",
+    "MC min … max",
+    "first order at the samples",
+    "smooth over the box",
+]
 
 
 def tolerance_table(ta, title: str = "") -> str:
     """The text a person reads (see the module docstring of :mod:`finger_opt.studies.tolerance`)."""
     out = [title] if title else []
-    out.append(f"{ta.samples} samples, {ta.distribution} over ±" +
-               (f" (± = {ta.sigmas:g} σ)" if ta.distribution == "normal" else "") + f", seed {ta.seed}")
+    out.append(
+        f"{ta.samples} samples, {ta.distribution} over ±"
+        + (f" (± = {ta.sigmas:g} σ)" if ta.distribution == "normal" else "")
+        + f", seed {ta.seed}"
+    )
     out.append("")
     out.append("tolerances:")
     w = max(len(c) for c in ta.coordinates) + 2 if ta.coordinates else 2
@@ -56,8 +81,10 @@ def tolerance_table(ta, title: str = "") -> str:
         for c in ta.constraints:
             rel = "≥" if c["sense"] == "min" else "≤"
             extra = f", {c['no_value']} samples without a value" if c["no_value"] else ""
-            out.append(f"constraint {c['metric']} {rel} {c['bound']:g}: met by {100 * c['probability']:.1f} % of "
-                       f"the samples (± {100 * c['stderr']:.1f} %{extra})")
+            out.append(
+                f"constraint {c['metric']} {rel} {c['bound']:g}: met by {100 * c['probability']:.1f} % of "
+                f"the samples (± {100 * c['stderr']:.1f} %{extra})"
+            )
     notes = [(m.label, m.note) for m in ta.metrics if m.note]
     for label, note in notes:
         out.append(f"{label}: {note}")
@@ -65,8 +92,10 @@ def tolerance_table(ta, title: str = "") -> str:
         for why, n in counts.items():
             out.append(f"{label}: {n} samples without a value: {why}")
     out.append("")
-    out.append(f"first order {ta.seconds['first_order']:.2f} s; Monte Carlo {ta.seconds['monte_carlo']:.2f} s "
-               f"({ta.solves} equilibrium solves in the batch solver)")
+    out.append(
+        f"first order {ta.seconds['first_order']:.2f} s; Monte Carlo {ta.seconds['monte_carlo']:.2f} s "
+        f"({ta.solves} equilibrium solves in the batch solver)"
+    )
     return "\n".join(out)
 
 
@@ -85,6 +114,7 @@ def histogram_data(ta, label: str) -> dict | None:
 
 def plot_histogram(data: dict, path, quantity: str, title: str = "") -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -118,10 +148,18 @@ def write_tolerance_outputs(ta, out_dir, name: str, quantities: dict) -> list[Pa
         if data is None:
             continue
         path = out / f"histogram_{slug(m.label)}.png"
-        plot_histogram(data, path, quantities.get(m.label, m.label), title=f"{name}: {quantities.get(m.label, m.label)}")
+        plot_histogram(
+            data, path, quantities.get(m.label, m.label), title=f"{name}: {quantities.get(m.label, m.label)}"
+        )
         written.append(path)
     return written
 
 
-__all__ = ["HEADERS", "histogram_data", "plot_histogram", "tolerance_rows", "tolerance_table",
-           "write_tolerance_outputs"]
+__all__ = [
+    "HEADERS",
+    "histogram_data",
+    "plot_histogram",
+    "tolerance_rows",
+    "tolerance_table",
+    "write_tolerance_outputs",
+]

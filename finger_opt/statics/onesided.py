@@ -70,8 +70,12 @@ class OneSided:
     @classmethod
     def concat(cls, parts) -> OneSided:
         parts = list(parts)
-        return cls(np.concatenate([p.value for p in parts]), np.concatenate([p.plus for p in parts]),
-                   np.concatenate([p.minus for p in parts]), _merge(*[p.kinks for p in parts]))
+        return cls(
+            np.concatenate([p.value for p in parts]),
+            np.concatenate([p.plus for p in parts]),
+            np.concatenate([p.minus for p in parts]),
+            _merge(*[p.kinks for p in parts]),
+        )
 
     # ---- shape -----------------------------------------------------------------------------
     @property
@@ -108,8 +112,7 @@ class OneSided:
 
     def __add__(self, other) -> OneSided:
         o = self._other(other)
-        return OneSided(self.value + o.value, self.plus + o.plus, self.minus + o.minus,
-                        _merge(self.kinks, o.kinks))
+        return OneSided(self.value + o.value, self.plus + o.plus, self.minus + o.minus, _merge(self.kinks, o.kinks))
 
     __radd__ = __add__
 
@@ -128,14 +131,22 @@ class OneSided:
             return OneSided(self.value * c, self.plus * c[:, None], self.minus * c[:, None], self.kinks)
         a, b = self, other
         # the product rule holds for one-sided derivatives of locally Lipschitz functions
-        return OneSided(a.value * b.value, a.value[:, None] * b.plus + b.value[:, None] * a.plus,
-                        a.value[:, None] * b.minus + b.value[:, None] * a.minus, _merge(a.kinks, b.kinks))
+        return OneSided(
+            a.value * b.value,
+            a.value[:, None] * b.plus + b.value[:, None] * a.plus,
+            a.value[:, None] * b.minus + b.value[:, None] * a.minus,
+            _merge(a.kinks, b.kinks),
+        )
 
     __rmul__ = __mul__
 
     def sum(self) -> OneSided:
-        return OneSided(np.array([self.value.sum()]), self.plus.sum(axis=0, keepdims=True),
-                        self.minus.sum(axis=0, keepdims=True), self.kinks)
+        return OneSided(
+            np.array([self.value.sum()]),
+            self.plus.sum(axis=0, keepdims=True),
+            self.minus.sum(axis=0, keepdims=True),
+            self.kinks,
+        )
 
     def dot(self, weights) -> OneSided:
         """``Σ_i w_i x_i`` for constant weights (k,)."""
@@ -171,15 +182,20 @@ class OneSided:
         minus = sense * (sense * self.minus[tied]).min(axis=0)
         out = OneSided(np.array([sense * top]), plus[None], minus[None], self.kinks)
         bent = tied.size > 1 and not out.differentiable().all()
-        return OneSided(out.value, out.plus, out.minus,
-                        _merge(self.kinks, (f"{what}: {tied.size} values tie",) if bent else ()))
+        return OneSided(
+            out.value, out.plus, out.minus, _merge(self.kinks, (f"{what}: {tied.size} values tie",) if bent else ())
+        )
 
     def where(self, mask, other: OneSided) -> OneSided:
         """Entry-wise choice: ``self`` where ``mask``, else ``other`` (no kink: the choice is fixed)."""
         mask = np.asarray(mask, bool)
         o = self._other(other)
-        return OneSided(np.where(mask, self.value, o.value), np.where(mask[:, None], self.plus, o.plus),
-                        np.where(mask[:, None], self.minus, o.minus), _merge(self.kinks, o.kinks))
+        return OneSided(
+            np.where(mask, self.value, o.value),
+            np.where(mask[:, None], self.plus, o.plus),
+            np.where(mask[:, None], self.minus, o.minus),
+            _merge(self.kinks, o.kinks),
+        )
 
 
 def _tol(values) -> float:

@@ -73,9 +73,12 @@ MAX_WEAK = 6
 def theta_slices(n: int) -> dict[str, slice]:
     """Blocks of the parameter vector θ: ``design`` (5n + 4), ``object`` (3), ``tendon`` (1), ``held_q`` (n)."""
     D = design_size(n)
-    return {"design": slice(0, D), "object": slice(D, D + OBJECT_SIZE),
-            "tendon": slice(D + OBJECT_SIZE, D + OBJECT_SIZE + 1),
-            "held_q": slice(D + OBJECT_SIZE + 1, D + OBJECT_SIZE + 1 + n)}
+    return {
+        "design": slice(0, D),
+        "object": slice(D, D + OBJECT_SIZE),
+        "tendon": slice(D + OBJECT_SIZE, D + OBJECT_SIZE + 1),
+        "held_q": slice(D + OBJECT_SIZE + 1, D + OBJECT_SIZE + 1 + n),
+    }
 
 
 def theta_size(n: int) -> int:
@@ -91,8 +94,16 @@ def output_slices(n: int) -> dict[str, slice]:
     map from contact-frame forces (normal, tangential per phalanx) to joint torques at the contact
     points [m], ``normal`` (2 × n, column-major) the unit normals.
     """
-    sizes = [("q", n), ("lam", n), ("tau", n), ("force", 2), ("gap", n), ("hold_free", n),
-             ("JR", 2 * n * n), ("normal", 2 * n)]
+    sizes = [
+        ("q", n),
+        ("lam", n),
+        ("tau", n),
+        ("force", 2),
+        ("gap", n),
+        ("hold_free", n),
+        ("JR", 2 * n * n),
+        ("normal", 2 * n),
+    ]
     out, k = {}, 0
     for name, size in sizes:
         out[name] = slice(k, k + size)
@@ -127,17 +138,25 @@ def sensitivity_functions(n: int) -> dict[str, ca.Function]:
     F = ca.vertcat(stat, cont, bnd)
     z = ca.vertcat(q, lam, tau)
     theta = ca.vertcat(d, obj, f_t, qh)
-    kkt = ca.Function("equilibrium_kkt", [q, lam, tau, active, held, qh, d, obj, f_t],
-                      [F, ca.jacobian(F, z), ca.jacobian(F, theta)],
-                      ["q", "lam", "tau", "active", "held", "held_q", "design", "object", "f_tendon"],
-                      ["residual", "dF_dz", "dF_dtheta"], {"cse": True})
+    kkt = ca.Function(
+        "equilibrium_kkt",
+        [q, lam, tau, active, held, qh, d, obj, f_t],
+        [F, ca.jacobian(F, z), ca.jacobian(F, theta)],
+        ["q", "lam", "tau", "active", "held", "held_q", "design", "object", "f_tendon"],
+        ["residual", "dF_dz", "dF_dtheta"],
+        {"cse": True},
+    )
     # eq. 25's pieces at the contact points, which slide along the phalanges as q moves
     hold_free, JR = joint_load_function(n)(q, d, geo["u"], geo["v"], geo["phi"], f_t)
     y = ca.vertcat(q, force, tau, geo["normal"] @ force, gap, hold_free, ca.vec(JR), ca.vec(geo["normal"]))
-    outputs = ca.Function("equilibrium_outputs", [q, lam, tau, active, d, obj, f_t],
-                          [y, ca.jacobian(y, z), ca.jacobian(y, theta)],
-                          ["q", "lam", "tau", "active", "design", "object", "f_tendon"],
-                          ["y", "dy_dz", "dy_dtheta"], {"cse": True})
+    outputs = ca.Function(
+        "equilibrium_outputs",
+        [q, lam, tau, active, d, obj, f_t],
+        [y, ca.jacobian(y, z), ca.jacobian(y, theta)],
+        ["q", "lam", "tau", "active", "design", "object", "f_tendon"],
+        ["y", "dy_dz", "dy_dtheta"],
+        {"cse": True},
+    )
     return {"equilibrium_kkt": kkt, "equilibrium_outputs": outputs}
 
 
@@ -156,11 +175,13 @@ class Weak:
 
     def describe(self) -> str:
         if self.kind == "contact":
-            return (f"contact on phalanx {self.index + 1} " +
-                    ("with zero normal force" if self.active else "touching without force"))
+            return f"contact on phalanx {self.index + 1} " + (
+                "with zero normal force" if self.active else "touching without force"
+            )
         where = "upper" if self.side > 0 else "lower"
-        return (f"joint {self.index + 1} at its {where} stop " +
-                ("with zero stop torque" if self.active else "without being held there"))
+        return f"joint {self.index + 1} at its {where} stop " + (
+            "with zero stop torque" if self.active else "without being held there"
+        )
 
 
 @dataclass
@@ -240,13 +261,17 @@ def held_angles(design: FingerDesign, eq: Equilibrium) -> tuple[np.ndarray, np.n
     """``(held (n,) bool, held_q (n,))``: joints at a stop or locked, and the angle they are held at."""
     n = design.n
     held = np.array([a is not None for a in eq.at_limit]) | np.asarray(eq.locked, bool)
-    qh = np.where(np.asarray(eq.locked, bool), eq.q,
-                  np.where(np.array([a == "upper" for a in eq.at_limit]), design.upper, design.lower))
+    qh = np.where(
+        np.asarray(eq.locked, bool),
+        eq.q,
+        np.where(np.array([a == "upper" for a in eq.at_limit]), design.upper, design.lower),
+    )
     return held, np.where(held, qh, 0.0)[:n]
 
 
-def theta_vector(design: FingerDesign, object_center, object_radius: float, tendon: float, at_limit,
-                 locked) -> np.ndarray:
+def theta_vector(
+    design: FingerDesign, object_center, object_radius: float, tendon: float, at_limit, locked
+) -> np.ndarray:
     """θ (:func:`theta_slices`) of a design whose joints are held as ``at_limit`` (per joint 'lower',
     'upper' or None) and ``locked`` (angles [rad], NaN free) say.
 
@@ -254,15 +279,21 @@ def theta_vector(design: FingerDesign, object_center, object_radius: float, tend
     the design does; its held angles follow the limits or lock angles the joints sit at.
     """
     lk = np.asarray(locked, float)
-    qh = np.where(np.isfinite(lk), np.nan_to_num(lk),
-                  np.where(np.array([a == "upper" for a in at_limit]), design.upper,
-                           np.where(np.array([a == "lower" for a in at_limit]), design.lower, 0.0)))
-    return np.concatenate([design_vector(design), [object_center[0], object_center[1], object_radius],
-                           [tendon], qh])
+    qh = np.where(
+        np.isfinite(lk),
+        np.nan_to_num(lk),
+        np.where(
+            np.array([a == "upper" for a in at_limit]),
+            design.upper,
+            np.where(np.array([a == "lower" for a in at_limit]), design.lower, 0.0),
+        ),
+    )
+    return np.concatenate([design_vector(design), [object_center[0], object_center[1], object_radius], [tendon], qh])
 
 
-def equilibrium_sensitivity(design: FingerDesign, eq: Equilibrium, object_center,
-                            object_radius: float) -> EquilibriumSensitivity:
+def equilibrium_sensitivity(
+    design: FingerDesign, eq: Equilibrium, object_center, object_radius: float
+) -> EquilibriumSensitivity:
     """Derivatives of a converged equilibrium of ``design`` against the object.
 
     Parameters
@@ -299,8 +330,7 @@ def equilibrium_sensitivity(design: FingerDesign, eq: Equilibrium, object_center
     issues += _border_issues(design, eq, dv, obj, active)
     weak = []
     f_scale = max(1.0, float(lam.max(initial=0.0)))
-    t_scale = max(1.0, float(np.max(np.abs(design.pulley_radii * eq.tendon))),
-                  float(np.max(np.abs(tau), initial=0.0)))
+    t_scale = max(1.0, float(np.max(np.abs(design.pulley_radii * eq.tendon))), float(np.max(np.abs(tau), initial=0.0)))
     for j in range(n):
         if active[j] and lam[j] <= WEAK_FORCE_RTOL * f_scale:
             weak.append(Weak("contact", j, active=True))
@@ -322,9 +352,12 @@ def equilibrium_sensitivity(design: FingerDesign, eq: Equilibrium, object_center
     own = tuple(k for k, w in enumerate(weak) if w.active)
     y = np.asarray(fns["equilibrium_outputs"](lam=lam, active=active, **args)["y"]).ravel()
     dy, cond = {}, float("nan")
-    variants = [own] if issues else [own] + [kept for r in range(len(weak) + 1)
-                                             for kept in itertools.combinations(range(len(weak)), r)
-                                             if kept != own]
+    variants = (
+        [own]
+        if issues
+        else [own]
+        + [kept for r in range(len(weak) + 1) for kept in itertools.combinations(range(len(weak)), r) if kept != own]
+    )
     for kept in variants:
         a, h, qv, lm = active.copy(), held.astype(float), qh.copy(), lam.copy()
         for k, w in enumerate(weak):
@@ -342,10 +375,12 @@ def equilibrium_sensitivity(design: FingerDesign, eq: Equilibrium, object_center
             cond = c
         if not np.isfinite(c) or c > MAX_CONDITION:
             if kept == own and not weak:
-                issues.append(f"degenerate KKT matrix (condition number {c:.1e}): the active set "
-                              "does not determine the equilibrium uniquely (a fold, or contacts and "
-                              "stops that over-determine the posture)")
-            continue        # a variant of the weak constraints that cannot hold
+                issues.append(
+                    f"degenerate KKT matrix (condition number {c:.1e}): the active set "
+                    "does not determine the equilibrium uniquely (a fold, or contacts and "
+                    "stops that over-determine the posture)"
+                )
+            continue  # a variant of the weak constraints that cannot hold
         Z = -np.linalg.solve(K, P)
         out = fns["equilibrium_outputs"](lam=lm, active=a, **args)
         dy[kept] = np.asarray(out["dy_dz"]) @ Z + np.asarray(out["dy_dtheta"])
@@ -389,10 +424,21 @@ def _border_issues(design: FingerDesign, eq: Equilibrium, dv, obj, active) -> li
             if not (t > 1 + CAP_BORDER and t2 < -CAP_BORDER):
                 out.append(f"contact at joint {ct.phalanx + 1} is on the border of an end cap")
         elif min(abs(t), abs(t - 1.0)) <= CAP_BORDER:
-            out.append(f"contact on phalanx {ct.phalanx} is on the border between its pad and "
-                       "rounded end (the gap's curvature jumps there)")
+            out.append(
+                f"contact on phalanx {ct.phalanx} is on the border between its pad and "
+                "rounded end (the gap's curvature jumps there)"
+            )
     return out
 
 
-__all__ = ["EquilibriumSensitivity", "Weak", "equilibrium_sensitivity", "held_angles", "output_slices",
-           "sensitivity_functions", "theta_size", "theta_slices", "theta_vector"]
+__all__ = [
+    "EquilibriumSensitivity",
+    "Weak",
+    "equilibrium_sensitivity",
+    "held_angles",
+    "output_slices",
+    "sensitivity_functions",
+    "theta_size",
+    "theta_slices",
+    "theta_vector",
+]

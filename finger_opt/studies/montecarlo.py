@@ -30,8 +30,7 @@ from ..statics.equilibrium import solve_equilibria
 FIELD_METRICS = ("max_pull_in_N",)
 
 
-def sample_evaluation(problem, kind: str, equilibrium=None, reference=None, forces=None,
-                      lock=None) -> DesignEvaluation:
+def sample_evaluation(problem, kind: str, equilibrium=None, reference=None, forces=None, lock=None) -> DesignEvaluation:
     """A sampled design's evaluation, seeded with what its batch solved (the rest it solves itself).
 
     Parameters
@@ -93,18 +92,22 @@ def sample_problem(p, kind: str, state, row: np.ndarray):
     fs = state.finger_slices()
     sh = state.shared_slices()
     center = row[sh["center"]]
-    common = {"object_center": center.copy(), "object_radius": float(row[sh["radius"]]),
-              "tendon": float(row[sh["tendon"]])}
+    common = {
+        "object_center": center.copy(),
+        "object_radius": float(row[sh["radius"]]),
+        "tendon": float(row[sh["tendon"]]),
+    }
     if not common["object_radius"] > 0:
         return None, "the object radius is not positive"
     if not common["tendon"] >= 0:
         return None, "the tendon tension is negative"
     if p.brakes is not None and state.loads.size:
         loads = row[sh["loads"]]
-        cases = [dataclasses.replace(c, gamma=float(loads[2 + 2 * k]), mu=float(loads[3 + 2 * k]))
-                 for k, c in enumerate(p.brakes.load_cases)]
-        common["brakes"] = dataclasses.replace(p.brakes, gamma=float(loads[0]), mu=float(loads[1]),
-                                               load_cases=cases)
+        cases = [
+            dataclasses.replace(c, gamma=float(loads[2 + 2 * k]), mu=float(loads[3 + 2 * k]))
+            for k, c in enumerate(p.brakes.load_cases)
+        ]
+        common["brakes"] = dataclasses.replace(p.brakes, gamma=float(loads[0]), mu=float(loads[1]), load_cases=cases)
     if kind == "finger":
         d, lk, why = design_from_state(p.design, row[fs[0]], p.locked)
         return (None, why) if why else (dataclasses.replace(p, design=d, locked=lk, **common), "")
@@ -120,9 +123,16 @@ def sample_problem(p, kind: str, state, row: np.ndarray):
 
 def _slice(hf: HandForces, rows) -> HandForces:
     rows = np.asarray(rows)
-    return HandForces(hf.points[rows], hf.force[rows], hf.finger_force[:, rows], hf.contacts[:, rows],
-                      hf.valid[rows], hf.ok[rows], [hf.reason[k] for k in rows],
-                      [take(b, rows) for b in hf.batches])
+    return HandForces(
+        hf.points[rows],
+        hf.force[rows],
+        hf.finger_force[:, rows],
+        hf.contacts[:, rows],
+        hf.valid[rows],
+        hf.ok[rows],
+        [hf.reason[k] for k in rows],
+        [take(b, rows) for b in hf.batches],
+    )
 
 
 def _solve(designs, objs, tendons, locked, bar) -> object:
@@ -136,8 +146,9 @@ def _solve(designs, objs, tendons, locked, bar) -> object:
     return concat(parts)
 
 
-def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[MetricRef],
-                    progress: bool | None = None) -> SampleValues:
+def evaluate_states(
+    problem, kind: str, states: np.ndarray, metrics: list[MetricRef], progress: bool | None = None
+) -> SampleValues:
     """Every metric of the designs whose SI states are the rows of ``states`` (N, len(state)).
 
     The equilibria are solved in batches (one per finger); brake metrics lock at them; metrics
@@ -169,10 +180,13 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
     bar = None
     if progress or (progress is None and total > 4000):
         from tqdm import tqdm
+
         bar = tqdm(total=total, unit="solve", desc="Monte Carlo", leave=False, disable=None)
     try:
-        batches = [_solve([f[i] for f in fingers], objs, tens, np.array([lk[i] for lk in locks]).reshape(idx.size, -1),
-                          bar) for i in range(F)]
+        batches = [
+            _solve([f[i] for f in fingers], objs, tens, np.array([lk[i] for lk in locks]).reshape(idx.size, -1), bar)
+            for i in range(F)
+        ]
         fields = None
         if need_field:
             fb = []
@@ -198,8 +212,9 @@ def evaluate_states(problem, kind: str, states: np.ndarray, metrics: list[Metric
             forces = None
             if fields is not None:
                 rows = np.arange(j * G, (j + 1) * G)
-                forces = ForceField(problem.xs, problem.ys, built[k].object_radius, built[k].tendon,
-                                    _slice(fields, rows), 0.0)
+                forces = ForceField(
+                    problem.xs, problem.ys, built[k].object_radius, built[k].tendon, _slice(fields, rows), 0.0
+                )
             lock = [b.point_result(0) for b in ref.batches] if no_locks else None
             ev = sample_evaluation(built[k], kind, reference=ref, forces=forces, lock=lock)
         for m in metrics:

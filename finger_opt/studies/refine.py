@@ -47,13 +47,13 @@ class Refinement:
     parameters: list
     bounds: list
     fixed: dict
-    constraints: list                 # (label, sense, bound, kind: 'epsilon' | 'study')
-    iterates: list = field(default_factory=list)   # accepted points, the start first
+    constraints: list  # (label, sense, bound, kind: 'epsilon' | 'study')
+    iterates: list = field(default_factory=list)  # accepted points, the start first
     evaluations: int = 0
     solves: int = 0
     stop: str = ""
     seconds: float = 0.0
-    best: int = 0                     # iterate index of the refined design
+    best: int = 0  # iterate index of the refined design
 
     def feasible(self, pt: Point) -> bool:
         """Every constraint met, to the refinement's tolerance (1e-10 of its bound: rounding)."""
@@ -61,13 +61,22 @@ class Refinement:
 
     def to_json(self) -> dict:
         it = self.iterates
-        return {"start": self.start_index, "objective": list(self.objective), "parameters": self.parameters,
-                "bounds": self.bounds, "fixed": self.fixed,
-                "constraints": [list(c) for c in self.constraints], "evaluations": self.evaluations,
-                "solves": self.solves, "stop": self.stop, "seconds": self.seconds, "iterations": len(it) - 1,
-                "start_design": {**it[0].values, **self.fixed, **it[0].metrics},
-                "refined": {**it[self.best].values, **self.fixed, **it[self.best].metrics},
-                "improvement": _gain(it[0], it[self.best], self.objective)}
+        return {
+            "start": self.start_index,
+            "objective": list(self.objective),
+            "parameters": self.parameters,
+            "bounds": self.bounds,
+            "fixed": self.fixed,
+            "constraints": [list(c) for c in self.constraints],
+            "evaluations": self.evaluations,
+            "solves": self.solves,
+            "stop": self.stop,
+            "seconds": self.seconds,
+            "iterations": len(it) - 1,
+            "start_design": {**it[0].values, **self.fixed, **it[0].metrics},
+            "refined": {**it[self.best].values, **self.fixed, **it[self.best].metrics},
+            "improvement": _gain(it[0], it[self.best], self.objective),
+        }
 
 
 def _gain(a: Point, b: Point, objective) -> float | None:
@@ -165,12 +174,16 @@ def study_results(study: Study, folder) -> tuple:
 
     folder = Path(folder)
     if not (folder / "decision.json").is_file():
-        raise ConfigError("STUDY", f"no finished results of {study.name!r} in {folder}: run finger-opt sweep "
-                                   "(or search) on the study first")
+        raise ConfigError(
+            "STUDY",
+            f"no finished results of {study.name!r} in {folder}: run finger-opt sweep (or search) on the study first",
+        )
     meta = read_meta(folder)
     if meta.get("config_hash") not in (None, study.config_hash()):
-        raise ConfigError("STUDY", f"the results in {folder} are of another version of {study.name!r}: "
-                                   "rerun the sweep (or search) first")
+        raise ConfigError(
+            "STUDY",
+            f"the results in {folder} are of another version of {study.name!r}: rerun the sweep (or search) first",
+        )
     return read_table(folder), json.loads((folder / "decision.json").read_text())
 
 
@@ -209,9 +222,18 @@ def write_refinements(folder, study: Study, refinements: list) -> list:
     w.writerow(["start", "iteration", *params, *fixed, *metrics, "feasible", "violation", "refined"])
     for r in refinements:
         for k, pt in enumerate(r.iterates):
-            w.writerow([r.start_index, k, *[repr(pt.values[p]) for p in params], *r.fixed.values(),
-                        *["" if pt.metrics.get(m) is None else repr(pt.metrics[m]) for m in metrics],
-                        r.feasible(pt), repr(violation(pt, r.constraints)), k == r.best])
+            w.writerow(
+                [
+                    r.start_index,
+                    k,
+                    *[repr(pt.values[p]) for p in params],
+                    *r.fixed.values(),
+                    *["" if pt.metrics.get(m) is None else repr(pt.metrics[m]) for m in metrics],
+                    r.feasible(pt),
+                    repr(violation(pt, r.constraints)),
+                    k == r.best,
+                ]
+            )
     atomic_write_text(folder / "refine.csv", buf.getvalue())
     atomic_write_json(folder / "refine.json", {"refinements": [_clean(r.to_json()) for r in refinements]})
     return [folder / "refine.csv", folder / "refine.json"]
@@ -229,11 +251,20 @@ def _clean(x):
     return x
 
 
-def refine_front(study: Study, table, front: list[int], objective: str | None = None,
-                 max_iter: int = 30) -> list[Refinement]:
+def refine_front(
+    study: Study, table, front: list[int], objective: str | None = None, max_iter: int = 30
+) -> list[Refinement]:
     """:func:`refine` from every design of the front in turn."""
     return [refine(study, table, i, objective, max_iter) for i in front]
 
 
-__all__ = ["Refinement", "continuous_space", "refine", "refine_front",
-           "study_design", "study_results", "violation", "write_refinements"]
+__all__ = [
+    "Refinement",
+    "continuous_space",
+    "refine",
+    "refine_front",
+    "study_design",
+    "study_results",
+    "violation",
+    "write_refinements",
+]

@@ -35,9 +35,9 @@ class RefinementStop(Exception):
 class Point:
     """One evaluated design of the refinement."""
 
-    values: dict                  # the continuous parameters
-    metrics: dict                 # every study metric (None without a value)
-    gradient: dict                # label → (m,) derivative in the continuous parameters, for those used
+    values: dict  # the continuous parameters
+    metrics: dict  # every study metric (None without a value)
+    gradient: dict  # label → (m,) derivative in the continuous parameters, for those used
     status: str = "ok"
     reason: str = ""
     solves: int = 0
@@ -83,7 +83,7 @@ class DesignPoints:
         try:
             data = self.study.point_problem({**self.fixed, **vals})
             ev = DesignEvaluation.of(data, self.study.kind, "<refinement>")
-            _ = ev.problem          # parse (an invalid design raises here)
+            _ = ev.problem  # parse (an invalid design raises here)
         except ConfigError as exc:
             pt = Point(vals, {m.label: None for m in self.study.metrics}, {}, "infeasible", f"invalid design: {exc}")
             self.cache[key] = pt
@@ -101,12 +101,18 @@ class DesignPoints:
             for m in self.refs:
                 g = metric_gradient(m, ctx)
                 ok = g.differentiable()[0]
-                grad[m.label] = g.derivative()[0] if ok.all() else (
-                    f"{m.label} is not differentiable in {', '.join(p for p, d in zip(self.params, ok) if not d)}"
-                    + (f" ({'; '.join(g.kinks)})" if g.kinks else ""))
+                grad[m.label] = (
+                    g.derivative()[0]
+                    if ok.all()
+                    else (
+                        f"{m.label} is not differentiable in {', '.join(p for p, d in zip(self.params, ok) if not d)}"
+                        + (f" ({'; '.join(g.kinks)})" if g.kinks else "")
+                    )
+                )
             branch = branch_values(ctx)
-        pt = Point(vals, metrics, grad, "ok" if not why else "no value", "; ".join(why),
-                   equilibrium_solves(ev), branch, ev)
+        pt = Point(
+            vals, metrics, grad, "ok" if not why else "no value", "; ".join(why), equilibrium_solves(ev), branch, ev
+        )
         self.solves += pt.solves
         self.cache[key] = pt
         return pt
@@ -123,7 +129,7 @@ class DesignPoints:
                 except Infeasible:
                     pt.metrics[m.label] = None
         self.solves += equilibrium_solves(pt.ev) - before
-        pt.ev = None            # done with its analyses: free them
+        pt.ev = None  # done with its analyses: free them
         return pt
 
 
@@ -140,10 +146,16 @@ def branch_values(ctx) -> list:
         D = o.derivative()
         F = ctx.dirs.finger(i)
         k = design_size(n)
-        out.append({"active": {c.phalanx - 1 for c in eq.contacts}, "at_limit": list(eq.at_limit),
-                    "locked": np.asarray(eq.locked, bool), "lower": (d.lower, F[design_slices(n)["lower"]]),
-                    "upper": (d.upper, F[k:k + n]),
-                    **{key: (o.value[s[key]], D[s[key]]) for key in ("lam", "gap", "tau", "q")}})
+        out.append(
+            {
+                "active": {c.phalanx - 1 for c in eq.contacts},
+                "at_limit": list(eq.at_limit),
+                "locked": np.asarray(eq.locked, bool),
+                "lower": (d.lower, F[design_slices(n)["lower"]]),
+                "upper": (d.upper, F[k : k + n]),
+                **{key: (o.value[s[key]], D[s[key]]) for key in ("lam", "gap", "tau", "q")},
+            }
+        )
     return out
 
 
@@ -158,10 +170,10 @@ class Branch:
     piece, where the gradients hold, and says which one stops it.
     """
 
-    SCALE: ClassVar[dict] = {"lam": 1e-2, "gap": 1e-3, "tau": 1e-3, "q": 1e-2}   # N, m, N·m, rad
+    SCALE: ClassVar[dict] = {"lam": 1e-2, "gap": 1e-3, "tau": 1e-3, "q": 1e-2}  # N, m, N·m, rad
 
     def __init__(self, start: list):
-        self.items = []        # (finger, kind, index, side)
+        self.items = []  # (finger, kind, index, side)
         for f, b in enumerate(start):
             n = b["lam"][0].size
             for j in range(n):
@@ -181,15 +193,23 @@ class Branch:
         S = self.SCALE
         if kind == "contact":
             now = i in b["active"]
-            if side:          # active at the start: its force, or minus the gap it opened
-                return (lam[0][i] / S["lam"], lam[1][i] / S["lam"]) if now else (-gap[0][i] / S["gap"], -gap[1][i] / S["gap"])
-            return (gap[0][i] / S["gap"], gap[1][i] / S["gap"]) if not now else (-lam[0][i] / S["lam"], -lam[1][i] / S["lam"])
+            if side:  # active at the start: its force, or minus the gap it opened
+                return (
+                    (lam[0][i] / S["lam"], lam[1][i] / S["lam"])
+                    if now
+                    else (-gap[0][i] / S["gap"], -gap[1][i] / S["gap"])
+                )
+            return (
+                (gap[0][i] / S["gap"], gap[1][i] / S["gap"])
+                if not now
+                else (-lam[0][i] / S["lam"], -lam[1][i] / S["lam"])
+            )
         s = 1.0 if side == "upper" else -1.0
         lim = b[side]
         room = (s * (lim[0][i] - q[0][i]) / S["q"], s * (lim[1][i] - q[1][i]) / S["q"])
         torque = (s * tau[0][i] / S["tau"], s * tau[1][i] / S["tau"])
         held = b["at_limit"][i] == side
-        if kind == "stop":    # held at the start: its torque in the stop's sense, or minus the room it left
+        if kind == "stop":  # held at the start: its torque in the stop's sense, or minus the room it left
             return torque if held else (-room[0], -room[1])
         return room if not held else (-torque[0], -torque[1])
 
@@ -222,8 +242,8 @@ class TrustRegionSQP:
     the barrier, which is why the outer iteration is written here.
     """
 
-    TRUST = 0.05          # first trust radius, in the scaled box
-    XTOL = 1e-7           # smallest step [scaled]
+    TRUST = 0.05  # first trust radius, in the scaled box
+    XTOL = 1e-7  # smallest step [scaled]
 
     def __init__(self, designs, lo, hi, obj, sign, cons, p0):
         self.designs, self.lo, self.obj, self.sign, self.cons = designs, lo, obj, sign, cons
@@ -244,19 +264,27 @@ class TrustRegionSQP:
         return g * self.span
 
     def usable(self, pt) -> bool:
-        return pt.status == "ok" and all(pt.metrics.get(lab) is not None for lab in [self.obj, *(c[0] for c in self.cons)])
+        return pt.status == "ok" and all(
+            pt.metrics.get(lab) is not None for lab in [self.obj, *(c[0] for c in self.cons)]
+        )
 
     def model(self, pt):
         """``f, ∇f`` (minimised, scaled) and ``c, ∇c`` (≥ 0 where met) of every constraint."""
         f = -self.sign * pt.metrics[self.obj] / self.f_scale
         g = -self.sign * self._grad(pt, self.obj) / self.f_scale
-        c = [(1.0 if s == "min" else -1.0) * (pt.metrics[lab] - b) / cs
-             for (lab, s, b, _), cs in zip(self.cons, self.c_scale)]
-        A = [(1.0 if s == "min" else -1.0) * self._grad(pt, lab) / cs
-             for (lab, s, b, _), cs in zip(self.cons, self.c_scale)]
+        c = [
+            (1.0 if s == "min" else -1.0) * (pt.metrics[lab] - b) / cs
+            for (lab, s, b, _), cs in zip(self.cons, self.c_scale)
+        ]
+        A = [
+            (1.0 if s == "min" else -1.0) * self._grad(pt, lab) / cs
+            for (lab, s, b, _), cs in zip(self.cons, self.c_scale)
+        ]
         bc, bA = self.branch.values(pt)
         if not np.isfinite(bA).all():
-            raise RefinementStop(f"an equilibrium is not differentiable at {where(pt)} (a contact or stop without force)")
+            raise RefinementStop(
+                f"an equilibrium is not differentiable at {where(pt)} (a contact or stop without force)"
+            )
         return f, g, np.r_[np.array(c), bc], np.vstack([np.array(A).reshape(len(c), -1), bA * self.span])
 
     @staticmethod
@@ -282,7 +310,7 @@ class TrustRegionSQP:
         w, V = np.linalg.eigh(0.5 * (B + B.T))
         Bpd = (V * np.maximum(w, 1e-8 * max(float(w.max()), 1e-12))) @ V.T
         d, m, ok = self._qp_unique(z, g, Bpd, cn[keep], An[keep], trust)
-        if not ok:          # retry with the model's curvature forgotten
+        if not ok:  # retry with the model's curvature forgotten
             d, m, ok = self._qp_unique(z, g, np.eye(z.size) * max(float(w.max()), 1e-12), cn[keep], An[keep], trust)
         if not ok:
             d, m = self._restore(z, cn[keep], An[keep], trust)
@@ -295,8 +323,15 @@ class TrustRegionSQP:
         key = (z.size, len(c))
         if self._solver is None or self._solver[0] != key:
             sp = {"h": ca.Sparsity.dense(z.size, z.size), "a": ca.Sparsity.dense(len(c), z.size)}
-            self._solver = (key, ca.conic("refine_qp", "qrqp", sp, {"print_iter": False, "print_header": False,
-                                                                   "print_info": False, "error_on_fail": False}))
+            self._solver = (
+                key,
+                ca.conic(
+                    "refine_qp",
+                    "qrqp",
+                    sp,
+                    {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
+                ),
+            )
         S = self._solver[1]
         lo, hi = np.maximum(-z, -trust), np.minimum(1.0 - z, trust)
         r = S(h=B, g=g, a=A, lba=-c, uba=np.full(len(c), np.inf), lbx=lo, ubx=hi)
@@ -312,11 +347,22 @@ class TrustRegionSQP:
         lo, hi = np.maximum(-z, -trust), np.minimum(1.0 - z, trust)
         m, n = len(c), z.size
         sp = {"h": ca.Sparsity.dense(n + m, n + m), "a": ca.Sparsity.dense(m, n + m)}
-        R = ca.conic("refine_restore", "qrqp", sp, {"print_iter": False, "print_header": False,
-                                                    "print_info": False, "error_on_fail": False})
+        R = ca.conic(
+            "refine_restore",
+            "qrqp",
+            sp,
+            {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
+        )
         H = np.diag(np.r_[np.full(n, 1e-9), np.ones(m)])
-        r = R(h=H, g=np.zeros(n + m), a=np.c_[A, np.eye(m)], lba=-c, uba=np.full(m, np.inf),
-              lbx=np.r_[lo, np.zeros(m)], ubx=np.r_[hi, np.full(m, np.inf)])
+        r = R(
+            h=H,
+            g=np.zeros(n + m),
+            a=np.c_[A, np.eye(m)],
+            lba=-c,
+            uba=np.full(m, np.inf),
+            lbx=np.r_[lo, np.zeros(m)],
+            ubx=np.r_[hi, np.full(m, np.inf)],
+        )
         return np.clip(np.asarray(r["x"]).ravel()[:n], lo, hi), np.zeros(m)
 
     def solve(self, z, max_iter: int, iterates: list) -> str:
@@ -344,7 +390,7 @@ class TrustRegionSQP:
             s_, y = d, (g1 - A1.T @ mult) - (g - A.T @ mult)
             Bs = B @ s_
             sBs = s_ @ Bs
-            theta = 1.0 if s_ @ y >= 0.2 * sBs else 0.8 * sBs / (sBs - s_ @ y)    # Powell's damping
+            theta = 1.0 if s_ @ y >= 0.2 * sBs else 0.8 * sBs / (sBs - s_ @ y)  # Powell's damping
             r = theta * y + (1 - theta) * Bs
             if sBs > 0 and s_ @ r > 0:
                 B = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / (s_ @ r)
@@ -382,20 +428,37 @@ class TrustRegionSQP:
     def _at_kink(self, c, mult) -> str:
         k0 = len(self.cons)
         at = [k for k in range(len(c) - k0) if c[k0 + k] <= 1e-6 and mult[k0 + k] > 1e-9]
-        return "" if not at else (" at a kink of the metrics, where " +
-                                  " and ".join(self.branch.describe(k) for k in at) +
-                                  " (beyond it the gradients change)")
+        return (
+            ""
+            if not at
+            else (
+                " at a kink of the metrics, where "
+                + " and ".join(self.branch.describe(k) for k in at)
+                + " (beyond it the gradients change)"
+            )
+        )
 
     def _converged(self, c, mult) -> str:
         kink = self._at_kink(c, mult)
-        return ("converged" + kink if kink else
-                "converged: no step of the quadratic model improves the objective within the constraints")
+        return (
+            "converged" + kink
+            if kink
+            else "converged: no step of the quadratic model improves the objective within the constraints"
+        )
 
 
 def where(pt: Point) -> str:
     return ", ".join(f"{k} = {v:.6g}" for k, v in pt.values.items())
 
 
-
-__all__ = ["CONSTRAINT_TOL", "Branch", "DesignPoints", "Point", "RefinementStop", "TrustRegionSQP",
-           "branch_values", "equilibrium_solves", "where"]
+__all__ = [
+    "CONSTRAINT_TOL",
+    "Branch",
+    "DesignPoints",
+    "Point",
+    "RefinementStop",
+    "TrustRegionSQP",
+    "branch_values",
+    "equilibrium_solves",
+    "where",
+]

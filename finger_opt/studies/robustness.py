@@ -73,42 +73,54 @@ def write_robustness(study: Study, folder: Path, decision, tolerance: bool = Tru
             continue
         try:
             data = study.point_problem({p: r.values[p] for p in study.parameter_paths if p in r.values})
-        except Exception as exc:     # noqa: BLE001 — a design the study cannot take has no sensitivities
+        except Exception as exc:  # noqa: BLE001 — a design the study cannot take has no sensitivities
             sens[key] = {"hash": "", "error": str(exc)}
             continue
         h = P.config_hash(data)
         sens[key] = s_old[key] if s_old.get(key, {}).get("hash") == h else None
         if tolerance and study.tolerances is not None:
             old = t_old.get(key, {})
-            fresh = old.get("hash") == h and old.get("tolerances") == tol_hash and (
-                "error" in old or (vdir / f"{key}.tolerance.npz").is_file())
+            fresh = (
+                old.get("hash") == h
+                and old.get("tolerances") == tol_hash
+                and ("error" in old or (vdir / f"{key}.tolerance.npz").is_file())
+            )
             tols[key] = old if fresh else None
         todo.append((key, data, h))
     work = [(k, d, h) for k, d, h in todo if sens[k] is None or (k in tols and tols[k] is None)]
     bar = None
     if work and progress is not False:
         from .runner import progress_bar
+
         bar = progress_bar(len(work), 0, "sensitivities" + (", tolerances" if tols else ""), progress)
     mc_metrics = [m for m in study.metrics if m.metric.name not in FIELD_METRICS]
     skipped = [m.label for m in study.metrics if m.metric.name in FIELD_METRICS]
     for key, data, h in work:
         if sens[key] is None:
             try:
-                s = design_sensitivity(data, study.kind, list(study.metrics), robust_parameters(study, data),
-                                       posture=False)
+                s = design_sensitivity(
+                    data, study.kind, list(study.metrics), robust_parameters(study, data), posture=False
+                )
                 sens[key] = {"hash": h, **s.details()}
-            except Exception as exc:     # noqa: BLE001 — recorded, the study goes on
+            except Exception as exc:  # noqa: BLE001 — recorded, the study goes on
                 sens[key] = {"hash": h, "error": _why(exc)}
         if key in tols and tols[key] is None:
             try:
-                ta = tolerance_analysis(data, study.kind, mc_metrics, study.tolerances, study.constraints,
-                                        name=key, progress=False)
+                ta = tolerance_analysis(
+                    data, study.kind, mc_metrics, study.tolerances, study.constraints, name=key, progress=False
+                )
                 buf = io.BytesIO()
                 np.savez(buf, **{f"v{i}": ta.values[m.label] for i, m in enumerate(mc_metrics)})
                 atomic_write_bytes(vdir / f"{key}.tolerance.npz", buf.getvalue())
-                tols[key] = {"hash": h, "tolerances": tol_hash, "file": f"{key}.tolerance.npz",
-                             "labels": [m.label for m in mc_metrics], "field_metrics": skipped, **ta.to_json()}
-            except Exception as exc:     # noqa: BLE001
+                tols[key] = {
+                    "hash": h,
+                    "tolerances": tol_hash,
+                    "file": f"{key}.tolerance.npz",
+                    "labels": [m.label for m in mc_metrics],
+                    "field_metrics": skipped,
+                    **ta.to_json(),
+                }
+            except Exception as exc:  # noqa: BLE001
                 tols[key] = {"hash": h, "tolerances": tol_hash, "error": _why(exc)}
         if bar is not None:
             bar.update(1)
@@ -120,7 +132,7 @@ def write_robustness(study: Study, folder: Path, decision, tolerance: bool = Tru
         atomic_write_json(folder / TOLERANCE_FILE, tols)
         written.append(folder / TOLERANCE_FILE)
     elif (folder / TOLERANCE_FILE).is_file():
-        (folder / TOLERANCE_FILE).unlink()          # the study has no tolerances (any more)
+        (folder / TOLERANCE_FILE).unlink()  # the study has no tolerances (any more)
     for stale in vdir.glob("*.tolerance.npz"):
         if stale.name.split(".")[0] not in tols:
             stale.unlink()

@@ -37,12 +37,16 @@ from ..statics.onesided import OneSided
 from . import parameters as P
 
 # Keys of a finger design that move the equilibrium (relative to the design's path).
-_FINGER_KEYS = re.compile(r"(links_mm|pulley_radii_mm|preload_deg)\[\d+\]$|pad_radius_mm$|"
-                          r"stiffness_Nm_per_rad(\[\d+\])?$|joint_limits_deg\[\d+\]\[[01]\]$|base_mm\[[01]\]$")
-_OTHER_KEYS = re.compile(r"tendon_N$|object\.radius_mm$|object\.center_mm\[[01]\]$|locked_deg\[\d+\]$|"
-                         r"hand\.locked_deg\[\d+\]$|hand\.base_spacing_mm$|hand\.fingers\[\d+\]\.base_mm\[[01]\]$|"
-                         r"hand\.fingers\[\d+\]\.locked_deg\[\d+\]$|brakes\.(gamma|mu)$|"
-                         r"brakes\.load_cases\[\d+\]\.(gamma|mu)$")
+_FINGER_KEYS = re.compile(
+    r"(links_mm|pulley_radii_mm|preload_deg)\[\d+\]$|pad_radius_mm$|"
+    r"stiffness_Nm_per_rad(\[\d+\])?$|joint_limits_deg\[\d+\]\[[01]\]$|base_mm\[[01]\]$"
+)
+_OTHER_KEYS = re.compile(
+    r"tendon_N$|object\.radius_mm$|object\.center_mm\[[01]\]$|locked_deg\[\d+\]$|"
+    r"hand\.locked_deg\[\d+\]$|hand\.base_spacing_mm$|hand\.fingers\[\d+\]\.base_mm\[[01]\]$|"
+    r"hand\.fingers\[\d+\]\.locked_deg\[\d+\]$|brakes\.(gamma|mu)$|"
+    r"brakes\.load_cases\[\d+\]\.(gamma|mu)$"
+)
 # Largest relative departure from affinity of the SI conversion (rounding only).
 AFFINE_RTOL = 1e-7
 
@@ -50,20 +54,32 @@ AFFINE_RTOL = 1e-7
 def parameter_unit(path: str) -> str:
     """The unit of a parameter, from its key name (``mm``, ``deg``, ``N``, ``N·m/rad``; ``1`` for ratios)."""
     key = path if P.is_derived(path) else [k for k in P.parse_path(path) if isinstance(k, str)][-1]
-    for suffix, unit in (("_Nm_per_rad", "N·m/rad"), ("_Nm", "N·m"), ("_mm", "mm"), ("_deg", "deg"),
-                         ("_N", "N")):
+    for suffix, unit in (("_Nm_per_rad", "N·m/rad"), ("_Nm", "N·m"), ("_mm", "mm"), ("_deg", "deg"), ("_N", "N")):
         if key.endswith(suffix):
             return unit
     return "1"
 
 
-_DERIVED_WORDS = {"tendon_travel_mm": "tendon travel", "finger_length_mm": "finger length",
-                  "phalanx_ratio": "phalanx ratio"}
-_KEY_WORDS = {"links_mm": "length of link {}", "pulley_radii_mm": "radius of pulley {}",
-              "preload_deg": "spring preload of joint {}", "stiffness_Nm_per_rad": "spring stiffness",
-              "pad_radius_mm": "pad radius", "base_mm": "finger base {}", "locked_deg": "lock angle of joint {}",
-              "tendon_N": "tendon tension", "radius_mm": "object radius", "center_mm": "object centre {}",
-              "base_spacing_mm": "base spacing", "gamma": "grip load factor γ", "mu": "friction coefficient μ"}
+_DERIVED_WORDS = {
+    "tendon_travel_mm": "tendon travel",
+    "finger_length_mm": "finger length",
+    "phalanx_ratio": "phalanx ratio",
+}
+_KEY_WORDS = {
+    "links_mm": "length of link {}",
+    "pulley_radii_mm": "radius of pulley {}",
+    "preload_deg": "spring preload of joint {}",
+    "stiffness_Nm_per_rad": "spring stiffness",
+    "pad_radius_mm": "pad radius",
+    "base_mm": "finger base {}",
+    "locked_deg": "lock angle of joint {}",
+    "tendon_N": "tendon tension",
+    "radius_mm": "object radius",
+    "center_mm": "object centre {}",
+    "base_spacing_mm": "base spacing",
+    "gamma": "grip load factor γ",
+    "mu": "friction coefficient μ",
+}
 _LIMIT_WORDS = ("lower limit of joint {}", "upper limit of joint {}")
 
 
@@ -78,7 +94,7 @@ def parameter_quantity(path: str) -> str:
     parts = P.parse_path(path)
     keys = [k for k in parts if isinstance(k, str)]
     key = keys[-1]
-    idx = [k for k in parts[parts.index(key) + 1:] if isinstance(k, int)]
+    idx = [k for k in parts[parts.index(key) + 1 :] if isinstance(k, int)]
     if key == "joint_limits_deg" and len(idx) == 2:
         words = _LIMIT_WORDS[idx[1]].format(idx[0] + 1)
     elif key in ("base_mm", "center_mm") and idx:
@@ -110,7 +126,7 @@ def differentiable(path: str, data: dict, kind: str) -> bool:
     for fp in P.finger_paths(data, kind):
         prefix = _fmt(fp) + "."
         if path.startswith(prefix):
-            return bool(_FINGER_KEYS.match(path[len(prefix):]))
+            return bool(_FINGER_KEYS.match(path[len(prefix) :]))
     return bool(_OTHER_KEYS.match(path))
 
 
@@ -125,9 +141,12 @@ def check_parameter(path: str, data: dict, kind: str, where: str) -> str:
         return path
     P.check_direct_path(path, data, kind, where)
     if not differentiable(path, data, kind):
-        raise ConfigError(where, f"{path!r} is not a design quantity the metrics are differentiated in "
-                                 "(link lengths, pad radius, pulley radii, stiffness, preloads, joint limits, "
-                                 "base positions, lock angles, tendon_N, the object, brakes.gamma and mu)")
+        raise ConfigError(
+            where,
+            f"{path!r} is not a design quantity the metrics are differentiated in "
+            "(link lengths, pad radius, pulley radii, stiffness, preloads, joint limits, "
+            "base positions, lock angles, tendon_N, the object, brakes.gamma and mu)",
+        )
     if value_at(data, P.parse_path(path)) is None:
         raise ConfigError(where, f"{path!r} is not set in the problem file")
     return path
@@ -148,6 +167,7 @@ def default_parameters(data: dict, kind: str) -> list[str]:
             path = _fmt(prefix)
             if differentiable(path, data, kind):
                 out.append(path)
+
     walk((), {k: v for k, v in data.items() if k != "tolerances"})
     fps = [fp for fp in P.finger_paths(data, kind) if "pulley_radii_mm" in value_at(data, fp)]
     if fps:
@@ -212,8 +232,9 @@ class _Probe:
             raise ConfigError(path, f"the problem does not validate on either side of {v0:g}")
         scale = np.abs(col).max() * h + 1e-300
         if np.abs(curv).max() > AFFINE_RTOL * scale + 1e-15 * np.abs(self.s0).max():
-            raise RuntimeError(f"the SI conversion of {path} is not affine: its derivative would need "
-                               "finite differences")
+            raise RuntimeError(
+                f"the SI conversion of {path} is not affine: its derivative would need finite differences"
+            )
         return col
 
 
@@ -239,10 +260,13 @@ def _derived_jacobian(f: dict, path: str) -> tuple[str, np.ndarray]:
         expr, fld, now = P.radii_at_travel(betas, travel, deltas), "pulley_radii_mm", radii
     elif path == "phalanx_ratio":
         if not _geometric(f):
-            raise ConfigError(path, "the links are not a geometric series, so the study's map would rewrite "
-                                    "them: the derivative has no meaning at this design")
+            raise ConfigError(
+                path,
+                "the links are not a geometric series, so the study's map would rewrite "
+                "them: the derivative has no meaning at this design",
+            )
         expr, fld, now, x0 = P.geometric_links(x, sum(links), n), "links_mm", links, dv["phalanx_ratio"]
-    else:       # finger_length_mm: every link scaled alike
+    else:  # finger_length_mm: every link scaled alike
         total = sum(links)
         expr, fld, now, x0 = [v * x / total for v in links], "links_mm", links, total
     fn = ca.Function("study_map", [x], [ca.vertcat(*expr), ca.jacobian(ca.vertcat(*expr), x)])
@@ -270,8 +294,7 @@ def directions(data: dict, kind: str, params: list[str]) -> Directions:
                 if dj != 0.0:
                     col += dj * probe.column(f"{_fmt(fp)}.{fld}[{i}]")
         cols.append(col)
-    return Directions(probe.state, np.stack(cols, axis=1) if cols else np.zeros((probe.s0.size, 0)),
-                      list(params))
+    return Directions(probe.state, np.stack(cols, axis=1) if cols else np.zeros((probe.s0.size, 0)), list(params))
 
 
 @dataclass
@@ -304,22 +327,28 @@ class Sensitivity:
 
     def to_json(self) -> dict:
         """``{parameters, metrics, values, gradient, smooth}`` (gradient null where not differentiable)."""
+
         def num(x):
             return None if x is None or not np.isfinite(x) else float(x)
-        return {"parameters": list(self.parameters), "metrics": list(self.metrics),
-                "values": {m: num(self.values.get(m)) for m in self.metrics},
-                "gradient": {m: {p: num(v) for p, v in zip(self.parameters, self.derivative(m))}
-                             for m in self.metrics},
-                "smooth": {m: bool(self.smooth[m]) for m in self.metrics}}
+
+        return {
+            "parameters": list(self.parameters),
+            "metrics": list(self.metrics),
+            "values": {m: num(self.values.get(m)) for m in self.metrics},
+            "gradient": {m: {p: num(v) for p, v in zip(self.parameters, self.derivative(m))} for m in self.metrics},
+            "smooth": {m: bool(self.smooth[m]) for m in self.metrics},
+        }
 
     def details(self) -> dict:
         """Everything: the JSON plus units, one-sided derivatives and notes."""
         out = self.to_json()
         out["parameter_units"] = dict(zip(self.parameters, self.parameter_units))
         out["units"] = dict(self.units)
-        out["one_sided"] = {m: {p: [float(a), float(b)] for p, a, b in zip(self.parameters, self.plus[m],
-                                                                          self.minus[m])}
-                            for m in self.metrics if self.plus.get(m) is not None}
+        out["one_sided"] = {
+            m: {p: [float(a), float(b)] for p, a, b in zip(self.parameters, self.plus[m], self.minus[m])}
+            for m in self.metrics
+            if self.plus.get(m) is not None
+        }
         out["notes"] = dict(self.notes)
         out["parameter_values"] = dict(zip(self.parameters, self.parameter_values))
         return _finite(out)
@@ -336,8 +365,14 @@ def _finite(x):
     return x
 
 
-def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: list[str],
-                       posture: bool = True, ev: DesignEvaluation | None = None) -> Sensitivity:
+def design_sensitivity(
+    data: dict,
+    kind: str,
+    metrics: list[MetricRef],
+    params: list[str],
+    posture: bool = True,
+    ev: DesignEvaluation | None = None,
+) -> Sensitivity:
     """Exact derivatives of ``metrics`` of the design ``data`` in ``params``.
 
     Parameters
@@ -371,7 +406,7 @@ def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: 
         except Infeasible as exc:
             notes[ref.label] = str(exc)
             try:
-                rows[ref.label] = float(ref(ev))       # its value, without derivatives
+                rows[ref.label] = float(ref(ev))  # its value, without derivatives
             except Infeasible:
                 rows[ref.label] = None
     values, plus, minus, smooth = {}, {}, {}, {}
@@ -384,8 +419,18 @@ def design_sensitivity(data: dict, kind: str, metrics: list[MetricRef], params: 
         if r.kinks:
             notes[k] = "; ".join(r.kinks)
     names = list(rows)
-    return Sensitivity(list(params), [parameter_unit(p) for p in params], names, units, values, plus, minus,
-                       smooth, notes, [parameter_value(data, kind, p) for p in params])
+    return Sensitivity(
+        list(params),
+        [parameter_unit(p) for p in params],
+        names,
+        units,
+        values,
+        plus,
+        minus,
+        smooth,
+        notes,
+        [parameter_value(data, kind, p) for p in params],
+    )
 
 
 def parameter_value(data: dict, kind: str, path: str) -> float:
@@ -400,5 +445,16 @@ def parameter_value(data: dict, kind: str, path: str) -> float:
     return float(dv["travel_mm"] if path == "tendon_travel_mm" else dv[path])
 
 
-__all__ = ["Sensitivity", "check_parameter", "default_parameters", "design_sensitivity", "differentiable",
-           "directions", "output_quantity", "parameter_quantity", "parameter_unit", "parameter_value", "value_at"]
+__all__ = [
+    "Sensitivity",
+    "check_parameter",
+    "default_parameters",
+    "design_sensitivity",
+    "differentiable",
+    "directions",
+    "output_quantity",
+    "parameter_quantity",
+    "parameter_unit",
+    "parameter_value",
+    "value_at",
+]

@@ -63,9 +63,12 @@ def resolve_tolerances(spec: TolerancesSpec, data: dict, kind: str, where: str =
                 raise ConfigError(at, f"{path} already has a tolerance (from {seen[path]})")
             seen[path] = key
             if not differentiable(path, data, kind):
-                raise ConfigError(at, f"{path} is not a design quantity the analysis can vary (link lengths, "
-                                      "pad radius, pulley radii, stiffness, preloads, joint limits, base "
-                                      "positions, lock angles, tendon_N, the object, brakes.gamma and mu)")
+                raise ConfigError(
+                    at,
+                    f"{path} is not a design quantity the analysis can vary (link lengths, "
+                    "pad radius, pulley radii, stiffness, preloads, joint limits, base "
+                    "positions, lock angles, tendon_N, the object, brakes.gamma and mu)",
+                )
             width, pct = plus_minus(value, nominal, at)
             out.append(Tolerance(path, width, pct, key))
     return out
@@ -119,15 +122,15 @@ class MetricTolerance:
     label: str
     unit: str
     nominal: float | None
-    low: float | None = None            # first-order worst case over the box
+    low: float | None = None  # first-order worst case over the box
     high: float | None = None
-    std: float | None = None            # first-order standard deviation (differentiable metrics)
-    corner_low: float | None = None     # the metric exactly at the corners that attain low / high
+    std: float | None = None  # first-order standard deviation (differentiable metrics)
+    corner_low: float | None = None  # the metric exactly at the corners that attain low / high
     corner_high: float | None = None
-    smooth: bool = False                # differentiable at the design and no active-set change in the box
+    smooth: bool = False  # differentiable at the design and no active-set change in the box
     note: str = ""
-    slopes: dict = field(default_factory=dict)   # coordinate → [D+, D−]
-    mc: dict = field(default_factory=dict)       # n, mean, std, min, max, p01, p99, no_value, linear_min/max
+    slopes: dict = field(default_factory=dict)  # coordinate → [D+, D−]
+    mc: dict = field(default_factory=dict)  # n, mean, std, min, max, p01, p99, no_value, linear_min/max
     linear_residual: float | None = None
 
 
@@ -163,13 +166,25 @@ class ToleranceAnalysis:
             if isinstance(x, np.integer):
                 return int(x)
             return x
-        return clean({"name": self.name, "distribution": self.distribution, "sigmas": self.sigmas,
-                      "samples": self.samples, "seed": self.seed,
-                      "tolerances": [{"coordinate": c, "plus_minus": w, "unit": u, "given": t}
-                                     for c, w, u, t in zip(self.coordinates, self.widths, self.units, self.texts)],
-                      "metrics": [dict(m.__dict__) for m in self.metrics], "constraints": self.constraints,
-                      "seconds": self.seconds, "solves": self.solves,
-                      "no_value": {k: dict(v) for k, v in self.reasons.items() if v}})
+
+        return clean(
+            {
+                "name": self.name,
+                "distribution": self.distribution,
+                "sigmas": self.sigmas,
+                "samples": self.samples,
+                "seed": self.seed,
+                "tolerances": [
+                    {"coordinate": c, "plus_minus": w, "unit": u, "given": t}
+                    for c, w, u, t in zip(self.coordinates, self.widths, self.units, self.texts)
+                ],
+                "metrics": [dict(m.__dict__) for m in self.metrics],
+                "constraints": self.constraints,
+                "seconds": self.seconds,
+                "solves": self.solves,
+                "no_value": {k: dict(v) for k, v in self.reasons.items() if v},
+            }
+        )
 
     def frame(self):
         """One row per sample: the deviations (file units) and every metric."""
@@ -202,7 +217,7 @@ def active_set_changes(ctx: GradientContext, widths: np.ndarray) -> list[str]:
         n = d.n
         s = output_slices(n)
         slope = np.maximum(np.abs(np.nan_to_num(o.plus, nan=np.inf)), np.abs(np.nan_to_num(o.minus, nan=np.inf)))
-        reach = slope @ widths                    # largest first-order change over the box, per output
+        reach = slope @ widths  # largest first-order change over the box, per output
         who = f"finger {i + 1}: " if len(ref) > 1 else ""
         active = {c.phalanx - 1 for c in eq.contacts}
         for j in range(n):
@@ -222,9 +237,17 @@ def active_set_changes(ctx: GradientContext, widths: np.ndarray) -> list[str]:
     return out
 
 
-def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: TolerancesSpec,
-                       constraints=(), samples: int | None = None, seed: int | None = None, name: str = "",
-                       progress: bool | None = None) -> ToleranceAnalysis:
+def tolerance_analysis(
+    data: dict,
+    kind: str,
+    metrics: list[MetricRef],
+    spec: TolerancesSpec,
+    constraints=(),
+    samples: int | None = None,
+    seed: int | None = None,
+    name: str = "",
+    progress: bool | None = None,
+) -> ToleranceAnalysis:
     """First-order worst case and Monte Carlo of ``metrics`` of the design ``data`` under ``spec``.
 
     Parameters
@@ -292,9 +315,14 @@ def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: To
         ok = v[np.isfinite(v)]
         mt.mc = {"n": int(ok.size), "no_value": int(N - ok.size)}
         if ok.size:
-            mt.mc.update(mean=float(ok.mean()), std=float(ok.std(ddof=1)) if ok.size > 1 else 0.0,
-                         min=float(ok.min()), max=float(ok.max()), p01=float(np.quantile(ok, 0.01)),
-                         p99=float(np.quantile(ok, 0.99)))
+            mt.mc.update(
+                mean=float(ok.mean()),
+                std=float(ok.std(ddof=1)) if ok.size > 1 else 0.0,
+                min=float(ok.min()),
+                max=float(ok.max()),
+                p01=float(np.quantile(ok, 0.01)),
+                p99=float(np.quantile(ok, 0.99)),
+            )
         if mt.std is not None and ok.size:
             # the first-order model at the same samples: where the metric is smooth over the box its
             # extremes are the Monte Carlo's, to second order
@@ -310,13 +338,34 @@ def tolerance_analysis(data: dict, kind: str, metrics: list[MetricRef], spec: To
             continue
         meets = np.array([c.g(None if not np.isfinite(x) else float(x)) <= 0 for x in v])
         p = float(meets.mean())
-        cons.append({"metric": c.label, "sense": c.sense, "bound": c.bound, "probability": p,
-                     "stderr": math.sqrt(max(p * (1 - p), 0.0) / N), "no_value": int(np.sum(~np.isfinite(v)))})
-    return ToleranceAnalysis(name, coords.names, coords.widths.tolist(), coords.units,
-                             [_text(t) for t in _per_coordinate(tols, coords)], spec.distribution, spec.sigmas,
-                             N, sd, out, cons, dev, values,
-                             {"first_order": t1 - t0, "monte_carlo": sv.seconds}, sv.solves,
-                             {m.label: sv.reasons[m.label] for m in metrics})
+        cons.append(
+            {
+                "metric": c.label,
+                "sense": c.sense,
+                "bound": c.bound,
+                "probability": p,
+                "stderr": math.sqrt(max(p * (1 - p), 0.0) / N),
+                "no_value": int(np.sum(~np.isfinite(v))),
+            }
+        )
+    return ToleranceAnalysis(
+        name,
+        coords.names,
+        coords.widths.tolist(),
+        coords.units,
+        [_text(t) for t in _per_coordinate(tols, coords)],
+        spec.distribution,
+        spec.sigmas,
+        N,
+        sd,
+        out,
+        cons,
+        dev,
+        values,
+        {"first_order": t1 - t0, "monte_carlo": sv.seconds},
+        sv.solves,
+        {m.label: sv.reasons[m.label] for m in metrics},
+    )
 
 
 def _per_coordinate(tols, coords) -> list:
@@ -332,5 +381,13 @@ def _num(x) -> float | None:
     return None if x is None or not np.isfinite(x) else float(x)
 
 
-__all__ = ["Coordinates", "MetricTolerance", "Tolerance", "ToleranceAnalysis", "active_set_changes",
-           "coordinates", "resolve_tolerances", "tolerance_analysis"]
+__all__ = [
+    "Coordinates",
+    "MetricTolerance",
+    "Tolerance",
+    "ToleranceAnalysis",
+    "active_set_changes",
+    "coordinates",
+    "resolve_tolerances",
+    "tolerance_analysis",
+]
