@@ -38,52 +38,19 @@ import numpy as np
 
 if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s at start-up)
     import pandas as pd
-from ..errors import FingerOptError
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
 from ..model.load import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY, LoadCase
 from ..statics.equilibrium import Equilibrium, solve_equilibrium
 from ..statics.residual import joint_load_function
-
-
-class BrakeAnalysisError(FingerOptError, ValueError):
-    """The brake analysis cannot be set up; the subclass says why."""
-
-
-class LockedJointsError(BrakeAnalysisError):
-    """The joints locked while closing cannot be: every joint locked (the contact force is
-    statically indeterminate), or not one value per joint."""
-
-
-class LoadCaseError(BrakeAnalysisError):
-    """A load case cannot be applied: an extra force on a phalanx without contact.
-
-    ``case`` is its index among the load cases given (the design case ``(gamma, mu)`` not counted).
-    """
-
-    def __init__(self, message: str, case: int | None = None):
-        super().__init__(message)
-        self.case = case
-
-
-class NoGripLoadError(BrakeAnalysisError):
-    """A finger of a hand does not touch the object at the lock posture: there is no grip load."""
-
-
-class LockPostureError(BrakeAnalysisError):
-    """The equilibrium to lock at did not converge (a numerical failure, not a user mistake).
-
-    ``reason`` is the equilibrium's own.
-    """
-
-    def __init__(self, message: str, reason: str = ""):
-        super().__init__(message)
-        self.reason = reason
-
-
-class ObjectPlacementError(LockPostureError):
-    """There is no posture to lock at: the object overlaps the palm or the open finger (the
-    problem's mistake, not the solver's)."""
+from .brake_errors import (
+    BrakeAnalysisError,
+    LoadCaseError,
+    LockedJointsError,
+    LockPostureError,
+    NoGripLoadError,
+    ObjectPlacementError,
+)
 
 
 @dataclass

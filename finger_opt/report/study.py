@@ -15,86 +15,24 @@ import base64
 import json
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from ..io import atomic_write_text
 from ..studies.decision import design_class
 from ..studies.results import read_meta, read_table
 from . import study_plots as SP
+from .study_words import (
+    CLASS_WORDS,
+    design_cards,
+    fmt,
+    quantity,
+    role_words,
+    standing_text,
+    table,
+)
+from .view_plots import plot_view
 
 MAX_MD_ROWS = 200
-MINUS = "−"
-CLASS_WORDS = {"pareto": "on the front", "dominated": "feasible, dominated", "violates": "violate a constraint",
-               "duplicate": "repeat an earlier design", "other condition": "feasible at another condition"}
-
-
-def fmt(v, digits: int = 4) -> str:
-    """A number as a designer reads it (``4 significant digits``, Unicode minus); '' for none."""
-    if v is None or (isinstance(v, float) and np.isnan(v)):
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v)).replace("-", MINUS)
-    if isinstance(v, (float, np.floating)):
-        if np.isinf(v):
-            return "∞" if v > 0 else MINUS + "∞"
-        return f"{v:.{digits}g}".replace("-", MINUS)
-    return str(v)
-
-
-def fmt_param(v) -> str:
-    """A parameter value exactly as the study holds it (``0.42``, not ``0.4200``); a search's
-    sampled values (``0.6310533872026856``) to 4 significant digits."""
-    if isinstance(v, (float, np.floating)):
-        if not np.isfinite(v):
-            return fmt(v)
-        if float(v) == int(v) and abs(v) < 1e15:
-            return str(int(v)).replace("-", MINUS)
-        r = repr(float(v))
-        return r.replace("-", MINUS) if len(r.lstrip("-0.").replace(".", "")) <= 8 else fmt(v)
-    return fmt(v)
-
-
-def signed(v, unit: str) -> str:
-    u = f" {unit}" if unit and unit != "1" else ""
-    return ("+" if v > 0 else "±" if v == 0 else "") + fmt(v, 3) + u
-
-
-def _cell(v, text=None) -> dict:
-    sort = ""
-    if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)):
-        sort = "" if np.isnan(float(v)) else repr(float(v))
-    return {"text": fmt(v) if text is None else text, "sort": sort}
-
-
-def table(df: pd.DataFrame, headers: dict | None = None, params=(), cls=None) -> dict:
-    """A table of the data model: ``{columns, rows: [{cells: [{text, sort}], cls}]}``."""
-    headers = headers or {}
-    rows = []
-    for i, (_, r) in enumerate(df.iterrows()):
-        cells = [_cell(r[c], fmt_param(r[c]) if c in params else None) for c in df.columns]
-        rows.append({"cells": cells, "cls": "" if cls is None else str(cls.iloc[i])})
-    return {"columns": [headers.get(c, c) for c in df.columns], "rows": rows}
-
-
-def _quantity(label, info, unit=True) -> str:
-    i = info.get(label, {})
-    u = i.get("unit", "")
-    return i.get("quantity", label) + (f" [{u}]" if unit and u and u != "1" else "")
-
-
-ROLE_WORDS = {"reference": "reference “{}”", "spread": "spread design {}", "least_violation": "least violation ({})"}
-
-
-def _role_words(role: str, info) -> str:
-    kind, _, what = role.partition(":")
-    if kind == "best":
-        return f"best {_quantity(what, info, unit=False)}"
-    return ROLE_WORDS[kind].format(what) if kind in ROLE_WORDS else role
-
-
 def _clean(x):
     """The study block without empty fields (as a user would write it)."""
     if isinstance(x, dict):
@@ -128,12 +66,12 @@ def report_model(folder: Path) -> dict:
     m = {"name": meta["name"], "type": meta["type"], "description": (cfg["study"].get("description") or "").strip(),
          "storage": meta.get("storage", ""), "n_designs": dec["n_designs"], "n_unique": dec["n_unique"],
          "counts": ", ".join(f"{n} {w}" for w, n in counts) or "none",
-         "objectives": [f"{_quantity(lab, info)} ({d})" for lab, d in objectives],
-         "constraints": [f"{_quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} "
+         "objectives": [f"{quantity(lab, info)} ({d})" for lab, d in objectives],
+         "constraints": [f"{quantity(c['metric'], info, unit=False)} {'≤' if c['sense'] == 'max' else '≥'} "
                          f"{bound(c)}" for c in meta.get("constraints", [])],
          "n_feasible": dec["n_feasible"], "no_feasible": dec["n_feasible"] == 0 and dec["n_designs"] > 0,
          "rules": {"knee": "", "violation": "", "conditions": "", **dec["rules"]}, "knee": dec["knee"],
-         "constant": [f"{_quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
+         "constant": [f"{quantity(k, info, unit=False)} is {fmt(v)} {info.get(k, {}).get('unit', '')} for every "
                       "evaluated design (not drawn)".replace(" 1 for", " for") for k, v in dec["constant"].items()]}
     secs = float(df["seconds"].sum()) if len(df) else 0.0
     m["seconds"] = f"{secs:.1f} s in total ({secs / max(len(df), 1):.3f} s per design)"
@@ -141,27 +79,27 @@ def report_model(folder: Path) -> dict:
 
     # recommendations table and the reference designs' standing
     rcols = ["role", "index", *params, *olabels, "feasible", "violation"]
-    rdf = pd.DataFrame([{"role": _role_words(r["role"], info),
+    rdf = pd.DataFrame([{"role": role_words(r["role"], info),
                          "index": r["index"] if r["index"] is not None else "off the grid",
                          **{p: r["values"].get(p) for p in params},
                          **{o: r["values"].get(o) for o in olabels}, "feasible": r["feasible"],
                          "violation": r["violation"]} for r in recs], columns=rcols)
-    m["recommended"] = table(rdf, {o: _quantity(o, info) for o in olabels}, params)
-    m["references"] = [_standing_text(r, params, info, objectives) for r in recs if r["role"].startswith("reference:")]
+    m["recommended"] = table(rdf, {o: quantity(o, info) for o in olabels}, params)
+    m["references"] = [standing_text(r, params, info, objectives) for r in recs if r["role"].startswith("reference:")]
 
     # front table (duplicates counted)
     front = df[df["pareto"]] if len(df) else df
     if len(olabels) and len(front):
         front = front.sort_values(olabels[0], ascending=objectives[0][1] == "minimize")
     fcols = ["index", *params, *olabels] + (["count"] if len(front) and (front["count"] > 1).any() else [])
-    m["front"] = table(front[fcols], {o: _quantity(o, info) for o in olabels}, params)
+    m["front"] = table(front[fcols], {o: quantity(o, info) for o in olabels}, params)
     shown = df.copy()
     if len(df):
         shown.insert(1, "class", cls.values)
     drop = [c for c in ("hash", "worker") if c in shown.columns]
-    m["all"] = table(shown.drop(columns=drop), {x: _quantity(x, info) for x in metrics}, params,
+    m["all"] = table(shown.drop(columns=drop), {x: quantity(x, info) for x in metrics}, params,
                      cls if len(df) else None)
-    m["all_md"] = table(shown.drop(columns=drop).head(MAX_MD_ROWS), {x: _quantity(x, info) for x in metrics},
+    m["all_md"] = table(shown.drop(columns=drop).head(MAX_MD_ROWS), {x: quantity(x, info) for x in metrics},
                         params, cls.head(MAX_MD_ROWS) if len(df) else None)
     m["all_truncated"] = len(shown) > MAX_MD_ROWS
     m["study_yaml"] = yaml.safe_dump(_clean(cfg["study"]), sort_keys=False, allow_unicode=True).strip()
@@ -169,99 +107,14 @@ def report_model(folder: Path) -> dict:
     imp = {}
     if (folder / "importances.json").is_file():
         imp = json.loads((folder / "importances.json").read_text())
-    m["importances"] = [f"{_quantity(o, info, unit=False)}: " + (", ".join(
+    m["importances"] = [f"{quantity(o, info, unit=False)}: " + (", ".join(
         f"{k} {x:.2f}" for k, x in sorted(v.items(), key=lambda kv: -kv[1])) if "error" not in v
         else f"not available ({v['error']})") for o, v in imp.items()]
-    m["cards"] = _cards(recs, params, [x for x in metrics if x not in dec["constant"]], objectives, info,
+    m["cards"] = design_cards(recs, params, [x for x in metrics if x not in dec["constant"]], objectives, info,
                         meta["type"] == "sweep")
     m["_data"] = {"df": df, "cls": cls, "objectives": objectives, "info": info, "recs": recs, "params": params,
                   "metrics": metrics, "decision": dec, "imp": imp, "meta": meta}
     return m
-
-
-def _standing_text(r, params, info, objectives) -> str:
-    name = r["role"].split(":", 1)[1]
-    where = f"design {r['index']} of the grid" if r["index"] is not None else "evaluated off the grid"
-    vals = ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params)
-    head = f"Reference “{name}” ({vals}; {where})"
-    if r["status"] != "ok":
-        return f"{head}: no values ({r['status']}); it cannot be placed."
-    st = r.get("standing") or {}
-    if not r["feasible"]:
-        return f"{head}: violates the constraints (violation {fmt(r['violation'])}), so it is off the front."
-    if st.get("on_front"):
-        return f"{head}: on the front: no feasible design dominates it." + _rank_text(r, info)
-    best = next(d for d in st["dominated_by"] if d["index"] == st["best_dominator"])
-    imp = ", ".join(signed(best["improvement"][o], info.get(o, {}).get("unit", "")) + " " +
-                    _quantity(o, info, unit=False) for o, _ in objectives)
-    n = len(st["dominated_by"])
-    return (f"{head}: not on the front: dominated by {n} front design{'s' if n > 1 else ''}; "
-            f"most clearly by design {best['index']} ({imp})." + _rank_text(r, info))
-
-
-def _rank_text(r, info) -> str:
-    rk = r.get("ranks") or {}
-    out = ""
-    if rk:
-        out = " Rank among the feasible designs: " + ", ".join(
-            f"{v[0]} of {v[1]} in {_quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None) + "."
-    tr = r.get("trade") or {}
-    if tr and any(v != 0 for v in tr.values()):
-        out += " Against the knee: " + ", ".join(
-            f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}" for o, v in tr.items()) + "."
-    return out
-
-
-def _cards(recs, params, metrics, objectives, info, grid: bool) -> list[dict]:
-    """One card per recommended design (roles that name the same design share it)."""
-    cards, by_key = [], {}
-    for r in recs:
-        key = f"design_{r['index']}" if r["index"] is not None else f"reference_{r['role'].split(':', 1)[1]}"
-        if key in by_key:
-            by_key[key]["roles"].append(_role_words(r["role"], info))
-            continue
-        title = f"Design {r['index']}" if r["index"] is not None else f"Reference “{r['role'].split(':', 1)[1]}”"
-        c = {"key": key, "title": title, "roles": [_role_words(r["role"], info)],
-             "params": ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params),
-             "status": r["status"], "feasible": r["feasible"], "violation": fmt(r["violation"]),
-             "drawing": None, "drawing_note": ""}
-        rows = []
-        for mm in metrics:
-            rk = (r.get("ranks") or {}).get(mm)
-            rows.append({"cells": [{"text": _quantity(mm, info), "sort": ""}, _cell(r["values"].get(mm)),
-                                   {"text": "" if not rk or rk[0] is None else f"{rk[0]} of {rk[1]}",
-                                    "sort": "" if not rk or rk[0] is None else str(rk[0])}], "cls": ""})
-        c["metrics"] = {"columns": ["metric", "value", "rank among feasible designs"], "rows": rows}
-        tr = r.get("trade") or {}
-        c["trade"] = ("" if not tr or r["role"] == "knee" else
-                      ", ".join(f"{signed(v, info.get(o, {}).get('unit', ''))} {_quantity(o, info, unit=False)}"
-                                for o, v in tr.items()))
-        c["sensitivity"] = _sensitivity_table(r.get("sensitivity") or {}, metrics, info) if grid else None
-        by_key[key] = c
-        cards.append(c)
-    for c in cards:
-        c["heading"] = f"{c['title']} — {', '.join(c['roles'])}"
-    return cards
-
-
-def _sensitivity_table(sens: dict, metrics, info):
-    if not sens:
-        return None
-    rows = []
-    for p, sides in sens.items():
-        for side in ("down", "up"):
-            s = sides.get(side)
-            if s is None:
-                continue
-            step = float(f"{s['step']:.12g}") if isinstance(s["step"], float) else s["step"]
-            cells = [{"text": f"{p} → {fmt_param(s['value'])} ({'+' if step > 0 else ''}{fmt_param(step)})",
-                      "sort": ""}, {"text": f"{s['index']}", "sort": str(s["index"])}]
-            for mm in metrics:
-                d = s["delta"].get(mm)
-                cells.append({"text": s["status"] if d is None else signed(d, ""),
-                              "sort": "" if d is None else repr(float(d))})
-            rows.append({"cells": cells, "cls": ""})
-    return {"columns": ["neighbour", "design", *[f"Δ {_quantity(mm, info)}" for mm in metrics]], "rows": rows}
 
 
 def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: None) -> list[dict]:
@@ -328,7 +181,7 @@ def make_figures(model: dict, folder: Path, designs: bool = True, tick=lambda: N
                 c["drawing_note"] = f"could not be drawn: {entry.get('error', 'no data')}"
                 continue
             view = load_view(vdir / entry["file"])
-            SP.plot_view(view, plots / f"{c['key']}.png", title=f"{c['title']}\n{c['params']}")
+            plot_view(view, plots / f"{c['key']}.png", title=f"{c['title']}\n{c['params']}")
             c["drawing"] = {"file": f"{c['key']}.png", "caption": view.caption}
             tick()
     return figs

@@ -32,7 +32,8 @@ _EXTRA = ("tab:olive", "tab:cyan", "tab:pink", "tab:blue")
 SKIP = ("duplicate",)           # a repeat of an earlier row's design: drawn once, as that row
 
 
-def _save(fig, path) -> None:
+def save_png(fig, path) -> None:
+    """Write a figure of the study report (PNG at the report's resolution), atomically."""
     # fast PNG compression: the figures are inlined in report.html, where a few more kB cost
     # less than the compression time (a report must take less time than the study it reports)
     atomic_savefig(fig, path, dpi=DPI, pil_kwargs={"compress_level": 1})
@@ -51,7 +52,8 @@ def axis_label(label: str, info: dict) -> str:
     return f"{i.get('quantity', label)}{f' [{unit}]' if unit and unit != '1' else ''}{arrow}"
 
 
-def _plt():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (imported on first use: 0.3 s)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -112,7 +114,7 @@ def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
     Where the designs that violate a constraint spread far beyond the feasible ones, a second
     panel shows the feasible designs close up (the overview keeps every design in view).
     """
-    plt = _plt()
+    plt = pyplot()
     labels = [o[0] for o in objectives]
     if len(labels) == 1:
         fig, ax = plt.subplots(figsize=(7.0, 3.8))
@@ -146,7 +148,7 @@ def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
     fig.suptitle(title, fontsize=10)
     # fixed margins (tight_layout measures every label: a good part of a report's time)
     fig.subplots_adjust(left=0.07 if len(axes) == 2 else 0.11, right=0.98, bottom=0.11, top=0.9, wspace=0.15)
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
@@ -217,7 +219,7 @@ def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True, cons
 
 def plot_pairs(df, cls, objectives, info, recs, path, title=""):
     """Three or more objectives: every pair, the front in red, knee and references marked."""
-    plt = _plt()
+    plt = pyplot()
     labels = [o[0] for o in objectives]
     k = len(labels)
     fig, axes = plt.subplots(k, k, figsize=(2.7 * k, 2.7 * k), squeeze=False)
@@ -262,13 +264,13 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
     fig.suptitle(title, fontsize=10)
     # fixed margins: tight_layout over k² axes costs seconds
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.14, top=0.92, wspace=0.3, hspace=0.35)
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
 def plot_parallel(front: pd.DataFrame, objectives, info, scale: dict, recs, path, title=""):
     """The front over its objectives, each scaled to [0, 1] over the front (top = best)."""
-    plt = _plt()
+    plt = pyplot()
     labels = [o[0] for o in objectives]
     k = len(labels)
     fig, ax = plt.subplots(figsize=(1.9 * k + 2.4, 4.2))
@@ -304,7 +306,7 @@ def plot_parallel(front: pd.DataFrame, objectives, info, scale: dict, recs, path
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
@@ -313,7 +315,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
 
     On heatmaps the front's designs are ringed in red, the knee is a star, references triangles.
     """
-    plt = _plt()
+    plt = pyplot()
     num = [p for p in params if pd.api.types.is_numeric_dtype(df[p])]
     M = len(metrics)
     ok = (df["status"] == "ok").to_numpy()
@@ -372,7 +374,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
                 ax.tick_params(labelsize=6)
         fig.suptitle(title, fontsize=10)
         fig.subplots_adjust(left=0.12, right=0.98, bottom=0.08, top=0.94, wspace=0.3, hspace=0.35)
-        _save(fig, path)
+        save_png(fig, path)
         plt.close(fig)
         return
     fig.suptitle(title, fontsize=10)
@@ -380,7 +382,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
         fig.subplots_adjust(left=0.05, right=0.99, bottom=0.13, top=0.86, wspace=0.25, hspace=0.4)
     else:
         fig.subplots_adjust(left=0.14, right=0.97, bottom=0.08, top=0.93, hspace=0.25)
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
@@ -393,7 +395,7 @@ def _edges(v):
 
 
 def plot_importances(imp: dict, info, path, title="") -> bool:
-    plt = _plt()
+    plt = pyplot()
     objs = [k for k, v in imp.items() if "error" not in v]
     if not objs:
         return False
@@ -406,72 +408,8 @@ def plot_importances(imp: dict, info, path, title="") -> bool:
         ax.tick_params(labelsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
     return True
 
 
-def _draw_hand_view(fig, ax, view, c, R, draw_capsules, Circle):
-    P, F, okm = view.points_mm, view.force_N, view.ok.astype(bool)
-    mag = np.linalg.norm(F, axis=1)
-    t = okm & (mag > 0)
-    q = ax.quiver(P[t, 0], P[t, 1], F[t, 0], F[t, 1], mag[t], cmap="viridis", angles="xy", width=0.003)
-    cax = fig.add_axes((0.86, 0.2, 0.025, 0.6))
-    fig.colorbar(q, cax=cax, label="resultant force on the object [N]")
-    bad = view.valid.astype(bool) & ~okm
-    if bad.any():
-        ax.plot(P[bad, 0], P[bad, 1], "x", color="r", ms=4, label="solve failed")
-    for rho, op, rf in zip(view.pad_radius_mm, view.open_mm, view.reference_mm):
-        draw_capsules(ax, op, rho, color="0.6", alpha=0.3)
-        if rf is not None:
-            draw_capsules(ax, rf, rho, color="tab:blue", alpha=0.5)
-    ax.add_patch(Circle(c, R, fc="none", ec="tab:blue", ls="--", label="object at the pull-in position"))
-    ax.set_xlim(P[:, 0].min() - 10, P[:, 0].max() + 10)
-    ax.set_ylim(-15, P[:, 1].max() + 10)
-    return 0.83
-
-
-def _draw_finger_view(fig, ax, view, c, R, draw_capsules, Circle):
-    ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
-    draw_capsules(ax, view.outline_mm, view.pad_radius_mm,
-                  label="finger" if view.converged else "finger (open: no equilibrium)")
-    if len(view.normal_forces_N):
-        fmax = max(float(np.max(view.normal_forces_N)), 1e-9)
-        for p, f, n in zip(view.contact_points_mm, view.contact_forces_N, view.normal_forces_N):
-            tip = p + f / fmax * 0.5 * R
-            ax.annotate("", xy=tip, xytext=p, arrowprops=dict(arrowstyle="->", color="tab:red", lw=2))
-            ax.text(*tip, f" {n:.2f} N", color="tab:red", fontsize=8)
-    span = np.vstack([view.outline_mm, c + R, c - R])
-    ax.set_xlim(min(span[:, 0].min() - 20, -10), span[:, 0].max() + 20)
-    ax.set_ylim(-12, span[:, 1].max() + 20)
-    return 0.97
-
-
-# the palm-plane drawing of each kind of view; returns the figure's right margin
-_DRAW_IN_PALM_PLANE = {"hand": _draw_hand_view, "finger": _draw_finger_view}
-
-
-def plot_view(view, path, title=""):
-    """One design's drawing from its stored view (:mod:`finger_opt.studies.views`)."""
-    if view.kind not in _DRAW_IN_PALM_PLANE:      # a focus map has its own drawing
-        from .focus import plot_focus
-        plot_focus(view.focus_map(), path, title=title)
-        return
-    plt = _plt()
-    from matplotlib.patches import Circle
-
-    from .draw import draw_capsules
-
-    fig, ax = plt.subplots(figsize=(5.6, 5.2))
-    ax.set_aspect("equal")
-    ax.axhspan(-1e3, 0, color="0.85", zorder=0)
-    ax.axhline(0, color="0.3", lw=1)
-    c, R = np.asarray(view.center_mm), float(view.radius_mm)
-    right = _DRAW_IN_PALM_PLANE[view.kind](fig, ax, view, c, R, draw_capsules, Circle)
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.set_title(title, fontsize=9)
-    ax.legend(loc="upper right", fontsize=7)
-    fig.subplots_adjust(left=0.13, right=right, bottom=0.1, top=0.88)
-    _save(fig, path)
-    plt.close(fig)

@@ -36,7 +36,7 @@ def _num(x: float) -> str:
 def _agrees(r) -> str:
     if r.agrees:
         return "yes"
-    from ..verify.compare import BRANCH, SNAP
+    from ..verify.verification import BRANCH, SNAP
 
     if r.cause == BRANCH:
         return "no (another branch)"

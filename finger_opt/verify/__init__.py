@@ -8,9 +8,6 @@ in the package below this layer imports it.
 
 from .branch import PostureCheck, check_posture
 from .compare import (
-    Row,
-    Tolerances,
-    Verification,
     field_sample,
     pullout_simulation,
     verify_design,
@@ -21,6 +18,7 @@ from .compare import (
 )
 from .pull import PullResult, pull
 from .simulate import SettleSettings, SimState, Simulation
+from .verification import Row, Tolerances, Verification
 
 __all__ = ["PostureCheck", "PullResult", "Row", "SettleSettings", "SimState", "Simulation", "Tolerances",
            "Verification", "check_posture", "field_sample", "pull", "pullout_simulation", "verify_design",
