@@ -19,8 +19,13 @@ def ipopt_solver(n: int) -> ca.Function:
     d = ca.SX.sym("d", design_size(n))
     obj = ca.SX.sym("obj", 3)
     f = ca.SX.sym("f")
-    nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n),
-           "g": phalanx_gaps(q, d, obj, n)["gap"]}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12,
-            "ipopt.acceptable_tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.sb": "yes"}
+    nlp = {"x": q, "p": ca.vertcat(d, obj, f), "f": potential(q, d, f, n), "g": phalanx_gaps(q, d, obj, n)["gap"]}
+    opts = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.tol": 1e-12,
+        "ipopt.acceptable_tol": 1e-12,
+        "ipopt.constr_viol_tol": 1e-12,
+        "ipopt.sb": "yes",
+    }
     return ca.nlpsol("baseline", "ipopt", nlp, opts)

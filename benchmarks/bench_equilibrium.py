@@ -53,13 +53,16 @@ def main():
         q_ip = np.asarray(sol["x"]).ravel()
         dq = np.max(np.abs(q_ip - eq.q)) if eq.converged else np.nan
         rows.append((c * 1e3, t_fo * 1e3, t_ip * 1e3, t_ip / t_fo, dq, S.stats()["success"]))
-    print(f"single equilibrium, {d.n}-phalanx finger, object radius {prob.object_radius*1e3:.0f} mm, "
-          f"tendon {prob.tendon:g} N, {args.repeat} repeats")
+    print(
+        f"single equilibrium, {d.n}-phalanx finger, object radius {prob.object_radius * 1e3:.0f} mm, "
+        f"tendon {prob.tendon:g} N, {args.repeat} repeats"
+    )
     print(f"{'object centre [mm]':>20} {'finger-opt [ms]':>16} {'IPOPT [ms]':>11} {'ratio':>7} {'max|dq| [rad]':>14}")
     for c, a, b, r, dq, ok in rows:
         note = "" if ok else "  (IPOPT failed)"
         print(f"{'(%.0f, %.0f)' % tuple(c):>20} {a:>16.2f} {b:>11.2f} {r:>7.2f} {dq:>14.1e}{note}")
-    a = np.mean([r[1] for r in rows]); b = np.mean([r[2] for r in rows])
+    a = np.mean([r[1] for r in rows])
+    b = np.mean([r[2] for r in rows])
     print(f"{'mean':>20} {a:>16.2f} {b:>11.2f} {b / a:>7.2f}")
 
 

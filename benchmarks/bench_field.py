@@ -66,9 +66,15 @@ def finger(n: int) -> FingerDesign:
     radii = {2: [12, 7], 3: [12, 8.4, 3.5], 4: [12, 8.4, 5, 3]}[n]
     pre = {2: [-40, -50], 3: [-40, -60, -40], 4: [-40, -60, -50, -40]}[n]
     lim = [[0, 120]] + [[-20, 100]] * (n - 1)
-    return FingerDesign(links=np.array(links) * MM, pad_radius=10 * MM,
-                        joint_limits=np.array(lim) * DEG, pulley_radii=np.array(radii) * MM,
-                        stiffness=0.063, preload=np.array(pre) * DEG, base=[0.033, 0.0])
+    return FingerDesign(
+        links=np.array(links) * MM,
+        pad_radius=10 * MM,
+        joint_limits=np.array(lim) * DEG,
+        pulley_radii=np.array(radii) * MM,
+        stiffness=0.063,
+        preload=np.array(pre) * DEG,
+        base=[0.033, 0.0],
+    )
 
 
 COMMAND_HAND = """name: bench-field-command
@@ -112,8 +118,16 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         prob = Path(tmp) / "hand.yaml"
         prob.write_text(COMMAND_HAND)
-        cmd = [sys.executable, "-m", "finger_opt.cli", "field", str(prob), "--out", str(Path(tmp) / "out"),
-               "--no-plots"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "finger_opt.cli",
+            "field",
+            str(prob),
+            "--out",
+            str(Path(tmp) / "out"),
+            "--no-plots",
+        ]
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         # untimed: compiles the kernels (once per machine) and writes the bytecode cache
         subprocess.run(cmd, check=True, capture_output=True, env=env)
@@ -162,17 +176,33 @@ def main():
     ap.add_argument("--ipopt-max", type=int, default=2000)
     ap.add_argument("--radius-mm", type=float, default=20.0)
     ap.add_argument("--tendon", type=float, default=25.0)
-    ap.add_argument("--repeats", type=int, default=5,
-                    help="finger-opt fields timed per case, interleaved with the IPOPT solves; "
-                         "the median is reported")
-    ap.add_argument("--threads", type=int, default=None,
-                    help="finger-opt threads (default: SolverOptions default, the machine's cores)")
-    ap.add_argument("--no-contact-curvature", action="store_true",
-                    help="SolverOptions(contact_curvature=False): the conservative Newton model throughout")
-    ap.add_argument("--command", action="store_true",
-                    help="only the whole `finger-opt field` command on the 101² grid against IPOPT")
-    ap.add_argument("--markdown", action="store_true",
-                    help="with --command: print the README's <!-- figure: field-command-speed --> block")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=5,
+        help="finger-opt fields timed per case, interleaved with the IPOPT solves; the median is reported",
+    )
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="finger-opt threads (default: SolverOptions default, the machine's cores)",
+    )
+    ap.add_argument(
+        "--no-contact-curvature",
+        action="store_true",
+        help="SolverOptions(contact_curvature=False): the conservative Newton model throughout",
+    )
+    ap.add_argument(
+        "--command",
+        action="store_true",
+        help="only the whole `finger-opt field` command on the 101² grid against IPOPT",
+    )
+    ap.add_argument(
+        "--markdown",
+        action="store_true",
+        help="with --command: print the README's <!-- figure: field-command-speed --> block",
+    )
     args = ap.parse_args()
     if args.command or args.markdown:
         command_row(args.ipopt_max, args.repeats, args.markdown)
@@ -182,19 +212,30 @@ def main():
     kw = {} if args.threads is None else {"threads": args.threads}
     opt = SolverOptions(contact_curvature=not args.no_contact_curvature, **kw)
     grids = [int(v) for v in args.grids.split(",")]
-    print(f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
-          f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1"
-          + ("" if opt.contact_curvature else "; contact_curvature off"))
-    print(f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
-          f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}")
+    print(
+        f"force field of one finger, object radius {args.radius_mm:g} mm, tendon {args.tendon:g} N; "
+        f"grid x -60..60 mm, y 0..150 mm; finger-opt on {opt.threads} thread(s), IPOPT on 1"
+        + ("" if opt.contact_curvature else "; contact_curvature off")
+    )
+    print(
+        f"{'n':>2} {'grid':>6} {'points':>7} {'valid':>6} {'finger-opt [s]':>15} {'µs/pt':>7} "
+        f"{'IPOPT µs/pt':>12} {'ratio':>7} {'max|dq| [rad]':>14} {'branch/numeric/failed of':>26}"
+    )
     for n in [int(v) for v in args.phalanges.split(",")]:
         d = finger(n)
         hand = Hand((d,))
         S = ipopt_solver(n)
         dv = design_vector(d)
         # untimed warm-up: build, compile and import once
-        force_field(hand, np.linspace(-0.06, 0.06, grids[0]), np.linspace(0, 0.15, grids[0]), R,
-                    args.tendon, options=opt, progress=False)
+        force_field(
+            hand,
+            np.linspace(-0.06, 0.06, grids[0]),
+            np.linspace(0, 0.15, grids[0]),
+            R,
+            args.tendon,
+            options=opt,
+            progress=False,
+        )
         for g in grids:
             xs = np.linspace(-0.06, 0.06, g)
             ys = np.linspace(0.0, 0.15, g)
@@ -234,9 +275,11 @@ def main():
             t_fo = float(np.median(runs))
             ip_us = t_ip / max(sample.size, 1) * 1e6
             fo_us = t_fo / pts.shape[0] * 1e6
-            print(f"{n:>2} {g:>4}² {pts.shape[0]:>7} {int(b.valid.sum()):>6} {t_fo:>15.3f} {fo_us:>7.1f} "
-                  f"{ip_us:>12.1f} {ip_us / fo_us:>7.1f} {dq_max:>14.1e} "
-                  f"{f'{branch}/{numeric}/{failed} of {sample.size}':>26}")
+            print(
+                f"{n:>2} {g:>4}² {pts.shape[0]:>7} {int(b.valid.sum()):>6} {t_fo:>15.3f} {fo_us:>7.1f} "
+                f"{ip_us:>12.1f} {ip_us / fo_us:>7.1f} {dq_max:>14.1e} "
+                f"{f'{branch}/{numeric}/{failed} of {sample.size}':>26}"
+            )
 
 
 if __name__ == "__main__":

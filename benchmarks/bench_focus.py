@@ -36,7 +36,7 @@ def main():
     hand = FocusHand(U.fingers(), c, xb, yb)
     xs = focus_grid(U.RADIUS, 0.3, args.points)
     rot = np.radians(np.linspace(50, -50, args.rotations))
-    focus_map(g, xs[:5], hand, rot[:2])          # build the CasADi Functions once
+    focus_map(g, xs[:5], hand, rot[:2])  # build the CasADi Functions once
     t0 = time.perf_counter()
     fm = focus_map(g, xs, hand, rot)
     t_vec = time.perf_counter() - t0
@@ -64,8 +64,8 @@ def main():
             ok_r.append(ok)
         if code != fm.code[iy, ix] or ok_r != list(sas[:, iy, ix]):
             mismatch += 1
-    t_loop = (time.perf_counter() - t0) / args.sample * args.points ** 2 + t_setup
-    n = args.points ** 2
+    t_loop = (time.perf_counter() - t0) / args.sample * args.points**2 + t_setup
+    n = args.points**2
     print(f"focus map: {args.points}² foci x {args.rotations} rotation samples x 3 fingers (4 joints each)")
     print(f"{'':>22} {'seconds':>10} {'µs per focus':>13}")
     print(f"{'finger-opt (vector)':>22} {t_vec:>10.3f} {t_vec / n * 1e6:>13.2f}")

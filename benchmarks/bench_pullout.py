@@ -35,33 +35,50 @@ def main() -> None:
     ang = np.radians([float(a) for a in args.angles.split(",")])
     mu = float(np.max(hp.friction.contact_mu()))
     t = time.perf_counter()
-    frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang[:1], friction=mu,
-                       max_force=0.2, progress=False)
+    frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang[:1], friction=mu, max_force=0.2, progress=False
+    )
     print(f"warm-up (kernel build/compile, one short path): {time.perf_counter() - t:.2f} s")
-    print(f"{len(ang)} angles {np.degrees(ang).round(1).tolist()} deg, {hp.name}, tendon {hp.tendon:g} N, "
-          f"increment {hp.increment:g} N, tolerance {hp.force_tol:g} N")
+    print(
+        f"{len(ang)} angles {np.degrees(ang).round(1).tolist()} deg, {hp.name}, tendon {hp.tendon:g} N, "
+        f"increment {hp.increment:g} N, tolerance {hp.force_tol:g} N"
+    )
     total = 0.0
     for m in (0.0, mu):
         for lock in ((), tuple(hp.lock_joints)):
             t = time.perf_counter()
-            r = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang, friction=m,
-                                   lock_joints=lock, max_force=hp.max_force, increment=hp.increment,
-                                   tolerance=hp.force_tol, progress=False)
+            r = frictional_pullout(
+                hp.hand,
+                hp.object_radius,
+                hp.tendon,
+                hp.object_center,
+                ang,
+                friction=m,
+                lock_joints=lock,
+                max_force=hp.max_force,
+                increment=hp.increment,
+                tolerance=hp.force_tol,
+                progress=False,
+            )
             dt = time.perf_counter() - t
             total += dt
             steps = sum(len(p.steps) for p in r.paths)
             sv = r.paths[-1].solves
             res = max(s.residual for p in r.paths for s in p.steps)
             lab = f"mu={m:g} {'locked ' + ','.join(map(str, lock)) if lock else 'free'}"
-            print(f"{lab:>16}: {dt:6.2f} s  ({steps} equilibria; predictor {sv['predictor']}, "
-                  f"IPOPT {sv['ipopt']}, failed tries {sv['failed']}; max residual {res:.1e})  "
-                  f"pullout N: {np.round(r.force, 3).tolist()}")
+            print(
+                f"{lab:>16}: {dt:6.2f} s  ({steps} equilibria; predictor {sv['predictor']}, "
+                f"IPOPT {sv['ipopt']}, failed tries {sv['failed']}; max residual {res:.1e})  "
+                f"pullout N: {np.round(r.force, 3).tolist()}"
+            )
     print(f"all four curves: {total:.2f} s")
     if not args.no_reference:
         t = time.perf_counter()
         ref = pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang, tolerance=hp.force_tol)
-        print(f"frictionless bisection method (analyses/pullout), free: {time.perf_counter() - t:6.2f} s  "
-              f"pullout N: {np.round(ref.force, 3).tolist()}")
+        print(
+            f"frictionless bisection method (analyses/pullout), free: {time.perf_counter() - t:6.2f} s  "
+            f"pullout N: {np.round(ref.force, 3).tolist()}"
+        )
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ def main() -> None:
     study = load_study(args.study)
     tmp = Path(tempfile.mkdtemp(prefix="bench-report-"))
     try:
-        evaluations(study)                                    # warm: kernels compiled and loaded
+        evaluations(study)  # warm: kernels compiled and loaded
         out = run_sweep(study, tmp, progress=False, views=False, restart=True)
         params = [p.path for p in study.parameters]
         grids = {p.path: [float(v) for v in g] for p, g in zip(study.parameters, study.grids)}
@@ -62,6 +62,7 @@ def main() -> None:
             decides.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             from finger_opt.report.study import write_report
+
             write_report(out.folder)
             dt = time.perf_counter() - t0
             if cold is None:

@@ -63,8 +63,13 @@ def machinery(study, root, repeat: int) -> float:
 
     def constant(payload, values):
         data = P.apply(payload["base"], payload["kind"], values, payload.get("base_travel") or None)
-        return {"values": {m: 1.0 for m in payload["metrics"]}, "status": "ok", "reason": "",
-                "seconds": 0.0, "hash": P.config_hash(data)}
+        return {
+            "values": {m: 1.0 for m in payload["metrics"]},
+            "status": "ok",
+            "reason": "",
+            "seconds": 0.0,
+            "hash": P.config_hash(data),
+        }
 
     runner.evaluate_payload = constant
     try:
@@ -86,9 +91,9 @@ def main() -> None:
     study = load_study(args.study)
     tmp = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     try:
-        plain_loop(study)                      # warm: kernels compiled and loaded
+        plain_loop(study)  # warm: kernels compiled and loaded
         loops, sweeps, inside = [], [], []
-        for _ in range(args.repeat):           # interleaved, so machine noise hits both alike
+        for _ in range(args.repeat):  # interleaved, so machine noise hits both alike
             loops.append(plain_loop(study))
             wall, analyses = sweep(study, tmp)
             sweeps.append(wall)
@@ -97,14 +102,17 @@ def main() -> None:
         mach = machinery(study, tmp / "machinery", args.repeat)
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "finger_opt", "sweep", args.study, "--results-dir", str(tmp / "cli"),
-                        "--restart"], check=True, capture_output=True, env=env)
+        subprocess.run(
+            [sys.executable, "-m", "finger_opt", "sweep", args.study, "--results-dir", str(tmp / "cli"), "--restart"],
+            check=True,
+            capture_output=True,
+            env=env,
+        )
         cli = time.perf_counter() - t0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     n = study.n_points
-    print(f"{study.name}: {n} designs, metrics {', '.join(m.label for m in study.metrics)} "
-          f"(best of {args.repeat})")
+    print(f"{study.name}: {n} designs, metrics {', '.join(m.label for m in study.metrics)} (best of {args.repeat})")
     print(f"{'':34}{'total [s]':>10}{'per design [ms]':>17}")
     print(f"{'analyses alone (plain loop)':34}{lo:>10.2f}{lo / n * 1e3:>17.1f}")
     print(f"{'sweep (store + tables, 1 worker)':34}{sw:>10.2f}{sw / n * 1e3:>17.1f}")

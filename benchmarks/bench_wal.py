@@ -29,7 +29,7 @@ from finger_opt.studies.sweep import run_sweep  # noqa: E402
 
 STUDY = f"""
 name: wal
-problem: {ROOT / 'problems' / 'aukes2014_pinch.yaml'}
+problem: {ROOT / "problems" / "aukes2014_pinch.yaml"}
 parameters:
   - {{path: beta1, values: [0.5, 0.6, 0.7, 0.8, 0.9]}}
   - {{path: tendon_N, start: 10, stop: 40, count: 80}}
@@ -75,7 +75,7 @@ def main() -> None:
     print(f"{'':26} {'largest WAL [KiB]':>18} {'sweep [s]':>10}")
     for k, v in res.items():
         print(f"{k:26} {max(s for s, _ in v) / 1024:>18.0f} {min(t for _, t in v):>10.2f}")
-    (b, tb), (n, tn) = ([(max(s for s, _ in v), min(t for _, t in v)) for v in res.values()])
+    (b, tb), (n, tn) = [(max(s for s, _ in v), min(t for _, t in v)) for v in res.values()]
     print(f"WAL now / before: {n / b:.2f}; sweep time now / before: {tn / tb:.2f}")
 
 

@@ -29,11 +29,16 @@ def random_case(rng):
     s = 1.0 if flexion == "ccw" else -1.0
     link, ratio = rng.uniform(25, 60), rng.uniform(0.6, 1.0)
     lower = np.r_[rng.uniform(-10, 20), rng.uniform(-20, 10, n - 1)]
-    d = FingerDesign(links=np.array([link * ratio ** i for i in range(n)]) * MM_TO_M, pad_radius=rng.uniform(5, 12) * MM_TO_M,
-                     joint_limits=np.c_[lower, lower + rng.uniform(60, 120, n)] * DEG_TO_RAD,
-                     pulley_radii=np.array([rng.uniform(6, 14) * rng.uniform(0.4, 1.0) ** i for i in range(n)]) * MM_TO_M,
-                     stiffness=rng.uniform(0.03, 0.1, n), preload=rng.uniform(-70, -10, n) * DEG_TO_RAD,
-                     base=[s * rng.uniform(0, 40) * MM_TO_M, 0.0], flexion=flexion)
+    d = FingerDesign(
+        links=np.array([link * ratio**i for i in range(n)]) * MM_TO_M,
+        pad_radius=rng.uniform(5, 12) * MM_TO_M,
+        joint_limits=np.c_[lower, lower + rng.uniform(60, 120, n)] * DEG_TO_RAD,
+        pulley_radii=np.array([rng.uniform(6, 14) * rng.uniform(0.4, 1.0) ** i for i in range(n)]) * MM_TO_M,
+        stiffness=rng.uniform(0.03, 0.1, n),
+        preload=rng.uniform(-70, -10, n) * DEG_TO_RAD,
+        base=[s * rng.uniform(0, 40) * MM_TO_M, 0.0],
+        flexion=flexion,
+    )
     R = rng.uniform(10, 35) * MM_TO_M
     c = np.array([s * rng.uniform(-40, 30) * MM_TO_M, R + rng.uniform(5, 90) * MM_TO_M])
     return d, c, R, float(rng.uniform(5, 40))
@@ -80,25 +85,30 @@ def main(argv=None):
         if not v.agrees:
             diag = {r.diagnosis for r in v.disagreeing()}
             (branch if all(x.endswith("another branch") for x in diag) else other).append(
-                (done, d.n, d.flexion, stop_kinds(b.bound[0]), v.rows[0].error, rel))
+                (done, d.n, d.flexion, stop_kinds(b.bound[0]), v.rows[0].error, rel)
+            )
     print(f"{done} designs with a joint at a stop (of {drawn} drawn), seed {args.seed}:\n")
     print("| stop | designs | agree | max Δq of those agreeing [deg] | max ΔF / F [%] | phalanges | cw |")
     print("|---|---|---|---|---|---|---|")
     for k in sorted(per_kind):
         rows = per_kind[k]
         ok = [r for r in rows if r[0]]
-        print(f"| {k} | {len(rows)} | {len(ok)} | {max((r[1] for r in ok), default=float('nan')):.4f} | "
-              f"{100 * max((r[2] for r in ok), default=float('nan')):.3f} | "
-              f"{', '.join(str(n) for n in sorted({r[3] for r in rows}))} | {sum(r[4] == 'cw' for r in rows)} |")
+        print(
+            f"| {k} | {len(rows)} | {len(ok)} | {max((r[1] for r in ok), default=float('nan')):.4f} | "
+            f"{100 * max((r[2] for r in ok), default=float('nan')):.3f} | "
+            f"{', '.join(str(n) for n in sorted({r[3] for r in rows}))} | {sum(r[4] == 'cw' for r in rows)} |"
+        )
     print(f"\nanother branch (MuJoCo's state an equilibrium of finger-opt's model): {len(branch)}")
     for b in branch:
         print(f"  design {b[0]}: {b[1]} phalanges {b[2]}, {', '.join(b[3])}: Δq {b[4]:.2f}°, ΔF {100 * b[5]:.1f} %")
     print(f"not explained: {len(other)}")
     for b in other:
         print(f"  design {b[0]}: {b[1]} phalanges {b[2]}, {', '.join(b[3])}: Δq {b[4]:.3f}°, ΔF {100 * b[5]:.2f} %")
-    print(f"\ntime per design: finger-opt {1e3 * t_fo / drawn:.1f} ms per equilibrium (incl. the rejected draws), "
-          f"MuJoCo {1e3 * t_mj / done:.0f} ms per verify (export, settle, finger-opt's solve and the check); "
-          f"ratio {t_mj / done / (t_fo / drawn):.0f}x (this machine, one run)")
+    print(
+        f"\ntime per design: finger-opt {1e3 * t_fo / drawn:.1f} ms per equilibrium (incl. the rejected draws), "
+        f"MuJoCo {1e3 * t_mj / done:.0f} ms per verify (export, settle, finger-opt's solve and the check); "
+        f"ratio {t_mj / done / (t_fo / drawn):.0f}x (this machine, one run)"
+    )
 
 
 if __name__ == "__main__":

@@ -67,11 +67,13 @@ FIGURES: dict[str, Figure] = {}
 
 def figure(name: str, *, commands: list[str], timing: bool = False):
     """Register ``fn(ctx) -> markdown`` as the README block ``name``."""
+
     def register(fn):
         if name in FIGURES:
             raise ValueError(f"figure {name!r} registered twice")
         FIGURES[name] = Figure(name, fn, list(commands), timing)
         return fn
+
     return register
 
 
@@ -79,7 +81,7 @@ def figure(name: str, *, commands: list[str], timing: bool = False):
 class Context:
     tmp: Path
     write: bool
-    numbers: list = field(default_factory=list)      # (exact value, printed text)
+    numbers: list = field(default_factory=list)  # (exact value, printed text)
     images: list = field(default_factory=list)
 
     def n(self, value: float, spec: str = ".2f", *, plus: bool = False) -> str:
@@ -93,10 +95,12 @@ class Context:
 
     def verbatim(self, text: str) -> str:
         """``text`` (a command's own output) with every number recorded at its printed precision."""
+
         def one(m):
             got = m.group(0)
             decimals = len(got.split(".")[1]) if "." in got else 0
             return self.n(float(got.replace(MINUS, "-")), f".{decimals}f")
+
         return re.sub(NUMBER, one, text)
 
     def run(self, command: str) -> str:
@@ -161,13 +165,19 @@ def wrap(md: str, width: int = 105) -> str:
         if para:
             out.extend(textwrap.wrap(" ".join(para), width, break_long_words=False, break_on_hyphens=False))
             para.clear()
+
     for line in md.split("\n"):
         if line.startswith("```"):
             flush()
             code = not code
             out.append(line)
-        elif (code or not line.strip() or line.lstrip()[:1] in "|!#<" or line.lstrip()[:2] in ("* ", "- ")
-              or line.startswith("  ")):
+        elif (
+            code
+            or not line.strip()
+            or line.lstrip()[:1] in "|!#<"
+            or line.lstrip()[:2] in ("* ", "- ")
+            or line.startswith("  ")
+        ):
             flush()
             out.append(line)
         else:
@@ -182,21 +192,24 @@ def compare(name: str, skeleton: str, numbers: list, old: str) -> list[str]:
     Whitespace is compared loosely (``--write`` reflows paragraphs to the printed numbers' widths).
     """
     parts = re.split("\x00(\\d+)\x00", skeleton)
-    pattern = "".join(re.sub(r"(\\\s|\\\n|\s)+", r"\\s+", re.escape(p)) if i % 2 == 0 else f"({NUMBER})"
-                      for i, p in enumerate(parts))
+    pattern = "".join(
+        re.sub(r"(\\\s|\\\n|\s)+", r"\\s+", re.escape(p)) if i % 2 == 0 else f"({NUMBER})" for i, p in enumerate(parts)
+    )
     m = re.fullmatch(pattern, old, re.S)
     if m is None:
         fresh = render(skeleton, numbers)
         a, b = old.splitlines(), fresh.splitlines()
-        line = next((f"README: {x!r}\n    fresh:  {y!r}" for x, y in zip(a, b) if x != y),
-                    f"README has {len(a)} lines, the script writes {len(b)}")
+        line = next(
+            (f"README: {x!r}\n    fresh:  {y!r}" for x, y in zip(a, b) if x != y),
+            f"README has {len(a)} lines, the script writes {len(b)}",
+        )
         return [f"{name}: the text differs from what the script writes (run --write):\n    {line}"]
     drifts = []
     for k, got in enumerate(m.groups()):
         value, printed = numbers[int(parts[2 * k + 1])]
         x = float(got.replace(MINUS, "-"))
         decimals = len(got.split(".")[1]) if "." in got else 0
-        if abs(x - value) > 0.5 * 10 ** -decimals + 1e-9 * max(1.0, abs(value)):
+        if abs(x - value) > 0.5 * 10**-decimals + 1e-9 * max(1.0, abs(value)):
             drifts.append(f"{name}: README says {got}, the code gives {value:.6g} (printed {printed})")
     return drifts
 
@@ -210,20 +223,23 @@ def run_figures(names: list[str], write: bool, readme_path: Path = README, workd
     text = readme_path.read_text()
     where = blocks(text)
     problems = []
-    fresh = {}                       # name -> rewritten content (spliced in by position at the end)
+    fresh = {}  # name -> rewritten content (spliced in by position at the end)
     for name in names:
         fig = FIGURES[name]
         if name not in where:
             problems.append(f"{name}: no block <!-- figure: {name} --> in {readme_path.name}")
             continue
-        old = text[where[name][0]:where[name][1]]
+        old = text[where[name][0] : where[name][1]]
         if fig.timing and not write:
             missing = [c for c in fig.commands if c not in old]
             if missing or not re.search(NUMBER, old):
                 problems.append(f"{name}: the timing block does not quote {missing or 'any number'}")
             continue
-        with (contextlib.nullcontext(str(workdir)) if workdir is not None
-              else tempfile.TemporaryDirectory(prefix=f"figure-{name}-")) as tmp:
+        with (
+            contextlib.nullcontext(str(workdir))
+            if workdir is not None
+            else tempfile.TemporaryDirectory(prefix=f"figure-{name}-")
+        ) as tmp:
             ctx = Context(Path(tmp), write)
             skeleton = fig.fn(ctx)
             if not skeleton.endswith("\n"):
@@ -235,8 +251,11 @@ def run_figures(names: list[str], write: bool, readme_path: Path = README, workd
                     shutil.copyfile(src, dst)
             else:
                 problems += compare(name, skeleton, ctx.numbers, old)
-                problems += [f"{name}: image {dst.relative_to(ROOT)} is missing (run --write)"
-                             for _, dst in ctx.images if not dst.is_file()]
+                problems += [
+                    f"{name}: image {dst.relative_to(ROOT)} is missing (run --write)"
+                    for _, dst in ctx.images
+                    if not dst.is_file()
+                ]
         print(f"figure {name}: {'written' if write else 'checked'}", file=sys.stderr)
     if write and fresh:
         new = text

@@ -27,10 +27,16 @@ def _pct(ctx, a: float, b: float) -> str:
     return ctx.n((a / b - 1) * 100, ".1f", plus=True)
 
 
-@figure("hands-study2", commands=[FIELD.format(s=33, g="", goal=""), FIELD.format(s=60, g="", goal=""),
-                                  FIELD.format(s=33, g="_grasp", goal=" --goal grasp"),
-                                  FIELD.format(s=60, g="_grasp", goal=" --goal grasp"),
-                                  "finger-opt pullout problems/aukes2014_spacing_33.yaml --json"])
+@figure(
+    "hands-study2",
+    commands=[
+        FIELD.format(s=33, g="", goal=""),
+        FIELD.format(s=60, g="", goal=""),
+        FIELD.format(s=33, g="_grasp", goal=" --goal grasp"),
+        FIELD.format(s=60, g="_grasp", goal=" --goal grasp"),
+        "finger-opt pullout problems/aukes2014_spacing_33.yaml --json",
+    ],
+)
 def hands_study2(ctx) -> str:
     n = ctx.n
     f = {(s, g): _field(ctx, s, g) for s in (33, 60) for g in (False, True)}
@@ -42,11 +48,13 @@ def hands_study2(ctx) -> str:
         d = f[s, g]
         if d["acquisition_area_mm2"] == 0:
             return "0 mm²"
-        return (f"{n(d['acquisition_area_mm2'], '.0f')} mm² (hull {n(d['convex_hull_area_mm2'], '.0f')} mm², "
-                f"{_pct(ctx, d['convex_hull_area_mm2'], d['acquisition_area_mm2'])} %)")
+        return (
+            f"{n(d['acquisition_area_mm2'], '.0f')} mm² (hull {n(d['convex_hull_area_mm2'], '.0f')} mm², "
+            f"{_pct(ctx, d['convex_hull_area_mm2'], d['acquisition_area_mm2'])} %)"
+        )
 
     def pin(d):
-        return (f"{n(d['pull_in_N'], '.2f')} N" + (" (pushed out of the palm)" if d["pull_in_N"] < 0 else ""))
+        return f"{n(d['pull_in_N'], '.2f')} N" + (" (pushed out of the palm)" if d["pull_in_N"] < 0 else "")
 
     # the 70 mm object of Study I on the same two hands
     big = {}
@@ -56,25 +64,27 @@ def hands_study2(ctx) -> str:
         p = ctx.out(f"spacing{s}_70.yaml")
         p.write_text(yaml.safe_dump(data))
         big[s] = {g: _field(ctx, s, g, str(p)) for g in (False, True)}
-    mx = f"{n(p33['max_pull_in_N'], '.2f')} N at ({n(p33['max_pull_in_position_mm'][0], '.0f')}, " \
-         f"{n(p33['max_pull_in_position_mm'][1], '.0f')}) mm"
+    mx = (
+        f"{n(p33['max_pull_in_N'], '.2f')} N at ({n(p33['max_pull_in_position_mm'][0], '.0f')}, "
+        f"{n(p33['max_pull_in_position_mm'][1], '.0f')}) mm"
+    )
     return f"""| | paper | 33 mm | 60 mm |
 | --- | --- | --- | --- |
-| max pull-in over the field | 33 mm about 25 % below 60 mm | {mx} | {n(p60['max_pull_in_N'], '.2f')} N at ({n(p60['max_pull_in_position_mm'][0], '.0f')}, {n(p60['max_pull_in_position_mm'][1], '.0f')}) mm: 33 mm is {n(lower, '.0f')} % lower |
+| max pull-in over the field | 33 mm about 25 % below 60 mm | {mx} | {n(p60["max_pull_in_N"], ".2f")} N at ({n(p60["max_pull_in_position_mm"][0], ".0f")}, {n(p60["max_pull_in_position_mm"][1], ".0f")}) mm: 33 mm is {n(lower, ".0f")} % lower |
 | pull-in touching the palm, centre line | — | {pin(p33)} | {pin(p60)} |
 | acquisition, goal = against the palm | 60 mm: none; 33 mm: about 2 × 2 cm | {area(33, False)} | {area(60, False)} |
-| acquisition, goal = any stable grasp | — | {area(33, True)}; it rests at ({n(rest[0], '.0f')}, {n(rest[1], '.1f')}) mm | {area(60, True)} |
+| acquisition, goal = any stable grasp | — | {area(33, True)}; it rests at ({n(rest[0], ".0f")}, {n(rest[1], ".1f")}) mm | {area(60, True)} |
 
 The pull-in trend agrees: the wide palm pulls large objects in harder, and the 33 mm hand's maximum
-pull-in is {n(lower, '.0f')} % lower (the paper says 25 %). **The acquisition result disagrees.** In this model
+pull-in is {n(lower, ".0f")} % lower (the paper says 25 %). **The acquisition result disagrees.** In this model
 the 33 mm fingers wrap a 45 mm sphere so that their proximal phalanges press on its lower flanks. Against
-the palm they push it out with {n(-p33['pull_in_N'], '.2f')} N, and it settles in a stable grasp {n(rest[1] - 45, '.1f')} mm above
+the palm they push it out with {n(-p33["pull_in_N"], ".2f")} N, and it settles in a stable grasp {n(rest[1] - 45, ".1f")} mm above
 the palm (the pullout command's settled position, `start_mm`). The 60 mm hand draws it onto the palm
-from a region of {n(p60['acquisition_area_mm2'] / 100, '.0f')} cm². The paper's convex hull and the union of acquired cells differ in two
+from a region of {n(p60["acquisition_area_mm2"] / 100, ".0f")} cm². The paper's convex hull and the union of acquired cells differ in two
 ways: the hull leaves out the half-cell border that the cells count, and it fills the region's
 concavities. On the nearly convex 60 mm region the first wins (hull
-{_pct(ctx, p60['convex_hull_area_mm2'], p60['acquisition_area_mm2'])} %); on the 33 mm grasp region the two nearly cancel
-({_pct(ctx, f[33, True]['convex_hull_area_mm2'], f[33, True]['acquisition_area_mm2'])} %).
+{_pct(ctx, p60["convex_hull_area_mm2"], p60["acquisition_area_mm2"])} %); on the 33 mm grasp region the two nearly cancel
+({_pct(ctx, f[33, True]["convex_hull_area_mm2"], f[33, True]["acquisition_area_mm2"])} %).
 Several things could explain the disagreement, and we have not settled which:
 
 * the paper's Fig. 14 object radius and goal region are not given;
@@ -85,8 +95,8 @@ Several things could explain the disagreement, and we have not settled which:
 
 We do not tune the model to match. With the 70 mm object of Study I (the same files with
 `object: {{radius_mm: 70}}`), the 60 mm hand still acquires against the palm
-({n(big[60][False]['acquisition_area_mm2'], '.0f')} mm²); the 33 mm hand acquires {n(big[33][False]['acquisition_area_mm2'], '.0f')} mm² against the palm and
-{n(big[33][True]['acquisition_area_mm2'], '.0f')} mm² into any stable grasp.
+({n(big[60][False]["acquisition_area_mm2"], ".0f")} mm²); the 33 mm hand acquires {n(big[33][False]["acquisition_area_mm2"], ".0f")} mm² against the palm and
+{n(big[33][True]["acquisition_area_mm2"], ".0f")} mm² into any stable grasp.
 """
 
 
@@ -98,12 +108,21 @@ def hands_pullout(ctx) -> str:
     n = ctx.n
     d = json.loads(ctx.run(PULLOUT + " --json"))
     free, locked = d["runs"][0], d["runs"][1]
-    parts = [f"{n(a, '.2f')} / {n(b, '.2f')} N at {n(t, '.0f')}°"
-             for a, b, t in zip(free["pullout_N"], locked["pullout_N"], free["angles_deg"])]
-    return ("On `aukes2014_spacing_33.yaml` (45 mm sphere, 25 N, middle joints locked at the settled grasp),\n"
-            "the free and locked pullout forces are " + ", ".join(parts[:2]) + ",\n"
-            + ", ".join(parts[2:-1]) + " and " + parts[-1] + "\n"
-            f"(`{PULLOUT}`).\n")
+    parts = [
+        f"{n(a, '.2f')} / {n(b, '.2f')} N at {n(t, '.0f')}°"
+        for a, b, t in zip(free["pullout_N"], locked["pullout_N"], free["angles_deg"])
+    ]
+    return (
+        "On `aukes2014_spacing_33.yaml` (45 mm sphere, 25 N, middle joints locked at the settled grasp),\n"
+        "the free and locked pullout forces are "
+        + ", ".join(parts[:2])
+        + ",\n"
+        + ", ".join(parts[2:-1])
+        + " and "
+        + parts[-1]
+        + "\n"
+        f"(`{PULLOUT}`).\n"
+    )
 
 
 STUDY1 = "finger-opt sweep sweeps/pulley_ratio.yaml"
@@ -114,8 +133,12 @@ def _study(ctx, command: str, name: str):
     ctx.run(command)
     folder = ctx.results(name)
     rec = pd.read_csv(folder / "recommended.csv")
-    return (folder, {r["role"]: r for _, r in rec.iterrows()}, json.loads((folder / "decision.json").read_text()),
-            pd.read_parquet(folder / "results.parquet"))
+    return (
+        folder,
+        {r["role"]: r for _, r in rec.iterrows()},
+        json.loads((folder / "decision.json").read_text()),
+        pd.read_parquet(folder / "results.parquet"),
+    )
 
 
 @figure("study1", commands=[STUDY1])
@@ -127,9 +150,12 @@ def study1(ctx) -> str:
     travel = dec["constant"]["tendon_travel_mm"]
 
     def row(what, r, front):
-        return (f"| {what} | {r['beta1']:g}, {r['beta2']:g} | {n(r['pull_in_N'], '.2f')} | "
-                f"{n(r['tip_force_N'], '.2f')} | {'yes' if r['feasible'] else 'no: it pushes the object out'} | "
-                f"{front} |")
+        return (
+            f"| {what} | {r['beta1']:g}, {r['beta2']:g} | {n(r['pull_in_N'], '.2f')} | "
+            f"{n(r['tip_force_N'], '.2f')} | {'yes' if r['feasible'] else 'no: it pushes the object out'} | "
+            f"{front} |"
+        )
+
     paper = rec["reference:paper"]
     pst = next(r for r in dec["recommendations"] if r["role"] == "reference:paper")
     on = pst["standing"]["on_front"]
@@ -157,15 +183,18 @@ def study1(ctx) -> str:
         "",
         f"{len(dec['front'])} of the {dec['n_feasible']} feasible designs are on the front "
         f"(β1 = {', '.join(sorted({f'{b:g}' for b in t.loc[t['pareto'], 'beta1']}))}). "
-        + ("The paper's design is on the front: no feasible design dominates it. " if on else
-           "The paper's design is not on the front. ")
+        + (
+            "The paper's design is on the front: no feasible design dominates it. "
+            if on
+            else "The paper's design is not on the front. "
+        )
         + "It is not the knee: by the report's rule (the front design farthest beyond the line through the two",
         f"extremes, each objective scaled over the front) the knee is (β1, β2) = ({knee['beta1']:g}, {knee['beta2']:g}).",
         f"Against the knee the paper's design has {n(tr['pull_in_N'], '.2f', plus=True)} N of pull-in force and "
         f"{n(tr['tip_force_N'], '.2f', plus=True)} N of tip force:",
         "it sits between the knee and the most-pull-in end of the front. Designs with more fingertip force",
         "(large β1) push the large object out of the hand: their distal phalanges close around it but the",
-        "proximal ones press it outwards. The paper's \"upper example\" is the other end: too little tip force.",
+        'proximal ones press it outwards. The paper\'s "upper example" is the other end: too little tip force.',
         "The report shows the front, one card per recommended design (with its local sensitivity to the",
         "neighbouring grid points) and heatmaps of every metric over (β1, β2):",
         "",
@@ -211,12 +240,12 @@ the study requires an acquisition region of at least 400 mm² (the paper's "almo
 {ac}
 
 The maximum pull-in force agrees with the paper: it grows with the spacing up to about {peak:g} mm, and at
-33 mm it is {n((1 - at[33.0] / at[60.0]) * 100, '.0f')} % below 60 mm (paper: 25 %). The acquisition result disagrees, as explained in
+33 mm it is {n((1 - at[33.0] / at[60.0]) * 100, ".0f")} % below 60 mm (paper: 25 %). The acquisition result disagrees, as explained in
 [Study II](#study-ii-base-spacing-fig-14) above: in this model narrow hands push the large object out
 along the centre line, and wide ones draw it in. So the acquisition requirement rules out every spacing
 below {first:g} mm, the paper's 33 mm hand among them (the report says so for its reference design
-`paper`). The front holds the spacings {', '.join(f'{s:g}' for s in front)} mm; its knee is {knee:g} mm, and the
-paper's wide palm (60 mm, reference `wide`) is {'on the front' if wide['standing']['on_front'] else 'not on the front'}.
+`paper`). The front holds the spacings {", ".join(f"{s:g}" for s in front)} mm; its knee is {knee:g} mm, and the
+paper's wide palm (60 mm, reference `wide`) is {"on the front" if wide["standing"]["on_front"] else "not on the front"}.
 
 ![Study II: pull-in and acquisition over the base spacing](docs/studies/base_spacing_metrics.png)
 """ + _image(ctx, folder, "metrics.png", "docs/studies/base_spacing_metrics.png")
@@ -237,6 +266,7 @@ def brake_sizing(ctx) -> str:
 
     def at(b, g, col):
         return float(t[(t["beta1"] == b) & (t["brakes.gamma"] == g)][col].iloc[0])
+
     paper = next(r for r in dec["recommendations"] if r["role"] == "reference:paper")
     st = paper["standing"]
     dom = next((d for d in st["dominated_by"] if d["index"] == st["best_dominator"]), None)
@@ -246,17 +276,19 @@ def brake_sizing(ctx) -> str:
     text = f"""**Brake sizing** (`finger-opt sweep sweeps/brake_sizing.yaml`). The §4.4 pinch with the grip load
 γ = 1…3.5 (μ = 0.5) and the proximal pulley ratio β1 = 0.5…0.9 at constant travel; the brakes are the
 SRI electrolaminate model, sized with the file's safety factor 1.25 and up to 24 layers. At β1 = 0.7 the
-total brake volume grows from {n(at(0.7, 1.0, 'brake_volume_mm3') / 1000, '.1f')} cm³ (γ = 1) through {n(at(0.7, 2.0, 'brake_volume_mm3') / 1000, '.1f')} cm³ (γ = 2) to {n(at(0.7, 3.5, 'brake_volume_mm3') / 1000, '.1f')} cm³ (γ = 3.5). The
-proximal joint needs {n(at(0.7, 2.0, 'brake_torque_Nm[1]'), '.2f')} N·m at γ = 2, and the distal joints need much less. A smaller β1 shifts torque
-onto the proximal brake ({n(at(0.5, 2.0, 'brake_torque_Nm[1]'), '.3f')} N·m at β1 = 0.5 against {n(at(0.9, 2.0, 'brake_torque_Nm[1]'), '.3f')} N·m at β1 = 0.9), yet the total is smaller there
-({n(at(0.5, 2.0, 'brake_volume_mm3') / 1000, '.2f')} against {n(at(0.9, 2.0, 'brake_volume_mm3') / 1000, '.2f')} cm³). The grip load is a condition, not a choice: the study decides at the design
+total brake volume grows from {n(at(0.7, 1.0, "brake_volume_mm3") / 1000, ".1f")} cm³ (γ = 1) through {n(at(0.7, 2.0, "brake_volume_mm3") / 1000, ".1f")} cm³ (γ = 2) to {n(at(0.7, 3.5, "brake_volume_mm3") / 1000, ".1f")} cm³ (γ = 3.5). The
+proximal joint needs {n(at(0.7, 2.0, "brake_torque_Nm[1]"), ".2f")} N·m at γ = 2, and the distal joints need much less. A smaller β1 shifts torque
+onto the proximal brake ({n(at(0.5, 2.0, "brake_torque_Nm[1]"), ".3f")} N·m at β1 = 0.5 against {n(at(0.9, 2.0, "brake_torque_Nm[1]"), ".3f")} N·m at β1 = 0.9), yet the total is smaller there
+({n(at(0.5, 2.0, "brake_volume_mm3") / 1000, ".2f")} against {n(at(0.9, 2.0, "brake_volume_mm3") / 1000, ".2f")} cm³). The grip load is a condition, not a choice: the study decides at the design
 load γ = 2 (`report: {{conditions: {{brakes.gamma: 2}}}}`) and requires the brakes to fit the SRI hand's
 (at most 3 × 12 layers); {len(viol)} designs need more, all at γ ≥ {gmin:g}. At γ = 2 the front is a single
-design, β1 = {knee['beta1']:g}: it needs the smallest brakes and gives the most tip force. The paper's β1 = 0.7 is
+design, β1 = {knee["beta1"]:g}: it needs the smallest brakes and gives the most tip force. The paper's β1 = 0.7 is
 dominated by it"""
     if dom is not None:
-        text += (f" ({n(dom['improvement']['brake_volume_mm3'], '.0f', plus=True)} mm³ of brakes, "
-                 f"{n(dom['improvement']['tip_force_N'], '.2f', plus=True)} N of tip force)")
+        text += (
+            f" ({n(dom['improvement']['brake_volume_mm3'], '.0f', plus=True)} mm³ of brakes, "
+            f"{n(dom['improvement']['tip_force_N'], '.2f', plus=True)} N of tip force)"
+        )
     text += """.
 
 ![Brake sizing: torques and brake size over the grip load and beta1](docs/studies/brake_sizing_metrics.png)
@@ -281,27 +313,34 @@ def search(ctx) -> str:
     for o, v in imp.items():
         if "error" not in v:
             top.setdefault(max(v, key=v.get), []).append(o)
-    words = {"max_pull_in_N": "the pull-in force", "acquisition_area_mm2": "the acquisition area",
-             "brake_volume_mm3": "the brake volume"}
+    words = {
+        "max_pull_in_N": "the pull-in force",
+        "acquisition_area_mm2": "the acquisition area",
+        "brake_volume_mm3": "the brake volume",
+    }
     text = f"""**A multi-objective search** (`finger-opt search sweeps/search_hand.yaml`). NSGA-II over β1, β2, base
 spacing and finger length of the two-finger hand. It maximises the largest pull-in force and the
 acquisition area, minimises the total brake volume for the doubled grip at (0, 60) mm, and requires a
 distal contact force ≥ 0.5 N. A design the sampler proposes again is not recomputed (its stored result
-is told at once) and counts once on the front: of the 60 trials, {dec['n_unique']} are different designs,
-{dec['n_feasible']} of them feasible, {len(dec['front'])} on the front. The front runs from the smallest brakes
-({n(vol['brake_volume_mm3'] / 1000, '.1f')} cm³ at β1 = {n(vol['beta1'], '.2f')}, {n(vol['acquisition_area_mm2'], '.0f')} mm² of acquisition region) through the largest
-pull-in force ({n(pin['max_pull_in_N'], '.2f')} N at β1 = {n(pin['beta1'], '.2f')}, {pin['hand.base_spacing_mm']:g} mm spacing) to the largest acquisition region
-({n(acq['acquisition_area_mm2'], '.0f')} mm² at β1 = {n(acq['beta1'], '.2f')}, with {n(acq['brake_volume_mm3'] / 1000, '.1f')} cm³ of brakes). Table 3's design (reference `paper`,
-evaluated off the search's samples) is {'on the front' if st['on_front'] else 'dominated'}"""
+is told at once) and counts once on the front: of the 60 trials, {dec["n_unique"]} are different designs,
+{dec["n_feasible"]} of them feasible, {len(dec["front"])} on the front. The front runs from the smallest brakes
+({n(vol["brake_volume_mm3"] / 1000, ".1f")} cm³ at β1 = {n(vol["beta1"], ".2f")}, {n(vol["acquisition_area_mm2"], ".0f")} mm² of acquisition region) through the largest
+pull-in force ({n(pin["max_pull_in_N"], ".2f")} N at β1 = {n(pin["beta1"], ".2f")}, {pin["hand.base_spacing_mm"]:g} mm spacing) to the largest acquisition region
+({n(acq["acquisition_area_mm2"], ".0f")} mm² at β1 = {n(acq["beta1"], ".2f")}, with {n(acq["brake_volume_mm3"] / 1000, ".1f")} cm³ of brakes). Table 3's design (reference `paper`,
+evaluated off the search's samples) is {"on the front" if st["on_front"] else "dominated"}"""
     if dom is not None:
-        text += (f", most clearly by trial {dom['index']} ({n(dom['improvement']['max_pull_in_N'], '.2f', plus=True)} N of pull-in, "
-                 f"{n(dom['improvement']['acquisition_area_mm2'], '.0f', plus=True)} mm² of acquisition, "
-                 f"{n(dom['improvement']['brake_volume_mm3'] / 1000, '.1f', plus=True)} cm³ of brakes)")
-    text += (". The report's pair plot and parallel coordinates show the front, with importances per objective ("
-             + "; ".join(f"{p} matters most for {' and '.join(words.get(o, o) for o in os)}"
-                         for p, os in top.items()) + "):\n\n"
-             "![The search's objectives, pair plot](docs/studies/search_hand_pareto.png)\n\n"
-             "![The search's front in parallel coordinates](docs/studies/search_hand_parallel.png)\n")
+        text += (
+            f", most clearly by trial {dom['index']} ({n(dom['improvement']['max_pull_in_N'], '.2f', plus=True)} N of pull-in, "
+            f"{n(dom['improvement']['acquisition_area_mm2'], '.0f', plus=True)} mm² of acquisition, "
+            f"{n(dom['improvement']['brake_volume_mm3'] / 1000, '.1f', plus=True)} cm³ of brakes)"
+        )
+    text += (
+        ". The report's pair plot and parallel coordinates show the front, with importances per objective ("
+        + "; ".join(f"{p} matters most for {' and '.join(words.get(o, o) for o in os)}" for p, os in top.items())
+        + "):\n\n"
+        "![The search's objectives, pair plot](docs/studies/search_hand_pareto.png)\n\n"
+        "![The search's front in parallel coordinates](docs/studies/search_hand_parallel.png)\n"
+    )
     ctx.image(folder / "plots" / "pareto.png", "docs/studies/search_hand_pareto.png")
     ctx.image(folder / "plots" / "parallel.png", "docs/studies/search_hand_parallel.png")
     return text
@@ -327,8 +366,9 @@ BENCH_FIELD_COMMAND = "python benchmarks/bench_field.py --command --markdown"
 @figure("field-command-speed", commands=[BENCH_FIELD_COMMAND], timing=True)
 def field_command_speed(ctx) -> str:
     """The whole ``finger-opt field`` command against per-point IPOPT (``bench_field.py --command``)."""
-    r = subprocess.run([sys.executable, *BENCH_FIELD_COMMAND.split()[1:]], cwd=ROOT, capture_output=True,
-                       text=True, check=True)
+    r = subprocess.run(
+        [sys.executable, *BENCH_FIELD_COMMAND.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True
+    )
     table = "\n".join(line for line in r.stdout.strip().splitlines() if not line.startswith("<!-- "))
     return f"`{BENCH_FIELD_COMMAND}` on the 2-core development machine:\n\n{table}\n"
 
@@ -349,6 +389,7 @@ def sweep_speed(ctx) -> str:
 
     def num(pattern, text):
         return float(re.search(pattern, text).group(1))
+
     mach_ms = num(r"analyses no-op\s+[\d.]+\s+([\d.]+)", sw)
     mach_pct = num(r"machinery / analyses alone:\s+([\d.]+) %", sw)
     inside = num(r"within one sweep .*?:\s+([\d.]+) %", sw)
@@ -357,12 +398,14 @@ def sweep_speed(ctx) -> str:
     cold = num(r"report stage, first in the process\s+([\d.]+)", rp)
     warm = num(r"report stage, warm\s+([\d.]+)", rp)
     ratio = num(r"target < 1\): cold ([\d.]+)", rp)
-    return (f"```\n$ {BENCH_SWEEP}\n{sw}\n\n$ {BENCH_REPORT}\n{rp}\n```\n\n"
-            "Separate runs differ by up to ±15 % on this shared 2-core machine, so the overhead is measured two ways\n"
-            f"that do not depend on that noise: the machinery alone costs about {mach_ms:.1f} ms per design ({mach_pct:.1f} % of the\n"
-            f"analyses), and within one sweep the wall time exceeds the time spent inside the analyses by {inside:.1f} %\n"
-            "(this also counts building each design's problem, the start-up and the tables). Study I's 100 designs\n"
-            f"take {cli:.1f} s as a command (target: under 2 minutes). The report stage takes {cold:.2f} s the first time in a\n"
-            f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
-            f"(target: less than the evaluations; ratio {ratio:.2f} cold). These were measured while other work\n"
-            "shared the machine; the benchmarks time both sides in one run, so their ratios hold.\n")
+    return (
+        f"```\n$ {BENCH_SWEEP}\n{sw}\n\n$ {BENCH_REPORT}\n{rp}\n```\n\n"
+        "Separate runs differ by up to ±15 % on this shared 2-core machine, so the overhead is measured two ways\n"
+        f"that do not depend on that noise: the machinery alone costs about {mach_ms:.1f} ms per design ({mach_pct:.1f} % of the\n"
+        f"analyses), and within one sweep the wall time exceeds the time spent inside the analyses by {inside:.1f} %\n"
+        "(this also counts building each design's problem, the start-up and the tables). Study I's 100 designs\n"
+        f"take {cli:.1f} s as a command (target: under 2 minutes). The report stage takes {cold:.2f} s the first time in a\n"
+        f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
+        f"(target: less than the evaluations; ratio {ratio:.2f} cold). These were measured while other work\n"
+        "shared the machine; the benchmarks time both sides in one run, so their ratios hold.\n"
+    )

@@ -30,9 +30,22 @@ from .commands.study import SearchCommand, SweepCommand
 from .commands.verify import VerifyCommand
 from .errors import AnalysisError, ConfigError
 
-COMMANDS: dict[str, type[Command]] = {cls.name: cls for cls in (
-    EquilibriumCommand, BrakesCommand, FieldCommand, PulloutCommand, FocusCommand, ExportMjcfCommand,
-    VerifyCommand, SweepCommand, SearchCommand, ReportCommand, MetricsCommand)}
+COMMANDS: dict[str, type[Command]] = {
+    cls.name: cls
+    for cls in (
+        EquilibriumCommand,
+        BrakesCommand,
+        FieldCommand,
+        PulloutCommand,
+        FocusCommand,
+        ExportMjcfCommand,
+        VerifyCommand,
+        SweepCommand,
+        SearchCommand,
+        ReportCommand,
+        MetricsCommand,
+    )
+}
 """Command name → its class, in the order ``finger-opt --help`` lists them."""
 
 EPILOG_MAIN = """examples:
@@ -52,9 +65,9 @@ EPILOG_MAIN = """examples:
 """
 
 EXIT_STATUS: tuple[tuple[type[BaseException], int], ...] = (
-    (ConfigError, 2),        # a user's mistake, or a storage or disk that cannot be used
-    (OSError, 2),            # a file that cannot be written (disk full, no permission)
-    (AnalysisError, 1),      # the analysis ran but found no valid answer
+    (ConfigError, 2),  # a user's mistake, or a storage or disk that cannot be used
+    (OSError, 2),  # a file that cannot be written (disk full, no permission)
+    (AnalysisError, 1),  # the analysis ran but found no valid answer
 )
 """Typed errors → exit status, the first that matches; each is reported on one line of stderr."""
 
@@ -70,15 +83,24 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command in :data:`COMMANDS` (exposed for documentation and tests)."""
     from . import __version__
 
-    p = _Parser(prog="finger-opt", description="Design underactuated, tendon-driven robot fingers.",
-                epilog=EPILOG_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = _Parser(
+        prog="finger-opt",
+        description="Design underactuated, tendon-driven robot fingers.",
+        epilog=EPILOG_MAIN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--version", action="version", version=f"finger-opt {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, cls in COMMANDS.items():
         command = cls()
-        sp = sub.add_parser(name, help=cls.help, description=cls.description or None, epilog=cls.epilog or None,
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp = sub.add_parser(
+            name,
+            help=cls.help,
+            description=cls.description or None,
+            epilog=cls.epilog or None,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         command.add_arguments(sp)
         sp.set_defaults(command_object=command)
     return p
@@ -98,7 +120,7 @@ def _log_notices() -> None:
 
     class Stderr(logging.Handler):
         def emit(self, record):
-            print(f"finger-opt: {record.getMessage()}", file=sys.stderr)   # sys.stderr now, not at set-up
+            print(f"finger-opt: {record.getMessage()}", file=sys.stderr)  # sys.stderr now, not at set-up
 
     lg = logging.getLogger("finger_opt")
     if not any(type(h).__name__ == "Stderr" for h in lg.handlers):

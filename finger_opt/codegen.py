@@ -123,10 +123,13 @@ def _library(fn: ca.Function) -> Path | None:
     """Path of ``fn``'s compiled shared library (built if not cached), or None if that fails."""
     known = _LIBS.get(id(fn))
     if known is not None and known[0] is fn and compile_enabled():
-        return known[1]     # generating the source of a large kernel again costs time
+        return known[1]  # generating the source of a large kernel again costs time
     if not compile_enabled():
-        _warn_once("disabled", "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
-                               "no C compiler); using CasADi's virtual machine (slower)")
+        _warn_once(
+            "disabled",
+            "finger-opt: compiled kernels disabled (FINGER_OPT_COMPILE=0 or "
+            "no C compiler); using CasADi's virtual machine (slower)",
+        )
         return None
     name = fn.name()
     cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
@@ -157,8 +160,9 @@ def c_library(name: str, source: str, fallback: str = "") -> Path | None:
             src = Path(tmp) / f"{name}.c"
             src.write_text(source)
             out = Path(tmp) / f"{name}.so"
-            subprocess.run([cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
-                           capture_output=True, text=True, timeout=600)
+            subprocess.run(
+                [cc, *_CFLAGS, str(src), "-o", str(out), "-lm"], check=True, capture_output=True, text=True, timeout=600
+            )
             os.replace(out, lib)
     except (OSError, subprocess.SubprocessError) as exc:
         detail = getattr(exc, "stderr", "") or str(exc)
@@ -189,8 +193,11 @@ def compiled(fn: ca.Function) -> ca.Function:
     try:
         loaded = ca.external(fn.name(), str(lib))
     except RuntimeError as exc:
-        _warn_once(fn.name(), f"finger-opt: could not load kernel {fn.name()!r} ({str(exc)[:200]}); "
-                              "using CasADi's virtual machine (slower)")
+        _warn_once(
+            fn.name(),
+            f"finger-opt: could not load kernel {fn.name()!r} ({str(exc)[:200]}); "
+            "using CasADi's virtual machine (slower)",
+        )
         return fn
     _LOADED[str(lib)] = loaded
     return loaded
@@ -229,10 +236,9 @@ class Batched:
         self._dll = ctypes.CDLL(str(lib))
         f = getattr(self._dll, f"{self.name}_batch")
         f.restype = ctypes.c_int
-        f.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
-                      ctypes.c_longlong]
+        f.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong]
         self._f = f
-        self._row_seconds = None    # measured on the last unsplit call of 16 rows or more
+        self._row_seconds = None  # measured on the last unsplit call of 16 rows or more
 
     def _run(self, z: np.ndarray, y: np.ndarray):
         flag = self._f(z.shape[0], z.ctypes.data, self.n_in, y.ctypes.data, self.nnz_out)
@@ -248,8 +254,7 @@ class Batched:
         y = np.empty((m, self.nnz_out))
         parts = 1
         if threads > 1 and self._row_seconds is not None:
-            parts = int(min(_SLICES_PER_THREAD * threads,
-                            m * self._row_seconds / _MIN_SECONDS_PER_SLICE))
+            parts = int(min(_SLICES_PER_THREAD * threads, m * self._row_seconds / _MIN_SECONDS_PER_SLICE))
         if parts <= 1:
             t0 = time.perf_counter()
             self._run(z, y)
@@ -275,10 +280,10 @@ class Batched:
                         k = next(queue, None)
                     if k is None:
                         return
-                    self._run(zp[cuts[k]:cuts[k + 1]], yp[cuts[k]:cuts[k + 1]])
+                    self._run(zp[cuts[k] : cuts[k + 1]], yp[cuts[k] : cuts[k + 1]])
 
             futs = [_POOL.submit(work) for _ in range(helpers)]
-            work()                                  # this thread takes slices too
+            work()  # this thread takes slices too
             for f in futs:
                 f.result()
             y[order] = yp
@@ -303,8 +308,10 @@ def batched(fn: ca.Function) -> Batched | None:
         try:
             hit = _BATCHED[str(lib)] = Batched(fn, lib)
         except (OSError, AttributeError) as exc:
-            _warn_once(fn.name() + "_batch", f"finger-opt: could not load batch loop of "
-                                             f"{fn.name()!r} ({exc}); using CasADi's map (slower)")
+            _warn_once(
+                fn.name() + "_batch",
+                f"finger-opt: could not load batch loop of {fn.name()!r} ({exc}); using CasADi's map (slower)",
+            )
             return None
     return hit
 
@@ -344,7 +351,7 @@ class _Manifest:
                 json.dump(info, fh)
             os.replace(tmp, self.path)
         except OSError:
-            pass        # an optimisation only: the next process builds the kernel again
+            pass  # an optimisation only: the next process builds the kernel again
 
 
 def stored_manifest(builder: str, args: tuple, kwargs: dict) -> _Manifest | None:

@@ -71,5 +71,21 @@ def m2_to_mm2(x):
     return _scaled(x, M2_TO_MM2)
 
 
-__all__ = ["DEG_TO_RAD", "IN_TO_M", "KPA_TO_PA", "M2_TO_MM2", "M3_TO_MM3", "MM_TO_M", "M_TO_MM", "M_TO_UM",
-           "PA_TO_KPA", "RAD_TO_DEG", "UM_TO_M", "deg_to_rad", "m2_to_mm2", "m_to_mm", "mm_to_m", "rad_to_deg"]
+__all__ = [
+    "DEG_TO_RAD",
+    "IN_TO_M",
+    "KPA_TO_PA",
+    "M2_TO_MM2",
+    "M3_TO_MM3",
+    "MM_TO_M",
+    "M_TO_MM",
+    "M_TO_UM",
+    "PA_TO_KPA",
+    "RAD_TO_DEG",
+    "UM_TO_M",
+    "deg_to_rad",
+    "m2_to_mm2",
+    "m_to_mm",
+    "mm_to_m",
+    "rad_to_deg",
+]

@@ -14,9 +14,17 @@ import tempfile
 import time
 import urllib.request
 
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--remote-debugging-port=0"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--remote-debugging-port=0",
+]
 
 
 def chromium_path() -> str | None:
@@ -42,8 +50,12 @@ class Browser:
         exe = chromium_path()
         if exe is None:
             raise RuntimeError("no chromium on PATH")
-        self.proc = subprocess.Popen([exe, *FLAGS, f"--user-data-dir={self._tmp.name}", "about:blank"],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [exe, *FLAGS, f"--user-data-dir={self._tmp.name}", "about:blank"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         port = None
         deadline = time.monotonic() + timeout
         while port is None:
@@ -57,6 +69,7 @@ class Browser:
                 raise RuntimeError("chromium did not start its DevTools server")
         # keep reading stderr so that chromium never blocks on a full pipe
         import threading
+
         threading.Thread(target=lambda: [None for _ in self.proc.stderr], daemon=True).start()
         targets = []
         while not targets:
@@ -64,8 +77,7 @@ class Browser:
                 targets = [t for t in json.load(r) if t.get("type") == "page"]
             if not targets:
                 time.sleep(0.1)
-        self.ws = websocket.create_connection(targets[0]["webSocketDebuggerUrl"], timeout=timeout,
-                                              suppress_origin=True)
+        self.ws = websocket.create_connection(targets[0]["webSocketDebuggerUrl"], timeout=timeout, suppress_origin=True)
         for method in ("Runtime.enable", "Page.enable", "Log.enable"):
             self.send(method)
 
@@ -78,7 +90,7 @@ class Browser:
     def close(self):
         try:
             self.ws.close()
-        except Exception:      # noqa: BLE001
+        except Exception:  # noqa: BLE001
             pass
         self.proc.terminate()
         try:

@@ -8,15 +8,20 @@ from finger_opt.model.design import FingerDesign
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 ROOT = Path(__file__).resolve().parents[1]
-MM, DEG = MM_TO_M, DEG_TO_RAD   # the old names, for test_path.py until it is edited
+MM, DEG = MM_TO_M, DEG_TO_RAD  # the old names, for test_path.py until it is edited
 
 
 def sri_design(**over) -> FingerDesign:
     """Table 3 of IJRR 2014 in SI, base at (33, 0) mm."""
-    kw = dict(links=np.array([57, 40, 28]) * MM_TO_M, pad_radius=10 * MM_TO_M,
-              joint_limits=np.array([[0, 120], [-20, 100], [0, 100]]) * DEG_TO_RAD,
-              pulley_radii=np.array([12, 8.4, 3.5]) * MM_TO_M, stiffness=0.063,
-              preload=np.array([-40, -60, -40]) * DEG_TO_RAD, base=[33 * MM_TO_M, 0.0])
+    kw = dict(
+        links=np.array([57, 40, 28]) * MM_TO_M,
+        pad_radius=10 * MM_TO_M,
+        joint_limits=np.array([[0, 120], [-20, 100], [0, 100]]) * DEG_TO_RAD,
+        pulley_radii=np.array([12, 8.4, 3.5]) * MM_TO_M,
+        stiffness=0.063,
+        preload=np.array([-40, -60, -40]) * DEG_TO_RAD,
+        base=[33 * MM_TO_M, 0.0],
+    )
     kw.update(over)
     return FingerDesign(**kw)
 
@@ -31,7 +36,10 @@ def random_design(p: dict):
         pad_radius=p["pad"] * MM_TO_M,
         joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * DEG_TO_RAD,
         pulley_radii=np.array([p["r1"] * p["beta"] ** i for i in range(n)]) * MM_TO_M,
-        stiffness=p["k"], preload=np.full(n, p["pre"]) * DEG_TO_RAD, base=[0.033, 0.0])
+        stiffness=p["k"],
+        preload=np.full(n, p["pre"]) * DEG_TO_RAD,
+        base=[0.033, 0.0],
+    )
     return d, np.array([p["cx"] * MM_TO_M, p["cy"] * MM_TO_M, p["R"] * MM_TO_M])
 
 
@@ -49,6 +57,7 @@ def root():
 def pg_url():
     """A real PostgreSQL server per test module (tests/pgserver.py; skipped without Debian's package)."""
     import pgserver
+
     yield from pgserver.server()
 
 

@@ -46,8 +46,14 @@ def env(hold_dir=None, **extra) -> dict:
 
 def cli(args, hold_dir=None, **popen) -> subprocess.Popen:
     """``finger-opt ARGS`` in a new process, with the test metric registered."""
-    return subprocess.Popen([sys.executable, str(DRIVER), *map(str, args)], env=env(hold_dir),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    return subprocess.Popen(
+        [sys.executable, str(DRIVER), *map(str, args)],
+        env=env(hold_dir),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **popen,
+    )
 
 
 def held(hold_dir) -> list[tuple[float, int]]:
@@ -78,8 +84,8 @@ def _stat(pid: int):
         text = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    rest = text[text.rindex(")") + 2:].split()
-    return rest[0], int(rest[1])          # state, ppid
+    rest = text[text.rindex(")") + 2 :].split()
+    return rest[0], int(rest[1])  # state, ppid
 
 
 def alive(pid: int) -> bool:

@@ -15,8 +15,14 @@ from finger_opt.objectives.registry import metric
 HOLD_DIR = "FINGER_OPT_TEST_HOLD_DIR"
 
 
-@metric("held_tendon_N", quantity="tendon force", unit="N", direction="maximize",
-        kinds=("finger", "hand"), doc="the tendon force (a test metric: with FINGER_OPT_TEST_HOLD_DIR set it waits for a release file)")
+@metric(
+    "held_tendon_N",
+    quantity="tendon force",
+    unit="N",
+    direction="maximize",
+    kinds=("finger", "hand"),
+    doc="the tendon force (a test metric: with FINGER_OPT_TEST_HOLD_DIR set it waits for a release file)",
+)
 def held_tendon(design, arg):
     t = float(design.data["tendon_N"])
     d = os.environ.get(HOLD_DIR)

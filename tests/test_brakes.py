@@ -45,9 +45,8 @@ def _residual_with_brakes(design, eq, gamma, lam, tau_brake, extra=None):
         if extra and c.phalanx in extra:
             # palm-frame extra force → contact frame via the model's own rotation
             R = np.asarray(finger_functions(n).contact_rotation(eq.q, design_vector(design), phi))
-            f[2 * j:2 * j + 2] += R[2 * j:2 * j + 2, 2 * j:2 * j + 2].T @ extra[c.phalanx]
-    res = statics_function(n)(eq.q, design_vector(design), u, v, phi, f, eq.tendon, tau_brake,
-                              np.zeros(n))
+            f[2 * j : 2 * j + 2] += R[2 * j : 2 * j + 2, 2 * j : 2 * j + 2].T @ extra[c.phalanx]
+    res = statics_function(n)(eq.q, design_vector(design), u, v, phi, f, eq.tendon, tau_brake, np.zeros(n))
     return np.asarray(res).ravel()
 
 
@@ -101,7 +100,7 @@ def test_worst_case_equals_brute_force_scan():
         for lam_v in itertools.product(grid, repeat=K):
             best = np.maximum(best, np.abs(coef.brake_torque(coef.holding_torque(gamma, lam_v))))
         np.testing.assert_allclose(req, best, atol=1e-12)
-        for i in range(coef.n):   # the reported vertex produces the reported torque
+        for i in range(coef.n):  # the reported vertex produces the reported torque
             t = coef.brake_torque(coef.holding_torque(gamma, lam[i]))[i]
             assert abs(t - signed[i]) <= 1e-12 and np.all(np.abs(lam[i]) == mu)
 
@@ -127,8 +126,7 @@ def test_tangent_matches_contact_rotation(sri):
         R = np.asarray(finger_functions(n).contact_rotation(eq.q, design_vector(design), phi))
         for k, c in enumerate(eq.contacts):
             j = c.phalanx - 1
-            np.testing.assert_allclose(coef.palm_to_contact[k], R[2 * j:2 * j + 2, 2 * j:2 * j + 2].T,
-                                       atol=1e-12)
+            np.testing.assert_allclose(coef.palm_to_contact[k], R[2 * j : 2 * j + 2, 2 * j : 2 * j + 2].T, atol=1e-12)
 
 
 def test_paper_coefficients_at_the_published_state():
@@ -158,7 +156,7 @@ def test_worked_example_from_our_equilibrium():
     prob = load_problem(PINCH)
     res = brakes_for_problem(prob, gamma=2.0, mu=0.0)
     coef = res.coefficients
-    np.testing.assert_allclose(coef.constant, coef.normal[:, 0], atol=1e-9)   # γ=1 needs nothing
+    np.testing.assert_allclose(coef.constant, coef.normal[:, 0], atol=1e-9)  # γ=1 needs nothing
     np.testing.assert_allclose(res.design_case.required, [0.1744, 0.1037, 0.0307], atol=5e-5)
     res = brakes_for_problem(prob, gamma=2.0, mu=0.5)
     np.testing.assert_allclose(res.design_case.required, [0.2500, 0.1073, 0.0494], atol=5e-5)
@@ -184,7 +182,7 @@ def test_paper_brake_holding_torque():
     # ½ ε0 εr (V/t)² with 3.4, 1000 V, 25 µm
     assert abs(m.pressure - 0.5 * 8.8541878128e-12 * 3.4 * (1000 / 25e-6) ** 2) < 1e-6
     ro, ri = 12e-3, 4e-3
-    by_hand = 12 * 0.4 * m.pressure * 2 * math.pi / 3 * (ro ** 3 - ri ** 3)
+    by_hand = 12 * 0.4 * m.pressure * 2 * math.pi / 3 * (ro**3 - ri**3)
     assert abs(m.holding_torque(12, 24e-3) - by_hand) < 1e-12
 
 
@@ -202,7 +200,7 @@ def test_sizing_holds_and_is_monotone(torque, safety, od_max, layers_max):
     # more torque (or a larger safety factor) never gives a smaller brake or feasibility back
     if b.feasible:
         assert a.feasible
-        assert a.layers * a.outer_diameter ** 2 <= b.layers * b.outer_diameter ** 2 + 1e-15
+        assert a.layers * a.outer_diameter**2 <= b.layers * b.outer_diameter**2 + 1e-15
     if not a.feasible:
         assert not b.feasible
 
@@ -216,27 +214,36 @@ def test_infeasible_packaging_reported():
 BASE = PINCH.read_text()
 
 
-@pytest.mark.parametrize("block, path", [
-    ("brakes: {gama: 2}", "brakes.gama"),
-    ("brakes: {gamma: -1}", "brakes.gamma"),
-    ("brakes: {mu: .nan}", "brakes.mu"),
-    ("brakes: {safety_factor: 0.5}", "brakes.safety_factor"),
-    ("brakes: {max_layers: [12, 0, 3]}", "brakes.max_layers[1]"),
-    ("brakes: {max_layers: [12, 3]}", "brakes.max_layers"),
-    ("brakes: {max_outer_diameter_mm: [24, 20, 8]}", "brakes.max_outer_diameter_mm[2]"),
-    ("brakes: {gamma_curve: {start: 2, stop: 1}}", "brakes.gamma_curve.stop"),
-    ("brakes: {load_cases: [{gamma: 1, extra_forces: [{phalanx: 4, force_N: [0, 1]}]}]}",
-     "brakes.load_cases[0].extra_forces[0].phalanx"),
-    ("brakes: {load_cases: [{extra_forces: [{phalanx: 3, force_N: [0, 1]}, {phalanx: 3, force_N: [1, 0]}]}]}",
-     "brakes.load_cases[0].extra_forces[1].phalanx"),
-    ("brakes: {load_cases: [{extra_forces: [{phalanx: 3, force_N: [0]}]}]}",
-     "brakes.load_cases[0].extra_forces[0].force_N"),
-    ("brakes: {pressure: {model: magnetic}}", "brakes.pressure"),
-    ("brakes: {pressure: {model: calibrated}}", "brakes.pressure.calibrated.holding_stress_kPa"),
-    ("brakes: {pressure: {model: electrostatic, voltage_V: 0}}", "brakes.pressure.electrostatic.voltage_V"),
-])
+@pytest.mark.parametrize(
+    "block, path",
+    [
+        ("brakes: {gama: 2}", "brakes.gama"),
+        ("brakes: {gamma: -1}", "brakes.gamma"),
+        ("brakes: {mu: .nan}", "brakes.mu"),
+        ("brakes: {safety_factor: 0.5}", "brakes.safety_factor"),
+        ("brakes: {max_layers: [12, 0, 3]}", "brakes.max_layers[1]"),
+        ("brakes: {max_layers: [12, 3]}", "brakes.max_layers"),
+        ("brakes: {max_outer_diameter_mm: [24, 20, 8]}", "brakes.max_outer_diameter_mm[2]"),
+        ("brakes: {gamma_curve: {start: 2, stop: 1}}", "brakes.gamma_curve.stop"),
+        (
+            "brakes: {load_cases: [{gamma: 1, extra_forces: [{phalanx: 4, force_N: [0, 1]}]}]}",
+            "brakes.load_cases[0].extra_forces[0].phalanx",
+        ),
+        (
+            "brakes: {load_cases: [{extra_forces: [{phalanx: 3, force_N: [0, 1]}, {phalanx: 3, force_N: [1, 0]}]}]}",
+            "brakes.load_cases[0].extra_forces[1].phalanx",
+        ),
+        (
+            "brakes: {load_cases: [{extra_forces: [{phalanx: 3, force_N: [0]}]}]}",
+            "brakes.load_cases[0].extra_forces[0].force_N",
+        ),
+        ("brakes: {pressure: {model: magnetic}}", "brakes.pressure"),
+        ("brakes: {pressure: {model: calibrated}}", "brakes.pressure.calibrated.holding_stress_kPa"),
+        ("brakes: {pressure: {model: electrostatic, voltage_V: 0}}", "brakes.pressure.electrostatic.voltage_V"),
+    ],
+)
 def test_bad_brake_blocks(block, path):
-    text = BASE[:BASE.index("brakes:")] + block + "\n"
+    text = BASE[: BASE.index("brakes:")] + block + "\n"
     assert_config_error(problem_from_text, text, path + ":")
 
 
@@ -246,8 +253,9 @@ def test_brake_block_converted_to_si():
     np.testing.assert_allclose(b.max_outer_diameter, [24e-3, 20e-3, 16e-3])
     assert list(b.max_layers) == [12, 12, 12] and b.safety_factor == 1.25
     assert b.model.inner_diameter == 8e-3 and b.load_cases[0].gamma == 2.5
-    cal = problem_from_text(BASE[:BASE.index("brakes:")] +
-                            "brakes: {pressure: {model: calibrated, holding_stress_kPa: 12}}\n")
+    cal = problem_from_text(
+        BASE[: BASE.index("brakes:")] + "brakes: {pressure: {model: calibrated, holding_stress_kPa: 12}}\n"
+    )
     assert cal.brakes.model.shear_stress == 12e3
 
 
@@ -264,27 +272,29 @@ def test_cli_json(capsys):
 
 
 def test_cli_overrides_and_outputs(tmp_path, capsys):
-    assert main(["brakes", str(PINCH), "--gamma", "2", "--mu", "0", "--safety", "2",
-                 "--out", str(tmp_path / "b")]) == 0
+    assert main(["brakes", str(PINCH), "--gamma", "2", "--mu", "0", "--safety", "2", "--out", str(tmp_path / "b")]) == 0
     text = capsys.readouterr().out
     assert "required brake torque" in text and "electrolaminate" in text
     names = sorted(p.name for p in (tmp_path / "b").iterdir())
-    assert names == ["aukes2014-pinch_brakes.csv", "aukes2014-pinch_brakes.png",
-                     "aukes2014-pinch_brakes_curve.csv"]
+    assert names == ["aukes2014-pinch_brakes.csv", "aukes2014-pinch_brakes.png", "aukes2014-pinch_brakes_curve.csv"]
     import pandas as pd
+
     df = pd.read_csv(tmp_path / "b" / "aukes2014-pinch_brakes.csv")
     assert list(df.joint) == [1, 2, 3] and (df.design_torque_Nm >= 2 * 0.17 - 1e-3).iloc[0]
 
 
-@pytest.mark.parametrize("args, msg", [
-    (["--gamma", "-1"], "--gamma: must be"),
-    (["--safety", "0.5"], "--safety: must be"),
-    (["--mu", "nan"], "--mu: must be"),
-    (["--lock-deg", "70,30"], "--lock-deg: must have 3"),
-    (["--lock-deg", "70,30,x"], "--lock-deg[2]: must be a number"),
-    (["--lock-deg", "70,30,150"], "--lock-deg[2]: must lie within"),
-    (["--lock-deg", "70,30,10"], "--lock-deg: every joint locked"),
-])
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--gamma", "-1"], "--gamma: must be"),
+        (["--safety", "0.5"], "--safety: must be"),
+        (["--mu", "nan"], "--mu: must be"),
+        (["--lock-deg", "70,30"], "--lock-deg: must have 3"),
+        (["--lock-deg", "70,30,x"], "--lock-deg[2]: must be a number"),
+        (["--lock-deg", "70,30,150"], "--lock-deg[2]: must lie within"),
+        (["--lock-deg", "70,30,10"], "--lock-deg: every joint locked"),
+    ],
+)
 def test_cli_bad_arguments(args, msg, capsys):
     assert main(["brakes", str(PINCH), *args]) == 2
     err = capsys.readouterr().err
@@ -293,7 +303,7 @@ def test_cli_bad_arguments(args, msg, capsys):
 
 def test_cli_without_brake_block(tmp_path, capsys):
     p = tmp_path / "p.yaml"
-    p.write_text(BASE[:BASE.index("# Brake sizing")])
+    p.write_text(BASE[: BASE.index("# Brake sizing")])
     assert main(["brakes", str(p), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["sizing"] is None and out["gamma"] == 2.0 and out["mu"] == 0.5

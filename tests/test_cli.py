@@ -63,8 +63,7 @@ def test_json_is_exactly_one_object(bundled_json):
 
 def test_json_keys_and_types(bundled_json):
     data = json.loads(bundled_json[1])
-    for key in ("converged", "q_deg", "residual_Nm", "contacts", "force_on_object_N",
-                "joint_limit_torque_Nm"):
+    for key in ("converged", "q_deg", "residual_Nm", "contacts", "force_on_object_N", "joint_limit_torque_Nm"):
         assert key in data, key
     assert data["converged"] is True
     q = data["q_deg"]
@@ -90,8 +89,7 @@ def test_json_contacts(bundled_json):
         assert math.hypot(*c["normal"]) == pytest.approx(1.0, abs=1e-9)
         assert c["normal_force_N"] > 0
         # force on the object = normal force along the contact normal (frictionless)
-        assert c["force_on_object_N"] == pytest.approx(
-            [c["normal_force_N"] * n for n in c["normal"]], abs=1e-9)
+        assert c["force_on_object_N"] == pytest.approx([c["normal_force_N"] * n for n in c["normal"]], abs=1e-9)
     # the resultant is the sum of the contact forces
     total = [sum(c["force_on_object_N"][i] for c in contacts) for i in range(2)]
     assert data["force_on_object_N"] == pytest.approx(total, abs=1e-9)
@@ -255,8 +253,9 @@ def test_missing_problem_argument_exit_2(capsys):
 
 # ---- as a real process --------------------------------------------------------------------------------
 def _proc(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "finger_opt", *args], capture_output=True,
-                          text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "finger_opt", *args], capture_output=True, text=True, timeout=120, cwd=cwd
+    )
 
 
 def test_subprocess_json(tmp_path):

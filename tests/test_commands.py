@@ -75,8 +75,9 @@ def case_brakes(tmp_path, capsys):
 
 
 def case_field(tmp_path, capsys):
-    rc, out, _ = _run(capsys, "field", ROOT / "problems" / "aukes2014_study1.yaml", "--out", tmp_path / "f",
-                      "--no-plots")
+    rc, out, _ = _run(
+        capsys, "field", ROOT / "problems" / "aukes2014_study1.yaml", "--out", tmp_path / "f", "--no-plots"
+    )
     assert rc == 0 and "pull-in at" in out and "acquisition (palm goal)" in out
     summary = json.loads((tmp_path / "f" / "summary.json").read_text())
     assert summary["n_points"] == 35 and summary["pull_in_N"] > 0
@@ -105,8 +106,10 @@ def case_export_mjcf(tmp_path, capsys):
     # a focus file has no MuJoCo model: one line saying so, naming the kinds that have one
     rc, out, err = _run(capsys, "export-mjcf", _focus(tmp_path), "-o", tmp_path / "focus.xml")
     assert rc == 2 and out == "" and not (tmp_path / "focus.xml").exists()
-    assert err.strip().endswith("export-mjcf takes a finger problem file (finger:) or a hand problem file "
-                                "(hand:); this is a focus problem file (focus:)"), err
+    assert err.strip().endswith(
+        "export-mjcf takes a finger problem file (finger:) or a hand problem file "
+        "(hand:); this is a focus problem file (focus:)"
+    ), err
 
 
 def case_verify(tmp_path, capsys):
@@ -149,7 +152,7 @@ def case_metrics(tmp_path, capsys):
     assert any(ln.startswith("pullout_N[pull angle, deg]") and "maximize" in ln for ln in lines)
 
 
-CASES = {name[len("case_"):].replace("_", "-"): fn for name, fn in globals().items() if name.startswith("case_")}
+CASES = {name[len("case_") :].replace("_", "-"): fn for name, fn in globals().items() if name.startswith("case_")}
 
 
 def test_every_command_has_a_case():

@@ -44,8 +44,7 @@ def test_bundled_problem_links_pad_base(prob):
 
 def test_bundled_problem_angles_in_radians(prob):
     d = prob.design
-    np.testing.assert_allclose(d.joint_limits, np.deg2rad([[0, 120], [-20, 100], [0, 100]]),
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(d.joint_limits, np.deg2rad([[0, 120], [-20, 100], [0, 100]]), rtol=0, atol=1e-14)
     assert d.joint_limits[0, 1] == pytest.approx(2 * math.pi / 3)
     np.testing.assert_allclose(d.preload, np.deg2rad([-40, -60, -40]), rtol=0, atol=1e-14)
     assert d.preload[1] == pytest.approx(-math.pi / 3)
@@ -129,68 +128,132 @@ F = "finger."
 TEXT_CASES = [
     # id, text, expected prefix, keyword(s) in the message
     ("unknown-top-level", TEXT + "colour: red\n", "colour:", ["unknown key", "valid keys", "tendon_N"]),
-    ("unknown-nested", _edit("  flexion: ccw\n", "  flexion: ccw\n  thickness_mm: 3\n"),
-     F + "thickness_mm:", ["unknown key", "valid keys", "links_mm", "pad_radius_mm"]),
-    ("unknown-in-object", _edit("  radius_mm: 20\n", "  radius_mm: 20\n  mass_kg: 1\n"),
-     "object.mass_kg:", ["unknown key", "radius_mm, center_mm"]),
-    ("duplicate-top-level", TEXT + "tendon_N: 30\n", "tendon_N:",
-     ["duplicate key", f"line {TEXT.count(chr(10)) + 1}"]),
-    ("duplicate-nested", _edit("  flexion: ccw\n", "  flexion: ccw\n  flexion: cw\n"),
-     F + "flexion:", ["duplicate key", "line 8"]),
-    ("duplicate-in-object", _edit("  radius_mm: 20\n", "  radius_mm: 20\n  radius_mm: 21\n"),
-     "object.radius_mm:", ["duplicate key"]),
-    ("zero-link", _edit("links_mm: [57, 40, 28]", "links_mm: [57, 0, 28]"),
-     F + "links_mm[1]:", ["must be > 0"]),
-    ("negative-link", _edit("links_mm: [57, 40, 28]", "links_mm: [57, 40, -28]"),
-     F + "links_mm[2]:", ["must be > 0"]),
-    ("empty-links", _edit("links_mm: [57, 40, 28]", "links_mm: []"),
-     F + "links_mm:", ["at least 1 item"]),
-    ("zero-pad-radius", _edit("pad_radius_mm: 10", "pad_radius_mm: 0"),
-     F + "pad_radius_mm:", ["must be > 0"]),
-    ("negative-pulley", _edit("pulley_radii_mm: [12, 8.4, 3.5]", "pulley_radii_mm: [12, -8.4, 3.5]"),
-     F + "pulley_radii_mm[1]:", ["must be > 0"]),
-    ("limit-order", _edit("[-20, 100]", "[100, -20]"),
-     F + "joint_limits_deg[1]:", ["lower limit 100", "above upper limit -20"]),
-    ("pulley-length", _edit("pulley_radii_mm: [12, 8.4, 3.5]", "pulley_radii_mm: [12, 8.4]"),
-     F + "pulley_radii_mm:", ["must have 3 items", "got 2"]),
-    ("preload-length", _edit("preload_deg: [-40, -60, -40]", "preload_deg: [-40, -60, -40, 0]"),
-     F + "preload_deg:", ["must have 3 items", "got 4"]),
-    ("limits-length", _edit("[[0, 120], [-20, 100], [0, 100]]", "[[0, 120], [-20, 100]]"),
-     F + "joint_limits_deg:", ["must have 3 items", "got 2"]),
-    ("stiffness-length", _edit("stiffness_Nm_per_rad: 0.063", "stiffness_Nm_per_rad: [0.063, 0.063]"),
-     F + "stiffness_Nm_per_rad:", ["must have 3 items", "got 2"]),
-    ("brake-length", _edit("brake_limit_Nm: [0.3, 0.15, 0.08]", "brake_limit_Nm: [0.3]"),
-     F + "brake_limit_Nm:", ["must have 3 items", "got 1"]),
-    ("limit-pair-of-three", _edit("[-20, 100]", "[-20, 100, 5]"),
-     F + "joint_limits_deg[1]:", ["[lower, upper]", "got 3"]),
-    ("nan", _edit("links_mm: [57, 40, 28]", "links_mm: [57, .nan, 28]"),
-     F + "links_mm[1]:", ["finite"]),
+    (
+        "unknown-nested",
+        _edit("  flexion: ccw\n", "  flexion: ccw\n  thickness_mm: 3\n"),
+        F + "thickness_mm:",
+        ["unknown key", "valid keys", "links_mm", "pad_radius_mm"],
+    ),
+    (
+        "unknown-in-object",
+        _edit("  radius_mm: 20\n", "  radius_mm: 20\n  mass_kg: 1\n"),
+        "object.mass_kg:",
+        ["unknown key", "radius_mm, center_mm"],
+    ),
+    ("duplicate-top-level", TEXT + "tendon_N: 30\n", "tendon_N:", ["duplicate key", f"line {TEXT.count(chr(10)) + 1}"]),
+    (
+        "duplicate-nested",
+        _edit("  flexion: ccw\n", "  flexion: ccw\n  flexion: cw\n"),
+        F + "flexion:",
+        ["duplicate key", "line 8"],
+    ),
+    (
+        "duplicate-in-object",
+        _edit("  radius_mm: 20\n", "  radius_mm: 20\n  radius_mm: 21\n"),
+        "object.radius_mm:",
+        ["duplicate key"],
+    ),
+    ("zero-link", _edit("links_mm: [57, 40, 28]", "links_mm: [57, 0, 28]"), F + "links_mm[1]:", ["must be > 0"]),
+    ("negative-link", _edit("links_mm: [57, 40, 28]", "links_mm: [57, 40, -28]"), F + "links_mm[2]:", ["must be > 0"]),
+    ("empty-links", _edit("links_mm: [57, 40, 28]", "links_mm: []"), F + "links_mm:", ["at least 1 item"]),
+    ("zero-pad-radius", _edit("pad_radius_mm: 10", "pad_radius_mm: 0"), F + "pad_radius_mm:", ["must be > 0"]),
+    (
+        "negative-pulley",
+        _edit("pulley_radii_mm: [12, 8.4, 3.5]", "pulley_radii_mm: [12, -8.4, 3.5]"),
+        F + "pulley_radii_mm[1]:",
+        ["must be > 0"],
+    ),
+    (
+        "limit-order",
+        _edit("[-20, 100]", "[100, -20]"),
+        F + "joint_limits_deg[1]:",
+        ["lower limit 100", "above upper limit -20"],
+    ),
+    (
+        "pulley-length",
+        _edit("pulley_radii_mm: [12, 8.4, 3.5]", "pulley_radii_mm: [12, 8.4]"),
+        F + "pulley_radii_mm:",
+        ["must have 3 items", "got 2"],
+    ),
+    (
+        "preload-length",
+        _edit("preload_deg: [-40, -60, -40]", "preload_deg: [-40, -60, -40, 0]"),
+        F + "preload_deg:",
+        ["must have 3 items", "got 4"],
+    ),
+    (
+        "limits-length",
+        _edit("[[0, 120], [-20, 100], [0, 100]]", "[[0, 120], [-20, 100]]"),
+        F + "joint_limits_deg:",
+        ["must have 3 items", "got 2"],
+    ),
+    (
+        "stiffness-length",
+        _edit("stiffness_Nm_per_rad: 0.063", "stiffness_Nm_per_rad: [0.063, 0.063]"),
+        F + "stiffness_Nm_per_rad:",
+        ["must have 3 items", "got 2"],
+    ),
+    (
+        "brake-length",
+        _edit("brake_limit_Nm: [0.3, 0.15, 0.08]", "brake_limit_Nm: [0.3]"),
+        F + "brake_limit_Nm:",
+        ["must have 3 items", "got 1"],
+    ),
+    (
+        "limit-pair-of-three",
+        _edit("[-20, 100]", "[-20, 100, 5]"),
+        F + "joint_limits_deg[1]:",
+        ["[lower, upper]", "got 3"],
+    ),
+    ("nan", _edit("links_mm: [57, 40, 28]", "links_mm: [57, .nan, 28]"), F + "links_mm[1]:", ["finite"]),
     ("inf", _edit("radius_mm: 20", "radius_mm: .inf"), "object.radius_mm:", ["finite"]),
     ("minus-inf-tendon", _edit("tendon_N: 25", "tendon_N: -.inf"), "tendon_N:", ["finite"]),
-    ("string-number", _edit("links_mm: [57, 40, 28]", 'links_mm: ["57", 40, 28]'),
-     F + "links_mm[0]:", ["must be a number", "str"]),
-    ("bool-number", _edit("pad_radius_mm: 10", "pad_radius_mm: true"),
-     F + "pad_radius_mm:", ["must be a number", "bool"]),
-    ("yes-is-not-a-number", _edit("pad_radius_mm: 10", "pad_radius_mm: yes"),
-     F + "pad_radius_mm:", ["must be a number"]),
+    (
+        "string-number",
+        _edit("links_mm: [57, 40, 28]", 'links_mm: ["57", 40, 28]'),
+        F + "links_mm[0]:",
+        ["must be a number", "str"],
+    ),
+    (
+        "bool-number",
+        _edit("pad_radius_mm: 10", "pad_radius_mm: true"),
+        F + "pad_radius_mm:",
+        ["must be a number", "bool"],
+    ),
+    (
+        "yes-is-not-a-number",
+        _edit("pad_radius_mm: 10", "pad_radius_mm: yes"),
+        F + "pad_radius_mm:",
+        ["must be a number"],
+    ),
     ("flexion-up", _edit("flexion: ccw", "flexion: up"), F + "flexion:", ["one of", "'ccw'", "'cw'"]),
     ("flexion-on", _edit("flexion: ccw", "flexion: on"), F + "flexion:", ["one of"]),
-    ("missing-links", _edit("  links_mm: [57, 40, 28]           # proximal -> distal\n", ""),
-     F + "links_mm:", ["required", "missing"]),
+    (
+        "missing-links",
+        _edit("  links_mm: [57, 40, 28]           # proximal -> distal\n", ""),
+        F + "links_mm:",
+        ["required", "missing"],
+    ),
     ("missing-tendon", _edit("tendon_N: 25\n", ""), "tendon_N:", ["required", "missing"]),
-    ("missing-object", _edit("object:\n  radius_mm: 20\n  center_mm: [0, 90]", ""),
-     "object:", ["required", "missing"]),
+    ("missing-object", _edit("object:\n  radius_mm: 20\n  center_mm: [0, 90]", ""), "object:", ["required", "missing"]),
     ("negative-tendon", _edit("tendon_N: 25", "tendon_N: -1"), "tendon_N:", ["must be >= 0"]),
-    ("locked-outside-limits", TEXT + "locked_deg: [null, 110, null]\n",
-     "locked_deg[1]:", ["joint limits", "[-20, 100]"]),
+    (
+        "locked-outside-limits",
+        TEXT + "locked_deg: [null, 110, null]\n",
+        "locked_deg[1]:",
+        ["joint limits", "[-20, 100]"],
+    ),
     ("locked-length", TEXT + "locked_deg: [null, 30]\n", "locked_deg:", ["must have 3 items", "got 2"]),
-    ("center-three-items", _edit("center_mm: [0, 90]", "center_mm: [0, 90, 5]"),
-     "object.center_mm:", ["at most 2 items", "got 3"]),
+    (
+        "center-three-items",
+        _edit("center_mm: [0, 90]", "center_mm: [0, 90, 5]"),
+        "object.center_mm:",
+        ["at most 2 items", "got 3"],
+    ),
 ]
 
 
-@pytest.mark.parametrize("text, prefix, keywords", [c[1:] for c in TEXT_CASES],
-                         ids=[c[0] for c in TEXT_CASES])
+@pytest.mark.parametrize("text, prefix, keywords", [c[1:] for c in TEXT_CASES], ids=[c[0] for c in TEXT_CASES])
 def test_bad_problem_text(text, prefix, keywords):
     err = assert_config_error(problem_from_text, text, prefix, *keywords)
     # the exception's path attribute is the prefix without the colon
@@ -204,6 +267,7 @@ def _set(*keys, value):
         for k in keys[:-1]:
             cur = cur[k]
         cur[keys[-1]] = value
+
     return mod
 
 
@@ -213,50 +277,89 @@ def _pop(*keys):
         for k in keys[:-1]:
             cur = cur[k]
         del cur[keys[-1]]
+
     return mod
 
 
 DICT_CASES = [
     ("unknown-top-level", _set("solver", value={}), "solver:", ["unknown key", "valid keys"]),
-    ("unknown-nested", _set("finger", "colour", value="red"), "finger.colour:",
-     ["unknown key", "valid keys", "links_mm"]),
-    ("nonpositive-link", _set("finger", "links_mm", value=[57, 40, 0.0]), "finger.links_mm[2]:",
-     ["> 0"]),
+    (
+        "unknown-nested",
+        _set("finger", "colour", value="red"),
+        "finger.colour:",
+        ["unknown key", "valid keys", "links_mm"],
+    ),
+    ("nonpositive-link", _set("finger", "links_mm", value=[57, 40, 0.0]), "finger.links_mm[2]:", ["> 0"]),
     ("zero-pad", _set("finger", "pad_radius_mm", value=0.0), "finger.pad_radius_mm:", ["> 0"]),
-    ("negative-pulley", _set("finger", "pulley_radii_mm", value=[-1, 8.4, 3.5]),
-     "finger.pulley_radii_mm[0]:", ["> 0"]),
-    ("limit-order", _set("finger", "joint_limits_deg", value=[[0, 120], [-20, 100], [50, 10]]),
-     "finger.joint_limits_deg[2]:", ["above upper limit"]),
-    ("limits-length", _set("finger", "joint_limits_deg", value=[[0, 120]] * 4),
-     "finger.joint_limits_deg:", ["3 items", "got 4"]),
-    ("stiffness-list-length", _set("finger", "stiffness_Nm_per_rad", value=[0.1] * 4),
-     "finger.stiffness_Nm_per_rad:", ["3 items", "got 4"]),
-    ("stiffness-zero-entry", _set("finger", "stiffness_Nm_per_rad", value=[0.1, 0.0, 0.1]),
-     "finger.stiffness_Nm_per_rad[1]:", ["> 0"]),
-    ("stiffness-scalar-zero", _set("finger", "stiffness_Nm_per_rad", value=0.0),
-     "finger.stiffness_Nm_per_rad:", ["> 0"]),
-    ("damping-negative", _set("finger", "damping_Nms_per_rad", value=-0.1),
-     "finger.damping_Nms_per_rad:", [">= 0"]),
-    ("brake-negative", _set("finger", "brake_limit_Nm", value=[0.3, -0.1, 0.1]),
-     "finger.brake_limit_Nm[1]:", [">= 0"]),
-    ("brake-length", _set("finger", "brake_limit_Nm", value=[0.3, 0.1, 0.1, 0.1]),
-     "finger.brake_limit_Nm:", ["3 items", "got 4"]),
-    ("limit-pair-of-three", _set("finger", "joint_limits_deg", value=[[0, 120, 1], [-20, 100], [0, 100]]),
-     "finger.joint_limits_deg[0]:", ["[lower, upper]", "got 3"]),
-    ("limit-not-a-list", _set("finger", "joint_limits_deg", value=[[0, 120], 5, [0, 100]]),
-     "finger.joint_limits_deg[1]:", ["must be a list", "int"]),
-    ("limit-nan", _set("finger", "joint_limits_deg", value=[[0, 120], [-20, float("nan")], [0, 100]]),
-     "finger.joint_limits_deg[1][1]:", ["finite"]),
-    ("nan-scalar", _set("finger", "pad_radius_mm", value=float("nan")), "finger.pad_radius_mm:",
-     ["finite"]),
-    ("inf-center", _set("object", "center_mm", value=[0.0, float("inf")]), "object.center_mm[1]:",
-     ["finite"]),
+    ("negative-pulley", _set("finger", "pulley_radii_mm", value=[-1, 8.4, 3.5]), "finger.pulley_radii_mm[0]:", ["> 0"]),
+    (
+        "limit-order",
+        _set("finger", "joint_limits_deg", value=[[0, 120], [-20, 100], [50, 10]]),
+        "finger.joint_limits_deg[2]:",
+        ["above upper limit"],
+    ),
+    (
+        "limits-length",
+        _set("finger", "joint_limits_deg", value=[[0, 120]] * 4),
+        "finger.joint_limits_deg:",
+        ["3 items", "got 4"],
+    ),
+    (
+        "stiffness-list-length",
+        _set("finger", "stiffness_Nm_per_rad", value=[0.1] * 4),
+        "finger.stiffness_Nm_per_rad:",
+        ["3 items", "got 4"],
+    ),
+    (
+        "stiffness-zero-entry",
+        _set("finger", "stiffness_Nm_per_rad", value=[0.1, 0.0, 0.1]),
+        "finger.stiffness_Nm_per_rad[1]:",
+        ["> 0"],
+    ),
+    (
+        "stiffness-scalar-zero",
+        _set("finger", "stiffness_Nm_per_rad", value=0.0),
+        "finger.stiffness_Nm_per_rad:",
+        ["> 0"],
+    ),
+    ("damping-negative", _set("finger", "damping_Nms_per_rad", value=-0.1), "finger.damping_Nms_per_rad:", [">= 0"]),
+    ("brake-negative", _set("finger", "brake_limit_Nm", value=[0.3, -0.1, 0.1]), "finger.brake_limit_Nm[1]:", [">= 0"]),
+    (
+        "brake-length",
+        _set("finger", "brake_limit_Nm", value=[0.3, 0.1, 0.1, 0.1]),
+        "finger.brake_limit_Nm:",
+        ["3 items", "got 4"],
+    ),
+    (
+        "limit-pair-of-three",
+        _set("finger", "joint_limits_deg", value=[[0, 120, 1], [-20, 100], [0, 100]]),
+        "finger.joint_limits_deg[0]:",
+        ["[lower, upper]", "got 3"],
+    ),
+    (
+        "limit-not-a-list",
+        _set("finger", "joint_limits_deg", value=[[0, 120], 5, [0, 100]]),
+        "finger.joint_limits_deg[1]:",
+        ["must be a list", "int"],
+    ),
+    (
+        "limit-nan",
+        _set("finger", "joint_limits_deg", value=[[0, 120], [-20, float("nan")], [0, 100]]),
+        "finger.joint_limits_deg[1][1]:",
+        ["finite"],
+    ),
+    ("nan-scalar", _set("finger", "pad_radius_mm", value=float("nan")), "finger.pad_radius_mm:", ["finite"]),
+    ("inf-center", _set("object", "center_mm", value=[0.0, float("inf")]), "object.center_mm[1]:", ["finite"]),
     ("inf-tendon", _set("tendon_N", value=float("inf")), "tendon_N:", ["finite"]),
     ("string-number", _set("tendon_N", value="25"), "tendon_N:", ["must be a number", "str"]),
     ("string-radius", _set("object", "radius_mm", value="20"), "object.radius_mm:", ["must be a number"]),
     ("bool-number", _set("tendon_N", value=True), "tendon_N:", ["must be a number", "bool"]),
-    ("bool-in-list", _set("finger", "links_mm", value=[57, False, 28]), "finger.links_mm[1]:",
-     ["must be a number", "bool"]),
+    (
+        "bool-in-list",
+        _set("finger", "links_mm", value=[57, False, 28]),
+        "finger.links_mm[1]:",
+        ["must be a number", "bool"],
+    ),
     ("scalar-for-list", _set("finger", "links_mm", value=57), "finger.links_mm:", ["must be a list"]),
     ("flexion-up", _set("finger", "flexion", value="up"), "finger.flexion:", ["one of"]),
     ("missing-links", _pop("finger", "links_mm"), "finger.links_mm:", ["missing"]),
@@ -277,8 +380,7 @@ DICT_CASES = [
 ]
 
 
-@pytest.mark.parametrize("mod, prefix, keywords", [c[1:] for c in DICT_CASES],
-                         ids=[c[0] for c in DICT_CASES])
+@pytest.mark.parametrize("mod, prefix, keywords", [c[1:] for c in DICT_CASES], ids=[c[0] for c in DICT_CASES])
 def test_bad_problem_dict(mod, prefix, keywords):
     data = _data()
     mod(data)
@@ -291,8 +393,9 @@ def test_case_ids_unique():
 
 
 # ---- whole-file errors ---------------------------------------------------------------------------
-@pytest.mark.parametrize("text", ["- 1\n- 2\n", "just a string\n", "42\n", ""],
-                         ids=["list", "string", "number", "empty"])
+@pytest.mark.parametrize(
+    "text", ["- 1\n- 2\n", "just a string\n", "42\n", ""], ids=["list", "string", "number", "empty"]
+)
 def test_top_level_not_a_mapping(text):
     with pytest.raises(ConfigError) as ei:
         problem_from_text(text, source="p.yaml")
@@ -308,12 +411,16 @@ def test_parse_problem_rejects_non_mapping(data):
         parse_problem(data)
 
 
-@pytest.mark.parametrize("text, where", [
-    ("finger: [1, 2\n", "line 2"),
-    ("finger:\n  links_mm: [57, 40\n  pad_radius_mm: 10\n", "line "),
-    ("a: b: c\n", "line 1"),
-    ("\tfinger: 1\n", "line 1, column 1"),
-], ids=["unclosed-bracket", "unclosed-nested", "nested-colon", "tab"])
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ("finger: [1, 2\n", "line 2"),
+        ("finger:\n  links_mm: [57, 40\n  pad_radius_mm: 10\n", "line "),
+        ("a: b: c\n", "line 1"),
+        ("\tfinger: 1\n", "line 1, column 1"),
+    ],
+    ids=["unclosed-bracket", "unclosed-nested", "nested-colon", "tab"],
+)
 def test_invalid_yaml_syntax(text, where):
     with pytest.raises(ConfigError) as ei:
         problem_from_text(text, source="bad.yaml")

@@ -15,8 +15,15 @@ from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
 
 def one_phalanx(**over):
-    kw = dict(links=[0.06], pad_radius=0.01, joint_limits=[[0, 120 * DEG_TO_RAD]], pulley_radii=[0.01],
-              stiffness=0.05, preload=[-30 * DEG_TO_RAD], base=[0.0, 0.0])
+    kw = dict(
+        links=[0.06],
+        pad_radius=0.01,
+        joint_limits=[[0, 120 * DEG_TO_RAD]],
+        pulley_radii=[0.01],
+        stiffness=0.05,
+        preload=[-30 * DEG_TO_RAD],
+        base=[0.0, 0.0],
+    )
     kw.update(over)
     return FingerDesign(**kw)
 
@@ -27,7 +34,9 @@ def test_one_phalanx_against_circle_closed_form(flexion):
     d = one_phalanx(flexion=flexion)
     m = d.mirror
     th, u, R, f = 40 * DEG_TO_RAD, 0.04, 0.015, 10.0
-    c = u * np.array([m * math.cos(th), math.sin(th)]) + (R + d.pad_radius) * np.array([-m * math.sin(th), math.cos(th)])
+    c = u * np.array([m * math.cos(th), math.sin(th)]) + (R + d.pad_radius) * np.array(
+        [-m * math.sin(th), math.cos(th)]
+    )
     eq = solve_equilibrium(d, c, R, f)
     assert eq.converged, eq.reason
     assert eq.q[0] == pytest.approx(th, abs=1e-12)
@@ -84,10 +93,13 @@ def test_worked_example_aukes2014(sri):
 def test_published_posture_is_not_an_equilibrium_of_table3(sri):
     """Eq. 25 at the paper's q = 76/32/17° with its force on the object (−1.66, −1.18) N at u3 = 19 mm."""
     from finger_opt.statics.residual import statics_function
+
     S = statics_function(3)
     q = np.array([76, 32, 17]) * DEG_TO_RAD
     fn = math.hypot(1.66, 1.18)
-    u = np.array([0, 0, 0.019]); v = np.array([0, 0, 0.010]); phi = np.full(3, math.pi / 2)
+    u = np.array([0, 0, 0.019])
+    v = np.array([0, 0, 0.010])
+    phi = np.full(3, math.pi / 2)
     f = np.array([0, 0, 0, 0, fn, 0])
     res = np.asarray(S(q, design_vector(sri), u, v, phi, f, 25.0, np.zeros(3), np.zeros(3))).ravel()
     # 0.020, 0.008, 0.014 N·m: far above anything rounding of q (±0.5°) or F can explain
@@ -100,8 +112,9 @@ def test_published_posture_is_not_an_equilibrium_of_table3(sri):
     np.testing.assert_allclose(b / a, [1.82, 1.90, 1.31], atol=0.01)
     # The constant terms of eqs. 30-32 (0.19, 0.12, 0.03 N·m) are r f_t − K(q − q_p) at the
     # published posture for f_t = 26.4 N, not 25 N (0.172, 0.109, 0.025 N·m).
-    np.testing.assert_allclose(26.4 * sri.pulley_radii - sri.stiffness * (q - sri.preload),
-                               [0.19, 0.12, 0.03], atol=0.005)
+    np.testing.assert_allclose(
+        26.4 * sri.pulley_radii - sri.stiffness * (q - sri.preload), [0.19, 0.12, 0.03], atol=0.005
+    )
     assert abs(b[0] - 0.19) > 0.015
 
 
@@ -116,8 +129,13 @@ def test_locked_joint_brake_torque(sri):
     # brake torque equals what eq. 25 leaves at joint 2
     fns = finger_functions(3)
     dv = design_vector(sri)
-    tau_c = sum(np.asarray(fns.contact_jacobian(eq.q, dv, np.full(3, c.u), np.full(3, c.v)))[2 * (c.phalanx - 1):2 * c.phalanx].T
-                @ c.force_on_object for c in eq.contacts)
+    tau_c = sum(
+        np.asarray(fns.contact_jacobian(eq.q, dv, np.full(3, c.u), np.full(3, c.v)))[
+            2 * (c.phalanx - 1) : 2 * c.phalanx
+        ].T
+        @ c.force_on_object
+        for c in eq.contacts
+    )
     expect = 25.0 * sri.pulley_radii[1] - sri.stiffness * (eq.q[1] - sri.preload[1]) - np.atleast_1d(tau_c)[1]
     assert eq.brake_torque[1] == pytest.approx(expect, abs=1e-12)
 
@@ -222,14 +240,22 @@ def _assert_local_minimum(d, obj, f, eq, rng):
     assert worse == 0
 
 
-design_st = st.fixed_dictionaries({
-    "n": st.sampled_from([2, 3, 4]),
-    "link": st.floats(20, 70), "ratio": st.floats(0.5, 1.0),
-    "pad": st.floats(4, 12), "r1": st.floats(4, 15), "beta": st.floats(0.3, 1.0),
-    "k": st.floats(0.02, 0.2), "pre": st.floats(-70, -5),
-    "f": st.floats(0.5, 50), "R": st.floats(5, 60),
-    "cx": st.floats(-100, 120), "cy": st.floats(0, 200),
-})
+design_st = st.fixed_dictionaries(
+    {
+        "n": st.sampled_from([2, 3, 4]),
+        "link": st.floats(20, 70),
+        "ratio": st.floats(0.5, 1.0),
+        "pad": st.floats(4, 12),
+        "r1": st.floats(4, 15),
+        "beta": st.floats(0.3, 1.0),
+        "k": st.floats(0.02, 0.2),
+        "pre": st.floats(-70, -5),
+        "f": st.floats(0.5, 50),
+        "R": st.floats(5, 60),
+        "cx": st.floats(-100, 120),
+        "cy": st.floats(0, 200),
+    }
+)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -249,7 +275,7 @@ def test_properties_random_designs(p, seed):
     g = np.asarray(fns.phalanx_gaps(eq.q, design_vector(d), obj)[0]).ravel()
     for c in eq.contacts:
         assert c.normal_force >= 0
-        assert abs(g[c.phalanx - 1]) <= 1e-9      # complementarity: force only where touching
+        assert abs(g[c.phalanx - 1]) <= 1e-9  # complementarity: force only where touching
     assert np.all(eq.q >= d.lower - 1e-12) and np.all(eq.q <= d.upper + 1e-12)
     _assert_local_minimum(d, obj, p["f"], eq, np.random.default_rng(seed))
 
@@ -258,10 +284,15 @@ def test_small_finger_high_tension_stiffens_the_penalty():
     """A 20/10 mm finger with 4 mm pads at 40 N presses ~1 mm into the object at the
     default penalty stiffness — far more than the polish can be trusted to remove —
     so the solver raises κ before polishing and still finds the exact equilibrium."""
-    d = FingerDesign(links=np.array([20, 10]) * MM_TO_M, pad_radius=4 * MM_TO_M,
-                     joint_limits=np.array([[0, 120], [-20, 100]]) * DEG_TO_RAD,
-                     pulley_radii=np.array([12, 12 * 0.30078125]) * MM_TO_M, stiffness=0.0234375,
-                     preload=np.full(2, -38) * DEG_TO_RAD, base=[0.033, 0])
+    d = FingerDesign(
+        links=np.array([20, 10]) * MM_TO_M,
+        pad_radius=4 * MM_TO_M,
+        joint_limits=np.array([[0, 120], [-20, 100]]) * DEG_TO_RAD,
+        pulley_radii=np.array([12, 12 * 0.30078125]) * MM_TO_M,
+        stiffness=0.0234375,
+        preload=np.full(2, -38) * DEG_TO_RAD,
+        base=[0.033, 0],
+    )
     eq = solve_equilibrium(d, [0, 44 * MM_TO_M], 24 * MM_TO_M, 40.0)
     assert eq.converged, eq.reason
     assert eq.residual <= 1e-9 and eq.min_gap >= -1e-9

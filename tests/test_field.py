@@ -97,11 +97,17 @@ def test_integrate_rests_at_a_linear_spring_and_slides_on_the_palm():
 
     def vel(p):
         return -50.0 * (p - xs)
+
     tr = integrate(vel, np.array([[-0.02, 0.06], [0.05, 0.02]]), 0.0, (-1, 1, 0, 1), 5e-4)
     assert list(tr.outcome) == ["rest", "rest"]
     np.testing.assert_allclose(tr.end, [xs, xs], atol=2e-4)
-    palm = integrate(lambda p: np.tile([1.0, -1.0], (len(p), 1)) * (p[:, :1] < 0.02),
-                     np.array([[0.0, 0.01]]), 0.01, (-1, 1, 0.01, 1), 5e-4)
+    palm = integrate(
+        lambda p: np.tile([1.0, -1.0], (len(p), 1)) * (p[:, :1] < 0.02),
+        np.array([[0.0, 0.01]]),
+        0.01,
+        (-1, 1, 0.01, 1),
+        5e-4,
+    )
     assert abs(palm.end[0, 1] - 0.01) < 1e-12 and palm.end[0, 0] >= 0.02
 
 
@@ -110,7 +116,7 @@ def test_acquisition_area_and_hull(hp33, coarse_field):
     dx = np.diff(coarse_field.xs)[0]
     dy = np.diff(coarse_field.ys)[0]
     assert acq.grid_area == pytest.approx(acq.acquired.sum() * dx * dy)
-    assert acq.area == pytest.approx(acq.grid_area)          # no refinement
+    assert acq.area == pytest.approx(acq.grid_area)  # no refinement
     refined = acquisition_region(hp33.hand, coarse_field, goal="grasp", refine=1)
     assert abs(refined.area - acq.area) <= 0.5 * acq.area
     palm = acquisition_region(hp33.hand, coarse_field, goal="palm")
@@ -138,29 +144,35 @@ def test_pullout_bisection_agrees_with_incremental(hp33):
 BASE = SPACING33.read_text()
 
 
-@pytest.mark.parametrize("old, new, path", [
-    ("  base_spacing_mm: 33", "  base_spacing_mm: -3", "hand.base_spacing_mm"),
-    ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  fingers: [{base_mm: [1, 0]}]", "hand.base_spacing_mm"),
-    ("  base_spacing_mm: 33", "", "hand"),
-    ("    links_mm: [57, 40, 28]", "    links_mm: [57, -40, 28]", "hand.finger.links_mm[1]"),
-    ("  x_mm: [-60, 60, 41]", "  x_mm: [60, -60, 41]", "field.x_mm[1]"),
-    ("  x_mm: [-60, 60, 41]", "  x_mm: [-60, 60, 1.5]", "field.x_mm[2]"),
-    ("  radius_mm: 45", "  radius_mm: 45\n  center_mm: [0, 10]", "object.center_mm[1]"),
-    ("  goal_gap_mm: 1", "  goal_gap_mm: 1\n  goal: everywhere", "acquisition.goal"),
-    ("  angles_deg: [0, 15, 30, 45, 60]", "  angles_deg: [0]\n  lock_joints: [4]", "pullout.lock_joints[0]"),
-    ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  locked_deg: [null, 130, null]", "hand.locked_deg[1]"),
-    ("field:", "feld:", "feld"),
-])
+@pytest.mark.parametrize(
+    "old, new, path",
+    [
+        ("  base_spacing_mm: 33", "  base_spacing_mm: -3", "hand.base_spacing_mm"),
+        ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  fingers: [{base_mm: [1, 0]}]", "hand.base_spacing_mm"),
+        ("  base_spacing_mm: 33", "", "hand"),
+        ("    links_mm: [57, 40, 28]", "    links_mm: [57, -40, 28]", "hand.finger.links_mm[1]"),
+        ("  x_mm: [-60, 60, 41]", "  x_mm: [60, -60, 41]", "field.x_mm[1]"),
+        ("  x_mm: [-60, 60, 41]", "  x_mm: [-60, 60, 1.5]", "field.x_mm[2]"),
+        ("  radius_mm: 45", "  radius_mm: 45\n  center_mm: [0, 10]", "object.center_mm[1]"),
+        ("  goal_gap_mm: 1", "  goal_gap_mm: 1\n  goal: everywhere", "acquisition.goal"),
+        ("  angles_deg: [0, 15, 30, 45, 60]", "  angles_deg: [0]\n  lock_joints: [4]", "pullout.lock_joints[0]"),
+        ("  base_spacing_mm: 33", "  base_spacing_mm: 33\n  locked_deg: [null, 130, null]", "hand.locked_deg[1]"),
+        ("field:", "feld:", "feld"),
+    ],
+)
 def test_bad_hand_files(old, new, path):
     assert old in BASE
     assert_config_error(hand_problem_from_text, BASE.replace(old, new, 1), path + ":")
 
 
 def test_hand_forms_agree():
-    alt = BASE.replace("  base_spacing_mm: 33", "  fingers:\n    - {base_mm: [33, 0], flexion: ccw}\n"
-                                              "    - {base_mm: [-33, 0], flexion: cw}")
+    alt = BASE.replace(
+        "  base_spacing_mm: 33",
+        "  fingers:\n    - {base_mm: [33, 0], flexion: ccw}\n    - {base_mm: [-33, 0], flexion: cw}",
+    )
     a, b = hand_problem_from_text(BASE), hand_problem_from_text(alt)
     from finger_opt.model.design import design_vector
+
     for f, g in zip(a.hand.fingers, b.hand.fingers):
         np.testing.assert_array_equal(design_vector(f), design_vector(g))
     ref = opposed_pair(a.hand.fingers[0], 0.033)
@@ -170,7 +182,8 @@ def test_hand_forms_agree():
 # ---- command line -----------------------------------------------------------------------------
 def test_cli_field(tmp_path, capsys):
     text = BASE.replace("  x_mm: [-60, 60, 41]", "  x_mm: [-60, 60, 9]").replace(
-        "  y_mm: [0, 150, 41]", "  y_mm: [40, 150, 9]")
+        "  y_mm: [0, 150, 41]", "  y_mm: [40, 150, 9]"
+    )
     p = tmp_path / "hand.yaml"
     p.write_text(text)
     out = tmp_path / "out"
@@ -178,8 +191,15 @@ def test_cli_field(tmp_path, capsys):
     names = sorted(x.name for x in out.iterdir())
     assert names == ["acquisition.png", "field.csv", "field.png", "summary.json"]
     s = json.loads((out / "summary.json").read_text())
-    for key in ("acquisition_area_mm2", "convex_hull_area_mm2", "pull_in_N", "max_pull_in_N",
-                "n_points", "n_valid", "solve_seconds"):
+    for key in (
+        "acquisition_area_mm2",
+        "convex_hull_area_mm2",
+        "pull_in_N",
+        "max_pull_in_N",
+        "n_points",
+        "n_valid",
+        "solve_seconds",
+    ):
         assert key in s
     assert s["n_points"] == 81
     assert main(["field", str(p), "--out", str(tmp_path / "o2"), "--no-plots"]) == 0
@@ -210,8 +230,8 @@ def test_overdetermined_locked_finger_converges(hp33):
 
 def test_locked_pullout_is_the_wedge_capacity(hp33):
     from finger_opt.analyses.pullout import holding_capacity
-    r = pullout(hp33.hand, 0.045, 25.0, [0.0, 0.06], np.radians([0.0, 30.0]), lock_joints=[2],
-                max_force=50.0)
+
+    r = pullout(hp33.hand, 0.045, 25.0, [0.0, 0.06], np.radians([0.0, 30.0]), lock_joints=[2], max_force=50.0)
     assert all("wedged" in why for why in r.reason)
     assert r.force[0] > 1.0
     cap = holding_capacity(r.hand, 0.045, 25.0, r.start, np.radians([0.0, 30.0]), 50.0)
@@ -223,16 +243,27 @@ from hypothesis import strategies as st  # noqa: E402
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(link=st.floats(30, 70), ratio=st.floats(0.5, 1.0), spacing=st.floats(15, 60),
-       R=st.floats(10, 50), f=st.floats(2, 40), pre=st.floats(-60, -10))
+@given(
+    link=st.floats(30, 70),
+    ratio=st.floats(0.5, 1.0),
+    spacing=st.floats(15, 60),
+    R=st.floats(10, 50),
+    f=st.floats(2, 40),
+    pre=st.floats(-60, -10),
+)
 def test_field_properties_random_hands(link, ratio, spacing, R, f, pre):
     """Random opposed pairs: the field is mirror-symmetric, every ok point is a proved
     equilibrium of both fingers, and forces vanish where no finger touches."""
     from finger_opt.model.design import FingerDesign
-    d = FingerDesign(links=np.array([link, link * ratio, link * ratio ** 2]) * MM, pad_radius=8 * MM,
-                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
-                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
-                     preload=np.radians([pre, pre, pre]))
+
+    d = FingerDesign(
+        links=np.array([link, link * ratio, link * ratio**2]) * MM,
+        pad_radius=8 * MM,
+        joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+        pulley_radii=np.array([12, 8.4, 3.5]) * MM,
+        stiffness=0.063,
+        preload=np.radians([pre, pre, pre]),
+    )
     hand = opposed_pair(d, spacing * MM)
     xs = np.linspace(-0.05, 0.05, 5)
     ys = np.linspace(R * MM, R * MM + 0.1, 4)
@@ -257,8 +288,7 @@ def test_integrate_keeps_only_the_drawn_paths_and_the_same_answers(hp33, coarse_
 
     ff = coarse_field
     fv = FieldVelocity(ff, hp33.hand)
-    starts = np.c_[ff.forces.points[ff.forces.ok, 0],
-                   np.maximum(ff.forces.points[ff.forces.ok, 1], ff.radius)]
+    starts = np.c_[ff.forces.points[ff.forces.ok, 0], np.maximum(ff.forces.points[ff.forces.ok, 1], ff.radius)]
     bounds = (ff.xs[0], ff.xs[-1], ff.radius, ff.ys[-1])
     step = 0.25 * min(np.diff(ff.xs).min(), np.diff(ff.ys).min())
     every = integrate(fv, starts, ff.radius, bounds, step)
@@ -273,12 +303,18 @@ def test_integrate_keeps_only_the_drawn_paths_and_the_same_answers(hp33, coarse_
             np.testing.assert_array_equal(some.paths[j], [every.paths[j][0], every.end[j]])
 
 
-@pytest.mark.parametrize("name, goal, refine", [
-    ("aukes2014_spacing_33", "palm", 0), ("aukes2014_spacing_33", "grasp", 1),
-    ("aukes2014_spacing_60", "palm", 1), ("aukes2014_spacing_60", "grasp", 0),
-    ("aukes2014_study1", "palm", 0), ("aukes2014_pullout_44mm", "grasp", 0),
-    ("aukes2014_spacing_33", "grasp", 2),   # one refined cell differed before the slower-trajectory allowance
-])
+@pytest.mark.parametrize(
+    "name, goal, refine",
+    [
+        ("aukes2014_spacing_33", "palm", 0),
+        ("aukes2014_spacing_33", "grasp", 1),
+        ("aukes2014_spacing_60", "palm", 1),
+        ("aukes2014_spacing_60", "grasp", 0),
+        ("aukes2014_study1", "palm", 0),
+        ("aukes2014_pullout_44mm", "grasp", 0),
+        ("aukes2014_spacing_33", "grasp", 2),  # one refined cell differed before the slower-trajectory allowance
+    ],
+)
 def test_basin_equals_the_integration_cell_by_cell(name, goal, refine):
     """The basin with shared outcomes (compiled) acquires exactly the cells that integrating
     every trajectory to its end acquires, on the bundled hand problems (both goals, with and
@@ -292,14 +328,14 @@ def test_basin_equals_the_integration_cell_by_cell(name, goal, refine):
     ff = force_field(hp.hand, hp.xs, hp.ys, hp.object_radius, hp.tendon, progress=False)
     kw = dict(goal=goal, refine=refine)
     a = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force, **kw)
-    b = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force,
-                           method="integrate", **kw)
+    b = acquisition_region(hp.hand, ff, hp.goal_half_width, hp.goal_gap, hp.external_force, method="integrate", **kw)
     assert basin_trajectories is not None
     np.testing.assert_array_equal(a.acquired, b.acquired)
     np.testing.assert_array_equal(a.cells, b.cells)
     assert a.area == b.area and a.hull_area == b.hull_area
     # the drawn trajectories are whole paths from their start
     from finger_opt.analyses.acquisition import drawn
+
     for j in drawn(len(a.trajectories.paths))[:50]:
         p = a.trajectories.paths[j]
         np.testing.assert_array_equal(p[0], a.trajectories.starts[j])
@@ -309,13 +345,18 @@ def test_basin_on_the_benchmark_finger():
     """One Table 3 finger, object r 20 mm, 25 N (the benchmark's hand) on a 41² grid: the
     same acquired cells and area as the integration, for both goals."""
     from finger_opt.model.design import FingerDesign
-    d = FingerDesign(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
-                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
-                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
-                     preload=np.radians([-40, -60, -40]), base=[0.033, 0.0])
+
+    d = FingerDesign(
+        links=np.array([57, 40, 28]) * MM,
+        pad_radius=10 * MM,
+        joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+        pulley_radii=np.array([12, 8.4, 3.5]) * MM,
+        stiffness=0.063,
+        preload=np.radians([-40, -60, -40]),
+        base=[0.033, 0.0],
+    )
     hand = Hand((d,))
-    ff = force_field(hand, np.linspace(-0.06, 0.06, 41), np.linspace(0.025, 0.15, 41), 0.02, 25.0,
-                     progress=False)
+    ff = force_field(hand, np.linspace(-0.06, 0.06, 41), np.linspace(0.025, 0.15, 41), 0.02, 25.0, progress=False)
     for goal in ("palm", "grasp"):
         a = acquisition_region(hand, ff, goal=goal)
         b = acquisition_region(hand, ff, goal=goal, method="integrate")
@@ -355,17 +396,27 @@ def test_basin_on_the_benchmark_101_grid():
     pts = ff.forces.points[ff.forces.ok]
     step = 0.25 * min(np.diff(ff.xs).min(), np.diff(ff.ys).min())
     scale = float(np.nanmax(np.linalg.norm(fv.values, axis=-1)))
-    tr = basin_trajectories(fv, np.c_[pts[:, 0], np.maximum(pts[:, 1], ff.radius)], ff.radius,
-                            (ff.xs[0], ff.xs[-1], ff.radius, ff.ys[-1]), step, (0.0, 0.0), 4000, scale,
-                            (), "palm", 5e-3, 1e-3)
-    assert tr.steps.sum() < 1_000_000      # the integration: 12.9 million
+    tr = basin_trajectories(
+        fv,
+        np.c_[pts[:, 0], np.maximum(pts[:, 1], ff.radius)],
+        ff.radius,
+        (ff.xs[0], ff.xs[-1], ff.radius, ff.ys[-1]),
+        step,
+        (0.0, 0.0),
+        4000,
+        scale,
+        (),
+        "palm",
+        5e-3,
+        1e-3,
+    )
+    assert tr.steps.sum() < 1_000_000  # the integration: 12.9 million
 
 
 def test_field_csv_is_the_frame_as_csv(hp33):
     """field.csv is written without pandas, byte for byte as ``frame().to_csv()``."""
     from finger_opt.report.field import field_csv
 
-    ff = force_field(hp33.hand, np.linspace(-0.06, 0.06, 7), np.linspace(0.0, 0.15, 6), 0.045, 25.0,
-                     progress=False)
+    ff = force_field(hp33.hand, np.linspace(-0.06, 0.06, 7), np.linspace(0.0, 0.15, 6), 0.045, 25.0, progress=False)
     assert (ff.frame().status != "ok").any() and any("," in r or " " in r for r in ff.forces.reason)
     assert field_csv(ff) == ff.frame().to_csv(index=False)

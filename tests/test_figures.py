@@ -11,8 +11,9 @@ import figures  # noqa: E402
 
 
 def _check(*args):
-    return subprocess.run([sys.executable, str(ROOT / "docs" / "figures.py"), "--check", *args],
-                          capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "figures.py"), "--check", *args], capture_output=True, text=True, cwd=ROOT
+    )
 
 
 def test_compare_accepts_the_printed_rounding_and_names_a_drift():

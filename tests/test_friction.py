@@ -34,8 +34,9 @@ def hp():
 @pytest.fixture(scope="module")
 def run30(hp):
     """μ = 0.5, joints free, pulled at 30°: a path with stick, slip and separation."""
-    return frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD],
-                              friction=0.5, progress=False)
+    return frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD], friction=0.5, progress=False
+    )
 
 
 def _independent_check(r, step, angle):
@@ -47,16 +48,18 @@ def _independent_check(r, step, angle):
     force = step.load * np.array([np.sin(angle), np.cos(angle)])
     for d in r.hand.fingers:
         n = d.n
-        q = z[off:off + n]
-        gap, _, normal, _, u, v, phi = (np.asarray(a) for a in
-                                        finger_functions(n).phalanx_gaps(q, design_vector(d), obj))
-        lam, ft = step.normal[off:off + n], step.tangential[off:off + n]
+        q = z[off : off + n]
+        gap, _, normal, _, u, v, phi = (
+            np.asarray(a) for a in finger_functions(n).phalanx_gaps(q, design_vector(d), obj)
+        )
+        lam, ft = step.normal[off : off + n], step.tangential[off : off + n]
         fc = np.zeros(2 * n)
         fc[0::2], fc[1::2] = lam, d.mirror * ft
-        hold = step.hold[off:off + n]
-        res = np.asarray(statics_function(n)(q, design_vector(d), u.ravel(), v.ravel(), phi.ravel(), fc,
-                                             r.tendon, hold, np.zeros(n))).ravel()
-        free = step.bound[off:off + n] == 0
+        hold = step.hold[off : off + n]
+        res = np.asarray(
+            statics_function(n)(q, design_vector(d), u.ravel(), v.ravel(), phi.ravel(), fc, r.tendon, hold, np.zeros(n))
+        ).ravel()
+        free = step.bound[off : off + n] == 0
         worst = max(worst, float(np.max(np.abs(res))))
         assert np.all(hold[free] == 0)
         nrm = normal.reshape(2, n)
@@ -64,7 +67,7 @@ def _independent_check(r, step, angle):
         force = force + nrm @ lam + tan @ ft
         assert np.all(gap.ravel() >= -1e-10)
         off += n
-    force = force + np.array([step.tangential[-1], step.normal[-1]])     # palm: normal +y, tangent +x
+    force = force + np.array([step.tangential[-1], step.normal[-1]])  # palm: normal +y, tangent +x
     worst = max(worst, float(np.max(np.abs(force))))
     if r.friction.rotation == "free":
         worst = max(worst, abs(R * float(np.sum(step.tangential))))
@@ -80,9 +83,9 @@ def test_steps_satisfy_equilibrium_and_cones(hp, run30):
     for st in p.steps:
         assert st.residual <= 1e-9
         assert _independent_check(r, st, p.angle) <= 1e-9
-        assert np.all(np.abs(st.tangential) <= mu * st.normal + 1e-9)      # Coulomb cones
+        assert np.all(np.abs(st.tangential) <= mu * st.normal + 1e-9)  # Coulomb cones
         assert np.all(st.normal >= -1e-9)
-        assert np.all(st.normal[st.gap > 1e-9] == 0)                      # complementarity
+        assert np.all(st.normal[st.gap > 1e-9] == 0)  # complementarity
         states |= set(st.state.tolist())
     assert states == {0, 1, 2}, "the path should show separated, stuck and slipping contacts"
 
@@ -102,8 +105,9 @@ def test_stick_slip_consistent_with_relative_motion(run30):
 def test_mu0_equals_frictionless_method(hp):
     ang = [0.0]
     ref = pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang, tolerance=0.005)
-    inc = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang, friction=0.0,
-                             tolerance=0.005, progress=False)
+    inc = frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang, friction=0.0, tolerance=0.005, progress=False
+    )
     assert ref.force[0] > 0.5
     assert abs(inc.force[0] - ref.force[0]) <= 0.01
     np.testing.assert_allclose(inc.start, ref.start)
@@ -114,9 +118,15 @@ def test_mu0_equals_frictionless_method(hp):
 
 def _one_finger(mu, rho=0.002, rotation="free"):
     """A two-phalanx finger hanging over the object, joint 2 locked straight, pad facing down."""
-    d = FingerDesign(links=[0.04, 0.06], pad_radius=rho, joint_limits=np.radians([[150, 200], [-10, 10]]),
-                     pulley_radii=[0.01, 0.005], stiffness=[0.05, 0.05], preload=np.radians([150, 0]),
-                     base=[0.08, 0.04 + rho])
+    d = FingerDesign(
+        links=[0.04, 0.06],
+        pad_radius=rho,
+        joint_limits=np.radians([[150, 200], [-10, 10]]),
+        pulley_radii=[0.01, 0.005],
+        stiffness=[0.05, 0.05],
+        preload=np.radians([150, 0]),
+        base=[0.08, 0.04 + rho],
+    )
     hand = Hand((d,), (np.array([np.nan, 0.0]),))
     return hand, FrictionModel((np.full(2, mu),), mu, rotation)
 
@@ -134,25 +144,36 @@ def test_one_locked_finger_holds_until_mu_times_normal(mu, rotation):
     tau1 = d.pulley_radii[0] * f - d.stiffness[0] * (np.pi - d.preload[0])
     a = d.base[0] - xc
     expected = 2 * mu * tau1 / (a + mu * rho)
-    r = frictional_pullout(hand, R, f, [xc, R], [-90 * DEG_TO_RAD], friction=fm, increment=0.05,
-                           tolerance=0.0005, progress=False)
+    r = frictional_pullout(
+        hand, R, f, [xc, R], [-90 * DEG_TO_RAD], friction=fm, increment=0.05, tolerance=0.0005, progress=False
+    )
     p = r.paths[0]
     assert abs(r.force[0] - expected) <= 0.001, (r.force[0], expected)
     held = p.steps[-1]
-    np.testing.assert_allclose(held.z[-3:-1], [xc, R], atol=1e-9)       # stuck: it has not moved
+    np.testing.assert_allclose(held.z[-3:-1], [xc, R], atol=1e-9)  # stuck: it has not moved
     N = held.normal
-    np.testing.assert_allclose(N[1], N[2], rtol=1e-9)                   # pad normal = palm normal
+    np.testing.assert_allclose(N[1], N[2], rtol=1e-9)  # pad normal = palm normal
     assert np.all(np.abs(held.tangential) <= mu * N + 1e-9)
-    assert held.load >= 2 * mu * N[1] - 0.002                           # friction near its limit
+    assert held.load >= 2 * mu * N[1] - 0.002  # friction near its limit
     assert "no equilibrium" in p.reason
 
 
 def test_more_friction_never_lowers_pullout(hp):
     ang = np.radians([0.0, 30.0])
     for lock in ((), (2,)):
-        forces = [frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, ang,
-                                     friction=m, lock_joints=lock, progress=False).force
-                  for m in (0.0, 0.25, 0.5)]
+        forces = [
+            frictional_pullout(
+                hp.hand,
+                hp.object_radius,
+                hp.tendon,
+                hp.object_center,
+                ang,
+                friction=m,
+                lock_joints=lock,
+                progress=False,
+            ).force
+            for m in (0.0, 0.25, 0.5)
+        ]
         for lo, hi in itertools.pairwise(forces):
             assert np.all(hi >= lo - 0.01), (lock, forces)
         assert np.all(forces[-1] > forces[0] + 0.1)
@@ -162,8 +183,9 @@ def test_brake_slip_releases_joint(hp):
     d = hp.hand.fingers[0]
     weak = [dd.with_(brake_limit=np.array([1.0, 0.01, 1.0])) for dd in hp.hand.fingers]
     hand = Hand(tuple(weak), hp.hand.locked)
-    r = frictional_pullout(hand, hp.object_radius, hp.tendon, hp.object_center, [0.0], friction=0.5,
-                           lock_joints=[2], progress=False)
+    r = frictional_pullout(
+        hand, hp.object_radius, hp.tendon, hp.object_center, [0.0], friction=0.5, lock_joints=[2], progress=False
+    )
     p = r.paths[0]
     assert p.releases, "the 0.01 N·m brakes must slip"
     for ev in p.releases:
@@ -173,14 +195,15 @@ def test_brake_slip_releases_joint(hp):
             if st.load < ev["load_N"]:
                 assert st.bound[j] == 2 and abs(st.hold[j]) <= 0.01 + 1e-9
             else:
-                assert st.bound[j] != 2          # free (or at a stop) for the rest of the path
+                assert st.bound[j] != 2  # free (or at a stop) for the rest of the path
     assert d.brake_limit is None
 
 
 def test_metric_entry_point(hp):
     v = frictional_pullout_metric(hp, angles_deg=[30.0], mu=0.5, lock_joints=[])
-    ref = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD],
-                             friction=0.5, progress=False)
+    ref = frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, [30 * DEG_TO_RAD], friction=0.5, progress=False
+    )
     assert v == pytest.approx(ref.force[0]) and v > 0.5
     # nothing to hold: an object far above the open hand is not grasped -> 0 N, not an error
     far = hand_problem_from_text(BASE.replace("  center_mm: [0, 22]", "  center_mm: [0, 300]"))
@@ -191,6 +214,7 @@ def test_44mm_object_is_not_reached_at_10N(hp):
     """Why the problem file uses 15 N: at the paper's 10 N the fingers never touch the 22 mm
     radius object on the centre line; at 12.5 N they do."""
     from finger_opt.analyses.field import hand_forces
+
     ys = np.linspace(hp.object_radius, 0.15, 30)
     pts = np.c_[np.zeros_like(ys), ys]
     at10 = hand_forces(hp.hand, pts, hp.object_radius, 10.0)
@@ -203,15 +227,18 @@ def test_44mm_object_is_not_reached_at_10N(hp):
 BASE = P44.read_text()
 
 
-@pytest.mark.parametrize("old, new, path", [
-    ("  mu: 0.5 ", "  mu: -0.5 ", "friction.mu"),
-    ("  mu: 0.5 ", "  mu: [0.5, 0.5] ", "friction.mu"),
-    ("  mu: 0.5 ", "  mu: [0.5, -1, 0.5] ", "friction.mu[1]"),
-    ("  palm_mu: 0.5", "  palm_mu: -2", "friction.palm_mu"),
-    ("  object_rotation: free", "  object_rotation: spinning", "friction.object_rotation"),
-    ("  palm_mu: 0.5", "  palm_mu: 0.5\n  muu: 1", "friction.muu"),
-    ("  increment_N: 0.1", "  increment_N: 0", "pullout.increment_N"),
-])
+@pytest.mark.parametrize(
+    "old, new, path",
+    [
+        ("  mu: 0.5 ", "  mu: -0.5 ", "friction.mu"),
+        ("  mu: 0.5 ", "  mu: [0.5, 0.5] ", "friction.mu"),
+        ("  mu: 0.5 ", "  mu: [0.5, -1, 0.5] ", "friction.mu[1]"),
+        ("  palm_mu: 0.5", "  palm_mu: -2", "friction.palm_mu"),
+        ("  object_rotation: free", "  object_rotation: spinning", "friction.object_rotation"),
+        ("  palm_mu: 0.5", "  palm_mu: 0.5\n  muu: 1", "friction.muu"),
+        ("  increment_N: 0.1", "  increment_N: 0", "pullout.increment_N"),
+    ],
+)
 def test_bad_friction_config(old, new, path):
     assert old in BASE
     assert_config_error(hand_problem_from_text, BASE.replace(old, new, 1), path)
@@ -225,25 +252,33 @@ def test_per_phalanx_friction():
 
 def test_cli_friction(tmp_path, capsys):
     text = BASE.replace("  x_mm: [-60, 60, 25]", "  x_mm: [-50, 50, 6]").replace(
-        "  y_mm: [22, 110, 23]", "  y_mm: [25, 100, 6]")
+        "  y_mm: [22, 110, 23]", "  y_mm: [25, 100, 6]"
+    )
     prob = tmp_path / "p.yaml"
     prob.write_text(text)
     out = tmp_path / "out"
-    assert main(["pullout", str(prob), "--friction", "0.5", "--angles-deg", "0,30", "--locked", "2",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["pullout", str(prob), "--friction", "0.5", "--angles-deg", "0,30", "--locked", "2", "--out", str(out)])
+        == 0
+    )
     names = sorted(x.name for x in out.iterdir())
     assert names == ["pullout.csv", "pullout.json", "pullout_polar.png", "trajectories.csv", "trajectories.png"]
     data = json.loads((out / "pullout.json").read_text())
     assert len(data["runs"]) == 4 and data["runs"][2]["palm_mu"] == 0.5
     assert all(len(run["pullout_N"]) == 2 for run in data["runs"])
     import pandas as pd
+
     tr = pd.read_csv(out / "trajectories.csv")
     assert set(tr["f1p1_state"]) <= {"separated", "stick", "slip"} and (tr["residual"] <= 1e-9).all()
     capsys.readouterr()
     assert main(["pullout", str(prob), "--friction", "0.5", "--angles-deg", "30", "--json"]) == 0
     js = json.loads(capsys.readouterr().out)
-    assert [run["label"] for run in js["runs"]] == ["μ=0, joints free", "μ=0, joint 2 locked",
-                                                    "μ=0.5, joints free", "μ=0.5, joint 2 locked"]
+    assert [run["label"] for run in js["runs"]] == [
+        "μ=0, joints free",
+        "μ=0, joint 2 locked",
+        "μ=0.5, joints free",
+        "μ=0.5, joint 2 locked",
+    ]
     assert js["runs"][2]["pullout_N"][0] > js["runs"][0]["pullout_N"][0] > 0
     assert main(["pullout", str(prob), "--friction", "-1"]) == 2
     assert "--friction" in capsys.readouterr().err

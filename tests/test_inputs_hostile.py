@@ -25,12 +25,20 @@ PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
 def _limited(mem=3 << 30):
     def pre():
         resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
+
     return pre
 
 
 def _cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "finger_opt", *map(str, args)], env=env(), capture_output=True,
-                          text=True, timeout=timeout, preexec_fn=_limited(), check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "finger_opt", *map(str, args)],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_limited(),
+        check=False,
+    )
 
 
 def _bomb(levels: int, width: int = 10) -> str:
@@ -49,8 +57,10 @@ def test_alias_bomb_refused(tmp_path, kind):
     f.write_text(_bomb(10))
     r = _cli("sweep", f, "--results-dir", tmp_path / "r") if kind == "study" else _cli("equilibrium", f)
     assert r.returncode == 2, r.stderr[-2000:]
-    assert one_line(r.stderr) == (f"finger-opt: {f}: expands to more than {MAX_EXPANDED_NODES} YAML nodes "
-                                  "(nested aliases?); a problem or study file may have at most that many")
+    assert one_line(r.stderr) == (
+        f"finger-opt: {f}: expands to more than {MAX_EXPANDED_NODES} YAML nodes "
+        "(nested aliases?); a problem or study file may have at most that many"
+    )
     assert not (tmp_path / "r").exists()
 
 
@@ -58,7 +68,7 @@ def test_alias_expansion_counted_not_walked():
     """The size is counted per node, never by expanding: a bomb is refused, modest reuse is fine,
     and every use of an alias counts its whole node."""
     with pytest.raises(ConfigError, match="expands to more than"):
-        parse_yaml(_bomb(30))                         # 10^30 leaves
+        parse_yaml(_bomb(30))  # 10^30 leaves
     ok = parse_yaml("base: &b {links_mm: [57, 40, 28]}\nleft: *b\nright: *b\n")
     assert ok["left"] is ok["right"] and ok["left"]["links_mm"] == [57, 40, 28]
     # 5 levels of 10: 10^5 leaves + the lists, over the limit; 4 levels (about 11 000 nodes) are fine
@@ -73,10 +83,13 @@ def test_duplicate_keys_still_found_through_aliases():
     assert e.value.path == "a.k" and "duplicate key (line 1)" in e.value.message
 
 
-@pytest.mark.parametrize("text,needle", [
-    ("a: &x [1, *x]\n", "a[1]: recursive YAML alias"),
-    ("a: " + "[" * 5000 + "]" * 5000 + "\n", "invalid YAML: nested too deeply"),
-])
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("a: &x [1, *x]\n", "a[1]: recursive YAML alias"),
+        ("a: " + "[" * 5000 + "]" * 5000 + "\n", "invalid YAML: nested too deeply"),
+    ],
+)
 def test_recursive_and_deep_yaml(text, needle):
     with pytest.raises(ConfigError) as e:
         parse_yaml(text)
@@ -110,7 +123,8 @@ def test_huge_grid_refused_before_anything_is_written(tmp_path):
     assert r.returncode == 2, r.stderr[-2000:]
     assert one_line(r.stderr) == (
         f"finger-opt: parameters: the grid has 10000000000 points (100000 x 100000), more than the "
-        f"{MAX_GRID_POINTS} a sweep may hold; sample the space with finger-opt search (a search: block) instead")
+        f"{MAX_GRID_POINTS} a sweep may hold; sample the space with finger-opt search (a search: block) instead"
+    )
     assert not (tmp_path / "r").exists()
 
 
@@ -127,7 +141,7 @@ def test_grid_inserted_lazily_in_batches(tmp_path):
     def points():
         for i in range(n):
             if i % BATCH == 0:
-                seen.append((i, store.n_points()))    # what the store holds when point i is drawn
+                seen.append((i, store.n_points()))  # what the store holds when point i is drawn
             yield i, f"h{i}", {"x": i}
 
     assert store.add_points(points(), expected=n) == n
@@ -139,16 +153,27 @@ def test_grid_inserted_lazily_in_batches(tmp_path):
 
 
 # ---- item 8: small ones -----------------------------------------------------------------------------
-@pytest.mark.parametrize("args,needle", [
-    (["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--angles-deg", ""],
-     "finger-opt: --angles-deg: must list at least one comma-separated number, got an empty string"),
-    (["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--angles-deg", " "],
-     "finger-opt: --angles-deg: must list at least one comma-separated number, got an empty string"),
-    (["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--lock-joints", ""],
-     "finger-opt: --lock-joints: must list at least one comma-separated number, got an empty string"),
-    (["brakes", PINCH, "--lock-deg", ""],
-     "finger-opt: --lock-deg: must have 3 comma-separated values (one per joint), got 1"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (
+            ["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--angles-deg", ""],
+            "finger-opt: --angles-deg: must list at least one comma-separated number, got an empty string",
+        ),
+        (
+            ["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--angles-deg", " "],
+            "finger-opt: --angles-deg: must list at least one comma-separated number, got an empty string",
+        ),
+        (
+            ["pullout", ROOT / "problems" / "aukes2014_spacing_33.yaml", "--lock-joints", ""],
+            "finger-opt: --lock-joints: must list at least one comma-separated number, got an empty string",
+        ),
+        (
+            ["brakes", PINCH, "--lock-deg", ""],
+            "finger-opt: --lock-deg: must have 3 comma-separated values (one per joint), got 1",
+        ),
+    ],
+)
 def test_empty_option_values(capsys, args, needle):
     """An empty list option is an error, not a silent fallback to the file's values."""
     assert main([str(a) for a in args]) == 2
@@ -164,14 +189,17 @@ metrics: [tendon_travel_mm]
 """
 
 
-@pytest.mark.parametrize("count,message", [
-    (".nan", "must be a whole number, not NaN"),
-    (".inf", "must be a whole number, not infinity"),
-    ("-.inf", "must be a whole number, not -infinity"),
-    ("2.5", "must be a whole number, got 2.5"),
-    ("10.0", "must be a whole number, written without a decimal point (got 10.0)"),
-    ("ten", "must be a number, not str"),
-])
+@pytest.mark.parametrize(
+    "count,message",
+    [
+        (".nan", "must be a whole number, not NaN"),
+        (".inf", "must be a whole number, not infinity"),
+        ("-.inf", "must be a whole number, not -infinity"),
+        ("2.5", "must be a whole number, got 2.5"),
+        ("10.0", "must be a whole number, written without a decimal point (got 10.0)"),
+        ("ten", "must be a number, not str"),
+    ],
+)
 def test_grid_count_messages(tmp_path, capsys, count, message):
     f = tmp_path / "c.yaml"
     f.write_text(COUNT.replace("COUNT", count))
@@ -190,8 +218,15 @@ def test_problem_that_is_a_directory(tmp_path, capsys):
 
 def test_yaml_12_floats(tmp_path):
     """5.7e1 and 1e3 are numbers (YAML 1.2), as PyYAML's YAML 1.1 alone would read them as strings."""
-    assert parse_yaml("a: 5.7e1\nb: 1e3\nc: -2E-3\nd: 1.0e+3\ne: 57\nf: 1e\ng: 0x1F\n") == \
-        {"a": 57.0, "b": 1000.0, "c": -0.002, "d": 1000.0, "e": 57, "f": "1e", "g": 31}
+    assert parse_yaml("a: 5.7e1\nb: 1e3\nc: -2E-3\nd: 1.0e+3\ne: 57\nf: 1e\ng: 0x1F\n") == {
+        "a": 57.0,
+        "b": 1000.0,
+        "c": -0.002,
+        "d": 1000.0,
+        "e": 57,
+        "f": "1e",
+        "g": 31,
+    }
     from finger_opt.config.problem import parse_problem
 
     data = copy.deepcopy(load_yaml(PINCH))

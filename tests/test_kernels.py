@@ -46,7 +46,7 @@ def test_batched_loop_equals_compiled_function(tmp_path, monkeypatch):
     z = np.random.default_rng(1).normal(size=(1000, 3))
     ref = np.asarray(fast.map(z.shape[0])(z.T)).T
     np.testing.assert_array_equal(b(z), ref)
-    b._row_seconds = 1.0            # pretend the rows are dear: the batch is split over threads
+    b._row_seconds = 1.0  # pretend the rows are dear: the batch is split over threads
     np.testing.assert_array_equal(b(z, threads=3), ref)
     assert b(z[:0]).shape == (0, 3)
     assert codegen.batched(fn) is b
@@ -65,8 +65,21 @@ def test_descent_kernel_compiled_equals_vm(sri, monkeypatch):
     packed = kernels.descent_block(3, 2, 12)
     monkeypatch.setenv("FINGER_OPT_COMPILE", "0")
     vm = kernels.descent_block.__wrapped__(3, 2, 12).fn
-    z = np.r_[sri.open_posture + 0.4, sri.lower, sri.upper, np.zeros(3), 0.0, design_vector(sri),
-              0.0, 0.09, 0.02, 25.0, 3e4, 1e-9, 0.1]
+    z = np.r_[
+        sri.open_posture + 0.4,
+        sri.lower,
+        sri.upper,
+        np.zeros(3),
+        0.0,
+        design_vector(sri),
+        0.0,
+        0.09,
+        0.02,
+        25.0,
+        3e4,
+        1e-9,
+        0.1,
+    ]
     np.testing.assert_allclose(np.asarray(packed.fn(z)), np.asarray(vm(z)), rtol=1e-10, atol=1e-12)
 
 
@@ -111,21 +124,26 @@ def test_first_contact_skipping_equals_every_sample(n, seed):
     """The scan that skips provably clear samples finds exactly the dense scan's first contact
     and bracket, on random designs, objects, tension ranges and locked joints."""
     from finger_opt.model.design import FingerDesign
+
     rng = np.random.default_rng(seed)
     m = 400
     rows = []
     for _ in range(m):
-        d = FingerDesign(links=rng.uniform(10, 80, n) * MM, pad_radius=rng.uniform(2, 15) * MM,
-                         joint_limits=np.c_[rng.uniform(-30, 10, n), rng.uniform(40, 130, n)] * np.pi / 180,
-                         pulley_radii=rng.uniform(-3, 15, n) * MM, stiffness=rng.uniform(0.01, 0.3),
-                         preload=rng.uniform(-80, 20, n) * np.pi / 180,
-                         base=rng.uniform(-0.05, 0.05, 2), flexion=rng.choice(["ccw", "cw"]))
+        d = FingerDesign(
+            links=rng.uniform(10, 80, n) * MM,
+            pad_radius=rng.uniform(2, 15) * MM,
+            joint_limits=np.c_[rng.uniform(-30, 10, n), rng.uniform(40, 130, n)] * np.pi / 180,
+            pulley_radii=rng.uniform(-3, 15, n) * MM,
+            stiffness=rng.uniform(0.01, 0.3),
+            preload=rng.uniform(-80, 20, n) * np.pi / 180,
+            base=rng.uniform(-0.05, 0.05, 2),
+            flexion=rng.choice(["ccw", "cw"]),
+        )
         free = rng.random(n) > 0.2
         lq = np.where(free, 0.0, rng.uniform(0, 1, n))
         f0 = rng.uniform(0, 5)
         obj = [rng.uniform(-0.15, 0.15), rng.uniform(-0.02, 0.2), rng.uniform(0.003, 0.06)]
-        rows.append(np.r_[f0, f0 + rng.uniform(0, 60), design_vector(d), obj, d.lower, d.upper,
-                          lq, free.astype(float)])
+        rows.append(np.r_[f0, f0 + rng.uniform(0, 60), design_vector(d), obj, d.lower, d.upper, lq, free.astype(float)])
     z = np.array(rows)
     fast, dense = kernels.first_contact_kernel(n, 96, 5), kernels.first_contact_dense(n, 96, 5)
     if fast.batch is None:
@@ -138,17 +156,24 @@ def test_descent_loop_equals_unrolled_block(n):
     """The loop (blocks of conditional iterations, semi-smooth passes skipped once the
     predicted contacts settle) takes the same steps as the fully unrolled SX block."""
     from finger_opt.model.design import FingerDesign
-    d = FingerDesign(links=np.linspace(50, 25, n) * MM, pad_radius=9 * MM,
-                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * np.pi / 180,
-                     pulley_radii=np.linspace(12, 4, n) * MM, stiffness=0.063,
-                     preload=np.full(n, -40) * np.pi / 180, base=[0.033, 0.0])
+
+    d = FingerDesign(
+        links=np.linspace(50, 25, n) * MM,
+        pad_radius=9 * MM,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * (n - 1)) * np.pi / 180,
+        pulley_radii=np.linspace(12, 4, n) * MM,
+        stiffness=0.063,
+        preload=np.full(n, -40) * np.pi / 180,
+        base=[0.033, 0.0],
+    )
     rng = np.random.default_rng(3)
     rows = []
     for _ in range(64):
         q = np.clip(d.open_posture + rng.uniform(0, 1.2, n), d.lower, d.upper)
         obj = [rng.uniform(-0.03, 0.06), rng.uniform(0.03, 0.12), rng.uniform(0.01, 0.03)]
-        rows.append(np.r_[q, d.lower, d.upper, np.zeros(n), 0.0, design_vector(d), obj,
-                          rng.uniform(2, 40), 3e4, 1e-9, 0.1])
+        rows.append(
+            np.r_[q, d.lower, d.upper, np.zeros(n), 0.0, design_vector(d), obj, rng.uniform(2, 40), 3e4, 1e-9, 0.1]
+        )
     z = np.array(rows)
     loop, block = kernels.descent_loop(n, 8, 12), kernels.descent_block(n, 8, 12)
     a = np.asarray(mapped_eval(loop, z))
@@ -175,24 +200,31 @@ def test_polish_loop_equals_repeated_blocks(sri):
     scale = np.where(rng.random(m) < 0.5, 1e-3, 0.2)[:, None]
     q = batch.q[ok] + rng.normal(size=(m, n)) * scale
     lam = batch.lam[ok] * (1 + rng.normal(scale=0.1, size=(m, n)))
-    z = np.c_[q, lam, batch.active[ok], batch.bound[ok] != 0,
-              np.where(batch.bound[ok] == 1, sri.upper, sri.lower),
-              np.tile(design_vector(sri), (m, 1)), objs[ok], np.full(m, 25.0)].astype(float)
+    z = np.c_[
+        q,
+        lam,
+        batch.active[ok],
+        batch.bound[ok] != 0,
+        np.where(batch.bound[ok] == 1, sri.upper, sri.lower),
+        np.tile(design_vector(sri), (m, 1)),
+        objs[ok],
+        np.full(m, 25.0),
+    ].astype(float)
     loop, blk = kernels.polish_loop(n, block, calls), kernels.polish_block(n, block)
     y = mapped_eval(loop, z)
     qx, lx = q.copy(), lam.copy()
     done, blocks = np.zeros(m, bool), np.full(m, calls)
     for c in range(calls):
         zz = z.copy()
-        zz[:, :n], zz[:, n:2 * n] = qx, lx
+        zz[:, :n], zz[:, n : 2 * n] = qx, lx
         out = mapped_eval(blk, zz)
         todo = ~done
-        qx[todo], lx[todo] = out[todo, :n], out[todo, n:2 * n]
+        qx[todo], lx[todo] = out[todo, :n], out[todo, n : 2 * n]
         conv = out[:, 2 * n] > 0.5
         blocks[todo & conv] = c + 1
         done |= conv
-    assert len(set(blocks[done])) > 1            # the cases differ in how long they take
-    np.testing.assert_allclose(y[:, :2 * n], np.c_[qx, lx], rtol=0, atol=1e-13)
+    assert len(set(blocks[done])) > 1  # the cases differ in how long they take
+    np.testing.assert_allclose(y[:, : 2 * n], np.c_[qx, lx], rtol=0, atol=1e-13)
     assert np.array_equal(y[:, 2 * n] > 0.5, done)
     assert np.array_equal(y[:, 2 * n + 1].astype(int), blocks)
 
@@ -207,20 +239,23 @@ def test_descent_near_a_stop_does_not_stall():
     continuation finds."""
     from finger_opt.model.design import FingerDesign
     from finger_opt.statics.equilibrium import SolverOptions
-    d = FingerDesign(links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473,
-                                     0.0429354956615307]),
-                     pad_radius=0.006257291005725944,
-                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
-                     pulley_radii=np.array([0.00696322336131214, 0.00464430068257088,
-                                            0.00309763563667499, 0.0020660476557016]),
-                     stiffness=0.07094024575990228, preload=np.full(4, -0.12059086607033641),
-                     base=[0.033, 0.0])
+
+    d = FingerDesign(
+        links=np.array([0.06289471482216918, 0.055379402000303, 0.04876209669735473, 0.0429354956615307]),
+        pad_radius=0.006257291005725944,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
+        pulley_radii=np.array([0.00696322336131214, 0.00464430068257088, 0.00309763563667499, 0.0020660476557016]),
+        stiffness=0.07094024575990228,
+        preload=np.full(4, -0.12059086607033641),
+        base=[0.033, 0.0],
+    )
     centre, radius, f = [-0.057414777772750655, 0.03067567829912419], 0.007393818143753998, 27.853255363945884
-    eq = solve_equilibrium(d, centre, radius, f)                       # contact_curvature: the default
+    eq = solve_equilibrium(d, centre, radius, f)  # contact_curvature: the default
     conservative = solve_equilibrium(d, centre, radius, f, options=SolverOptions(contact_curvature=False))
-    assert eq.iterations <= conservative.iterations   # no stall, no second pass
-    fine = solve_equilibrium(d, centre, radius, f,
-                             options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200))
+    assert eq.iterations <= conservative.iterations  # no stall, no second pass
+    fine = solve_equilibrium(
+        d, centre, radius, f, options=SolverOptions(continuation_steps=40, trust_radius=0.02, max_newton=200)
+    )
     assert eq.converged and fine.converged
     np.testing.assert_allclose(eq.q, fine.q, atol=1e-9)
 
@@ -234,21 +269,25 @@ def test_descent_does_not_stop_where_the_semismooth_passes_cycle(penalised):
     always descends) and converge, not stop after a few iterations with a gradient of
     0.05 N·m, as it did before."""
     from finger_opt.model.design import FingerDesign
-    d = FingerDesign(links=np.array([48, 36, 26, 20]) * MM, pad_radius=10 * MM,
-                     joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
-                     pulley_radii=np.array([12, 8.4, 5, 3]) * MM, stiffness=0.063,
-                     preload=np.array([-40, -60, -50, -40]) * np.pi / 180, base=[0.033, 0.0])
+
+    d = FingerDesign(
+        links=np.array([48, 36, 26, 20]) * MM,
+        pad_radius=10 * MM,
+        joint_limits=np.array([[0, 120]] + [[-20, 100]] * 3) * np.pi / 180,
+        pulley_radii=np.array([12, 8.4, 5, 3]) * MM,
+        stiffness=0.063,
+        preload=np.array([-40, -60, -50, -40]) * np.pi / 180,
+        base=[0.033, 0.0],
+    )
     q0 = np.array([1.4583371456331993, 0.8617430579030245, 0.6565088721819732, 0.21937239810975104])
-    z = np.r_[q0, d.lower, d.upper, np.zeros(4), 0.0, design_vector(d), 0.0, 0.045, 0.02,
-              25.0, 3e4, 1e-9, 0.1][None]
+    z = np.r_[q0, d.lower, d.upper, np.zeros(4), 0.0, design_vector(d), 0.0, 0.045, 0.02, 25.0, 3e4, 1e-9, 0.1][None]
     out = mapped_eval(kernels.descent_loop(4, 60, 12, penalised=penalised), z)[0]
     q, done, stuck, iterations = out[:4], out[4], out[5], out[6]
     assert done == 1 and stuck == 0 and iterations < 40
     # converged: the projected gradient of the penalised potential is at the tolerance, or
     # below 1e-6 N·m where rounding leaves no step that lowers the potential (not stuck)
     fs = kernels.solver_functions(4)
-    _, gV, gap, A, _ = (np.asarray(v) for v in fs["penalty_data"](q, design_vector(d), [0, 0.045, 0.02],
-                                                                    25.0, 3e4))
+    _, gV, gap, A, _ = (np.asarray(v) for v in fs["penalty_data"](q, design_vector(d), [0, 0.045, 0.02], 25.0, 3e4))
     G = gV.ravel() + 3e4 * A.T @ np.minimum(gap.ravel(), 0)
     free = ~(((q <= d.lower + 1e-12) & (G > 0)) | ((q >= d.upper - 1e-12) & (G < 0)))
     assert np.max(np.abs(G[free])) <= 1e-6
@@ -288,8 +327,9 @@ print(json.dumps({"q": eq.q.tolist(), "generated": len(generated), "converged": 
     pinch = str(ROOT / "problems" / "aukes2014_pinch.yaml")
 
     def run(*extra):
-        r = subprocess.run([sys.executable, "-c", code, pinch, *extra], env=env, capture_output=True,
-                           text=True, check=True)
+        r = subprocess.run(
+            [sys.executable, "-c", code, pinch, *extra], env=env, capture_output=True, text=True, check=True
+        )
         return json.loads(r.stdout.splitlines()[-1])
 
     first, second = run(), run()

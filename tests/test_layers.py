@@ -27,16 +27,24 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "finger_opt"
 
 LAYERS = {
-    "errors": 0, "units": 0, "io": 0, "codegen": 0, "": 0,
+    "errors": 0,
+    "units": 0,
+    "io": 0,
+    "codegen": 0,
+    "": 0,
     "model": 1,
     "config": 2,
     "statics": 3,
-    "analyses": 4, "export": 4,
+    "analyses": 4,
+    "export": 4,
     "verify": 5,
     "objectives": 6,
     "studies": 7,
     "report": 8,
-    "commands": 9, "cli": 9, "api": 9, "__main__": 9,
+    "commands": 9,
+    "cli": 9,
+    "api": 9,
+    "__main__": 9,
 }
 MAX_LINES = 500
 MAX_CLI_LINES = 300
@@ -59,7 +67,7 @@ def _resolve(module: str, node: ast.ImportFrom, is_package: bool) -> str:
     if node.level == 0:
         return node.module or ""
     base = module.split(".") if is_package else module.split(".")[:-1]
-    base = base[:len(base) - (node.level - 1)]
+    base = base[: len(base) - (node.level - 1)]
     return ".".join(base + ([node.module] if node.module else []))
 
 
@@ -69,7 +77,7 @@ def _imports(module: str) -> tuple[set, list]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     is_package = path.name == "__init__.py"
     deps, private = set(), []
-    aliases = {}       # local name → finger_opt module it names
+    aliases = {}  # local name → finger_opt module it names
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             target = _resolve(module, node, is_package)
@@ -91,8 +99,13 @@ def _imports(module: str) -> tuple[set, list]:
                     if a.asname:
                         aliases[a.asname] = a.name
     for node in ast.walk(tree):
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
-                and node.attr.startswith("_") and not node.attr.startswith("__")):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+            and node.attr.startswith("_")
+            and not node.attr.startswith("__")
+        ):
             private.append(f"{module}: {node.value.id}.{node.attr} ({aliases[node.value.id]})")
     deps.discard(module)
     return {d for d in deps if d in MODULES}, private
@@ -112,8 +125,12 @@ def test_every_module_has_a_layer():
 
 
 def test_no_import_up_a_layer():
-    upward = [f"{m} (layer {layer(m)}) imports {d} (layer {layer(d)})"
-              for m, deps in GRAPH.items() for d in sorted(deps) if layer(d) > layer(m)]
+    upward = [
+        f"{m} (layer {layer(m)}) imports {d} (layer {layer(d)})"
+        for m, deps in GRAPH.items()
+        for d in sorted(deps)
+        if layer(d) > layer(m)
+    ]
     assert not upward, "\n".join(upward)
 
 

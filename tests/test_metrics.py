@@ -48,15 +48,15 @@ CASES = {
     "pinch": ("finger", lambda: _problem("aukes2014_pinch")),
     "spacing60": ("hand", lambda: _problem("aukes2014_spacing_60")),
     "search": ("hand", _search_hand),
-    "zayas50": ("focus", _zayas),           # the Utah/MIT hand: torques linear in the forces, exact moment
-    "sri_brakes": ("focus", _sri_brakes),   # planar tendon fingers with brakes: the moment by bisection
+    "zayas50": ("focus", _zayas),  # the Utah/MIT hand: torques linear in the forces, exact moment
+    "sri_brakes": ("focus", _sri_brakes),  # planar tendon fingers with brakes: the moment by bisection
 }
 
-EQ = dict(rel=1e-7)                # an equilibrium's output, to the solver's precision
-EXACT = dict(rel=1e-12)            # counts and sums of discrete choices (cells, layers, brake sizes)
-PULL = dict(abs=0.05)              # a pullout force, to the case's pullout.tolerance_N
-CELL_60 = dict(abs=3.0 * 3.75)     # acquisition on spacing_60's 41 × 41 grid: one 3 × 3.75 mm cell
-BISECT = dict(rel=2e-3)            # robust_maximum_moment_search's relative tolerance (1e-3), twice
+EQ = dict(rel=1e-7)  # an equilibrium's output, to the solver's precision
+EXACT = dict(rel=1e-12)  # counts and sums of discrete choices (cells, layers, brake sizes)
+PULL = dict(abs=0.05)  # a pullout force, to the case's pullout.tolerance_N
+CELL_60 = dict(abs=3.0 * 3.75)  # acquisition on spacing_60's 41 × 41 grid: one 3 × 3.75 mm cell
+BISECT = dict(rel=2e-3)  # robust_maximum_moment_search's relative tolerance (1e-3), twice
 
 # (case, metric label) → (value, tolerance)
 GOLDEN = {
@@ -116,8 +116,11 @@ def test_every_metric_is_pinned_with_a_value():
     number, on a bundled problem of every kind it declares."""
     for m in REGISTRY.values():
         for kind in m.kinds:
-            pinned = [label for (case, label), (v, _) in GOLDEN.items()
-                      if CASES[case][0] == kind and label.split("[")[0] == m.name and v is not None]
+            pinned = [
+                label
+                for (case, label), (v, _) in GOLDEN.items()
+                if CASES[case][0] == kind and label.split("[")[0] == m.name and v is not None
+            ]
             assert pinned, f"{m.name} has no value pinned on a {kind} problem"
 
 

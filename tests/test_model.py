@@ -53,9 +53,11 @@ def test_mirror_is_reflection(sri):
 
 
 @settings(max_examples=30, deadline=None)
-@given(q=st.lists(st.floats(-1.0, 2.0), min_size=3, max_size=3),
-       uv=st.lists(st.floats(-0.03, 0.06), min_size=6, max_size=6),
-       flex=st.sampled_from(["ccw", "cw"]))
+@given(
+    q=st.lists(st.floats(-1.0, 2.0), min_size=3, max_size=3),
+    uv=st.lists(st.floats(-0.03, 0.06), min_size=6, max_size=6),
+    flex=st.sampled_from(["ccw", "cw"]),
+)
 def test_contact_jacobian_matches_fd(q, uv, flex):
     d = sri_design(flexion=flex)
     fns = finger_functions(3)
@@ -79,8 +81,11 @@ def test_tendon_jacobian_matches_fd_and_eq18(sri):
 
 
 @settings(max_examples=40, deadline=None)
-@given(q=st.lists(st.floats(0.0, 1.8), min_size=3, max_size=3),
-       c=st.tuples(st.floats(-0.08, 0.12), st.floats(0.0, 0.15)), R=st.floats(0.005, 0.05))
+@given(
+    q=st.lists(st.floats(0.0, 1.8), min_size=3, max_size=3),
+    c=st.tuples(st.floats(-0.08, 0.12), st.floats(0.0, 0.15)),
+    R=st.floats(0.005, 0.05),
+)
 def test_gap_jacobian_matches_fd(q, c, R):
     d = sri_design()
     fns = finger_functions(3)
@@ -102,9 +107,10 @@ def test_gap_jacobian_matches_fd(q, c, R):
     geo = fns.phalanx_gaps(qq, dv, obj)
     nrm = np.asarray(geo[2])
     for i in range(3):
-        uu = np.zeros(3); vv = np.zeros(3)
+        uu = np.zeros(3)
+        vv = np.zeros(3)
         uu[i] = t[i] * d.links[i]
-        Jm = np.asarray(fns.contact_jacobian(qq, dv, uu, vv))[2 * i:2 * i + 2]
+        Jm = np.asarray(fns.contact_jacobian(qq, dv, uu, vv))[2 * i : 2 * i + 2]
         np.testing.assert_allclose(J[i], -nrm[:, i] @ Jm, atol=1e-12)
 
 
@@ -112,7 +118,7 @@ def test_gap_by_hand_pad_and_end(sri):
     fns = finger_functions(3)
     dv = design_vector(sri)
     q = np.zeros(3)  # finger straight along +x from (33, 0) mm, pad facing +y
-    obj = np.array([0.05, 0.04, 0.01])   # above the proximal pad
+    obj = np.array([0.05, 0.04, 0.01])  # above the proximal pad
     g = np.asarray(fns.phalanx_gaps(q, dv, obj)[0]).ravel()
     assert g[0] == pytest.approx(0.04 - 0.01 - 0.01, abs=1e-15)
     obj = np.array([0.033 + 0.125 + 0.03, 0.0, 0.01])  # beyond the fingertip
@@ -126,12 +132,15 @@ def test_statics_residual_by_hand(sri):
     fns = finger_functions(3)
     dv = design_vector(sri)
     q = np.array([76, 32, 17]) * DEG_TO_RAD
-    u = np.array([0, 0, 0.019]); v = np.array([0, 0, 0.010]); phi = np.full(3, math.pi / 2)
+    u = np.array([0, 0, 0.019])
+    v = np.array([0, 0, 0.010])
+    phi = np.full(3, math.pi / 2)
     f = np.array([0, 0, 0, 0, 2.0, 0.3])  # normal 2 N, tangential 0.3 N on phalanx 3
     res = np.asarray(S(q, dv, u, v, phi, f, 25.0, np.zeros(3), np.zeros(3))).ravel()
     J = np.asarray(fns.contact_jacobian(q, dv, u, v))[4:6]
     th = q.sum()
-    n_ = np.array([-math.sin(th), math.cos(th)]); t_ = np.array([math.cos(th), math.sin(th)])
+    n_ = np.array([-math.sin(th), math.cos(th)])
+    t_ = np.array([math.cos(th), math.sin(th)])
     exp = J.T @ (2.0 * n_ + 0.3 * t_) + sri.stiffness * (q - sri.preload) - sri.pulley_radii * 25.0
     np.testing.assert_allclose(res, exp, atol=1e-14)
     R = np.asarray(fns.contact_rotation(q, dv, phi))
@@ -151,9 +160,10 @@ def test_map_equals_loop(sri):
     for k in range(N):
         one = fns.phalanx_gaps(Q[:, k], dv, obj)
         for b, o in zip(batch, one):
-            b = np.asarray(b); o = np.asarray(o)
+            b = np.asarray(b)
+            o = np.asarray(o)
             cols = o.shape[1]
-            np.testing.assert_allclose(b[:, k * cols:(k + 1) * cols], o, atol=0, rtol=0)
+            np.testing.assert_allclose(b[:, k * cols : (k + 1) * cols], o, atol=0, rtol=0)
 
 
 def test_functions_are_named(sri):
@@ -181,18 +191,29 @@ def test_closed_form_gap_derivatives_match_automatic_differentiation(n, seed):
     o = ca.SX.sym("o", OBJECT_SIZE)
     w = ca.SX.sym("w", n)
     g = phalanx_gaps(q, d, o, n)
-    ref = ca.Function("ref", [q, d, o, w], [g["gap"], g["t"], ca.jacobian(g["gap"], q),
-                                            ca.hessian(ca.dot(w, g["gap"]), q)[0]])
+    ref = ca.Function(
+        "ref", [q, d, o, w], [g["gap"], g["t"], ca.jacobian(g["gap"], q), ca.hessian(ca.dot(w, g["gap"]), q)[0]]
+    )
     cf = gap_derivatives(q, d, o, n, w)
     new = ca.Function("new", [q, d, o, w], [cf["gap"], cf["t"], cf["dgap"], cf["hess"]])
     rng = np.random.default_rng(seed)
     for _ in range(20):
-        fd = FingerDesign(links=rng.uniform(0.01, 0.07, n), pad_radius=rng.uniform(0.003, 0.012),
-                          joint_limits=np.array([[0, 2.0]] * n), pulley_radii=np.full(n, 0.01),
-                          stiffness=0.06, preload=np.zeros(n), base=[rng.uniform(-0.04, 0.04), 0.0],
-                          flexion=str(rng.choice(["ccw", "cw"])))
-        args = (rng.uniform(-0.3, 1.8, n), design_vector(fd),
-                [rng.uniform(-0.1, 0.1), rng.uniform(0, 0.15), rng.uniform(0.005, 0.04)], rng.normal(size=n))
+        fd = FingerDesign(
+            links=rng.uniform(0.01, 0.07, n),
+            pad_radius=rng.uniform(0.003, 0.012),
+            joint_limits=np.array([[0, 2.0]] * n),
+            pulley_radii=np.full(n, 0.01),
+            stiffness=0.06,
+            preload=np.zeros(n),
+            base=[rng.uniform(-0.04, 0.04), 0.0],
+            flexion=str(rng.choice(["ccw", "cw"])),
+        )
+        args = (
+            rng.uniform(-0.3, 1.8, n),
+            design_vector(fd),
+            [rng.uniform(-0.1, 0.1), rng.uniform(0, 0.15), rng.uniform(0.005, 0.04)],
+            rng.normal(size=n),
+        )
         for a, b in zip(ref(*args), new(*args)):
             a, b = np.asarray(a), np.asarray(b)
             np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12 * (1 + np.abs(a).max()))

@@ -64,11 +64,11 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
         rule = near <= SNAP_DEPTH * rho
         assert np.all(g[:, ~rule] >= -TOL) and np.all(g[:, rule] >= -SNAP_DEPTH * rho)
         if path.snap[b]:
-            assert b == a + 1                   # a snap has no followed samples
+            assert b == a + 1  # a snap has no followed samples
             continue
         touching = near <= FOLLOW_CUT * rho
         allowed = FOLLOW_CUT * rho + np.maximum(-near, 0.0)
-        for u, v in zip(path.q[a:b], path.q[a + 1:b + 1]):
+        for u, v in zip(path.q[a:b], path.q[a + 1 : b + 1]):
             g = _segment_gaps(fns, u, v, dv, obj)
             assert np.all(g[:, ~touching] >= -TOL), g[:, ~touching].min()
             assert np.all(g[:, touching] >= -allowed[touching]), (g[:, touching].min(axis=0), allowed)
@@ -86,14 +86,22 @@ def _gaps(fns, Q, dv, obj):
     return np.asarray(fns.phalanx_gaps.map(Q.shape[0])(Q.T, dv, obj)[0]).T
 
 
-design_st = st.fixed_dictionaries({
-    "n": st.sampled_from([2, 3, 4]),
-    "link": st.floats(20, 70), "ratio": st.floats(0.5, 1.0),
-    "pad": st.floats(4, 12), "r1": st.floats(4, 15), "beta": st.floats(0.3, 1.0),
-    "k": st.floats(0.02, 0.2), "pre": st.floats(-70, -5),
-    "log_f": st.floats(math.log10(0.5), math.log10(5000.0)), "R": st.floats(5, 60),
-    "cx": st.floats(-100, 120), "cy": st.floats(0, 200),
-})
+design_st = st.fixed_dictionaries(
+    {
+        "n": st.sampled_from([2, 3, 4]),
+        "link": st.floats(20, 70),
+        "ratio": st.floats(0.5, 1.0),
+        "pad": st.floats(4, 12),
+        "r1": st.floats(4, 15),
+        "beta": st.floats(0.3, 1.0),
+        "k": st.floats(0.02, 0.2),
+        "pre": st.floats(-70, -5),
+        "log_f": st.floats(math.log10(0.5), math.log10(5000.0)),
+        "R": st.floats(5, 60),
+        "cx": st.floats(-100, 120),
+        "cy": st.floats(0, 200),
+    }
+)
 
 
 # 40 examples, or the profile's where it asks for more (`--hypothesis-profile explore`: 500; an
@@ -122,7 +130,7 @@ def test_path_of_the_worked_example(sri):
     eq = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0, options=SolverOptions(record_path=True))
     assert eq.converged
     steps, snaps = assert_path_clean(sri, np.array([0.0, 0.09, 0.02]), eq)
-    assert steps >= 4 and snaps == 0      # the levels and the polish, each with a followed path
+    assert steps >= 4 and snaps == 0  # the levels and the polish, each with a followed path
     # recording the path changes nothing
     plain = solve_equilibrium(sri, [0.0, 0.09], 0.02, 25.0)
     np.testing.assert_array_equal(plain.q, eq.q)
@@ -131,8 +139,9 @@ def test_path_of_the_worked_example(sri):
 def _pinch(tendon):
     prob = load_problem(PINCH)
     opt = SolverOptions(record_path=True)
-    return prob, solve_equilibrium(prob.design, prob.object_center, prob.object_radius, tendon,
-                                   locked=prob.locked, options=opt)
+    return prob, solve_equilibrium(
+        prob.design, prob.object_center, prob.object_radius, tendon, locked=prob.locked, options=opt
+    )
 
 
 @pytest.mark.parametrize("tendon", [25.0, 250.0, 2500.0, 4400.0, 4500.0, 25e3, 250e3, 2.5e6])
@@ -208,15 +217,21 @@ def test_zero_width_range_is_a_locked_joint(sri):
     assert A.converged.sum() > 40
     np.testing.assert_array_equal(A.converged, B.converged)
     np.testing.assert_array_equal(A.bound, B.bound)
-    for name in ("q", "lam", "hold"):      # the design vectors differ in joint 2's lower limit
+    for name in ("q", "lam", "hold"):  # the design vectors differ in joint 2's lower limit
         np.testing.assert_allclose(getattr(A, name), getattr(B, name), atol=1e-9)
 
 
 def _isolated():
-    return FingerDesign(links=np.array([44.17, 30.03]) * MM, pad_radius=4.55 * MM,
-                        joint_limits=np.array([[-17.2, 96], [-15.1, 97.9]]) * DEG,
-                        pulley_radii=np.array([3.06, 10.19]) * MM, stiffness=np.array([0.1213, 0.1763]),
-                        preload=np.array([-45.1, -35.4]) * DEG, base=[-38.7 * MM, 0], flexion="cw")
+    return FingerDesign(
+        links=np.array([44.17, 30.03]) * MM,
+        pad_radius=4.55 * MM,
+        joint_limits=np.array([[-17.2, 96], [-15.1, 97.9]]) * DEG,
+        pulley_radii=np.array([3.06, 10.19]) * MM,
+        stiffness=np.array([0.1213, 0.1763]),
+        preload=np.array([-45.1, -35.4]) * DEG,
+        base=[-38.7 * MM, 0],
+        flexion="cw",
+    )
 
 
 def test_isolated_failure_at_59_2_N_converges():
@@ -254,12 +269,15 @@ def test_cli_json_states_the_residual_tolerance(tmp_path, capsys):
     import json
 
     from finger_opt.cli import main
+
     p = tmp_path / "stiff.yaml"
     p.write_text(PINCH.read_text().replace("stiffness_Nm_per_rad: 0.063", "stiffness_Nm_per_rad: 1000000000"))
     assert main(["equilibrium", str(p), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["converged"] and out["residual_Nm"] <= out["residual_tol_Nm"]
-    assert out["residual_tol_Nm"] == pytest.approx(1e-12 * 1e9 * math.radians(40), rel=1e-9)   # spring at a stop 40° from rest
+    assert out["residual_tol_Nm"] == pytest.approx(
+        1e-12 * 1e9 * math.radians(40), rel=1e-9
+    )  # spring at a stop 40° from rest
 
 
 def test_a_snap_is_followed_by_the_descents_own_path():
@@ -268,10 +286,15 @@ def test_a_snap_is_followed_by_the_descents_own_path():
     18 mm into the object, which the straight-segment rule allows but cannot tell from cutting
     through it.  Its followed path is the descent's own iterates, pushed out of the object:
     every sample clear to 1e-9 m, every chord within 5 % of R + ρ."""
-    d = FingerDesign(links=np.array([57, 40, 28]) * MM, pad_radius=10 * MM,
-                     joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
-                     pulley_radii=np.array([12, 8.4, 3.5]) * MM, stiffness=0.063,
-                     preload=np.radians([-40, -60, -40]), base=[0.033, 0.0])
+    d = FingerDesign(
+        links=np.array([57, 40, 28]) * MM,
+        pad_radius=10 * MM,
+        joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
+        pulley_radii=np.array([12, 8.4, 3.5]) * MM,
+        stiffness=0.063,
+        preload=np.radians([-40, -60, -40]),
+        base=[0.033, 0.0],
+    )
     obj = np.array([-0.060, 0.0675, 0.020])
     eq = solve_equilibrium(d, obj[:2], obj[2], 25.0, options=SolverOptions(record_path=True))
     assert eq.converged

@@ -69,7 +69,7 @@ def test_violation_is_normalised_and_infeasible_never_on_front():
     assert t["feasible"].tolist() == [True, False, False, False]
     # (3 − 2)/2 = 0.5; (9 − 2)/2 = 3.5; no values: infinite
     assert t["violation"].tolist()[:3] == [0.0, 0.5, 3.5] and np.isinf(t["violation"][3])
-    assert t["pareto"].tolist() == [True, False, False, False]   # the violating design 2 dominates it, but violates
+    assert t["pareto"].tolist() == [True, False, False, False]  # the violating design 2 dominates it, but violates
     assert design_class(t, ["a", "b"]).tolist() == ["pareto", "violates", "violates", "failed"]
 
 
@@ -79,13 +79,16 @@ def test_no_feasible_design_recommends_the_least_violating():
     t = annotate(df, objs, [Constraint("a", 2.0, "max")], ["a", "b"])
     d = decide(t, objs, [Constraint("a", 2.0, "max")], ["a", "b"], ["a", "b"])
     assert d.n_feasible == 0 and d.front == [] and d.knee is None
-    assert [(r.role, r.index) for r in d.recommendations] == [("least_violation:1", 2), ("least_violation:2", 0),
-                                                              ("least_violation:3", 1)]
+    assert [(r.role, r.index) for r in d.recommendations] == [
+        ("least_violation:1", 2),
+        ("least_violation:2", 0),
+        ("least_violation:3", 1),
+    ]
 
 
 def test_duplicate_designs_are_one_front_row_with_a_count():
     df = _table([[1.0, 2.0, "ok"], [2.0, 1.0, "ok"], [1.0, 2.0, "ok"]])
-    df.loc[2, "hash"] = "h0"                       # a search proposing design 0 again
+    df.loc[2, "hash"] = "h0"  # a search proposing design 0 again
     t = annotate(df, [("a", "maximize"), ("b", "maximize")], [], ["a", "b"])
     assert t["pareto"].tolist() == [True, True, False]
     assert t["count"].tolist() == [2, 1, 2]
@@ -102,8 +105,10 @@ def test_front_is_the_constrained_nondominated_set(points):
     t = annotate(df, objs, [Constraint("c", 0.0, "max")], ["a", "b"])
     feas = df["c"].to_numpy() <= 0
     for i in range(len(df)):
-        dominated = any(feas[j] and df.a[j] >= df.a[i] and df.b[j] <= df.b[i] and
-                        (df.a[j] > df.a[i] or df.b[j] < df.b[i]) for j in range(len(df)))
+        dominated = any(
+            feas[j] and df.a[j] >= df.a[i] and df.b[j] <= df.b[i] and (df.a[j] > df.a[i] or df.b[j] < df.b[i])
+            for j in range(len(df))
+        )
         assert t["pareto"][i] == (feas[i] and not dominated)
 
 
@@ -128,7 +133,7 @@ def test_staircase_never_crosses_a_gap():
     y = np.array([6.5, 5.3, 6.4, 5.4])
     sx, sy = staircase(x, y, ["maximize", "maximize"])
     segs = list(zip(zip(sx[:-1], sy[:-1]), zip(sx[1:], sy[1:])))
-    assert all(a[0] == b[0] or a[1] == b[1] for a, b in segs)      # only horizontal and vertical steps
+    assert all(a[0] == b[0] or a[1] == b[1] for a, b in segs)  # only horizontal and vertical steps
     corners = set(zip(sx, sy)) - set(zip(x, y))
     # every corner is dominated by both neighbours' worse values: it never bulges beyond the front
     for cx, cy in corners:
@@ -141,7 +146,7 @@ def test_every_status_has_a_distinct_style():
     labels = {style(c)["label"] for c in STYLE}
     assert len(labels) == len(STYLE)
     assert style("failed")["label"].startswith("failed")
-    new = style("timed out", 0)               # a status added later still gets its own marker
+    new = style("timed out", 0)  # a status added later still gets its own marker
     assert new["label"] == "timed out" and new["c"] not in {s["c"] for s in STYLE.values()}
 
 
@@ -154,12 +159,15 @@ def test_grid_values_are_the_decimals_of_the_file(tmp_path):
 
 
 # ---- study files -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("ref, needle", [
-    ("{beta1: 0.6}", "missing parameter 'tendon_N'"),
-    ("{beta1: 0.6, tendon_N: 18, beta2: 1}", "report.references.r.beta2: not a parameter of this study"),
-    ("{beta1: '0.6', tendon_N: 18}", "report.references.r.beta1: must be a finite number"),
-    ("{beta1: -0.6, tendon_N: 18}", "report.references.r: not a design this study can take"),
-])
+@pytest.mark.parametrize(
+    "ref, needle",
+    [
+        ("{beta1: 0.6}", "missing parameter 'tendon_N'"),
+        ("{beta1: 0.6, tendon_N: 18, beta2: 1}", "report.references.r.beta2: not a parameter of this study"),
+        ("{beta1: '0.6', tendon_N: 18}", "report.references.r.beta1: must be a finite number"),
+        ("{beta1: -0.6, tendon_N: 18}", "report.references.r: not a design this study can take"),
+    ],
+)
 def test_reference_designs_are_validated(ref, needle):
     text = SMALL.format(name="x", vmax=1).split("report:")[0] + f"report: {{references: {{r: {ref}}}}}\n"
     with pytest.raises(ConfigError, match=needle.replace("(", r"\(")):
@@ -196,6 +204,7 @@ def test_small_sweep_decision_files(small_report):
     assert np.isnan(off["index"]) and off["beta1"] == 0.6 and off["tendon_N"] == 18
     # the off-grid reference was evaluated: its numbers are the design's own
     from finger_opt.objectives import evaluate
+
     ref = evaluate(s.point_problem({"beta1": 0.6, "tendon_N": 18.0}), s.kind, s.metrics)
     assert off["tip_force_N"] == pytest.approx(ref.values["tip_force_N"])
     on = rec[rec["role"] == "reference:ongrid"].iloc[0]
@@ -260,14 +269,17 @@ def test_html_is_self_contained_and_clean(small_report):
 
 
 def test_studies_do_not_import_the_report():
-    code = ("import sys, finger_opt.studies.sweep, finger_opt.studies.search, finger_opt.studies.finish;"
-            "bad = [m for m in sys.modules if m.startswith('finger_opt.report')]; print(bad); sys.exit(bool(bad))")
+    code = (
+        "import sys, finger_opt.studies.sweep, finger_opt.studies.search, finger_opt.studies.finish;"
+        "bad = [m for m in sys.modules if m.startswith('finger_opt.report')]; print(bad); sys.exit(bool(bad))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_report_command_decides_again(small_report, tmp_path):
     import shutil
+
     _, out = small_report
     folder = tmp_path / "copy"
     shutil.copytree(out.folder, folder)
@@ -286,25 +298,33 @@ def test_no_feasible_design_is_said(tmp_path):
 
 
 # ---- the report in a real browser ---------------------------------------------------------------
-@pytest.mark.skipif(chromium_path() is None, reason="Chromium is not installed (Debian: apt-get install chromium; "
-                                                     ".ci/run installs it)")
+@pytest.mark.skipif(
+    chromium_path() is None, reason="Chromium is not installed (Debian: apt-get install chromium; .ci/run installs it)"
+)
 def test_report_in_headless_chromium(small_report):
     _, out = small_report
     with Browser() as b:
         b.open((out.folder / "report.html").resolve().as_uri())
-        n_img, loaded = b.evaluate("[document.images.length, Array.from(document.images)"
-                                   ".every(i => i.complete && i.naturalWidth > 0)]")
+        n_img, loaded = b.evaluate(
+            "[document.images.length, Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)]"
+        )
         assert n_img >= 3 and loaded
-        col = b.evaluate("Array.from(document.querySelectorAll('#all th')).findIndex("
-                         "th => th.textContent.startsWith('fingertip force'))")
+        col = b.evaluate(
+            "Array.from(document.querySelectorAll('#all th')).findIndex("
+            "th => th.textContent.startsWith('fingertip force'))"
+        )
         assert col > 0
-        values = ("Array.from(document.querySelectorAll('#all tbody tr')).map("
-                  f"r => parseFloat(r.cells[{col}].dataset.v)).filter(v => !isNaN(v))")
+        values = (
+            "Array.from(document.querySelectorAll('#all tbody tr')).map("
+            f"r => parseFloat(r.cells[{col}].dataset.v)).filter(v => !isNaN(v))"
+        )
         before = b.evaluate(values)
         for expect in (sorted(before), sorted(before, reverse=True)):
             b.evaluate(f"document.querySelectorAll('#all th')[{col}].scrollIntoView({{block: 'center'}})")
-            r = b.evaluate(f"(() => {{const r = document.querySelectorAll('#all th')[{col}]"
-                           ".getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2];})()")
+            r = b.evaluate(
+                f"(() => {{const r = document.querySelectorAll('#all th')[{col}]"
+                ".getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2];})()"
+            )
             b.click(*r)
             assert b.evaluate(values) == expect
         assert b.errors == []
@@ -336,11 +356,17 @@ def test_acquisition_plot_marks_the_grasp_goal(monkeypatch, tmp_path):
     from finger_opt.report import field as F
 
     hp = load_hand_problem(ROOT / "problems" / "aukes2014_spacing_33.yaml")
-    ff = force_field(hp.hand, np.linspace(-0.03, 0.03, 7), np.linspace(0.045, 0.1, 7), hp.object_radius, hp.tendon,
-                     progress=False)
+    ff = force_field(
+        hp.hand, np.linspace(-0.03, 0.03, 7), np.linspace(0.045, 0.1, 7), hp.object_radius, hp.tendon, progress=False
+    )
     seen = {}
-    monkeypatch.setattr(F, "atomic_savefig", lambda fig, path, **kw: seen.setdefault(
-        "labels", [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]))
+    monkeypatch.setattr(
+        F,
+        "atomic_savefig",
+        lambda fig, path, **kw: seen.setdefault(
+            "labels", [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+        ),
+    )
     F.plot_acquisition(acquisition_region(hp.hand, ff, goal="grasp"), hp.hand, tmp_path / "a.png")
     assert any("at rest in a grasp" in t for t in seen["labels"])
     assert not any("against the palm" in t for t in seen["labels"])
@@ -368,7 +394,7 @@ report: {{designs: false}}
 
     out = run_search(study_from_text(text), tmp_path, progress=False)
     t = out.table
-    assert t["hash"].nunique() <= 4 < len(t)                     # 8 trials of at most 4 designs
+    assert t["hash"].nunique() <= 4 < len(t)  # 8 trials of at most 4 designs
     front = t[t["pareto"]]
     assert front["hash"].is_unique
     assert (front["count"] >= 1).all() and t.groupby("hash")["count"].first().sum() == len(t)
@@ -377,7 +403,7 @@ report: {{designs: false}}
     df = ost.trials_dataframe()
     assert {"values_tip_force_N", "values_brake_volume_mm3"} <= set(df.columns)
     assert "system_attrs_constraints:brake_volume_mm3<=5000" in df.columns
-    assert sorted(ost.user_attrs) == ["config_hash", "study_file"]   # the resolved study is in the folder
+    assert sorted(ost.user_attrs) == ["config_hash", "study_file"]  # the resolved study is in the folder
     feasible = [all(v <= 0 for v in tr.constraints.values()) for tr in ost.trials]
     assert len(feasible) == 8
 
@@ -405,12 +431,29 @@ def test_any_status_is_reported(small_report, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, roles", [
-    ("base_spacing", ["knee", "best:max_pull_in_N", "best:acquisition_area_mm2", "reference:paper", "reference:wide"]),
-    ("brake_sizing", ["knee", "best:brake_volume_mm3", "best:tip_force_N", "reference:paper"]),
-    ("search_hand", ["knee", "best:max_pull_in_N", "best:acquisition_area_mm2", "best:brake_volume_mm3",
-                     "spread:1", "spread:2", "spread:3", "reference:paper"]),
-])
+@pytest.mark.parametrize(
+    "name, roles",
+    [
+        (
+            "base_spacing",
+            ["knee", "best:max_pull_in_N", "best:acquisition_area_mm2", "reference:paper", "reference:wide"],
+        ),
+        ("brake_sizing", ["knee", "best:brake_volume_mm3", "best:tip_force_N", "reference:paper"]),
+        (
+            "search_hand",
+            [
+                "knee",
+                "best:max_pull_in_N",
+                "best:acquisition_area_mm2",
+                "best:brake_volume_mm3",
+                "spread:1",
+                "spread:2",
+                "spread:3",
+                "reference:paper",
+            ],
+        ),
+    ],
+)
 def test_bundled_studies_recommend(readme_check, name, roles):
     """Done when (issue 13): every bundled study recommends, meets its constraints on the front, and
     holds no duplicate design on it; three objectives get a pair plot and parallel coordinates.
@@ -441,8 +484,11 @@ def test_views_round_trip_without_pickles(tmp_path):
     from finger_opt.objectives.evaluation import DesignEvaluation
     from finger_opt.studies.views import compute_view, load_view, save_view
 
-    cases = [(load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"), (load_yaml(PINCH), "finger"),
-             (small_focus(), "focus")]
+    cases = [
+        (load_yaml(ROOT / "problems" / "aukes2014_study1.yaml"), "hand"),
+        (load_yaml(PINCH), "finger"),
+        (small_focus(), "focus"),
+    ]
     for data, kind in cases:
         v = compute_view(DesignEvaluation.of(data, kind))
         save_view(v, tmp_path / f"{kind}.npz")

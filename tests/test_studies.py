@@ -57,14 +57,17 @@ def test_parse_path():
         P.parse_path("hand..finger")
 
 
-@pytest.mark.parametrize("path,needle", [
-    ("hand.fingr.links_mm[0]", "no key 'fingr' at hand"),
-    ("hand.finger.links_mm[3]", "index 3 is out of range"),
-    ("hand.finger.links_mm", "is a list: name one item"),
-    ("hand.finger.stiffness_Nm_per_rad[1]", "is a single value in the base problem"),
-    ("object.radius_mm[0]", "is not a list"),
-    ("name", "is not a number"),
-])
+@pytest.mark.parametrize(
+    "path,needle",
+    [
+        ("hand.fingr.links_mm[0]", "no key 'fingr' at hand"),
+        ("hand.finger.links_mm[3]", "index 3 is out of range"),
+        ("hand.finger.links_mm", "is a list: name one item"),
+        ("hand.finger.stiffness_Nm_per_rad[1]", "is a single value in the base problem"),
+        ("object.radius_mm[0]", "is not a list"),
+        ("name", "is not a number"),
+    ],
+)
 def test_bad_direct_paths(path, needle):
     with pytest.raises(ConfigError) as e:
         P.check_direct_path(path, HAND, "hand", "parameters[0].path")
@@ -87,7 +90,7 @@ def test_pulley_ratios_keep_tendon_travel():
     r = g["pulley_radii_mm"]
     assert r[1] / r[0] == pytest.approx(0.5) and r[2] / r[1] == pytest.approx(0.9)
     assert P.tendon_travel_mm(g) == pytest.approx(s0, rel=1e-12)
-    assert HAND["hand"]["finger"]["pulley_radii_mm"] == [12, 8.4, 3.5]      # base untouched
+    assert HAND["hand"]["finger"]["pulley_radii_mm"] == [12, 8.4, 3.5]  # base untouched
     # the paper's design: beta = 0.7, 0.42 are Table 3's radii (to its rounding)
     b = P.derived_values(f)["beta"]
     assert b[0] == pytest.approx(0.7) and b[1] == pytest.approx(0.42, abs=0.005)
@@ -132,14 +135,17 @@ def test_metric_infeasible_is_data():
     assert res.status == "infeasible" and "joint 7 does not exist" in res.reason
 
 
-@pytest.mark.parametrize("label,kind,needle", [
-    ("pull_in", "hand", "unknown metric 'pull_in'"),
-    ("pull_in_N", "finger", "needs a hand problem"),
-    ("pullout_N", "hand", "takes an argument"),
-    ("pullout_N[x]", "hand", "must be a number"),
-    ("brake_torque_Nm[1.5]", "finger", "whole number"),
-    ("tip_force_N[2]", "finger", "takes no argument"),
-])
+@pytest.mark.parametrize(
+    "label,kind,needle",
+    [
+        ("pull_in", "hand", "unknown metric 'pull_in'"),
+        ("pull_in_N", "finger", "needs a hand problem"),
+        ("pullout_N", "hand", "takes an argument"),
+        ("pullout_N[x]", "hand", "must be a number"),
+        ("brake_torque_Nm[1.5]", "finger", "whole number"),
+        ("tip_force_N[2]", "finger", "takes no argument"),
+    ],
+)
 def test_metric_names_rejected(label, kind, needle):
     with pytest.raises(ConfigError) as e:
         resolve(label, kind, "metrics[0]")
@@ -148,12 +154,24 @@ def test_metric_names_rejected(label, kind, needle):
 
 # ---- study files ---------------------------------------------------------------------------------
 BAD = [
-    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: hand.fingr.x, values: [1]}",
-     "parameters[0].path", "unknown parameter path"),
-    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: beta1, values: []}",
-     "parameters[0].values", "empty grid"),
-    ("  - {path: beta1, values: [0.5, 0.7, 0.9]}", "  - {path: beta1, start: 1, stop: 2}",
-     "parameters[0].count", "required key is missing"),
+    (
+        "  - {path: beta1, values: [0.5, 0.7, 0.9]}",
+        "  - {path: hand.fingr.x, values: [1]}",
+        "parameters[0].path",
+        "unknown parameter path",
+    ),
+    (
+        "  - {path: beta1, values: [0.5, 0.7, 0.9]}",
+        "  - {path: beta1, values: []}",
+        "parameters[0].values",
+        "empty grid",
+    ),
+    (
+        "  - {path: beta1, values: [0.5, 0.7, 0.9]}",
+        "  - {path: beta1, start: 1, stop: 2}",
+        "parameters[0].count",
+        "required key is missing",
+    ),
     ("metrics: [tip_force_N,", "metrics: [tip_force,", "metrics[0]", "unknown metric"),
     ("{tip_force_N: maximize,", "{tip_force_N: maximise,", "objectives.tip_force_N", "must be one of"),
     ("report:", "reprot:", "reprot", "unknown key"),
@@ -172,7 +190,9 @@ def test_bad_study_files(tmp_path, old, new, path, needle):
 
 def test_bad_study_file_cli_exit_2(tmp_path, capsys):
     f = tmp_path / "s.yaml"
-    f.write_text(SWEEP.replace("tip_force_N,", "tip_force,").format(name="x", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    f.write_text(
+        SWEEP.replace("tip_force_N,", "tip_force,").format(name="x", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
+    )
     assert main(["sweep", str(f), "--results-dir", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("finger-opt: metrics[0]: unknown metric")
@@ -184,8 +204,11 @@ def test_grid_and_points():
     assert s.n_points == 6
     pts = list(s.points())
     assert pts[1] == (1, {"beta1": 0.5, "tendon_N": 25})
-    s2 = study_from_text(SWEEP.replace("values: [15, 25]", "start: 10, stop: 1000, count: 3, scale: log")
-                         .format(name="g", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    s2 = study_from_text(
+        SWEEP.replace("values: [15, 25]", "start: 10, stop: 1000, count: 3, scale: log").format(
+            name="g", problem=ROOT / "problems" / "aukes2014_pinch.yaml"
+        )
+    )
     assert np.allclose(s2.grids[1], [10, 100, 1000])
 
 
@@ -223,8 +246,9 @@ def test_sweep_resume_gives_same_table(tmp_path):
 
 def test_changed_sweep_refused_then_restart(tmp_path):
     run_sweep(sweep_study("chg"), tmp_path, progress=False, views=False, max_points=1)
-    other = study_from_text(SWEEP.replace("[15, 25]", "[15, 30]").format(
-        name="chg", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    other = study_from_text(
+        SWEEP.replace("[15, 25]", "[15, 30]").format(name="chg", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
+    )
     with pytest.raises(ConfigError, match="different sweep named 'chg'"):
         run_sweep(other, tmp_path, progress=False, views=False)
     out = run_sweep(other, tmp_path, progress=False, views=False, restart=True)
@@ -233,7 +257,8 @@ def test_changed_sweep_refused_then_restart(tmp_path):
 
 def test_infeasible_points_recorded(tmp_path):
     text = SWEEP.format(name="inf", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
-        "[0.5, 0.7, 0.9]", "[-0.5, 0.7]")
+        "[0.5, 0.7, 0.9]", "[-0.5, 0.7]"
+    )
     out = run_sweep(study_from_text(text), tmp_path, progress=False, views=False)
     bad = out.table[out.table["beta1"] < 0]
     assert len(bad) == 2 and (bad["status"] == "infeasible").all()
@@ -278,8 +303,13 @@ def _brute(v, dirs):
 @settings(max_examples=60, deadline=None)
 @given(st.integers(1, 40), st.integers(1, 4), st.data())
 def test_pareto_equals_brute_force(m, k, data):
-    vals = np.array(data.draw(st.lists(st.lists(st.sampled_from([0.0, 1.0, 2.0, 3.0, np.nan]), min_size=k,
-                                                max_size=k), min_size=m, max_size=m)))
+    vals = np.array(
+        data.draw(
+            st.lists(
+                st.lists(st.sampled_from([0.0, 1.0, 2.0, 3.0, np.nan]), min_size=k, max_size=k), min_size=m, max_size=m
+            )
+        )
+    )
     dirs = data.draw(st.lists(st.sampled_from(["maximize", "minimize"]), min_size=k, max_size=k))
     assert np.array_equal(pareto_mask(vals, dirs), _brute(vals, dirs))
 
@@ -305,8 +335,9 @@ report: {{designs: false}}
 
 
 def search_study(name, sampler="nsga2"):
-    return study_from_text(SEARCH.format(name=name, sampler=sampler,
-                                         problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
+    return study_from_text(
+        SEARCH.format(name=name, sampler=sampler, problem=ROOT / "problems" / "aukes2014_pinch.yaml")
+    )
 
 
 def test_search_runs_resumes_and_respects_constraints(tmp_path):
@@ -327,7 +358,7 @@ def test_search_runs_resumes_and_respects_constraints(tmp_path):
     assert row["tip_force_N"] == pytest.approx(ref.values["tip_force_N"])
     write_report(tmp_path / "srch")
     rep = (tmp_path / "srch" / "report.html").read_text()
-    assert "<table" in rep and "src=\"http" not in rep and "data:image/png;base64" in rep
+    assert "<table" in rep and 'src="http' not in rep and "data:image/png;base64" in rep
     assert (tmp_path / "srch" / "importances.json").is_file()
 
 
@@ -360,19 +391,27 @@ def test_local_sigkill_then_rerun_finishes(tmp_path):
     import time
 
     f = tmp_path / "k.yaml"
-    f.write_text(SWEEP.format(name="kill", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
-                 .replace("values: [15, 25]", "start: 10, stop: 40, count: 40"))
+    f.write_text(
+        SWEEP.format(name="kill", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
+            "values: [15, 25]", "start: 10, stop: 40, count: 40"
+        )
+    )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, "-m", "finger_opt", "sweep", str(f), "--results-dir", str(tmp_path), "--no-report"]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     db = tmp_path / "kill" / "study.db"
     import sqlite3
+
     deadline = time.time() + 120
     while time.time() < deadline:
         time.sleep(0.05)
         if db.exists():
             try:
-                n = sqlite3.connect(db).execute("select count(*) from finger_opt_points where status='done'").fetchone()[0]
+                n = (
+                    sqlite3.connect(db)
+                    .execute("select count(*) from finger_opt_points where status='done'")
+                    .fetchone()[0]
+                )
             except sqlite3.Error:
                 continue
             if n >= 3:
@@ -389,9 +428,11 @@ def test_local_sigkill_then_rerun_finishes(tmp_path):
 
 def test_categorical_search_parameter(tmp_path):
     text = SEARCH.format(name="cat", sampler="random", problem=ROOT / "problems" / "aukes2014_pinch.yaml")
-    text = text.replace("    - {path: brakes.max_layers, type: int, low: 8, high: 16}",
-                        "    - {path: finger.flexion, choices: [ccw, cw]}\n"
-                        "    - {path: finger.stiffness_Nm_per_rad, choices: [0.05, [0.063, 0.063, 0.04]]}")
+    text = text.replace(
+        "    - {path: brakes.max_layers, type: int, low: 8, high: 16}",
+        "    - {path: finger.flexion, choices: [ccw, cw]}\n"
+        "    - {path: finger.stiffness_Nm_per_rad, choices: [0.05, [0.063, 0.063, 0.04]]}",
+    )
     s = study_from_text(text)
     assert [p.kind for p in s.search] == ["float", "float", "categorical", "categorical"]
     out = run_search(s, tmp_path, n_trials=6, progress=False, views=False)
@@ -402,12 +443,18 @@ def test_categorical_search_parameter(tmp_path):
         study_from_text(text.replace("finger.flexion", "finger.flexon"))
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--workers", "0"], "--workers: must be >= 1"),
-    (["--storage", "mysql://x"], "--storage: must be a postgresql://"),
-    (["--storage", "postgresql://nobody@127.0.0.1:1/x"], "--storage: cannot open postgresql://nobody@127.0.0.1:1/x"),
-    (["--stale-after", "0"], "--stale-after: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--workers", "0"], "--workers: must be >= 1"),
+        (["--storage", "mysql://x"], "--storage: must be a postgresql://"),
+        (
+            ["--storage", "postgresql://nobody@127.0.0.1:1/x"],
+            "--storage: cannot open postgresql://nobody@127.0.0.1:1/x",
+        ),
+        (["--stale-after", "0"], "--stale-after: must be > 0"),
+    ],
+)
 def test_bad_run_arguments_exit_2(tmp_path, capsys, args, needle):
     f = tmp_path / "s.yaml"
     f.write_text(SWEEP.format(name="args", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
@@ -418,14 +465,24 @@ def test_bad_run_arguments_exit_2(tmp_path, capsys, args, needle):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(st.floats(0.1, 3.0), min_size=2, max_size=2), st.floats(20.0, 120.0),
-       st.lists(st.floats(10.0, 150.0), min_size=3, max_size=3), st.floats(0.3, 1.5), st.floats(60.0, 300.0))
+@given(
+    st.lists(st.floats(0.1, 3.0), min_size=2, max_size=2),
+    st.floats(20.0, 120.0),
+    st.lists(st.floats(10.0, 150.0), min_size=3, max_size=3),
+    st.floats(0.3, 1.5),
+    st.floats(60.0, 300.0),
+)
 def test_derived_parameters_property(betas, travel, ranges, alpha, length):
     """Random designs: the derived parameters hold exactly what they promise, together."""
     d = copy.deepcopy(HAND)
     d["hand"]["finger"]["joint_limits_deg"] = [[0, ranges[0]], [-10, ranges[1] - 10], [0, ranges[2]]]
-    vals = {"beta1": betas[0], "beta2": betas[1], "tendon_travel_mm": travel, "phalanx_ratio": alpha,
-            "finger_length_mm": length}
+    vals = {
+        "beta1": betas[0],
+        "beta2": betas[1],
+        "tendon_travel_mm": travel,
+        "phalanx_ratio": alpha,
+        "finger_length_mm": length,
+    }
     f = P.apply(d, "hand", vals)["hand"]["finger"]
     r, L = f["pulley_radii_mm"], f["links_mm"]
     assert r[1] / r[0] == pytest.approx(betas[0]) and r[2] / r[1] == pytest.approx(betas[1])
@@ -443,7 +500,7 @@ def test_search_with_two_workers(tmp_path):
 def test_focus_sweep(tmp_path):
     text = f"""
 name: focus_mu
-problem: {ROOT / 'problems' / 'zayas1992_robust_50deg.yaml'}
+problem: {ROOT / "problems" / "zayas1992_robust_50deg.yaml"}
 parameters:
   - {{path: focus.friction, values: [0.4, 0.59, 0.8]}}
 metrics: [stable_area_mm2, net_sas_area_mm2, robust_max_moment_Nm]

@@ -49,7 +49,9 @@ def test_hand_not_converged_is_failed(monkeypatch):
 
     def forces(*a, **kw):
         hf = real(*a, **kw)
-        return dataclasses.replace(hf, ok=np.zeros_like(hf.ok), reason=["finger 1: polish did not converge"] * len(hf.ok))
+        return dataclasses.replace(
+            hf, ok=np.zeros_like(hf.ok), reason=["finger 1: polish did not converge"] * len(hf.ok)
+        )
 
     monkeypatch.setattr(F, "hand_forces", forces)
     monkeypatch.setattr(FA, "hand_forces", forces)
@@ -76,7 +78,7 @@ def test_failed_designs_drawn_as_such(tmp_path, monkeypatch):
     _not_converging(monkeypatch)
     text = f"""
 name: failing
-problem: {ROOT / 'problems' / 'aukes2014_pinch.yaml'}
+problem: {ROOT / "problems" / "aukes2014_pinch.yaml"}
 parameters:
   - {{path: beta1, values: [-0.5, 0.7]}}
 metrics: [tip_force_N, tendon_travel_mm]

@@ -46,9 +46,25 @@ def _env():
 
 
 def _worker(f, url, out, *extra):
-    return subprocess.Popen([sys.executable, "-m", "finger_opt", "sweep", str(f), "--storage", url,
-                             "--results-dir", str(out), "--no-report", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(), text=True)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "finger_opt",
+            "sweep",
+            str(f),
+            "--storage",
+            url,
+            "--results-dir",
+            str(out),
+            "--no-report",
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=_env(),
+        text=True,
+    )
 
 
 def _points(url, name):
@@ -75,6 +91,7 @@ def test_two_workers_exactly_once(tmp_path, pg_url):
     assert {int(r[3].split(":")[1]) for r in rows} <= {p.pid for p in procs}
     # a worker ends only when the whole sweep is done, so every machine writes the complete table
     import pandas as pd
+
     tables = [pd.read_csv(tmp_path / f"m{k}" / "pg_two" / "results.csv") for k in range(2)]
     assert all(len(t) == 18 and t["index"].is_unique for t in tables)
     cols = [c for c in tables[0].columns if c not in ("seconds", "worker")]
@@ -89,7 +106,7 @@ def test_sigkill_leaves_nothing_stuck(tmp_path, pg_url):
         time.sleep(0.3)
         try:
             rows = _points(pg_url, "pg_kill")
-        except Exception:      # noqa: BLE001 — tables not created yet
+        except Exception:  # noqa: BLE001 — tables not created yet
             continue
         if sum(r[1] == "done" for r in rows) >= 2 and any(r[1] == "running" for r in rows):
             break
@@ -119,7 +136,7 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, pg_url):
         try:
             if sum(r[1] == "done" for r in _points(pg_url, "pg_int")) >= 2:
                 break
-        except Exception:      # noqa: BLE001
+        except Exception:  # noqa: BLE001
             continue
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
@@ -154,13 +171,31 @@ report: {{designs: false}}
 def test_search_two_workers_share_budget(tmp_path, pg_url):
     f = tmp_path / "search.yaml"
     f.write_text(SEARCH.format(name="pg_search", problem=ROOT / "problems" / "aukes2014_pinch.yaml"))
-    procs = [subprocess.Popen([sys.executable, "-m", "finger_opt", "search", str(f), "--storage", pg_url,
-                               "--results-dir", str(tmp_path / f"m{k}"), "--no-report"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(), text=True)
-             for k in range(2)]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "finger_opt",
+                "search",
+                str(f),
+                "--storage",
+                pg_url,
+                "--results-dir",
+                str(tmp_path / f"m{k}"),
+                "--no-report",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=_env(),
+            text=True,
+        )
+        for k in range(2)
+    ]
     outs = [p.communicate(timeout=600) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     import optuna
+
     st = optuna.load_study(study_name="pg_search", storage=pg_url.replace("postgresql://", "postgresql+psycopg://"))
     done = [t for t in st.trials if "finger_opt_status" in t.user_attrs]
     # the budget is shared and exact: checking it and asking are one step between coordinators
@@ -173,6 +208,7 @@ def test_search_two_workers_share_budget(tmp_path, pg_url):
     assert len({(round(t.params["beta1"], 12), round(t.params["tendon_N"], 12)) for t in done}) == len(done)
     # the first to finish waited for the other's running trials: both wrote the same complete table
     import pandas as pd
+
     tables = [pd.read_csv(tmp_path / f"m{k}" / "pg_search" / "results.csv") for k in range(2)]
     assert all(len(t) == 24 for t in tables)
     cols = [c for c in tables[0].columns if c not in ("seconds", "worker")]

@@ -44,8 +44,7 @@ def _sql(url, query, args=()):
 
 
 def _points(url, name):
-    return _sql(url, "select idx, status, attempts, result from finger_opt_points where study=%s order by idx",
-                (name,))
+    return _sql(url, "select idx, status, attempts, result from finger_opt_points where study=%s order by idx", (name,))
 
 
 def _hold(tmp_path):
@@ -59,8 +58,9 @@ def test_sigterm_hands_points_back_at_once(tmp_path, pg_url):
     --stale-after), it exits 143, and its workers are gone."""
     hold = _hold(tmp_path)
     f = _file(tmp_path, "pg_term")
-    p = cli(["sweep", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report", "--workers", 2],
-            hold_dir=hold)
+    p = cli(
+        ["sweep", f, "--storage", pg_url, "--results-dir", tmp_path / "a", "--no-report", "--workers", 2], hold_dir=hold
+    )
     procs = set()
     try:
         wait_for(lambda: len(held(hold)) == 2, 120, "both workers evaluating", p)
@@ -110,8 +110,9 @@ def test_search_restart_refused_while_another_run_holds_trials(tmp_path, pg_url)
         b = cli(["search", f, "--storage", pg_url, "--results-dir", tmp_path / "b", "--no-report", "--restart"])
         _, err = b.communicate(timeout=120)
         assert b.returncode == 2, err
-        assert one_line(err).startswith("finger-opt: --restart: 1 trial of 'pg_srch_restart' is being evaluated "
-                                        "by other runs")
+        assert one_line(err).startswith(
+            "finger-opt: --restart: 1 trial of 'pg_srch_restart' is being evaluated by other runs"
+        )
         (hold / "release").touch()
         _, err = a.communicate(timeout=300)
         assert a.returncode == 0, err
@@ -152,8 +153,9 @@ def test_points_deleted_under_a_running_coordinator(tmp_path, pg_url):
 def test_sweep_replaced_by_a_changed_one(tmp_path, pg_url):
     """A restart elsewhere with a changed study: this run stores none of its results into the new sweep,
     and stops with one line."""
-    code, _, err = _while_held(tmp_path, pg_url, "pg_changed",
-                               "update finger_opt_studies set config_hash = 'changed' where name = %s")
+    code, _, err = _while_held(
+        tmp_path, pg_url, "pg_changed", "update finger_opt_studies set config_hash = 'changed' where name = %s"
+    )
     assert code == 2, err
     assert one_line(err).startswith("finger-opt: name: the stored sweep 'pg_changed' was replaced by a changed one")
     assert not [r for r in _points(pg_url, "pg_changed") if r[1] == "done"]
@@ -199,17 +201,20 @@ def test_search_first_to_finish_waits_for_the_others(tmp_path, pg_url):
     still runs, and both write the same complete table."""
     hold = _hold(tmp_path)
     f = _file(tmp_path, "pg_srch_wait", SEARCH, n=4)
+
     def args(out):
         return ["search", f, "--storage", pg_url, "--results-dir", tmp_path / out, "--no-report"]
 
-
-    b = cli(args("b"), hold_dir=hold)           # b holds its trial until released
+    b = cli(args("b"), hold_dir=hold)  # b holds its trial until released
     a = None
     try:
         wait_for(lambda: held(hold), 120, "b's trial running", b)
-        a = cli(args("a"))                       # a evaluates the other three at once
-        wait_for(lambda: len([t for t in _trials(pg_url, "pg_srch_wait") if "finger_opt_status" in t.user_attrs])
-                 == 3, 120, "a's three trials told")
+        a = cli(args("a"))  # a evaluates the other three at once
+        wait_for(
+            lambda: len([t for t in _trials(pg_url, "pg_srch_wait") if "finger_opt_status" in t.user_attrs]) == 3,
+            120,
+            "a's three trials told",
+        )
         assert a.poll() is None, "a must wait for b's running trial"
         (hold / "release").touch()
         outs = [p.communicate(timeout=300) for p in (a, b)]
@@ -218,6 +223,7 @@ def test_search_first_to_finish_waits_for_the_others(tmp_path, pg_url):
         (hold / "release").touch()
         kill_all({b.pid} | ({a.pid} if a else set()))
     import pandas as pd
+
     tables = [pd.read_csv(tmp_path / k / "pg_srch_wait" / "results.csv") for k in ("a", "b")]
     assert len(tables[0]) == 4
     cols = [c for c in tables[0].columns if c not in ("seconds", "worker")]
@@ -263,27 +269,61 @@ def test_lowest_allowed_versions(tmp_path, pg_url):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py = venv / "bin" / "python"
-    site = subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    site = subprocess.run(
+        [py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     # everything else from this environment; these packages at their lowest versions in front of it
     Path(site, "zz_finger_opt_test.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    r = subprocess.run([py, "-m", "pip", "install", "-q", "--no-deps", *[f"{k}=={v}" for k, v in LOWEST.items()]],
-                       capture_output=True, text=True, check=False)
+    r = subprocess.run(
+        [py, "-m", "pip", "install", "-q", "--no-deps", *[f"{k}=={v}" for k, v in LOWEST.items()]],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     if r.returncode != 0:
         pytest.skip(f"cannot install the lowest versions here: {r.stderr.strip().splitlines()[-1:]}")
-    got = subprocess.run([py, "-c", "import sqlalchemy, psycopg; print(sqlalchemy.__version__, psycopg.__version__)"],
-                         capture_output=True, text=True, check=True).stdout.split()
+    got = subprocess.run(
+        [py, "-c", "import sqlalchemy, psycopg; print(sqlalchemy.__version__, psycopg.__version__)"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert got == [LOWEST["sqlalchemy"], LOWEST["psycopg"]]
     e = env()
     f = _file(tmp_path, "pg_lowest", HELD_STUDY.replace("held_tendon_N", "tendon_travel_mm"))
     s = _file(tmp_path, "pg_lowest_s", SEARCH.replace("held_tendon_N", "tendon_travel_mm"), n=3)
     for args in (["sweep", f, "--storage", pg_url], ["search", s, "--storage", pg_url], ["sweep", f]):
-        r = subprocess.run([py, "-m", "finger_opt", *map(str, args), "--results-dir", str(tmp_path / "r"),
-                            "--no-report"], env=e, capture_output=True, text=True, timeout=300, check=False)
+        r = subprocess.run(
+            [py, "-m", "finger_opt", *map(str, args), "--results-dir", str(tmp_path / "r"), "--no-report"],
+            env=e,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
         assert r.returncode == 0, (args, r.stderr)
     from test_studies_storage import silent_server
+
     with silent_server() as port:
-        r = subprocess.run([py, "-m", "finger_opt", "sweep", str(f), "--results-dir", str(tmp_path / "r2"),
-                            "--storage", f"postgresql://u@127.0.0.1:{port}/db?connect_timeout=2"], env=e,
-                           capture_output=True, text=True, timeout=120, check=False)
+        r = subprocess.run(
+            [
+                py,
+                "-m",
+                "finger_opt",
+                "sweep",
+                str(f),
+                "--results-dir",
+                str(tmp_path / "r2"),
+                "--storage",
+                f"postgresql://u@127.0.0.1:{port}/db?connect_timeout=2",
+            ],
+            env=e,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
     assert r.returncode == 2 and "connection timeout expired" in one_line(r.stderr)

@@ -28,8 +28,10 @@ def _sweep(tmp_path, name, hold, *extra):
     return f, cli(["sweep", f, "--results-dir", tmp_path / "r", "--no-report", *extra], hold_dir=hold)
 
 
-@pytest.mark.parametrize("sig,code,workers", [(signal.SIGTERM, 143, 1), (signal.SIGTERM, 143, 2),
-                                              (signal.SIGINT, 130, 2), (signal.SIGHUP, 129, 1)])
+@pytest.mark.parametrize(
+    "sig,code,workers",
+    [(signal.SIGTERM, 143, 1), (signal.SIGTERM, 143, 2), (signal.SIGINT, 130, 2), (signal.SIGHUP, 129, 1)],
+)
 def test_stop_signal_hands_points_back(tmp_path, sig, code, workers):
     """SIGTERM (kill, systemd, Slurm, docker stop) stops a run like Ctrl-C: points handed back, workers
     stopped, exit 128 + signal, and the rerun finishes."""
@@ -102,14 +104,17 @@ def test_two_workers_dying_at_once(tmp_path):
         (hold / "release").touch()
         kill_all(procs | {p.pid})
     import json
+
     rows = _rows(tmp_path / "r" / "twodie" / "study.db")
     assert [r[1] for r in rows] == ["done"] * 6 and all(r[2] == 1 for r in rows)
     killed = {int(t) - 10 for t, _ in victims}
     for idx, _, _, result in rows:
         res = json.loads(result)
         if idx in killed:
-            assert res["status"] == "error" and "worker process evaluating this design died (killed by SIGKILL)" \
-                in res["reason"], res
+            assert (
+                res["status"] == "error"
+                and "worker process evaluating this design died (killed by SIGKILL)" in res["reason"]
+            ), res
         else:
             assert res["status"] == "ok" and res["values"]["held_tendon_N"] == 10 + idx, res
 
@@ -137,14 +142,22 @@ def test_unguarded_script_with_workers(tmp_path):
     """``run_sweep(..., workers=2)`` pasted into a script without the ``__main__`` guard, with a metric
     the script defines: it works, and the sweep runs once."""
     study = HELD_STUDY.format(name="unguarded", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
-        "held_tendon_N", "twice_tendon_N")
+        "held_tendon_N", "twice_tendon_N"
+    )
     script = tmp_path / "my_sweep.py"
     script.write_text(UNGUARDED.format(study=study))
-    r = subprocess.run([sys.executable, str(script), str(tmp_path / "r")], env=env(), capture_output=True,
-                       text=True, timeout=300, check=False)
+    r = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "r")],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("sweep done: 6 of 6") == 1, r.stdout
     import pandas as pd
+
     t = pd.read_csv(tmp_path / "r" / "unguarded" / "results.csv")
     assert (t["status"] == "ok").all(), t["reason"].tolist()
     assert (t["twice_tendon_N"] == 2 * t["tendon_N"]).all()

@@ -60,7 +60,7 @@ def _garbage_header(db):
 
 def _garbage_page(db):
     with open(db, "r+b") as fh:
-        fh.seek(4096)                              # page 2 on: the tables' b-trees
+        fh.seek(4096)  # page 2 on: the tables' b-trees
         fh.write(b"\xa5" * (db.stat().st_size - 4096))
 
 
@@ -74,6 +74,7 @@ def _sql(statement):
         con.execute(statement)
         con.commit()
         con.close()
+
     return corrupt
 
 
@@ -94,7 +95,7 @@ def test_damaged_store_one_line_then_restart(tmp_path, capsys, how):
     f = _study(tmp_path)
     assert _run(capsys, "sweep", f, "--results-dir", tmp_path / "r", "--no-report")[0] == 0
     db = tmp_path / "r" / "st" / "study.db"
-    assert not db.with_name("study.db-wal").exists()          # checkpointed: the file holds everything
+    assert not db.with_name("study.db-wal").exists()  # checkpointed: the file holds everything
     CORRUPTIONS[how](db)
     code, _, err = _run(capsys, "sweep", f, "--results-dir", tmp_path / "r", "--no-report")
     assert code == 2, err
@@ -115,8 +116,10 @@ def test_damaged_store_one_line_then_restart(tmp_path, capsys, how):
 def test_damaged_search_store(tmp_path, capsys):
     """A search's store (Optuna's tables in the same study.db) is checked the same way."""
     f = _study(tmp_path, "srch")
-    f.write_text(f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
-                 "    - {path: beta1, low: 0.4, high: 1.1}\n  sampler: random\n  n_trials: 3\n")
+    f.write_text(
+        f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
+        "    - {path: beta1, low: 0.4, high: 1.1}\n  sampler: random\n  n_trials: 3\n"
+    )
     args = ["search", f, "--results-dir", tmp_path / "r", "--no-report"]
     assert _run(capsys, *args)[0] == 0
     db = tmp_path / "r" / "srch" / "study.db"
@@ -145,12 +148,18 @@ def test_rebuilt_store_is_announced(tmp_path, capsys, how):
 
 
 # ---- item 3: storage URLs that do not work ----------------------------------------------------------
-@pytest.mark.parametrize("url,needle", [
-    ("postgresqlfoo://x", "--storage: must be a postgresql://USER@HOST/DB or sqlite:///PATH URL, got 'postgresqlfoo://x'"),
-    ("postgresql+psycopg2://u@h/db", "finger-opt drives PostgreSQL with psycopg 3"),
-    ("sqlite:///", "--storage: an SQLite storage needs a file"),
-    ("not a url", "--storage: must be a postgresql://"),
-])
+@pytest.mark.parametrize(
+    "url,needle",
+    [
+        (
+            "postgresqlfoo://x",
+            "--storage: must be a postgresql://USER@HOST/DB or sqlite:///PATH URL, got 'postgresqlfoo://x'",
+        ),
+        ("postgresql+psycopg2://u@h/db", "finger-opt drives PostgreSQL with psycopg 3"),
+        ("sqlite:///", "--storage: an SQLite storage needs a file"),
+        ("not a url", "--storage: must be a postgresql://"),
+    ],
+)
 def test_bad_storage_urls(tmp_path, capsys, url, needle):
     f = _study(tmp_path)
     for cmd in ("sweep", "search"):
@@ -165,23 +174,41 @@ def test_sqlite_storage_that_is_not_a_database(tmp_path, capsys):
     notes.write_text("my notes\n")
     code, _, err = _run(capsys, "sweep", f, "--results-dir", tmp_path / "r", "--storage", f"sqlite:///{notes}")
     assert code == 2
-    assert one_line(err) == (f"finger-opt: {notes}: is not an SQLite database (its header is not SQLite's); "
-                             "rerun with --restart to move it aside and start over")
+    assert one_line(err) == (
+        f"finger-opt: {notes}: is not an SQLite database (its header is not SQLite's); "
+        "rerun with --restart to move it aside and start over"
+    )
     assert notes.read_text() == "my notes\n" and not (tmp_path / "r").exists()
 
 
 def test_postgres_without_the_extra(tmp_path):
     """Without psycopg (the postgres extra), a postgresql:// storage is one line naming the extra."""
     f = _study(tmp_path)
-    code = ("import sys; sys.modules['psycopg'] = None\n"
-            "from finger_opt.cli import main; sys.exit(main(sys.argv[1:]))")
+    code = "import sys; sys.modules['psycopg'] = None\nfrom finger_opt.cli import main; sys.exit(main(sys.argv[1:]))"
     for cmd in ("sweep", "search"):
-        r = subprocess.run([sys.executable, "-c", code, cmd, str(f), "--results-dir", str(tmp_path / "r"),
-                            "--storage", "postgresql://u@db-host/finger"], env=env(), capture_output=True,
-                           text=True, timeout=120, check=False)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                code,
+                cmd,
+                str(f),
+                "--results-dir",
+                str(tmp_path / "r"),
+                "--storage",
+                "postgresql://u@db-host/finger",
+            ],
+            env=env(),
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
         assert r.returncode == 2
-        assert one_line(r.stderr) == ("finger-opt: --storage: a postgresql:// storage needs the psycopg driver, "
-                                      "which is not installed: pip install 'finger-opt[postgres]'")
+        assert one_line(r.stderr) == (
+            "finger-opt: --storage: a postgresql:// storage needs the psycopg driver, "
+            "which is not installed: pip install 'finger-opt[postgres]'"
+        )
 
 
 @contextmanager
@@ -212,19 +239,37 @@ def silent_server():
         srv.close()
 
 
-@pytest.mark.parametrize("cmd,query,environ", [("sweep", "?connect_timeout=2", {}),
-                                               ("search", "", {"PGCONNECT_TIMEOUT": "2"})])
+@pytest.mark.parametrize(
+    "cmd,query,environ", [("sweep", "?connect_timeout=2", {}), ("search", "", {"PGCONNECT_TIMEOUT": "2"})]
+)
 def test_server_that_never_answers(tmp_path, cmd, query, environ):
     """A port that accepts TCP but never answers: the connect timeout (default 10 s; here 2 s from the
     URL or libpq's environment) ends the run with one line, for a sweep and a search."""
     pytest.importorskip("psycopg")
     f = _study(tmp_path)
-    f.write_text(f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
-                 "    - {path: beta1, low: 0.4, high: 1.1}\n  n_trials: 3\n")
+    f.write_text(
+        f.read_text() + "objectives: {tendon_travel_mm: minimize}\nsearch:\n  parameters:\n"
+        "    - {path: beta1, low: 0.4, high: 1.1}\n  n_trials: 3\n"
+    )
     with silent_server() as port:
-        r = subprocess.run([sys.executable, "-m", "finger_opt", cmd, str(f), "--results-dir", str(tmp_path / "r"),
-                            "--storage", f"postgresql://u@127.0.0.1:{port}/db{query}"], env=env(**environ),
-                           capture_output=True, text=True, timeout=120, check=False)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "finger_opt",
+                cmd,
+                str(f),
+                "--results-dir",
+                str(tmp_path / "r"),
+                "--storage",
+                f"postgresql://u@127.0.0.1:{port}/db{query}",
+            ],
+            env=env(**environ),
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
     assert r.returncode == 2
     line = one_line(r.stderr)
     assert line.startswith(f"finger-opt: --storage: cannot open postgresql://u@127.0.0.1:{port}/db")
@@ -237,7 +282,9 @@ def _mount_tmpfs(where: Path, size: int) -> bool:
     if os.geteuid() != 0 or shutil.which("mount") is None:
         return False
     where.mkdir(parents=True, exist_ok=True)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)], capture_output=True, check=False)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)], capture_output=True, check=False
+    )
     return r.returncode == 0
 
 
@@ -277,14 +324,22 @@ def _limited(mode, limit):
         return None
 
     def pre():
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)      # a write past the limit fails with EFBIG instead
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG instead
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
     return pre
 
 
 def _cli(args, mode, limit=None):
-    return subprocess.run([sys.executable, "-m", "finger_opt", *map(str, args)], env=env(), capture_output=True,
-                          text=True, timeout=300, preexec_fn=_limited(mode, limit), check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "finger_opt", *map(str, args)],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=_limited(mode, limit),
+        check=False,
+    )
 
 
 # free bytes left on the tmpfs: measured, they run out while opening the store (24 kB), writing
@@ -295,8 +350,11 @@ def test_disk_full_during_a_sweep(tmp_path, small_disk, room):
     the store stays consistent, and once there is room the rerun finishes every point once."""
     disk, mode = small_disk
     f = tmp_path / "big.yaml"
-    f.write_text(SWEEP.format(name="full", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
-        "values: [15, 25]", "start: 10, stop: 40, count: 60"))
+    f.write_text(
+        SWEEP.format(name="full", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
+            "values: [15, 25]", "start: 10, stop: 40, count: 60"
+        )
+    )
     filler = _fill(disk, room) if mode == "tmpfs" else None
     # (with a file-size limit instead, half the room: the write-ahead log alone grows to ~1 MiB)
     r = _cli(["sweep", f, "--results-dir", disk / "r", "--no-report"], mode, limit=room // 2)
@@ -315,7 +373,7 @@ def test_disk_full_during_a_sweep(tmp_path, small_disk, room):
                 return dict(con.execute("select idx, result from finger_opt_points where status = 'done'"))
             finally:
                 con.close()
-        except sqlite3.Error:          # the disk filled before the table was there
+        except sqlite3.Error:  # the disk filled before the table was there
             return {}
 
     before = stored()
@@ -355,7 +413,8 @@ def test_wal_stays_bounded(tmp_path):
     from finger_opt.studies.sweep import run_sweep
 
     text = SWEEP.format(name="wal", problem=ROOT / "problems" / "aukes2014_pinch.yaml").replace(
-        "values: [15, 25]", "start: 10, stop: 40, count: 80")
+        "values: [15, 25]", "start: 10, stop: 40, count: 80"
+    )
     wal = tmp_path / "wal" / "study.db-wal"
     sizes = []
 

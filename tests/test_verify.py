@@ -44,36 +44,117 @@ PULLOUT = ROOT / "problems" / "aukes2014_pullout_44mm.yaml"
 
 def design(links, pad, limits, radii, k, preload, base, flexion="ccw") -> FingerDesign:
     """A design in problem-file units (mm, deg)."""
-    return FingerDesign(links=np.array(links) * MM_TO_M, pad_radius=pad * MM_TO_M, joint_limits=np.array(limits) * DEG_TO_RAD,
-                        pulley_radii=np.array(radii) * MM_TO_M, stiffness=k, preload=np.array(preload) * DEG_TO_RAD,
-                        base=np.array([base, 0.0]) * MM_TO_M, flexion=flexion)
+    return FingerDesign(
+        links=np.array(links) * MM_TO_M,
+        pad_radius=pad * MM_TO_M,
+        joint_limits=np.array(limits) * DEG_TO_RAD,
+        pulley_radii=np.array(radii) * MM_TO_M,
+        stiffness=k,
+        preload=np.array(preload) * DEG_TO_RAD,
+        base=np.array([base, 0.0]) * MM_TO_M,
+        flexion=flexion,
+    )
 
 
 # name: (design, object centre [mm], radius [mm], tension [N], expected stops: -1 lower, +1 upper)
 STOPS = {
-    "proximal lower, 3 ccw": (design([42, 33, 26], 9, [[0, 100], [-17, 92], [-9, 97]], [6.0, 8.8, 8.2], 0.078,
-                                     [-66, -11, -37], 10), [30, 66], 33, 22, [-1, 0, 0]),
-    "proximal upper, 3 ccw": (design([30, 28, 27], 9, [[14, 87], [-18, 73], [-6, 110]], [13.2, 5.8, 3.1], 0.047,
-                                     [-46, -16, -30], 24), [-37, 52], 24, 18, [1, 0, 0]),
-    "distal lower, 2 ccw": (design([52, 39], 11, [[6, 99], [6, 102]], [10.8, 3.1], 0.088, [-52, -63], 33),
-                            [19, 89], 11, 29, [0, -1]),
-    "distal upper, 4 ccw": (design([28, 24, 21, 18], 11, [[-4, 90], [-6, 63], [-1, 116], [6, 120]],
-                                   [8.7, 6.6, 2.9, 9.8], 0.073, [-36, -15, -16, -39], 11), [17, 82], 30, 24,
-                            [0, 0, 0, 1]),
-    "middle lower, 4 ccw": (design([33, 26, 21, 17], 6, [[8, 102], [6, 121], [-18, 47], [-10, 89]],
-                                   [9.7, 4.0, 3.8, 6.5], 0.084, [-15, -52, -36, -33], 6), [-5, 35], 21, 20,
-                            [0, -1, 0, 0]),
-    "middle upper, 3 cw, two contacts": (design([60, 48, 38], 11, [[17, 107], [9, 74], [3, 121]],
-                                                [13.9, 11.8, 7.2], 0.048, [-54, -39, -55], -22, "cw"),
-                                         [-6, 39], 24, 33, [0, 1, 0]),
-    "proximal and distal lower, 4 cw": (design([50, 47, 44, 42], 10, [[13, 106], [-5, 99], [-14, 86], [1, 108]],
-                                               [6.4, 10.6, 2.4, 0.7], 0.041, [-67, -59, -55, -66], -23, "cw"),
-                                        [-28, 57], 27, 14, [-1, 0, 0, -1]),
-    "proximal upper, 2 cw": (design([30, 19], 7, [[-4, 84], [-2, 96]], [10.6, 3.9], 0.062, [-18, -32], -13, "cw"),
-                             [22, 31], 19, 37, [1, 0]),
-    "three stops, 4 cw": (design([38, 36, 34, 32], 12, [[7, 116], [-17, 69], [-7, 85], [-20, 93]],
-                                 [8.5, 13.7, 7.4, 0.9], 0.038, [-43, -44, -63, -46], -21, "cw"),
-                          [1, 92], 12, 29, [-1, 1, 0, -1]),
+    "proximal lower, 3 ccw": (
+        design([42, 33, 26], 9, [[0, 100], [-17, 92], [-9, 97]], [6.0, 8.8, 8.2], 0.078, [-66, -11, -37], 10),
+        [30, 66],
+        33,
+        22,
+        [-1, 0, 0],
+    ),
+    "proximal upper, 3 ccw": (
+        design([30, 28, 27], 9, [[14, 87], [-18, 73], [-6, 110]], [13.2, 5.8, 3.1], 0.047, [-46, -16, -30], 24),
+        [-37, 52],
+        24,
+        18,
+        [1, 0, 0],
+    ),
+    "distal lower, 2 ccw": (
+        design([52, 39], 11, [[6, 99], [6, 102]], [10.8, 3.1], 0.088, [-52, -63], 33),
+        [19, 89],
+        11,
+        29,
+        [0, -1],
+    ),
+    "distal upper, 4 ccw": (
+        design(
+            [28, 24, 21, 18],
+            11,
+            [[-4, 90], [-6, 63], [-1, 116], [6, 120]],
+            [8.7, 6.6, 2.9, 9.8],
+            0.073,
+            [-36, -15, -16, -39],
+            11,
+        ),
+        [17, 82],
+        30,
+        24,
+        [0, 0, 0, 1],
+    ),
+    "middle lower, 4 ccw": (
+        design(
+            [33, 26, 21, 17],
+            6,
+            [[8, 102], [6, 121], [-18, 47], [-10, 89]],
+            [9.7, 4.0, 3.8, 6.5],
+            0.084,
+            [-15, -52, -36, -33],
+            6,
+        ),
+        [-5, 35],
+        21,
+        20,
+        [0, -1, 0, 0],
+    ),
+    "middle upper, 3 cw, two contacts": (
+        design([60, 48, 38], 11, [[17, 107], [9, 74], [3, 121]], [13.9, 11.8, 7.2], 0.048, [-54, -39, -55], -22, "cw"),
+        [-6, 39],
+        24,
+        33,
+        [0, 1, 0],
+    ),
+    "proximal and distal lower, 4 cw": (
+        design(
+            [50, 47, 44, 42],
+            10,
+            [[13, 106], [-5, 99], [-14, 86], [1, 108]],
+            [6.4, 10.6, 2.4, 0.7],
+            0.041,
+            [-67, -59, -55, -66],
+            -23,
+            "cw",
+        ),
+        [-28, 57],
+        27,
+        14,
+        [-1, 0, 0, -1],
+    ),
+    "proximal upper, 2 cw": (
+        design([30, 19], 7, [[-4, 84], [-2, 96]], [10.6, 3.9], 0.062, [-18, -32], -13, "cw"),
+        [22, 31],
+        19,
+        37,
+        [1, 0],
+    ),
+    "three stops, 4 cw": (
+        design(
+            [38, 36, 34, 32],
+            12,
+            [[7, 116], [-17, 69], [-7, 85], [-20, 93]],
+            [8.5, 13.7, 7.4, 0.9],
+            0.038,
+            [-43, -44, -63, -46],
+            -21,
+            "cw",
+        ),
+        [1, 92],
+        12,
+        29,
+        [-1, 1, 0, -1],
+    ),
 }
 
 
@@ -87,13 +168,13 @@ def test_designs_at_their_stops_settle_where_finger_opt_says(name):
     d, c, R, f, stops = _case(name)
     b = solve_equilibria(d, np.r_[c, R][None], f)
     assert b.converged[0]
-    assert list(np.sign(b.bound[0])) == stops          # the case is what its name says
+    assert list(np.sign(b.bound[0])) == stops  # the case is what its name says
     v = verify_design(d, c, R, f, name=name)
     assert v.agrees, [(r.quantity, r.error, r.tolerance) for r in v.disagreeing()]
     posture, force = v.rows[0], v.rows[1]
     assert posture.error <= 0.01 and force.error <= 0.002 * np.linalg.norm(force.finger_opt) + 1e-4
     torques = [r for r in v.rows if "torque" in r.quantity]
-    assert len(torques) == sum(s != 0 for s in stops)   # every stop's torque compared
+    assert len(torques) == sum(s != 0 for s in stops)  # every stop's torque compared
     assert v.soft["stop_overshoot_deg"] < 1e-3 and v.soft["penetration_mm"] < 0.01
 
 
@@ -154,15 +235,26 @@ object: {radius_mm: 33, center_mm: [30, 66]}
 
 
 def _design_268():
-    return design([55.22509997980768, 50.20239113825727, 45.63649639240271], 11.722078309235878,
-               [[-2.0200679834576167, 80.74691040450138], [-11.088837380358639, 71.05062443519436],
-                [-3.403026312371214, 106.49343687632016]],
-               [11.829851858570489, 5.597580367658973, 9.892482026590418],
-               [0.045997450276603624, 0.03570771331417311, 0.06519624104060129],
-               [-49.545442629146926, -14.341922194980746, -21.952587728481156], 1.3879583605604529)
+    return design(
+        [55.22509997980768, 50.20239113825727, 45.63649639240271],
+        11.722078309235878,
+        [
+            [-2.0200679834576167, 80.74691040450138],
+            [-11.088837380358639, 71.05062443519436],
+            [-3.403026312371214, 106.49343687632016],
+        ],
+        [11.829851858570489, 5.597580367658973, 9.892482026590418],
+        [0.045997450276603624, 0.03570771331417311, 0.06519624104060129],
+        [-49.545442629146926, -14.341922194980746, -21.952587728481156],
+        1.3879583605604529,
+    )
 
 
-C268, R268, F268 = np.array([-22.97540158805661, 93.74801514799944]) * MM_TO_M, 26.048787162433932 * MM_TO_M, 33.14244247076442
+C268, R268, F268 = (
+    np.array([-22.97540158805661, 93.74801514799944]) * MM_TO_M,
+    26.048787162433932 * MM_TO_M,
+    33.14244247076442,
+)
 
 
 def test_another_branch_is_diagnosed_not_hidden():
@@ -210,8 +302,11 @@ def test_design_268_at_33_N_is_the_quasi_static_answer():
     np.testing.assert_allclose(plain.q[0], fine.q[2], atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="known: the 4-level continuation carries the snap at 21.3 N to "
-                                       "another basin at 24.5-32.5 N and from 38 N (README, verify)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="known: the 4-level continuation carries the snap at 21.3 N to "
+    "another basin at 24.5-32.5 N and from 38 N (README, verify)",
+)
 def test_design_268_every_tension_is_the_quasi_static_answer():
     """Between 24.5 and 32.5 N (and from 38 N) the default continuation's level from below the
     snap lands on another branch than the quasi-static one; a jump test with bisection in
@@ -236,12 +331,15 @@ def test_hand_field_sample(capsys):
     assert data["kind"] == "field" and len({r["case"] for r in data["rows"]}) == 2
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["verify", str(PINCH), "--pullout"], "--pullout: needs a hand problem file"),
-    (["verify", str(PULLOUT), "--angles-deg", "30"], "--angles-deg: goes with --pullout"),
-    (["verify", str(PULLOUT), "--points", "0"], "--points: must be >= 1"),
-    (["verify", str(PULLOUT), "--pullout", "--lock-joints", "4"], "--lock-joints[0]: must be a whole joint"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["verify", str(PINCH), "--pullout"], "--pullout: needs a hand problem file"),
+        (["verify", str(PULLOUT), "--angles-deg", "30"], "--angles-deg: goes with --pullout"),
+        (["verify", str(PULLOUT), "--points", "0"], "--points: must be >= 1"),
+        (["verify", str(PULLOUT), "--pullout", "--lock-joints", "4"], "--lock-joints[0]: must be a whole joint"),
+    ],
+)
 def test_user_mistakes_exit_2_on_one_line(argv, needle, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -268,8 +366,9 @@ def test_pullout_file_free_and_locked_within_3_percent(capsys):
     assert len(forces) == 6
     for r in forces:
         assert abs(r["mujoco"][0] - r["finger_opt"][0]) <= 0.03 * r["finger_opt"][0], r
-    assert [r["finger_opt"][0] for r in forces] == pytest.approx([1.800, 1.450, 1.5125, 2.5125, 2.100, 2.050],
-                                                                 abs=0.011)
+    assert [r["finger_opt"][0] for r in forces] == pytest.approx(
+        [1.800, 1.450, 1.5125, 2.5125, 2.100, 2.050], abs=0.011
+    )
 
 
 @pytest.mark.slow
@@ -279,11 +378,13 @@ def test_a_tube_that_cannot_turn_is_not_the_file():
     turning (object_rotation: fixed) agrees with finger-opt's fixed-rotation analysis."""
     hp = load_hand_problem(PULLOUT)
     ang = np.radians(30.0)
-    free = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [ang],
-                              friction=hp.friction, tolerance=hp.force_tol).force[0]
+    free = frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, [ang], friction=hp.friction, tolerance=hp.force_tol
+    ).force[0]
     fixed_fm = FrictionModel(hp.friction.mu, hp.friction.palm_mu, "fixed")
-    fixed = frictional_pullout(hp.hand, hp.object_radius, hp.tendon, hp.object_center, [ang],
-                               friction=fixed_fm, tolerance=hp.force_tol).force[0]
+    fixed = frictional_pullout(
+        hp.hand, hp.object_radius, hp.tendon, hp.object_center, [ang], friction=fixed_fm, tolerance=hp.force_tol
+    ).force[0]
     turning = pull(pullout_simulation(hp, hp.friction), ang, hp.force_tol, hp.max_force).pullout
     sliding = pull(pullout_simulation(hp, fixed_fm), ang, hp.force_tol, hp.max_force).pullout
     assert turning == pytest.approx(free, rel=0.03)
@@ -300,15 +401,24 @@ def test_brakes_that_slip_release_in_the_simulation():
     sim = pullout_simulation(hp2, fm, (2,))
     res = pull(sim, 0.0, hp2.force_tol, hp2.max_force)
     assert res.releases and all(r["limit_Nm"] == 0.002 for r in res.releases)
-    ref = frictional_pullout(hp2.hand, hp2.object_radius, hp2.tendon, hp2.object_center, [0.0], friction=fm,
-                             lock_joints=(2,), tolerance=hp2.force_tol)
+    ref = frictional_pullout(
+        hp2.hand,
+        hp2.object_radius,
+        hp2.tendon,
+        hp2.object_center,
+        [0.0],
+        friction=fm,
+        lock_joints=(2,),
+        tolerance=hp2.force_tol,
+    )
     assert ref.paths[0].releases
     assert res.pullout == pytest.approx(ref.force[0], rel=0.03)
 
 
 def test_verify_needs_only_the_sim_extra(monkeypatch, capsys):
     import sys
-    monkeypatch.setitem(sys.modules, "mujoco", None)          # import mujoco -> ImportError
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco -> ImportError
     for argv in (["verify", str(PINCH)], ["export-mjcf", str(PINCH), "-o", "x.xml"]):
         assert main(argv) == 2
         err = capsys.readouterr().err
@@ -319,25 +429,40 @@ def test_json_is_the_table():
     v = verify_finger(load_problem(PINCH))
     d = verify_to_dict(v)
     assert json.loads(json.dumps(d)) == d
-    assert set(d) == {"problem", "kind", "agrees", "mujoco_version", "rows", "soft", "tolerances", "settings",
-                      "notes"}
+    assert set(d) == {"problem", "kind", "agrees", "mujoco_version", "rows", "soft", "tolerances", "settings", "notes"}
     assert d["tolerances"]["posture_deg"] == Tolerances().posture_deg
     assert d["settings"]["ramp"] == SettleSettings().ramp
 
 
 # ---- property test ----------------------------------------------------------------------------------
-designs = st.fixed_dictionaries({
-    "n": st.sampled_from([2, 3, 4]), "flexion": st.sampled_from(["ccw", "cw"]),
-    "link": st.floats(25, 60), "ratio": st.floats(0.6, 1.0), "pad": st.floats(5, 12),
-    "lower1": st.floats(-10, 20), "lower": st.floats(-20, 10), "span": st.floats(60, 120),
-    "r1": st.floats(6, 14), "beta": st.floats(0.4, 1.0), "k": st.floats(0.03, 0.1),
-    "pre": st.lists(st.floats(-70, -10), min_size=4, max_size=4), "base": st.floats(0, 40),
-    "R": st.floats(10, 35), "cx": st.floats(-40, 30), "cy": st.floats(5, 90), "f": st.floats(5, 40),
-})
+designs = st.fixed_dictionaries(
+    {
+        "n": st.sampled_from([2, 3, 4]),
+        "flexion": st.sampled_from(["ccw", "cw"]),
+        "link": st.floats(25, 60),
+        "ratio": st.floats(0.6, 1.0),
+        "pad": st.floats(5, 12),
+        "lower1": st.floats(-10, 20),
+        "lower": st.floats(-20, 10),
+        "span": st.floats(60, 120),
+        "r1": st.floats(6, 14),
+        "beta": st.floats(0.4, 1.0),
+        "k": st.floats(0.03, 0.1),
+        "pre": st.lists(st.floats(-70, -10), min_size=4, max_size=4),
+        "base": st.floats(0, 40),
+        "R": st.floats(10, 35),
+        "cx": st.floats(-40, 30),
+        "cy": st.floats(5, 90),
+        "f": st.floats(5, 40),
+    }
+)
 
 
-@settings(max_examples=max(4, settings.default.max_examples // 5), deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(
+    max_examples=max(4, settings.default.max_examples // 5),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
 @given(p=designs)
 def test_property_random_designs_with_joints_at_stops(p):
     """Random designs with a joint at a stop: within 0.1° and 2 % — or, where the two closing
@@ -346,8 +471,16 @@ def test_property_random_designs_with_joints_at_stops(p):
     ``--hypothesis-profile explore``."""
     n, s = p["n"], 1.0 if p["flexion"] == "ccw" else -1.0
     lower = np.r_[p["lower1"], np.full(n - 1, p["lower"])]
-    d = design([p["link"] * p["ratio"] ** i for i in range(n)], p["pad"], np.c_[lower, lower + p["span"]],
-               [p["r1"] * p["beta"] ** i for i in range(n)], p["k"], p["pre"][:n], s * p["base"], p["flexion"])
+    d = design(
+        [p["link"] * p["ratio"] ** i for i in range(n)],
+        p["pad"],
+        np.c_[lower, lower + p["span"]],
+        [p["r1"] * p["beta"] ** i for i in range(n)],
+        p["k"],
+        p["pre"][:n],
+        s * p["base"],
+        p["flexion"],
+    )
     c, R = np.array([s * p["cx"], p["R"] + p["cy"]]) * MM_TO_M, p["R"] * MM_TO_M
     b = solve_equilibria(d, np.r_[c, R][None], p["f"])
     assume(b.valid[0] and b.converged[0] and b.active[0].any() and (b.bound[0] != 0).any())

@@ -122,8 +122,7 @@ class FieldVelocity:
         ty = np.clip((y - ys[j]) / (ys[j + 1] - ys[j]), 0.0, 1.0)
         out = np.zeros((x.size, 2))
         bad = ~inside
-        for dj, di, w in ((0, 0, (1 - tx) * (1 - ty)), (0, 1, tx * (1 - ty)),
-                          (1, 0, (1 - tx) * ty), (1, 1, tx * ty)):
+        for dj, di, w in ((0, 0, (1 - tx) * (1 - ty)), (0, 1, tx * (1 - ty)), (1, 0, (1 - tx) * ty), (1, 1, tx * ty)):
             v = V[j + dj, i + di]
             used = w > 1e-12
             bad |= used & ~np.isfinite(v).all(axis=1)
@@ -143,9 +142,18 @@ class ExactVelocity:
         return np.where(hf.ok[:, None], hf.force, np.nan)
 
 
-def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 0.0),
-              max_steps: int = 4000, force_scale: float | None = None,
-              rest_force: float | None = None, keep_paths=None) -> Trajectories:
+def integrate(
+    velocity,
+    starts,
+    radius: float,
+    bounds,
+    step: float,
+    f_ext=(0.0, 0.0),
+    max_steps: int = 4000,
+    force_scale: float | None = None,
+    rest_force: float | None = None,
+    keep_paths=None,
+) -> Trajectories:
     """Integrate eq. 33 from every start point at once (explicit, step-length limited).
 
     Each step moves ``min(step, τ |f|)`` along ``f = f_hand + f_ext`` with
@@ -184,7 +192,7 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
     kept[keep] = True
     # rows of the kept paths, one array per step (positions of the kept starts only)
     trail = [x[keep].copy()]
-    last = np.zeros(keep.size, int)      # the step each kept path last moved at
+    last = np.zeros(keep.size, int)  # the step each kept path last moved at
     outcome = np.array(["max_steps"] * M, dtype=object)
     active = np.ones(M, bool)
     anchor = x.copy()
@@ -228,11 +236,11 @@ def integrate(velocity, starts, radius: float, bounds, step: float, f_ext=(0.0, 
             outcome[still] = "rest"
             active[still] = False
             anchor = x.copy()
-    T = np.stack(trail)                  # (steps + 1, kept, 2)
+    T = np.stack(trail)  # (steps + 1, kept, 2)
     paths = [None] * M
     start = np.asarray(starts, float)
     for c, j in enumerate(keep):
-        paths[j] = T[:last[c] + 1, c]
+        paths[j] = T[: last[c] + 1, c]
     for j in np.flatnonzero(~kept):
         paths[j] = np.array([start[j], x[j]])
     return Trajectories(start, paths, x, outcome, np.zeros(M, bool))
@@ -251,7 +259,7 @@ def drawn(count: int, limit: int = DRAWN_PATHS) -> np.ndarray:
 
 def _in_goal(end, outcome, radius, half_width, gap, goal="palm", contact=None):
     rest = outcome == "rest"
-    if goal == "grasp":   # at rest, held by the fingers (or fingers and palm), anywhere
+    if goal == "grasp":  # at rest, held by the fingers (or fingers and palm), anywhere
         return rest & contact(end)
     return rest & (np.abs(end[:, 0]) <= half_width) & (end[:, 1] - radius <= gap)
 
@@ -279,11 +287,20 @@ def _boundary(cells: np.ndarray) -> np.ndarray:
     return out
 
 
-def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3,
-                       goal_gap: float = 1e-3, external_force=(0.0, 0.0), refine: int = 0,
-                       exact: bool = False, step: float | None = None, max_steps: int = 4000,
-                       options: SolverOptions | None = None, goal: str = "palm",
-                       method: str = "basin") -> AcquisitionRegion:
+def acquisition_region(
+    hand: Hand,
+    ff: ForceField,
+    goal_half_width: float = 5e-3,
+    goal_gap: float = 1e-3,
+    external_force=(0.0, 0.0),
+    refine: int = 0,
+    exact: bool = False,
+    step: float | None = None,
+    max_steps: int = 4000,
+    options: SolverOptions | None = None,
+    goal: str = "palm",
+    method: str = "basin",
+) -> AcquisitionRegion:
     """Integrate from every valid grid point and measure where the object is acquired.
 
     Parameters
@@ -340,29 +357,38 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     def trajectories(points, keep):
         if not exact and method == "basin":
             from .basin import basin_trajectories
-            tr = basin_trajectories(fv, points, R, bounds, step, external_force, max_steps, scale, keep,
-                                    goal, goal_half_width, goal_gap)
+
+            tr = basin_trajectories(
+                fv, points, R, bounds, step, external_force, max_steps, scale, keep, goal, goal_half_width, goal_gap
+            )
             if tr is not None:
                 return tr
-        return integrate(vel, points, R, bounds, step, external_force, max_steps, force_scale=scale,
-                         keep_paths=keep)
+        return integrate(vel, points, R, bounds, step, external_force, max_steps, force_scale=scale, keep_paths=keep)
 
     tr = trajectories(np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], drawn(starts.shape[0]))
     tr.acquired = _in_goal(tr.end, tr.outcome, R, goal_half_width, goal_gap, goal, contact)
     acquired = np.zeros(pts.shape[0], bool)
     acquired[ok] = tr.acquired
     grid_area = float(acquired.sum()) * dx * dy
-    cells = np.c_[starts, np.full(starts.shape[0], dx), np.full(starts.shape[0], dy),
-                  tr.acquired.astype(float)]
+    cells = np.c_[starts, np.full(starts.shape[0], dx), np.full(starts.shape[0], dy), tr.acquired.astype(float)]
     for _ in range(refine):
         edge = _boundary(cells)
         if not edge.any():
             break
         parent = cells[edge]
         off = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]]) / 4.0
-        kids = np.concatenate([np.c_[parent[:, 0] + o[0] * parent[:, 2], parent[:, 1] + o[1] * parent[:, 3],
-                                     parent[:, 2] / 2, parent[:, 3] / 2, np.zeros(len(parent))]
-                               for o in off])
+        kids = np.concatenate(
+            [
+                np.c_[
+                    parent[:, 0] + o[0] * parent[:, 2],
+                    parent[:, 1] + o[1] * parent[:, 3],
+                    parent[:, 2] / 2,
+                    parent[:, 3] / 2,
+                    np.zeros(len(parent)),
+                ]
+                for o in off
+            ]
+        )
         inside = kids[:, 1] >= R
         kids = kids[inside]
         if kids.size:
@@ -375,14 +401,27 @@ def acquisition_region(hand: Hand, ff: ForceField, goal_half_width: float = 5e-3
     hull_area = 0.0
     if acq_pts.shape[0] >= 3:
         from scipy.spatial import ConvexHull, QhullError
+
         try:
             h = ConvexHull(acq_pts)
             hull, hull_area = acq_pts[h.vertices], float(h.volume)
-        except QhullError:   # collinear points: no area
+        except QhullError:  # collinear points: no area
             pass
-    return AcquisitionRegion(ff, ff.grid(acquired), area, grid_area, hull_area, hull, tr, cells,
-                             (goal_half_width, goal_gap), np.asarray(external_force, float), exact,
-                             goal, time.perf_counter() - t0)
+    return AcquisitionRegion(
+        ff,
+        ff.grid(acquired),
+        area,
+        grid_area,
+        hull_area,
+        hull,
+        tr,
+        cells,
+        (goal_half_width, goal_gap),
+        np.asarray(external_force, float),
+        exact,
+        goal,
+        time.perf_counter() - t0,
+    )
 
 
 @dataclass

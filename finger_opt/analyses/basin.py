@@ -391,9 +391,20 @@ def _library():
     return f
 
 
-def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, max_steps: int,
-                       force_scale: float, keep_paths, goal: str, goal_half_width: float,
-                       goal_gap: float):
+def basin_trajectories(
+    fv,
+    starts,
+    radius: float,
+    bounds,
+    step: float,
+    f_ext,
+    max_steps: int,
+    force_scale: float,
+    keep_paths,
+    goal: str,
+    goal_half_width: float,
+    goal_gap: float,
+):
     """Trajectories of eq. 33 on the interpolated field ``fv`` with shared outcomes (see the
     module docstring), or None where the compiled loop is unavailable.
 
@@ -425,16 +436,34 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     touching = np.ascontiguousarray(fv.touching, np.uint8)
     tau = step / (0.05 * force_scale)
     par = np.array([radius, *bounds, step, tau, 1e-3 * force_scale, goal_half_width, goal_gap], float)
-    paths = np.empty((keep.size, max_steps + 1, 2))      # (written up to plen)
+    paths = np.empty((keep.size, max_steps + 1, 2))  # (written up to plen)
     plen = np.zeros(keep.size, np.intc)
     end = np.zeros((M, 2))
     outcome = np.zeros(M, np.intc)
     rep = np.zeros(M, np.int_)
     steps = np.zeros(M, np.intc)
-    flag = fn(M, S.ctypes.data, E.ctypes.data, xs.size, ys.size, xs.ctypes.data, ys.ctypes.data,
-              V.ctypes.data, touching.ctypes.data, par.ctypes.data, max_steps, int(goal == "palm"), keep.size,
-              paths.ctypes.data, plen.ctypes.data, memo, end.ctypes.data, outcome.ctypes.data,
-              rep.ctypes.data, steps.ctypes.data)
+    flag = fn(
+        M,
+        S.ctypes.data,
+        E.ctypes.data,
+        xs.size,
+        ys.size,
+        xs.ctypes.data,
+        ys.ctypes.data,
+        V.ctypes.data,
+        touching.ctypes.data,
+        par.ctypes.data,
+        max_steps,
+        int(goal == "palm"),
+        keep.size,
+        paths.ctypes.data,
+        plen.ctypes.data,
+        memo,
+        end.ctypes.data,
+        outcome.ctypes.data,
+        rep.ctypes.data,
+        steps.ctypes.data,
+    )
     if flag:
         raise MemoryError("acquisition trajectories: out of memory")
     back = np.empty(M, int)
@@ -443,8 +472,8 @@ def basin_trajectories(fv, starts, radius: float, bounds, step: float, f_ext, ma
     # the others' paths: start and end, views of one array
     out_paths = list(np.stack([start, end[back]], axis=1))
     for c, j in enumerate(keep):
-        out_paths[j] = paths[c, :plen[c]]      # (views: only the pages written are ever touched)
+        out_paths[j] = paths[c, : plen[c]]  # (views: only the pages written are ever touched)
     tr = Trajectories(start, out_paths, end[back], _OUTCOMES[outcome[back]], np.zeros(M, bool))
-    tr.source = order[rep[back]]          # the trajectory whose end each one has
-    tr.steps = steps[back]                # steps integrated by each itself
+    tr.source = order[rep[back]]  # the trajectory whose end each one has
+    tr.steps = steps[back]  # steps integrated by each itself
     return tr

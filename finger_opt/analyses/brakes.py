@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s at start-up)
+if TYPE_CHECKING:  # pandas is imported where a table is made (it costs 0.2 s at start-up)
     import pandas as pd
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
@@ -103,10 +103,11 @@ class BrakeCoefficients:
             if hit.size == 0:
                 raise LoadCaseError(
                     f"extra force on phalanx {ph}: that phalanx has no contact at the locked "
-                    f"posture (contacts on {', '.join(map(str, self.phalanges)) or 'none'})")
+                    f"posture (contacts on {', '.join(map(str, self.phalanges)) or 'none'})"
+                )
             k = hit[0]
             fc = self.palm_to_contact[k] @ np.asarray(f, float)  # (normal, tangential)
-            out += self.JR[:, 2 * k:2 * k + 2] @ fc
+            out += self.JR[:, 2 * k : 2 * k + 2] @ fc
         return out
 
     def holding_torque(self, gamma: float, lam, extra_forces: dict | None = None) -> np.ndarray:
@@ -120,8 +121,7 @@ class BrakeCoefficients:
     def brake_torque(self, tau) -> np.ndarray:
         """The part of holding torque(s) τ (…, n) the brakes carry, the stops taking theirs."""
         tau = np.asarray(tau, float)
-        return np.where(self.stop > 0, np.minimum(tau, 0.0),
-                        np.where(self.stop < 0, np.maximum(tau, 0.0), tau))
+        return np.where(self.stop > 0, np.minimum(tau, 0.0), np.where(self.stop < 0, np.maximum(tau, 0.0), tau))
 
     def worst_case(self, case: LoadCase):
         """Worst brake torque per joint over the friction box of one load case.
@@ -136,10 +136,10 @@ class BrakeCoefficients:
             The worst vertex per joint.
         """
         c = self.holding_torque(case.gamma, 0.0, case.extra_forces)
-        sgn = np.where(self.tangential >= 0, 1.0, -1.0)          # (n, K)
+        sgn = np.where(self.tangential >= 0, 1.0, -1.0)  # (n, K)
         spread = case.gamma * case.mu * np.abs(self.tangential).sum(axis=1)
-        hi = self.brake_torque(c + spread)   # reached at λ = −μ sign(a_t)
-        lo = self.brake_torque(c - spread)   # reached at λ = +μ sign(a_t)
+        hi = self.brake_torque(c + spread)  # reached at λ = −μ sign(a_t)
+        lo = self.brake_torque(c - spread)  # reached at λ = +μ sign(a_t)
         take_hi = np.abs(hi) >= np.abs(lo)
         lam = np.where(take_hi[:, None], -case.mu * sgn, case.mu * sgn) + 0.0  # no -0.0
         signed = np.where(take_hi, hi, lo)
@@ -181,10 +181,17 @@ def brake_coefficients(design: FingerDesign, eq: Equilibrium) -> BrakeCoefficien
         frames.append(np.stack([nrm, t]))
     stop = np.array([{"upper": 1, "lower": -1}.get(a, 0) for a in eq.at_limit], int)
     return BrakeCoefficients(
-        q=eq.q.copy(), tendon=eq.tendon, phalanges=np.array([c.phalanx for c in eq.contacts], int),
-        normal_force=fn, constant=hold_free, normal=a_n, tangential=a_t,
+        q=eq.q.copy(),
+        tendon=eq.tendon,
+        phalanges=np.array([c.phalanx for c in eq.contacts], int),
+        normal_force=fn,
+        constant=hold_free,
+        normal=a_n,
+        tangential=a_t,
         stop=np.where(eq.locked, 0, stop),
-        palm_to_contact=np.array(frames).reshape(-1, 2, 2), JR=JR[:, cols])
+        palm_to_contact=np.array(frames).reshape(-1, 2, 2),
+        JR=JR[:, cols],
+    )
 
 
 @dataclass
@@ -257,19 +264,36 @@ def gamma_curve(coef: BrakeCoefficients, gammas, mu: float) -> pd.DataFrame:
         spread = g * mu * np.abs(coef.tangential).sum(axis=1)
         lo, hi = coef.brake_torque(c - spread), coef.brake_torque(c + spread)
         for i in range(coef.n):
-            rows.append({"gamma": float(g), "joint": i + 1, "torque_Nm": float(base[i]),
-                         "low_Nm": float(min(lo[i], hi[i])), "high_Nm": float(max(lo[i], hi[i])),
-                         "required_Nm": float(req[i])})
+            rows.append(
+                {
+                    "gamma": float(g),
+                    "joint": i + 1,
+                    "torque_Nm": float(base[i]),
+                    "low_Nm": float(min(lo[i], hi[i])),
+                    "high_Nm": float(max(lo[i], hi[i])),
+                    "required_Nm": float(req[i]),
+                }
+            )
     import pandas as pd
 
     return pd.DataFrame(rows)
 
 
-def brake_requirements(design: FingerDesign, object_center, object_radius: float, tendon: float,
-                       gamma: float = DEFAULT_GAMMA, mu: float = DEFAULT_MU, load_cases=(),
-                       locked=None, curve=DEFAULT_CURVE, safety_factor: float = DEFAULT_SAFETY,
-                       model: ElectrolaminateModel | None = None, max_outer_diameter=None,
-                       max_layers=None) -> BrakeRequirements:
+def brake_requirements(
+    design: FingerDesign,
+    object_center,
+    object_radius: float,
+    tendon: float,
+    gamma: float = DEFAULT_GAMMA,
+    mu: float = DEFAULT_MU,
+    load_cases=(),
+    locked=None,
+    curve=DEFAULT_CURVE,
+    safety_factor: float = DEFAULT_SAFETY,
+    model: ElectrolaminateModel | None = None,
+    max_outer_diameter=None,
+    max_layers=None,
+) -> BrakeRequirements:
     """Required brake torques (and, given a brake model, brake sizes) for grip loads.
 
     Parameters
@@ -316,7 +340,8 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
         if not np.isnan(lk).any():
             raise LockedJointsError(
                 "every joint locked while closing: the contact force is statically indeterminate; "
-                "leave at least one joint free")
+                "leave at least one joint free"
+            )
     eq = solve_equilibrium(design, object_center, object_radius, tendon, locked=locked)
     coef = brake_coefficients(design, eq)
     design_case = LoadCase(gamma=gamma, mu=mu, label=f"gamma={gamma:g} mu={mu:g}")
@@ -328,7 +353,7 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
             exc.case = k - 1
             raise
         results.append(CaseResult(case, req, signed, lam))
-    table = np.stack([r.required for r in results])     # (cases, n)
+    table = np.stack([r.required for r in results])  # (cases, n)
     pick = np.argmax(table, axis=0)
     required = table[pick, np.arange(n)]
     governing = [results[c].case.name() for c in pick]
@@ -341,16 +366,26 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
         holds = margin >= 0
     start, stop, count = curve
     df = gamma_curve(coef, np.linspace(start, stop, int(count)), mu)
-    out = BrakeRequirements(equilibrium=eq, coefficients=coef, design_case=results[0],
-                            cases=results, required=required, governing=governing,
-                            worst_lambda=worst_lam, worst_torque=worst_signed, limit=limit,
-                            holds=holds, margin=margin, curve=df, safety_factor=safety_factor,
-                            model=model)
+    out = BrakeRequirements(
+        equilibrium=eq,
+        coefficients=coef,
+        design_case=results[0],
+        cases=results,
+        required=required,
+        governing=governing,
+        worst_lambda=worst_lam,
+        worst_torque=worst_signed,
+        limit=limit,
+        holds=holds,
+        margin=margin,
+        curve=df,
+        safety_factor=safety_factor,
+        model=model,
+    )
     if model is not None:
         od = np.broadcast_to(np.asarray(max_outer_diameter, float), (n,))
         ml = np.broadcast_to(np.asarray(max_layers, int), (n,))
-        out.sizing = [size_brake(model, float(required[i] * safety_factor), float(od[i]), int(ml[i]))
-                      for i in range(n)]
+        out.sizing = [size_brake(model, float(required[i] * safety_factor), float(od[i]), int(ml[i])) for i in range(n)]
     return out
 
 
@@ -368,12 +403,20 @@ def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> B
     sf = safety if safety is not None else (b.safety_factor if b else DEFAULT_SAFETY)
     lk = prob.locked if locked is None else locked
     return brake_requirements(
-        prob.design, prob.object_center, prob.object_radius, prob.tendon, gamma=g, mu=m,
-        load_cases=b.load_cases if b else (), locked=None if np.isnan(lk).all() else lk,
-        curve=b.curve if b else DEFAULT_CURVE, safety_factor=sf,
+        prob.design,
+        prob.object_center,
+        prob.object_radius,
+        prob.tendon,
+        gamma=g,
+        mu=m,
+        load_cases=b.load_cases if b else (),
+        locked=None if np.isnan(lk).all() else lk,
+        curve=b.curve if b else DEFAULT_CURVE,
+        safety_factor=sf,
         model=b.model if b else None,
         max_outer_diameter=b.max_outer_diameter if b else None,
-        max_layers=b.max_layers if b else None)
+        max_layers=b.max_layers if b else None,
+    )
 
 
 def hand_brakes_for_problem(problem) -> list[BrakeRequirements]:
@@ -393,16 +436,43 @@ def hand_brakes_for_problem(problem) -> list[BrakeRequirements]:
         raise BrakeAnalysisError("the hand problem has no brakes: block (grip load and brake model)")
     out = []
     for i, d in enumerate(problem.hand.fingers):
-        req = brake_requirements(d, problem.object_center, problem.object_radius, problem.tendon, gamma=b.gamma,
-                                 mu=b.mu, load_cases=b.load_cases, curve=b.curve, safety_factor=b.safety_factor,
-                                 model=b.model, max_outer_diameter=b.max_outer_diameter, max_layers=b.max_layers)
+        req = brake_requirements(
+            d,
+            problem.object_center,
+            problem.object_radius,
+            problem.tendon,
+            gamma=b.gamma,
+            mu=b.mu,
+            load_cases=b.load_cases,
+            curve=b.curve,
+            safety_factor=b.safety_factor,
+            model=b.model,
+            max_outer_diameter=b.max_outer_diameter,
+            max_layers=b.max_layers,
+        )
         if not req.equilibrium.contacts:
-            raise NoGripLoadError(f"finger {i + 1} does not touch the object at the pull-in position: "
-                                  "no grip load for its brakes")
+            raise NoGripLoadError(
+                f"finger {i + 1} does not touch the object at the pull-in position: no grip load for its brakes"
+            )
         out.append(req)
     return out
 
 
-__all__ = ["BrakeAnalysisError", "BrakeCoefficients", "BrakeRequirements", "BrakeSizing", "CaseResult", "LoadCase",
-           "LoadCaseError", "LockPostureError", "LockedJointsError", "NoGripLoadError", "ObjectPlacementError",
-           "brake_coefficients", "brake_requirements", "brakes_for_problem", "gamma_curve", "hand_brakes_for_problem"]
+__all__ = [
+    "BrakeAnalysisError",
+    "BrakeCoefficients",
+    "BrakeRequirements",
+    "BrakeSizing",
+    "CaseResult",
+    "LoadCase",
+    "LoadCaseError",
+    "LockPostureError",
+    "LockedJointsError",
+    "NoGripLoadError",
+    "ObjectPlacementError",
+    "brake_coefficients",
+    "brake_requirements",
+    "brakes_for_problem",
+    "gamma_curve",
+    "hand_brakes_for_problem",
+]

@@ -22,5 +22,6 @@ def equilibrium_for_problem(problem) -> Equilibrium:
     Equilibrium
         Converged or not (``converged``, ``valid`` and ``reason`` say which).
     """
-    return solve_equilibrium(problem.design, problem.object_center, problem.object_radius, problem.tendon,
-                             locked=problem.locked)
+    return solve_equilibrium(
+        problem.design, problem.object_center, problem.object_radius, problem.tendon, locked=problem.locked
+    )

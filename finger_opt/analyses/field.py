@@ -21,7 +21,7 @@ from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
 from ..units import M_TO_MM
 
-if TYPE_CHECKING:   # (pandas is imported where a frame is built: 0.3 s)
+if TYPE_CHECKING:  # (pandas is imported where a frame is built: 0.3 s)
     import pandas as pd
 
 # Largest number of points per batched solve: large enough to amortise the
@@ -64,8 +64,9 @@ class HandForces:
     batches: list
 
 
-def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None,
-                progress=None) -> HandForces:
+def hand_forces(
+    hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None, progress=None
+) -> HandForces:
     """Solve every finger of ``hand`` against the object at each of ``points``.
 
     Parameters
@@ -94,7 +95,7 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
     batches = []
     for fi, (design, lk) in enumerate(zip(hand.fingers, hand.locked)):
         parts = []
-        size = -(-M // max(1, -(-M // CHUNK)))     # equal chunks, none of a few points
+        size = -(-M // max(1, -(-M // CHUNK)))  # equal chunks, none of a few points
         for a in range(0, M, size):
             b = min(M, a + size)
             parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
@@ -181,8 +182,14 @@ class ForceField:
         """The columns of :meth:`frame` as arrays, in order (no pandas needed)."""
         h = self.forces
         status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
-        cols = {"x_mm": h.points[:, 0] * M_TO_MM, "y_mm": h.points[:, 1] * M_TO_MM, "valid": h.valid,
-                "status": status, "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]}
+        cols = {
+            "x_mm": h.points[:, 0] * M_TO_MM,
+            "y_mm": h.points[:, 1] * M_TO_MM,
+            "valid": h.valid,
+            "status": status,
+            "fx_N": h.force[:, 0],
+            "fy_N": h.force[:, 1],
+        }
         for i in range(h.finger_force.shape[0]):
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
             cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
@@ -198,8 +205,9 @@ class ForceField:
         return pd.DataFrame(self.columns())
 
 
-def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
-                options: SolverOptions | None = None, progress: bool | None = None) -> ForceField:
+def force_field(
+    hand: Hand, xs, ys, radius: float, tendon: float, options: SolverOptions | None = None, progress: bool | None = None
+) -> ForceField:
     """The hand's force on the object at every point of the grid ``xs × ys``.
 
     Parameters
@@ -221,6 +229,7 @@ def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
     bar = None
     if progress or (progress is None and total > 2000):
         from tqdm import tqdm
+
         # disable=None: no bar when stderr is not a terminal (logs, CI)
         bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()

@@ -18,8 +18,9 @@ from .field import ForceField, HandForces, force_field, hand_forces
 
 def hand_forces_for_problem(problem) -> HandForces:
     """The hand's equilibria with the object at ``object.center_mm`` (the pull-in position), one point."""
-    return hand_forces(problem.hand, np.asarray(problem.object_center, float)[None], problem.object_radius,
-                       problem.tendon)
+    return hand_forces(
+        problem.hand, np.asarray(problem.object_center, float)[None], problem.object_radius, problem.tendon
+    )
 
 
 def force_field_for_problem(problem, progress: bool | None = None) -> ForceField:
@@ -27,21 +28,29 @@ def force_field_for_problem(problem, progress: bool | None = None) -> ForceField
 
     ``progress``: a progress bar (default: on a terminal, for grids of over 2000 solves).
     """
-    return force_field(problem.hand, problem.xs, problem.ys, problem.object_radius, problem.tendon,
-                       progress=progress)
+    return force_field(problem.hand, problem.xs, problem.ys, problem.object_radius, problem.tendon, progress=progress)
 
 
-def acquisition_for_problem(problem, field: ForceField, goal: str | None = None, refine: int | None = None,
-                            exact: bool | None = None) -> AcquisitionRegion:
+def acquisition_for_problem(
+    problem, field: ForceField, goal: str | None = None, refine: int | None = None, exact: bool | None = None
+) -> AcquisitionRegion:
     """The acquisition region over ``field`` with the file's ``acquisition:`` block.
 
     ``goal``, ``refine`` and ``exact`` override the block's (``exact`` only turns exact trajectories
     on, as ``--exact`` does).
     """
-    return acquisition_region(problem.hand, field, problem.goal_half_width, problem.goal_gap,
-                              problem.external_force, refine=problem.refine if refine is None else refine,
-                              exact=problem.exact or bool(exact), step=problem.step,
-                              max_steps=problem.max_steps, goal=goal or problem.goal)
+    return acquisition_region(
+        problem.hand,
+        field,
+        problem.goal_half_width,
+        problem.goal_gap,
+        problem.external_force,
+        refine=problem.refine if refine is None else refine,
+        exact=problem.exact or bool(exact),
+        step=problem.step,
+        max_steps=problem.max_steps,
+        goal=goal or problem.goal,
+    )
 
 
 def pull_in_for_problem(problem, field: ForceField) -> PullIn:
@@ -65,8 +74,9 @@ class FieldAnalysis:
     pull_in: PullIn
 
 
-def field_analysis_for_problem(problem, goal: str | None = None, refine: int | None = None,
-                               exact: bool | None = None) -> FieldAnalysis:
+def field_analysis_for_problem(
+    problem, goal: str | None = None, refine: int | None = None, exact: bool | None = None
+) -> FieldAnalysis:
     """The force field, the acquisition region (overrides as :func:`acquisition_for_problem`) and
     the pull-in of a hand problem."""
     ff = force_field_for_problem(problem)
@@ -74,5 +84,11 @@ def field_analysis_for_problem(problem, goal: str | None = None, refine: int | N
     return FieldAnalysis(ff, acq, pull_in_for_problem(problem, ff))
 
 
-__all__ = ["FieldAnalysis", "acquisition_for_problem", "field_analysis_for_problem", "force_field_for_problem",
-           "hand_forces_for_problem", "pull_in_for_problem"]
+__all__ = [
+    "FieldAnalysis",
+    "acquisition_for_problem",
+    "field_analysis_for_problem",
+    "force_field_for_problem",
+    "hand_forces_for_problem",
+    "pull_in_for_problem",
+]

@@ -58,7 +58,7 @@ class FocusMap:
     joint_angles: np.ndarray | None = None
     finger_names: list = field(default_factory=list)
     linear: bool = True
-    names: list = field(default_factory=list)   # constraint names per finger (default J{joint}{finger})
+    names: list = field(default_factory=list)  # constraint names per finger (default J{joint}{finger})
 
     @property
     def cell_area(self) -> float:
@@ -99,7 +99,6 @@ class FocusMap:
         return sorted(counts, key=lambda k: -counts[k])
 
 
-
 def focus_map(grasp: Grasp, xs, hand=None, rotations=()) -> FocusMap:
     """Contact codes over the grid, and joint torques for every rotation sample.
 
@@ -135,16 +134,13 @@ def focus_map(grasp: Grasp, xs, hand=None, rotations=()) -> FocusMap:
         reach[r_i] = ok
         ratio[r_i] = rat.reshape(F, m, P, P)
         for f in range(F):
-            angles[r_i, f, :th[f].size] = th[f]
+            angles[r_i, f, : th[f].size] = th[f]
     fm.rotations, fm.torque_ratio, fm.reachable = rot, ratio, reach
-    fm.joint_angles, fm.finger_names = angles, [getattr(f, "name", f"finger {i}")
-                                                 for i, f in enumerate(hand.fingers)]
+    fm.joint_angles, fm.finger_names = angles, [getattr(f, "name", f"finger {i}") for i, f in enumerate(hand.fingers)]
     fm.linear = hand.linear
     if hasattr(hand, "constraint_names"):
         fm.names = [hand.constraint_names(f) for f in range(F)]
     return fm
-
-
 
 
 @dataclass
@@ -189,26 +185,30 @@ def robust_maximum_moment(fm: FocusMap, error_radius: float, centre=(0.0, 0.0)) 
     c_map), otherwise the moment is 0.
     """
     if not fm.linear:
-        raise ValueError("the exact maximum moment needs torques linear in the contact forces; "
-                         "use robust_maximum_moment_search for tendon hands")
+        raise ValueError(
+            "the exact maximum moment needs torques linear in the contact forces; "
+            "use robust_maximum_moment_search for tendon hands"
+        )
     g = fm.grasp
     xs = fm.xs
     Xg, Yg = np.meshgrid(xs, xs)
     cx, cy = centre
-    disk = (Xg - cx) ** 2 + (Yg - cy) ** 2 <= error_radius ** 2 + 1e-18
-    if not disk.any():   # a disk smaller than the grid: the nearest point
+    disk = (Xg - cx) ** 2 + (Yg - cy) ** 2 <= error_radius**2 + 1e-18
+    if not disk.any():  # a disk smaller than the grid: the nearest point
         disk = np.zeros_like(disk)
         disk[np.argmin(np.abs(xs - cy)), np.argmin(np.abs(xs - cx))] = True
     # per point, the largest m_g: τ_max/|τ̂| = m_g / ratio
-    with warnings.catch_warnings():   # all-NaN where no finger reaches: handled below
+    with warnings.catch_warnings():  # all-NaN where no finger reaches: handled below
         warnings.simplefilter("ignore", RuntimeWarning)
-        worst = np.nanmax(fm.torque_ratio, axis=(0, 1, 2))        # (P, P) at the map's m_g
+        worst = np.nanmax(fm.torque_ratio, axis=(0, 1, 2))  # (P, P) at the map's m_g
     reach = np.all(fm.reachable)
     with np.errstate(divide="ignore"):
         mg_point = np.where(fm.stable & reach, g.grasp_force / worst, 0.0)
     if not reach:
-        bad = [f"{fm.finger_names[f]} at phi_b = {np.degrees(fm.rotations[r]):g} deg"
-               for r, f in zip(*np.nonzero(~fm.reachable))]
+        bad = [
+            f"{fm.finger_names[f]} at phi_b = {np.degrees(fm.rotations[r]):g} deg"
+            for r, f in zip(*np.nonzero(~fm.reachable))
+        ]
         mg = 0.0
         limiting = "fingers cannot reach their contacts: " + ", ".join(bad[:4])
     elif not np.all(fm.stable[disk]):
@@ -219,18 +219,23 @@ def robust_maximum_moment(fm: FocusMap, error_radius: float, centre=(0.0, 0.0)) 
         # which joint and rotation bind at the worst point of the disk
         k = np.argmin(np.where(disk, mg_point, np.inf))
         iy, ix = np.unravel_index(k, mg_point.shape)
-        r_i, f, j = np.unravel_index(np.nanargmax(fm.torque_ratio[:, :, :, iy, ix]),
-                                     fm.torque_ratio.shape[:3])
+        r_i, f, j = np.unravel_index(np.nanargmax(fm.torque_ratio[:, :, :, iy, ix]), fm.torque_ratio.shape[:3])
         limiting = f"J{j}{f} at phi_b = {np.degrees(fm.rotations[r_i]):g} deg"
     scale = g.c_map * g.radius
     if mg_point.max() > 0:
         by, bx = np.unravel_index(int(np.argmax(mg_point)), mg_point.shape)
         best, best_m = np.array([xs[bx], xs[by]]), float(scale * mg_point[by, bx])
-    else:   # nothing stable and reachable: there is no best focus
+    else:  # nothing stable and reachable: there is no best focus
         best, best_m = None, 0.0
-    return RobustMoment(moment=scale * mg, grasp_force=mg, error_radius=error_radius,
-                        centre=np.asarray(centre, float), limiting=limiting,
-                        best_point=best, best_point_moment=best_m)
+    return RobustMoment(
+        moment=scale * mg,
+        grasp_force=mg,
+        error_radius=error_radius,
+        centre=np.asarray(centre, float),
+        limiting=limiting,
+        best_point=best,
+        best_point_moment=best_m,
+    )
 
 
 def most_robust_focus(region: np.ndarray, xs) -> tuple[np.ndarray, float]:
@@ -240,14 +245,22 @@ def most_robust_focus(region: np.ndarray, xs) -> tuple[np.ndarray, float]:
     if not region.any():
         return np.array([np.nan, np.nan]), 0.0
     h = float(xs[1] - xs[0])
-    dist = distance_transform_edt(np.pad(region, 1)) [1:-1, 1:-1] * h
+    dist = distance_transform_edt(np.pad(region, 1))[1:-1, 1:-1] * h
     k = int(np.argmax(dist))
     iy, ix = np.unravel_index(k, region.shape)
     return np.array([xs[ix], xs[iy]]), float(dist[iy, ix] - 0.5 * h)
 
 
-def robust_maximum_moment_search(grasp: Grasp, xs, hand, rotations, error_radius: float,
-                                 centre=(0.0, 0.0), tol: float = 1e-3, max_grasp_force: float = 1e4):
+def robust_maximum_moment_search(
+    grasp: Grasp,
+    xs,
+    hand,
+    rotations,
+    error_radius: float,
+    centre=(0.0, 0.0),
+    tol: float = 1e-3,
+    max_grasp_force: float = 1e4,
+):
     """The same for hands whose limits are not linear in m_g (tendon fingers): bisection on m_g at
     fixed c_map, recomputing the maps.  Returns ``(moment, grasp_force)`` [N·m, N].
 
@@ -256,7 +269,7 @@ def robust_maximum_moment_search(grasp: Grasp, xs, hand, rotations, error_radius
     from dataclasses import replace
 
     Xg, Yg = np.meshgrid(xs, xs)
-    disk = (Xg - centre[0]) ** 2 + (Yg - centre[1]) ** 2 <= error_radius ** 2 + 1e-18
+    disk = (Xg - centre[0]) ** 2 + (Yg - centre[1]) ** 2 <= error_radius**2 + 1e-18
     if not disk.any():
         disk[np.argmin(np.abs(xs - centre[1])), np.argmin(np.abs(xs - centre[0]))] = True
     c = grasp.c_map
@@ -299,10 +312,18 @@ def robust_moment_for_problem(problem, fm: FocusMap | None = None) -> RobustMome
     fm = focus_map_for_problem(problem) if fm is None else fm
     if fm.linear:
         return robust_maximum_moment(fm, problem.error_radius, problem.focus)
-    mom, mg = robust_maximum_moment_search(problem.grasp, problem.xs, problem.hand, problem.rotations,
-                                           problem.error_radius, problem.focus)
-    return RobustMoment(moment=mom, grasp_force=mg, error_radius=problem.error_radius, centre=problem.focus,
-                        limiting="bisection on m_g at fixed c_map", best_point=None, best_point_moment=None)
+    mom, mg = robust_maximum_moment_search(
+        problem.grasp, problem.xs, problem.hand, problem.rotations, problem.error_radius, problem.focus
+    )
+    return RobustMoment(
+        moment=mom,
+        grasp_force=mg,
+        error_radius=problem.error_radius,
+        centre=problem.focus,
+        limiting="bisection on m_g at fixed c_map",
+        best_point=None,
+        best_point_moment=None,
+    )
 
 
 @dataclass

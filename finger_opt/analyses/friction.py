@@ -23,8 +23,8 @@ from .settle import SettledGrasp, settled_grasp
 
 START_FAILED = "no exact equilibrium at zero load from the settled grasp"
 # How a pull ended beside its path's outcome (FrictionalPulloutResult.outcome)
-UNSETTLED = "unsettled"    # the object did not settle in a grasp: nothing holds it (force 0)
-NO_START = "no_start"      # no exact equilibrium at zero load from the settled grasp: no force
+UNSETTLED = "unsettled"  # the object did not settle in a grasp: nothing holds it (force 0)
+NO_START = "no_start"  # no exact equilibrium at zero load from the settled grasp: no force
 
 
 @dataclass
@@ -76,11 +76,21 @@ class FrictionalPulloutResult:
         return np.array([o == NO_START for o in self.outcome], bool)
 
 
-def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
-                       friction: FrictionModel | float = 0.5, lock_joints=(), max_force: float = 100.0,
-                       increment: float = 0.1, tolerance: float = 0.01,
-                       options: FrictionOptions | None = None, progress: bool | None = None,
-                       settled: SettledGrasp | None = None) -> FrictionalPulloutResult:
+def frictional_pullout(
+    hand: Hand,
+    radius: float,
+    tendon: float,
+    start,
+    angles,
+    friction: FrictionModel | float = 0.5,
+    lock_joints=(),
+    max_force: float = 100.0,
+    increment: float = 0.1,
+    tolerance: float = 0.01,
+    options: FrictionOptions | None = None,
+    progress: bool | None = None,
+    settled: SettledGrasp | None = None,
+) -> FrictionalPulloutResult:
     """Pullout force and path along each direction, with Coulomb friction, by incremental loading.
 
     Parameters
@@ -133,22 +143,52 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
     h = hand.with_locked(locked_angles)
     if not held or any(not np.all(np.isfinite(q)) for q in qs):
         why = f"the object did not settle in a grasp (settling: {grasp.outcome})"
-        return FrictionalPulloutResult(angles, np.zeros(A), x0, [], fr, tuple(lock_joints), locked_angles,
-                                       [why] * A, time.perf_counter() - t0, h, float(radius), float(tendon),
-                                       [UNSETTLED] * A)
+        return FrictionalPulloutResult(
+            angles,
+            np.zeros(A),
+            x0,
+            [],
+            fr,
+            tuple(lock_joints),
+            locked_angles,
+            [why] * A,
+            time.perf_counter() - t0,
+            h,
+            float(radius),
+            float(tendon),
+            [UNSETTLED] * A,
+        )
     solver = FrictionalPull(h, radius, tendon, fr, opt)
     lockval = np.r_[np.concatenate([np.nan_to_num(lk) for lk in locked_angles]), 0, 0, 0]
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
     st0 = solver.start(x0, qs, locked, lockval)
     if st0 is None:
-        return FrictionalPulloutResult(angles, np.zeros(A), x0, [], fr, tuple(lock_joints), locked_angles,
-                                       [START_FAILED] * A, time.perf_counter() - t0, h, float(radius),
-                                       float(tendon), [NO_START] * A)
+        return FrictionalPulloutResult(
+            angles,
+            np.zeros(A),
+            x0,
+            [],
+            fr,
+            tuple(lock_joints),
+            locked_angles,
+            [START_FAILED] * A,
+            time.perf_counter() - t0,
+            h,
+            float(radius),
+            float(tendon),
+            [NO_START] * A,
+        )
     bar = None
     if progress or progress is None:
         from tqdm import tqdm
-        bar = tqdm(total=A, unit="angle", desc="frictional pullout", leave=False,
-                   disable=None if progress is None else not progress)
+
+        bar = tqdm(
+            total=A,
+            unit="angle",
+            desc="frictional pullout",
+            leave=False,
+            disable=None if progress is None else not progress,
+        )
     paths = []
     try:
         for a in range(A):
@@ -158,10 +198,21 @@ def frictional_pullout(hand: Hand, radius: float, tendon: float, start, angles,
     finally:
         if bar is not None:
             bar.close()
-    return FrictionalPulloutResult(angles, np.array([p.pullout for p in paths]), x0, paths, fr,
-                                   tuple(lock_joints), locked_angles, [p.reason for p in paths],
-                                   time.perf_counter() - t0, h, float(radius), float(tendon),
-                                   [p.outcome for p in paths])
+    return FrictionalPulloutResult(
+        angles,
+        np.array([p.pullout for p in paths]),
+        x0,
+        paths,
+        fr,
+        tuple(lock_joints),
+        locked_angles,
+        [p.reason for p in paths],
+        time.perf_counter() - t0,
+        h,
+        float(radius),
+        float(tendon),
+        [p.outcome for p in paths],
+    )
 
 
 class FrictionalPulloutError(FingerOptError):
@@ -182,9 +233,15 @@ def friction_for_problem(problem, mu: float | None = None) -> FrictionModel | No
     return FrictionModel.uniform(problem.hand, float(mu), rotation=rot)
 
 
-def frictional_pullout_for_problem(problem, angles=None, friction=None, lock_joints=None,
-                                   increment: float | None = None, settled: SettledGrasp | None = None,
-                                   progress: bool | None = False) -> FrictionalPulloutResult:
+def frictional_pullout_for_problem(
+    problem,
+    angles=None,
+    friction=None,
+    lock_joints=None,
+    increment: float | None = None,
+    settled: SettledGrasp | None = None,
+    progress: bool | None = False,
+) -> FrictionalPulloutResult:
     """:func:`frictional_pullout` with everything taken from a hand problem.
 
     Parameters
@@ -206,20 +263,29 @@ def frictional_pullout_for_problem(problem, angles=None, friction=None, lock_joi
     fr = friction if friction is not None else problem.friction
     if fr is None:
         raise ValueError("the problem has no friction: block; pass friction=")
-    return frictional_pullout(problem.hand, problem.object_radius, problem.tendon, problem.object_center,
-                              problem.angles if angles is None else angles, friction=fr,
-                              lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
-                              max_force=problem.max_force,
-                              increment=problem.increment if increment is None else increment,
-                              tolerance=problem.force_tol, progress=progress, settled=settled)
+    return frictional_pullout(
+        problem.hand,
+        problem.object_radius,
+        problem.tendon,
+        problem.object_center,
+        problem.angles if angles is None else angles,
+        friction=fr,
+        lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
+        max_force=problem.max_force,
+        increment=problem.increment if increment is None else increment,
+        tolerance=problem.force_tol,
+        progress=progress,
+        settled=settled,
+    )
 
 
 frictional_pullout_problem = frictional_pullout_for_problem
 """The former name of :func:`frictional_pullout_for_problem`."""
 
 
-def frictional_runs_for_problem(problem, angles=None, lock_joints=None, friction: FrictionModel | None = None,
-                                increment: float | None = None) -> tuple[SettledGrasp, list]:
+def frictional_runs_for_problem(
+    problem, angles=None, lock_joints=None, friction: FrictionModel | None = None, increment: float | None = None
+) -> tuple[SettledGrasp, list]:
     """The pulls ``finger-opt pullout --friction`` makes, from one settled grasp: the free hand and
     with ``lock_joints`` locked, first without friction, then with ``friction`` (default: the
     problem's block) unless it is frictionless.
@@ -235,12 +301,27 @@ def frictional_runs_for_problem(problem, angles=None, lock_joints=None, friction
     runs = [(zero, ())] + ([(zero, lock)] if lock else [])
     if not fm.frictionless:
         runs += [(fm, ())] + ([(fm, lock)] if lock else [])
-    results = [frictional_pullout_for_problem(problem, angles, model, lj, increment, settled=grasp, progress=None)
-               for model, lj in runs]
+    results = [
+        frictional_pullout_for_problem(problem, angles, model, lj, increment, settled=grasp, progress=None)
+        for model, lj in runs
+    ]
     return grasp, results
 
 
-__all__ = ["FrictionModel", "FrictionOptions", "FrictionalPath", "FrictionalPulloutError", "FrictionalPulloutResult",
-           "NO_START", "START_FAILED", "StepState", "UNSETTLED", "friction_for_problem", "frictional_pullout",
-           "frictional_pullout_for_problem", "frictional_pullout_problem", "frictional_runs_for_problem",
-           "settled_grasp_for_problem"]
+__all__ = [
+    "FrictionModel",
+    "FrictionOptions",
+    "FrictionalPath",
+    "FrictionalPulloutError",
+    "FrictionalPulloutResult",
+    "NO_START",
+    "START_FAILED",
+    "StepState",
+    "UNSETTLED",
+    "friction_for_problem",
+    "frictional_pullout",
+    "frictional_pullout_for_problem",
+    "frictional_pullout_problem",
+    "frictional_runs_for_problem",
+    "settled_grasp_for_problem",
+]

@@ -16,9 +16,9 @@ from ..units import M_TO_MM
 from .friction_step import StepSolver, StepState
 
 # How a pull ended (FrictionalPath.outcome)
-ENDED = "ended"        # no equilibrium beyond the last load: it is the pullout force
-HELD = "held"          # still held at the search limit
-STOPPED = "stopped"    # stopped at the requested load
+ENDED = "ended"  # no equilibrium beyond the last load: it is the pullout force
+HELD = "held"  # still held at the search limit
+STOPPED = "stopped"  # stopped at the requested load
 
 
 @dataclass
@@ -66,7 +66,6 @@ class FrictionalPath:
         return np.array([s.load for s in self.steps])
 
 
-
 class FrictionalPull(StepSolver):
     """The pull of a hand's object along any direction, from an exact start at zero load."""
 
@@ -97,9 +96,21 @@ class FrictionalPull(StepSolver):
                 self.n_solves["snap"] += 1
                 return st, ""
             lam_bar = np.maximum(lam, 0.0)
-            cur = StepState(s, z, lam_bar, np.zeros(self.C), np.zeros(self.C), np.zeros(self.C, int),
-                            np.zeros(self.Nz), np.zeros(self.Nz, int), np.nan, np.nan,
-                            np.zeros(self.C), None, None)
+            cur = StepState(
+                s,
+                z,
+                lam_bar,
+                np.zeros(self.C),
+                np.zeros(self.C),
+                np.zeros(self.C, int),
+                np.zeros(self.Nz),
+                np.zeros(self.Nz, int),
+                np.nan,
+                np.nan,
+                np.zeros(self.C),
+                None,
+                None,
+            )
         return None, f"the object still moves after {max_moves} moves of up to {self.opt.trust * M_TO_MM:g} mm"
 
     # -- the start and the pull --------------------------------------------------------------------
@@ -122,14 +133,27 @@ class FrictionalPull(StepSolver):
         st = self.solve_active(y0, P, masks, ref, locked, np.zeros(2), 0.0, z0)
         if st is None:
             # the settled state's active set was off (a contact at the tolerance): let IPOPT guess it
-            dummy = StepState(0.0, z0, np.zeros(self.C), np.zeros(self.C), np.zeros(self.C),
-                              np.zeros(self.C, int), np.zeros(self.Nz), np.zeros(self.Nz, int),
-                              0.0, 0.0, g["gap"], y0, masks)
+            dummy = StepState(
+                0.0,
+                z0,
+                np.zeros(self.C),
+                np.zeros(self.C),
+                np.zeros(self.C),
+                np.zeros(self.C, int),
+                np.zeros(self.Nz),
+                np.zeros(self.Nz, int),
+                0.0,
+                0.0,
+                g["gap"],
+                y0,
+                masks,
+            )
             st = self.step(dummy, 0.0, np.zeros(2), locked, lockval)
         return st
 
-    def pull(self, st0: StepState, angle, locked, lockval, max_force, increment, tolerance,
-             stop_at=None) -> FrictionalPath:
+    def pull(
+        self, st0: StepState, angle, locked, lockval, max_force, increment, tolerance, stop_at=None
+    ) -> FrictionalPath:
         """Raise the load along ``angle`` [rad] from ``st0`` in steps of ``increment`` [N] (halved
         on failure down to ``tolerance``), releasing brakes that slip and following snaps."""
         u = np.array([np.sin(angle), np.cos(angle)])
@@ -150,11 +174,17 @@ class FrictionalPull(StepSolver):
                 if slipped.size:
                     for j in slipped:
                         f = int(self.finger_of[j])
-                        releases.append({"load_N": float(s_try), "finger": f + 1,
-                                         "joint": int(j - self.sys.offsets[f] + 1),
-                                         "torque_Nm": float(st.hold[j]), "limit_Nm": float(self.limit[j])})
+                        releases.append(
+                            {
+                                "load_N": float(s_try),
+                                "finger": f + 1,
+                                "joint": int(j - self.sys.offsets[f] + 1),
+                                "torque_Nm": float(st.hold[j]),
+                                "limit_Nm": float(self.limit[j]),
+                            }
+                        )
                     locked[slipped] = False
-                    continue          # the same load again with the brake slipping (joint free)
+                    continue  # the same load again with the brake slipping (joint free)
                 steps.append(st)
                 s = s_try
                 ds = min(increment, 2 * ds)

@@ -120,8 +120,7 @@ class StepSolver:
     state it returns passed :meth:`verify`.
     """
 
-    def __init__(self, hand: Hand, radius: float, tendon: float, friction: FrictionModel,
-                 options: FrictionOptions):
+    def __init__(self, hand: Hand, radius: float, tendon: float, friction: FrictionModel, options: FrictionOptions):
         self.hand, self.R, self.ft, self.fr, self.opt = hand, float(radius), float(tendon), friction, options
         self.ns = tuple(d.n for d in hand.fingers)
         if len(friction.mu) != len(self.ns) or any(m.size != n for m, n in zip(friction.mu, self.ns)):
@@ -132,9 +131,17 @@ class StepSolver:
         S = self.sys
         self.lo = np.r_[np.concatenate([d.lower for d in hand.fingers]), -np.inf, -np.inf, -np.inf]
         self.hi = np.r_[np.concatenate([d.upper for d in hand.fingers]), np.inf, np.inf, np.inf]
-        self.limit = np.r_[np.concatenate([np.full(d.n, np.inf) if d.brake_limit is None
-                                           else np.asarray(d.brake_limit, float)
-                                           for d in hand.fingers]), np.inf, np.inf, np.inf]
+        self.limit = np.r_[
+            np.concatenate(
+                [
+                    np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float)
+                    for d in hand.fingers
+                ]
+            ),
+            np.inf,
+            np.inf,
+            np.inf,
+        ]
         self.fix_phi = friction.rotation == "fixed" or friction.frictionless
         self.finger_of = np.concatenate([np.full(n, f) for f, n in enumerate(self.ns)])
         self.n_solves = {"predictor": 0, "ipopt": 0, "failed": 0, "snap": 0}
@@ -153,8 +160,17 @@ class StepSolver:
             ref = (np.zeros(self.C), np.zeros(self.C), 0.0)
         out = self.sys.call(self.sys.geometry, z, self.params(np.zeros(2), ref))
         gap, delta, s_f, alpha, normal, point, u, v, phi = out
-        return {"gap": gap.ravel(), "delta": delta.ravel(), "s_f": s_f.ravel(), "alpha": alpha.ravel(),
-                "normal": normal[0], "point": point[0], "u": u.ravel(), "v": v.ravel(), "phi": phi.ravel()}
+        return {
+            "gap": gap.ravel(),
+            "delta": delta.ravel(),
+            "s_f": s_f.ravel(),
+            "alpha": alpha.ravel(),
+            "normal": normal[0],
+            "point": point[0],
+            "u": u.ravel(),
+            "v": v.ravel(),
+            "phi": phi.ravel(),
+        }
 
     def reference(self, z):
         """``(s_f (C,), α (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
@@ -191,7 +207,7 @@ class StepSolver:
             last = res
             dy = np.linalg.lstsq(J, -E, rcond=1e-13)[0]
             # damp huge object/joint steps (Newton from a poor guess)
-            zstep = np.max(np.abs(dy[:self.Nz]))
+            zstep = np.max(np.abs(dy[: self.Nz]))
             if zstep > 0.2:
                 dy *= 0.2 / zstep
             y = y + dy
@@ -203,7 +219,7 @@ class StepSolver:
     def unpack_y(self, y):
         """``z (Nz), λ (C), τ (C), ν (Nz)`` of a step vector."""
         Nz, C = self.Nz, self.C
-        return y[:Nz], y[Nz:Nz + C], y[Nz + C:Nz + 2 * C], y[Nz + 2 * C:]
+        return y[:Nz], y[Nz : Nz + C], y[Nz + C : Nz + 2 * C], y[Nz + 2 * C :]
 
     def zeta(self, y, masks):
         """ζ (C,) [N]: τ where stuck, μλ·sign where slipping, 0 where open (f_t = −ζ)."""
@@ -248,8 +264,10 @@ class StepSolver:
             change = True
         # joint stops (locked joints and the object's fixed rotation stay)
         stops = (bmask > 0.5) & ~locked
-        wrong = stops & (((np.abs(bval - self.lo) <= 1e-12) & (nu < -o.force_tol)) |
-                         ((np.abs(bval - self.hi) <= 1e-12) & (nu > o.force_tol)))
+        wrong = stops & (
+            ((np.abs(bval - self.lo) <= 1e-12) & (nu < -o.force_tol))
+            | ((np.abs(bval - self.hi) <= 1e-12) & (nu > o.force_tol))
+        )
         free = bmask < 0.5
         below, above = free & (z < self.lo - 1e-12), free & (z > self.hi + 1e-12)
         if change:
@@ -271,7 +289,7 @@ class StepSolver:
         z, lam, _, nu = self.unpack_y(y)
         g = self.geometry(z, ref)
         zeta = self.zeta(y, masks)
-        ftan = -zeta                      # friction force on the object along t
+        ftan = -zeta  # friction force on the object along t
         lam_c = np.where(active, lam, 0.0)
         res = 0.0
         for f, (d, n) in enumerate(zip(self.hand.fingers, self.ns)):
@@ -279,10 +297,13 @@ class StepSolver:
             q = z[a:b]
             fc = np.zeros(2 * n)
             fc[0::2] = lam_c[a:b]
-            fc[1::2] = d.mirror * ftan[a:b]      # the contact frame's tangent is mirror·t
+            fc[1::2] = d.mirror * ftan[a:b]  # the contact frame's tangent is mirror·t
             hold = -nu[a:b]
-            r = np.asarray(statics_function(n)(q, design_vector(d), g["u"][a:b], g["v"][a:b],
-                                               g["phi"][a:b], fc, self.ft, hold, np.zeros(n))).ravel()
+            r = np.asarray(
+                statics_function(n)(
+                    q, design_vector(d), g["u"][a:b], g["v"][a:b], g["phi"][a:b], fc, self.ft, hold, np.zeros(n)
+                )
+            ).ravel()
             res = max(res, float(np.max(np.abs(r))))
         n_ = g["normal"]
         t_ = np.stack([n_[1], -n_[0]])
@@ -301,23 +322,41 @@ class StepSolver:
         the object moved more than ``trust`` from ``z_prev``, or no finger touches it."""
         o = self.opt
         res, cone, state, g, lam_c, ftan = self.verify(y, P, masks, ref, load_vec)
-        z = y[:self.Nz]
-        ok = (res <= o.residual_tol and cone <= o.force_tol and g["gap"].min() >= -o.gap_tol
-              and lam_c.min() >= -o.force_tol)
+        z = y[: self.Nz]
+        ok = (
+            res <= o.residual_tol
+            and cone <= o.force_tol
+            and g["gap"].min() >= -o.gap_tol
+            and lam_c.min() >= -o.force_tol
+        )
         if not ok:
             return None, "check"
         if np.max(np.abs(z[-3:-1] - z_prev[-3:-1])) > o.trust:
             return None, "jump"
         if not (lam_c[:-1] > o.force_tol).any():
             return None, "lost"
-        nu = y[self.Nz + 2 * self.C:]
+        nu = y[self.Nz + 2 * self.C :]
         bmask, bval = masks[3], masks[4]
-        bound = np.where(bmask > 0.5, np.where(np.abs(bval - self.hi) <= 1e-12, 1,
-                                               np.where(np.abs(bval - self.lo) <= 1e-12, -1, 2)), 0)
-        st = StepState(load=float(s), z=z.copy(), normal=lam_c, tangential=ftan, slip=g["delta"],
-                       state=state, hold=np.where(bmask > 0.5, -nu, 0.0), bound=bound,
-                       residual=res, cone=cone, gap=g["gap"], y=y.copy(),
-                       masks=tuple(m.copy() for m in masks))
+        bound = np.where(
+            bmask > 0.5,
+            np.where(np.abs(bval - self.hi) <= 1e-12, 1, np.where(np.abs(bval - self.lo) <= 1e-12, -1, 2)),
+            0,
+        )
+        st = StepState(
+            load=float(s),
+            z=z.copy(),
+            normal=lam_c,
+            tangential=ftan,
+            slip=g["delta"],
+            state=state,
+            hold=np.where(bmask > 0.5, -nu, 0.0),
+            bound=bound,
+            residual=res,
+            cone=cone,
+            gap=g["gap"],
+            y=y.copy(),
+            masks=tuple(m.copy() for m in masks),
+        )
         return st, ""
 
     def solve_active(self, y0, P, masks, ref, locked, load_vec, s, z_prev):
@@ -328,7 +367,7 @@ class StepSolver:
         for _ in range(self.opt.active_set_rounds):
             key = b"".join(np.asarray(m, float).tobytes() for m in masks[:4])
             if key in seen:
-                return None          # the corrections cycle: no consistent active set here
+                return None  # the corrections cycle: no consistent active set here
             seen.add(key)
             y, conv = self.newton(y0, P, masks)
             if not conv:
@@ -340,8 +379,12 @@ class StepSolver:
             # restart the new active set from this solution, new multipliers from zero
             active, stick = new[0], new[1]
             z, lam, tau, nu = self.unpack_y(y)
-            y0 = np.r_[z, np.where(active > 0.5, np.maximum(lam, 0), 0.0),
-                       np.where(stick > 0.5, tau, 0.0), np.where(new[3] > 0.5, nu, 0.0)]
+            y0 = np.r_[
+                z,
+                np.where(active > 0.5, np.maximum(lam, 0), 0.0),
+                np.where(stick > 0.5, tau, 0.0),
+                np.where(new[3] > 0.5, nu, 0.0),
+            ]
             masks = new
         return None
 
@@ -352,8 +395,7 @@ class StepSolver:
         StepState or None."""
         delta = self.geometry(z, ref)["delta"]
         m = self.masks_from(z, lam, zeta, delta, nu, locked, lockval)
-        y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0),
-                   np.where(m[3] > 0.5, nu, 0.0)]
+        y0 = np.r_[z, np.where(m[0] > 0.5, lam, 0.0), np.where(m[1] > 0.5, zeta, 0.0), np.where(m[3] > 0.5, nu, 0.0)]
         st = self.solve_active(y0, P, m, ref, locked, load_vec, s, z_prev)
         if st is None:
             st = wedged_forces(self, z, P, m, ref, locked, load_vec, s, z_prev)
@@ -396,13 +438,19 @@ class StepSolver:
         x0 = np.r_[np.clip(z0, lbx, ubx), np.full(2 * C, 1e-7)]
         lbx = np.r_[lbx, np.zeros(2 * C)]
         ubx = np.r_[ubx, np.full(2 * C, 0.05)]
-        sol = S.ipopt(x0=x0, p=np.r_[P, w], lbx=lbx, ubx=ubx,
-                      lbg=np.r_[np.zeros(C), np.zeros(C)], ubg=np.r_[np.full(C, np.inf), np.zeros(C)])
+        sol = S.ipopt(
+            x0=x0,
+            p=np.r_[P, w],
+            lbx=lbx,
+            ubx=ubx,
+            lbg=np.r_[np.zeros(C), np.zeros(C)],
+            ubg=np.r_[np.full(C, np.inf), np.zeros(C)],
+        )
         self.n_solves["ipopt"] += 1
         x = np.asarray(sol["x"]).ravel()
         lg = np.asarray(sol["lam_g"]).ravel()
         lx = np.asarray(sol["lam_x"]).ravel()
-        return x[:self.Nz], -lg[:C], lg[C:], -lx[:self.Nz]
+        return x[: self.Nz], -lg[:C], lg[C:], -lx[: self.Nz]
 
     def step(self, prev: StepState, s, u, locked, lockval):
         """The equilibrium at load ``s`` [N] along ``u`` (2,) from ``prev``; StepState or None.
@@ -427,7 +475,7 @@ class StepSolver:
         for _ in range(self.opt.fixed_point_iterations):
             z, lam, zeta, nu = self.ipopt(prev, P, self.mu * lam_bar, locked, lockval)
             if np.max(np.abs(z[-3:-1] - prev.z[-3:-1])) >= self.opt.trust * (1 - 1e-6):
-                break             # the minimum lies beyond the trust box: no equilibrium near
+                break  # the minimum lies beyond the trust box: no equilibrium near
             st = self.exact_from_guess(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, prev.z)
             if st is not None:
                 return st
@@ -436,4 +484,3 @@ class StepSolver:
             lam_bar = np.maximum(lam, 0.0)
         self.n_solves["failed"] += 1
         return None
-

@@ -18,7 +18,7 @@ from ..model.phalanx import unpack
 from ..statics.kernels import Packed
 from ..statics.potential import potential
 
-IPOPT_TOL = 1e-10    # the active-set guess; every answer is then solved exactly and checked
+IPOPT_TOL = 1e-10  # the active-set guess; every answer is then solved exactly and checked
 
 
 def wrap_angle(a):
@@ -48,12 +48,12 @@ class FrictionSystem:
         sf_prev, al_prev, phi_prev = ca.SX.sym("sf_prev", C), ca.SX.sym("al_prev", C), ca.SX.sym("phi_prev")
         P = ca.vertcat(*D, ft, R, load, sf_prev, al_prev, phi_prev)
         self.P_size = int(P.numel())
-        pos, phi = z[Nq:Nq + 2], z[Nq + 2]
+        pos, phi = z[Nq : Nq + 2], z[Nq + 2]
         obj = ca.vertcat(pos, R)
         V = 0
         gaps, sfs, als, normals, points, us, vs, phis = [], [], [], [], [], [], [], []
         for f, n in enumerate(ns):
-            q = z[self.offsets[f]:self.offsets[f + 1]]
+            q = z[self.offsets[f] : self.offsets[f + 1]]
             V = V + potential(q, D[f], ft, n)
             geo = phalanx_gaps(q, D[f], obj, n)
             pd_ = unpack(D[f], n)
@@ -83,38 +83,67 @@ class FrictionSystem:
         alpha = ca.vertcat(*als)
         delta = (s_f - sf_prev) - R * (wrap_angle(alpha - al_prev) - (phi - phi_prev))
         Pi = V - ca.dot(load, pos)
-        self.geometry = Packed(ca.Function(
-            "fr_geometry_" + "_".join(map(str, ns)), [z, P],
-            [gap, delta, s_f, alpha, ca.horzcat(*normals), ca.horzcat(*points),
-             ca.vertcat(*us), ca.vertcat(*vs), ca.vertcat(*phis)],
-            ["z", "P"], ["gap", "delta", "s_f", "alpha", "normal", "point", "u", "v", "phi"]),
-            matrices=("normal", "point"))
+        self.geometry = Packed(
+            ca.Function(
+                "fr_geometry_" + "_".join(map(str, ns)),
+                [z, P],
+                [
+                    gap,
+                    delta,
+                    s_f,
+                    alpha,
+                    ca.horzcat(*normals),
+                    ca.horzcat(*points),
+                    ca.vertcat(*us),
+                    ca.vertcat(*vs),
+                    ca.vertcat(*phis),
+                ],
+                ["z", "P"],
+                ["gap", "delta", "s_f", "alpha", "normal", "point", "u", "v", "phi"],
+            ),
+            matrices=("normal", "point"),
+        )
         # ---- exact step on an active set -------------------------------------------------
         lam, tau, nu = ca.SX.sym("lam", C), ca.SX.sym("tau", C), ca.SX.sym("nu", Nz)
         mu, active, stick, sgn = (ca.SX.sym(k, C) for k in ("mu", "active", "stick", "sgn"))
         bmask, bval = ca.SX.sym("bmask", Nz), ca.SX.sym("bval", Nz)
         zeta = stick * tau + (1 - stick) * active * mu * sgn * lam
-        stat = (ca.gradient(Pi, z) - ca.jacobian(gap, z).T @ lam + ca.jacobian(delta, z).T @ zeta - nu)
+        stat = ca.gradient(Pi, z) - ca.jacobian(gap, z).T @ lam + ca.jacobian(delta, z).T @ zeta - nu
         e2 = active * gap + (1 - active) * lam
         e3 = stick * delta + (1 - stick) * tau
         e4 = bmask * (z - bval) + (1 - bmask) * nu
         E = ca.vertcat(stat, e2, e3, e4)
         y = ca.vertcat(z, lam, tau, nu)
         self.Ny = int(y.numel())
-        self.kkt = Packed(ca.Function(
-            "fr_kkt_" + "_".join(map(str, ns)), [y, P, mu, active, stick, sgn, bmask, bval],
-            [E, ca.jacobian(E, y)], ["y", "P", "mu", "active", "stick", "sgn", "bmask", "bval"],
-            ["E", "J"]), matrices=("J",))
+        self.kkt = Packed(
+            ca.Function(
+                "fr_kkt_" + "_".join(map(str, ns)),
+                [y, P, mu, active, stick, sgn, bmask, bval],
+                [E, ca.jacobian(E, y)],
+                ["y", "P", "mu", "active", "stick", "sgn", "bmask", "bval"],
+                ["E", "J"],
+            ),
+            matrices=("J",),
+        )
         # ---- maximum-dissipation (Tresca) problem for IPOPT ------------------------------
         pp, mm = ca.SX.sym("pp", C), ca.SX.sym("mm", C)
         w = ca.SX.sym("w", C)
         x = ca.vertcat(z, pp, mm)
-        nlp = {"x": x, "p": ca.vertcat(P, w), "f": Pi + ca.dot(w, pp + mm),
-               "g": ca.vertcat(gap, delta - pp + mm)}
-        self.ipopt = ca.nlpsol("fr_step", "ipopt", nlp, {
-            "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.tol": IPOPT_TOL, "ipopt.max_iter": 300,
-            "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 0.0})
+        nlp = {"x": x, "p": ca.vertcat(P, w), "f": Pi + ca.dot(w, pp + mm), "g": ca.vertcat(gap, delta - pp + mm)}
+        self.ipopt = ca.nlpsol(
+            "fr_step",
+            "ipopt",
+            nlp,
+            {
+                "print_time": False,
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "ipopt.tol": IPOPT_TOL,
+                "ipopt.max_iter": 300,
+                "ipopt.mu_strategy": "adaptive",
+                "ipopt.bound_relax_factor": 0.0,
+            },
+        )
 
     def call(self, packed: Packed, *cols) -> list:
         """``packed`` evaluated at the concatenation of ``cols``, split into its outputs."""
@@ -126,4 +155,3 @@ class FrictionSystem:
 def friction_system(ns: tuple) -> FrictionSystem:
     """The model of a hand whose fingers have ``ns`` phalanges, built once per structure."""
     return FrictionSystem(ns)
-

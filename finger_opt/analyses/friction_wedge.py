@@ -30,12 +30,21 @@ def wedged_forces(solver, z, P, masks, ref, locked, load_vec, s, z_prev):
     active, stick, sgn, bmask, bval = masks
     Nz, C = solver.Nz, solver.C
     ones = np.ones(C)
-    E, J = solver.sys.call(solver.sys.kkt, np.r_[z, np.zeros(2 * C + Nz)], P, solver.mu, ones, ones,
-                         np.zeros(C), np.zeros(Nz), np.zeros(Nz))
+    E, J = solver.sys.call(
+        solver.sys.kkt,
+        np.r_[z, np.zeros(2 * C + Nz)],
+        P,
+        solver.mu,
+        ones,
+        ones,
+        np.zeros(C),
+        np.zeros(Nz),
+        np.zeros(Nz),
+    )
     gradPi = E.ravel()[:Nz]
     J = J[0]
-    Jg_T = -J[:Nz, Nz:Nz + C]          # columns: ∇g_c
-    Jd_T = J[:Nz, Nz + C:Nz + 2 * C]   # columns: ∇δ_c
+    Jg_T = -J[:Nz, Nz : Nz + C]  # columns: ∇g_c
+    Jd_T = J[:Nz, Nz + C : Nz + 2 * C]  # columns: ∇δ_c
     A_c = np.flatnonzero(active > 0.5)
     B = np.flatnonzero(bmask > 0.5)
     nA, nB = A_c.size, B.size
@@ -57,6 +66,7 @@ def wedged_forces(solver, z, P, masks, ref, locked, load_vec, s, z_prev):
             row[nA + k], row[k] = 1.0, -solver.mu[c] * sgn[c]
             A_eq = np.vstack([A_eq, row])
             b_eq = np.r_[b_eq, 0.0]
+
     def solve(brake_bounds: bool):
         bounds = [(0, None)] * nA + [(None, None)] * nA
         for j in B:
@@ -70,9 +80,16 @@ def wedged_forces(solver, z, P, masks, ref, locked, load_vec, s, z_prev):
             else:
                 bounds.append((None, None))
         cost = np.r_[np.ones(nA), np.zeros(nA + nB)]
-        return linprog(cost, A_ub=np.array(A_ub) if A_ub else None, b_ub=np.array(b_ub) if b_ub else None,
-                       A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
-                       options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+        return linprog(
+            cost,
+            A_ub=np.array(A_ub) if A_ub else None,
+            b_ub=np.array(b_ub) if b_ub else None,
+            A_eq=A_eq,
+            b_eq=b_eq,
+            bounds=bounds,
+            method="highs",
+            options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+        )
 
     # forces the brakes can hold if there are any; else any forces, and the brake that
     # cannot hold is released by the caller (it slips)
@@ -83,9 +100,8 @@ def wedged_forces(solver, z, P, masks, ref, locked, load_vec, s, z_prev):
         return None
     m = res.x + np.linalg.lstsq(A_eq, b_eq - A_eq @ res.x, rcond=None)[0]
     lam, tau, nu = np.zeros(C), np.zeros(C), np.zeros(Nz)
-    lam[A_c], nu[B] = m[:nA], m[2 * nA:]
-    tau[A_c] = np.where(stick[A_c] > 0.5, m[nA:2 * nA], 0.0)
+    lam[A_c], nu[B] = m[:nA], m[2 * nA :]
+    tau[A_c] = np.where(stick[A_c] > 0.5, m[nA : 2 * nA], 0.0)
     y = np.r_[z, lam, tau, nu]
     st, _why = solver.accept(y, P, masks, ref, load_vec, s, z_prev)
     return st
-

@@ -33,19 +33,19 @@ from .acquisition import integrate
 from .field import hand_forces
 from .settle import settle
 
-FD_STEP = 2e-5       # m: central differences of f_hand (its curvature scale is millimetres)
-NEWTON_TOL = 1e-7    # N: equilibrium residual accepted
-TRUST = 2e-3         # m: largest Newton step
+FD_STEP = 2e-5  # m: central differences of f_hand (its curvature scale is millimetres)
+NEWTON_TOL = 1e-7  # N: equilibrium residual accepted
+TRUST = 2e-3  # m: largest Newton step
 MAX_NEWTON = 25
 
 # How each pull ended (``PulloutResult.outcome``): the force is a pullout force where the branch
 # ended or the search limit was reached (a lower bound, then); a wedged grasp reports its holding
 # capacity, an unsettled or unstable start no force.
-ENDED = "ended"            # no equilibrium beyond this load: the end of the branch
-HELD = "held"              # still held at the search limit
-WEDGED = "wedged"          # a wedged grasp: the rigid model's holding capacity (no branch followed)
-UNSETTLED = "unsettled"    # the object did not settle in a stable grasp
-UNSTABLE = "unstable"      # no stable equilibrium at zero load along this direction
+ENDED = "ended"  # no equilibrium beyond this load: the end of the branch
+HELD = "held"  # still held at the search limit
+WEDGED = "wedged"  # a wedged grasp: the rigid model's holding capacity (no branch followed)
+UNSETTLED = "unsettled"  # the object did not settle in a stable grasp
+UNSTABLE = "unstable"  # no stable equilibrium at zero load along this direction
 MEASURED = (ENDED, HELD)
 
 
@@ -122,16 +122,17 @@ def _newton(forces: _Forces, x0, s, u, R):
         if idx.size == 0:
             break
         P = (x[idx, None, :] + sten[None]).reshape(-1, 2)
-        P[:, 1] = np.maximum(P[:, 1], R)     # the stencil stays out of the palm
+        P[:, 1] = np.maximum(P[:, 1], R)  # the stencil stays out of the palm
         Fv, touch = forces(P)
         Fv = Fv.reshape(idx.size, 5, 2)
         touch = touch.reshape(idx.size, 5)
         G = Fv[:, 0] + s[idx, None] * u[idx]
         dy_up = P.reshape(idx.size, 5, 2)[:, 3, 1] - P.reshape(idx.size, 5, 2)[:, 4, 1]
-        J = np.stack([(Fv[:, 1] - Fv[:, 2]) / (2 * h),
-                      (Fv[:, 3] - Fv[:, 4]) / np.maximum(dy_up, 1e-12)[:, None]], axis=2)
+        J = np.stack(
+            [(Fv[:, 1] - Fv[:, 2]) / (2 * h), (Fv[:, 3] - Fv[:, 4]) / np.maximum(dy_up, 1e-12)[:, None]], axis=2
+        )
         on_palm = x[idx, 1] <= R + 1e-12
-        pressed = on_palm & (G[:, 1] < 0)          # the palm pushes back: only x is free
+        pressed = on_palm & (G[:, 1] < 0)  # the palm pushes back: only x is free
         res = np.where(pressed, np.abs(G[:, 0]), np.linalg.norm(G, axis=1))
         lost = ~np.isfinite(res) | ~touch[:, 0]
         alive[idx[lost]] = False
@@ -160,8 +161,7 @@ def _newton(forces: _Forces, x0, s, u, R):
 def _relax(forces: _Forces, x0, s, u, R, step=2.5e-4, max_steps=400):
     """Fallback where Newton fails (a force jump: contacts over-determine a locked finger, so the
     object is wedged): follow eq. 33 under each row's load to rest; ok = at rest and touched."""
-    tr = integrate(lambda pts: forces(pts)[0], x0, R, (-10.0, 10.0, R, 10.0), step,
-                   s[:, None] * u, max_steps=max_steps)
+    tr = integrate(lambda pts: forces(pts)[0], x0, R, (-10.0, 10.0, R, 10.0), step, s[:, None] * u, max_steps=max_steps)
     ok = tr.outcome == "rest"
     if ok.any():
         _, touch = forces(tr.end[ok])
@@ -179,7 +179,7 @@ def _equilibria(forces: _Forces, x0, s, u, R):
     return x, ok
 
 
-WEDGE_GAP = 1e-7   # m: a phalanx this close to the object counts as touching it
+WEDGE_GAP = 1e-7  # m: a phalanx this close to the object counts as touching it
 
 
 def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_force: float):
@@ -209,7 +209,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
 
     hf = hand_forces(hand, np.asarray(x, float)[None], radius, tendon)
     obj = np.r_[x, radius]
-    blocks = []   # per finger: (JR normal columns (n, K), b (n,), normals (2, K), kind (n,), limit (n,))
+    blocks = []  # per finger: (JR normal columns (n, K), b (n,), normals (2, K), kind (n,), limit (n,))
     for d, lk, bt in zip(hand.fingers, hand.locked, hf.batches):
         if not bt.converged[0]:
             return np.zeros(len(angles))
@@ -217,11 +217,10 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         fns = finger_functions(d.n)
         gap, _, normal, _, uu, vv, phi = (np.asarray(a) for a in fns.phalanx_gaps(q, design_vector(d), obj))
         touch = np.flatnonzero(gap.ravel() <= WEDGE_GAP)
-        hold_free, JR = joint_load_function(d.n)(q, design_vector(d), uu.ravel(), vv.ravel(),
-                                                 phi.ravel(), tendon)
+        hold_free, JR = joint_load_function(d.n)(q, design_vector(d), uu.ravel(), vv.ravel(), phi.ravel(), tendon)
         JR = np.asarray(JR)
-        kind = np.where(np.isfinite(lk), 2, bt.bound[0])    # 2 locked, ±1 stop, 0 free
-        lim = (np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float))
+        kind = np.where(np.isfinite(lk), 2, bt.bound[0])  # 2 locked, ±1 stop, 0 free
+        lim = np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float)
         blocks.append((JR[:, 2 * touch], np.asarray(hold_free).ravel(), normal[:, touch], kind, lim))
     K = sum(b[0].shape[1] for b in blocks)
     H = sum(b[0].shape[0] for b in blocks)
@@ -237,7 +236,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
             nK, nH = JRn.shape[1], JRn.shape[0]
             for i in range(nH):
                 row = np.zeros(nv)
-                row[k0:k0 + nK] = JRn[i]
+                row[k0 : k0 + nK] = JRn[i]
                 row[K + h0 + i] = 1.0
                 A_eq.append(row)
                 b_eq.append(bfree[i])
@@ -247,7 +246,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
             row = np.zeros(nv)
             col = 0
             for _, _, nrm, _, _ in blocks:
-                row[col:col + nrm.shape[1]] = nrm[c]
+                row[col : col + nrm.shape[1]] = nrm[c]
                 col += nrm.shape[1]
             row[K + H] = 1.0 if c == 1 else 0.0
             row[K + H + 1] = u[c]
@@ -257,8 +256,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         for _, _, _, kind, lim in blocks:
             for i, kd in enumerate(kind):
                 if kd == 2:
-                    bounds.append((-lim[i] if np.isfinite(lim[i]) else None,
-                                   lim[i] if np.isfinite(lim[i]) else None))
+                    bounds.append((-lim[i] if np.isfinite(lim[i]) else None, lim[i] if np.isfinite(lim[i]) else None))
                 elif kd == 1:
                     bounds.append((0, None))
                 elif kd == -1:
@@ -274,9 +272,19 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
     return out
 
 
-def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints=(),
-            max_force: float = 200.0, tolerance: float = 0.01, options: SolverOptions | None = None,
-            method: str = "bisection", increment: float | None = None) -> PulloutResult:
+def pullout(
+    hand: Hand,
+    radius: float,
+    tendon: float,
+    start,
+    angles,
+    lock_joints=(),
+    max_force: float = 200.0,
+    tolerance: float = 0.01,
+    options: SolverOptions | None = None,
+    method: str = "bisection",
+    increment: float | None = None,
+) -> PulloutResult:
     """Pullout force along each direction in ``angles``.
 
     Parameters
@@ -331,8 +339,9 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
             cap = holding_capacity(h, radius, tendon, x0, angles, max_force)
             forces.count += len(h)
             why = ["wedged grasp: holding capacity of the rigid model at the settled posture (LP)"] * A
-            return PulloutResult(angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why,
-                                 forces.count, h, [WEDGED] * A)
+            return PulloutResult(
+                angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why, forces.count, h, [WEDGED] * A
+            )
     u = np.c_[np.sin(angles), np.cos(angles)]
     x = np.tile(x0, (A, 1))
     s_ok = np.zeros(A)
@@ -344,8 +353,9 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
     x_ok = x.copy()
     if not ok0.any():
         why = f"the object did not settle in a stable grasp (settling: {outcome})"
-        return PulloutResult(angles, np.zeros(A), x0, locked, [np.array(p) for p in paths],
-                             [why] * A, forces.count, h, [UNSETTLED] * A)
+        return PulloutResult(
+            angles, np.zeros(A), x0, locked, [np.array(p) for p in paths], [why] * A, forces.count, h, [UNSETTLED] * A
+        )
     active = ok0.copy()
     for a in np.flatnonzero(~ok0):
         reason[a], outcome[a] = "no stable equilibrium at zero load", UNSTABLE
@@ -390,8 +400,7 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
                 if np.isfinite(s_fail[a]) and s_fail[a] - s_ok[a] <= tolerance:
                     active[a] = False
                     reason[a], outcome[a] = "no equilibrium beyond this load (branch ended)", ENDED
-    return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths],
-                         reason, forces.count, h, outcome)
+    return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths], reason, forces.count, h, outcome)
 
 
 def pullout_for_problem(problem, angles=None, lock_joints=None, method: str = "bisection") -> PulloutResult:
@@ -400,10 +409,17 @@ def pullout_for_problem(problem, angles=None, lock_joints=None, method: str = "b
 
     ``angles`` [rad] and ``lock_joints`` (1-based) override the block's.
     """
-    return pullout(problem.hand, problem.object_radius, problem.tendon, problem.object_center,
-                   problem.angles if angles is None else angles,
-                   lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
-                   max_force=problem.max_force, tolerance=problem.force_tol, method=method)
+    return pullout(
+        problem.hand,
+        problem.object_radius,
+        problem.tendon,
+        problem.object_center,
+        problem.angles if angles is None else angles,
+        lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
+        max_force=problem.max_force,
+        tolerance=problem.force_tol,
+        method=method,
+    )
 
 
 @dataclass
@@ -436,9 +452,15 @@ class PulloutAnalysis:
     field: object = None
 
 
-def pullout_analysis_for_problem(problem, angles=None, lock_joints=None, friction: float | None = None,
-                                 frictionless: bool = False, increment: float | None = None,
-                                 field: bool = False) -> PulloutAnalysis:
+def pullout_analysis_for_problem(
+    problem,
+    angles=None,
+    lock_joints=None,
+    friction: float | None = None,
+    frictionless: bool = False,
+    increment: float | None = None,
+    field: bool = False,
+) -> PulloutAnalysis:
     """The pulls of ``finger-opt pullout``: frictional with ``friction`` (μ at every contact and the
     palm) or the problem's ``friction:`` block (unless ``frictionless``), else frictionless.
 
@@ -453,6 +475,7 @@ def pullout_analysis_for_problem(problem, angles=None, lock_joints=None, frictio
         ff = None
         if field:
             from .field_analysis import force_field_for_problem
+
             ff = force_field_for_problem(problem)
         return PulloutAnalysis(True, runs, lock, grasp.position, fm, ff)
     runs = [pullout_for_problem(problem, angles, lock_joints=())]

@@ -17,13 +17,19 @@ from .acquisition import ExactVelocity, integrate
 from .field import hand_forces
 
 
-def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
-           step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
+def settle(
+    hand: Hand,
+    radius: float,
+    tendon: float,
+    start,
+    options: SolverOptions | None = None,
+    step: float = 2.5e-4,
+    max_steps: int = 4000,
+) -> tuple[np.ndarray, str]:
     """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
     vel = ExactVelocity(hand, radius, tendon, options)
     big = 10.0
-    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step,
-                   max_steps=max_steps)
+    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step, max_steps=max_steps)
     return tr.end[0], str(tr.outcome[0])
 
 
@@ -49,8 +55,9 @@ class SettledGrasp:
     held: bool
 
 
-def settled_grasp(hand: Hand, radius: float, tendon: float, start,
-                  options: SolverOptions | None = None) -> SettledGrasp:
+def settled_grasp(
+    hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None
+) -> SettledGrasp:
     """:func:`settle` from ``start``, and the fingers' postures where the object rests."""
     x0, outcome = settle(hand, radius, tendon, start, options)
     hf = hand_forces(hand, x0[None], radius, tendon, options)

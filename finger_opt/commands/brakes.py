@@ -34,8 +34,10 @@ def lock_angles(text: str, design):
 class BrakesCommand(Command):
     name = "brakes"
     help = "brake torques for grip loads, and brake sizing"
-    description = ("Required brake torques of the locked finger under changed contact loads (IJRR 2014 §4.4), "
-                   "and electrolaminate brake sizing.")
+    description = (
+        "Required brake torques of the locked finger under changed contact loads (IJRR 2014 §4.4), "
+        "and electrolaminate brake sizing."
+    )
     epilog = """The brakes lock every joint at the equilibrium of the problem file (or at the
 angles of --lock-deg, free joints settling first).  Each contact's normal force
 is then scaled by gamma and a tangential force lambda*f_n added along the
@@ -51,16 +53,29 @@ examples:
 
     def add_arguments(self, parser):
         parser.add_argument("problem", help="problem file (YAML)")
-        parser.add_argument("--gamma", type=float, metavar="G",
-                            help="normal-force scale of the design load (default: brakes.gamma, else 2)")
-        parser.add_argument("--mu", type=float, metavar="M",
-                            help="friction bound |lambda| <= M at every contact (default: brakes.mu, else 0.5)")
-        parser.add_argument("--safety", type=float, metavar="S",
-                            help="safety factor on the required torque for sizing (default: "
-                                 "brakes.safety_factor, else 1.5)")
-        parser.add_argument("--lock-deg", metavar="Q1,Q2,..",
-                            help="lock these joints while closing (degrees, 'free' for a free joint); "
-                                 "default: the file's locked_deg")
+        parser.add_argument(
+            "--gamma",
+            type=float,
+            metavar="G",
+            help="normal-force scale of the design load (default: brakes.gamma, else 2)",
+        )
+        parser.add_argument(
+            "--mu",
+            type=float,
+            metavar="M",
+            help="friction bound |lambda| <= M at every contact (default: brakes.mu, else 0.5)",
+        )
+        parser.add_argument(
+            "--safety",
+            type=float,
+            metavar="S",
+            help="safety factor on the required torque for sizing (default: brakes.safety_factor, else 1.5)",
+        )
+        parser.add_argument(
+            "--lock-deg",
+            metavar="Q1,Q2,..",
+            help="lock these joints while closing (degrees, 'free' for a free joint); default: the file's locked_deg",
+        )
         parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
         parser.add_argument("--out", metavar="DIR", help="also write CSV tables and the torque-vs-gamma plot here")
 
@@ -84,7 +99,7 @@ examples:
         locked = lock_angles(args.lock_deg, prob.design) if args.lock_deg is not None else None
         try:
             res = brakes_for_problem(prob, gamma=gamma, mu=mu, safety=safety, locked=locked)
-        except ObjectPlacementError as exc:      # the object cannot be where the file puts it
+        except ObjectPlacementError as exc:  # the object cannot be where the file puts it
             raise ConfigError("object.center_mm", exc.reason) from None
         except LockPostureError as exc:
             raise AnalysisError(f"brakes: {exc}") from None

@@ -36,6 +36,7 @@ example:
         eq = equilibrium_for_problem(prob)
         if args.plot:
             from ..report.draw import plot_equilibrium
+
             plot_equilibrium(eq, prob.design, prob.object_center, prob.object_radius, args.plot, title=prob.name)
         if args.json:
             print(json.dumps(equilibrium_to_dict(eq)))

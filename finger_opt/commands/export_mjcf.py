@@ -28,15 +28,28 @@ examples:
     def add_arguments(self, parser):
         parser.add_argument("problem", help="finger or hand problem file (YAML)")
         parser.add_argument("-o", "--output", required=True, metavar="FILE.xml")
-        parser.add_argument("--friction", type=float, metavar="MU",
-                            help="one friction coefficient for every contact (default: the file's friction: "
-                                 "block, else frictionless)")
-        parser.add_argument("--free-object", action="store_true",
-                            help="let the object translate (and turn, unless friction.object_rotation is fixed)")
-        parser.add_argument("--brakes", choices=["locked", "frictionloss"], default="locked",
-                            help="locked joints as equality constraints (default) or as frictionloss = brake limit")
-        parser.add_argument("--quasi-static", action="store_true",
-                            help="write the overdamped joint damping `verify` settles with instead of the file's")
+        parser.add_argument(
+            "--friction",
+            type=float,
+            metavar="MU",
+            help="one friction coefficient for every contact (default: the file's friction: block, else frictionless)",
+        )
+        parser.add_argument(
+            "--free-object",
+            action="store_true",
+            help="let the object translate (and turn, unless friction.object_rotation is fixed)",
+        )
+        parser.add_argument(
+            "--brakes",
+            choices=["locked", "frictionloss"],
+            default="locked",
+            help="locked joints as equality constraints (default) or as frictionloss = brake limit",
+        )
+        parser.add_argument(
+            "--quasi-static",
+            action="store_true",
+            help="write the overdamped joint damping `verify` settles with instead of the file's",
+        )
 
     def run(self, args) -> int:
         from pathlib import Path
@@ -61,11 +74,14 @@ examples:
         if args.friction is not None:
             rot = sc.friction.rotation if sc.friction is not None else "free"
             friction = FrictionModel.uniform(sc.hand, args.friction, rotation=rot)
-        spec = problem_spec(prob, free_object=args.free_object, friction=friction, brakes=args.brakes,
-                            quasi_static=args.quasi_static)
-        spec.compile()          # a model MuJoCo cannot load is never written
+        spec = problem_spec(
+            prob, free_object=args.free_object, friction=friction, brakes=args.brakes, quasi_static=args.quasi_static
+        )
+        spec.compile()  # a model MuJoCo cannot load is never written
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out, spec.to_xml())
-        print(f"written {out}: {len(sc.fingers)} finger(s), object radius {sc.object_radius * M_TO_MM:g} mm, "
-              f"tendon {sc.tendon:g} N")
+        print(
+            f"written {out}: {len(sc.fingers)} finger(s), object radius {sc.object_radius * M_TO_MM:g} mm, "
+            f"tendon {sc.tendon:g} N"
+        )
         return 0

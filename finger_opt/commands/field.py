@@ -9,8 +9,10 @@ from .base import Command, out_dir
 class FieldCommand(Command):
     name = "field"
     help = "force field, acquisition region and pull-in of a hand"
-    description = ("Force field of a hand over a grid of object positions, quasi-static trajectories, "
-                   "acquisition region and pull-in.")
+    description = (
+        "Force field of a hand over a grid of object positions, quasi-static trajectories, "
+        "acquisition region and pull-in."
+    )
     epilog = """Solves every finger of the hand at every grid point (object fixed), sums the
 forces, integrates the quasi-static object trajectories (eq. 33) and measures
 the acquisition region and the pull-in force.
@@ -24,8 +26,11 @@ examples:
         parser.add_argument("problem", help="hand problem file (YAML, with a hand: block)")
         parser.add_argument("--out", required=True, metavar="DIR", help="write field.csv, summary.json and plots here")
         parser.add_argument("--no-plots", action="store_true", help="skip the plots")
-        parser.add_argument("--goal", choices=["palm", "grasp"],
-                            help="acquired = at rest against the palm (default) or in any stable grasp")
+        parser.add_argument(
+            "--goal",
+            choices=["palm", "grasp"],
+            help="acquired = at rest against the palm (default) or in any stable grasp",
+        )
         parser.add_argument("--refine", type=int, metavar="K", help="boundary refinement levels (default: the file's)")
         parser.add_argument("--exact", action="store_true", help="trajectories from exact equilibria (slow)")
 
@@ -39,10 +44,14 @@ examples:
             raise ConfigError("--refine", f"must be a whole number from 0 to 4, got {args.refine}")
         hp = load_hand_problem(args.problem)
         fa = field_analysis_for_problem(hp, goal=args.goal, refine=args.refine, exact=args.exact)
-        written = write_field_outputs(fa.field, fa.acquisition, fa.pull_in, hp.hand, out, hp.name,
-                                      plots=not args.no_plots)
-        print(field_text(hp.name, field_summary(fa.field, fa.acquisition, fa.pull_in), len(hp.hand),
-                         fa.acquisition.goal_kind))
+        written = write_field_outputs(
+            fa.field, fa.acquisition, fa.pull_in, hp.hand, out, hp.name, plots=not args.no_plots
+        )
+        print(
+            field_text(
+                hp.name, field_summary(fa.field, fa.acquisition, fa.pull_in), len(hp.hand), fa.acquisition.goal_kind
+            )
+        )
         for w in written:
             print(f"written {w}")
         return 0

@@ -23,8 +23,9 @@ examples:
 
     def add_arguments(self, parser):
         parser.add_argument("problem", help="focus problem file (YAML, with a focus: block)")
-        parser.add_argument("--out", required=True, metavar="DIR",
-                            help="write summary.json, focus_map.csv and plots here")
+        parser.add_argument(
+            "--out", required=True, metavar="DIR", help="write summary.json, focus_map.csv and plots here"
+        )
         parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
         parser.add_argument("--no-plots", action="store_true", help="skip the plots")
 

@@ -10,8 +10,10 @@ from .base import Command
 class MetricsCommand(Command):
     name = "metrics"
     help = "list the metrics studies can compute"
-    description = ("The metrics a study file can name (metrics:, objectives:, constraints:): name, the better "
-                   "direction, the problem kinds they apply to, what they measure.")
+    description = (
+        "The metrics a study file can name (metrics:, objectives:, constraints:): name, the better "
+        "direction, the problem kinds they apply to, what they measure."
+    )
 
     def add_arguments(self, parser):
         parser.add_argument("--json", action="store_true")
@@ -24,5 +26,6 @@ class MetricsCommand(Command):
             print(json.dumps(rows))
         else:
             from ..report.metrics import metrics_table
+
             print(metrics_table(rows))
         return 0

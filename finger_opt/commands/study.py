@@ -22,21 +22,33 @@ class StudyCommand(Command):
 
     def add_arguments(self, parser):
         parser.add_argument("problem", metavar="STUDY.yaml", help="study file (sweeps/*.yaml)")
-        parser.add_argument("--workers", type=int, default=1, metavar="N",
-                            help="evaluator processes on this machine (default 1)")
-        parser.add_argument("--storage", metavar="URL",
-                            help="shared postgresql://user:password@host/db (default: embedded SQLite in "
-                                 "the results folder); libpq settings go in its query, e.g. "
-                                 "?connect_timeout=30 (default 10 s)")
-        parser.add_argument("--results-dir", default="results", metavar="DIR",
-                            help="write DIR/<name>/ (default: results)")
-        parser.add_argument("--stale-after", type=float, default=60.0, metavar="S",
-                            help="seconds without a heartbeat before another worker takes a design over "
-                                 "(default 60)")
+        parser.add_argument(
+            "--workers", type=int, default=1, metavar="N", help="evaluator processes on this machine (default 1)"
+        )
+        parser.add_argument(
+            "--storage",
+            metavar="URL",
+            help="shared postgresql://user:password@host/db (default: embedded SQLite in "
+            "the results folder); libpq settings go in its query, e.g. "
+            "?connect_timeout=30 (default 10 s)",
+        )
+        parser.add_argument(
+            "--results-dir", default="results", metavar="DIR", help="write DIR/<name>/ (default: results)"
+        )
+        parser.add_argument(
+            "--stale-after",
+            type=float,
+            default=60.0,
+            metavar="S",
+            help="seconds without a heartbeat before another worker takes a design over (default 60)",
+        )
         parser.add_argument("--restart", action="store_true", help="discard stored results of this study first")
-        parser.add_argument("--no-report", action="store_true",
-                            help="skip report.md/report.html and the recommended designs' drawing data "
-                                 "(recommended.csv is still written)")
+        parser.add_argument(
+            "--no-report",
+            action="store_true",
+            help="skip report.md/report.html and the recommended designs' drawing data "
+            "(recommended.csv is still written)",
+        )
 
     @staticmethod
     def study(args):
@@ -88,15 +100,27 @@ examples:
         from ..studies.sweep import run_sweep
 
         st = self.study(args)
-        out = run_sweep(st, args.results_dir, workers=args.workers, storage=args.storage,
-                        stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
+        out = run_sweep(
+            st,
+            args.results_dir,
+            workers=args.workers,
+            storage=args.storage,
+            stale_after=args.stale_after,
+            restart=args.restart,
+            views=not args.no_report,
+        )
         c = out.counts
         if out.interrupted:
-            print(f"finger-opt: {stopped(out.interrupted)}: {c['done']} of {st.n_points} points done; "
-                  "rerun the same command to continue", file=sys.stderr)
+            print(
+                f"finger-opt: {stopped(out.interrupted)}: {c['done']} of {st.n_points} points done; "
+                "rerun the same command to continue",
+                file=sys.stderr,
+            )
             return 128 + out.interrupted
-        print(f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
-              f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else ""))
+        print(
+            f"sweep {st.name}: {out.evaluated} points evaluated by this run in {out.seconds:.1f} s; "
+            f"{c['done']} of {st.n_points} done" + (f", {c['running']} running elsewhere" if c["running"] else "")
+        )
         self.finish(out, st, args.no_report)
         return 0
 
@@ -124,13 +148,26 @@ examples:
         st = self.study(args)
         if args.n_trials is not None and args.n_trials < 1:
             raise ConfigError("--n-trials", f"must be >= 1, got {args.n_trials}")
-        out = run_search(st, args.results_dir, workers=args.workers, storage=args.storage, n_trials=args.n_trials,
-                         stale_after=args.stale_after, restart=args.restart, views=not args.no_report)
+        out = run_search(
+            st,
+            args.results_dir,
+            workers=args.workers,
+            storage=args.storage,
+            n_trials=args.n_trials,
+            stale_after=args.stale_after,
+            restart=args.restart,
+            views=not args.no_report,
+        )
         if out.interrupted:
-            print(f"finger-opt: {stopped(out.interrupted)} after {out.evaluated} trials; rerun the same command "
-                  "to continue", file=sys.stderr)
+            print(
+                f"finger-opt: {stopped(out.interrupted)} after {out.evaluated} trials; rerun the same command "
+                "to continue",
+                file=sys.stderr,
+            )
             return 128 + out.interrupted
-        print(f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
-              f"(budget {out.n_trials})")
+        print(
+            f"search {st.name}: {out.evaluated} trials evaluated by this run in {out.seconds:.1f} s "
+            f"(budget {out.n_trials})"
+        )
         self.finish(out, st, args.no_report)
         return 0

@@ -32,11 +32,19 @@ examples:
         parser.add_argument("--points", type=int, default=12, metavar="N", help="hand files: field points (default 12)")
         parser.add_argument("--seed", type=int, default=0, help="hand files: which field points (default 0)")
         parser.add_argument("--pullout", action="store_true", help="hand files: compare pullout forces instead")
-        parser.add_argument("--angles-deg", metavar="A,B,..", help="with --pullout: pull directions "
-                                                                   "(default: the file's pullout.angles_deg)")
-        parser.add_argument("--lock-joints", "--locked", dest="lock_joints", metavar="J,..",
-                            help="with --pullout: joints locked in the second pull (default: pullout.lock_joints; "
-                                 "'none': the free hand only)")
+        parser.add_argument(
+            "--angles-deg",
+            metavar="A,B,..",
+            help="with --pullout: pull directions (default: the file's pullout.angles_deg)",
+        )
+        parser.add_argument(
+            "--lock-joints",
+            "--locked",
+            dest="lock_joints",
+            metavar="J,..",
+            help="with --pullout: joints locked in the second pull (default: pullout.lock_joints; "
+            "'none': the free hand only)",
+        )
         out_fmt = parser.add_mutually_exclusive_group()
         out_fmt.add_argument("--json", action="store_true", help="print the table as one JSON object")
         out_fmt.add_argument("--markdown", action="store_true", help="print the table as Markdown")
@@ -61,10 +69,12 @@ examples:
         lock = None
         if args.lock_joints is not None:
             none = args.lock_joints.strip().lower() in ("", "none")
-            lock = [] if none else joint_numbers(float_list(args.lock_joints, "--lock-joints"), "--lock-joints",
-                                                 prob.hand)
-        v = verify_problem(prob, points=args.points, seed=args.seed, pullout=args.pullout, angles=angles,
-                           lock_joints=lock)
+            lock = (
+                [] if none else joint_numbers(float_list(args.lock_joints, "--lock-joints"), "--lock-joints", prob.hand)
+            )
+        v = verify_problem(
+            prob, points=args.points, seed=args.seed, pullout=args.pullout, angles=angles, lock_joints=lock
+        )
         if args.json:
             print(json.dumps(verify_to_dict(v)))
         elif args.markdown:

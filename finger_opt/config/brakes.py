@@ -85,7 +85,8 @@ class BrakesSpec(BaseModel):
     gamma_curve: CurveSpec = CurveSpec()
     friction_coefficient: float = Field(default=_EL.friction_coefficient, gt=0)
     pressure: Union[ElectrostaticSpec, CalibratedSpec] = Field(
-        default=ElectrostaticSpec(model="electrostatic"), discriminator="model")
+        default=ElectrostaticSpec(model="electrostatic"), discriminator="model"
+    )
     inner_diameter_mm: float = Field(default=_EL.inner_diameter / MM_TO_M, gt=0)
     sheet_thickness_um: float = Field(default=_EL.sheet_thickness / UM_TO_M, gt=0)
     spacer_thickness_um: float = Field(default=_EL.spacer_thickness / UM_TO_M, ge=0)
@@ -134,32 +135,49 @@ def brake_settings(b: BrakesSpec, n: int) -> BrakeSettings:
             extra[ef.phalanx] = np.array(ef.force_N, float)
         cases.append(LoadCase(gamma=lc.gamma, mu=lc.mu, extra_forces=extra))
     if not b.gamma_curve.stop > b.gamma_curve.start:
-        raise ConfigError("brakes.gamma_curve.stop",
-                          f"must be > start ({b.gamma_curve.start:g}), got {b.gamma_curve.stop:g}")
+        raise ConfigError(
+            "brakes.gamma_curve.stop", f"must be > start ({b.gamma_curve.start:g}), got {b.gamma_curve.stop:g}"
+        )
     od = per_joint(b.max_outer_diameter_mm, n, "brakes.max_outer_diameter_mm")
     for i, v in enumerate(od):
         sub = f"[{i}]" if isinstance(b.max_outer_diameter_mm, list) else ""
         if not v >= b.inner_diameter_mm + b.diameter_step_mm:
-            raise ConfigError(f"brakes.max_outer_diameter_mm{sub}",
-                              f"must be >= inner_diameter_mm + diameter_step_mm "
-                              f"({b.inner_diameter_mm + b.diameter_step_mm:g}), got {v:g}")
+            raise ConfigError(
+                f"brakes.max_outer_diameter_mm{sub}",
+                f"must be >= inner_diameter_mm + diameter_step_mm "
+                f"({b.inner_diameter_mm + b.diameter_step_mm:g}), got {v:g}",
+            )
     layers = per_joint(b.max_layers, n, "brakes.max_layers")
     for i, v in enumerate(layers):
         if v < 1:
             sub = f"[{i}]" if isinstance(b.max_layers, list) else ""
             raise ConfigError(f"brakes.max_layers{sub}", "must be >= 1")
     pr = b.pressure
-    common = dict(friction_coefficient=b.friction_coefficient, inner_diameter=b.inner_diameter_mm * MM_TO_M,
-                  sheet_thickness=b.sheet_thickness_um * UM_TO_M, spacer_thickness=b.spacer_thickness_um * UM_TO_M,
-                  diameter_step=b.diameter_step_mm * MM_TO_M)
+    common = dict(
+        friction_coefficient=b.friction_coefficient,
+        inner_diameter=b.inner_diameter_mm * MM_TO_M,
+        sheet_thickness=b.sheet_thickness_um * UM_TO_M,
+        spacer_thickness=b.spacer_thickness_um * UM_TO_M,
+        diameter_step=b.diameter_step_mm * MM_TO_M,
+    )
     if isinstance(pr, CalibratedSpec):
-        model = ElectrolaminateModel(pressure_model="calibrated",
-                                     holding_stress=pr.holding_stress_kPa * KPA_TO_PA, **common)
+        model = ElectrolaminateModel(
+            pressure_model="calibrated", holding_stress=pr.holding_stress_kPa * KPA_TO_PA, **common
+        )
     else:
-        model = ElectrolaminateModel(relative_permittivity=pr.relative_permittivity,
-                                     voltage=pr.voltage_V,
-                                     dielectric_thickness=pr.dielectric_thickness_um * UM_TO_M, **common)
-    return BrakeSettings(gamma=b.gamma, mu=b.mu, safety_factor=b.safety_factor, load_cases=cases,
-                         curve=(b.gamma_curve.start, b.gamma_curve.stop, b.gamma_curve.count),
-                         model=model, max_outer_diameter=np.array(od, float) * MM_TO_M,
-                         max_layers=np.array(layers, int))
+        model = ElectrolaminateModel(
+            relative_permittivity=pr.relative_permittivity,
+            voltage=pr.voltage_V,
+            dielectric_thickness=pr.dielectric_thickness_um * UM_TO_M,
+            **common,
+        )
+    return BrakeSettings(
+        gamma=b.gamma,
+        mu=b.mu,
+        safety_factor=b.safety_factor,
+        load_cases=cases,
+        curve=(b.gamma_curve.start, b.gamma_curve.stop, b.gamma_curve.count),
+        model=model,
+        max_outer_diameter=np.array(od, float) * MM_TO_M,
+        max_layers=np.array(layers, int),
+    )

@@ -56,8 +56,7 @@ def check_lengths(lst, n: int, path: str) -> None:
         raise ConfigError(path, f"must have {n} items (one per joint, as links_mm), got {len(lst)}")
 
 
-def finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None,
-                   flexion: str | None = None) -> FingerDesign:
+def finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None, flexion: str | None = None) -> FingerDesign:
     """SI design from a finger spec; ``base`` [mm] and ``flexion`` default to the spec's own."""
     n = len(f.links_mm)
     for i, v in enumerate(f.links_mm):
@@ -68,8 +67,9 @@ def finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None,
         if len(pair) != 2:
             raise ConfigError(f"{prefix}.joint_limits_deg[{i}]", f"must be [lower, upper], got {len(pair)} items")
         if pair[0] > pair[1]:
-            raise ConfigError(f"{prefix}.joint_limits_deg[{i}]",
-                              f"lower limit {pair[0]:g} is above upper limit {pair[1]:g}")
+            raise ConfigError(
+                f"{prefix}.joint_limits_deg[{i}]", f"lower limit {pair[0]:g} is above upper limit {pair[1]:g}"
+            )
     check_lengths(f.pulley_radii_mm, n, f"{prefix}.pulley_radii_mm")
     for i, v in enumerate(f.pulley_radii_mm):
         if not v > 0:

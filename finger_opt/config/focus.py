@@ -78,9 +78,9 @@ class SerialFingerSpec(BaseModel):
 
     model_config = STRICT
     name: str = ""
-    base: list[list[float]] = Field(min_length=3, max_length=3)   # 3 × 4 [R | t], t in mm
-    dh: list[list[float]] = Field(min_length=1)                    # [d_mm, a_mm, alpha_deg] per joint
-    coupling: Optional[list[list[float]]] = None                   # θ = C θ_independent
+    base: list[list[float]] = Field(min_length=3, max_length=3)  # 3 × 4 [R | t], t in mm
+    dh: list[list[float]] = Field(min_length=1)  # [d_mm, a_mm, alpha_deg] per joint
+    coupling: Optional[list[list[float]]] = None  # θ = C θ_independent
     joint_limits_deg: list[list[float]]
     torque_limits_Nm: list[float]
 
@@ -197,8 +197,16 @@ def _serial_hand(sp: "SerialHandSpec"):
                 raise ConfigError(f"{path}.joint_limits_deg[{r}]", "must be [lower, upper] with lower <= upper")
         if len(f.torque_limits_Nm) != m or min(f.torque_limits_Nm) <= 0:
             raise ConfigError(f"{path}.torque_limits_Nm", f"must have {m} values > 0")
-        fingers.append(SerialFinger(f.name or f"finger{i}", base, dh, C,
-                                    np.array(f.joint_limits_deg) * DEG_TO_RAD, np.array(f.torque_limits_Nm, float)))
+        fingers.append(
+            SerialFinger(
+                f.name or f"finger{i}",
+                base,
+                dh,
+                C,
+                np.array(f.joint_limits_deg) * DEG_TO_RAD,
+                np.array(f.torque_limits_Nm, float),
+            )
+        )
     o = sp.object
     xa, ya = np.array(o.x_axis, float), np.array(o.y_axis, float)
     for key, v in (("x_axis", xa), ("y_axis", ya)):
@@ -206,8 +214,9 @@ def _serial_hand(sp: "SerialHandSpec"):
             raise ConfigError(f"fingers.serial.object.{key}", f"must be a unit vector, |v| = {np.linalg.norm(v):g}")
     if abs(xa @ ya) > 1e-6:
         raise ConfigError("fingers.serial.object.y_axis", "must be perpendicular to x_axis")
-    return FocusHand(tuple(fingers), np.array(o.center_mm) * MM_TO_M, np.array(o.x_axis, float),
-                     np.array(o.y_axis, float))
+    return FocusHand(
+        tuple(fingers), np.array(o.center_mm) * MM_TO_M, np.array(o.x_axis, float), np.array(o.y_axis, float)
+    )
 
 
 def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
@@ -221,8 +230,11 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
         raise ConfigError("focus.contact_angles_deg", "the three contacts must be at different angles")
     grasp = Grasp(f.object_radius_mm * MM_TO_M, psi, f.friction, f.moment_Nm, f.grasp_force_N)
     xs = focus_grid(grasp.radius, f.map.half_width_radii, f.map.points)
-    rot = (np.zeros(1) if f.rotation_deg is None
-           else np.radians(np.linspace(f.rotation_deg.start, f.rotation_deg.stop, f.rotation_deg.count)))
+    rot = (
+        np.zeros(1)
+        if f.rotation_deg is None
+        else np.radians(np.linspace(f.rotation_deg.start, f.rotation_deg.stop, f.rotation_deg.count))
+    )
     hand = None
     if spec.fingers is not None:
         fs = spec.fingers
@@ -253,14 +265,18 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
                 if len(lim) not in (1, 3) or min(lim) <= 0:
                     raise ConfigError("fingers.planar.torque_limits_Nm", "must be one or three values > 0")
                 lim = np.broadcast_to(np.array(lim, float), (3,))
-                hand = PlanarFocusHand(tuple(designs), centre, t.pad_position, frames,
-                                       torque_limits=np.tile(lim, (3, 1)))
+                hand = PlanarFocusHand(
+                    tuple(designs), centre, t.pad_position, frames, torque_limits=np.tile(lim, (3, 1))
+                )
             else:
                 if t.brakes and designs[0].brake_limit is None:
-                    raise ConfigError("fingers.tendon.finger.brake_limit_Nm",
-                                      "required key is missing (brakes: true needs the brakes' limits)")
-                hand = TendonFocusHand(tuple(designs), centre, t.pad_position, frames,
-                                       tendon_max=t.tendon_max_N, brakes=t.brakes)
+                    raise ConfigError(
+                        "fingers.tendon.finger.brake_limit_Nm",
+                        "required key is missing (brakes: true needs the brakes' limits)",
+                    )
+                hand = TendonFocusHand(
+                    tuple(designs), centre, t.pad_position, frames, tendon_max=t.tendon_max_N, brakes=t.brakes
+                )
     err = None if f.error_radius_mm is None else f.error_radius_mm * MM_TO_M
     w = xs[-1]
     focus = np.array(f.focus_mm) * MM_TO_M
@@ -268,13 +284,17 @@ def parse_focus_problem(data: Any, source: str = "") -> FocusProblem:
         raise ConfigError("focus.focus_mm", f"must lie inside the map (half-width {w * M_TO_MM:g} mm)")
     if err is not None:
         if np.any(np.abs(focus) + err > w + 1e-12):
-            raise ConfigError("focus.error_radius_mm",
-                              f"the error disk must lie inside the map (half-width {w * M_TO_MM:g} mm)")
+            raise ConfigError(
+                "focus.error_radius_mm", f"the error disk must lie inside the map (half-width {w * M_TO_MM:g} mm)"
+            )
         if f.moment_Nm == 0:
-            raise ConfigError("focus.moment_Nm", "must be non-zero with error_radius_mm: the maximum "
-                                                 "moment scales the given moment at fixed c_map")
-    return FocusProblem(spec.name or (Path(source).stem if source else ""), grasp, xs, rot, hand, err,
-                        focus, spec, source)
+            raise ConfigError(
+                "focus.moment_Nm",
+                "must be non-zero with error_radius_mm: the maximum moment scales the given moment at fixed c_map",
+            )
+    return FocusProblem(
+        spec.name or (Path(source).stem if source else ""), grasp, xs, rot, hand, err, focus, spec, source
+    )
 
 
 def load_focus_problem(path: str | Path) -> FocusProblem:

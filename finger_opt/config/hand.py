@@ -216,6 +216,7 @@ def _friction(spec: FrictionSpec | None, fingers) -> Any:
     """The ``friction:`` block as a FrictionModel (or None)."""
     if spec is None:
         return None
+
     def coefficient(v, path):
         if not np.isfinite(v) or v < 0:
             raise ConfigError(path, f"must be a finite number >= 0, got {v:g}")
@@ -224,8 +225,10 @@ def _friction(spec: FrictionSpec | None, fingers) -> Any:
     if isinstance(spec.mu, list):
         for f, d in enumerate(fingers):
             if len(spec.mu) != d.n:
-                raise ConfigError("friction.mu", f"must have one coefficient per phalanx ({d.n} for finger "
-                                                 f"{f + 1}), got {len(spec.mu)}")
+                raise ConfigError(
+                    "friction.mu",
+                    f"must have one coefficient per phalanx ({d.n} for finger {f + 1}), got {len(spec.mu)}",
+                )
         mu = [coefficient(v, f"friction.mu[{i}]") for i, v in enumerate(spec.mu)]
         per = tuple(np.array(mu) for _ in fingers)
         top = max(mu)
@@ -254,17 +257,25 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         With the key path of the first problem found.
     """
     if isinstance(data, dict) and "finger" in data and "hand" not in data:
-        raise ConfigError("hand", "required key is missing (this command takes a hand problem file; "
-                                  "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)")
+        raise ConfigError(
+            "hand",
+            "required key is missing (this command takes a hand problem file; "
+            "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)",
+        )
     spec = validate_spec(HandProblemSpec, data, source)
     h = spec.hand
     if h.fingers is None and h.base_spacing_mm is None:
         raise ConfigError("hand", "give base_spacing_mm (an opposed pair) or fingers (a list of placements)")
     if h.fingers is not None and h.base_spacing_mm is not None:
         raise ConfigError("hand.base_spacing_mm", "give base_spacing_mm or fingers, not both")
-    placements = (h.fingers if h.fingers is not None else
-                  [HandFingerSpec(base_mm=[h.base_spacing_mm, 0.0], flexion="ccw"),
-                   HandFingerSpec(base_mm=[-h.base_spacing_mm, 0.0], flexion="cw")])
+    placements = (
+        h.fingers
+        if h.fingers is not None
+        else [
+            HandFingerSpec(base_mm=[h.base_spacing_mm, 0.0], flexion="ccw"),
+            HandFingerSpec(base_mm=[-h.base_spacing_mm, 0.0], flexion="cw"),
+        ]
+    )
     fingers, locked = [], []
     for i, pl in enumerate(placements):
         if pl.finger is None and h.finger is None:
@@ -278,30 +289,45 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         else:
             locked.append(locked_angles(h.locked_deg, d, "hand.locked_deg"))
     radius = spec.object.radius_mm * MM_TO_M
-    center = (np.array([0.0, radius]) if spec.object.center_mm is None
-              else np.array(spec.object.center_mm) * MM_TO_M)
+    center = np.array([0.0, radius]) if spec.object.center_mm is None else np.array(spec.object.center_mm) * MM_TO_M
     if center[1] < radius - 1e-12:
-        raise ConfigError("object.center_mm[1]", f"must be >= radius_mm ({spec.object.radius_mm:g}): "
-                                                 "the object would overlap the palm")
+        raise ConfigError(
+            "object.center_mm[1]",
+            f"must be >= radius_mm ({spec.object.radius_mm:g}): the object would overlap the palm",
+        )
     xs = _grid(spec.field.x_mm, "field.x_mm")
     ys = _grid(spec.field.y_mm, "field.y_mm")
-    nmin = min(f.n for f in fingers)   # a locked joint must exist on every finger
+    nmin = min(f.n for f in fingers)  # a locked joint must exist on every finger
     for j, jt in enumerate(spec.pullout.lock_joints):
         if not 1 <= jt <= nmin:
             raise ConfigError(f"pullout.lock_joints[{j}]", f"must be a joint number 1..{nmin}")
     acq = spec.acquisition
     return HandProblem(
         name=spec.name or (Path(source).stem if source else ""),
-        hand=Hand(tuple(fingers), tuple(locked)), tendon=float(spec.tendon_N),
-        object_radius=radius, object_center=center, xs=xs, ys=ys,
-        goal=acq.goal, goal_half_width=acq.goal_half_width_mm * MM_TO_M, goal_gap=acq.goal_gap_mm * MM_TO_M,
-        external_force=np.array(acq.external_force_N, float), refine=acq.refine, exact=acq.exact,
-        step=None if acq.step_mm is None else acq.step_mm * MM_TO_M, max_steps=acq.max_steps,
-        angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
-        max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
-        spec=spec, source=source,
+        hand=Hand(tuple(fingers), tuple(locked)),
+        tendon=float(spec.tendon_N),
+        object_radius=radius,
+        object_center=center,
+        xs=xs,
+        ys=ys,
+        goal=acq.goal,
+        goal_half_width=acq.goal_half_width_mm * MM_TO_M,
+        goal_gap=acq.goal_gap_mm * MM_TO_M,
+        external_force=np.array(acq.external_force_N, float),
+        refine=acq.refine,
+        exact=acq.exact,
+        step=None if acq.step_mm is None else acq.step_mm * MM_TO_M,
+        max_steps=acq.max_steps,
+        angles=np.radians(spec.pullout.angles_deg),
+        lock_joints=list(spec.pullout.lock_joints),
+        max_force=spec.pullout.max_force_N,
+        force_tol=spec.pullout.tolerance_N,
+        spec=spec,
+        source=source,
         brakes=None if spec.brakes is None else brake_settings(spec.brakes, nmin),
-        friction=_friction(spec.friction, fingers), increment=spec.pullout.increment_N)
+        friction=_friction(spec.friction, fingers),
+        increment=spec.pullout.increment_N,
+    )
 
 
 def load_hand_problem(path: str | Path) -> HandProblem:

@@ -47,8 +47,11 @@ def _hand_finger_paths(data: dict) -> list[tuple]:
 
 def _focus_finger_paths(data: dict) -> list[tuple]:
     fs = data.get("fingers") or {}
-    return [("fingers", key, "finger") for key in ("planar", "tendon")
-            if isinstance(fs.get(key), dict) and isinstance(fs[key].get("finger"), dict)]
+    return [
+        ("fingers", key, "finger")
+        for key in ("planar", "tendon")
+        if isinstance(fs.get(key), dict) and isinstance(fs[key].get("finger"), dict)
+    ]
 
 
 @dataclass(frozen=True)
@@ -87,14 +90,32 @@ class ProblemKind:
         return f"a {self.name} problem file ({self.key}:)"
 
 
-KINDS: dict[str, ProblemKind] = {k.name: k for k in (
-    ProblemKind("finger", "finger", ProblemSpec, parse_problem, _finger_paths,
-                ("equilibrium", "brakes", "export-mjcf", "verify"), exports=True),
-    ProblemKind("hand", "hand", HandProblemSpec, parse_hand_problem, _hand_finger_paths,
-                ("field", "pullout", "export-mjcf", "verify"), exports=True),
-    ProblemKind("focus", "focus", FocusProblemSpec, parse_focus_problem, _focus_finger_paths,
-                ("focus",), exports=False),
-)}
+KINDS: dict[str, ProblemKind] = {
+    k.name: k
+    for k in (
+        ProblemKind(
+            "finger",
+            "finger",
+            ProblemSpec,
+            parse_problem,
+            _finger_paths,
+            ("equilibrium", "brakes", "export-mjcf", "verify"),
+            exports=True,
+        ),
+        ProblemKind(
+            "hand",
+            "hand",
+            HandProblemSpec,
+            parse_hand_problem,
+            _hand_finger_paths,
+            ("field", "pullout", "export-mjcf", "verify"),
+            exports=True,
+        ),
+        ProblemKind(
+            "focus", "focus", FocusProblemSpec, parse_focus_problem, _focus_finger_paths, ("focus",), exports=False
+        ),
+    )
+}
 """Kind name → :class:`ProblemKind`."""
 
 _DETECTION_ORDER = ("hand", "focus", "finger")
@@ -139,8 +160,10 @@ def parse_any(data: Any, source: str = "", kinds: tuple | None = None, command: 
     kind = kind_of(data)
     if kinds is not None and kind.name not in kinds:
         wanted = " or ".join(KINDS[k].describe() for k in kinds)
-        raise ConfigError("", f"{source or 'problem'}: {command + ' takes ' if command else 'needs '}{wanted}; "
-                              f"this is {kind.describe()}")
+        raise ConfigError(
+            "",
+            f"{source or 'problem'}: {command + ' takes ' if command else 'needs '}{wanted}; this is {kind.describe()}",
+        )
     return kind.parse(data, source)
 
 

@@ -90,8 +90,9 @@ class FingerProblem:
 
     def scene(self) -> Scene:
         """The finger (a hand of one, its ``locked_deg``) with its object, frictionless."""
-        return Scene(Hand((self.design,), (self.locked,)), self.object_center, self.object_radius, self.tendon,
-                     None, self.name)
+        return Scene(
+            Hand((self.design,), (self.locked,)), self.object_center, self.object_radius, self.tendon, None, self.name
+        )
 
 
 def parse_problem(data: Any, source: str = "") -> FingerProblem:
@@ -108,10 +109,14 @@ def parse_problem(data: Any, source: str = "") -> FingerProblem:
     brakes = None if spec.brakes is None else brake_settings(spec.brakes, design.n)
     return FingerProblem(
         name=spec.name or (Path(source).stem if source else ""),
-        design=design, tendon=float(spec.tendon_N),
+        design=design,
+        tendon=float(spec.tendon_N),
         object_center=np.array(spec.object.center_mm) * MM_TO_M,
         object_radius=spec.object.radius_mm * MM_TO_M,
-        locked=locked, spec=spec, source=source, brakes=brakes,
+        locked=locked,
+        spec=spec,
+        source=source,
+        brakes=brakes,
     )
 
 

@@ -61,8 +61,10 @@ _MESSAGES = {
     "too_long": _length,
     "literal_error": lambda err, ctx: f"must be one of {ctx.get('expected')}",
     "string_type": lambda err, ctx: "must be a string",
-    **dict.fromkeys(("model_type", "dict_type", "model_attributes_type"),
-                    lambda err, ctx: f"must be a mapping of keys, not {_type_name(err)}"),
+    **dict.fromkeys(
+        ("model_type", "dict_type", "model_attributes_type"),
+        lambda err, ctx: f"must be a mapping of keys, not {_type_name(err)}",
+    ),
 }
 
 
@@ -108,10 +110,12 @@ def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:
 
 def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> ConfigError:
     errs = exc.errors(include_url=False)
+
     # Union members show up as extra location parts ('float', 'list[float]'); keep
     # the most specific error whose location is a real key path.
     def clean(loc):
         return tuple(p for p in loc if isinstance(p, int) or not ("[" in p or p in ("float", "int", "str", "bool")))
+
     # A number-or-list field reports one error per union member; the one that
     # reaches deepest (an index into the list) is the one the user needs.
     err = max(errs, key=lambda e: len(clean(e["loc"])))

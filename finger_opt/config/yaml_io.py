@@ -63,8 +63,8 @@ def _check_nodes(root: yaml.Node) -> int:
     Each node is checked once (by identity): an alias names the same node object, so a node
     reached again is already known, with its memoised expanded size.
     """
-    size: dict[int, int] = {}        # id(node) -> nodes it expands to, once checked
-    visiting: set[int] = set()       # the current path, for recursive aliases
+    size: dict[int, int] = {}  # id(node) -> nodes it expands to, once checked
+    visiting: set[int] = set()  # the current path, for recursive aliases
 
     def walk(node: yaml.Node, loc: tuple) -> int:
         key = id(node)
@@ -123,8 +123,11 @@ def parse_yaml(text: str, source: str = "<string>") -> Any:
     except RecursionError:
         raise ConfigError("", f"{source}: invalid YAML: nested too deeply") from None
     if n_nodes > MAX_EXPANDED_NODES:
-        raise ConfigError("", f"{source}: expands to more than {MAX_EXPANDED_NODES} YAML nodes (nested "
-                              "aliases?); a problem or study file may have at most that many")
+        raise ConfigError(
+            "",
+            f"{source}: expands to more than {MAX_EXPANDED_NODES} YAML nodes (nested "
+            "aliases?); a problem or study file may have at most that many",
+        )
     loader = _Loader(text)
     try:
         return loader.get_single_data()

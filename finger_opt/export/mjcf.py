@@ -52,7 +52,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from ..model.friction import FrictionModel
 
-TIMESTEP = 2e-4                       # s; the constraints below are stiff at this step
+TIMESTEP = 2e-4  # s; the constraints below are stiff at this step
 # Constraint impedance (MuJoCo's soft-constraint model): with an impedance this close
 # to 1 the settled overshoot of a loaded stop or lock is below 1e-3 degrees.  The time
 # constant is ten steps (2 ms): at two to five steps (MuJoCo accepts two) a stop and a
@@ -61,18 +61,18 @@ LIMIT_SOLREF = (10 * TIMESTEP, 1.0)
 LIMIT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 LOCK_SOLREF = LIMIT_SOLREF
 LOCK_SOLIMP = LIMIT_SOLIMP
-CONTACT_SOLREF = (0.001, 1.0)         # contacts: 1 ms, critically damped
+CONTACT_SOLREF = (0.001, 1.0)  # contacts: 1 ms, critically damped
 CONTACT_SOLIMP = (0.99, 0.999, 1e-4, 0.5, 2.0)
 # Friction: MuJoCo's Coulomb friction is a soft constraint too, and a stuck contact
 # under a steady tangential force creeps (about 0.1 mm/s at 1 N here).  The no-slip
 # post-solver and a friction impedance ten times the normal one remove the creep.
 NOSLIP_ITERATIONS = 20
 IMPRATIO = 10.0
-PHALANX_MASS = 0.01                   # kg; the quasi-static model has no inertia: small, arbitrary
-OBJECT_MASS = 0.01                    # kg
-ARMATURE = 1e-5                       # kg·m² per joint (rotor-like inertia, keeps the chain well conditioned)
-QUASI_STATIC_DAMPING_RATIO = 2.0      # each joint's damping ≥ 2 × critical for its spring and inertia
-OBJECT_LENGTH = 0.1                   # m, the cylinder's length along z
+PHALANX_MASS = 0.01  # kg; the quasi-static model has no inertia: small, arbitrary
+OBJECT_MASS = 0.01  # kg
+ARMATURE = 1e-5  # kg·m² per joint (rotor-like inertia, keeps the chain well conditioned)
+QUASI_STATIC_DAMPING_RATIO = 2.0  # each joint's damping ≥ 2 × critical for its spring and inertia
+OBJECT_LENGTH = 0.1  # m, the cylinder's length along z
 OBJECT_MOTIONS = ("fixed", "translate", "free")
 
 
@@ -97,10 +97,20 @@ def _friction_row(mu: float) -> tuple[int, list[float]]:
     return (1, [0.0, 0.0, 0.0, 0.0, 0.0]) if mu <= 0 else (3, [mu, mu, 0.0, 0.0, 0.0])
 
 
-def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: float, tendon: float, *,
-              locked=None, friction: FrictionModel | None = None, object_motion: str = "fixed",
-              brakes: str = "locked", damping=None, lockable: Sequence[int] = (),
-              name: str = "finger_opt") -> mujoco.MjSpec:
+def hand_spec(
+    fingers: Sequence[FingerDesign],
+    object_center,
+    object_radius: float,
+    tendon: float,
+    *,
+    locked=None,
+    friction: FrictionModel | None = None,
+    object_motion: str = "fixed",
+    brakes: str = "locked",
+    damping=None,
+    lockable: Sequence[int] = (),
+    name: str = "finger_opt",
+) -> mujoco.MjSpec:
     """The MuJoCo model of a hand (one or more fingers) and the object, as an ``MjSpec``.
 
     Parameters
@@ -151,12 +161,18 @@ def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: flo
     s.option.timestep = TIMESTEP
     s.option.gravity = [0.0, 0.0, 0.0]
     s.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
-    s.option.cone = mj.mjtCone.mjCONE_ELLIPTIC    # exact Coulomb cone (pyramids approximate it)
+    s.option.cone = mj.mjtCone.mjCONE_ELLIPTIC  # exact Coulomb cone (pyramids approximate it)
     s.option.impratio = IMPRATIO
     s.option.noslip_iterations = NOSLIP_ITERATIONS
     world = s.worldbody
-    world.add_geom(name="palm", type=mj.mjtGeom.mjGEOM_PLANE, size=[0.3, 0.3, 0.01],
-                   zaxis=[0.0, 1.0, 0.0], contype=0, conaffinity=0)
+    world.add_geom(
+        name="palm",
+        type=mj.mjtGeom.mjGEOM_PLANE,
+        size=[0.3, 0.3, 0.01],
+        zaxis=[0.0, 1.0, 0.0],
+        contype=0,
+        conaffinity=0,
+    )
 
     c = np.asarray(object_center, float)
     R = float(object_radius)
@@ -166,8 +182,15 @@ def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: flo
         obj.add_joint(name="object_y", type=mj.mjtJoint.mjJNT_SLIDE, axis=[0.0, 1.0, 0.0])
     if object_motion == "free":
         obj.add_joint(name="object_rotation", type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-    obj.add_geom(name="object", type=mj.mjtGeom.mjGEOM_CAPSULE, size=[R, OBJECT_LENGTH / 2, 0.0],
-                 mass=OBJECT_MASS, contype=0, conaffinity=0, rgba=[0.8, 0.6, 0.2, 1.0])
+    obj.add_geom(
+        name="object",
+        type=mj.mjtGeom.mjGEOM_CAPSULE,
+        size=[R, OBJECT_LENGTH / 2, 0.0],
+        mass=OBJECT_MASS,
+        contype=0,
+        conaffinity=0,
+        rgba=[0.8, 0.6, 0.2, 1.0],
+    )
     palm_mu = 0.0 if friction is None else float(friction.palm_mu)
     _pair(s, "palm", palm_mu)
 
@@ -183,21 +206,33 @@ def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: flo
             if j == 0:
                 body = parent.add_body(name=f"f{fi}_phalanx{j + 1}", pos=[d.base[0], d.base[1], 0.0])
                 if cw:
-                    body.quat = [0.0, 0.0, 0.0, 1.0]     # 180° about z
+                    body.quat = [0.0, 0.0, 0.0, 1.0]  # 180° about z
             else:
                 body = parent.add_body(name=f"f{fi}_phalanx{j + 1}", pos=[d.links[j - 1], 0.0, 0.0])
-            jn = body.add_joint(name=f"f{fi}_q{j + 1}", type=mj.mjtJoint.mjJNT_HINGE, axis=axis,
-                                range=list(d.joint_limits[j]), springref=float(d.preload[j]),
-                                armature=ARMATURE)
+            jn = body.add_joint(
+                name=f"f{fi}_q{j + 1}",
+                type=mj.mjtJoint.mjJNT_HINGE,
+                axis=axis,
+                range=list(d.joint_limits[j]),
+                springref=float(d.preload[j]),
+                armature=ARMATURE,
+            )
             jn.stiffness = [float(d.stiffness[j]), 0.0, 0.0]
             jn.damping = [float(damp[j]), 0.0, 0.0]
             jn.solref_limit = list(LIMIT_SOLREF)
             jn.solimp_limit = list(LIMIT_SOLIMP)
             if brakes == "frictionloss" and d.brake_limit is not None and np.isfinite(lk[j]):
                 jn.frictionloss = float(d.brake_limit[j])
-            body.add_geom(name=f"f{fi}_capsule{j + 1}", type=mj.mjtGeom.mjGEOM_CAPSULE,
-                          fromto=[0.0, 0.0, 0.0, d.links[j], 0.0, 0.0], size=[d.pad_radius, 0.0, 0.0],
-                          mass=PHALANX_MASS, contype=0, conaffinity=0, rgba=[0.4, 0.4, 0.45, 1.0])
+            body.add_geom(
+                name=f"f{fi}_capsule{j + 1}",
+                type=mj.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[0.0, 0.0, 0.0, d.links[j], 0.0, 0.0],
+                size=[d.pad_radius, 0.0, 0.0],
+                mass=PHALANX_MASS,
+                contype=0,
+                conaffinity=0,
+                rgba=[0.4, 0.4, 0.45, 1.0],
+            )
             _pair(s, f"f{fi}_capsule{j + 1}", float(mus[j]))
             tendon_el.wrap_joint(f"f{fi}_q{j + 1}", float(d.pulley_radii[j]))
             if brakes == "locked" and np.isfinite(lk[j]):
@@ -205,8 +240,7 @@ def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: flo
             elif j + 1 in lockable:
                 _lock(s, mj, f"f{fi}_lock{j + 1}", f"f{fi}_q{j + 1}", 0.0, False)
             parent = body
-        act = s.add_actuator(name=f"f{fi}_tendon_force", trntype=mj.mjtTrn.mjTRN_TENDON,
-                             target=f"f{fi}_tendon")
+        act = s.add_actuator(name=f"f{fi}_tendon_force", trntype=mj.mjtTrn.mjTRN_TENDON, target=f"f{fi}_tendon")
         act.gainprm[0] = 1.0
         act.ctrlrange = [0.0, max(1000.0, 2 * tendon)]
         if d.brake_limit is not None:
@@ -220,8 +254,15 @@ def hand_spec(fingers: Sequence[FingerDesign], object_center, object_radius: flo
 
 def _pair(s, geom: str, mu: float) -> None:
     condim, fr = _friction_row(mu)
-    s.add_pair(name=f"object_{geom}", geomname1=geom, geomname2="object", condim=condim, friction=fr,
-               solref=list(CONTACT_SOLREF), solimp=list(CONTACT_SOLIMP))
+    s.add_pair(
+        name=f"object_{geom}",
+        geomname1=geom,
+        geomname2="object",
+        condim=condim,
+        friction=fr,
+        solref=list(CONTACT_SOLREF),
+        solimp=list(CONTACT_SOLIMP),
+    )
 
 
 def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
@@ -256,7 +297,7 @@ def quasi_static_damping(fingers: Sequence[FingerDesign], ratio: float = QUASI_S
     mj.mj_fullM(m, d, M)
     out, off = [], 0
     for f in fingers:
-        inertia = np.diag(M)[off:off + f.n]
+        inertia = np.diag(M)[off : off + f.n]
         out.append(np.maximum(f.damping, ratio * 2.0 * np.sqrt(f.stiffness * inertia)))
         off += f.n
     return out
@@ -277,8 +318,14 @@ def problem_scene(problem) -> Scene:
     return problem.scene()
 
 
-def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel | None = None,
-                 brakes: str = "locked", quasi_static: bool = False) -> mujoco.MjSpec:
+def problem_spec(
+    problem,
+    *,
+    free_object: bool = False,
+    friction: FrictionModel | None = None,
+    brakes: str = "locked",
+    quasi_static: bool = False,
+) -> mujoco.MjSpec:
     """:func:`hand_spec` of a problem file, as the file says.
 
     Parameters
@@ -298,9 +345,18 @@ def problem_spec(problem, *, free_object: bool = False, friction: FrictionModel 
     rotation = "free" if fr is None else fr.rotation
     motion = "fixed" if not free_object else ("free" if rotation == "free" else "translate")
     damping = quasi_static_damping(sc.fingers) if quasi_static else None
-    return hand_spec(sc.fingers, sc.object_center, sc.object_radius, sc.tendon, locked=sc.locked,
-                     friction=fr, object_motion=motion, brakes=brakes, damping=damping,
-                     name=_model_name(sc.name))
+    return hand_spec(
+        sc.fingers,
+        sc.object_center,
+        sc.object_radius,
+        sc.tendon,
+        locked=sc.locked,
+        friction=fr,
+        object_motion=motion,
+        brakes=brakes,
+        damping=damping,
+        name=_model_name(sc.name),
+    )
 
 
 def _model_name(name: str) -> str:

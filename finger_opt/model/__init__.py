@@ -3,5 +3,4 @@
 from .design import FingerDesign, design_size, design_slices, design_vector
 from .finger import FingerFunctions, finger_functions
 
-__all__ = ["FingerDesign", "design_vector", "design_size", "design_slices",
-           "FingerFunctions", "finger_functions"]
+__all__ = ["FingerDesign", "design_vector", "design_size", "design_slices", "FingerFunctions", "finger_functions"]

@@ -105,7 +105,7 @@ class ElectrolaminateModel:
         if ro <= ri:
             return 0.0
         area = math.pi * (ro * ro - ri * ri)
-        r_eff = 2.0 / 3.0 * (ro ** 3 - ri ** 3) / (ro * ro - ri * ri)
+        r_eff = 2.0 / 3.0 * (ro**3 - ri**3) / (ro * ro - ri * ri)
         return self.shear_stress * area * r_eff
 
     def holding_torque(self, layers: int, outer_diameter: float) -> float:
@@ -151,8 +151,9 @@ class BrakeSizing:
     note: str = ""
 
 
-def size_brake(model: ElectrolaminateModel, design_torque: float, max_outer_diameter: float,
-               max_layers: int) -> BrakeSizing:
+def size_brake(
+    model: ElectrolaminateModel, design_torque: float, max_outer_diameter: float, max_layers: int
+) -> BrakeSizing:
     """Smallest electrolaminate brake holding ``design_torque`` within the packaging limits.
 
     "Smallest" is the least active volume ``layers × π r_o²`` (stack height
@@ -191,18 +192,22 @@ def size_brake(model: ElectrolaminateModel, design_torque: float, max_outer_diam
     if best is not None:
         _, layers, od = best
         hold = model.holding_torque(layers, od)
-        return BrakeSizing(design_torque, True, layers, od, ri, hold, hold - design_torque,
-                           model.stack_height(layers))
+        return BrakeSizing(design_torque, True, layers, od, ri, hold, hold - design_torque, model.stack_height(layers))
     od = ri + count * step if count >= 1 else max_outer_diameter
     hold = model.holding_torque(max_layers, od)
     per = model.torque_per_layer(od)
     if per > 0:
         need = math.ceil(design_torque / per - 1e-12)
-        note = (f"needs {design_torque:.3f} N·m; the largest allowed brake ({max_layers} layers, "
-                f"{od * M_TO_MM:.1f} mm) holds {hold:.3f} N·m, short by {design_torque - hold:.3f} N·m; "
-                f"{need} layers at {od * M_TO_MM:.1f} mm would hold")
+        note = (
+            f"needs {design_torque:.3f} N·m; the largest allowed brake ({max_layers} layers, "
+            f"{od * M_TO_MM:.1f} mm) holds {hold:.3f} N·m, short by {design_torque - hold:.3f} N·m; "
+            f"{need} layers at {od * M_TO_MM:.1f} mm would hold"
+        )
     else:
-        note = (f"no active area: the outer diameter limit {max_outer_diameter * M_TO_MM:.1f} mm is not "
-                f"above the inner diameter {ri * M_TO_MM:.1f} mm plus one step")
-    return BrakeSizing(design_torque, False, max_layers, od, ri, hold, hold - design_torque,
-                       model.stack_height(max_layers), note)
+        note = (
+            f"no active area: the outer diameter limit {max_outer_diameter * M_TO_MM:.1f} mm is not "
+            f"above the inner diameter {ri * M_TO_MM:.1f} mm plus one step"
+        )
+    return BrakeSizing(
+        design_torque, False, max_layers, od, ri, hold, hold - design_torque, model.stack_height(max_layers), note
+    )

@@ -65,8 +65,12 @@ def phalanx_gaps(q: ca.SX, d: ca.SX, obj: ca.SX, n: int) -> dict[str, ca.SX]:
         vs.append(ca.dot(cp - a, ay))
         phis.append(ca.atan2(ca.dot(nrm, ay), ca.dot(nrm, ax)))
     return {
-        "gap": ca.vertcat(*gaps), "t": ca.vertcat(*ts), "normal": ca.horzcat(*normals),
-        "point": ca.horzcat(*points), "u": ca.vertcat(*us), "v": ca.vertcat(*vs),
+        "gap": ca.vertcat(*gaps),
+        "t": ca.vertcat(*ts),
+        "normal": ca.horzcat(*normals),
+        "point": ca.horzcat(*points),
+        "u": ca.vertcat(*us),
+        "v": ca.vertcat(*vs),
         "phi": ca.vertcat(*phis),
     }
 
@@ -131,12 +135,11 @@ def gap_derivatives(q: ca.SX, d: ca.SX, obj: ca.SX, n: int, weights: ca.SX | Non
         if weights is None:
             continue
         nx, ny = w[0] / dist, w[1] / dist
-        rows.append(ca.horzcat(*[nx * dk[k][1] - ny * dk[k][0] for k in range(j + 1)],
-                               *([0] * (n - j - 1))))
+        rows.append(ca.horzcat(*[nx * dk[k][1] - ny * dk[k][0] for k in range(j + 1)], *([0] * (n - j - 1))))
         nd = [nx * dk[k][0] + ny * dk[k][1] for k in range(j + 1)]
-        cap = ca.if_else(s == ca.dot(dj, e), 0, weights[j] / dist)   # end cap: curved
+        cap = ca.if_else(s == ca.dot(dj, e), 0, weights[j] / dist)  # end cap: curved
         for k in range(j + 1):
-            for i in range(k + 1):           # i ≤ k: min(i, k) = i
+            for i in range(k + 1):  # i ≤ k: min(i, k) = i
                 h = cap * nd[k] * nd[i] - weights[j] * nd[i]
                 hess[k, i] += h
                 if i != k:
@@ -166,9 +169,11 @@ def build_contact(n: int) -> dict[str, ca.Function]:
     geo = phalanx_gaps(q, d, obj, n)
     names = ["gap", "t", "normal", "point", "u", "v", "phi"]
     return {
-        "phalanx_gaps": ca.Function("phalanx_gaps", [q, d, obj], [geo[k] for k in names],
-                                    ["q", "design", "object"], names),
-        "gap_jacobian": ca.Function("gap_jacobian", [q, d, obj], [ca.jacobian(geo["gap"], q)],
-                                    ["q", "design", "object"], ["dgap_dq"]),
+        "phalanx_gaps": ca.Function(
+            "phalanx_gaps", [q, d, obj], [geo[k] for k in names], ["q", "design", "object"], names
+        ),
+        "gap_jacobian": ca.Function(
+            "gap_jacobian", [q, d, obj], [ca.jacobian(geo["gap"], q)], ["q", "design", "object"], ["dgap_dq"]
+        ),
         "palm_gap": ca.Function("palm_gap", [obj], [palm_gap(obj)], ["object"], ["gap"]),
     }

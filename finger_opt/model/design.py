@@ -103,8 +103,7 @@ class FingerDesign:
 
     def mirrored(self) -> "FingerDesign":
         """The mirror image about the palm's y axis (base x negated, flexion flipped)."""
-        return replace(self, base=self.base * np.array([-1.0, 1.0]),
-                       flexion="cw" if self.flexion == "ccw" else "ccw")
+        return replace(self, base=self.base * np.array([-1.0, 1.0]), flexion="cw" if self.flexion == "ccw" else "ccw")
 
 
 # ---- parameter-vector layout -------------------------------------------------------------
@@ -137,7 +136,13 @@ def design_vector(design: FingerDesign) -> np.ndarray:
         ``[links, pulley_radii, stiffness, preload, lower_limits, pad_radius,
         base_x, base_y, mirror]`` in SI units.
     """
-    return np.concatenate([
-        design.links, design.pulley_radii, design.stiffness, design.preload, design.lower,
-        [design.pad_radius, design.base[0], design.base[1], design.mirror],
-    ])
+    return np.concatenate(
+        [
+            design.links,
+            design.pulley_radii,
+            design.stiffness,
+            design.preload,
+            design.lower,
+            [design.pad_radius, design.base[0], design.base[1], design.mirror],
+        ]
+    )

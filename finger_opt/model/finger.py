@@ -66,6 +66,5 @@ def mapped(fn: ca.Function, count: int, threads: int = 1) -> ca.Function:
     if out is None:
         if len(_MAPPED) > 256:
             _MAPPED.clear()
-        out = _MAPPED[key] = (fn.map(count, "thread", threads) if threads > 1
-                              else fn.map(count))
+        out = _MAPPED[key] = fn.map(count, "thread", threads) if threads > 1 else fn.map(count)
     return out

@@ -53,10 +53,10 @@ class FocusHand:
         maps, ok, th = self.torque_maps(grasp, phi)
         out = np.full((len(self.fingers), self.constraints_per_finger, X.shape[0]), np.nan)
         for f, A in enumerate(maps):
-            if not ok[f]:   # no posture: its torques mean nothing (reachable says why)
+            if not ok[f]:  # no posture: its torques mean nothing (reachable says why)
                 continue
             tau = A[:, 0, None] * X[:, f][None] + A[:, 1, None] * Z[:, f][None]
-            out[f, :A.shape[0]] = np.abs(tau) / self.fingers[f].torque_limits[:, None]
+            out[f, : A.shape[0]] = np.abs(tau) / self.fingers[f].torque_limits[:, None]
         return out, ok, th
 
     def torque_maps(self, grasp: Grasp, phi: float):
@@ -112,7 +112,7 @@ class _PlanarPadHand:
     def posture(self, d, p, zc, frame: float = 0.0):
         """Joint angles putting the distal pad at contact p with its normal along zc (2-D, palm)."""
         Rt = _rot(-frame)
-        p = d.base + Rt @ (p - d.base)          # into the finger's own frame
+        p = d.base + Rt @ (p - d.base)  # into the finger's own frame
         zc = Rt @ zc
         n = d.n
         m = d.mirror
@@ -120,9 +120,9 @@ class _PlanarPadHand:
         ax = np.array([m * np.cos(th_last), np.sin(th_last)])
         ay = np.array([-m * np.sin(th_last), np.cos(th_last)])
         u = self.pad_position * d.links[-1]
-        inboard = p - u * ax - d.pad_radius * ay   # the distal phalanx's inboard joint
+        inboard = p - u * ax - d.pad_radius * ay  # the distal phalanx's inboard joint
         w = inboard - d.base
-        w = np.array([m * w[0], w[1]])            # in the unmirrored finger's own frame
+        w = np.array([m * w[0], w[1]])  # in the unmirrored finger's own frame
         if n != 3:
             raise ValueError("planar focus fingers are implemented for three phalanges")
         l1, l2 = d.links[0], d.links[1]
@@ -150,7 +150,7 @@ class _PlanarPadHand:
         u = np.zeros(n)
         v = np.zeros(n)
         u[-1], v[-1] = self.pad_position * d.links[-1], d.pad_radius
-        J = np.asarray(finger_functions(n).contact_jacobian(q, design_vector(d), u, v))[2 * n - 2:]
+        J = np.asarray(finger_functions(n).contact_jacobian(q, design_vector(d), u, v))[2 * n - 2 :]
         # forces are given in the object's plane; the finger's Jacobian is in its own frame
         Rt = _rot(-self.frames[f])
         return q, ok, np.c_[J.T @ (Rt @ xc), J.T @ (Rt @ zc)]
@@ -177,7 +177,7 @@ class PlanarFocusHand(_PlanarPadHand):
             qs.append(q)
             if ok:
                 tau = A[:, 0, None] * X[:, f] + A[:, 1, None] * Z[:, f]
-                out[f, :A.shape[0]] = np.abs(tau) / np.asarray(self.torque_limits[f], float)[:, None]
+                out[f, : A.shape[0]] = np.abs(tau) / np.asarray(self.torque_limits[f], float)[:, None]
         return out, np.array(oks), qs
 
 
@@ -247,8 +247,7 @@ class TendonFocusHand(_PlanarPadHand):
             n = d.n
             c = (d.stiffness * (q - d.preload))[:, None] + A[:, 0, None] * X[:, f] + A[:, 1, None] * Z[:, f]
             r = d.pulley_radii[:, None]
-            L = (np.asarray(d.brake_limit, float) if (self.brakes and d.brake_limit is not None)
-                 else np.zeros(n))
+            L = np.asarray(d.brake_limit, float) if (self.brakes and d.brake_limit is not None) else np.zeros(n)
             L = np.maximum(L, NO_BRAKE)[:, None]
             f_best, util = minimax_tension(c, r, L, self.tendon_max)
             out[f, :n] = np.abs(r * f_best[None] - c) / L
@@ -263,4 +262,3 @@ class TendonFocusHand(_PlanarPadHand):
         brake (without brakes: the joint's balance), T{finger} for the tendon."""
         n = self.fingers[f].n
         return [f"B{j}{f}" for j in range(n)] + [f"T{f}"]
-

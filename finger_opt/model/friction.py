@@ -43,11 +43,11 @@ class FrictionModel:
         object.__setattr__(self, "mu", mu)
 
     @classmethod
-    def uniform(cls, hand: Hand, mu: float, palm_mu: float | None = None,
-                rotation: str = "free") -> FrictionModel:
+    def uniform(cls, hand: Hand, mu: float, palm_mu: float | None = None, rotation: str = "free") -> FrictionModel:
         """The same μ on every phalanx (and on the palm unless ``palm_mu`` is given)."""
-        return cls(tuple(np.full(f.n, float(mu)) for f in hand.fingers),
-                   float(mu if palm_mu is None else palm_mu), rotation)
+        return cls(
+            tuple(np.full(f.n, float(mu)) for f in hand.fingers), float(mu if palm_mu is None else palm_mu), rotation
+        )
 
     @classmethod
     def none(cls, hand: Hand, rotation: str = "free") -> FrictionModel:

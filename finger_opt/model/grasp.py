@@ -53,10 +53,10 @@ def internal_forces(psi, xg, yg, grasp_force: float, radius: float):
     G = xg.size
     c, s = np.cos(psi), np.sin(psi)
     rows = np.zeros((G, 5, 6))
-    rows[:, 0, 0::2], rows[:, 0, 1::2] = -c, s          # Σ f · x_B = 0
-    rows[:, 1, 0::2], rows[:, 1, 1::2] = -s, -c         # Σ f · y_B = 0
-    rows[:, 2, 0::2] = 1.0                              # moment: Σ X = 0
-    for r_, j in ((3, 1), (4, 2)):                      # lines of contacts 1, 2 through g
+    rows[:, 0, 0::2], rows[:, 0, 1::2] = -c, s  # Σ f · x_B = 0
+    rows[:, 1, 0::2], rows[:, 1, 1::2] = -s, -c  # Σ f · y_B = 0
+    rows[:, 2, 0::2] = 1.0  # moment: Σ X = 0
+    for r_, j in ((3, 1), (4, 2)):  # lines of contacts 1, 2 through g
         rows[:, r_, 2 * j] = xg * s[j] - yg * c[j] + radius
         rows[:, r_, 2 * j + 1] = xg * c[j] + yg * s[j]
     # null vector of the 5 × 6 system: v_k = (−1)^k det(rows without column k)
@@ -115,9 +115,7 @@ class Grasp:
         return Xi + XE[None, :], Zi
 
 
-
 def focus_grid(radius: float, half_width_radii: float, points: int) -> np.ndarray:
     """Square grid coordinates [m]: ``points`` from −w to +w, w = half_width_radii · r_c."""
     w = half_width_radii * radius
     return np.linspace(-w, w, int(points))
-

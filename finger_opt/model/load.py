@@ -45,6 +45,5 @@ class LoadCase:
             return self.label
         s = f"gamma={self.gamma:g} mu={self.mu:g}"
         if self.extra_forces:
-            s += " + " + ", ".join(f"F{k}=({v[0]:g}, {v[1]:g}) N"
-                                   for k, v in sorted(self.extra_forces.items()))
+            s += " + " + ", ".join(f"F{k}=({v[0]:g}, {v[1]:g}) N" for k, v in sorted(self.extra_forces.items()))
         return s

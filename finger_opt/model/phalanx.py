@@ -112,12 +112,12 @@ def build_kinematics(n: int) -> dict[str, ca.Function]:
     J = ca.jacobian(pts_stacked, q)
     R = contact_rotation(q, d, phi, n)
     return {
-        "joint_positions": ca.Function("joint_positions", [q, d], [joints],
-                                       ["q", "design"], ["joints"]),
-        "contact_points": ca.Function("contact_points", [q, d, u, v], [ca.horzcat(*pts)],
-                                      ["q", "design", "u", "v"], ["points"]),
-        "contact_jacobian": ca.Function("contact_jacobian", [q, d, u, v], [J],
-                                        ["q", "design", "u", "v"], ["J_contact"]),
-        "contact_rotation": ca.Function("contact_rotation", [q, d, phi], [R],
-                                        ["q", "design", "phi"], ["R"]),
+        "joint_positions": ca.Function("joint_positions", [q, d], [joints], ["q", "design"], ["joints"]),
+        "contact_points": ca.Function(
+            "contact_points", [q, d, u, v], [ca.horzcat(*pts)], ["q", "design", "u", "v"], ["points"]
+        ),
+        "contact_jacobian": ca.Function(
+            "contact_jacobian", [q, d, u, v], [J], ["q", "design", "u", "v"], ["J_contact"]
+        ),
+        "contact_rotation": ca.Function("contact_rotation", [q, d, phi], [R], ["q", "design", "phi"], ["R"]),
     }

@@ -42,6 +42,5 @@ def build_transmission(n: int) -> dict[str, ca.Function]:
     length = tendon_length(q, d, n)
     return {
         "tendon_length": ca.Function("tendon_length", [q, d], [length], ["q", "design"], ["length"]),
-        "tendon_jacobian": ca.Function("tendon_jacobian", [q, d], [ca.jacobian(length, q)],
-                                       ["q", "design"], ["J_tr"]),
+        "tendon_jacobian": ca.Function("tendon_jacobian", [q, d], [ca.jacobian(length, q)], ["q", "design"], ["J_tr"]),
     }

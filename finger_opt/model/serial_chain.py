@@ -27,7 +27,8 @@ def _dh(theta, d, a, alpha):
         ca.horzcat(ct, -st * ca_, st * sa, a * ct),
         ca.horzcat(st, ct * ca_, -ct * sa, a * st),
         ca.horzcat(0, sa, ca_, d),
-        ca.horzcat(0, 0, 0, 1))
+        ca.horzcat(0, 0, 0, 1),
+    )
 
 
 @dataclass(frozen=True)
@@ -70,9 +71,10 @@ class SerialFinger:
         for i in range(self.m):
             T = T @ _dh(th[i], *self.dh[i])
         p = T[0:3, 3]
-        return {"fk": ca.Function(f"{ident}_fk", [th], [p], ["theta"], ["p"]),
-                "jacobian": ca.Function(f"{ident}_jacobian", [th], [ca.jacobian(p, th)],
-                                        ["theta"], ["J"])}
+        return {
+            "fk": ca.Function(f"{ident}_fk", [th], [p], ["theta"], ["p"]),
+            "jacobian": ca.Function(f"{ident}_jacobian", [th], [ca.jacobian(p, th)], ["theta"], ["J"]),
+        }
 
     def fk(self, theta) -> np.ndarray:
         return np.asarray(self.functions["fk"](theta)).ravel()
@@ -88,8 +90,7 @@ class SerialFinger:
         or a joint leaves its limits.
         """
         C = self.coupling
-        x = (np.linalg.lstsq(C, self.limits.mean(axis=1), rcond=None)[0] if guess is None
-             else np.asarray(guess, float))
+        x = np.linalg.lstsq(C, self.limits.mean(axis=1), rcond=None)[0] if guess is None else np.asarray(guess, float)
         target = np.asarray(target, float)
         for _ in range(iterations):
             th = C @ x

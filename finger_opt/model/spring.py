@@ -30,5 +30,6 @@ def build_springs(n: int) -> dict[str, ca.Function]:
     """``spring_torque(q, design) -> tau (n)``."""
     q = ca.SX.sym("q", n)
     d = ca.SX.sym("design", design_size(n))
-    return {"spring_torque": ca.Function("spring_torque", [q, d], [spring_torque(q, d, n)],
-                                         ["q", "design"], ["tau_spring"])}
+    return {
+        "spring_torque": ca.Function("spring_torque", [q, d], [spring_torque(q, d, n)], ["q", "design"], ["tau_spring"])
+    }

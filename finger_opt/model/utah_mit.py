@@ -30,13 +30,12 @@ HP, LP, PHI_P = 0.95 * IN_TO_M, 1.05 * IN_TO_M, 12 * DEG_TO_RAD
 L0, PHI_0 = 1.2 * IN_TO_M, 30 * DEG_TO_RAD
 RB = 0.695 * IN_TO_M
 ALPHA_B = -24.07773221758005 * DEG_TO_RAD
-RADIUS = 1.0812 * IN_TO_M          # 27.46 mm
+RADIUS = 1.0812 * IN_TO_M  # 27.46 mm
 TORQUE_LIMITS = np.array([2.958, 2.958, 1.139, 0.427])
 COUPLING = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1]], float)
 
 # named object poses (Table 4-1): d3 (bias) and d4 (extension) [m]
-D3 = {"thumb": 0.52 * IN_TO_M, "neutral": 1.16335 * IN_TO_M, "finger": 1.8067 * IN_TO_M,
-      "retracted_finger": 38.96e-3}
+D3 = {"thumb": 0.52 * IN_TO_M, "neutral": 1.16335 * IN_TO_M, "finger": 1.8067 * IN_TO_M, "retracted_finger": 38.96e-3}
 D4 = {"retracted": 3.01969 * IN_TO_M, "intermediate": 3.46 * IN_TO_M, "extended": 3.9055 * IN_TO_M}
 
 
@@ -47,12 +46,12 @@ def fingers() -> tuple[SerialFinger, SerialFinger, SerialFinger]:
     lim0 = np.array([[-45, 45], [-60, 15], [-90, -6.5], [-90, 0]]) * DEG_TO_RAD
     out = [SerialFinger("thumb", thumb_base, rows0, COUPLING, lim0, TORQUE_LIMITS)]
     s, c = np.sin(PHI_P), np.cos(PHI_P)
-    rowsk = np.array([[LP / c + L0 * np.cos(PHI_0), L0 * np.sin(PHI_0), -np.pi / 2],
-                      [0, L1, 0], [0, L2, 0], [0, L3, 0]])
+    rowsk = np.array(
+        [[LP / c + L0 * np.cos(PHI_0), L0 * np.sin(PHI_0), -np.pi / 2], [0, L1, 0], [0, L2, 0], [0, L3, 0]]
+    )
     limk = np.array([[65, 115], [-60, 11], [6.5, 90], [0, 90]]) * DEG_TO_RAD
     for k, name in ((1, "index"), (2, "middle")):
-        base = np.array([[0, s, c, 0], [1, 0, 0, RP[k]], [0, c, -s, LP * np.tan(PHI_P) - HP],
-                         [0, 0, 0, 1]], float)
+        base = np.array([[0, s, c, 0], [1, 0, 0, RP[k]], [0, c, -s, LP * np.tan(PHI_P) - HP], [0, 0, 0, 1]], float)
         out.append(SerialFinger(name, base, rowsk, COUPLING, limk, TORQUE_LIMITS))
     return tuple(out)
 

@@ -4,5 +4,17 @@ from . import metrics  # registers the built-in metrics
 from .evaluation import DesignEvaluation, PointResult, evaluate
 from .registry import REGISTRY, Infeasible, Metric, MetricRef, NotConverged, describe, metric, resolve
 
-__all__ = ["metrics", "DesignEvaluation", "PointResult", "evaluate", "REGISTRY", "Infeasible", "Metric",
-           "MetricRef", "NotConverged", "describe", "metric", "resolve"]
+__all__ = [
+    "metrics",
+    "DesignEvaluation",
+    "PointResult",
+    "evaluate",
+    "REGISTRY",
+    "Infeasible",
+    "Metric",
+    "MetricRef",
+    "NotConverged",
+    "describe",
+    "metric",
+    "resolve",
+]

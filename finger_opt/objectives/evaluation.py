@@ -72,8 +72,9 @@ class DesignEvaluation:
             self.__dict__["problem"] = problem
 
     @staticmethod
-    def of(data: dict, kind: str, source: str = "<study point>", pullout_angles_deg=(),
-           problem=None) -> DesignEvaluation:
+    def of(
+        data: dict, kind: str, source: str = "<study point>", pullout_angles_deg=(), problem=None
+    ) -> DesignEvaluation:
         """The evaluation of a ``kind`` problem mapping."""
         return EVALUATIONS[kind](data, source, pullout_angles_deg, problem)
 
@@ -157,7 +158,8 @@ class HandEvaluation(DesignEvaluation):
         hf = self.reference_equilibria
         if not hf.ok[0]:
             raise (NotConverged if hf.valid[0] else Infeasible)(
-                f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}")
+                f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}"
+            )
         return hf
 
     @property
@@ -196,8 +198,10 @@ class HandEvaluation(DesignEvaluation):
 
         angles = self.pullout_angles_deg()
         res = pullout_for_problem(self.problem, deg_to_rad(angles))
-        return {a: (float(f) if measured else None, why)
-                for a, f, why, measured in zip(angles, res.force, res.reason, res.measured)}
+        return {
+            a: (float(f) if measured else None, why)
+            for a, f, why, measured in zip(angles, res.force, res.reason, res.measured)
+        }
 
     @cached_property
     def frictional_pullout(self) -> dict:
@@ -210,8 +214,10 @@ class HandEvaluation(DesignEvaluation):
             raise Infeasible("needs a friction: block in the hand problem (friction coefficients)")
         angles = self.pullout_angles_deg()
         res = frictional_pullout_for_problem(self.problem, deg_to_rad(angles))
-        return {a: (None if failed else float(f), why)
-                for a, f, why, failed in zip(angles, res.force, res.reason, res.start_failed)}
+        return {
+            a: (None if failed else float(f), why)
+            for a, f, why, failed in zip(angles, res.force, res.reason, res.start_failed)
+        }
 
     @cached_property
     def brakes(self) -> list:
@@ -247,9 +253,9 @@ class FocusEvaluation(DesignEvaluation):
 
 
 EVALUATIONS: dict[str, type[DesignEvaluation]] = {
-    cls.kind: cls for cls in (FingerEvaluation, HandEvaluation, FocusEvaluation)}
+    cls.kind: cls for cls in (FingerEvaluation, HandEvaluation, FocusEvaluation)
+}
 """Problem kind → its :class:`DesignEvaluation` (one per kind of :data:`finger_opt.config.kinds.KINDS`)."""
-
 
 
 @contextmanager
@@ -291,23 +297,28 @@ class PointResult:
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"values": self.values, "status": self.status, "reason": self.reason,
-                "seconds": self.seconds}
+        return {"values": self.values, "status": self.status, "reason": self.reason, "seconds": self.seconds}
 
     @classmethod
     def from_dict(cls, d: dict) -> PointResult:
         return cls(dict(d["values"]), d["status"], d.get("reason", ""), float(d.get("seconds", 0.0)))
 
 
-def evaluation_for(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>",
-                   problem=None) -> DesignEvaluation:
+def evaluation_for(
+    data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>", problem=None
+) -> DesignEvaluation:
     """The evaluation of ``data`` that computes ``metrics`` (every requested pull angle in one run)."""
     angles = [r.arg for r in metrics if r.metric.name in PULL_ANGLE_METRICS]
     return DesignEvaluation.of(data, kind, source, pullout_angles_deg=angles, problem=problem)
 
 
-def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<study point>",
-             evaluation: DesignEvaluation | None = None) -> PointResult:
+def evaluate(
+    data: dict,
+    kind: str,
+    metrics: list[MetricRef],
+    source: str = "<study point>",
+    evaluation: DesignEvaluation | None = None,
+) -> PointResult:
     """Every metric of ``metrics`` for the design ``data``; failures become status and reason.
 
     ``evaluation`` (of the same ``data``, from :func:`evaluation_for`) is used instead of a new one,
@@ -317,11 +328,11 @@ def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<st
     ev = evaluation if evaluation is not None else evaluation_for(data, kind, metrics, source)
     values = {r.label: None for r in metrics}
     try:
-        _ = ev.problem   # parsed first: an invalid design has no metric at all
+        _ = ev.problem  # parsed first: an invalid design has no metric at all
     except ConfigError as exc:
         return PointResult(values, "infeasible", f"invalid design: {exc}", time.perf_counter() - t0)
     reasons, status = [], "ok"
-    rank = {s: k for k, s in enumerate(STATUSES)}       # the worst status of the metrics is the design's
+    rank = {s: k for k, s in enumerate(STATUSES)}  # the worst status of the metrics is the design's
     for r in metrics:
         try:
             v = r(ev)
@@ -334,9 +345,10 @@ def evaluate(data: dict, kind: str, metrics: list[MetricRef], source: str = "<st
         except Infeasible as exc:
             reasons.append(f"{r.label}: {exc}")
             status = max(status, "infeasible", key=rank.get)
-        except Exception as exc:   # a bug, recorded with where it happened; the study goes on
+        except Exception as exc:  # a bug, recorded with where it happened; the study goes on
             tb = traceback.extract_tb(exc.__traceback__)[-1]
-            reasons.append(f"{r.label}: error {type(exc).__name__}: {exc} "
-                           f"({tb.filename.rsplit('/', 1)[-1]}:{tb.lineno})")
+            reasons.append(
+                f"{r.label}: error {type(exc).__name__}: {exc} ({tb.filename.rsplit('/', 1)[-1]}:{tb.lineno})"
+            )
             status = "error"
     return PointResult(values, status, "; ".join(reasons), time.perf_counter() - t0)

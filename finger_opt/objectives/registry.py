@@ -85,8 +85,17 @@ class Metric:
 REGISTRY: dict[str, Metric] = {}
 
 
-def metric(name: str, *, unit: str, direction: str, kinds: tuple, doc: str, quantity: str,
-           arg: str | None = None, arg_type: type = float):
+def metric(
+    name: str,
+    *,
+    unit: str,
+    direction: str,
+    kinds: tuple,
+    doc: str,
+    quantity: str,
+    arg: str | None = None,
+    arg_type: type = float,
+):
     """Decorator registering ``fn`` as the metric ``name`` (``quantity``: its name in words)."""
     if not quantity.strip():
         raise ValueError("quantity must name the metric in words (axis labels show it)")
@@ -144,12 +153,17 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
     name, raw = m.group(1), m.group(2)
     if name not in REGISTRY:
         close = sorted(k for k in REGISTRY if k.split("_")[0] == name.split("_")[0])
-        raise ConfigError(where, f"unknown metric {name!r} (known: {', '.join(sorted(REGISTRY))})"
-                          if not close else f"unknown metric {name!r} (did you mean {', '.join(close)}?)")
+        raise ConfigError(
+            where,
+            f"unknown metric {name!r} (known: {', '.join(sorted(REGISTRY))})"
+            if not close
+            else f"unknown metric {name!r} (did you mean {', '.join(close)}?)",
+        )
     entry = REGISTRY[name]
     if kind not in entry.kinds:
-        raise ConfigError(where, f"metric {name!r} needs a {' or '.join(entry.kinds)} problem, "
-                                 f"the base problem is a {kind} problem")
+        raise ConfigError(
+            where, f"metric {name!r} needs a {' or '.join(entry.kinds)} problem, the base problem is a {kind} problem"
+        )
     arg = None
     if entry.arg is not None:
         if raw is None:
@@ -159,8 +173,11 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
             if entry.arg_type is int and str(arg) != raw.strip():
                 raise ValueError
         except ValueError:
-            raise ConfigError(where, f"{label!r}: the argument ({entry.arg}) must be "
-                                     f"{'a whole number' if entry.arg_type is int else 'a number'}") from None
+            raise ConfigError(
+                where,
+                f"{label!r}: the argument ({entry.arg}) must be "
+                f"{'a whole number' if entry.arg_type is int else 'a number'}",
+            ) from None
     elif raw is not None:
         raise ConfigError(where, f"metric {name!r} takes no argument")
     return MetricRef(label, entry, arg)
@@ -168,6 +185,14 @@ def resolve(label: str, kind: str, where: str) -> MetricRef:
 
 def describe() -> list[dict]:
     """Every registered metric as a row (for ``finger-opt metrics`` and the docs)."""
-    return [{"name": m.name + (f"[{m.arg}]" if m.arg else ""), "quantity": m.quantity, "unit": m.unit,
-             "direction": m.direction,
-             "problems": ",".join(m.kinds), "description": m.doc} for m in REGISTRY.values()]
+    return [
+        {
+            "name": m.name + (f"[{m.arg}]" if m.arg else ""),
+            "quantity": m.quantity,
+            "unit": m.unit,
+            "direction": m.direction,
+            "problems": ",".join(m.kinds),
+            "description": m.doc,
+        }
+        for m in REGISTRY.values()
+    ]

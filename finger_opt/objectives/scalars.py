@@ -11,8 +11,9 @@ import numpy as np
 from ..analyses.friction import FrictionalPulloutError
 
 
-def frictional_pullout_metric(problem, angles_deg=None, mu: float | None = None, lock_joints=None,
-                              reduce: str = "min") -> float:
+def frictional_pullout_metric(
+    problem, angles_deg=None, mu: float | None = None, lock_joints=None, reduce: str = "min"
+) -> float:
     """A scalar frictional pullout force for sweeps and searches [N].
 
     Parameters

@@ -30,8 +30,14 @@ def draw_capsules(ax, pts, rho, *, color="0.35", alpha=0.85, label=None):
         a, b = pts[i], pts[i + 1]
         d = b - a
         nrm = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12) * rho
-        poly = Polygon([a + nrm, b + nrm, b - nrm, a - nrm], closed=True, fc=color, ec="none",
-                       alpha=alpha, label=label if i == 0 else None)
+        poly = Polygon(
+            [a + nrm, b + nrm, b - nrm, a - nrm],
+            closed=True,
+            fc=color,
+            ec="none",
+            alpha=alpha,
+            label=label if i == 0 else None,
+        )
         ax.add_patch(poly)
         ax.add_patch(Circle(a, rho, fc=color, ec="none", alpha=alpha))
         ax.add_patch(Circle(b, rho, fc=color, ec="none", alpha=alpha))
@@ -42,6 +48,7 @@ def draw_capsules(ax, pts, rho, *, color="0.35", alpha=0.85, label=None):
 def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
     """Finger, object, palm and contact forces to scale; forces drawn in mm per N."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
@@ -75,5 +82,6 @@ def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     from ..io import atomic_savefig
+
     atomic_savefig(fig, path)
     plt.close(fig)

@@ -22,31 +22,45 @@ def equilibrium_to_dict(eq: Equilibrium) -> dict:
         "residual_tol_Nm": float(eq.residual_tol),
     }
     if not eq.converged:
-        out.update({"q_deg": None, "residual_Nm": None, "contacts": [],
-                    "force_on_object_N": None, "joint_limit_torque_Nm": None})
+        out.update(
+            {
+                "q_deg": None,
+                "residual_Nm": None,
+                "contacts": [],
+                "force_on_object_N": None,
+                "joint_limit_torque_Nm": None,
+            }
+        )
         return out
-    out.update({
-        "q_deg": [_r(v * RAD_TO_DEG) for v in eq.q],
-        "residual_Nm": float(eq.residual),
-        "contacts": [{
-            "phalanx": c.phalanx,
-            "region": c.region,
-            "point_mm": [_r(v * M_TO_MM) for v in c.point],
-            "u_mm": _r(c.u * M_TO_MM), "v_mm": _r(c.v * M_TO_MM),
-            "normal": [_r(v, 12) for v in c.normal],
-            "normal_force_N": _r(c.normal_force, 12),
-            "force_on_object_N": [_r(v, 12) for v in c.force_on_object],
-        } for c in eq.contacts],
-        "force_on_object_N": [_r(v, 12) for v in eq.force_on_object],
-        "joint_limit_torque_Nm": [_r(v, 12) for v in eq.joint_limit_torque],
-        "at_limit": eq.at_limit,
-        "locked": [bool(v) for v in eq.locked],
-        "brake_torque_Nm": [_r(v, 12) for v in eq.brake_torque],
-        "brake_holds": None if eq.brake_holds is None else [bool(v) for v in eq.brake_holds],
-        "min_gap_mm": _r(eq.min_gap * M_TO_MM),
-        "min_reduced_hessian_eig_Nm_per_rad": (None if not np.isfinite(eq.min_reduced_eig)
-                                               else _r(eq.min_reduced_eig, 12)),
-    })
+    out.update(
+        {
+            "q_deg": [_r(v * RAD_TO_DEG) for v in eq.q],
+            "residual_Nm": float(eq.residual),
+            "contacts": [
+                {
+                    "phalanx": c.phalanx,
+                    "region": c.region,
+                    "point_mm": [_r(v * M_TO_MM) for v in c.point],
+                    "u_mm": _r(c.u * M_TO_MM),
+                    "v_mm": _r(c.v * M_TO_MM),
+                    "normal": [_r(v, 12) for v in c.normal],
+                    "normal_force_N": _r(c.normal_force, 12),
+                    "force_on_object_N": [_r(v, 12) for v in c.force_on_object],
+                }
+                for c in eq.contacts
+            ],
+            "force_on_object_N": [_r(v, 12) for v in eq.force_on_object],
+            "joint_limit_torque_Nm": [_r(v, 12) for v in eq.joint_limit_torque],
+            "at_limit": eq.at_limit,
+            "locked": [bool(v) for v in eq.locked],
+            "brake_torque_Nm": [_r(v, 12) for v in eq.brake_torque],
+            "brake_holds": None if eq.brake_holds is None else [bool(v) for v in eq.brake_holds],
+            "min_gap_mm": _r(eq.min_gap * M_TO_MM),
+            "min_reduced_hessian_eig_Nm_per_rad": (
+                None if not np.isfinite(eq.min_reduced_eig) else _r(eq.min_reduced_eig, 12)
+            ),
+        }
+    )
     return out
 
 
@@ -65,12 +79,16 @@ def equilibrium_table(eq: Equilibrium, title: str = "") -> str:
     lines.append(f"{'joint':>5} {'q [deg]':>10} {'stop':>7} {'stop torque':>12} {'locked':>7} {'brake torque':>13}")
     for i, qv in enumerate(eq.q):
         stop = eq.at_limit[i] or "-"
-        lines.append(f"{i + 1:>5} {qv * RAD_TO_DEG:>10.3f} {stop:>7} {eq.joint_limit_torque[i]:>10.4f} Nm"
-                     f" {'yes' if eq.locked[i] else 'no':>7} {eq.brake_torque[i]:>11.4f} Nm")
+        lines.append(
+            f"{i + 1:>5} {qv * RAD_TO_DEG:>10.3f} {stop:>7} {eq.joint_limit_torque[i]:>10.4f} Nm"
+            f" {'yes' if eq.locked[i] else 'no':>7} {eq.brake_torque[i]:>11.4f} Nm"
+        )
     lines.append("")
     if eq.contacts:
-        lines.append(f"{'phalanx':>7} {'region':>12} {'point [mm]':>18} {'u, v [mm]':>16} {'normal force':>13} "
-                     f"{'force on object [N]':>22}")
+        lines.append(
+            f"{'phalanx':>7} {'region':>12} {'point [mm]':>18} {'u, v [mm]':>16} {'normal force':>13} "
+            f"{'force on object [N]':>22}"
+        )
         for c in eq.contacts:
             p = f"({c.point[0] * M_TO_MM:.2f}, {c.point[1] * M_TO_MM:.2f})"
             uv = f"({c.u * M_TO_MM:.2f}, {c.v * M_TO_MM:.2f})"

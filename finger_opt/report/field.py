@@ -38,8 +38,9 @@ def field_summary(ff, acq, pin) -> dict:
         "pull_in_position_mm": [float(v * M_TO_MM) for v in pin.position],
         "pull_in_resultant_N": [float(v) for v in pin.resultant],
         "max_pull_in_N": None if not math.isfinite(pin.max_force) else pin.max_force,
-        "max_pull_in_position_mm": (None if not math.isfinite(pin.max_force)
-                                    else [float(v * M_TO_MM) for v in pin.max_position]),
+        "max_pull_in_position_mm": (
+            None if not math.isfinite(pin.max_force) else [float(v * M_TO_MM) for v in pin.max_position]
+        ),
         "solve_seconds": ff.seconds,
         "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * M2_TO_MM2,
@@ -49,19 +50,29 @@ def field_summary(ff, acq, pin) -> dict:
 def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
     """What ``finger-opt field`` prints: the solve, the pull-in and the acquisition area, from
     :func:`field_summary`."""
-    lines = [f"{name}: {summ['n_points']} points ({summ['n_valid']} valid, {summ['n_failed']} failed) "
-             f"x {fingers} fingers in {summ['solve_seconds']:.2f} s "
-             f"({summ['us_per_point_per_finger']:.0f} µs per point per finger)"]
+    lines = [
+        f"{name}: {summ['n_points']} points ({summ['n_valid']} valid, {summ['n_failed']} failed) "
+        f"x {fingers} fingers in {summ['solve_seconds']:.2f} s "
+        f"({summ['us_per_point_per_finger']:.0f} µs per point per finger)"
+    ]
     pi, mx = summ["pull_in_N"], summ["max_pull_in_N"]
-    lines.append(f"pull-in at ({summ['pull_in_position_mm'][0]:.1f}, {summ['pull_in_position_mm'][1]:.1f}) mm: "
-                 f"{'n/a' if pi is None else f'{pi:.3f} N'}; maximum over the field "
-                 + ("n/a (no valid point)" if mx is None else
-                    f"{mx:.3f} N at ({summ['max_pull_in_position_mm'][0]:.1f}, "
-                    f"{summ['max_pull_in_position_mm'][1]:.1f}) mm"))
+    lines.append(
+        f"pull-in at ({summ['pull_in_position_mm'][0]:.1f}, {summ['pull_in_position_mm'][1]:.1f}) mm: "
+        f"{'n/a' if pi is None else f'{pi:.3f} N'}; maximum over the field "
+        + (
+            "n/a (no valid point)"
+            if mx is None
+            else f"{mx:.3f} N at ({summ['max_pull_in_position_mm'][0]:.1f}, "
+            f"{summ['max_pull_in_position_mm'][1]:.1f}) mm"
+        )
+    )
     over = summ["hull_overestimate"]
-    lines.append(f"acquisition ({goal_kind} goal): {summ['acquisition_area_mm2']:.0f} mm² "
-                 f"(convex hull {summ['convex_hull_area_mm2']:.0f} mm²"
-                 + (f", {over * 100:+.0f} %" if over is not None else "") + ")")
+    lines.append(
+        f"acquisition ({goal_kind} goal): {summ['acquisition_area_mm2']:.0f} mm² "
+        f"(convex hull {summ['convex_hull_area_mm2']:.0f} mm²"
+        + (f", {over * 100:+.0f} %" if over is not None else "")
+        + ")"
+    )
     return "\n".join(lines)
 
 
@@ -82,6 +93,7 @@ def field_csv(ff) -> str:
 
 def _axes(ff, hand, title, figsize=(6.6, 6.6)):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -111,8 +123,17 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
     F = h.force
     mag = np.linalg.norm(F, axis=1)
     touching = ok & (mag > 0)
-    q = ax.quiver(P[touching, 0], P[touching, 1], F[touching, 0], F[touching, 1], mag[touching],
-                  cmap="viridis", angles="xy", pivot="tail", width=0.003)
+    q = ax.quiver(
+        P[touching, 0],
+        P[touching, 1],
+        F[touching, 0],
+        F[touching, 1],
+        mag[touching],
+        cmap="viridis",
+        angles="xy",
+        pivot="tail",
+        width=0.003,
+    )
     ax.plot(P[ok & ~touching, 0], P[ok & ~touching, 1], ".", color="0.6", ms=2, label="no contact")
     ax.plot(P[h.valid & ~ok, 0], P[h.valid & ~ok, 1], "x", color="r", ms=4, label="solve failed")
     fig.colorbar(q, ax=ax, shrink=0.7, label="|F| [N]")
@@ -122,6 +143,7 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
             if qq is not None and np.all(np.isfinite(qq)):
                 draw_finger(ax, d, qq, color="tab:blue", alpha=0.5)
         from matplotlib.patches import Circle
+
         ax.add_patch(Circle(np.asarray(c) * M_TO_MM, ff.radius * M_TO_MM, fc="none", ec="tab:blue", ls="--"))
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
@@ -138,28 +160,51 @@ def plot_acquisition(acq, hand, path, title="") -> None:
     tr = acq.trajectories
     from ..analyses.acquisition import drawn
 
-    pick = drawn(len(tr.paths))     # the trajectories whose whole path was kept
+    pick = drawn(len(tr.paths))  # the trajectories whose whole path was kept
     for i in pick:
         p = tr.paths[i] * M_TO_MM
-        ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55",
-                lw=0.6, alpha=0.7)
+        ax.plot(p[:, 0], p[:, 1], "-", color="tab:red" if tr.acquired[i] else "0.55", lw=0.6, alpha=0.7)
     for cx, cy, w, hgt, a in acq.cells:
         if a:
-            ax.add_patch(Rectangle(((cx - w / 2) * M_TO_MM, (cy - hgt / 2) * M_TO_MM), w * M_TO_MM, hgt * M_TO_MM,
-                                   fc="gold", ec="none", alpha=0.55))
+            ax.add_patch(
+                Rectangle(
+                    ((cx - w / 2) * M_TO_MM, (cy - hgt / 2) * M_TO_MM),
+                    w * M_TO_MM,
+                    hgt * M_TO_MM,
+                    fc="gold",
+                    ec="none",
+                    alpha=0.55,
+                )
+            )
     if len(acq.hull):
         hv = np.vstack([acq.hull, acq.hull[:1]]) * M_TO_MM
         ax.plot(hv[:, 0], hv[:, 1], "--", color="darkorange", lw=1.2, label="convex hull (paper)")
     if getattr(acq, "goal_kind", "palm") == "grasp":
         # the goal is any stable grasp: mark where the acquired paths come to rest, not the palm
         ends = tr.end[tr.acquired] * M_TO_MM if len(tr.paths) else np.zeros((0, 2))
-        ax.plot(ends[:, 0], ends[:, 1], "o", color="tab:green", ms=4, zorder=4,
-                label="goal: at rest in a grasp (end points)")
+        ax.plot(
+            ends[:, 0],
+            ends[:, 1],
+            "o",
+            color="tab:green",
+            ms=4,
+            zorder=4,
+            label="goal: at rest in a grasp (end points)",
+        )
     else:
         hw, gap = acq.goal
         R = ff.radius
-        ax.add_patch(Rectangle((-hw * M_TO_MM, R * M_TO_MM), 2 * hw * M_TO_MM, gap * M_TO_MM, fc="tab:green", ec="tab:green",
-                               alpha=0.8, label="goal: object centre against the palm"))
+        ax.add_patch(
+            Rectangle(
+                (-hw * M_TO_MM, R * M_TO_MM),
+                2 * hw * M_TO_MM,
+                gap * M_TO_MM,
+                fc="tab:green",
+                ec="tab:green",
+                alpha=0.8,
+                label="goal: object centre against the palm",
+            )
+        )
     ax.plot([], [], "-", color="tab:red", label="acquired trajectory")
     ax.plot([], [], "-", color="0.55", label="other trajectory")
     ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * M2_TO_MM2:.0f} mm²"))
@@ -179,8 +224,13 @@ def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = Tr
     atomic_write_json(paths[1], summary)
     if plots:
         ref_q = [b.q[0] if b.converged[0] else None for b in pin.forces.batches]
-        plot_field(ff, hand, out / "field.png", title=f"{name}: resultant force, {ff.tendon:g} N tendon",
-                   reference=(pin.position, ref_q))
+        plot_field(
+            ff,
+            hand,
+            out / "field.png",
+            title=f"{name}: resultant force, {ff.tendon:g} N tendon",
+            reference=(pin.position, ref_q),
+        )
         plot_acquisition(acq, hand, out / "acquisition.png", title=f"{name}: acquisition")
         paths += [out / "field.png", out / "acquisition.png"]
     return paths

@@ -25,22 +25,24 @@ def frictional_pullout_to_dict(results) -> dict:
     out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
     for r in results:
         fm = r.friction
-        out["runs"].append({
-            "label": run_label(r),
-            "mu": [[float(v) for v in m] for m in fm.mu],
-            "palm_mu": float(fm.palm_mu),
-            "object_rotation": fm.rotation,
-            "locked_joints": list(r.lock_joints),
-            "locked_deg": [[None if not np.isfinite(v) else float(np.degrees(v)) for v in lk] for lk in r.locked],
-            "angles_deg": [float(v) for v in np.degrees(r.angles)],
-            "pullout_N": [float(v) for v in r.force],
-            "reason": list(r.reason),
-            "steps": [len(p.steps) for p in r.paths],
-            "brake_releases": [p.releases for p in r.paths],
-            "snaps_N": [p.snaps for p in r.paths],
-            "max_residual": max((max(s.residual for s in p.steps) for p in r.paths), default=None),
-            "seconds": float(r.seconds),
-        })
+        out["runs"].append(
+            {
+                "label": run_label(r),
+                "mu": [[float(v) for v in m] for m in fm.mu],
+                "palm_mu": float(fm.palm_mu),
+                "object_rotation": fm.rotation,
+                "locked_joints": list(r.lock_joints),
+                "locked_deg": [[None if not np.isfinite(v) else float(np.degrees(v)) for v in lk] for lk in r.locked],
+                "angles_deg": [float(v) for v in np.degrees(r.angles)],
+                "pullout_N": [float(v) for v in r.force],
+                "reason": list(r.reason),
+                "steps": [len(p.steps) for p in r.paths],
+                "brake_releases": [p.releases for p in r.paths],
+                "snaps_N": [p.snaps for p in r.paths],
+                "max_residual": max((max(s.residual for s in p.steps) for p in r.paths), default=None),
+                "seconds": float(r.seconds),
+            }
+        )
     return out
 
 
@@ -48,11 +50,17 @@ def frictional_pullout_frame(r) -> pd.DataFrame:
     """One run (a ``FrictionalPulloutResult``) as a table, one row per direction:
     ``angle_deg, pullout_N, mu, locked, brake_releases, steps, reason``."""
     mu = float(np.max(r.friction.contact_mu())) if len(r.friction.mu) else 0.0
-    return pd.DataFrame({
-        "angle_deg": np.degrees(r.angles), "pullout_N": r.force, "mu": mu,
-        "locked": ",".join(map(str, r.lock_joints)),
-        "brake_releases": [len(p.releases) for p in r.paths],
-        "steps": [len(p.steps) for p in r.paths], "reason": r.reason})
+    return pd.DataFrame(
+        {
+            "angle_deg": np.degrees(r.angles),
+            "pullout_N": r.force,
+            "mu": mu,
+            "locked": ",".join(map(str, r.lock_joints)),
+            "brake_releases": [len(p.releases) for p in r.paths],
+            "steps": [len(p.steps) for p in r.paths],
+            "reason": r.reason,
+        }
+    )
 
 
 def contact_names(hand) -> list[str]:
@@ -74,10 +82,16 @@ def frictional_trajectories_frame(r) -> pd.DataFrame:
     rows = []
     for p in r.paths:
         for k, s in enumerate(p.steps):
-            row = {"angle_deg": float(np.degrees(p.angle)), "mu": mu,
-                   "locked": ",".join(map(str, r.lock_joints)), "step": k,
-                   "load_N": s.load, "x_mm": s.z[-3] * M_TO_MM, "y_mm": s.z[-2] * M_TO_MM,
-                   "rotation_deg": float(np.degrees(s.z[-1]))}
+            row = {
+                "angle_deg": float(np.degrees(p.angle)),
+                "mu": mu,
+                "locked": ",".join(map(str, r.lock_joints)),
+                "step": k,
+                "load_N": s.load,
+                "x_mm": s.z[-3] * M_TO_MM,
+                "y_mm": s.z[-2] * M_TO_MM,
+                "rotation_deg": float(np.degrees(s.z[-1])),
+            }
             for c, nm in enumerate(names):
                 row[f"{nm}_state"] = STATES[int(s.state[c])]
                 row[f"{nm}_normal_N"] = s.normal[c]
@@ -136,6 +150,7 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
         Directions to draw (default: all).
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
@@ -153,7 +168,7 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
         st = r0.paths[0].steps[0]
         off = 0
         for d in hand.fingers:
-            draw_finger(ax, d, st.z[off:off + d.n], color="0.55", alpha=0.3)
+            draw_finger(ax, d, st.z[off : off + d.n], color="0.55", alpha=0.3)
             off += d.n
     if field is not None:
         h = field.forces
@@ -162,8 +177,18 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
         ok = h.ok & (mag > 0)
         if ok.any():
             scale = np.percentile(mag[ok], 90)
-            ax.quiver(h.points[ok, 0] * M_TO_MM, h.points[ok, 1] * M_TO_MM, F[ok, 0] / scale, F[ok, 1] / scale,
-                      color="0.5", angles="xy", scale_units="xy", scale=1 / 4.0, width=0.0025, zorder=1)
+            ax.quiver(
+                h.points[ok, 0] * M_TO_MM,
+                h.points[ok, 1] * M_TO_MM,
+                F[ok, 0] / scale,
+                F[ok, 1] / scale,
+                color="0.5",
+                angles="xy",
+                scale_units="xy",
+                scale=1 / 4.0,
+                width=0.0025,
+                zorder=1,
+            )
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, r in enumerate(results):
         for p in r.paths:
@@ -172,8 +197,15 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
                 continue
             xy = p.positions * M_TO_MM
             style = "-" if not r.friction.frictionless else "--"
-            ax.plot(xy[:, 0], xy[:, 1], style, color=colors[k % len(colors)], lw=1.6,
-                    label=f"{run_label(r)}, {ang:g}°", zorder=3)
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                style,
+                color=colors[k % len(colors)],
+                lw=1.6,
+                label=f"{run_label(r)}, {ang:g}°",
+                zorder=3,
+            )
             ax.plot(xy[-1, 0], xy[-1, 1], "x", color=colors[k % len(colors)], zorder=4)
     ax.add_patch(Circle(r0.start * M_TO_MM, r0.radius * M_TO_MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
     allxy = np.concatenate([p.positions for r in results for p in r.paths] or [np.zeros((1, 2))]) * M_TO_MM
@@ -212,8 +244,13 @@ def write_friction_outputs(pa, out_dir, name: str, plots: bool = True) -> list:
         files.append(out / "pullout_polar.png")
         degs = np.degrees(results[0].angles)
         show = [a for a in (0.0, 30.0) if np.any(np.abs(degs - a) < 1e-9)] or [float(degs[0])]
-        plot_trajectories(results, pa.field, out / "trajectories.png", angles_deg=show,
-                          title=f"{name}: object paths at {', '.join(f'{a:g}°' for a in show)}")
+        plot_trajectories(
+            results,
+            pa.field,
+            out / "trajectories.png",
+            angles_deg=show,
+            title=f"{name}: object paths at {', '.join(f'{a:g}°' for a in show)}",
+        )
         files.append(out / "trajectories.png")
     return files
 
@@ -223,8 +260,10 @@ def frictional_text(pa, name: str, data: dict) -> str:
     that slipped, time and the largest residual (``data``: :func:`frictional_summary`)."""
     results = pa.runs
     x0 = pa.start
-    lines = [f"{name}: frictional pullout (incremental, Coulomb; object rotation {pa.friction.rotation}), "
-             f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {results[0].tendon:g} N"]
+    lines = [
+        f"{name}: frictional pullout (incremental, Coulomb; object rotation {pa.friction.rotation}), "
+        f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {results[0].tendon:g} N"
+    ]
     labels = [run_label(r) for r in results]
     lines.append(f"{'angle [deg]':>11} " + " ".join(f"{lb:>24}" for lb in labels))
     for a in range(len(results[0].angles)):
@@ -232,9 +271,11 @@ def frictional_text(pa, name: str, data: dict) -> str:
     for r in results:
         for p in r.paths:
             for ev in p.releases:
-                lines.append(f"{run_label(r)}, {np.degrees(p.angle):g}°: brake of finger {ev['finger']} joint "
-                             f"{ev['joint']} slipped at {ev['load_N']:.3f} N ({ev['torque_Nm']:.4f} N·m > "
-                             f"{ev['limit_Nm']:g} N·m); the joint is free from there")
+                lines.append(
+                    f"{run_label(r)}, {np.degrees(p.angle):g}°: brake of finger {ev['finger']} joint "
+                    f"{ev['joint']} slipped at {ev['load_N']:.3f} N ({ev['torque_Nm']:.4f} N·m > "
+                    f"{ev['limit_Nm']:g} N·m); the joint is free from there"
+                )
     largest = max((m for m in (run["max_residual"] for run in data["runs"]) if m is not None), default=float("nan"))
     lines.append(f"solved in {sum(r.seconds for r in results):.1f} s; largest equilibrium residual {largest:.1e}")
     return "\n".join(lines)

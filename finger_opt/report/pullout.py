@@ -9,7 +9,7 @@ import numpy as np
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M_TO_MM
 
-if TYPE_CHECKING:   # pandas is imported where a table is made
+if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
 
 
@@ -17,13 +17,15 @@ def pullout_to_dict(results, lock_joints=()) -> dict:
     """``finger-opt pullout --json``: per run (free, then locked) the force per angle."""
     out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
     for k, r in enumerate(results):
-        out["runs"].append({
-            "locked_joints": [] if k == 0 else list(lock_joints),
-            "angles_deg": [float(v) for v in np.degrees(r.angles)],
-            "pullout_N": [float(v) for v in r.force],
-            "reason": r.reason,
-            "evaluations": int(r.evaluations),
-        })
+        out["runs"].append(
+            {
+                "locked_joints": [] if k == 0 else list(lock_joints),
+                "angles_deg": [float(v) for v in np.degrees(r.angles)],
+                "pullout_N": [float(v) for v in r.force],
+                "reason": r.reason,
+                "evaluations": int(r.evaluations),
+            }
+        )
     return out
 
 
@@ -32,21 +34,32 @@ def pullout_frame(results) -> pd.DataFrame:
     ``angle_deg, pullout_N, locked, reason``."""
     import pandas as pd
 
-    return pd.concat([pd.DataFrame({"angle_deg": np.degrees(r.angles), "pullout_N": r.force,
-                                    "locked": any(bool(np.isfinite(v).any()) for v in r.locked),
-                                    "reason": r.reason}) for r in results])
+    return pd.concat(
+        [
+            pd.DataFrame(
+                {
+                    "angle_deg": np.degrees(r.angles),
+                    "pullout_N": r.force,
+                    "locked": any(bool(np.isfinite(v).any()) for v in r.locked),
+                    "reason": r.reason,
+                }
+            )
+            for r in results
+        ]
+    )
 
 
 def polar_axes(figsize):
     """A figure with polar axes for pullout force against pull angle: 0° up (+y), positive to +x."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=figsize)
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("N")
-    ax.set_theta_direction(-1)   # positive angles lean towards +x, to the right
+    ax.set_theta_direction(-1)  # positive angles lean towards +x, to the right
     return fig, ax, plt
 
 
@@ -83,10 +96,13 @@ def pullout_text(results, lock_joints, name: str) -> str:
     from ..analyses.pullout import WEDGED
 
     lock = list(lock_joints)
-    lines = [f"{name}: frictionless pullout, object settled at "
-             f"({results[0].start[0] * M_TO_MM:.1f}, {results[0].start[1] * M_TO_MM:.1f}) mm"]
-    head = f"{'angle [deg]':>11} {'free [N]':>10}" + (f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}"
-                                                      if lock else "")
+    lines = [
+        f"{name}: frictionless pullout, object settled at "
+        f"({results[0].start[0] * M_TO_MM:.1f}, {results[0].start[1] * M_TO_MM:.1f}) mm"
+    ]
+    head = f"{'angle [deg]':>11} {'free [N]':>10}" + (
+        f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}" if lock else ""
+    )
     if lock and WEDGED in results[1].outcome:
         lines.append("(locked: the wedged grasp's holding capacity before the object moves, a lower bound)")
     lines.append(head)

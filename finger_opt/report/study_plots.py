@@ -20,16 +20,17 @@ from ..io import atomic_savefig
 
 DPI = 110
 # Designs by class; a status not listed here (a new one) gets a colour of its own from _EXTRA.
-STYLE = {"pareto": dict(c="tab:red", marker="o", s=30, zorder=4, label="front: feasible, non-dominated"),
-         "dominated": dict(c="0.55", marker="o", s=14, zorder=3, label="feasible, dominated"),
-         "violates": dict(c="tab:purple", marker="s", s=14, zorder=2, label="violates a constraint"),
-         "other condition": dict(c="0.8", marker="o", s=10, zorder=1,
-                                 label="feasible, at another condition"),
-         "infeasible": dict(c="k", marker="x", s=20, zorder=1, label="infeasible"),
-         "failed": dict(c="tab:orange", marker="x", s=20, zorder=1, label="failed (no convergence)"),
-         "error": dict(c="tab:brown", marker="x", s=20, zorder=1, label="error")}
+STYLE = {
+    "pareto": dict(c="tab:red", marker="o", s=30, zorder=4, label="front: feasible, non-dominated"),
+    "dominated": dict(c="0.55", marker="o", s=14, zorder=3, label="feasible, dominated"),
+    "violates": dict(c="tab:purple", marker="s", s=14, zorder=2, label="violates a constraint"),
+    "other condition": dict(c="0.8", marker="o", s=10, zorder=1, label="feasible, at another condition"),
+    "infeasible": dict(c="k", marker="x", s=20, zorder=1, label="infeasible"),
+    "failed": dict(c="tab:orange", marker="x", s=20, zorder=1, label="failed (no convergence)"),
+    "error": dict(c="tab:brown", marker="x", s=20, zorder=1, label="error"),
+}
 _EXTRA = ("tab:olive", "tab:cyan", "tab:pink", "tab:blue")
-SKIP = ("duplicate",)           # a repeat of an earlier row's design: drawn once, as that row
+SKIP = ("duplicate",)  # a repeat of an earlier row's design: drawn once, as that row
 
 
 def save_png(fig, path) -> None:
@@ -55,8 +56,10 @@ def axis_label(label: str, info: dict) -> str:
 def pyplot():
     """matplotlib's pyplot on the Agg backend (imported on first use: 0.3 s)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -73,7 +76,7 @@ def staircase(x: np.ndarray, y: np.ndarray, directions) -> tuple[np.ndarray, np.
     """
     sx = 1.0 if directions[0] == "minimize" else -1.0
     sy = 1.0 if directions[1] == "minimize" else -1.0
-    a, b = x * sx, y * sy                       # both minimised
+    a, b = x * sx, y * sy  # both minimised
     o = np.lexsort((b, a))
     a, b = a[o], b[o]
     px, py = [a[0]], [b[0]]
@@ -97,15 +100,13 @@ def _marks(ax, values_of, recs):
         elif role.startswith("best:"):
             lab = "extreme (best in one objective)" if "ext" not in done else None
             done.add("ext")
-            ax.scatter([x], [y], marker="D", s=90, facecolor="none", edgecolor="tab:blue", lw=1.6, zorder=6,
-                       label=lab)
+            ax.scatter([x], [y], marker="D", s=90, facecolor="none", edgecolor="tab:blue", lw=1.6, zorder=6, label=lab)
         elif role.startswith("reference:"):
             name = role.split(":", 1)[1]
             lab = "reference design" if "ref" not in done else None
             done.add("ref")
             ax.scatter([x], [y], marker="^", s=110, facecolor="none", edgecolor="k", lw=1.6, zorder=7, label=lab)
-            ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, -13), fontsize=8, weight="bold",
-                        zorder=8)
+            ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, -13), fontsize=8, weight="bold", zorder=8)
 
 
 def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
@@ -137,8 +138,9 @@ def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
         else:
             fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.4))
         for n, ax in enumerate(axes):
-            _two_objectives(ax, df, cls, objectives, info, recs, index_labels=(n == len(axes) - 1),
-                            constraints=constraints)
+            _two_objectives(
+                ax, df, cls, objectives, info, recs, index_labels=(n == len(axes) - 1), constraints=constraints
+            )
         if zoom is not None:
             axes[1].set_xlim(zoom[0][0], zoom[1][0])
             axes[1].set_ylim(zoom[0][1], zoom[1][1])
@@ -154,8 +156,14 @@ def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
 
 def _hidden_note(ax, hidden):
     if hidden:
-        ax.text(0.01, 0.01, "not drawn (no value): " + ", ".join(f"{n} {c}" for c, n in hidden),
-                transform=ax.transAxes, fontsize=7, color="0.3")
+        ax.text(
+            0.01,
+            0.01,
+            "not drawn (no value): " + ", ".join(f"{n} {c}" for c, n in hidden),
+            transform=ax.transAxes,
+            fontsize=7,
+            color="0.3",
+        )
 
 
 def _one_objective(ax, df, cls, objectives, info, recs):
@@ -180,14 +188,20 @@ def _one_objective(ax, df, cls, objectives, info, recs):
 
 def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True, constraints=()):
     labels = [o[0] for o in objectives]
-    for c in constraints:              # a bound on an objective axis: the line a feasible design stays on
+    for c in constraints:  # a bound on an objective axis: the line a feasible design stays on
         if c["metric"] in labels:
             sense = "≤" if c["sense"] == "max" else "≥"
             unit = info.get(c["metric"], {}).get("unit", "")
             line = ax.axvline if c["metric"] == labels[0] else ax.axhline
-            line(c["bound"], color="tab:purple", ls="--", lw=1, zorder=1,
-                 label=f"constraint: {info.get(c['metric'], {}).get('quantity', c['metric'])} {sense} "
-                       f"{c['bound']:g}{' ' + unit if unit and unit != '1' else ''}")
+            line(
+                c["bound"],
+                color="tab:purple",
+                ls="--",
+                lw=1,
+                zorder=1,
+                label=f"constraint: {info.get(c['metric'], {}).get('quantity', c['metric'])} {sense} "
+                f"{c['bound']:g}{' ' + unit if unit and unit != '1' else ''}",
+            )
     x, y = df[labels[0]].to_numpy(float), df[labels[1]].to_numpy(float)
     fin = np.isfinite(x) & np.isfinite(y)
     hidden = []
@@ -203,12 +217,20 @@ def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True, cons
         ax.plot(sx, sy, "-", color="tab:red", lw=1, alpha=0.7, zorder=3, label="attainment staircase of the front")
         if index_labels:
             for xi, yi, idx in zip(x[f], y[f], df["index"].to_numpy()[f]):
-                ax.annotate(str(int(idx)), (xi, yi), textcoords="offset points", xytext=(5, 5), fontsize=7,
-                            color="tab:red", zorder=8)
+                ax.annotate(
+                    str(int(idx)),
+                    (xi, yi),
+                    textcoords="offset points",
+                    xytext=(5, 5),
+                    fontsize=7,
+                    color="tab:red",
+                    zorder=8,
+                )
 
     def xy(r):
         vx, vy = r["values"].get(labels[0]), r["values"].get(labels[1])
         return None if vx is None or vy is None else (vx, vy)
+
     _marks(ax, xy, recs)
     ax.set_xlabel(axis_label(labels[0], info))
     ax.set_ylabel(axis_label(labels[1], info))
@@ -241,8 +263,9 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
                         ax.scatter(x[m], y[m], **{**st, "s": st["s"] / 2})
                 f = (cls == "pareto").to_numpy() & fin
                 for xi, yi, idx in zip(x[f], y[f], df["index"].to_numpy()[f]):
-                    ax.annotate(str(int(idx)), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=5,
-                                color="tab:red")
+                    ax.annotate(
+                        str(int(idx)), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=5, color="tab:red"
+                    )
                 for r in recs:
                     vx, vy = r["values"].get(labels[j]), r["values"].get(labels[i])
                     if vx is None or vy is None:
@@ -256,10 +279,14 @@ def plot_pairs(df, cls, objectives, info, recs, path, title=""):
             if j == 0:
                 ax.set_ylabel(axis_label(labels[i], info), fontsize=7)
             ax.tick_params(labelsize=6)
-    handles = [plt.Line2D([], [], ls="", marker=style(c, n)["marker"], color=style(c, n)["c"],
-                          label=style(c, n)["label"]) for n, c in enumerate(classes)]
-    handles += [plt.Line2D([], [], ls="", marker="*", markerfacecolor="gold", markeredgecolor="k", ms=10, label="knee"),
-                plt.Line2D([], [], ls="", marker="^", markerfacecolor="none", markeredgecolor="k", label="reference")]
+    handles = [
+        plt.Line2D([], [], ls="", marker=style(c, n)["marker"], color=style(c, n)["c"], label=style(c, n)["label"])
+        for n, c in enumerate(classes)
+    ]
+    handles += [
+        plt.Line2D([], [], ls="", marker="*", markerfacecolor="gold", markeredgecolor="k", ms=10, label="knee"),
+        plt.Line2D([], [], ls="", marker="^", markerfacecolor="none", markeredgecolor="k", label="reference"),
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7)
     fig.suptitle(title, fontsize=10)
     # fixed margins: tight_layout over k² axes costs seconds
@@ -279,22 +306,41 @@ def plot_parallel(front: pd.DataFrame, objectives, info, scale: dict, recs, path
     def u(values):
         out = []
         for lab, _ in objectives:
-            lo, hi = scale[lab]            # worst, best
+            lo, hi = scale[lab]  # worst, best
             out.append(1.0 if hi == lo else (values[lab] - lo) / (hi - lo))
         return np.array(out)
+
     for _, r in front.iterrows():
         ax.plot(xs, u(r), "-", color="tab:red", alpha=0.35, lw=1)
     roles = {}
     for r in recs:
         if r.get("status") == "ok" and all(r["values"].get(lab) is not None for lab in labels):
             roles.setdefault(r["role"].split(":")[0], []).append(r)
-    for role, colour, lw in (("knee", "goldenrod", 3), ("best", "tab:blue", 1.8), ("spread", "tab:green", 1.8),
-                             ("reference", "k", 2)):
+    for role, colour, lw in (
+        ("knee", "goldenrod", 3),
+        ("best", "tab:blue", 1.8),
+        ("spread", "tab:green", 1.8),
+        ("reference", "k", 2),
+    ):
         for n, r in enumerate(roles.get(role, [])):
-            ax.plot(xs, u(r["values"]), marker="o", color=colour, lw=lw, ms=4, zorder=5,
-                    ls="--" if role == "reference" else "-",
-                    label={"knee": "knee", "best": "best in one objective", "spread": "spread design",
-                           "reference": "reference"}[role] if n == 0 else None)
+            ax.plot(
+                xs,
+                u(r["values"]),
+                marker="o",
+                color=colour,
+                lw=lw,
+                ms=4,
+                zorder=5,
+                ls="--" if role == "reference" else "-",
+                label={
+                    "knee": "knee",
+                    "best": "best in one objective",
+                    "spread": "spread design",
+                    "reference": "reference",
+                }[role]
+                if n == 0
+                else None,
+            )
     for j, lab in enumerate(labels):
         lo, hi = scale[lab]
         ax.text(j, -0.06, f"{lo:.4g}", ha="center", va="top", fontsize=7)
@@ -328,8 +374,13 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
             ax.plot(d[p], d[m], "o-", ms=3)
             bad = d[d["status"] != "ok"]
             if len(bad):
-                ax.plot(bad[p], np.full(len(bad), np.nanmin(d[m]) if d[m].notna().any() else 0.0), "x",
-                        color="k", label="no value")
+                ax.plot(
+                    bad[p],
+                    np.full(len(bad), np.nanmin(d[m]) if d[m].notna().any() else 0.0),
+                    "x",
+                    color="k",
+                    label="no value",
+                )
                 ax.legend(fontsize=7)
             ax.set_ylabel(axis_label(m, info), fontsize=8)
             ax.grid(alpha=0.3)
@@ -411,5 +462,3 @@ def plot_importances(imp: dict, info, path, title="") -> bool:
     save_png(fig, path)
     plt.close(fig)
     return True
-
-

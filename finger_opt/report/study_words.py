@@ -7,8 +7,13 @@ import numpy as np
 import pandas as pd
 
 MINUS = "−"
-CLASS_WORDS = {"pareto": "on the front", "dominated": "feasible, dominated", "violates": "violate a constraint",
-               "duplicate": "repeat an earlier design", "other condition": "feasible at another condition"}
+CLASS_WORDS = {
+    "pareto": "on the front",
+    "dominated": "feasible, dominated",
+    "violates": "violate a constraint",
+    "duplicate": "repeat an earlier design",
+    "other condition": "feasible at another condition",
+}
 
 
 def fmt(v, digits: int = 4) -> str:
@@ -90,23 +95,37 @@ def standing_text(r, params, info, objectives) -> str:
     if st.get("on_front"):
         return f"{head}: on the front: no feasible design dominates it." + rank_text(r, info)
     best = next(d for d in st["dominated_by"] if d["index"] == st["best_dominator"])
-    imp = ", ".join(signed(best["improvement"][o], info.get(o, {}).get("unit", "")) + " " +
-                    quantity(o, info, unit=False) for o, _ in objectives)
+    imp = ", ".join(
+        signed(best["improvement"][o], info.get(o, {}).get("unit", "")) + " " + quantity(o, info, unit=False)
+        for o, _ in objectives
+    )
     n = len(st["dominated_by"])
-    return (f"{head}: not on the front: dominated by {n} front design{'s' if n > 1 else ''}; "
-            f"most clearly by design {best['index']} ({imp})." + rank_text(r, info))
+    return (
+        f"{head}: not on the front: dominated by {n} front design{'s' if n > 1 else ''}; "
+        f"most clearly by design {best['index']} ({imp})." + rank_text(r, info)
+    )
 
 
 def rank_text(r, info) -> str:
     rk = r.get("ranks") or {}
     out = ""
     if rk:
-        out = " Rank among the feasible designs: " + ", ".join(
-            f"{v[0]} of {v[1]} in {quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None) + "."
+        out = (
+            " Rank among the feasible designs: "
+            + ", ".join(
+                f"{v[0]} of {v[1]} in {quantity(o, info, unit=False)}" for o, v in rk.items() if v[0] is not None
+            )
+            + "."
+        )
     tr = r.get("trade") or {}
     if tr and any(v != 0 for v in tr.values()):
-        out += " Against the knee: " + ", ".join(
-            f"{signed(v, info.get(o, {}).get('unit', ''))} {quantity(o, info, unit=False)}" for o, v in tr.items()) + "."
+        out += (
+            " Against the knee: "
+            + ", ".join(
+                f"{signed(v, info.get(o, {}).get('unit', ''))} {quantity(o, info, unit=False)}" for o, v in tr.items()
+            )
+            + "."
+        )
     return out
 
 
@@ -119,21 +138,42 @@ def design_cards(recs, params, metrics, objectives, info, grid: bool) -> list[di
             by_key[key]["roles"].append(role_words(r["role"], info))
             continue
         title = f"Design {r['index']}" if r["index"] is not None else f"Reference “{r['role'].split(':', 1)[1]}”"
-        c = {"key": key, "title": title, "roles": [role_words(r["role"], info)],
-             "params": ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params),
-             "status": r["status"], "feasible": r["feasible"], "violation": fmt(r["violation"]),
-             "drawing": None, "drawing_note": ""}
+        c = {
+            "key": key,
+            "title": title,
+            "roles": [role_words(r["role"], info)],
+            "params": ", ".join(f"{p} = {fmt_param(r['values'].get(p))}" for p in params),
+            "status": r["status"],
+            "feasible": r["feasible"],
+            "violation": fmt(r["violation"]),
+            "drawing": None,
+            "drawing_note": "",
+        }
         rows = []
         for mm in metrics:
             rk = (r.get("ranks") or {}).get(mm)
-            rows.append({"cells": [{"text": quantity(mm, info), "sort": ""}, cell(r["values"].get(mm)),
-                                   {"text": "" if not rk or rk[0] is None else f"{rk[0]} of {rk[1]}",
-                                    "sort": "" if not rk or rk[0] is None else str(rk[0])}], "cls": ""})
+            rows.append(
+                {
+                    "cells": [
+                        {"text": quantity(mm, info), "sort": ""},
+                        cell(r["values"].get(mm)),
+                        {
+                            "text": "" if not rk or rk[0] is None else f"{rk[0]} of {rk[1]}",
+                            "sort": "" if not rk or rk[0] is None else str(rk[0]),
+                        },
+                    ],
+                    "cls": "",
+                }
+            )
         c["metrics"] = {"columns": ["metric", "value", "rank among feasible designs"], "rows": rows}
         tr = r.get("trade") or {}
-        c["trade"] = ("" if not tr or r["role"] == "knee" else
-                      ", ".join(f"{signed(v, info.get(o, {}).get('unit', ''))} {quantity(o, info, unit=False)}"
-                                for o, v in tr.items()))
+        c["trade"] = (
+            ""
+            if not tr or r["role"] == "knee"
+            else ", ".join(
+                f"{signed(v, info.get(o, {}).get('unit', ''))} {quantity(o, info, unit=False)}" for o, v in tr.items()
+            )
+        )
         c["sensitivity"] = sensitivity_table(r.get("sensitivity") or {}, metrics, info) if grid else None
         by_key[key] = c
         cards.append(c)
@@ -152,11 +192,14 @@ def sensitivity_table(sens: dict, metrics, info):
             if s is None:
                 continue
             step = float(f"{s['step']:.12g}") if isinstance(s["step"], float) else s["step"]
-            cells = [{"text": f"{p} → {fmt_param(s['value'])} ({'+' if step > 0 else ''}{fmt_param(step)})",
-                      "sort": ""}, {"text": f"{s['index']}", "sort": str(s["index"])}]
+            cells = [
+                {"text": f"{p} → {fmt_param(s['value'])} ({'+' if step > 0 else ''}{fmt_param(step)})", "sort": ""},
+                {"text": f"{s['index']}", "sort": str(s["index"])},
+            ]
             for mm in metrics:
                 d = s["delta"].get(mm)
-                cells.append({"text": s["status"] if d is None else signed(d, ""),
-                              "sort": "" if d is None else repr(float(d))})
+                cells.append(
+                    {"text": s["status"] if d is None else signed(d, ""), "sort": "" if d is None else repr(float(d))}
+                )
             rows.append({"cells": cells, "cls": ""})
     return {"columns": ["neighbour", "design", *[f"Δ {quantity(mm, info)}" for mm in metrics]], "rows": rows}

@@ -13,11 +13,13 @@ import numpy as np
 # Printed decimals per unit: enough to show the tolerance's digit.
 _DECIMALS = {"deg": 2, "N": 3, "N·m": 4, "mm": 2}
 _HEAD = ("case", "quantity", "finger-opt", "MuJoCo", "difference", "tolerance", "agrees")
-_WHAT = {"finger": "the finger settled in the exported model (tension ramped slowly from 0, joints overdamped, "
-                   "object fixed)",
-         "field": "field points, the hand settled in the exported model at each (tension ramped slowly from 0, "
-                  "joints overdamped, object fixed)",
-         "pullout": "pullout forces, the exported hand pulled in MuJoCo (load ramped until the object escapes)"}
+_WHAT = {
+    "finger": "the finger settled in the exported model (tension ramped slowly from 0, joints overdamped, "
+    "object fixed)",
+    "field": "field points, the hand settled in the exported model at each (tension ramped slowly from 0, "
+    "joints overdamped, object fixed)",
+    "pullout": "pullout forces, the exported hand pulled in MuJoCo (load ramped until the object escapes)",
+}
 
 
 def _values(vals, unit: str) -> str:
@@ -46,22 +48,35 @@ def _agrees(r) -> str:
 
 
 def _cells(v) -> list[tuple]:
-    return [(r.case, f"{r.quantity} [{r.unit}]", _values(r.finger_opt, r.unit), _values(r.mujoco, r.unit),
-             _num(r.error), _num(r.tolerance), _agrees(r)) for r in v.rows]
+    return [
+        (
+            r.case,
+            f"{r.quantity} [{r.unit}]",
+            _values(r.finger_opt, r.unit),
+            _values(r.mujoco, r.unit),
+            _num(r.error),
+            _num(r.tolerance),
+            _agrees(r),
+        )
+        for r in v.rows
+    ]
 
 
 def _summary(v) -> list[str]:
     s = v.soft
-    lines = [(f"MuJoCo's soft constraints at the settled states: contacts penetrate ≤ {_num(s['penetration_mm'])} "
-              f"mm, stops are overshot by ≤ {_num(s['stop_overshoot_deg'])}°, locks are off by ≤ "
-              f"{_num(s['lock_error_deg'])}°.")]
+    lines = [
+        (
+            f"MuJoCo's soft constraints at the settled states: contacts penetrate ≤ {_num(s['penetration_mm'])} "
+            f"mm, stops are overshot by ≤ {_num(s['stop_overshoot_deg'])}°, locks are off by ≤ "
+            f"{_num(s['lock_error_deg'])}°."
+        )
+    ]
     lines += list(v.notes)
     for why in dict.fromkeys(r.diagnosis for r in v.rows if r.diagnosis and not r.agrees):
         cases = sorted({r.case for r in v.rows if r.diagnosis == why})
         lines.append(f"{', '.join(cases)}: {why}.")
     bad = v.disagreeing()
-    lines.append(f"All {len(v.rows)} rows agree." if not bad else
-                 f"{len(bad)} of {len(v.rows)} rows disagree.")
+    lines.append(f"All {len(v.rows)} rows agree." if not bad else f"{len(bad)} of {len(v.rows)} rows disagree.")
     return lines
 
 
@@ -104,11 +119,33 @@ def verify_to_dict(v) -> dict:
     Each row: ``case, quantity, unit, finger_opt, mujoco`` (lists in the unit), ``difference``,
     ``tolerance``, ``agrees``, ``note``, ``diagnosis``.
     """
+
     def num(x):
         return None if not np.isfinite(x) else float(x)
-    rows = [{"case": r.case, "quantity": r.quantity, "unit": r.unit, "finger_opt": list(r.finger_opt),
-             "mujoco": list(r.mujoco), "difference": num(r.error), "tolerance": num(r.tolerance),
-             "agrees": r.agrees, "note": r.note, "diagnosis": r.diagnosis} for r in v.rows]
-    return {"problem": v.problem, "kind": v.kind, "agrees": v.agrees, "mujoco_version": v.mujoco_version,
-            "rows": rows, "soft": {k: float(x) for k, x in v.soft.items()}, "tolerances": asdict(v.tolerances),
-            "settings": asdict(v.settings), "notes": list(v.notes)}
+
+    rows = [
+        {
+            "case": r.case,
+            "quantity": r.quantity,
+            "unit": r.unit,
+            "finger_opt": list(r.finger_opt),
+            "mujoco": list(r.mujoco),
+            "difference": num(r.error),
+            "tolerance": num(r.tolerance),
+            "agrees": r.agrees,
+            "note": r.note,
+            "diagnosis": r.diagnosis,
+        }
+        for r in v.rows
+    ]
+    return {
+        "problem": v.problem,
+        "kind": v.kind,
+        "agrees": v.agrees,
+        "mujoco_version": v.mujoco_version,
+        "rows": rows,
+        "soft": {k: float(x) for k, x in v.soft.items()},
+        "tolerances": asdict(v.tolerances),
+        "settings": asdict(v.settings),
+        "notes": list(v.notes),
+    }

@@ -30,8 +30,9 @@ def _draw_hand_view(fig, ax, view, c, R, draw_capsules, Circle):
 
 def _draw_finger_view(fig, ax, view, c, R, draw_capsules, Circle):
     ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
-    draw_capsules(ax, view.outline_mm, view.pad_radius_mm,
-                  label="finger" if view.converged else "finger (open: no equilibrium)")
+    draw_capsules(
+        ax, view.outline_mm, view.pad_radius_mm, label="finger" if view.converged else "finger (open: no equilibrium)"
+    )
     if len(view.normal_forces_N):
         fmax = max(float(np.max(view.normal_forces_N)), 1e-9)
         for p, f, n in zip(view.contact_points_mm, view.contact_forces_N, view.normal_forces_N):
@@ -50,8 +51,9 @@ _DRAW_IN_PALM_PLANE = {"hand": _draw_hand_view, "finger": _draw_finger_view}
 
 def plot_view(view, path, title=""):
     """One design's drawing from its stored view (:mod:`finger_opt.studies.views`)."""
-    if view.kind not in _DRAW_IN_PALM_PLANE:      # a focus map has its own drawing
+    if view.kind not in _DRAW_IN_PALM_PLANE:  # a focus map has its own drawing
         from .focus import plot_focus
+
         plot_focus(view.focus_map(), path, title=title)
         return
     plt = pyplot()

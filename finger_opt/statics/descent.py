@@ -68,8 +68,9 @@ def _direction_head(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol,
     convex = ldl_pivots_ok(Hf, n, 1e-3 * ca.mmin(k))
     S0 = gap < 0
     As0 = A * ca.repmat(S0, 1, n)
-    convex_pen = (ldl_pivots_ok(Hf + ff * (kappa * ca.mtimes(As0.T, As0)), n, 1e-3 * ca.mmin(k))
-                  if penalised else ca.SX(0))
+    convex_pen = (
+        ldl_pivots_ok(Hf + ff * (kappa * ca.mtimes(As0.T, As0)), n, 1e-3 * ca.mmin(k)) if penalised else ca.SX(0)
+    )
     keep = (1 - convex) * convex_pen
     Hbase = ca.if_else(ca.fmax(convex, convex_pen), HL, ca.diag(k))
     return done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S0 * keep
@@ -111,8 +112,7 @@ def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, 
     return full_q, full_ok, step
 
 
-def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust,
-                      penalised=True):
+def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust, penalised=True):
     """One projected-Newton direction (symbolic): returns
     ``done, full_q, full_ok, val, G, step, pg_max`` — ``done`` updated with the
     convergence test, ``full_q`` the clipped full step and ``full_ok`` its Armijo test.
@@ -124,21 +124,21 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     closes lets one step land on the object.
     """
     done, val, G, gV, gap, A, Hbase, ff, bind, free, pg_max, S_min = _direction_head(
-        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised)
+        fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, penalised
+    )
     S = gap < 0
     step1, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
     step = step1
     for _inner in range(n + 1):
         step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
-    full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t,
-                                            kappa, val, G, step1)
+    full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1)
     return done, full_q, full_ok, val, G, step, pg_max
 
 
 def _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search):
     """Shorter steps 1/2 … 2^-(line_search-1): the lowest potential among those passing Armijo."""
     best_q, best_v, found = x, ca.inf, ca.SX(0)
-    for a in [0.5 ** j for j in range(1, line_search)]:
+    for a in [0.5**j for j in range(1, line_search)]:
         cand = ca.fmin(ca.fmax(x + a * step, lo), hi)
         v = fs["penalty_value"](cand, d, obj, f_t, kappa)
         ok = v <= val + ARMIJO * ca.dot(G, cand - x)
@@ -150,20 +150,28 @@ def _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search):
 
 
 def _descent_symbols(n):
-    return (ca.SX.sym("q", n), ca.SX.sym("lo", n), ca.SX.sym("hi", n), ca.SX.sym("fixed", n),
-            ca.SX.sym("done"), ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE),
-            ca.SX.sym("f_tendon"), ca.SX.sym("kappa"), ca.SX.sym("grad_tol"), ca.SX.sym("trust"))
+    return (
+        ca.SX.sym("q", n),
+        ca.SX.sym("lo", n),
+        ca.SX.sym("hi", n),
+        ca.SX.sym("fixed", n),
+        ca.SX.sym("done"),
+        ca.SX.sym("design", design_size(n)),
+        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("f_tendon"),
+        ca.SX.sym("kappa"),
+        ca.SX.sym("grad_tol"),
+        ca.SX.sym("trust"),
+    )
 
 
-_DESCENT_IN = ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa", "grad_tol",
-               "trust"]
+_DESCENT_IN = ["q", "lo", "hi", "fixed", "done", "design", "object", "f_tendon", "kappa", "grad_tol", "trust"]
 _DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
 
 
 @lru_cache(maxsize=None)
 @stored
-def descent_block(n: int, iterations: int, line_search: int, compile: bool = True,
-                  penalised: bool = True) -> Packed:
+def descent_block(n: int, iterations: int, line_search: int, compile: bool = True, penalised: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
 
     ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
@@ -186,7 +194,8 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
     for _ in range(iterations):
         done_new, full_q, full_ok, val, G, step, pg_max = _newton_direction(
-            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust, penalised)
+            fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_tol, trust, penalised
+        )
         best_q, found = _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search)
         new_q = ca.if_else(full_ok, full_q, best_q)
         none = (1 - full_ok) * (1 - found) * (1 - done_new)
@@ -194,9 +203,13 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
         count = count + (1 - done_new)
         x = ca.if_else(done_new, x, new_q)
         done = ca.fmax(done_new, none)
-    fn = ca.Function(f"descent_n{n}_i{iterations}_l{line_search}{'' if penalised else '_c'}", list(syms),
-                     [x, done, stuck, count],
-                     _DESCENT_IN, _DESCENT_OUT)
+    fn = ca.Function(
+        f"descent_n{n}_i{iterations}_l{line_search}{'' if penalised else '_c'}",
+        list(syms),
+        [x, done, stuck, count],
+        _DESCENT_IN,
+        _DESCENT_OUT,
+    )
     return Packed(fn, scalars=("done_out", "stuck", "iterations"), compile=compile)
 
 
@@ -230,13 +243,27 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     S0 = gap_h < 0
     step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa, Smin_h)
     same = ca.mmin(S1 == S0)
-    head = ca.Function(f"descent_head_n{n}{tag}", list(syms)[:10],
-                       [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h,
-                        step1, S1, same, Smin_h])
-    m_in = [ca.SX.sym(name, *shape) for name, shape in
-            [("step", (n, 1)), ("S", (n, 1)), ("A", (n, n)), ("gap", (n, 1)), ("gV", (n, 1)),
-             ("Hbase", (n, n)), ("ff", (n, n)), ("bind", (n, 1)), ("free", (n, 1)), ("kappa", (1, 1)),
-             ("S_min", (n, 1))]]
+    head = ca.Function(
+        f"descent_head_n{n}{tag}",
+        list(syms)[:10],
+        [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h, step1, S1, same, Smin_h],
+    )
+    m_in = [
+        ca.SX.sym(name, *shape)
+        for name, shape in [
+            ("step", (n, 1)),
+            ("S", (n, 1)),
+            ("A", (n, n)),
+            ("gap", (n, 1)),
+            ("gV", (n, 1)),
+            ("Hbase", (n, n)),
+            ("ff", (n, n)),
+            ("bind", (n, 1)),
+            ("free", (n, 1)),
+            ("kappa", (1, 1)),
+            ("S_min", (n, 1)),
+        ]
+    ]
     # Each further pass runs only where the previous one changed the predicted
     # contacts (a pass from an unchanged set repeats the previous one exactly).
     st_r, S_r = _semismooth_pass(n, m_in[1], *m_in[2:])
@@ -248,19 +275,47 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         for _inner in range(n + 1):
             step_m, S_m, same_m = pass_or_keep(same_m, step_m, S_m, *rest)
         return step_m
-    tail_in = [q, ca.SX.sym("step", n), ca.SX.sym("free", n), ca.SX.sym("done"), trust, lo, hi, d,
-               obj, f_t, kappa, ca.SX.sym("val"), ca.SX.sym("G", n), ca.SX.sym("step1", n)]
+
+    tail_in = [
+        q,
+        ca.SX.sym("step", n),
+        ca.SX.sym("free", n),
+        ca.SX.sym("done"),
+        trust,
+        lo,
+        hi,
+        d,
+        obj,
+        f_t,
+        kappa,
+        ca.SX.sym("val"),
+        ca.SX.sym("G", n),
+        ca.SX.sym("step1", n),
+    ]
     tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
 
     def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
         (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
-            x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m)
+            x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m
+        )
         st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
         fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0, s1)
         return dn2, fq, fok, v0, G0, st, pgm
 
-    bq, bfound = _backtrack(fs, q, step_s := ca.SX.sym("step", n), val_s := ca.SX.sym("val"),
-                            G_s := ca.SX.sym("G", n), lo, hi, d, obj, f_t, kappa, line_search)
+    bq, bfound = _backtrack(
+        fs,
+        q,
+        step_s := ca.SX.sym("step", n),
+        val_s := ca.SX.sym("val"),
+        G_s := ca.SX.sym("G", n),
+        lo,
+        hi,
+        d,
+        obj,
+        f_t,
+        kappa,
+        line_search,
+    )
     bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
     backtrack = ca.Function(f"descent_backtrack_n{n}{tag}_l{line_search}", bt_in, [bq, bfound])
     no_bt = ca.Function(f"descent_no_backtrack_n{n}{tag}", bt_in, [q, ca.SX(0)])
@@ -270,18 +325,19 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     P = ca.MX.sym("params", 3 * n + design_size(n) + OBJECT_SIZE + 4)
     S = ca.MX.sym("state", n + 3)
     xq, dn = S[0:n], S[n]
-    lo_m, hi_m, fx_m = P[0:n], P[n:2 * n], P[2 * n:3 * n]
-    rest = P[3 * n:]
+    lo_m, hi_m, fx_m = P[0:n], P[n : 2 * n], P[2 * n : 3 * n]
+    rest = P[3 * n :]
     nd = design_size(n)
-    d_m, o_m = rest[0:nd], rest[nd:nd + OBJECT_SIZE]
+    d_m, o_m = rest[0:nd], rest[nd : nd + OBJECT_SIZE]
     f_m, k_m, g_m, t_m = (rest[nd + OBJECT_SIZE + i] for i in range(4))
     dn2, fq, fok, v0, G0, st, pgm = direction(xq, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m)
     need = (1 - dn2) * (1 - fok)
     bq_m, found = bt_switch(1 - need, xq, st, v0, G0, lo_m, hi_m, d_m, o_m, f_m, k_m)
     new_q = ca.if_else(fok, fq, ca.if_else(found, bq_m, xq))
     none = need * (1 - found)
-    nxt = ca.vertcat(ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none),
-                     ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2))
+    nxt = ca.vertcat(
+        ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none), ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2)
+    )
     step_fn = ca.Function(f"descent_iteration_n{n}{tag}", [S, P], [nxt])
     skip = ca.Function(f"descent_skip_n{n}{tag}", [S, P], [S])
     body = ca.Function.conditional(f"descent_step_or_skip_n{n}{tag}_l{line_search}", [step_fn], skip)
@@ -293,7 +349,7 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
 
     def iterate(state, params, count):
         for _ in range(count):
-            state = body(state[n], state, params)     # done = 1 → skip
+            state = body(state[n], state, params)  # done = 1 → skip
         return state
 
     blocks = []
@@ -308,10 +364,11 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         switch[size] = ca.Function.conditional(f"descent_blocks_n{n}{tag}_l{line_search}_k{size}", [blk], skip)
     zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
     state = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
-    P0 = ca.vertcat(zin[n:4 * n], zin[4 * n + 1:])
+    P0 = ca.vertcat(zin[n : 4 * n], zin[4 * n + 1 :])
     for size in blocks:
         state = switch[size](state[n], state, P0)
     out = state
     fn = ca.Function(f"descent_loop_n{n}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
-    return Packed.stacked(fn, [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1], [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True])
-
+    return Packed.stacked(
+        fn, [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1], [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True]
+    )

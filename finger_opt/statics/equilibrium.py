@@ -70,8 +70,16 @@ from .polish import polish
 from .proof import prove
 from .solution import BatchEquilibrium, Contact, Equilibrium
 
-__all__ = ["BatchEquilibrium", "Contact", "Equilibrium", "SolverOptions", "residual_tolerance",
-           "solve_equilibria", "solve_equilibrium", "torque_scale"]
+__all__ = [
+    "BatchEquilibrium",
+    "Contact",
+    "Equilibrium",
+    "SolverOptions",
+    "residual_tolerance",
+    "solve_equilibria",
+    "solve_equilibrium",
+    "torque_scale",
+]
 
 
 @dataclass
@@ -124,19 +132,30 @@ def _batch(designs, objects, tendon, locked) -> _Batch:
         dv = np.stack([design_vector(d) for d in designs])
         lo = np.stack([d.lower for d in designs])
         hi = np.stack([d.upper for d in designs])
-        blim = (None if any(d.brake_limit is None for d in designs)
-                else np.stack([d.brake_limit for d in designs]))
+        blim = None if any(d.brake_limit is None for d in designs) else np.stack([d.brake_limit for d in designs])
     f_final = np.broadcast_to(np.asarray(tendon, float), (N,)).copy()
-    lk = np.full((N, n), np.nan) if locked is None else np.broadcast_to(
-        np.asarray(locked, float), (N, n)).copy()
+    lk = np.full((N, n), np.nan) if locked is None else np.broadcast_to(np.asarray(locked, float), (N, n)).copy()
     # A joint whose range has zero width is held where a brake would hold it: it
     # is solved, checked and reported exactly as a joint locked at that angle.
     lk = np.where(np.isnan(lk) & (lo >= hi), lo, lk)
     is_locked = ~np.isnan(lk)
     sl = design_slices(n)
-    return _Batch(n, objects, dv, lo, hi, blim, f_final, lk, np.where(is_locked, lk, lo),
-                  np.where(is_locked, lk, hi), is_locked, dv[:, sl["stiffness"]], dv[:, sl["preload"]],
-                  dv[:, sl["pulley_radii"]])
+    return _Batch(
+        n,
+        objects,
+        dv,
+        lo,
+        hi,
+        blim,
+        f_final,
+        lk,
+        np.where(is_locked, lk, lo),
+        np.where(is_locked, lk, hi),
+        is_locked,
+        dv[:, sl["stiffness"]],
+        dv[:, sl["preload"]],
+        dv[:, sl["pulley_radii"]],
+    )
 
 
 def _free_path(k, p, r, lo, hi, free, fixed_q, f):
@@ -168,7 +187,7 @@ def _free_closing(b: _Batch, ev: Evaluator, valid, q_open):
     first contact (the final one where none) ``f_touch`` (N,) and the posture there (N, n)."""
     free = ~b.fixed
     with np.errstate(divide="ignore", invalid="ignore"):
-        f_lo = np.where(free, (b.lo_eff - b.p) * b.k / b.r, np.inf)   # leaves lower stop
+        f_lo = np.where(free, (b.lo_eff - b.p) * b.k / b.r, np.inf)  # leaves lower stop
         f_hi = np.where(free, (b.hi_eff - b.p) * b.k / b.r, -np.inf)  # reaches upper stop
     f_start = np.clip(np.min(np.where(free, np.maximum(f_lo, 0), np.inf), axis=1), 0, None)
     f_start = np.where(np.isfinite(f_start), f_start, 0.0)
@@ -201,8 +220,20 @@ class _Closing:
     def _continuation(self, todo):
         b, opt = self.b, self.opt
         rec = None if self.record is None else [[] for _ in range(b.N)]
-        q_new, it, stalled, why_path = follow_path(self.ev, projected_newton, self.q, self.f_a, b.tendon,
-                                                   b.lo_eff, b.hi_eff, b.fixed, todo, opt, self.progress, rec)
+        q_new, it, stalled, why_path = follow_path(
+            self.ev,
+            projected_newton,
+            self.q,
+            self.f_a,
+            b.tendon,
+            b.lo_eff,
+            b.hi_eff,
+            b.fixed,
+            todo,
+            opt,
+            self.progress,
+            rec,
+        )
         self.q = np.where(todo[:, None], q_new, self.q)
         self.iterations += it
         for k in np.flatnonzero(todo):
@@ -254,15 +285,19 @@ class _Closing:
                     record_step(self.record[k], b.tendon[k], step.followed[j], q2[k], step.snap[j])
                 elif not step.clean[j]:
                     broke[k] = True
-                    self.broken[k] = (f"closing path broke at {b.tendon[k]:.6g} N (stiffer penalty): phalanx "
-                                      f"{step.phalanx[j]} would pass {step.depth[j] * M_TO_MM:.3g} mm into the "
-                                      f"object")
+                    self.broken[k] = (
+                        f"closing path broke at {b.tendon[k]:.6g} N (stiffer penalty): phalanx "
+                        f"{step.phalanx[j]} would pass {step.depth[j] * M_TO_MM:.3g} mm into the "
+                        f"object"
+                    )
             retry &= ~broke
             q_pen = np.where(retry[:, None], q2, q_pen)
             res2 = polish(ev, q_pen, b.lo_eff, b.hi_eff, b.fixed, b.fixed, retry, opt)
             self.iterations += np.where(retry, res2.iterations, 0)
-            for arr, new in zip((res.q, res.lam, res.active, res.hold, res.bound),
-                                (res2.q, res2.lam, res2.active, res2.hold, res2.bound)):
+            for arr, new in zip(
+                (res.q, res.lam, res.active, res.hold, res.bound),
+                (res2.q, res2.lam, res2.active, res2.hold, res2.bound),
+            ):
                 arr[retry] = new[retry]
             res.merged[retry] = res2.merged[retry]
             res.ok = np.where(retry, res2.ok, res.ok)
@@ -274,8 +309,10 @@ class _Closing:
         for j, k in enumerate(rows):
             if not step.clean[j]:
                 broke[k] = True
-                self.broken[k] = (f"closing path broke in the exact solve at {b.tendon[k]:.6g} N: phalanx "
-                                  f"{step.phalanx[j]} would pass {step.depth[j] * M_TO_MM:.3g} mm into the object")
+                self.broken[k] = (
+                    f"closing path broke in the exact solve at {b.tendon[k]:.6g} N: phalanx "
+                    f"{step.phalanx[j]} would pass {step.depth[j] * M_TO_MM:.3g} mm into the object"
+                )
             elif self.record is not None:
                 record_step(self.record[k], b.tendon[k], step.followed[j], res.q[k], step.snap[j])
         res.ok &= ~broke
@@ -286,13 +323,20 @@ class _Closing:
         if self.record is None:
             return None
         n = self.b.n
-        return [ClosingPath(np.array([f for f, _, _ in r]), np.array([x for _, x, _ in r]).reshape(-1, n),
-                            np.array([s == 1 for _, _, s in r], bool), np.array([s == 2 for _, _, s in r], bool))
-                for r in self.record]
+        return [
+            ClosingPath(
+                np.array([f for f, _, _ in r]),
+                np.array([x for _, x, _ in r]).reshape(-1, n),
+                np.array([s == 1 for _, _, s in r], bool),
+                np.array([s == 2 for _, _, s in r], bool),
+            )
+            for r in self.record
+        ]
 
 
-def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptions | None = None,
-                     progress=None) -> BatchEquilibrium:
+def solve_equilibria(
+    designs, objects, tendon, locked=None, options: SolverOptions | None = None, progress=None
+) -> BatchEquilibrium:
     """Solve a batch of finger–object equilibria.
 
     Parameters
@@ -323,14 +367,34 @@ def solve_equilibria(designs, objects, tendon, locked=None, options: SolverOptio
     converged = valid & res.ok
     for k in np.flatnonzero(valid & ~res.ok):
         reason[k] = closing.broken[k] or res.why[k] or "polish did not converge"
-    out = prove(ev, opt, res, converged, valid, reason, b.lo_eff, b.hi_eff, b.k, b.p, b.r, b.tendon,
-                closing.iterations, b.brake_limit)
+    out = prove(
+        ev,
+        opt,
+        res,
+        converged,
+        valid,
+        reason,
+        b.lo_eff,
+        b.hi_eff,
+        b.k,
+        b.p,
+        b.r,
+        b.tendon,
+        closing.iterations,
+        b.brake_limit,
+    )
     out.path = closing.paths()
     return out
 
 
-def solve_equilibrium(design: FingerDesign, object_center, object_radius: float, tendon: float,
-                      locked=None, options: SolverOptions | None = None) -> Equilibrium:
+def solve_equilibrium(
+    design: FingerDesign,
+    object_center,
+    object_radius: float,
+    tendon: float,
+    locked=None,
+    options: SolverOptions | None = None,
+) -> Equilibrium:
     """Solve one finger–object equilibrium.
 
     Parameters
@@ -352,4 +416,3 @@ def solve_equilibrium(design: FingerDesign, object_center, object_radius: float,
     obj = np.array([[object_center[0], object_center[1], object_radius]], float)
     batch = solve_equilibria(design, obj, tendon, locked=locked, options=options)
     return batch.point_result(0)
-

@@ -29,24 +29,28 @@ class Evaluator:
     costs nothing more.
     """
 
-    def __init__(self, n: int, design_cols: np.ndarray, obj_cols: np.ndarray,
-                 tendon: np.ndarray, opt: SolverOptions):
+    def __init__(self, n: int, design_cols: np.ndarray, obj_cols: np.ndarray, tendon: np.ndarray, opt: SolverOptions):
         self.n, self.N = n, design_cols.shape[1]
         self.opt = opt
         self.D_np = design_cols  # (D, N)
-        self.O_np = obj_cols     # (3, N)
+        self.O_np = obj_cols  # (3, N)
         # row-major copies: gathering the rows of a subset is a contiguous copy
         self.D_rows = np.ascontiguousarray(design_cols.T)
         self.O_rows = np.ascontiguousarray(obj_cols.T)
-        self._descent = (kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
-                         if opt.newton_block <= 0 else
-                         kernels.descent_block(n, opt.newton_block, opt.line_search_steps))
-        self._descent_safe = None       # the conservative model, built on first need
+        self._descent = (
+            kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
+            if opt.newton_block <= 0
+            else kernels.descent_block(n, opt.newton_block, opt.line_search_steps)
+        )
+        self._descent_safe = None  # the conservative model, built on first need
         # points that follow the conservative Newton model throughout (see solve_equilibria)
         self.safe = np.zeros(self.N, bool)
         self._polish = kernels.polish_block(n, opt.polish_block)
-        self.polish_loop = (kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
-                             if opt.polish_block > 0 and opt.polish_calls > 0 else None)
+        self.polish_loop = (
+            kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
+            if opt.polish_block > 0 and opt.polish_calls > 0
+            else None
+        )
         self._kkt = kernels.kkt_kernel(n)
         self._gaps = kernels.gaps_kernel(n)
         self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
@@ -82,16 +86,27 @@ class Evaluator:
         m = idx.size
         o = self.opt
         gt = np.broadcast_to(np.asarray(grad_tol, float), (self.N,))[idx].reshape(1, -1)
-        cols = [q.T, lo.T, hi.T, fixed.T.astype(float), done.reshape(1, -1).astype(float),
-                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx],
-                self.kappa[idx].reshape(1, -1), gt, np.full((1, m), o.trust_radius)]
+        cols = [
+            q.T,
+            lo.T,
+            hi.T,
+            fixed.T.astype(float),
+            done.reshape(1, -1).astype(float),
+            self.D_rows[idx].T,
+            self.O_rows[idx].T,
+            self.F[:, idx],
+            self.kappa[idx].reshape(1, -1),
+            gt,
+            np.full((1, m), o.trust_radius),
+        ]
         kernel = self._descent
         if safe:
             if self._descent_safe is None:
                 self._descent_safe = (
                     kernels.descent_loop(self.n, o.max_newton, o.line_search_steps, penalised=False)
-                    if o.newton_block <= 0 else
-                    kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False))
+                    if o.newton_block <= 0
+                    else kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False)
+                )
             kernel = self._descent_safe
         qn, dn, st, it = self.call(kernel, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
@@ -110,17 +125,35 @@ class Evaluator:
                 self._step1[safe] = kernels.descent_loop(self.n, 1, o.line_search_steps, penalised=not safe)
             rows = idx[sel]
             gt = np.broadcast_to(np.asarray(grad_tol, float), idx.shape)[sel].reshape(1, -1)
-            cols = [q[sel].T, lo[sel].T, hi[sel].T, fixed[sel].T.astype(float),
-                    done[sel].reshape(1, -1).astype(float), self.D_rows[rows].T, self.O_rows[rows].T,
-                    self.F[:, rows], self.kappa[rows].reshape(1, -1), gt, np.full((1, sel.size), o.trust_radius)]
+            cols = [
+                q[sel].T,
+                lo[sel].T,
+                hi[sel].T,
+                fixed[sel].T.astype(float),
+                done[sel].reshape(1, -1).astype(float),
+                self.D_rows[rows].T,
+                self.O_rows[rows].T,
+                self.F[:, rows],
+                self.kappa[rows].reshape(1, -1),
+                gt,
+                np.full((1, sel.size), o.trust_radius),
+            ]
             qn, dn, _, _ = self.call(self._step1[safe], rows, cols)
             q_out[sel], done_out[sel] = qn, dn > 0.5
         return q_out, done_out
 
     def polish(self, idx, q, lam, active, bound, bound_q):
         """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
-        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
-                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        cols = [
+            q.T,
+            lam.T,
+            active.T.astype(float),
+            bound.T.astype(float),
+            bound_q.T,
+            self.D_rows[idx].T,
+            self.O_rows[idx].T,
+            self.F[:, idx],
+        ]
         qn, ln, conv = self.call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
 
@@ -128,8 +161,16 @@ class Evaluator:
         """KKT Newton steps on problems ``idx`` until each converges, at most
         ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
         number of blocks each took (as calling :meth:`polish` until converged)."""
-        cols = [q.T, lam.T, active.T.astype(float), bound.T.astype(float), bound_q.T,
-                self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]
+        cols = [
+            q.T,
+            lam.T,
+            active.T.astype(float),
+            bound.T.astype(float),
+            bound_q.T,
+            self.D_rows[idx].T,
+            self.O_rows[idx].T,
+            self.F[:, idx],
+        ]
         qn, ln, conv, blocks = self.call(self.polish_loop, idx, cols)
         return qn, ln, conv > 0.5, blocks.astype(int)
 
@@ -137,14 +178,21 @@ class Evaluator:
         """KKT pieces ``grad_V, gap, dgap, hess_L, t`` at (q, lam) (m, n) of problems ``idx``
         (default: the whole batch)."""
         idx = np.arange(self.N) if idx is None else idx
-        return tuple(self.call(self._kkt, idx, [q.T, lam.T, self.D_rows[idx].T, self.O_rows[idx].T,
-                                                 self.F[:, idx]]))
+        return tuple(self.call(self._kkt, idx, [q.T, lam.T, self.D_rows[idx].T, self.O_rows[idx].T, self.F[:, idx]]))
 
     def first_contact(self, f_start, f_end, lo, hi, locked_q, free):
         """``hit`` (N,) and the tension just before first contact (N,) on the free path."""
         idx = np.arange(self.N)
-        cols = [f_start.reshape(1, -1), f_end.reshape(1, -1), self.D_np, self.O_np, lo.T, hi.T,
-                np.nan_to_num(locked_q).T, free.T.astype(float)]
+        cols = [
+            f_start.reshape(1, -1),
+            f_end.reshape(1, -1),
+            self.D_np,
+            self.O_np,
+            lo.T,
+            hi.T,
+            np.nan_to_num(locked_q).T,
+            free.T.astype(float),
+        ]
         hit, f = self.call(self._first, idx, cols)
         return hit > 0.5, f
 
@@ -170,9 +218,7 @@ class Evaluator:
         return self.call(self._gaps, idx, [qs.T, design_cols, object_cols])[0]
 
 
-
-def projected_newton(ev: Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
-                      grad_tol: float):
+def projected_newton(ev: Evaluator, q, lo, hi, fixed, work, opt: SolverOptions, grad_tol: float):
     """Minimise the penalised potential over the box, for the points flagged in ``work``.
 
     Projected Newton (Bertsekas 1982) with an ε-binding set, a Newton model
@@ -199,12 +245,10 @@ def projected_newton(ev: Evaluator, q, lo, hi, fixed, work, opt: SolverOptions,
             idx = np.flatnonzero(~done & (ev.safe == safe))
             if idx.size == 0:
                 continue
-            qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx],
-                                           grad_tol, safe)
+            qn, dn, stuck, it = ev.descent(idx, q[idx], lo[idx], hi[idx], fixed[idx], done[idx], grad_tol, safe)
             q[idx], done[idx], iters[idx] = qn, dn, iters[idx] + it
             bad[idx] |= stuck
         if done.all():
             break
     bad |= ~done
     return q, iters, bad
-

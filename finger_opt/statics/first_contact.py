@@ -23,9 +23,16 @@ def free_posture(n, f, d, lo, hi, locked_q, free):
 
 
 def _first_contact_symbols(n):
-    return (ca.SX.sym("f_start"), ca.SX.sym("f_end"), ca.SX.sym("design", design_size(n)),
-            ca.SX.sym("object", OBJECT_SIZE), ca.SX.sym("lo", n), ca.SX.sym("hi", n),
-            ca.SX.sym("locked_q", n), ca.SX.sym("free", n))
+    return (
+        ca.SX.sym("f_start"),
+        ca.SX.sym("f_end"),
+        ca.SX.sym("design", design_size(n)),
+        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("lo", n),
+        ca.SX.sym("hi", n),
+        ca.SX.sym("locked_q", n),
+        ca.SX.sym("free", n),
+    )
 
 
 _FIRST_IN = ["f_start", "f_end", "design", "object", "lo", "hi", "locked_q", "free"]
@@ -63,8 +70,9 @@ def first_contact_dense(n: int, samples: int, bisection: int) -> Packed:
         hit = ca.fmax(hit, first)
         prev = f
     fa = _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free)
-    fn = ca.Function(f"first_contact_dense_n{n}_s{samples}_b{bisection}", list(syms), [hit, fa],
-                     _FIRST_IN, ["hit", "f_touch"])
+    fn = ca.Function(
+        f"first_contact_dense_n{n}_s{samples}_b{bisection}", list(syms), [hit, fa], _FIRST_IN, ["hit", "f_touch"]
+    )
     return Packed(fn, scalars=("hit", "f_touch"))
 
 
@@ -136,13 +144,13 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
         ok = (mid > a) * (moved < _SKIP_SAFETY * g)
         a = ca.if_else(ok, mid, a)
         b = ca.if_else(ok, b, mid)
-    nxt = ca.vertcat(ca.if_else(ins, j, ca.fmax(a, j) + 1), ins,
-                     ca.if_else(ins, f_prev, f1), ca.if_else(ins, f, f1))
+    nxt = ca.vertcat(ca.if_else(ins, j, ca.fmax(a, j) + 1), ins, ca.if_else(ins, f_prev, f1), ca.if_else(ins, f, f1))
     P = ca.vertcat(*syms)
     sample = ca.Function(f"first_contact_sample_n{n}_s{samples}", [S, P], [nxt])
     Ss, Ps = ca.SX.sym("state", 4), ca.SX.sym("params", P.numel())
     idle = ca.Function(f"first_contact_idle_n{n}", [Ss, Ps], [Ss])
     body = ca.Function.conditional(f"first_contact_step_n{n}_s{samples}", [sample], idle)
+
     # Unrolled on the MX level (each call reads the parameters in place), in blocks
     # of 8 samples: a point whose scan has ended runs the idle branch, per block.
     def scan(state, params, steps):
@@ -165,10 +173,11 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
         state = block_sw(1 - working, state, zin)
     # bisection of the bracket, as in the dense scan
     Fa, Fb = ca.SX.sym("fa"), ca.SX.sym("fb")
-    bis = ca.Function(f"first_contact_bisect_n{n}_b{bisection}", [Fa, Fb, *syms],
-                      [_bisect(fs, n, Fa, Fb, bisection, d, obj, lo, hi, lq, free)])
+    bis = ca.Function(
+        f"first_contact_bisect_n{n}_b{bisection}",
+        [Fa, Fb, *syms],
+        [_bisect(fs, n, Fa, Fb, bisection, d, obj, lo, hi, lq, free)],
+    )
     fa = bis(state[2], state[3], *ins_mx)
-    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}", [zin],
-                     [ca.vertcat(state[1], fa)], ["z"], ["y"])
+    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}", [zin], [ca.vertcat(state[1], fa)], ["z"], ["y"])
     return Packed.stacked(fn, [int(x.numel()) for x in syms], [(1, 1), (1, 1)], [True, True])
-

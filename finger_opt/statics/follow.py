@@ -37,6 +37,7 @@ PUSH_ITERATIONS = 8
 PUSH_MARGIN = 1e-12
 PUSH_TRUST = 0.2
 
+
 @cache
 @stored
 def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
@@ -71,9 +72,13 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
         s_min = ca.if_else(below, k / samples, s_min)
         sampled = ca.fmin(sampled, g)
     lower = ca.fmin(lower, sampled)
-    fn = ca.Function(f"path_step_n{n}_s{samples}", [q_a, q_b, d, obj],
-                     [lower, sampled, s_min, gaps[0], gaps[-1]],
-                     ["q_a", "q_b", "design", "object"], ["lower", "sampled", "s_min", "gap_a", "gap_b"])
+    fn = ca.Function(
+        f"path_step_n{n}_s{samples}",
+        [q_a, q_b, d, obj],
+        [lower, sampled, s_min, gaps[0], gaps[-1]],
+        ["q_a", "q_b", "design", "object"],
+        ["lower", "sampled", "s_min", "gap_a", "gap_b"],
+    )
     return Packed(fn)
 
 
@@ -100,7 +105,7 @@ def push_out_kernel(n: int, iterations: int = PUSH_ITERATIONS) -> Packed:
     for _ in range(iterations):
         gd = gap_derivatives(x, d, obj, n, ca.SX.zeros(n))
         g, J = gd["gap"], gd["dgap"] @ ca.diag(free)
-        pred = g + J @ (s - x)                       # the gaps at the target, to first order
+        pred = g + J @ (s - x)  # the gaps at the target, to first order
         w = ca.if_else(pred < PUSH_MARGIN, 1, 0)
         Jw = ca.diag(w) @ J
         # active rows: Jw (s + Jwᵀ y − x) + g = margin; the others: y = 0
@@ -110,8 +115,13 @@ def push_out_kernel(n: int, iterations: int = PUSH_ITERATIONS) -> Packed:
         dx = dx * ca.fmin(1, PUSH_TRUST / ca.fmax(ca.norm_inf(dx), 1e-300))
         x = ca.fmin(ca.fmax(x + dx, lo), hi)
     gap = gap_derivatives(x, d, obj, n)["gap"]
-    fn = ca.Function(f"push_out_n{n}_i{iterations}", [s, q, lo, hi, free, d, obj], [x, gap],
-                     ["target", "start", "lo", "hi", "free", "design", "object"], ["q_out", "gap"])
+    fn = ca.Function(
+        f"push_out_n{n}_i{iterations}",
+        [s, q, lo, hi, free, d, obj],
+        [x, gap],
+        ["target", "start", "lo", "hi", "free", "design", "object"],
+        ["q_out", "gap"],
+    )
     return Packed(fn)
 
 
@@ -150,7 +160,7 @@ def check_segments(ev, idx, q_a, q_b, tol, eps, allowed=None, grow=False):
     lower, sampled, s_min, g_a, g_b = _evaluate(ev, ev.path_kernel(), idx, q_a, q_b)
     near = np.minimum(g_a, g_b)
     contact = near <= eps
-    if allowed is None:      # grow: beyond the deeper of the ends (no chord cuts shallower)
+    if allowed is None:  # grow: beyond the deeper of the ends (no chord cuts shallower)
         allowed = np.where(contact, eps + (np.maximum(-near, 0.0) if grow else 0.0), tol)
     broken = (sampled < -allowed).any(axis=1)
     unsure = ~broken & (lower < -allowed).any(axis=1)
@@ -184,7 +194,7 @@ def pushed_path(ev, idx, q_a, q_b, tol, allowed, lo, hi, fixed):
     todo = np.arange(m)
     K = 2
     free = (~fixed).astype(float)
-    last = np.full(m, np.inf)          # the deepest excess cut at the last K [m]
+    last = np.full(m, np.inf)  # the deepest excess cut at the last K [m]
     while todo.size and K <= FOLLOW_MAX:
         c = todo.size
         rows = idx[todo]
@@ -192,7 +202,7 @@ def pushed_path(ev, idx, q_a, q_b, tol, allowed, lo, hi, fixed):
         P = np.empty((c, K - 1, n))
         G = np.empty((c, K - 1, n))
         prev = q_a[todo]
-        for k in range(1, K):   # each sample from the one before: the path slides on one side
+        for k in range(1, K):  # each sample from the one before: the path slides on one side
             target = q_a[todo] + (k / K) * (q_b[todo] - q_a[todo])
             P[:, k - 1], G[:, k - 1] = _evaluate(ev, kernel, rows, target, prev, lo_t, hi_t, free_t)
             prev = P[:, k - 1]
@@ -231,7 +241,7 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
         done = done_new
         if done.all():
             break
-    X = np.stack(its, axis=1)                                     # (m, T, n), NaN once done
+    X = np.stack(its, axis=1)  # (m, T, n), NaN once done
     last = np.where(np.isnan(X).all(axis=2), -1, np.arange(X.shape[1])).max(axis=1)
     ends_at = np.abs(X[np.arange(m), np.maximum(last, 0)] - q_b).max(axis=1) <= 1e-12
     eps = follow_allowance(ev, rows)
@@ -244,11 +254,12 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     if cand.size == 0:
         return ok, samples
     T = last[cand]
-    who = np.repeat(cand, T)                                      # the step of each sample
-    pos = np.arange(who.size) - np.repeat(np.cumsum(T) - T, T)    # its place in the step
+    who = np.repeat(cand, T)  # the step of each sample
+    pos = np.arange(who.size) - np.repeat(np.cumsum(T) - T, T)  # its place in the step
     S = X[who, pos]
-    P, G = _evaluate(ev, ev.push_kernel(), rows[who], S, S, lo[rows[who]], hi[rows[who]],
-                     (~fixed[rows[who]]).astype(float))
+    P, G = _evaluate(
+        ev, ev.push_kernel(), rows[who], S, S, lo[rows[who]], hi[rows[who]], (~fixed[rows[who]]).astype(float)
+    )
     pushed = np.ones(m, bool)
     np.logical_and.at(pushed, who, (G >= -opt.penetration_tol).all(axis=1))
     # sub-steps: q_a → P_0, P_k → P_k+1, P_last → q_b; those the end gaps and the motion bound
@@ -271,5 +282,5 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     starts = np.cumsum(T) - T
     for c, j in enumerate(cand):
         if pushed[j] and not bad[j]:
-            ok[j], samples[j] = True, P[starts[c]:starts[c] + T[c]]
+            ok[j], samples[j] = True, P[starts[c] : starts[c] + T[c]]
     return ok, samples

@@ -18,10 +18,29 @@ from .ldl import finite_or_zero, ldl, ldl_pivots_ok, spd_solve
 from .packed import Packed, stored
 from .potential import solver_functions
 
-__all__ = ["ARMIJO", "BIND_EPS_MAX", "BOUND_EPS", "Packed", "descent_block", "descent_loop", "finite_or_zero",
-           "first_contact_dense", "first_contact_kernel", "free_posture", "gaps_kernel", "geometry_kernel",
-           "kkt_kernel", "ldl", "ldl_pivots_ok", "polish_block", "polish_loop", "solver_functions", "spd_solve",
-           "statics_kernel", "stored"]
+__all__ = [
+    "ARMIJO",
+    "BIND_EPS_MAX",
+    "BOUND_EPS",
+    "Packed",
+    "descent_block",
+    "descent_loop",
+    "finite_or_zero",
+    "first_contact_dense",
+    "first_contact_kernel",
+    "free_posture",
+    "gaps_kernel",
+    "geometry_kernel",
+    "kkt_kernel",
+    "ldl",
+    "ldl_pivots_ok",
+    "polish_block",
+    "polish_loop",
+    "solver_functions",
+    "spd_solve",
+    "statics_kernel",
+    "stored",
+]
 
 
 @lru_cache(maxsize=None)
@@ -36,6 +55,7 @@ def gaps_kernel(n: int) -> Packed:
 def geometry_kernel(n: int) -> Packed:
     """Packed, compiled ``phalanx_gaps`` (see :func:`finger_opt.model.contact.build_contact`)."""
     from ..model.finger import finger_functions
+
     return Packed(finger_functions(n).phalanx_gaps, matrices=("normal", "point"))
 
 
@@ -44,4 +64,5 @@ def geometry_kernel(n: int) -> Packed:
 def statics_kernel(n: int) -> Packed:
     """Packed, compiled eq. 25 residual (:func:`finger_opt.statics.residual.statics_function`)."""
     from .residual import statics_function
+
     return Packed(statics_function(n))

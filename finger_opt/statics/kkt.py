@@ -15,9 +15,16 @@ from .potential import solver_functions
 
 
 def _polish_symbols(n):
-    return (ca.SX.sym("q", n), ca.SX.sym("lam", n), ca.SX.sym("active", n), ca.SX.sym("bound", n),
-            ca.SX.sym("bound_q", n), ca.SX.sym("design", design_size(n)),
-            ca.SX.sym("object", OBJECT_SIZE), ca.SX.sym("f_tendon"))
+    return (
+        ca.SX.sym("q", n),
+        ca.SX.sym("lam", n),
+        ca.SX.sym("active", n),
+        ca.SX.sym("bound", n),
+        ca.SX.sym("bound_q", n),
+        ca.SX.sym("design", design_size(n)),
+        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("f_tendon"),
+    )
 
 
 _POLISH_IN = ["q", "lam", "active", "bound", "bound_q", "design", "object", "f_tendon"]
@@ -30,8 +37,7 @@ def _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
     Fq = ca.if_else(bound, x - bound_q, gV - ca.mtimes(dgap.T, lm))
     Fl = ca.if_else(active, gap, lm)
     scale = ca.fmax(1, ca.mmax(ca.fabs(gV)))
-    conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (
-        ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
+    conv = (ca.mmax(ca.fabs(Fq)) <= 1e-14 * scale) * (ca.mmax(ca.fabs(Fl)) <= 1e-15 * ca.fmax(1, ca.mmax(ca.fabs(lm))))
     return Fq, Fl, conv, dgap, hL
 
 
@@ -71,8 +77,9 @@ def polish_block(n: int, iterations: int) -> Packed:
         x, lm, _conv = _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)
     # Report convergence of the final iterate, not of the one before the last step.
     conv = _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)[2]
-    fn = ca.Function(f"polish_n{n}_i{iterations}", list(syms), [x, lm, conv], _POLISH_IN,
-                     ["q_out", "lam_out", "converged"])
+    fn = ca.Function(
+        f"polish_n{n}_i{iterations}", list(syms), [x, lm, conv], _POLISH_IN, ["q_out", "lam_out", "converged"]
+    )
     return Packed(fn, scalars=("converged",))
 
 
@@ -95,7 +102,7 @@ def polish_loop(n: int, block: int, calls: int) -> Packed:
     # one step on the MX level: state = [x, lm, done, updates]
     S = ca.SX.sym("state", 2 * n + 2)
     P = ca.vertcat(*syms[2:])
-    x2, lm2, conv = _kkt_step(fs, n, S[0:n], S[n:2 * n], active, bound, bound_q, d, obj, f_t)
+    x2, lm2, conv = _kkt_step(fs, n, S[0:n], S[n : 2 * n], active, bound, bound_q, d, obj, f_t)
     nxt = ca.vertcat(x2, lm2, conv, S[2 * n + 1] + (1 - conv))
     step = ca.Function(f"polish_step_n{n}", [S, P], [nxt])
     Ss, Ps = ca.SX.sym("state", 2 * n + 2), ca.SX.sym("params", P.numel())
@@ -107,21 +114,23 @@ def polish_loop(n: int, block: int, calls: int) -> Packed:
         st = body(st[2 * n], st, Px)
     blk = ca.Function(f"polish_steps_n{n}_k{block}", [Sx, Px], [st])
     blk_sw = ca.Function.conditional(f"polish_blocks_n{n}_k{block}", [blk], skip)
-    fin_res = _kkt_residual(fs, n, S[0:n], S[n:2 * n], active, bound, bound_q, d, obj, f_t)[2]
+    fin_res = _kkt_residual(fs, n, S[0:n], S[n : 2 * n], active, bound, bound_q, d, obj, f_t)[2]
     final = ca.Function(f"polish_final_n{n}", [S, P], [fin_res])
     zin = ca.MX.sym("z", sum(int(x.numel()) for x in syms))
-    state = ca.vertcat(zin[0:2 * n], 0, 0)
-    params = zin[2 * n:]
+    state = ca.vertcat(zin[0 : 2 * n], 0, 0)
+    params = zin[2 * n :]
     for _ in range(calls):
         state = blk_sw(state[2 * n], state, params)
     # converged: seen during the steps, or at the final iterate
     conv_out = ca.fmax(state[2 * n], final(state, params))
     updates = state[2 * n + 1]
     blocks = ca.if_else(state[2 * n], ca.fmax(1, ca.ceil(updates / block)), calls)
-    fn = ca.Function(f"polish_loop_n{n}_k{block}_c{calls}", [zin],
-                     [ca.vertcat(state[0:2 * n], conv_out, blocks)], ["z"], ["y"])
-    return Packed.stacked(fn, [int(x.numel()) for x in syms], [(n, 1), (n, 1), (1, 1), (1, 1)], [False, False, True, True])
-
+    fn = ca.Function(
+        f"polish_loop_n{n}_k{block}_c{calls}", [zin], [ca.vertcat(state[0 : 2 * n], conv_out, blocks)], ["z"], ["y"]
+    )
+    return Packed.stacked(
+        fn, [int(x.numel()) for x in syms], [(n, 1), (n, 1), (1, 1), (1, 1)], [False, False, True, True]
+    )
 
 
 @lru_cache(maxsize=None)

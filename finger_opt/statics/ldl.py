@@ -41,10 +41,10 @@ def spd_solve(H: ca.SX, b: ca.SX, n: int) -> ca.SX:
     (see :func:`finger_opt.statics.descent.descent_block`), so no pivoting is needed."""
     L, D, _ = ldl(H, n)
     y = []
-    for i in range(n):                      # L y = b
+    for i in range(n):  # L y = b
         y.append(b[i] - sum((L[i][k] * y[k] for k in range(i)), 0))
     x = [None] * n
-    for i in reversed(range(n)):            # D Lᵀ x = y
+    for i in reversed(range(n)):  # D Lᵀ x = y
         x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
     return ca.vertcat(*x)
 
@@ -52,4 +52,3 @@ def spd_solve(H: ca.SX, b: ca.SX, n: int) -> ca.SX:
 def finite_or_zero(x: ca.SX) -> ca.SX:
     # NaN compares false, so NaN and ±inf both become 0.
     return ca.if_else(ca.fabs(x) < ca.inf, x, 0)
-

@@ -128,7 +128,6 @@ class SolverOptions:
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
 
 
-
 def torque_scale(q, k, p, r, f, hold=None) -> np.ndarray:
     """The largest torque in eq. 25 of each problem [N·m], shape (N,).
 
@@ -145,4 +144,3 @@ def residual_tolerance(opt: SolverOptions, scale) -> np.ndarray:
     """Accepted eq. 25 residual [N·m]: ``residual_tol``, or ``residual_rel_tol`` of the
     largest torque involved (``scale``, see :func:`torque_scale`) where that is larger."""
     return np.maximum(opt.residual_tol, opt.residual_rel_tol * np.asarray(scale, float))
-

@@ -30,8 +30,9 @@ class Packed:
         Number of rows of each input; shape of each output.
     """
 
-    def __init__(self, fn: ca.Function, scalars: tuple[str, ...] = (),
-                 matrices: tuple[str, ...] = (), compile: bool = True):
+    def __init__(
+        self, fn: ca.Function, scalars: tuple[str, ...] = (), matrices: tuple[str, ...] = (), compile: bool = True
+    ):
         ins = [ca.SX.sym(fn.name_in(i), fn.size_in(i)) for i in range(fn.n_in())]
         outs = fn(*ins)
         outs = outs if isinstance(outs, (list, tuple)) else [outs]
@@ -39,8 +40,7 @@ class Packed:
         self.out_shapes = [tuple(o.shape) for o in outs]
         # With one phalanx a scalar, a vector and a matrix all look 1×1; the names say which.
         self.scalar = [fn.name_out(i) in scalars for i in range(fn.n_out())]
-        self.matrix = [fn.name_out(i) in matrices or shape[1] > 1
-                       for i, shape in enumerate(self.out_shapes)]
+        self.matrix = [fn.name_out(i) in matrices or shape[1] > 1 for i, shape in enumerate(self.out_shapes)]
         z = ca.vertcat(*[ca.vec(x) for x in ins])
         y = ca.vertcat(*[ca.vec(o) for o in outs])
         packed = ca.Function(fn.name(), [z], [y], ["z"], ["y"])
@@ -69,7 +69,7 @@ class Packed:
         out, r = [], 0
         m = y.shape[1]
         for (rows, cols), scalar, matrix in zip(self.out_shapes, self.scalar, self.matrix):
-            block = y[r:r + rows * cols]
+            block = y[r : r + rows * cols]
             r += rows * cols
             if scalar:
                 out.append(block[0])
@@ -106,14 +106,20 @@ def stored(builder):
         if info is not None:
             fn, batch = load_library_function(info["name"], info["library"])
             if fn is not None and batch is not None:
-                return Packed.of_parts(fn, batch, info["in_sizes"], info["out_shapes"], info["scalar"],
-                                       info["matrix"])
+                return Packed.of_parts(fn, batch, info["in_sizes"], info["out_shapes"], info["scalar"], info["matrix"])
         res = builder(*args, **kwargs)
         lib = library_of(res.fn)
         if lib is not None and res.batch is not None:
-            store.save({"name": res.fn.name(), "library": str(lib), "in_sizes": res.in_sizes,
-                        "out_shapes": [list(s) for s in res.out_shapes], "scalar": res.scalar,
-                        "matrix": res.matrix})
+            store.save(
+                {
+                    "name": res.fn.name(),
+                    "library": str(lib),
+                    "in_sizes": res.in_sizes,
+                    "out_shapes": [list(s) for s in res.out_shapes],
+                    "scalar": res.scalar,
+                    "matrix": res.matrix,
+                }
+            )
         return res
 
     return wrapper

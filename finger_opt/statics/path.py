@@ -136,9 +136,16 @@ class StepCheck:
     snap: np.ndarray | None = None
 
 
-def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: float,
-                g_a: np.ndarray | None = None, g_b: np.ndarray | None = None,
-                box=None) -> StepCheck:
+def check_steps(
+    ev,
+    idx: np.ndarray,
+    q_a: np.ndarray,
+    q_b: np.ndarray,
+    tol: float,
+    g_a: np.ndarray | None = None,
+    g_b: np.ndarray | None = None,
+    box=None,
+) -> StepCheck:
     """Check the steps ``q_a → q_b`` (m, n) of problems ``idx`` (see the module docstring).
 
     ``clean``: the straight segment keeps every phalanx within ``SNAP_DEPTH (R + ρ)`` of the
@@ -155,8 +162,7 @@ def check_steps(ev, idx: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, tol: floa
         return StepCheck(np.ones(0, bool), np.zeros(0, int), np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
     eps = follow_allowance(ev, idx)[:, None]
     deep = (SNAP_DEPTH / FOLLOW_CUT) * eps
-    out = StepCheck(np.ones(m, bool), np.zeros(m, int), np.zeros(m), np.zeros(m), [None] * m,
-                    np.zeros(m, bool))
+    out = StepCheck(np.ones(m, bool), np.zeros(m, int), np.zeros(m), np.zeros(m), [None] * m, np.zeros(m, bool))
     rest = np.arange(m)
     if g_a is not None and g_b is not None:
         allowed = np.where(np.minimum(g_a, g_b) <= deep, deep, tol)
@@ -230,8 +236,7 @@ def record_step(path: list, tension: float, followed, q, snap: bool = False) -> 
     path.append((float(tension), q.copy(), 2 if snap else 0))
 
 
-def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None,
-                record=None):
+def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None, record=None):
     """Raise the tension from ``f_start`` to ``f_final`` on the points ``todo``, checking each step.
 
     Parameters
@@ -271,7 +276,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
     links_min = ev.D_np[design_slices(n)["links"]].min(axis=0)
     kappa_max = opt.kappa * KAPPA_MAX_FACTOR
     active = todo.copy()
-    g_acc = np.zeros((N, n))                 # gaps at the last accepted posture
+    g_acc = np.zeros((N, n))  # gaps at the last accepted posture
     first = np.flatnonzero(todo)
     if first.size:
         g_acc[first] = ev.gaps_many(q[first], ev.D_np[:, first], ev.O_np[:, first])
@@ -283,14 +288,21 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         q_new, it, bad = descend(ev, q, lo, hi, fixed, active, opt, tol)
         iters += it
         g_new = ev.gaps_many(q_new[idx], ev.D_np[:, idx], ev.O_np[:, idx])
-        chk = check_steps(ev, idx, q[idx], q_new[idx], opt.penetration_tol, g_acc[idx], g_new,
-                          None if record is None else (lo[idx], hi[idx], fixed[idx]))
+        chk = check_steps(
+            ev,
+            idx,
+            q[idx],
+            q_new[idx],
+            opt.penetration_tol,
+            g_acc[idx],
+            g_new,
+            None if record is None else (lo[idx], hi[idx], fixed[idx]),
+        )
         # a snap (no followed path from the segment): the path the descent itself took (before
         # any change of the penalty, so that repeating it ends where the step ended)
         sn = np.flatnonzero(chk.snap)
         if sn.size:
-            fol, smp = descent_path(ev, idx[sn], q[idx[sn]], q_new[idx[sn]], lo, hi, fixed,
-                                    tol[idx[sn]], opt)
+            fol, smp = descent_path(ev, idx[sn], q[idx[sn]], q_new[idx[sn]], lo, hi, fixed, tol[idx[sn]], opt)
             chk.snap[sn[fol]] = False
             for j in np.flatnonzero(fol):
                 chk.followed[sn[j]] = smp[j]
@@ -328,9 +340,11 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         for j, k in zip(np.flatnonzero(~ok), bad_idx):
             if quit_[k]:
                 fa = f_start[k] + (f_final[k] - f_start[k]) * lam_acc[k]
-                broken[k] = (f"closing path broke between {fa:.6g} and {f_try[k]:.6g} N: phalanx "
-                             f"{chk.phalanx[j]} would pass {chk.depth[j] * M_TO_MM:.3g} mm into the object "
-                             f"(at {chk.s[j] * 100:.0f} % of the step)")
+                broken[k] = (
+                    f"closing path broke between {fa:.6g} and {f_try[k]:.6g} N: phalanx "
+                    f"{chk.phalanx[j]} would pass {chk.depth[j] * M_TO_MM:.3g} mm into the object "
+                    f"(at {chk.s[j] * 100:.0f} % of the step)"
+                )
         active[give_up] = False
         if progress is not None and todo.any():
             progress(float(np.mean(np.where(active, lam_acc, 1.0)[todo])))

@@ -94,7 +94,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
             # (in the first round the data at the descent solution are current: only
             # t is read before the next refresh, and it does not depend on lam)
             refresh(w)
-        merged[w] &= active[w]    # a merged contact stays merged while it is held
+        merged[w] &= active[w]  # a merged contact stays merged while it is held
         act_w, lam_w, mrg_w, t_w = active[w], lam[w], merged[w], t[w]
         for j in range(n - 1):
             dup = act_w[:, j] & act_w[:, j + 1] & (t_w[:, j] >= 1.0) & (t_w[:, j + 1] <= 0.0)
@@ -106,8 +106,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         newton_w = np.zeros(w.size, bool)
         if ev.polish_loop is not None and w.size:
             # all blocks in one call, each point stopping when it converges
-            qn, ln, newton_w, blocks = ev.polish_all(w, q[w], lam[w], active[w], bound_set[w],
-                                                     bound_val[w])
+            qn, ln, newton_w, blocks = ev.polish_all(w, q[w], lam[w], active[w], bound_set[w], bound_val[w])
             q[w], lam[w] = qn, ln
             iters[w] += opt.polish_block * blocks
         for _call in range(opt.polish_calls if ev.polish_loop is None else 0):
@@ -115,8 +114,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
             if sub.size == 0:
                 break
             idx = w[sub]
-            qn, ln, conv = ev.polish(idx, q[idx], lam[idx], active[idx], bound_set[idx],
-                                     bound_val[idx])
+            qn, ln, conv = ev.polish(idx, q[idx], lam[idx], active[idx], bound_set[idx], bound_val[idx])
             q[idx], lam[idx], newton_w[sub] = qn, ln, conv
             iters[idx] += opt.polish_block
         refresh(w)
@@ -129,8 +127,8 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         neg = act_w & (lam_w < -opt.force_tol)
         pen = ~act_w & (gap_w < -opt.penetration_tol)
         atlo_w, athi_w = at_lo[w], at_hi[w]
-        wrong_lo = atlo_w & (hold_w > opt.force_tol)     # lower stop must push in flexion: hold ≤ 0
-        wrong_hi = athi_w & (hold_w < -opt.force_tol)    # upper stop resists flexion: hold ≥ 0
+        wrong_lo = atlo_w & (hold_w > opt.force_tol)  # lower stop must push in flexion: hold ≤ 0
+        wrong_hi = athi_w & (hold_w < -opt.force_tol)  # upper stop resists flexion: hold ≥ 0
         out_lo = ~bset_w & (q_w < lo_w - 1e-12)
         out_hi = ~bset_w & (q_w > hi_w + 1e-12)
         consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
@@ -142,8 +140,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         # the rows to change: every working row that is not ok yet
         ch = ~ok_w
         c = w[ch]
-        neg, pen, wrong_lo, wrong_hi, out_lo, out_hi = (x[ch] for x in (neg, pen, wrong_lo, wrong_hi,
-                                                                         out_lo, out_hi))
+        neg, pen, wrong_lo, wrong_hi, out_lo, out_hi = (x[ch] for x in (neg, pen, wrong_lo, wrong_hi, out_lo, out_hi))
         newton_c, hold_c, act_c, lam_c = newton_w[ch], hold_w[ch], act_w[ch], lam_w[ch]
         atlo_c, athi_c, fixed_c = atlo_w[ch], athi_w[ch], fixed[c]
         # release the most negative contact / stop first: one change at a time avoids cycling
@@ -180,22 +177,25 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     # unique.  Solve those points as such: posture from the contact equations,
     # forces by non-negative least squares.
     for k in np.flatnonzero(valid & ~ok):
-        sol = _overdetermined(ev, k, q_descent[k], lo[k], hi[k], fixed[k], active_init[k],
-                              at_lo_init[k], at_hi_init[k], opt, radius[k])
+        sol = _overdetermined(
+            ev, k, q_descent[k], lo[k], hi[k], fixed[k], active_init[k], at_lo_init[k], at_hi_init[k], opt, radius[k]
+        )
         if sol is not None:
             q[k], lam[k], active[k], hold[k], at_lo[k], at_hi[k] = sol
             ok[k] = True
             merged[k] = False
     near = np.max(np.abs(q - q_descent), axis=1) <= radius
     for k in np.flatnonzero(valid & ~ok):
-        why[k] = ("exact solve left the basin of the descent solution" if not near[k]
-                  else "no consistent active set (contacts and joint stops) found")
+        why[k] = (
+            "exact solve left the basin of the descent solution"
+            if not near[k]
+            else "no consistent active set (contacts and joint stops) found"
+        )
     bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
     return Polished(q, lam, active, hold, bound, ok, why, merged, iters)
 
 
-def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_hi,
-                    opt: SolverOptions, radius: float):
+def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_hi, opt: SolverOptions, radius: float):
     """Exact equilibrium of point ``k`` when its contacts and stops over-determine the posture.
 
     Gauss–Newton puts the active contacts exactly on the object with the held
@@ -209,9 +209,10 @@ def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_
     held = fixed | at_lo | at_hi
     free = ~held
     if not active.any() or active.sum() < free.sum():
-        return None            # not over-determined: the regular polish applies
+        return None  # not over-determined: the regular polish applies
     # (imported here, past that test: scipy.optimize costs 0.3 s to import)
     from scipy.optimize import nnls
+
     idx = np.array([k])
     q = q0.copy()
     A = np.flatnonzero(active)
@@ -241,4 +242,3 @@ def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_
     if (~active & (gap < -opt.penetration_tol)).any():
         return None
     return q, lam, active, hold, at_lo, at_hi
-

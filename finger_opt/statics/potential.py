@@ -77,16 +77,29 @@ def solver_functions(n: int) -> dict[str, ca.Function]:
     # cse: the penalty weights and the gap derivatives share the gaps
     opts = {"cse": True}
     return {
-        "penalty_data": ca.Function("penalty_data", [q, d, obj, f_t, kappa],
-                                    [value, grad_V, pd["gap"], pd["dgap"], hess_curv],
-                                    ["q", "design", "object", "f_tendon", "kappa"],
-                                    ["value", "grad_V", "gap", "dgap", "hess_L"], opts),
-        "penalty_value": ca.Function("penalty_value", [q, d, obj, f_t, kappa], [value],
-                                     ["q", "design", "object", "f_tendon", "kappa"], ["value"], opts),
-        "kkt_data": ca.Function("kkt_data", [q, lam, d, obj, f_t],
-                                [grad_V, kd["gap"], kd["dgap"], hess_L, kd["t"]],
-                                ["q", "lam", "design", "object", "f_tendon"],
-                                ["grad_V", "gap", "dgap", "hess_L", "t"], opts),
-        "free_gaps": ca.Function("free_gaps", [q, d, obj], [gap],
-                                 ["q", "design", "object"], ["gap"], opts),
+        "penalty_data": ca.Function(
+            "penalty_data",
+            [q, d, obj, f_t, kappa],
+            [value, grad_V, pd["gap"], pd["dgap"], hess_curv],
+            ["q", "design", "object", "f_tendon", "kappa"],
+            ["value", "grad_V", "gap", "dgap", "hess_L"],
+            opts,
+        ),
+        "penalty_value": ca.Function(
+            "penalty_value",
+            [q, d, obj, f_t, kappa],
+            [value],
+            ["q", "design", "object", "f_tendon", "kappa"],
+            ["value"],
+            opts,
+        ),
+        "kkt_data": ca.Function(
+            "kkt_data",
+            [q, lam, d, obj, f_t],
+            [grad_V, kd["gap"], kd["dgap"], hess_L, kd["t"]],
+            ["q", "lam", "design", "object", "f_tendon"],
+            ["grad_V", "gap", "dgap", "hess_L", "t"],
+            opts,
+        ),
+        "free_gaps": ca.Function("free_gaps", [q, d, obj], [gap], ["q", "design", "object"], ["gap"], opts),
     }

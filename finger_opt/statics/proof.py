@@ -12,8 +12,22 @@ from .polish import Polished
 from .solution import BatchEquilibrium
 
 
-def prove(ev: Evaluator, opt: SolverOptions, res: Polished, converged, valid, reason, lo, hi, k, p, r,
-          tendon, iterations, brake_limit) -> BatchEquilibrium:
+def prove(
+    ev: Evaluator,
+    opt: SolverOptions,
+    res: Polished,
+    converged,
+    valid,
+    reason,
+    lo,
+    hi,
+    k,
+    p,
+    r,
+    tendon,
+    iterations,
+    brake_limit,
+) -> BatchEquilibrium:
     """Check the polished equilibria ``res`` of a batch and return them as a :class:`BatchEquilibrium`.
 
     A point flagged ``converged`` (N,) that fails a check is not converged, with the check as its
@@ -29,8 +43,11 @@ def prove(ev: Evaluator, opt: SolverOptions, res: Polished, converged, valid, re
     tau_lim = np.where(np.abs(bound) == 1, hold, 0.0)
     tau_brk = np.where(bound == 2, hold, 0.0)
     # eq. 25 from Kane's contact Jacobian: independent of the gap gradients the solver used
-    resid = ev.call(kernels.statics_kernel(n), all_idx,
-                    [q.T, ev.D_np, uu.T, vv.T, phi.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T])[0]
+    resid = ev.call(
+        kernels.statics_kernel(n),
+        all_idx,
+        [q.T, ev.D_np, uu.T, vv.T, phi.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T],
+    )[0]
     resid_max = np.max(np.abs(resid), axis=1)
     res_tol = residual_tolerance(opt, torque_scale(q, k, p, r, tendon, hold))
     min_gap = gap.min(axis=1)
@@ -39,8 +56,7 @@ def prove(ev: Evaluator, opt: SolverOptions, res: Polished, converged, valid, re
         bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= res_tol))
         bad_pen = converged & ~bad_res & (min_gap < -opt.penetration_tol)
         bad_eig = converged & ~bad_res & ~bad_pen & (eig < -opt.hessian_tol)
-        bad_lim = converged & ~bad_res & ~bad_pen & ~bad_eig & (
-            (q < lo - 1e-12) | (q > hi + 1e-12)).any(axis=1)
+        bad_lim = converged & ~bad_res & ~bad_pen & ~bad_eig & ((q < lo - 1e-12) | (q > hi + 1e-12)).any(axis=1)
     for j in np.flatnonzero(bad_res):
         reason[j] = f"eq. 25 residual {resid_max[j]:.2e} N·m above its tolerance {res_tol[j]:.2e} N·m"
     for j in np.flatnonzero(bad_pen):
@@ -51,16 +67,36 @@ def prove(ev: Evaluator, opt: SolverOptions, res: Polished, converged, valid, re
         reason[j] = "joint outside its limits"
     converged = converged & ~(bad_res | bad_pen | bad_eig | bad_lim)
     force = np.einsum("kij,kj->ki", normal, np.where(active, lam, 0.0))
-    return BatchEquilibrium(q=q, lam=np.where(active, lam, 0.0), active=active, hold=hold,
-                            bound=bound, converged=converged, valid=valid, reason=reason,
-                            residual=resid_max, min_gap=min_gap, min_reduced_eig=eig,
-                            force_on_object=force, normal=normal, point=point, u=uu, v=vv, t=t, phi=phi,
-                            tendon=tendon, iterations=iterations, merged=res.merged, brake_limit=brake_limit,
-                            residual_tol=res_tol)
+    return BatchEquilibrium(
+        q=q,
+        lam=np.where(active, lam, 0.0),
+        active=active,
+        hold=hold,
+        bound=bound,
+        converged=converged,
+        valid=valid,
+        reason=reason,
+        residual=resid_max,
+        min_gap=min_gap,
+        min_reduced_eig=eig,
+        force_on_object=force,
+        normal=normal,
+        point=point,
+        u=uu,
+        v=vv,
+        t=t,
+        phi=phi,
+        tendon=tendon,
+        iterations=iterations,
+        merged=res.merged,
+        brake_limit=brake_limit,
+        residual_tol=res_tol,
+    )
 
 
-def reduced_min_eig(ev: Evaluator, q, lam, active, bound, opt: SolverOptions,
-                     rows: np.ndarray | None = None) -> np.ndarray:
+def reduced_min_eig(
+    ev: Evaluator, q, lam, active, bound, opt: SolverOptions, rows: np.ndarray | None = None
+) -> np.ndarray:
     """Smallest eigenvalue of the Lagrangian Hessian on the tangent space of the active set.
 
     The tangent space is the null space of ``C``: the strongly active contact
@@ -88,13 +124,13 @@ def reduced_min_eig(ev: Evaluator, q, lam, active, bound, opt: SolverOptions,
     held = bound != 0
     As = np.nan_to_num(np.where(strong[:, :, None], dgap, 0.0))
     gram = As.transpose(0, 2, 1) @ As + held[:, :, None] * np.eye(n)[None]
-    w, V = np.linalg.eigh(gram)                           # w (m, n) ascending, V (m, n, n)
+    w, V = np.linalg.eigh(gram)  # w (m, n) ascending, V (m, n, n)
     null = w <= 1e-14 * np.maximum(1.0, w[:, -1:])
     B = V.transpose(0, 2, 1) @ hL @ V
     big = 1e6 * (1.0 + np.abs(hL).max(axis=(1, 2)))
     both = null[:, :, None] & null[:, None, :]
     B = np.where(both, B, 0.0) + np.where(~null, big[:, None], 0.0)[:, :, None] * np.eye(n)[None]
-    finite = np.isfinite(B).all(axis=(1, 2))   # failed points carry NaN postures
+    finite = np.isfinite(B).all(axis=(1, 2))  # failed points carry NaN postures
     eig = np.linalg.eigvalsh(np.where(finite[:, None, None], B, 0.0))[:, 0]
     out[rows] = np.where(finite, np.where(null.any(axis=1), eig, np.inf), np.nan)
     return out

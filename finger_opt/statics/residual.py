@@ -50,9 +50,12 @@ def statics_function(n: int) -> ca.Function:
     J_tr = ca.jacobian(tendon_length(q, d, n), q)
     res = J.T @ (R @ f_c) + spring_torque(q, d, n) + tau_b + tau_l - J_tr.T * f_t
     return ca.Function(
-        "statics", [q, d, u, v, phi, f_c, f_t, tau_b, tau_l], [res],
+        "statics",
+        [q, d, u, v, phi, f_c, f_t, tau_b, tau_l],
+        [res],
         ["q", "design", "u", "v", "phi", "f_contact", "f_tendon", "tau_brake", "tau_limit"],
-        ["residual"])
+        ["residual"],
+    )
 
 
 @lru_cache(maxsize=None)
@@ -78,5 +81,10 @@ def joint_load_function(n: int) -> ca.Function:
     R = contact_rotation(q, d, phi, n)
     J_tr = ca.jacobian(tendon_length(q, d, n), q)
     hold_free = J_tr.T * f_t - spring_torque(q, d, n)
-    return ca.Function("joint_load", [q, d, u, v, phi, f_t], [hold_free, J.T @ R],
-                       ["q", "design", "u", "v", "phi", "f_tendon"], ["hold_free", "JR"])
+    return ca.Function(
+        "joint_load",
+        [q, d, u, v, phi, f_t],
+        [hold_free, J.T @ R],
+        ["q", "design", "u", "v", "phi", "f_tendon"],
+        ["hold_free", "JR"],
+    )

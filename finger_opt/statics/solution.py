@@ -159,14 +159,22 @@ class BatchEquilibrium:
         n = self.q.shape[1]
         locked = self.bound[k] == 2
         if not self.converged[k]:
-            return Equilibrium(converged=False, reason=self.reason[k], valid=bool(self.valid[k]),
-                               q=np.full(n, np.nan), tendon=float(self.tendon[k]),
-                               joint_limit_torque=np.full(n, np.nan),
-                               at_limit=[None] * n, brake_torque=np.full(n, np.nan),
-                               locked=locked, residual=float(self.residual[k]),
-                               min_gap=float(self.min_gap[k]), iterations=int(self.iterations[k]),
-                               residual_tol=self._res_tol(k),
-                               path=None if self.path is None else self.path[k])
+            return Equilibrium(
+                converged=False,
+                reason=self.reason[k],
+                valid=bool(self.valid[k]),
+                q=np.full(n, np.nan),
+                tendon=float(self.tendon[k]),
+                joint_limit_torque=np.full(n, np.nan),
+                at_limit=[None] * n,
+                brake_torque=np.full(n, np.nan),
+                locked=locked,
+                residual=float(self.residual[k]),
+                min_gap=float(self.min_gap[k]),
+                iterations=int(self.iterations[k]),
+                residual_tol=self._res_tol(k),
+                path=None if self.path is None else self.path[k],
+            )
         contacts = []
         for j in np.flatnonzero(self.active[k]):
             t = self.t[k, j]
@@ -176,26 +184,44 @@ class BatchEquilibrium:
                 region = "joint" if (j + 1 < n and self.active_merged(k, j)) else "outboard end"
             else:
                 region = "pad"
-            contacts.append(Contact(phalanx=int(j + 1), point=self.point[k, :, j].copy(),
-                                    normal=self.normal[k, :, j].copy(),
-                                    normal_force=float(self.lam[k, j]), u=float(self.u[k, j]),
-                                    v=float(self.v[k, j]), phi=float(self.phi[k, j]),
-                                    region=region))
+            contacts.append(
+                Contact(
+                    phalanx=int(j + 1),
+                    point=self.point[k, :, j].copy(),
+                    normal=self.normal[k, :, j].copy(),
+                    normal_force=float(self.lam[k, j]),
+                    u=float(self.u[k, j]),
+                    v=float(self.v[k, j]),
+                    phi=float(self.phi[k, j]),
+                    region=region,
+                )
+            )
         at_limit = [{-1: "lower", 1: "upper"}.get(int(b)) for b in self.bound[k]]
         limit_t = np.where(np.abs(self.bound[k]) == 1, self.hold[k], 0.0)
         brake_t = np.where(locked, self.hold[k], 0.0)
         holds = None
         if self.brake_limit is not None and locked.any():
             holds = np.where(locked, np.abs(brake_t) <= self.brake_limit[k] + 1e-12, True)
-        return Equilibrium(converged=True, reason="", valid=True, q=self.q[k].copy(),
-                           tendon=float(self.tendon[k]), contacts=contacts,
-                           force_on_object=self.force_on_object[k].copy(),
-                           joint_limit_torque=limit_t, at_limit=at_limit, brake_torque=brake_t,
-                           locked=locked, brake_holds=holds, residual=float(self.residual[k]),
-                           min_gap=float(self.min_gap[k]),
-                           min_reduced_eig=float(self.min_reduced_eig[k]),
-                           iterations=int(self.iterations[k]), residual_tol=self._res_tol(k),
-                           path=None if self.path is None else self.path[k])
+        return Equilibrium(
+            converged=True,
+            reason="",
+            valid=True,
+            q=self.q[k].copy(),
+            tendon=float(self.tendon[k]),
+            contacts=contacts,
+            force_on_object=self.force_on_object[k].copy(),
+            joint_limit_torque=limit_t,
+            at_limit=at_limit,
+            brake_torque=brake_t,
+            locked=locked,
+            brake_holds=holds,
+            residual=float(self.residual[k]),
+            min_gap=float(self.min_gap[k]),
+            min_reduced_eig=float(self.min_reduced_eig[k]),
+            iterations=int(self.iterations[k]),
+            residual_tol=self._res_tol(k),
+            path=None if self.path is None else self.path[k],
+        )
 
     def _res_tol(self, k: int) -> float:
         return float("nan") if self.residual_tol is None else float(self.residual_tol[k])

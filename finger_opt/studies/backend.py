@@ -40,20 +40,30 @@ log = logging.getLogger("finger_opt.studies")
 
 # libpq parameters finger-opt sets unless the URL or the environment sets them.
 PG_DEFAULTS = {
-    "connect_timeout": 10,                         # s: a server that never answers the handshake
-    "options": "-c statement_timeout=60s",         # no single statement may hang a run
-    "keepalives": 1, "keepalives_idle": 30,        # a server or network lost mid-run: ~1 min
-    "keepalives_interval": 10, "keepalives_count": 3,
+    "connect_timeout": 10,  # s: a server that never answers the handshake
+    "options": "-c statement_timeout=60s",  # no single statement may hang a run
+    "keepalives": 1,
+    "keepalives_idle": 30,  # a server or network lost mid-run: ~1 min
+    "keepalives_interval": 10,
+    "keepalives_count": 3,
 }
 _PG_ENV = {"connect_timeout": "PGCONNECT_TIMEOUT", "options": "PGOPTIONS"}
 SQLITE_BUSY_TIMEOUT_S = 60
 # WAL mode, with the log checkpointed every 256 pages (1 MiB of 4 KiB pages) and truncated back to
 # 1 MiB after a checkpoint: a sweep's log stays about 1 MiB, however many points it stores.
-SQLITE_PRAGMAS = ("PRAGMA journal_mode=WAL", "PRAGMA synchronous=NORMAL", "PRAGMA wal_autocheckpoint=256",
-                  f"PRAGMA journal_size_limit={1 << 20}")
+SQLITE_PRAGMAS = (
+    "PRAGMA journal_mode=WAL",
+    "PRAGMA synchronous=NORMAL",
+    "PRAGMA wal_autocheckpoint=256",
+    f"PRAGMA journal_size_limit={1 << 20}",
+)
 _SQLITE_HEADER = b"SQLite format 3\x00"
-_DRIVERS = {"sqlite": "sqlite", "sqlite+pysqlite": "sqlite", "postgresql": "postgresql",
-            "postgresql+psycopg": "postgresql"}
+_DRIVERS = {
+    "sqlite": "sqlite",
+    "sqlite+pysqlite": "sqlite",
+    "postgresql": "postgresql",
+    "postgresql+psycopg": "postgresql",
+}
 
 
 class StorageError(ConfigError):
@@ -71,7 +81,7 @@ def masked(url) -> str:
     """The URL without its password (for files and messages)."""
     try:
         return sa.engine.make_url(url).render_as_string(hide_password=True)
-    except Exception:      # noqa: BLE001 — not an SQLAlchemy URL; shown as given
+    except Exception:  # noqa: BLE001 — not an SQLAlchemy URL; shown as given
         return str(url)
 
 
@@ -86,14 +96,18 @@ def storage_url(url: str) -> sa.engine.URL:
     """
     try:
         u = sa.engine.make_url(url)
-    except Exception:      # noqa: BLE001 — SQLAlchemy's ArgumentError, or not a string
+    except Exception:  # noqa: BLE001 — SQLAlchemy's ArgumentError, or not a string
         u = None
     kind = _DRIVERS.get(u.drivername) if u is not None else None
     if kind is None:
-        hint = (" (finger-opt drives PostgreSQL with psycopg 3: postgresql:// or postgresql+psycopg://)"
-                if u is not None and u.drivername.startswith("postgresql+") else "")
-        raise ConfigError("--storage", f"must be a postgresql://USER@HOST/DB or sqlite:///PATH URL, "
-                                       f"got {masked(url)!r}{hint}")
+        hint = (
+            " (finger-opt drives PostgreSQL with psycopg 3: postgresql:// or postgresql+psycopg://)"
+            if u is not None and u.drivername.startswith("postgresql+")
+            else ""
+        )
+        raise ConfigError(
+            "--storage", f"must be a postgresql://USER@HOST/DB or sqlite:///PATH URL, got {masked(url)!r}{hint}"
+        )
     if kind == "sqlite":
         if not u.database or u.database == ":memory:" or u.database.startswith("file:"):
             raise ConfigError("--storage", f"an SQLite storage needs a file: sqlite:///PATH, got {url!r}")
@@ -101,8 +115,11 @@ def storage_url(url: str) -> sa.engine.URL:
     try:
         import psycopg  # noqa: F401
     except ImportError:
-        raise ConfigError("--storage", "a postgresql:// storage needs the psycopg driver, which is not "
-                                       "installed: pip install 'finger-opt[postgres]'") from None
+        raise ConfigError(
+            "--storage",
+            "a postgresql:// storage needs the psycopg driver, which is not "
+            "installed: pip install 'finger-opt[postgres]'",
+        ) from None
     return u.set(drivername="postgresql+psycopg")
 
 
@@ -114,8 +131,9 @@ def sqlite_path(url) -> Path | None:
 
 def pg_connect_args(u: sa.engine.URL) -> dict:
     """:data:`PG_DEFAULTS` less what the URL's query or libpq's environment variables set."""
-    return {k: v for k, v in PG_DEFAULTS.items()
-            if k not in u.query and not (k in _PG_ENV and os.environ.get(_PG_ENV[k]))}
+    return {
+        k: v for k, v in PG_DEFAULTS.items() if k not in u.query and not (k in _PG_ENV and os.environ.get(_PG_ENV[k]))
+    }
 
 
 def engine_kwargs(u: sa.engine.URL) -> dict:
@@ -135,6 +153,7 @@ def make_engine(url) -> sa.Engine:
     u = url if isinstance(url, sa.engine.URL) else storage_url(url)
     eng = sa.create_engine(u, **engine_kwargs(u))
     if _DRIVERS[u.drivername] == "sqlite":
+
         @sa.event.listens_for(eng, "connect")
         def _connect(dbapi_conn, _record):
             # let SQLAlchemy, not pysqlite, decide when transactions begin
@@ -147,6 +166,7 @@ def make_engine(url) -> sa.Engine:
         @sa.event.listens_for(eng, "begin")
         def _begin(conn):
             conn.exec_driver_sql("BEGIN IMMEDIATE")
+
     return eng
 
 
@@ -235,8 +255,10 @@ def _explain(exc: BaseException, url) -> tuple[str, str]:
     low = text.lower()
     if path is not None:
         if "disk is full" in low or "disk i/o error" in low or "no space" in low:
-            return where, (f"{text}: the disk is full or failing; free space and rerun the same command "
-                           "to continue (finished points are kept)")
+            return where, (
+                f"{text}: the disk is full or failing; free space and rerun the same command "
+                "to continue (finished points are kept)"
+            )
         if "not a database" in low or "malformed" in low:
             return where, f"{text}; {damaged_hint(url)}"
         if "locked" in low:

@@ -27,7 +27,7 @@ import sqlalchemy as sa
 
 from .backend import make_engine, sqlite_path
 
-EVALUATED = "finger_opt_status"        # user attr: set on every trial finger-opt evaluated
+EVALUATED = "finger_opt_status"  # user attr: set on every trial finger-opt evaluated
 
 
 class BudgetLock:
@@ -54,8 +54,9 @@ class BudgetLock:
         else:
             self._engine = make_engine(url)
             self._conn = self._engine.connect()
-            self._key = int.from_bytes(hashlib.sha256(f"finger-opt search {name}".encode()).digest()[:8],
-                                       "big", signed=True)
+            self._key = int.from_bytes(
+                hashlib.sha256(f"finger-opt search {name}".encode()).digest()[:8], "big", signed=True
+            )
 
     def __enter__(self):
         if self._conn is not None:
@@ -63,6 +64,7 @@ class BudgetLock:
             self._conn.commit()
         elif self._path is not None:
             import fcntl
+
             self._fh = open(self._path, "a+")
             fcntl.flock(self._fh, fcntl.LOCK_EX)
         return self
@@ -73,6 +75,7 @@ class BudgetLock:
             self._conn.commit()
         elif self._fh is not None:
             import fcntl
+
             fcntl.flock(self._fh, fcntl.LOCK_UN)
             self._fh.close()
             self._fh = None
@@ -119,8 +122,15 @@ def fail_orphans(ost, rdb, mine) -> int:
     try:
         # Optuna's heartbeat table (its RDB schema since v2.9); without it, nothing to recover here
         with rdb.engine.connect() as c:
-            beating = {r[0] for r in c.execute(sa.text("SELECT trial_id FROM trial_heartbeats WHERE trial_id IN "
-                                                        f"({', '.join(str(int(i)) for i in ids)})"))}
+            beating = {
+                r[0]
+                for r in c.execute(
+                    sa.text(
+                        "SELECT trial_id FROM trial_heartbeats WHERE trial_id IN "
+                        f"({', '.join(str(int(i)) for i in ids)})"
+                    )
+                )
+            }
     except sa.exc.DBAPIError:
         return 0
     callback = rdb.get_heartbeat_stale_trial_callback()
@@ -131,7 +141,7 @@ def fail_orphans(ost, rdb, mine) -> int:
         try:
             if not rdb.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
                 continue
-        except Exception:      # noqa: BLE001, S112 — another coordinator finished or failed it first
+        except Exception:  # noqa: BLE001, S112 — another coordinator finished or failed it first
             continue
         n += 1
         if callback is not None:

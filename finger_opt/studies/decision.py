@@ -44,12 +44,16 @@ import pandas as pd
 from .results import pareto_mask
 from .sensitivity import constant_metrics, plain, sensitivity
 
-KNEE_RULE = ("knee: the front design farthest beyond the {shape} through the objectives' extremes "
-             "(the front designs best in each objective), after scaling each objective to [0, 1] over "
-             "the front (1 = best); where no design lies beyond it, the design nearest the ideal point")
-VIOLATION_RULE = ("violation = Σ max(0, excess) / |bound| over the constraints (divided by 1 where the "
-                  "bound is 0: then in the constraint's unit); a design that violates a constraint is "
-                  "never on the front, and of two violating designs the one with less violation is better")
+KNEE_RULE = (
+    "knee: the front design farthest beyond the {shape} through the objectives' extremes "
+    "(the front designs best in each objective), after scaling each objective to [0, 1] over "
+    "the front (1 = best); where no design lies beyond it, the design nearest the ideal point"
+)
+VIOLATION_RULE = (
+    "violation = Σ max(0, excess) / |bound| over the constraints (divided by 1 where the "
+    "bound is 0: then in the constraint's unit); a design that violates a constraint is "
+    "never on the front, and of two violating designs the one with less violation is better"
+)
 DECISION_COLUMNS = ("feasible", "violation", "pareto", "count")
 N_LEAST_VIOLATING = 3
 
@@ -76,9 +80,11 @@ def design_keys(df: pd.DataFrame, params) -> list[str]:
     keys = []
     for _, r in df.iterrows():
         h = r.get("hash", "")
-        keys.append(h if isinstance(h, str) and h else
-                    json.dumps([r[p] if not isinstance(r[p], np.generic) else r[p].item() for p in params],
-                               default=str))
+        keys.append(
+            h
+            if isinstance(h, str) and h
+            else json.dumps([r[p] if not isinstance(r[p], np.generic) else r[p].item() for p in params], default=str)
+        )
     return keys
 
 
@@ -91,19 +97,19 @@ def annotate(df: pd.DataFrame, objectives, constraints, params, conditions: dict
     feasible, viol = violations(out, constraints)
     keys = design_keys(out, params)
     count = pd.Series(keys).map(pd.Series(keys).value_counts()).to_numpy()
-    first = ~pd.Series(keys).duplicated().to_numpy()      # the table is sorted by index: first = earliest
+    first = ~pd.Series(keys).duplicated().to_numpy()  # the table is sorted by index: first = earliest
     pareto = np.zeros(len(out), bool)
     at = np.ones(len(out), bool)
     for p, v in (conditions or {}).items():
-        at &= (out[p].to_numpy(float) == float(v))
+        at &= out[p].to_numpy(float) == float(v)
     cand = np.flatnonzero(feasible & first & at)
     labels = [o[0] for o in objectives]
     if labels and len(cand):
-        pareto[cand[pareto_mask(out.loc[out.index[cand], labels].to_numpy(float),
-                                [o[1] for o in objectives])]] = True
+        pareto[cand[pareto_mask(out.loc[out.index[cand], labels].to_numpy(float), [o[1] for o in objectives])]] = True
     pos = out.columns.get_loc("status") if "status" in out.columns else len(out.columns)
-    for k, (name, col) in enumerate((("feasible", feasible), ("violation", viol), ("pareto", pareto),
-                                     ("count", count.astype(int)))):
+    for k, (name, col) in enumerate(
+        (("feasible", feasible), ("violation", viol), ("pareto", pareto), ("count", count.astype(int)))
+    ):
         out.insert(pos + k, name, col)
     return out
 
@@ -115,10 +121,14 @@ def design_class(df: pd.DataFrame, params, conditions: dict | None = None) -> pd
     'error', …)."""
     at = np.ones(len(df), bool)
     for p, v in (conditions or {}).items():
-        at &= (df[p].to_numpy(float) == float(v))
-    cls = np.where(df["status"] != "ok", df["status"].astype(str),
-                   np.where(df["pareto"], "pareto", np.where(~df["feasible"], "violates",
-                                                             np.where(at, "dominated", "other condition"))))
+        at &= df[p].to_numpy(float) == float(v)
+    cls = np.where(
+        df["status"] != "ok",
+        df["status"].astype(str),
+        np.where(
+            df["pareto"], "pareto", np.where(~df["feasible"], "violates", np.where(at, "dominated", "other condition"))
+        ),
+    )
     first = ~pd.Series(design_keys(df, params)).duplicated().to_numpy()
     cls = np.where((df["status"] == "ok") & ~first, "duplicate", cls)
     return pd.Series(cls, index=df.index, dtype=object)
@@ -210,19 +220,23 @@ def dominates(a: dict, b: dict, objectives) -> bool:
     return better
 
 
-def standing(values: dict, feasible: bool, violation: float, status: str, front: pd.DataFrame,
-             objectives, on_grid_index) -> dict:
+def standing(
+    values: dict, feasible: bool, violation: float, status: str, front: pd.DataFrame, objectives, on_grid_index
+) -> dict:
     """Where a (reference) design stands against the front.
 
     Returns ``{on_front, dominated_by: [{index, improvement: {label: Δ}}], best_dominator, why}``;
     ``best_dominator`` is the dominating front design whose smallest scaled improvement is largest.
     """
     if status != "ok":
-        return {"on_front": False, "dominated_by": [], "best_dominator": None,
-                "why": f"it has no values ({status})"}
+        return {"on_front": False, "dominated_by": [], "best_dominator": None, "why": f"it has no values ({status})"}
     if not feasible:
-        return {"on_front": False, "dominated_by": [], "best_dominator": None,
-                "why": f"it violates the constraints (violation {violation:.4g}), so every feasible design beats it"}
+        return {
+            "on_front": False,
+            "dominated_by": [],
+            "best_dominator": None,
+            "why": f"it violates the constraints (violation {violation:.4g}), so every feasible design beats it",
+        }
     labels = [o[0] for o in objectives]
     doms = []
     for _, r in front.iterrows():
@@ -232,11 +246,17 @@ def standing(values: dict, feasible: bool, violation: float, status: str, front:
     best = None
     if doms:
         span = {lab: max(float(np.ptp(front[lab].to_numpy(float))), 1e-12) for lab in labels}
-        best = max(doms, key=lambda d: min(_sign(dict(objectives)[lab]) * d["improvement"][lab] / span[lab]
-                                           for lab in labels))["index"]
-    return {"on_front": not doms, "dominated_by": doms, "best_dominator": best,
-            "why": "no feasible design dominates it" if not doms else
-                   f"dominated by {len(doms)} front design{'s' if len(doms) > 1 else ''}"}
+        best = max(
+            doms, key=lambda d: min(_sign(dict(objectives)[lab]) * d["improvement"][lab] / span[lab] for lab in labels)
+        )["index"]
+    return {
+        "on_front": not doms,
+        "dominated_by": doms,
+        "best_dominator": best,
+        "why": "no feasible design dominates it"
+        if not doms
+        else f"dominated by {len(doms)} front design{'s' if len(doms) > 1 else ''}",
+    }
 
 
 @dataclass
@@ -296,8 +316,17 @@ def _jsonable(x):
     return x
 
 
-def decide(df: pd.DataFrame, objectives, constraints, params, metrics, grids: dict | None = None,
-           references: dict | None = None, spread: int = 3, conditions: dict | None = None) -> Decision:
+def decide(
+    df: pd.DataFrame,
+    objectives,
+    constraints,
+    params,
+    metrics,
+    grids: dict | None = None,
+    references: dict | None = None,
+    spread: int = 3,
+    conditions: dict | None = None,
+) -> Decision:
     """The front, the knee and the recommended designs of an annotated table (:func:`annotate`).
 
     Parameters
@@ -327,8 +356,16 @@ def decide(df: pd.DataFrame, objectives, constraints, params, metrics, grids: di
 
     def rec(role, row, **kw):
         vals = {c: plain(row[c]) for c in [*params, *metrics]}
-        return Recommendation(role, int(row["index"]), vals, str(row["status"]), bool(row["feasible"]),
-                              float(row["violation"]), key=design_keys(pd.DataFrame([row]), params)[0], **kw)
+        return Recommendation(
+            role,
+            int(row["index"]),
+            vals,
+            str(row["status"]),
+            bool(row["feasible"]),
+            float(row["violation"]),
+            key=design_keys(pd.DataFrame([row]), params)[0],
+            **kw,
+        )
 
     if len(front) and labels:
         u, worst, best = scaled(front[labels].to_numpy(float), dirs)
@@ -355,11 +392,17 @@ def decide(df: pd.DataFrame, objectives, constraints, params, metrics, grids: di
             recs.append(rec(f"least_violation:{n}", r))
 
     for name, ref in (references or {}).items():
-        r = Recommendation(f"reference:{name}", ref.get("index"), dict(ref["values"]), ref["status"],
-                           bool(ref["feasible"]), float(ref["violation"]), key=ref.get("key", ""))
+        r = Recommendation(
+            f"reference:{name}",
+            ref.get("index"),
+            dict(ref["values"]),
+            ref["status"],
+            bool(ref["feasible"]),
+            float(ref["violation"]),
+            key=ref.get("key", ""),
+        )
         if labels:
-            r.standing = standing(ref["values"], r.feasible, r.violation, r.status, front, objectives,
-                                  ref.get("index"))
+            r.standing = standing(ref["values"], r.feasible, r.violation, r.status, front, objectives, ref.get("index"))
         recs.append(r)
 
     knee_vals = next((r.values for r in recs if r.role == "knee"), None)
@@ -374,17 +417,32 @@ def decide(df: pd.DataFrame, objectives, constraints, params, metrics, grids: di
     uniq = int((~pd.Series(design_keys(df, params)).duplicated()).sum()) if len(df) else 0
     nshape = {2: "line", 3: "plane"}.get(len(labels), "hyperplane")
     return Decision(
-        n_designs=int(len(df)), n_unique=uniq, counts={str(k): int(v) for k, v in cls.value_counts().items()},
+        n_designs=int(len(df)),
+        n_unique=uniq,
+        counts={str(k): int(v) for k, v in cls.value_counts().items()},
         n_feasible=int(((df["feasible"]) & ~pd.Series(design_keys(df, params), index=df.index).duplicated()).sum())
-        if len(df) else 0,
+        if len(df)
+        else 0,
         front=[int(i) for i in front["index"]] if len(front) else [],
-        knee=knee, knee_shape=shape, recommendations=recs, constant=constant_metrics(df, metrics), scale=scale,
-        rules={"knee": KNEE_RULE.format(shape=nshape) if len(labels) > 1 else "",
-               "violation": VIOLATION_RULE if constraints else "",
-               "conditions": ("the front and the recommendations are taken at " + ", ".join(
-                   f"{p} = {v:g}" for p, v in conditions.items()) + " (conditions, not choices); "
-                   "the tables and the metrics plot cover every condition") if conditions else ""},
-        conditions=dict(conditions or {}))
+        knee=knee,
+        knee_shape=shape,
+        recommendations=recs,
+        constant=constant_metrics(df, metrics),
+        scale=scale,
+        rules={
+            "knee": KNEE_RULE.format(shape=nshape) if len(labels) > 1 else "",
+            "violation": VIOLATION_RULE if constraints else "",
+            "conditions": (
+                "the front and the recommendations are taken at "
+                + ", ".join(f"{p} = {v:g}" for p, v in conditions.items())
+                + " (conditions, not choices); "
+                "the tables and the metrics plot cover every condition"
+            )
+            if conditions
+            else "",
+        },
+        conditions=dict(conditions or {}),
+    )
 
 
 def recommended_frame(decision: Decision, params, metrics) -> pd.DataFrame:

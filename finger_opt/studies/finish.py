@@ -51,8 +51,7 @@ def _row_values(row, params) -> dict:
     return out
 
 
-def reference_results(study: Study, folder: Path, table: pd.DataFrame, params,
-                      evaluations: dict | None = None) -> dict:
+def reference_results(study: Study, folder: Path, table: pd.DataFrame, params, evaluations: dict | None = None) -> dict:
     """Each reference design's result: the table's row where it is one, else its own evaluation.
 
     ``evaluations`` (design hash → DesignEvaluation) receives the evaluations made here, so that the
@@ -72,8 +71,15 @@ def reference_results(study: Study, folder: Path, table: pd.DataFrame, params,
         if len(hit):
             r = hit.iloc[0]
             vals = {**_row_values(r, params), **{m.label: _num(r[m.label]) for m in study.metrics}}
-            out[name] = {"index": int(r["index"]), "values": vals, "status": "ok", "reason": "",
-                         "feasible": bool(r["feasible"]), "violation": float(r["violation"]), "key": h}
+            out[name] = {
+                "index": int(r["index"]),
+                "values": vals,
+                "status": "ok",
+                "reason": "",
+                "feasible": bool(r["feasible"]),
+                "violation": float(r["violation"]),
+                "key": h,
+            }
             continue
         res = cache.get(h)
         if res is None:
@@ -81,12 +87,24 @@ def reference_results(study: Study, folder: Path, table: pd.DataFrame, params,
             if evaluations is not None and ev is not None:
                 evaluations[h] = ev
         keep[h] = res
-        one = pd.DataFrame([{**{m: (float("nan") if res["values"].get(m) is None else res["values"][m])
-                                for m in res["values"]}, "status": res["status"]}])
+        one = pd.DataFrame(
+            [
+                {
+                    **{m: (float("nan") if res["values"].get(m) is None else res["values"][m]) for m in res["values"]},
+                    "status": res["status"],
+                }
+            ]
+        )
         feasible, viol = violations(one, study.constraints)
-        out[name] = {"index": None, "values": {**values, **res["values"]}, "status": res["status"],
-                     "reason": res.get("reason", ""), "feasible": bool(feasible[0]), "violation": float(viol[0]),
-                     "key": h}
+        out[name] = {
+            "index": None,
+            "values": {**values, **res["values"]},
+            "status": res["status"],
+            "reason": res.get("reason", ""),
+            "feasible": bool(feasible[0]),
+            "violation": float(viol[0]),
+            "key": h,
+        }
     if keep or cache_path.is_file():
         atomic_write_json(cache_path, keep)
     return out
@@ -96,8 +114,15 @@ def _num(v):
     return None if v is None or (isinstance(v, float) and v != v) else float(v)
 
 
-def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[str], grids: dict | None = None,
-                 views: bool = True, progress=None) -> Finished:
+def finish_study(
+    study: Study,
+    folder: Path,
+    table: pd.DataFrame,
+    params: list[str],
+    grids: dict | None = None,
+    views: bool = True,
+    progress=None,
+) -> Finished:
     """Decide from ``table`` and write the tables, ``recommended.csv``, ``decision.json`` and views.
 
     Parameters
@@ -120,8 +145,17 @@ def finish_study(study: Study, folder: Path, table: pd.DataFrame, params: list[s
     annotated = annotate(table, study.objectives, study.constraints, params, cond)
     evaluations: dict = {}
     refs = reference_results(study, folder, annotated, params, evaluations)
-    decision = decide(annotated, study.objectives, study.constraints, params, metrics, grids, refs,
-                      spread=study.report.spread, conditions=cond)
+    decision = decide(
+        annotated,
+        study.objectives,
+        study.constraints,
+        params,
+        metrics,
+        grids,
+        refs,
+        spread=study.report.spread,
+        conditions=cond,
+    )
     written = write_tables(annotated, folder)
     rec = recommended_frame(decision, params, metrics)
     atomic_write_text(folder / "recommended.csv", rec.to_csv(index=False))
@@ -138,12 +172,21 @@ def parameter_space(study: Study, search: bool) -> tuple[list, dict | None]:
     """The parameter columns of a sweep's (or search's) table, and the grid (None for a search)."""
     if search:
         return [p.path for p in study.search], None
-    return ([p.path for p in study.parameters],
-            {p.path: [python_number(v) for v in g] for p, g in zip(study.parameters, study.grids)})
+    return (
+        [p.path for p in study.parameters],
+        {p.path: [python_number(v) for v in g] for p, g in zip(study.parameters, study.grids)},
+    )
 
 
-def finish_run(study: Study, folder: Path, table: pd.DataFrame, interrupted: bool = False, views: bool = True,
-               progress=None, search: bool = False) -> tuple[pd.DataFrame, list]:
+def finish_run(
+    study: Study,
+    folder: Path,
+    table: pd.DataFrame,
+    interrupted: bool = False,
+    views: bool = True,
+    progress=None,
+    search: bool = False,
+) -> tuple[pd.DataFrame, list]:
     """The end of a sweep's (or ``search``'s) run: ``(annotated table, files written)``.
 
     An interrupted run writes the annotated tables only (no reference evaluations, no views).
@@ -161,8 +204,7 @@ def view_key(rec) -> str:
     return f"design_{rec.index}" if rec.index is not None else f"reference_{rec.role.split(':', 1)[1]}"
 
 
-def write_views(study: Study, folder: Path, decision: Decision, progress=None,
-                evaluations: dict | None = None) -> Path:
+def write_views(study: Study, folder: Path, decision: Decision, progress=None, evaluations: dict | None = None) -> Path:
     """The drawings' data of every recommended design, ``designs/<key>.npz`` and ``designs/index.json``.
 
     A view already stored for the same design (its problem hash) is kept; one that cannot be
@@ -189,7 +231,7 @@ def write_views(study: Study, folder: Path, decision: Decision, progress=None,
         params = {p: r.values[p] for p in study.parameter_paths if p in r.values}
         try:
             data = study.point_problem(params)
-        except Exception as exc:     # noqa: BLE001 — a design the study cannot take has no drawing
+        except Exception as exc:  # noqa: BLE001 — a design the study cannot take has no drawing
             index[key] = {"hash": "", "error": str(exc)}
             continue
         h = P.config_hash(data)
@@ -201,6 +243,7 @@ def write_views(study: Study, folder: Path, decision: Decision, progress=None,
     bar = None
     if todo and progress is not False:
         from .runner import progress_bar
+
         bar = progress_bar(len(todo), 0, "drawing data", progress)
     for key, data, h in todo:
         try:
@@ -208,7 +251,7 @@ def write_views(study: Study, folder: Path, decision: Decision, progress=None,
             view = compute_view(ev)
             save_view(view, vdir / f"{key}.npz")
             index[key]["file"] = f"{key}.npz"
-        except Exception as exc:     # noqa: BLE001 — a drawing must not lose the study
+        except Exception as exc:  # noqa: BLE001 — a drawing must not lose the study
             tb = traceback.extract_tb(exc.__traceback__)[-1]
             index[key]["error"] = f"{type(exc).__name__}: {exc} ({tb.filename.rsplit('/', 1)[-1]}:{tb.lineno})"
         if bar is not None:

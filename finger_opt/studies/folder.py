@@ -35,12 +35,14 @@ def finish_folder(folder: Path, storage: str | None = None, views: bool = True, 
         url = storage or local_url(folder)
         if search:
             from .search import open_study, search_table
+
             ost, _ = open_study(st, url, 60.0, False)
             with storage_errors(url):
                 table = search_table(ost, st)
         else:
             from .storage import PointStore
             from .sweep import sweep_table
+
             store = PointStore(url, st.name, st.config_hash(), st.config())
             try:
                 with storage_errors(url):

@@ -165,36 +165,50 @@ def check_direct_path(path: str, base: dict, kind: str, where: str, numeric: boo
     cur: Any = base
     for k, part in enumerate(parts):
         nxt = _child(ann, part)
-        shown = format_path(parts[:k + 1])
+        shown = format_path(parts[: k + 1])
         if nxt is None:
             if isinstance(part, int):
                 raise ConfigError(where, f"unknown parameter path {path!r}: {format_path(parts[:k])} is not a list")
             keys = _keys(ann)
             hint = f" (keys there: {', '.join(keys)})" if keys else ""
-            raise ConfigError(where, f"unknown parameter path {path!r}: no key {part!r} at "
-                                     f"{format_path(parts[:k]) or 'the top level'}{hint}")
+            raise ConfigError(
+                where,
+                f"unknown parameter path {path!r}: no key {part!r} at "
+                f"{format_path(parts[:k]) or 'the top level'}{hint}",
+            )
         if cur is not None:
             if isinstance(part, int):
                 if not isinstance(cur, list):
-                    raise ConfigError(where, f"{format_path(parts[:k])} is a single value in the base problem, "
-                                             f"not a list; sweep {format_path(parts[:k])!r} itself or write a list there")
+                    raise ConfigError(
+                        where,
+                        f"{format_path(parts[:k])} is a single value in the base problem, "
+                        f"not a list; sweep {format_path(parts[:k])!r} itself or write a list there",
+                    )
                 if part >= len(cur):
-                    raise ConfigError(where, f"index {part} is out of range: {format_path(parts[:k])} has "
-                                             f"{len(cur)} items in the base problem")
+                    raise ConfigError(
+                        where,
+                        f"index {part} is out of range: {format_path(parts[:k])} has "
+                        f"{len(cur)} items in the base problem",
+                    )
                 cur = cur[part]
             else:
                 cur = cur.get(part) if isinstance(cur, dict) else None
                 if cur is None and k < len(parts) - 1 and isinstance(parts[k + 1], int):
-                    raise ConfigError(where, f"{shown} is not set in the base problem; "
-                                             "give the list there before sweeping one item")
+                    raise ConfigError(
+                        where, f"{shown} is not set in the base problem; give the list there before sweeping one item"
+                    )
         ann = nxt
     num = _leaf_numeric(ann)
     if not numeric:
-        return Parameter(path, num or "any", None if num is None or isinstance(cur, (list, dict)) or cur is None
-                         else float(cur))
+        return Parameter(
+            path, num or "any", None if num is None or isinstance(cur, (list, dict)) or cur is None else float(cur)
+        )
     if num is None or isinstance(cur, (list, dict)):
-        raise ConfigError(where, f"{path!r} is not a number in a {kind} problem"
-                                 + (" (it is a list: name one item, e.g. " + path + "[0])" if isinstance(cur, list) else ""))
+        raise ConfigError(
+            where,
+            f"{path!r} is not a number in a {kind} problem"
+            + (" (it is a list: name one item, e.g. " + path + "[0])" if isinstance(cur, list) else ""),
+        )
     return Parameter(path, num, None if cur is None else float(cur))
 
 
@@ -224,14 +238,21 @@ def check_derived(path: str, base: dict, kind: str, where: str, direct: list[str
     """Validate a derived parameter: the base problem needs a finger with the fields it rewrites."""
     fps = finger_paths(base, kind)
     if not fps:
-        raise ConfigError(where, f"{path!r} needs a finger design (links_mm, pulley_radii_mm) in the base "
-                                 f"problem; this {kind} problem has none")
+        raise ConfigError(
+            where,
+            f"{path!r} needs a finger design (links_mm, pulley_radii_mm) in the base "
+            f"problem; this {kind} problem has none",
+        )
     f0 = get_path(base, fps[0])
     n = len(f0.get("links_mm", []))
     m = BETA.match(path)
     if m and not 1 <= int(m.group(1)) <= n - 1:
-        raise ConfigError(where, f"{path!r}: the finger has {n} phalanges, so pulley ratios are "
-                                 f"beta1..beta{n - 1}" if n > 1 else f"{path!r}: a one-phalanx finger has no pulley ratio")
+        raise ConfigError(
+            where,
+            f"{path!r}: the finger has {n} phalanges, so pulley ratios are beta1..beta{n - 1}"
+            if n > 1
+            else f"{path!r}: a one-phalanx finger has no pulley ratio",
+        )
     pulley = bool(m) or path in DERIVED_PULLEY
     field = "pulley_radii_mm" if pulley else "links_mm"
     for d in direct:
@@ -255,11 +276,13 @@ def derived_values(f: dict) -> dict:
     radii = [float(v) for v in f["pulley_radii_mm"]]
     d = _deltas(f)
     total = sum(links)
-    ratio = (sum(links[i + 1] / links[i] for i in range(len(links) - 1)) / (len(links) - 1)
-             if len(links) > 1 else 1.0)
-    return {"beta": [radii[i + 1] / radii[i] for i in range(len(radii) - 1)],
-            "travel_mm": tendon_travel(radii, [math.radians(x) for x in d]),
-            "phalanx_ratio": ratio, "finger_length_mm": total}
+    ratio = sum(links[i + 1] / links[i] for i in range(len(links) - 1)) / (len(links) - 1) if len(links) > 1 else 1.0
+    return {
+        "beta": [radii[i + 1] / radii[i] for i in range(len(radii) - 1)],
+        "travel_mm": tendon_travel(radii, [math.radians(x) for x in d]),
+        "phalanx_ratio": ratio,
+        "finger_length_mm": total,
+    }
 
 
 def tendon_travel_mm(f: dict) -> float:
@@ -275,7 +298,7 @@ def _apply_lengths(f: dict, values: dict) -> None:
         total = float(values.get("finger_length_mm", sum(links)))
         if not a > 0:
             raise ConfigError("phalanx_ratio", f"must be > 0, got {a:g}")
-        w = [a ** i for i in range(n)]
+        w = [a**i for i in range(n)]
         f["links_mm"] = [total * wi / sum(w) for wi in w]
     elif "finger_length_mm" in values:
         s = float(values["finger_length_mm"]) / sum(links)
@@ -326,8 +349,7 @@ def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None =
     if derived:
         for i, fp in enumerate(finger_paths(data, kind)):
             f = get_path(data, fp)
-            travel = (base_travel[i] if base_travel is not None
-                      else tendon_travel_mm(get_path(base, fp)))
+            travel = base_travel[i] if base_travel is not None else tendon_travel_mm(get_path(base, fp))
             _apply_lengths(f, derived)
             if any(BETA.match(k) for k in derived) or "tendon_travel_mm" in derived:
                 _apply_pulleys(f, derived, travel)
@@ -340,6 +362,19 @@ def config_hash(data: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-__all__ = ["Parameter", "apply", "check_direct_path", "check_derived", "config_hash", "derived_values",
-           "finger_paths", "get_path", "is_derived", "parse_path", "problem_kind", "schema", "set_path",
-           "tendon_travel_mm"]
+__all__ = [
+    "Parameter",
+    "apply",
+    "check_direct_path",
+    "check_derived",
+    "config_hash",
+    "derived_values",
+    "finger_paths",
+    "get_path",
+    "is_derived",
+    "parse_path",
+    "problem_kind",
+    "schema",
+    "set_path",
+    "tendon_travel_mm",
+]

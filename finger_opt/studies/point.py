@@ -10,7 +10,7 @@ import time
 
 from ..errors import ConfigError
 
-_REFS: dict = {}       # (kind, metric labels) → resolved metrics, per process
+_REFS: dict = {}  # (kind, metric labels) → resolved metrics, per process
 
 
 def evaluate_point(payload: dict, values: dict):
@@ -33,8 +33,9 @@ def evaluate_point(payload: dict, values: dict):
     try:
         data = P.apply(payload["base"], payload["kind"], values, payload.get("base_travel") or None)
     except ConfigError as exc:
-        res = PointResult({r.label: None for r in refs}, "infeasible", f"invalid design: {exc}",
-                          time.perf_counter() - t0)
+        res = PointResult(
+            {r.label: None for r in refs}, "infeasible", f"invalid design: {exc}", time.perf_counter() - t0
+        )
     else:
         ev = evaluation_for(data, payload["kind"], refs, source=f"{payload['name']} point")
         res = evaluate(data, payload["kind"], refs, evaluation=ev)
@@ -51,5 +52,10 @@ def evaluate_payload(payload: dict, values: dict) -> dict:
 
 def error_result(labels, exc: BaseException) -> dict:
     """The recorded result of a design whose evaluation raised (a bug or a dead worker process)."""
-    return {"values": {m: None for m in labels}, "status": "error",
-            "reason": f"{type(exc).__name__}: {exc}", "seconds": 0.0, "hash": ""}
+    return {
+        "values": {m: None for m in labels},
+        "status": "error",
+        "reason": f"{type(exc).__name__}: {exc}",
+        "seconds": 0.0,
+        "hash": "",
+    }

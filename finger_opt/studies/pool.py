@@ -56,9 +56,12 @@ def boot_message(metric_labels) -> dict:
         if mod in ("__main__", "__mp_main__"):
             main = getattr(sys.modules.get("__main__"), "__file__", None)
             if main is None:
-                raise ConfigError("--workers", f"the metric {label!r} is defined in an interactive session, "
-                                               "where worker processes cannot import it: define it in a module, "
-                                               "or use workers=1")
+                raise ConfigError(
+                    "--workers",
+                    f"the metric {label!r} is defined in an interactive session, "
+                    "where worker processes cannot import it: define it in a module, "
+                    "or use workers=1",
+                )
             main = str(Path(main).resolve())
         else:
             modules.add(mod)
@@ -80,7 +83,7 @@ def _how(code: int | None) -> str:
 class _Worker:
     proc: subprocess.Popen
     conn: Connection
-    task: tuple | None = None      # (key, payload, values) it is evaluating
+    task: tuple | None = None  # (key, payload, values) it is evaluating
     ready: bool = False
 
 
@@ -107,9 +110,12 @@ class WorkerPool:
         root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "finger_opt.studies.worker", str(theirs.fileno()),
-                                     str(os.getpid())], pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL,
-                                    env=env)
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "finger_opt.studies.worker", str(theirs.fileno()), str(os.getpid())],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+                env=env,
+            )
         finally:
             theirs.close()
         conn = Connection(ours.detach())
@@ -128,7 +134,7 @@ class WorkerPool:
             w = next((w for w in self._workers if w.task is None), None)
             if w is None or w.proc.poll() is None:
                 break
-            self._drop(w)                  # died while idle: nothing lost, and no design goes to it
+            self._drop(w)  # died while idle: nothing lost, and no design goes to it
         if w is None:
             if len(self._workers) >= self.size:
                 raise RuntimeError("no idle worker: submit only while busy() < size")
@@ -140,7 +146,7 @@ class WorkerPool:
         w.conn.close()
         try:
             code = w.proc.wait(timeout=_STOP_WAIT_S)
-        except subprocess.TimeoutExpired:       # closed its end yet lives on: not ours to trust
+        except subprocess.TimeoutExpired:  # closed its end yet lives on: not ours to trust
             w.proc.kill()
             code = w.proc.wait()
         self._workers.remove(w)
@@ -150,7 +156,7 @@ class WorkerPool:
         w.task = task
         try:
             w.conn.send(task)
-        except OSError:        # it died: wait() finds its EOF and handles the task
+        except OSError:  # it died: wait() finds its EOF and handles the task
             pass
 
     def wait(self, timeout: float | None = None) -> list:
@@ -182,19 +188,26 @@ class WorkerPool:
         """Worker ``w`` died: its design is an error row (or, if it died while starting, goes to another)."""
         code = self._drop(w)
         if w.task is None:
-            return                              # idle: nothing lost, replaced when needed
+            return  # idle: nothing lost, replaced when needed
         if not w.ready:
             # it never started evaluating: the design goes to a new worker, unless starting keeps failing
             self._start_failures += 1
             if self._start_failures >= _MAX_START_FAILURES:
                 self.shutdown(kill=True)
-                raise ConfigError("--workers", f"worker processes exit while starting ({_how(code)}); "
-                                               "see the messages above")
+                raise ConfigError(
+                    "--workers", f"worker processes exit while starting ({_how(code)}); see the messages above"
+                )
             self._send(self._spawn(), w.task)
             return
         key, payload, _ = w.task
-        out.append((key, error_result(payload["metrics"], RuntimeError(
-            f"the worker process evaluating this design died ({_how(code)})"))))
+        out.append(
+            (
+                key,
+                error_result(
+                    payload["metrics"], RuntimeError(f"the worker process evaluating this design died ({_how(code)})")
+                ),
+            )
+        )
 
     def shutdown(self, kill: bool = False) -> None:
         """Stop every worker: at once (``kill``) or after its current design."""

@@ -33,8 +33,12 @@ def results_frame(rows: list[dict], param_paths: list[str], metric_labels: list[
         for m in metric_labels:
             v = res["values"].get(m)
             rec[m] = np.nan if v is None else float(v)
-        rec.update(status=res["status"], reason=res.get("reason", ""), seconds=float(res.get("seconds", 0.0)),
-                   hash=res.get("hash", r.get("hash", "")))
+        rec.update(
+            status=res["status"],
+            reason=res.get("reason", ""),
+            seconds=float(res.get("seconds", 0.0)),
+            hash=res.get("hash", r.get("hash", "")),
+        )
         if "worker" in r:
             rec["worker"] = r.get("worker") or ""
         recs.append(rec)
@@ -81,17 +85,17 @@ def pareto_mask(values: np.ndarray, directions) -> np.ndarray:
     if v.ndim != 2:
         raise ValueError("values must be (M, K)")
     sign = np.array([-1.0 if d == "maximize" else 1.0 for d in directions])
-    c = v * sign                      # minimise every column
+    c = v * sign  # minimise every column
     ok = ~np.isnan(c).any(axis=1)
     mask = np.zeros(len(c), bool)
     idx = np.flatnonzero(ok)
     cc = c[idx]
     keep = np.ones(len(idx), bool)
-    for k in range(0, len(idx), 512):       # blocks keep memory at 512·M·K
-        blk = cc[k:k + 512]
+    for k in range(0, len(idx), 512):  # blocks keep memory at 512·M·K
+        blk = cc[k : k + 512]
         le = (cc[None, :, :] <= blk[:, None, :]).all(axis=2)
         lt = (cc[None, :, :] < blk[:, None, :]).any(axis=2)
-        keep[k:k + 512] = ~(le & lt).any(axis=1)
+        keep[k : k + 512] = ~(le & lt).any(axis=1)
     mask[idx] = keep
     return mask
 

@@ -24,6 +24,7 @@ from .point import error_result, evaluate_payload
 
 log = logging.getLogger("finger_opt.studies")
 
+
 def worker_id() -> str:
     """``host:pid:random`` — unique per coordinator run."""
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
@@ -54,11 +55,12 @@ class PointRunner:
         if self.workers == 1:
             try:
                 self._done.append((key, evaluate_payload(payload, values)))
-            except Exception as exc:       # noqa: BLE001 — recorded as the design's result
+            except Exception as exc:  # noqa: BLE001 — recorded as the design's result
                 self._done.append((key, error_result(payload["metrics"], exc)))
             return
         if self._pool is None:
             from .pool import WorkerPool, boot_message
+
             self._pool = WorkerPool(self.workers, boot_message(payload["metrics"]))
         self._pool.submit(key, payload, values)
 
@@ -109,7 +111,7 @@ class Heartbeat(threading.Thread):
         while not self._stop.wait(self.interval):
             try:
                 self.beat(self.keys())
-            except Exception:      # noqa: BLE001 — a missed beat is retried; stale only after many
+            except Exception:  # noqa: BLE001 — a missed beat is retried; stale only after many
                 pass
 
     def stop(self):
@@ -138,9 +140,12 @@ class LocalLock:
             self._fh.seek(0)
             who = self._fh.read().strip()
             self._fh.close()
-            raise ConfigError("--storage", f"another run is using {self.path.parent} ({who or 'unknown'}); "
-                                           "use --workers N for more processes, or a shared "
-                                           "--storage postgresql://… for several commands") from None
+            raise ConfigError(
+                "--storage",
+                f"another run is using {self.path.parent} ({who or 'unknown'}); "
+                "use --workers N for more processes, or a shared "
+                "--storage postgresql://… for several commands",
+            ) from None
         self._fh.seek(0)
         self._fh.truncate()
         self._fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
@@ -184,6 +189,7 @@ class InterruptFlag:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
+
             def handler(signum, frame):
                 if self.signum:
                     return
@@ -220,26 +226,34 @@ def note_lost_results(folder: Path, stored: int) -> None:
         return
     try:
         import pyarrow.parquet as pq
+
         listed = pq.ParquetFile(f).metadata.num_rows
-    except Exception:      # noqa: BLE001 — an unreadable old table says nothing about the store
+    except Exception:  # noqa: BLE001 — an unreadable old table says nothing about the store
         return
     if listed > stored:
-        log.warning(f"{folder}: the store holds {stored} finished design{'s' if stored != 1 else ''}, but "
-                    f"results.parquet of an earlier run lists {listed}: the store was emptied, rebuilt or "
-                    "replaced, and the missing designs will be evaluated again")
+        log.warning(
+            f"{folder}: the store holds {stored} finished design{'s' if stored != 1 else ''}, but "
+            f"results.parquet of an earlier run lists {listed}: the store was emptied, rebuilt or "
+            "replaced, and the missing designs will be evaluated again"
+        )
 
 
 def progress_bar(total: int, initial: int, desc: str, enabled: bool | None):
     from tqdm import tqdm
 
     # disable=None: a bar only on a terminal (logs and CI stay clean)
-    return tqdm(total=total, initial=initial, desc=desc, unit="design", dynamic_ncols=True,
-                disable=None if enabled is None else not enabled)
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit="design",
+        dynamic_ncols=True,
+        disable=None if enabled is None else not enabled,
+    )
 
 
 def best_postfix(best: dict) -> str:
-    return "  ".join(f"{k}{'↑' if d == 'maximize' else '↓'} {v:.4g}" for k, (d, v) in best.items()
-                     if v is not None)
+    return "  ".join(f"{k}{'↑' if d == 'maximize' else '↓'} {v:.4g}" for k, (d, v) in best.items() if v is not None)
 
 
 def update_best(best: dict, objectives, result: dict) -> None:
@@ -252,4 +266,3 @@ def update_best(best: dict, objectives, result: dict) -> None:
         cur = best.get(label, (direction, None))[1]
         if cur is None or (v > cur if direction == "maximize" else v < cur):
             best[label] = (direction, v)
-

@@ -69,7 +69,7 @@ class SearchOutcome:
     folder: Path
     evaluated: int
     n_trials: int
-    interrupted: int          # 0, or the signal that stopped the run
+    interrupted: int  # 0, or the signal that stopped the run
     seconds: float
     table: object
     written: list
@@ -82,8 +82,9 @@ def _distributions(study: Study) -> dict:
     for p in study.search:
         if p.kind == "categorical":
             # Optuna's categorical choices must be None/bool/int/float/str: lists go as JSON text
-            out[p.path] = CategoricalDistribution([c if isinstance(c, (str, int, float, bool, type(None)))
-                                                   else json.dumps(c) for c in p.choices])
+            out[p.path] = CategoricalDistribution(
+                [c if isinstance(c, (str, int, float, bool, type(None))) else json.dumps(c) for c in p.choices]
+            )
         elif p.kind == "int":
             out[p.path] = IntDistribution(int(p.low), int(p.high), log=p.log, step=int(p.step or 1))
         else:
@@ -122,8 +123,9 @@ def make_sampler(study: Study, seed_offset: int = 0):
     return optuna.samplers.RandomSampler(seed=seed)
 
 
-def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0,
-               exclusive: bool = False):
+def open_study(
+    study: Study, url: str, stale_after: float, restart: bool, seed_offset: int = 0, exclusive: bool = False
+):
     """The Optuna study for ``study`` in ``url`` (created if absent; a changed config is refused).
 
     ``restart`` discards the stored search (refused while other coordinators run trials of it,
@@ -142,9 +144,13 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
     with storage_errors(url, opening=True):
         for attempt in range(6):
             try:
-                storage = RDBStorage(u.render_as_string(hide_password=False), engine_kwargs=engine_kwargs(u),
-                                     heartbeat_interval=heartbeat, grace_period=max(int(stale_after), heartbeat + 1),
-                                     heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3))
+                storage = RDBStorage(
+                    u.render_as_string(hide_password=False),
+                    engine_kwargs=engine_kwargs(u),
+                    heartbeat_interval=heartbeat,
+                    grace_period=max(int(stale_after), heartbeat + 1),
+                    heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3),
+                )
                 break
             except (sa.exc.IntegrityError, sa.exc.ProgrammingError):
                 # several machines starting at once race to create Optuna's tables: the loser retries
@@ -153,7 +159,7 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
                 time.sleep(0.5 + random.random())
             except sa.exc.DBAPIError:
                 raise
-            except Exception as exc:       # noqa: BLE001 — e.g. Optuna's schema-version check
+            except Exception as exc:  # noqa: BLE001 — e.g. Optuna's schema-version check
                 raise ConfigError("--storage", f"cannot open {masked(url)}: {' '.join(str(exc).split())}") from None
         if restart:
             if not exclusive:
@@ -162,9 +168,13 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
                 optuna.delete_study(study_name=study.name, storage=storage)
             except KeyError:
                 pass
-    ost = optuna.create_study(study_name=study.name, storage=storage, load_if_exists=True,
-                              directions=[d for _, d in study.objectives],
-                              sampler=make_sampler(study, seed_offset))
+    ost = optuna.create_study(
+        study_name=study.name,
+        storage=storage,
+        load_if_exists=True,
+        directions=[d for _, d in study.objectives],
+        sampler=make_sampler(study, seed_offset),
+    )
     h = study.config_hash()
     stored = ost.user_attrs.get("config_hash")
     if stored is None:
@@ -173,8 +183,11 @@ def open_study(study: Study, url: str, stale_after: float, restart: bool, seed_o
         ost.set_user_attr("study_file", str(study.source))
         ost.set_metric_names([label for label, _ in study.objectives])
     elif stored != h:
-        raise ConfigError("name", f"the storage already holds a different search named {study.name!r} "
-                                  "(its file or base problem changed); rename it, or rerun with --restart")
+        raise ConfigError(
+            "name",
+            f"the storage already holds a different search named {study.name!r} "
+            "(its file or base problem changed); rename it, or rerun with --restart",
+        )
     return ost, storage
 
 
@@ -186,13 +199,16 @@ def _refuse_restart_if_running(study: Study, storage, stale_after: float) -> Non
         ost = optuna.load_study(study_name=study.name, storage=storage)
     except KeyError:
         return
-    optuna.storages.fail_stale_trials(ost)         # the trials of dead coordinators do not count
+    optuna.storages.fail_stale_trials(ost)  # the trials of dead coordinators do not count
     n = len(ost.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
     if n:
-        raise ConfigError("--restart", f"{n} trial{'s' if n != 1 else ''} of {study.name!r} "
-                                       f"{'are' if n != 1 else 'is'} being evaluated by other runs; a restart "
-                                       "would discard their work: stop them first, or wait until they finish "
-                                       f"(or fall silent for --stale-after {stale_after:g} s)")
+        raise ConfigError(
+            "--restart",
+            f"{n} trial{'s' if n != 1 else ''} of {study.name!r} "
+            f"{'are' if n != 1 else 'is'} being evaluated by other runs; a restart "
+            "would discard their work: stop them first, or wait until they finish "
+            f"(or fall silent for --stale-after {stale_after:g} s)",
+        )
 
 
 def constraint_name(c) -> str:
@@ -205,11 +221,21 @@ def search_table(ost, study: Study):
     for t in ost.get_trials(deepcopy=False):
         if EVALUATED not in t.user_attrs:
             continue
-        res = {"values": t.user_attrs.get("metrics", {}), "status": t.user_attrs[EVALUATED],
-               "reason": t.user_attrs.get("reason", ""), "seconds": t.user_attrs.get("seconds", 0.0),
-               "hash": t.user_attrs.get("hash", "")}
-        rows.append({"idx": t.number, "params": _decode(study, t.params), "result": res,
-                     "worker": t.user_attrs.get("worker", "")})
+        res = {
+            "values": t.user_attrs.get("metrics", {}),
+            "status": t.user_attrs[EVALUATED],
+            "reason": t.user_attrs.get("reason", ""),
+            "seconds": t.user_attrs.get("seconds", 0.0),
+            "hash": t.user_attrs.get("hash", ""),
+        }
+        rows.append(
+            {
+                "idx": t.number,
+                "params": _decode(study, t.params),
+                "result": res,
+                "worker": t.user_attrs.get("worker", ""),
+            }
+        )
     return results_frame(rows, [p.path for p in study.search], [m.label for m in study.metrics])
 
 
@@ -233,17 +259,26 @@ def _tell(ost, study: Study, trial, res: dict, me: str) -> None:
         ost.tell(trial, state=TrialState.FAIL)
 
 
-def run_search(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
-               n_trials: int | None = None, stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False,
-               progress: bool | None = None, views: bool = True) -> SearchOutcome:
+def run_search(
+    study: Study,
+    results_root: str | Path = "results",
+    workers: int = 1,
+    storage: str | None = None,
+    n_trials: int | None = None,
+    stale_after: float = DEFAULT_STALE_AFTER,
+    restart: bool = False,
+    progress: bool | None = None,
+    views: bool = True,
+) -> SearchOutcome:
     """Run (or continue) the search of ``study`` until ``n_trials`` designs are evaluated.
 
     At the end the tables, the recommended designs and (``views``) their drawings' data are
     written (:mod:`.finish`); the report is the caller's (the CLI writes it).
     """
     if study.search is None:
-        raise ConfigError("search", "required key is missing (the file has no search: block; "
-                                    "use finger-opt sweep for a grid)")
+        raise ConfigError(
+            "search", "required key is missing (the file has no search: block; use finger-opt sweep for a grid)"
+        )
     total = n_trials if n_trials is not None else study.search_settings.n_trials
     if total < 1:
         raise ConfigError("--n-trials", f"must be >= 1, got {total}")
@@ -267,8 +302,7 @@ def run_search(study: Study, results_root: str | Path = "results", workers: int 
                     used, now_running = budget(ost)
                     note_lost_results(folder, used - now_running)
                 write_config(study, folder, "search", url)
-                evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me, lock,
-                                                stale_after)
+                evaluated, interrupted = _drive(ost, rdb, study, workers, total, progress, me, lock, stale_after)
                 table = search_table(ost, study)
                 _write_importances(ost, study, folder)
         finally:
@@ -296,8 +330,13 @@ def _known(ost, study: Study, values: dict, seen: dict):
         for t in ost.get_trials(deepcopy=False):
             th = t.user_attrs.get("hash")
             if th and EVALUATED in t.user_attrs and th not in seen:
-                seen[th] = {"values": t.user_attrs.get("metrics", {}), "status": t.user_attrs[EVALUATED],
-                            "reason": t.user_attrs.get("reason", ""), "hash": th, "trial": t.number}
+                seen[th] = {
+                    "values": t.user_attrs.get("metrics", {}),
+                    "status": t.user_attrs[EVALUATED],
+                    "reason": t.user_attrs.get("reason", ""),
+                    "hash": th,
+                    "trial": t.number,
+                }
     return seen.get(h)
 
 
@@ -315,8 +354,9 @@ def _ask(ost, rdb, dists: dict, total: int, lock: BudgetLock, running: dict):
     return trial
 
 
-def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, lock: BudgetLock,
-           stale_after: float) -> tuple[int, int]:
+def _drive(
+    ost, rdb, study: Study, workers: int, total: int, progress, me: str, lock: BudgetLock, stale_after: float
+) -> tuple[int, int]:
     """Ask, evaluate and tell until the budget is spent and no trial runs anywhere;
     returns (evaluated, stop signal or 0)."""
     points = PointRunner(workers)
@@ -324,12 +364,15 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
     dists = _distributions(study)
     bar = progress_bar(total, min(budget(ost)[0], total), f"search {study.name}", progress)
     best: dict = {}
-    running: dict = {}        # trial number -> trial
-    hb = Heartbeat(lambda keys: [rdb.record_heartbeat(running[k]._trial_id) for k in keys if k in running],
-                   lambda: list(running), interval=max(0.5, rdb.get_heartbeat_interval() or 5))
+    running: dict = {}  # trial number -> trial
+    hb = Heartbeat(
+        lambda keys: [rdb.record_heartbeat(running[k]._trial_id) for k in keys if k in running],
+        lambda: list(running),
+        interval=max(0.5, rdb.get_heartbeat_interval() or 5),
+    )
     hb.start()
     evaluated, interrupted = 0, False
-    seen: dict = {}           # design hash -> stored result
+    seen: dict = {}  # design hash -> stored result
     flag = InterruptFlag().__enter__()
     try:
         while True:
@@ -352,7 +395,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
                 if workers == 1:
                     break
             finished = points.wait(timeout=1.0)
-            flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not told
+            flag.check()  # a result finished after Ctrl-C may be the interrupt itself: not told
             for num, res in finished:
                 _tell(ost, study, running.pop(num), res, me)
                 evaluated += 1
@@ -380,7 +423,7 @@ def _drive(ost, rdb, study: Study, workers: int, total: int, progress, me: str, 
         points.shutdown(kill=True)
         try:
             _hand_back(ost, running)
-        except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
+        except Exception:  # noqa: BLE001, S110 — the storage itself may be what failed
             pass
         raise
     finally:
@@ -420,9 +463,11 @@ def _write_importances(ost, study: Study, folder: Path) -> None:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     imp = optuna.importance.get_param_importances(
-                        ost, evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
-                        target=lambda t, k=k, sign=sign: sign * t.values[k])
+                        ost,
+                        evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
+                        target=lambda t, k=k, sign=sign: sign * t.values[k],
+                    )
                 out[label] = {p: float(v) for p, v in imp.items()}
-            except Exception as exc:      # noqa: BLE001 — e.g. a parameter that never varied
+            except Exception as exc:  # noqa: BLE001 — e.g. a parameter that never varied
                 out[label] = {"error": str(exc)}
     atomic_write_json(folder / "importances.json", out)

@@ -36,10 +36,14 @@ def sensitivity(df: pd.DataFrame, index: int, grids: dict, metrics) -> dict:
             r = hit.iloc[0]
             ok = r["status"] == "ok" and me["status"] == "ok"
             step = vals[j] - me[p]
-            step = float(f"{step:.12g}") if isinstance(step, float) else plain(step)    # 0.1, not 0.09999999999999998
-            sides[side] = {"index": int(r["index"]), "value": plain(vals[j]), "step": step,
-                           "status": str(r["status"]),
-                           "delta": {m: (float(r[m]) - float(me[m])) if ok else None for m in metrics}}
+            step = float(f"{step:.12g}") if isinstance(step, float) else plain(step)  # 0.1, not 0.09999999999999998
+            sides[side] = {
+                "index": int(r["index"]),
+                "value": plain(vals[j]),
+                "step": step,
+                "status": str(r["status"]),
+                "delta": {m: (float(r[m]) - float(me[m])) if ok else None for m in metrics},
+            }
         out[p] = sides
     return out
 

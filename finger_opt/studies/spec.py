@@ -65,7 +65,7 @@ class Constraint:
 @dataclass(frozen=True)
 class SearchParameter:
     path: str
-    kind: str                # 'float', 'int', 'categorical'
+    kind: str  # 'float', 'int', 'categorical'
     low: float | None = None
     high: float | None = None
     log: bool = False
@@ -136,8 +136,12 @@ class Study:
 
     def config(self) -> dict:
         """The resolved study: the file as validated plus the base problem inline."""
-        return {"study": self.spec.model_dump(mode="json"), "base_problem": self.base, "kind": self.kind,
-                "metrics": [m.label for m in self.metrics]}
+        return {
+            "study": self.spec.model_dump(mode="json"),
+            "base_problem": self.base,
+            "kind": self.kind,
+            "metrics": [m.label for m in self.metrics],
+        }
 
     def config_hash(self) -> str:
         """The hash of what decides the results: the study without its ``report:`` block and
@@ -148,8 +152,13 @@ class Study:
 
     def metric_payload(self) -> dict:
         """What a worker process needs to evaluate points (picklable, small)."""
-        return {"base": self.base, "kind": self.kind, "metrics": [m.label for m in self.metrics],
-                "base_travel": self.base_travel, "name": self.name}
+        return {
+            "base": self.base,
+            "kind": self.kind,
+            "metrics": [m.label for m in self.metrics],
+            "base_travel": self.base_travel,
+            "name": self.name,
+        }
 
     @property
     def parameter_paths(self) -> list[str]:
@@ -209,12 +218,14 @@ def _grid(g: GridSpec, where: str, kind: str) -> np.ndarray:
             if not (g.start > 0 and g.stop > 0):
                 raise ConfigError(f"{where}.start", "a log grid needs start > 0 and stop > 0")
             vals = np.geomspace(g.start, g.stop, g.count)
-            vals[[0, -1]] = g.start, g.stop       # the ends exactly as written
+            vals[[0, -1]] = g.start, g.stop  # the ends exactly as written
         else:
             vals = linear_grid(g.start, g.stop, g.count)
     if kind == "int":
         if not np.all(vals == np.round(vals)):
-            raise ConfigError(where, f"{g.path!r} takes whole numbers; the grid has {vals[vals != np.round(vals)][0]:g}")
+            raise ConfigError(
+                where, f"{g.path!r} takes whole numbers; the grid has {vals[vals != np.round(vals)][0]:g}"
+            )
         vals = vals.astype(int)
     return vals
 
@@ -236,12 +247,12 @@ def _search_param(s: SearchParameterSpec, where: str, param: P.Parameter) -> Sea
     kind = "int" if (s.type == "int" or param.kind == "int") else "float"
     if kind == "int" and (s.low != int(s.low) or s.high != int(s.high)):
         raise ConfigError(f"{where}.low", f"{s.path!r} takes whole numbers")
-    return SearchParameter(s.path, kind, float(s.low), float(s.high), s.log,
-                           None if s.step is None else float(s.step))
+    return SearchParameter(s.path, kind, float(s.low), float(s.high), s.log, None if s.step is None else float(s.step))
 
 
-def _check_paths(paths: list[str], where: list[str], base: dict, kind: str,
-                 categorical: list[bool] | None = None) -> list[P.Parameter]:
+def _check_paths(
+    paths: list[str], where: list[str], base: dict, kind: str, categorical: list[bool] | None = None
+) -> list[P.Parameter]:
     seen = {}
     direct = [p for p in paths if not P.is_derived(p)]
     out = []
@@ -250,8 +261,11 @@ def _check_paths(paths: list[str], where: list[str], base: dict, kind: str,
             raise ConfigError(f"{w}.path", f"{p!r} is already a parameter ({seen[p]})")
         seen[p] = w
         cat = bool(categorical and categorical[k])
-        out.append(P.check_derived(p, base, kind, f"{w}.path", direct) if P.is_derived(p)
-                   else P.check_direct_path(p, base, kind, f"{w}.path", numeric=not cat))
+        out.append(
+            P.check_derived(p, base, kind, f"{w}.path", direct)
+            if P.is_derived(p)
+            else P.check_direct_path(p, base, kind, f"{w}.path", numeric=not cat)
+        )
     return out
 
 
@@ -279,6 +293,7 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     kind = P.problem_kind(problem_data)
     if spec.overrides:
         import copy
+
         problem_data = copy.deepcopy(problem_data)
         for path, value in spec.overrides.items():
             try:
@@ -292,8 +307,9 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
         where = "overrides" if spec.overrides else "problem"
         raise ConfigError(f"{where} ({ppath})", str(exc)) from None
 
-    params = _check_paths([g.path for g in spec.parameters],
-                          [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind)
+    params = _check_paths(
+        [g.path for g in spec.parameters], [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind
+    )
     grids = [_grid(g, f"parameters[{i}]", p.kind) for i, (g, p) in enumerate(zip(spec.parameters, params))]
 
     labels: list[str] = []
@@ -311,7 +327,7 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     objectives = []
     for label, direction in spec.objectives.items():
         add(label, f"objectives.{label}")
-        if direction not in DIRECTIONS:       # pydantic checks too; kept for the API path
+        if direction not in DIRECTIONS:  # pydantic checks too; kept for the API path
             raise ConfigError(f"objectives.{label}", f"must be one of {DIRECTIONS}")
         objectives.append((label, direction))
     if not objectives:
@@ -321,32 +337,56 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
         add(c.metric, f"constraints[{i}].metric")
         if (c.max is None) == (c.min is None):
             raise ConfigError(f"constraints[{i}]", "give exactly one of max or min")
-        constraints.append(Constraint(c.metric, c.max if c.max is not None else c.min,
-                                      "max" if c.max is not None else "min"))
+        constraints.append(
+            Constraint(c.metric, c.max if c.max is not None else c.min, "max" if c.max is not None else "min")
+        )
 
     search = None
     if spec.search is not None:
         sp = spec.search.parameters
-        sparams = _check_paths([s.path for s in sp], [f"search.parameters[{i}]" for i in range(len(sp))],
-                               problem_data, kind, categorical=[s.choices is not None for s in sp])
+        sparams = _check_paths(
+            [s.path for s in sp],
+            [f"search.parameters[{i}]" for i in range(len(sp))],
+            problem_data,
+            kind,
+            categorical=[s.choices is not None for s in sp],
+        )
         search = [_search_param(s, f"search.parameters[{i}]", p) for i, (s, p) in enumerate(zip(sp, sparams))]
         if not spec.objectives:
             raise ConfigError("objectives", "a search needs objectives (metric: maximize|minimize)")
 
     fps = P.finger_paths(problem_data, kind)
-    travel = [P.tendon_travel_mm(P.get_path(problem_data, fp)) for fp in fps
-              if "pulley_radii_mm" in P.get_path(problem_data, fp)]
-    study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
-                  parameters=params, grids=grids, metrics=refs, objectives=objectives,
-                  constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
-                  spec=spec, description=spec.description, base_travel=travel)
+    travel = [
+        P.tendon_travel_mm(P.get_path(problem_data, fp))
+        for fp in fps
+        if "pulley_radii_mm" in P.get_path(problem_data, fp)
+    ]
+    study = Study(
+        name=spec.name,
+        source=source,
+        problem_path=str(ppath),
+        base=problem_data,
+        kind=kind,
+        parameters=params,
+        grids=grids,
+        metrics=refs,
+        objectives=objectives,
+        constraints=constraints,
+        search=search,
+        search_settings=spec.search,
+        report=spec.report,
+        spec=spec,
+        description=spec.description,
+        base_travel=travel,
+    )
     study.references = _references(study, params)
     for k, v in spec.report.conditions.items():
         where = f"report.conditions.{k}"
         grid = dict(zip([p.path for p in params], grids)).get(k)
         if grid is None:
-            raise ConfigError(where, f"not a grid parameter of this study (parameters: "
-                                     f"{', '.join(p.path for p in params) or 'none'})")
+            raise ConfigError(
+                where, f"not a grid parameter of this study (parameters: {', '.join(p.path for p in params) or 'none'})"
+            )
         if not np.any(np.asarray(grid, float) == float(v)):
             raise ConfigError(where, f"{v!r} is not on the grid ({', '.join(f'{g:g}' for g in grid)})")
     return study
@@ -373,8 +413,9 @@ def _references(study: Study, grid_params: list) -> dict:
                 raise ConfigError(f"{where}.{k}", f"not a parameter of this study (parameters: {', '.join(paths)})")
         for k in paths:
             if k not in values:
-                raise ConfigError(where, f"missing parameter {k!r} (a reference gives every parameter: "
-                                         f"{', '.join(paths)})")
+                raise ConfigError(
+                    where, f"missing parameter {k!r} (a reference gives every parameter: {', '.join(paths)})"
+                )
         point = {}
         for k in paths:
             v = values[k]
@@ -386,7 +427,7 @@ def _references(study: Study, grid_params: list) -> dict:
             elif kinds[k] == "int" and v != int(v):
                 raise ConfigError(f"{where}.{k}", f"{k!r} takes whole numbers, got {v!r}")
             else:
-                v = int(v) if kinds[k] == "int" else float(v)    # as the grid holds it (same design hash)
+                v = int(v) if kinds[k] == "int" else float(v)  # as the grid holds it (same design hash)
             point[k] = v
         try:
             data = study.point_problem(point)

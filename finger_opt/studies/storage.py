@@ -52,18 +52,20 @@ from .backend import (
     storage_url,
 )
 
-BATCH = 500        # points per INSERT transaction
+BATCH = 500  # points per INSERT transaction
 
 _META = sa.MetaData()
 STUDIES = sa.Table(
-    "finger_opt_studies", _META,
+    "finger_opt_studies",
+    _META,
     sa.Column("name", sa.String(200), primary_key=True),
     sa.Column("config_hash", sa.String(64), nullable=False),
     sa.Column("config", sa.Text, nullable=False),
     sa.Column("created", sa.Float, nullable=False),
 )
 POINTS = sa.Table(
-    "finger_opt_points", _META,
+    "finger_opt_points",
+    _META,
     sa.Column("study", sa.String(200), primary_key=True),
     sa.Column("idx", sa.Integer, primary_key=True),
     sa.Column("hash", sa.String(64), nullable=False),
@@ -114,8 +116,16 @@ class PointStore:
         The database file or the URL without its password (for messages).
     """
 
-    def __init__(self, url: str, study: str, config_hash: str, config: dict, stale_after: float = 60.0,
-                 restart: bool = False, exclusive: bool = False):
+    def __init__(
+        self,
+        url: str,
+        study: str,
+        config_hash: str,
+        config: dict,
+        stale_after: float = 60.0,
+        restart: bool = False,
+        exclusive: bool = False,
+    ):
         self.url = url
         self.study = study
         self.config_hash = config_hash
@@ -151,28 +161,42 @@ class PointStore:
                     self._refuse_restart_if_held(c)
                 c.execute(POINTS.delete().where(POINTS.c.study == self.study))
                 c.execute(STUDIES.delete().where(STUDIES.c.name == self.study))
-            res = c.execute(ins(STUDIES).values(name=self.study, config_hash=self.config_hash,
-                                                config=json.dumps(config), created=time.time())
-                            .on_conflict_do_nothing())
+            res = c.execute(
+                ins(STUDIES)
+                .values(name=self.study, config_hash=self.config_hash, config=json.dumps(config), created=time.time())
+                .on_conflict_do_nothing()
+            )
             row = c.execute(sa.select(STUDIES.c.config_hash).where(STUDIES.c.name == self.study)).one()
         if row.config_hash != self.config_hash:
-            raise ConfigError("name", f"the storage already holds a different sweep named {self.study!r} "
-                                      "(its file or base problem changed); rename it, or rerun with --restart "
-                                      "to discard the stored results")
+            raise ConfigError(
+                "name",
+                f"the storage already holds a different sweep named {self.study!r} "
+                "(its file or base problem changed); rename it, or rerun with --restart "
+                "to discard the stored results",
+            )
         return res.rowcount == 1
 
     def _refuse_restart_if_held(self, c) -> None:
         """A restart on shared storage would pull the points from under other live runs: refuse it."""
-        live = c.execute(sa.select(POINTS.c.worker, sa.func.count()).where(
-            POINTS.c.study == self.study, POINTS.c.status == "running",
-            POINTS.c.heartbeat >= time.time() - self.stale_after).group_by(POINTS.c.worker)).all()
+        live = c.execute(
+            sa.select(POINTS.c.worker, sa.func.count())
+            .where(
+                POINTS.c.study == self.study,
+                POINTS.c.status == "running",
+                POINTS.c.heartbeat >= time.time() - self.stale_after,
+            )
+            .group_by(POINTS.c.worker)
+        ).all()
         if live:
             n = sum(int(r[1]) for r in live)
             who = ", ".join(sorted(str(r[0]) for r in live)[:3]) + (", …" if len(live) > 3 else "")
-            raise ConfigError("--restart", f"{n} point{'s' if n != 1 else ''} of {self.study!r} "
-                                           f"{'are' if n != 1 else 'is'} being evaluated by other runs ({who}); "
-                                           "a restart would discard their work: stop them first, or wait until "
-                                           f"they finish (or fall silent for --stale-after {self.stale_after:g} s)")
+            raise ConfigError(
+                "--restart",
+                f"{n} point{'s' if n != 1 else ''} of {self.study!r} "
+                f"{'are' if n != 1 else 'is'} being evaluated by other runs ({who}); "
+                "a restart would discard their work: stop them first, or wait until "
+                f"they finish (or fall silent for --stale-after {self.stale_after:g} s)",
+            )
 
     # ---- points ---------------------------------------------------------------------------------
     def _guard(self):
@@ -198,8 +222,17 @@ class PointStore:
             return 0
         it = iter(rows)
         while True:
-            batch = [{"study": self.study, "idx": int(i), "hash": h, "params": json.dumps(p),
-                      "status": "pending", "attempts": 0} for i, h, p in itertools.islice(it, BATCH)]
+            batch = [
+                {
+                    "study": self.study,
+                    "idx": int(i),
+                    "hash": h,
+                    "params": json.dumps(p),
+                    "status": "pending",
+                    "attempts": 0,
+                }
+                for i, h, p in itertools.islice(it, BATCH)
+            ]
             if not batch:
                 break
             with self.engine.begin() as c:
@@ -209,8 +242,9 @@ class PointStore:
     def n_points(self) -> int:
         """Points stored for this sweep (any status)."""
         with self.engine.connect() as c:
-            return int(c.execute(sa.select(sa.func.count()).select_from(POINTS)
-                                 .where(POINTS.c.study == self.study)).scalar())
+            return int(
+                c.execute(sa.select(sa.func.count()).select_from(POINTS).where(POINTS.c.study == self.study)).scalar()
+            )
 
     def claim(self, worker: str):
         """Take one claimable point: ``(idx, params)``, or None when there is none."""
@@ -226,24 +260,32 @@ class PointStore:
     def _claim_statement(self):
         """The claim UPDATE, built once with bound parameters (it runs once per point)."""
         stale = sa.bindparam("stale", type_=sa.Float)
-        claimable = sa.and_(POINTS.c.study == sa.bindparam("study_", type_=sa.String),
-                            sa.or_(POINTS.c.status == "pending",
-                                   sa.and_(POINTS.c.status == "running", POINTS.c.heartbeat < stale)))
+        claimable = sa.and_(
+            POINTS.c.study == sa.bindparam("study_", type_=sa.String),
+            sa.or_(POINTS.c.status == "pending", sa.and_(POINTS.c.status == "running", POINTS.c.heartbeat < stale)),
+        )
         pick = sa.select(POINTS.c.idx).where(claimable).order_by(POINTS.c.idx).limit(1)
         if self.dialect == "postgresql":
             pick = pick.with_for_update(skip_locked=True)
-        return (POINTS.update()
-                .where(POINTS.c.idx == pick.scalar_subquery(), claimable, self._guard())
-                .values(status="running", worker=sa.bindparam("worker_", type_=sa.String),
-                        heartbeat=sa.bindparam("now", type_=sa.Float), attempts=POINTS.c.attempts + 1)
-                .returning(POINTS.c.idx, POINTS.c.params))
+        return (
+            POINTS.update()
+            .where(POINTS.c.idx == pick.scalar_subquery(), claimable, self._guard())
+            .values(
+                status="running",
+                worker=sa.bindparam("worker_", type_=sa.String),
+                heartbeat=sa.bindparam("now", type_=sa.Float),
+                attempts=POINTS.c.attempts + 1,
+            )
+            .returning(POINTS.c.idx, POINTS.c.params)
+        )
 
     def _claim(self, c, worker: str):
         if self._claim_stmt is None:
             self._claim_stmt = self._claim_statement()
         now = time.time()
-        row = c.execute(self._claim_stmt, {"study_": self.study, "stale": now - self.stale_after,
-                                           "worker_": worker, "now": now}).first()
+        row = c.execute(
+            self._claim_stmt, {"study_": self.study, "stale": now - self.stale_after, "worker_": worker, "now": now}
+        ).first()
         return None if row is None else (int(row.idx), self._decode(row.params, row.idx, "params"))
 
     def _decode(self, text, idx, what: str):
@@ -252,11 +294,15 @@ class PointStore:
             v = json.loads(text)
         except (TypeError, ValueError):
             v = None
-        ok = isinstance(v, dict) and (what == "params" or (isinstance(v.get("values"), dict)
-                                                          and isinstance(v.get("status"), str)))
+        ok = isinstance(v, dict) and (
+            what == "params" or (isinstance(v.get("values"), dict) and isinstance(v.get("status"), str))
+        )
         if not ok:
-            raise StorageError(self.where, f"point {idx} of {self.study!r} holds a {what} that is not valid "
-                                           f"JSON: the store is damaged; {damaged_hint(self.url)}")
+            raise StorageError(
+                self.where,
+                f"point {idx} of {self.study!r} holds a {what} that is not valid "
+                f"JSON: the store is damaged; {damaged_hint(self.url)}",
+            )
         return v
 
     def _update_running(self, owner: str, indices, values: dict) -> None:
@@ -281,9 +327,11 @@ class PointStore:
 
     def _complete(self, c, worker, idx, result) -> bool:
         # guarded: a result of this run's sweep is never stored into a changed sweep of the same name
-        res = c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.idx == int(idx),
-                                              POINTS.c.status != "done", self._guard())
-                        .values(status="done", result=json.dumps(result), worker=worker, heartbeat=time.time()))
+        res = c.execute(
+            POINTS.update()
+            .where(POINTS.c.study == self.study, POINTS.c.idx == int(idx), POINTS.c.status != "done", self._guard())
+            .values(status="done", result=json.dumps(result), worker=worker, heartbeat=time.time())
+        )
         return res.rowcount == 1
 
     def release(self, worker: str, indices=None) -> None:
@@ -293,15 +341,21 @@ class PointStore:
     def reset_running(self) -> int:
         """Every running point back to pending (only for a store no one else is using)."""
         with self.engine.begin() as c:
-            res = c.execute(POINTS.update().where(POINTS.c.study == self.study, POINTS.c.status == "running")
-                            .values(status="pending", worker=None, heartbeat=None))
+            res = c.execute(
+                POINTS.update()
+                .where(POINTS.c.study == self.study, POINTS.c.status == "running")
+                .values(status="pending", worker=None, heartbeat=None)
+            )
         return int(res.rowcount)
 
     def counts(self) -> dict:
         """Points per status (``pending``, ``running``, ``done``, and any status a damaged row holds)."""
         with self.engine.connect() as c:
-            rows = c.execute(sa.select(POINTS.c.status, sa.func.count()).where(POINTS.c.study == self.study)
-                             .group_by(POINTS.c.status)).all()
+            rows = c.execute(
+                sa.select(POINTS.c.status, sa.func.count())
+                .where(POINTS.c.study == self.study)
+                .group_by(POINTS.c.status)
+            ).all()
         out = {"pending": 0, "running": 0, "done": 0}
         out.update({r[0]: int(r[1]) for r in rows})
         return out
@@ -309,11 +363,20 @@ class PointStore:
     def done(self) -> list[dict]:
         """Every finished point: ``idx``, ``hash``, ``params``, ``result``, ``worker``, ``attempts``."""
         with self.engine.connect() as c:
-            rows = c.execute(sa.select(POINTS).where(POINTS.c.study == self.study, POINTS.c.status == "done")
-                             .order_by(POINTS.c.idx)).all()
-        return [{"idx": r.idx, "hash": r.hash, "params": self._decode(r.params, r.idx, "params"),
-                 "result": self._decode(r.result, r.idx, "result"), "worker": r.worker, "attempts": r.attempts}
-                for r in rows]
+            rows = c.execute(
+                sa.select(POINTS).where(POINTS.c.study == self.study, POINTS.c.status == "done").order_by(POINTS.c.idx)
+            ).all()
+        return [
+            {
+                "idx": r.idx,
+                "hash": r.hash,
+                "params": self._decode(r.params, r.idx, "params"),
+                "result": self._decode(r.result, r.idx, "result"),
+                "worker": r.worker,
+                "attempts": r.attempts,
+            }
+            for r in rows
+        ]
 
     def close(self) -> None:
         self.engine.dispose()

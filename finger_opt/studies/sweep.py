@@ -38,8 +38,8 @@ from .spec import Study
 from .storage import PointStore
 from .worker import stop_if_importing_in_worker
 
-DEFAULT_STALE_AFTER = 60.0     # s without a heartbeat before another worker may take a point
-MAX_GRID_POINTS = 1_000_000    # points one sweep may hold: beyond, sample the space with a search
+DEFAULT_STALE_AFTER = 60.0  # s without a heartbeat before another worker may take a point
+MAX_GRID_POINTS = 1_000_000  # points one sweep may hold: beyond, sample the space with a search
 
 
 @dataclass
@@ -77,9 +77,12 @@ def check_grid_size(study: Study) -> None:
     sizes = [len(g) for g in study.grids]
     n = math.prod(sizes)
     if n > MAX_GRID_POINTS:
-        raise ConfigError("parameters", f"the grid has {n} points ({' x '.join(map(str, sizes))}), more than "
-                                        f"the {MAX_GRID_POINTS} a sweep may hold; sample the space with "
-                                        "finger-opt search (a search: block) instead")
+        raise ConfigError(
+            "parameters",
+            f"the grid has {n} points ({' x '.join(map(str, sizes))}), more than "
+            f"the {MAX_GRID_POINTS} a sweep may hold; sample the space with "
+            "finger-opt search (a search: block) instead",
+        )
 
 
 def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
@@ -87,26 +90,40 @@ def write_config(study: Study, folder: Path, kind: str, storage: str) -> None:
 
     cfg = study.config()
     atomic_write_text(folder / "study.yaml", yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True))
-    write_meta(folder, {"type": kind, "name": study.name, "problem_kind": study.kind,
-                        "source": study.source, "storage": mask_url(storage),
-                        "config_hash": study.config_hash(),
-                        "parameters": [p.path for p in study.parameters] if kind == "sweep"
-                        else [p.path for p in study.search],
-                        "metrics": [m.label for m in study.metrics],
-                        "objectives": study.objectives,
-                        "constraints": [{"metric": c.label, "bound": c.bound, "sense": c.sense}
-                                        for c in study.constraints],
-                        "metric_info": study.metric_info(),
-                        "references": study.references})
+    write_meta(
+        folder,
+        {
+            "type": kind,
+            "name": study.name,
+            "problem_kind": study.kind,
+            "source": study.source,
+            "storage": mask_url(storage),
+            "config_hash": study.config_hash(),
+            "parameters": [p.path for p in study.parameters] if kind == "sweep" else [p.path for p in study.search],
+            "metrics": [m.label for m in study.metrics],
+            "objectives": study.objectives,
+            "constraints": [{"metric": c.label, "bound": c.bound, "sense": c.sense} for c in study.constraints],
+            "metric_info": study.metric_info(),
+            "references": study.references,
+        },
+    )
 
 
 def sweep_table(store: PointStore, study: Study):
     return results_frame(store.done(), [p.path for p in study.parameters], [m.label for m in study.metrics])
 
 
-def run_sweep(study: Study, results_root: str | Path = "results", workers: int = 1, storage: str | None = None,
-              stale_after: float = DEFAULT_STALE_AFTER, restart: bool = False, progress: bool | None = None,
-              views: bool = True, max_points: int | None = None) -> SweepOutcome:
+def run_sweep(
+    study: Study,
+    results_root: str | Path = "results",
+    workers: int = 1,
+    storage: str | None = None,
+    stale_after: float = DEFAULT_STALE_AFTER,
+    restart: bool = False,
+    progress: bool | None = None,
+    views: bool = True,
+    max_points: int | None = None,
+) -> SweepOutcome:
     """Evaluate every grid point of ``study`` once (resuming what is stored).
 
     Parameters
@@ -138,13 +155,12 @@ def run_sweep(study: Study, results_root: str | Path = "results", workers: int =
     check_grid_size(study)
     t0 = time.perf_counter()
     with study_folder(results_root, study.name, storage) as (folder, url, local):
-        store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart,
-                           exclusive=local)
+        store = PointStore(url, study.name, study.config_hash(), study.config(), stale_after, restart, exclusive=local)
         try:
             with storage_errors(url):
                 folder.mkdir(parents=True, exist_ok=True)
                 if local:
-                    store.reset_running()      # we hold the only lock: anything 'running' belongs to a dead run
+                    store.reset_running()  # we hold the only lock: anything 'running' belongs to a dead run
                 counts = store.counts()
                 _refuse_unknown_statuses(study, store, counts)
                 if not restart:
@@ -172,11 +188,12 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
     for row in store.done():
         update_best(best, study.objectives, row["result"])
     running: set = set()
-    hb = Heartbeat(lambda keys: store.heartbeat(me, keys), lambda: list(running),
-                   interval=max(0.5, store.stale_after / 6))
+    hb = Heartbeat(
+        lambda keys: store.heartbeat(me, keys), lambda: list(running), interval=max(0.5, store.stale_after / 6)
+    )
     hb.start()
     evaluated, interrupted, exhausted = 0, False, False
-    claimed: list = []      # claimed with the last result's commit, not yet submitted
+    claimed: list = []  # claimed with the last result's commit, not yet submitted
 
     def wanted() -> bool:
         return not exhausted and (max_points is None or evaluated + len(running) + len(claimed) < max_points)
@@ -195,7 +212,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                 if workers == 1:
                     break
             finished = points.wait(timeout=1.0)
-            flag.check()        # a result finished after Ctrl-C may be the interrupt itself: not stored
+            flag.check()  # a result finished after Ctrl-C may be the interrupt itself: not stored
             for idx, res in finished:
                 running.discard(idx)
                 evaluated += 1
@@ -205,7 +222,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                     if nxt is None:
                         exhausted = True
                     else:
-                        running.add(nxt[0])     # heartbeats cover it from now on
+                        running.add(nxt[0])  # heartbeats cover it from now on
                         claimed.append(nxt)
                 else:
                     store.complete(me, idx, res)
@@ -224,9 +241,12 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
                     if left["done"] >= study.n_points:
                         break
                     if not store.same_study():
-                        raise ConfigError("name", f"the stored sweep {study.name!r} was replaced by a changed "
-                                                  "one (--restart elsewhere) while this run worked on it; rerun "
-                                                  "to join the new one, or rename this one")
+                        raise ConfigError(
+                            "name",
+                            f"the stored sweep {study.name!r} was replaced by a changed "
+                            "one (--restart elsewhere) while this run worked on it; rerun "
+                            "to join the new one, or rename this one",
+                        )
                     if left["running"] == 0 and left["pending"] == 0:
                         _restore_points(study, store, left)
                     elif left["pending"] == 0:
@@ -243,7 +263,7 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
         points.shutdown(kill=True)
         try:
             store.release(me)
-        except Exception:      # noqa: BLE001, S110 — the storage itself may be what failed
+        except Exception:  # noqa: BLE001, S110 — the storage itself may be what failed
             pass
         raise
     finally:
@@ -257,8 +277,11 @@ def _drive(study: Study, store: PointStore, workers: int, progress, max_points) 
 def _refuse_unknown_statuses(study: Study, store: PointStore, counts: dict) -> None:
     odd = {k: v for k, v in counts.items() if k not in ("pending", "running", "done")}
     if odd:
-        raise StorageError(store.where, f"sweep {study.name!r} has points with a status no run sets ({odd}): "
-                                        f"the store is damaged; {damaged_hint(store.url)}")
+        raise StorageError(
+            store.where,
+            f"sweep {study.name!r} has points with a status no run sets ({odd}): "
+            f"the store is damaged; {damaged_hint(store.url)}",
+        )
 
 
 def _restore_points(study: Study, store: PointStore, left: dict) -> None:
@@ -266,6 +289,9 @@ def _restore_points(study: Study, store: PointStore, left: dict) -> None:
     _refuse_unknown_statuses(study, store, left)
     if store.add_points(((i, P.config_hash(v), v) for i, v in study.points()), expected=study.n_points):
         return
-    raise StorageError(store.where, f"sweep {study.name!r}: {left['done']} of {study.n_points} points done and "
-                                    f"none left to evaluate (points with unknown indices): the store is damaged; "
-                                    f"{damaged_hint(store.url)}")
+    raise StorageError(
+        store.where,
+        f"sweep {study.name!r}: {left['done']} of {study.n_points} points done and "
+        f"none left to evaluate (points with unknown indices): the store is damaged; "
+        f"{damaged_hint(store.url)}",
+    )

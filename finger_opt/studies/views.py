@@ -29,23 +29,23 @@ import numpy as np
 from ..io import atomic_write_bytes
 from ..units import M_TO_MM
 
-FIELD_POINTS = 25          # per axis of the drawing's field window
+FIELD_POINTS = 25  # per axis of the drawing's field window
 
 
 @dataclass
 class HandView:
     """A hand's force field around it and its fingers at the pull-in position (mm, N)."""
 
-    points_mm: np.ndarray          # (N, 2)
-    force_N: np.ndarray            # (N, 2) resultant on the object
-    ok: np.ndarray                 # (N,) solved
-    valid: np.ndarray              # (N,) not overlapping the palm or an open finger
+    points_mm: np.ndarray  # (N, 2)
+    force_N: np.ndarray  # (N, 2) resultant on the object
+    ok: np.ndarray  # (N,) solved
+    valid: np.ndarray  # (N,) not overlapping the palm or an open finger
     radius_mm: float
     tendon_N: float
-    center_mm: np.ndarray          # (2,) pull-in position
-    pad_radius_mm: np.ndarray      # (F,)
-    open_mm: list                  # per finger (n+1, 2) joint positions, open posture
-    reference_mm: list             # per finger (n+1, 2) at the pull-in position, or None (no solution)
+    center_mm: np.ndarray  # (2,) pull-in position
+    pad_radius_mm: np.ndarray  # (F,)
+    open_mm: list  # per finger (n+1, 2) joint positions, open posture
+    reference_mm: list  # per finger (n+1, 2) at the pull-in position, or None (no solution)
     caption: str = ""
     kind: str = "hand"
 
@@ -54,14 +54,14 @@ class HandView:
 class FingerView:
     """A finger at equilibrium against its object (mm, N, deg)."""
 
-    outline_mm: np.ndarray         # (n+1, 2) at equilibrium (open posture where there is none)
+    outline_mm: np.ndarray  # (n+1, 2) at equilibrium (open posture where there is none)
     pad_radius_mm: float
-    center_mm: np.ndarray          # (2,)
+    center_mm: np.ndarray  # (2,)
     radius_mm: float
     contact_points_mm: np.ndarray  # (k, 2)
-    contact_forces_N: np.ndarray   # (k, 2) force on the object
-    normal_forces_N: np.ndarray    # (k,)
-    q_deg: np.ndarray              # (n,)
+    contact_forces_N: np.ndarray  # (k, 2) force on the object
+    normal_forces_N: np.ndarray  # (k,)
+    q_deg: np.ndarray  # (n,)
     converged: bool
     reason: str = ""
     caption: str = ""
@@ -94,16 +94,26 @@ class FocusView:
         g = Grasp(self.radius, np.asarray(self.angles), self.friction, self.moment, self.grasp_force)
         P = self.xs.size
         z = np.zeros((P, P, 3))
-        return FocusMap(g, self.xs, self.code, z, z, rotations=self.rotations, torque_ratio=self.torque_ratio,
-                        reachable=self.reachable, names=[list(n) for n in self.names])
+        return FocusMap(
+            g,
+            self.xs,
+            self.code,
+            z,
+            z,
+            rotations=self.rotations,
+            torque_ratio=self.torque_ratio,
+            reachable=self.reachable,
+            names=[list(n) for n in self.names],
+        )
 
 
 def _outline(design, q) -> np.ndarray:
     from ..model.design import design_vector
     from ..model.finger import finger_functions
 
-    return np.asarray(finger_functions(design.n).joint_positions(np.asarray(q, float),
-                                                                  design_vector(design))).T * M_TO_MM
+    return (
+        np.asarray(finger_functions(design.n).joint_positions(np.asarray(q, float), design_vector(design))).T * M_TO_MM
+    )
 
 
 def _hand_view(ev) -> HandView:
@@ -120,13 +130,20 @@ def _hand_view(ev) -> HandView:
     ref = ev.reference_equilibria
     qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
     h = ff.forces
-    return HandView(h.points * M_TO_MM, h.force, h.ok, h.valid, R * M_TO_MM, hp.tendon,
-                    np.asarray(hp.object_center) * M_TO_MM, np.array([d.pad_radius * M_TO_MM for d in fingers]),
-                    [_outline(d, d.open_posture) for d in fingers],
-                    [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q)
-                     for d, q in zip(fingers, qs)],
-                    caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
-                            "the fingers at the pull-in position")
+    return HandView(
+        h.points * M_TO_MM,
+        h.force,
+        h.ok,
+        h.valid,
+        R * M_TO_MM,
+        hp.tendon,
+        np.asarray(hp.object_center) * M_TO_MM,
+        np.array([d.pad_radius * M_TO_MM for d in fingers]),
+        [_outline(d, d.open_posture) for d in fingers],
+        [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q) for d, q in zip(fingers, qs)],
+        caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
+        "the fingers at the pull-in position",
+    )
 
 
 def _finger_view(ev) -> FingerView:
@@ -134,21 +151,38 @@ def _finger_view(ev) -> FingerView:
     d = pb.design
     eq = ev.equilibrium_result
     cs = eq.contacts if eq.converged else []
-    return FingerView(_outline(d, eq.q if eq.converged else d.open_posture), d.pad_radius * M_TO_MM,
-                      np.asarray(pb.object_center) * M_TO_MM, pb.object_radius * M_TO_MM,
-                      np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
-                      np.array([c.force_on_object for c in cs]).reshape(-1, 2),
-                      np.array([c.normal_force for c in cs]), np.degrees(eq.q), bool(eq.converged),
-                      "" if eq.converged else str(eq.reason),
-                      caption="the finger at equilibrium with its contact forces")
+    return FingerView(
+        _outline(d, eq.q if eq.converged else d.open_posture),
+        d.pad_radius * M_TO_MM,
+        np.asarray(pb.object_center) * M_TO_MM,
+        pb.object_radius * M_TO_MM,
+        np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
+        np.array([c.force_on_object for c in cs]).reshape(-1, 2),
+        np.array([c.normal_force for c in cs]),
+        np.degrees(eq.q),
+        bool(eq.converged),
+        "" if eq.converged else str(eq.reason),
+        caption="the finger at equilibrium with its contact forces",
+    )
 
 
 def _focus_view(ev) -> FocusView:
     fm = ev.focus_map
     g = fm.grasp
-    return FocusView(g.radius, np.asarray(g.angles), g.friction, g.moment, g.grasp_force, fm.xs, fm.code,
-                     fm.rotations, fm.torque_ratio, fm.reachable, [list(n) for n in fm.names],
-                     caption="the grasp-force-focus map")
+    return FocusView(
+        g.radius,
+        np.asarray(g.angles),
+        g.friction,
+        g.moment,
+        g.grasp_force,
+        fm.xs,
+        fm.code,
+        fm.rotations,
+        fm.torque_ratio,
+        fm.reachable,
+        [list(n) for n in fm.names],
+        caption="the grasp-force-focus map",
+    )
 
 
 _COMPUTE = {"hand": _hand_view, "finger": _finger_view, "focus": _focus_view}

@@ -55,11 +55,12 @@ def stop_if_importing_in_worker() -> None:
 def _die_with_parent(parent: int) -> None:
     if sys.platform.startswith("linux"):
         import ctypes
+
         try:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):      # no prctl: the watchdog below still applies
+        except (OSError, AttributeError):  # no prctl: the watchdog below still applies
             pass
-    if os.getppid() != parent:                 # the coordinator died before the signal was armed
+    if os.getppid() != parent:  # the coordinator died before the signal was armed
         os._exit(0)
 
     def watch():
@@ -104,7 +105,7 @@ def main(argv: list[str]) -> int:
         return 0
     try:
         _boot(hello)
-    except BaseException as exc:       # noqa: BLE001 — reported to the coordinator, which says it in one line
+    except BaseException as exc:  # noqa: BLE001 — reported to the coordinator, which says it in one line
         what = f"running {hello['main']}" if hello.get("main") else "importing the metrics' modules"
         conn.send(("boot-error", f"{what} failed: {type(exc).__name__}: {exc}"))
         return 3
@@ -121,7 +122,7 @@ def main(argv: list[str]) -> int:
         key, payload, values = msg
         try:
             res = evaluate_payload(payload, values)
-        except Exception as exc:       # noqa: BLE001 — recorded as the design's result
+        except Exception as exc:  # noqa: BLE001 — recorded as the design's result
             res = error_result(payload["metrics"], exc)
         conn.send(("result", key, res))
 

@@ -20,6 +20,22 @@ from .pull import PullResult, pull
 from .simulate import SettleSettings, SimState, Simulation
 from .verification import Row, Tolerances, Verification
 
-__all__ = ["PostureCheck", "PullResult", "Row", "SettleSettings", "SimState", "Simulation", "Tolerances",
-           "Verification", "check_posture", "field_sample", "pull", "pullout_simulation", "verify_design",
-           "verify_field", "verify_finger", "verify_problem", "verify_pullout"]
+__all__ = [
+    "PostureCheck",
+    "PullResult",
+    "Row",
+    "SettleSettings",
+    "SimState",
+    "Simulation",
+    "Tolerances",
+    "Verification",
+    "check_posture",
+    "field_sample",
+    "pull",
+    "pullout_simulation",
+    "verify_design",
+    "verify_field",
+    "verify_finger",
+    "verify_problem",
+    "verify_pullout",
+]

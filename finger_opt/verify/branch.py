@@ -24,9 +24,9 @@ from ..model.design import FingerDesign, design_vector
 from ..model.finger import finger_functions
 from ..statics.residual import joint_load_function
 
-CONTACT_GAP = 1e-5       # m: a phalanx this close to the object may carry a contact force
-AT_STOP = 1e-4           # rad: a joint this close to a limit may carry a stop torque
-RESIDUAL_TOL = 1e-5      # N·m: eq. 25 left over at a soft-constraint equilibrium (measured ≤ 1e-6)
+CONTACT_GAP = 1e-5  # m: a phalanx this close to the object may carry a contact force
+AT_STOP = 1e-4  # rad: a joint this close to a limit may carry a stop torque
+RESIDUAL_TOL = 1e-5  # N·m: eq. 25 left over at a soft-constraint equilibrium (measured ≤ 1e-6)
 
 
 @dataclass(frozen=True)
@@ -58,8 +58,9 @@ class PostureCheck:
         return bool(self.residual <= RESIDUAL_TOL and np.min(self.gap) >= -CONTACT_GAP)
 
 
-def check_posture(design: FingerDesign, object_center, object_radius: float, tendon: float, q,
-                  locked=None) -> PostureCheck:
+def check_posture(
+    design: FingerDesign, object_center, object_radius: float, tendon: float, q, locked=None
+) -> PostureCheck:
     """The best eq. 25 balance of ``design`` at posture ``q`` [rad] against the fixed object.
 
     Parameters
@@ -89,12 +90,12 @@ def check_posture(design: FingerDesign, object_center, object_radius: float, ten
     lk = np.full(n, np.nan) if locked is None else np.asarray(locked, float)
     touching = np.flatnonzero(gap <= CONTACT_GAP)
     cols, lo, hi = [], [], []
-    for j in touching:                                  # normal forces on the object, ≥ 0
+    for j in touching:  # normal forces on the object, ≥ 0
         cols.append(JR[:, 2 * j])
         lo.append(0.0)
         hi.append(np.inf)
     holds = []
-    for j in range(n):                                  # stops push one way; locks either way
+    for j in range(n):  # stops push one way; locks either way
         at_lo = abs(q[j] - design.lower[j]) <= AT_STOP
         at_hi = abs(q[j] - design.upper[j]) <= AT_STOP
         if np.isfinite(lk[j]) or at_lo or at_hi:
@@ -110,8 +111,8 @@ def check_posture(design: FingerDesign, object_center, object_radius: float, ten
         A = np.column_stack(cols)
         sol = lsq_linear(A, b, bounds=(np.array(lo), np.array(hi)), method="bvls", tol=1e-14)
         x = sol.x
-        lam[touching] = x[:touching.size]
-        hold[holds] = x[touching.size:]
+        lam[touching] = x[: touching.size]
+        hold[holds] = x[touching.size :]
         res = b - A @ x
     else:
         res = b

@@ -45,19 +45,30 @@ def _vector_row(case, quantity, unit, a, b, tol, note="") -> Row:
 
 def _force_row(case, quantity, a, b, tol: Tolerances, note="") -> Row:
     a, b = np.asarray(a, float), np.asarray(b, float)
-    return Row(case, quantity, "N", tuple(a.tolist()), tuple(b.tolist()), float(np.linalg.norm(a - b)),
-               tol.force_rel * float(np.linalg.norm(a)) + tol.force_abs, note)
+    return Row(
+        case,
+        quantity,
+        "N",
+        tuple(a.tolist()),
+        tuple(b.tolist()),
+        float(np.linalg.norm(a - b)),
+        tol.force_rel * float(np.linalg.norm(a)) + tol.force_abs,
+        note,
+    )
 
 
 def _soft(states) -> dict:
     states = list(states)
-    return {"penetration_mm": max((s.penetration for s in states), default=0.0) * M_TO_MM,
-            "stop_overshoot_deg": max((s.stop_overshoot for s in states), default=0.0) * RAD_TO_DEG,
-            "lock_error_deg": max((s.lock_error for s in states), default=0.0) * RAD_TO_DEG}
+    return {
+        "penetration_mm": max((s.penetration for s in states), default=0.0) * M_TO_MM,
+        "stop_overshoot_deg": max((s.stop_overshoot for s in states), default=0.0) * RAD_TO_DEG,
+        "lock_error_deg": max((s.lock_error for s in states), default=0.0) * RAD_TO_DEG,
+    }
 
 
 def _progress(total: int, desc: str, progress):
     from tqdm import tqdm
+
     return tqdm(total=total, desc=desc, leave=False, disable=None if progress is None else not progress)
 
 
@@ -76,30 +87,62 @@ def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label
     """Posture, force and stop/lock torques of finger ``finger``: finger-opt's solve ``k`` of
     ``batch`` against MuJoCo's state ``st``."""
     if not batch.converged[k]:
-        return [Row(case, f"{label}posture", "deg", (), tuple(np.degrees(st.q[finger]).tolist()), np.nan,
-                    tol.posture_deg, f"finger-opt: {batch.reason[k]}")]
+        return [
+            Row(
+                case,
+                f"{label}posture",
+                "deg",
+                (),
+                tuple(np.degrees(st.q[finger]).tolist()),
+                np.nan,
+                tol.posture_deg,
+                f"finger-opt: {batch.reason[k]}",
+            )
+        ]
     note = "" if st.settled else "MuJoCo did not come to rest"
-    rows = [_vector_row(case, f"{label}posture", "deg", np.degrees(batch.q[k]), np.degrees(st.q[finger]),
-                        tol.posture_deg, note),
-            _force_row(case, f"{label}force on the object", batch.force_on_object[k], st.finger_force[finger],
-                       tol, note)]
+    rows = [
+        _vector_row(
+            case, f"{label}posture", "deg", np.degrees(batch.q[k]), np.degrees(st.q[finger]), tol.posture_deg, note
+        ),
+        _force_row(case, f"{label}force on the object", batch.force_on_object[k], st.finger_force[finger], tol, note),
+    ]
     for j in np.flatnonzero(batch.bound[k] != 0):
         a, b = float(batch.hold[k, j]), float(st.hold[finger][j])
         what = "locked" if batch.bound[k, j] == 2 else ("upper stop" if batch.bound[k, j] > 0 else "lower stop")
-        rows.append(Row(case, f"{label}joint {j + 1} torque ({what})", "N·m", (a,), (b,), abs(a - b),
-                        tol.torque_rel * abs(a) + tol.torque_abs, note))
+        rows.append(
+            Row(
+                case,
+                f"{label}joint {j + 1} torque ({what})",
+                "N·m",
+                (a,),
+                (b,),
+                abs(a - b),
+                tol.torque_rel * abs(a) + tol.torque_abs,
+                note,
+            )
+        )
     if st.settled and not all(r.agrees for r in rows):
         chk = check_posture(fg.design, fg.center, fg.radius, fg.tendon, st.q[finger], fg.locked)
         if chk.is_equilibrium:
-            why = (f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
-                   f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch")
+            why = (
+                f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
+                f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch"
+            )
             rows = [r if r.agrees else replace(r, diagnosis=why, cause=BRANCH) for r in rows]
     return rows
 
 
 # ---- one finger ----------------------------------------------------------------------------------
-def verify_design(design, object_center, object_radius: float, tendon: float, locked=None, name: str = "",
-                  settings: SettleSettings | None = None, tolerances: Tolerances | None = None) -> Verification:
+def verify_design(
+    design,
+    object_center,
+    object_radius: float,
+    tendon: float,
+    locked=None,
+    name: str = "",
+    settings: SettleSettings | None = None,
+    tolerances: Tolerances | None = None,
+) -> Verification:
     """One finger against a fixed object: finger-opt's equilibrium against the settled export.
 
     Parameters
@@ -119,19 +162,29 @@ def verify_design(design, object_center, object_radius: float, tendon: float, lo
     lk = np.full(design.n, np.nan) if locked is None else np.asarray(locked, float)
     c = np.asarray(object_center, float)
     batch = solve_equilibria(design, np.r_[c, object_radius][None], tendon, locked=lk)
-    spec = hand_spec([design], c, object_radius, tendon, locked=[lk],
-                     damping=quasi_static_damping([design], settings.damping_ratio))
+    spec = hand_spec(
+        [design], c, object_radius, tendon, locked=[lk], damping=quasi_static_damping([design], settings.damping_ratio)
+    )
     sim = Simulation(spec, settings)
     st = sim.state(sim.close())
     rows = _finger_rows(name or "finger", _Finger(design, c, object_radius, tendon, lk), batch, 0, st, 0, tol)
     return Verification(name, "finger", rows, _soft([st]), settings, tol, mj.__version__)
 
 
-def verify_finger(problem, settings: SettleSettings | None = None,
-                  tolerances: Tolerances | None = None) -> Verification:
+def verify_finger(
+    problem, settings: SettleSettings | None = None, tolerances: Tolerances | None = None
+) -> Verification:
     """:func:`verify_design` of a finger problem file (its design, object, tension, ``locked_deg``)."""
-    return verify_design(problem.design, problem.object_center, problem.object_radius, problem.tendon,
-                         problem.locked, problem.name, settings, tolerances)
+    return verify_design(
+        problem.design,
+        problem.object_center,
+        problem.object_radius,
+        problem.tendon,
+        problem.locked,
+        problem.name,
+        settings,
+        tolerances,
+    )
 
 
 # ---- hand field ----------------------------------------------------------------------------------
@@ -147,8 +200,14 @@ def field_sample(problem, points: int, seed: int = 0) -> np.ndarray:
     return grid[pick]
 
 
-def verify_field(problem, points: int = 12, seed: int = 0, settings: SettleSettings | None = None,
-                 tolerances: Tolerances | None = None, progress: bool | None = None) -> Verification:
+def verify_field(
+    problem,
+    points: int = 12,
+    seed: int = 0,
+    settings: SettleSettings | None = None,
+    tolerances: Tolerances | None = None,
+    progress: bool | None = None,
+) -> Verification:
     """A hand problem: its force field at a sample of points against the settled exported hand.
 
     Parameters
@@ -177,8 +236,16 @@ def verify_field(problem, points: int = 12, seed: int = 0, settings: SettleSetti
         for f, batch in enumerate(hf.batches):
             fg = _Finger(sc.fingers[f], x, sc.object_radius, sc.tendon, sc.locked[f])
             rows += _finger_rows(case, fg, batch, k, st, f, tol, label=f"finger {f + 1} ")
-        rows.append(_force_row(case, "hand force on the object", hf.force[k], st.force, tol,
-                               "" if st.settled else "MuJoCo did not come to rest"))
+        rows.append(
+            _force_row(
+                case,
+                "hand force on the object",
+                hf.force[k],
+                st.force,
+                tol,
+                "" if st.settled else "MuJoCo did not come to rest",
+            )
+        )
         bar.update(1)
     bar.close()
     notes = [] if len(pts) >= points else [f"only {len(pts)} points of the field grid touch the object"]
@@ -203,18 +270,30 @@ def pullout_simulation(problem, friction: FrictionModel, lock_joints=(), setting
     settings = settings or SettleSettings()
     sc = problem_scene(problem)
     motion = "free" if friction.rotation == "free" else "translate"
-    spec = hand_spec(sc.fingers, sc.object_center, sc.object_radius, sc.tendon,
-                     locked=sc.locked, friction=friction, object_motion=motion,
-                     damping=quasi_static_damping(sc.fingers, settings.damping_ratio),
-                     lockable=tuple(lock_joints), name="verify_pullout")
+    spec = hand_spec(
+        sc.fingers,
+        sc.object_center,
+        sc.object_radius,
+        sc.tendon,
+        locked=sc.locked,
+        friction=friction,
+        object_motion=motion,
+        damping=quasi_static_damping(sc.fingers, settings.damping_ratio),
+        lockable=tuple(lock_joints),
+        name="verify_pullout",
+    )
     R = sc.object_radius
-    for jn, c in (("object_x", settings.object_damping), ("object_y", settings.object_damping),
-                  ("object_rotation", settings.object_damping * R * R)):
+    for jn, c in (
+        ("object_x", settings.object_damping),
+        ("object_y", settings.object_damping),
+        ("object_rotation", settings.object_damping * R * R),
+    ):
         j = spec.joint(jn)
         if j is not None:
             j.damping = [c, 0.0, 0.0]
-    spec.add_equality(name="object_hold", type=mj.mjtEq.mjEQ_WELD, name1="object",
-                      objtype=mj.mjtObj.mjOBJ_BODY, active=True)
+    spec.add_equality(
+        name="object_hold", type=mj.mjtEq.mjEQ_WELD, name1="object", objtype=mj.mjtObj.mjOBJ_BODY, active=True
+    )
     sim = Simulation(spec, settings, release_brakes=True)
     sim.close()
     restore = sim.frictionless()
@@ -227,9 +306,15 @@ def pullout_simulation(problem, friction: FrictionModel, lock_joints=(), setting
     return sim
 
 
-def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionModel | None = None,
-                   settings: SettleSettings | None = None, tolerances: Tolerances | None = None,
-                   progress: bool | None = None) -> Verification:
+def verify_pullout(
+    problem,
+    angles=None,
+    lock_joints=None,
+    friction: FrictionModel | None = None,
+    settings: SettleSettings | None = None,
+    tolerances: Tolerances | None = None,
+    progress: bool | None = None,
+) -> Verification:
     """A hand problem: the pullout force per direction, finger-opt's incremental analysis against
     the exported hand pulled in MuJoCo, free and with ``lock_joints`` locked.
 
@@ -262,40 +347,76 @@ def verify_pullout(problem, angles=None, lock_joints=None, friction: FrictionMod
         sim = pullout_simulation(problem, fm, lj, settings)
         start = sim.state(sim.moving() < settings.velocity_tol)
         states.append(start)
-        rows.append(_vector_row(label, "settled object centre", "mm", ref.start * M_TO_MM,
-                                start.object_pose[:2] * M_TO_MM, tol.position_mm,
-                                "" if start.settled else "MuJoCo did not come to rest"))
+        rows.append(
+            _vector_row(
+                label,
+                "settled object centre",
+                "mm",
+                ref.start * M_TO_MM,
+                start.object_pose[:2] * M_TO_MM,
+                tol.position_mm,
+                "" if start.settled else "MuJoCo did not come to rest",
+            )
+        )
         for a, ang in enumerate(angles):
             res = pull(sim, float(ang), problem.force_tol, problem.max_force)
             f0 = float(ref.force[a])
             note = "" if ref.paths else f"finger-opt: {ref.reason[a]}"
-            row = Row(f"{label}, {np.degrees(ang):g}°", "pullout force", "N", (f0,), (res.pullout,),
-                      abs(f0 - res.pullout), max(tol.pullout_rel * abs(f0), 2 * problem.force_tol), note)
-            if not row.agrees and ref.paths and ref.paths[a].snaps and \
-                    abs(ref.paths[a].snaps[-1] - f0) <= problem.force_tol:
-                row = replace(row, cause=SNAP,
-                              diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on "
-                                             "how it dissipates energy")
+            row = Row(
+                f"{label}, {np.degrees(ang):g}°",
+                "pullout force",
+                "N",
+                (f0,),
+                (res.pullout,),
+                abs(f0 - res.pullout),
+                max(tol.pullout_rel * abs(f0), 2 * problem.force_tol),
+                note,
+            )
+            if (
+                not row.agrees
+                and ref.paths
+                and ref.paths[a].snaps
+                and abs(ref.paths[a].snaps[-1] - f0) <= problem.force_tol
+            ):
+                row = replace(
+                    row,
+                    cause=SNAP,
+                    diagnosis="finger-opt's pull ends in a snap: where a jump ends depends on how it dissipates energy",
+                )
             rows.append(row)
             bar.update(1)
     bar.close()
-    notes = [(f"friction: μ = {mu}, object rotation {fm.rotation}; finger-opt loads in increments of "
-              f"{problem.increment:g} N halved to {problem.force_tol:g} N, MuJoCo ramps the load at "
-              f"{settings.load_rate:g} N/s and brackets the escape to {problem.force_tol:g} N")]
+    notes = [
+        (
+            f"friction: μ = {mu}, object rotation {fm.rotation}; finger-opt loads in increments of "
+            f"{problem.increment:g} N halved to {problem.force_tol:g} N, MuJoCo ramps the load at "
+            f"{settings.load_rate:g} N/s and brackets the escape to {problem.force_tol:g} N"
+        )
+    ]
     return Verification(problem.name, "pullout", rows, _soft(states), settings, tol, mj.__version__, notes)
 
 
-def verify_problem(problem, *, points: int = 12, seed: int = 0, pullout: bool = False, angles=None,
-                   lock_joints=None, settings: SettleSettings | None = None,
-                   tolerances: Tolerances | None = None, progress: bool | None = None) -> Verification:
+def verify_problem(
+    problem,
+    *,
+    points: int = 12,
+    seed: int = 0,
+    pullout: bool = False,
+    angles=None,
+    lock_joints=None,
+    settings: SettleSettings | None = None,
+    tolerances: Tolerances | None = None,
+    progress: bool | None = None,
+) -> Verification:
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
-    problem_scene(problem)       # a kind MuJoCo cannot simulate fails here, with its name
+    problem_scene(problem)  # a kind MuJoCo cannot simulate fails here, with its name
     if pullout and problem.kind != "hand":
         raise ValueError("a pullout needs a hand problem (hand: block)")
     if pullout:
-        return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances,
-                              progress=progress)
-    compare = {"finger": lambda: verify_finger(problem, settings, tolerances),
-               "hand": lambda: verify_field(problem, points, seed, settings, tolerances, progress)}
+        return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances, progress=progress)
+    compare = {
+        "finger": lambda: verify_finger(problem, settings, tolerances),
+        "hand": lambda: verify_field(problem, points, seed, settings, tolerances, progress),
+    }
     return compare[problem.kind]()

@@ -71,7 +71,7 @@ def pull(sim: Simulation, angle: float, tolerance: float, max_force: float) -> P
         hi, lo = s1, s
         out.escape_load = float(hi)
         trials = 0
-        while lo > 0 and _escapes(sim, snaps, lo, u):     # the ramp outran the path: step back
+        while lo > 0 and _escapes(sim, snaps, lo, u):  # the ramp outran the path: step back
             hi, lo = lo, max(0.0, lo - st.snapshot_every)
             trials += 1
         while hi - lo > tolerance:

@@ -149,7 +149,7 @@ class Simulation:
             return mj.mj_id2name(m, kind, i) or ""
 
         self.n_fingers = m.nu
-        self.joints = []            # per finger: joint ids
+        self.joints = []  # per finger: joint ids
         for f in range(self.n_fingers):
             ids, j = [], 1
             while (jid := mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"f{f}_q{j}")) >= 0:
@@ -165,12 +165,14 @@ class Simulation:
         self.object_geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "object")
         self.palm_geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "palm")
         self.object_body = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, "object")
-        self.object_dofs = [m.jnt_dofadr[j] for j in (mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, n)
-                                                      for n in ("object_x", "object_y", "object_rotation"))
-                            if j >= 0]
+        self.object_dofs = [
+            m.jnt_dofadr[j]
+            for j in (mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, n) for n in ("object_x", "object_y", "object_rotation"))
+            if j >= 0
+        ]
         self.object_qpos = [m.jnt_qposadr[m.dof_jntid[v]] for v in self.object_dofs]
         self.release_brakes = release_brakes
-        self.brake_limit = {}      # equality id -> limit [N·m]
+        self.brake_limit = {}  # equality id -> limit [N·m]
         for e in range(m.neq):
             hit = _LOCK_NAME.fullmatch(name(mj.mjtObj.mjOBJ_EQUALITY, e))
             if hit:
@@ -180,11 +182,12 @@ class Simulation:
                     self.brake_limit[e] = float(m.numeric_data[m.numeric_adr[nid] + j])
         self.releases: list[dict] = []
         self.load = np.zeros(2)
-        self.untouched = 0.0        # time since a finger last touched the object [s]
+        self.untouched = 0.0  # time since a finger last touched the object [s]
 
     # -- running ----------------------------------------------------------------------------------
-    def advance(self, seconds: float, ctrl0: float | None = None, ctrl1: float | None = None,
-                 load0=None, load1=None) -> None:
+    def advance(
+        self, seconds: float, ctrl0: float | None = None, ctrl1: float | None = None, load0=None, load1=None
+    ) -> None:
         """Step ``seconds``, ramping the tension and the load linearly in chunks of 10 steps."""
         dt = self.m.opt.timestep
         steps = max(1, round(seconds / dt))
@@ -232,8 +235,12 @@ class Simulation:
     def ramp_time(self) -> float:
         """The closing ramp's duration [s] (see :class:`SettleSettings`)."""
         m = self.m
-        tau = [m.dof_damping[m.jnt_dofadr[j]] / m.jnt_stiffness[j] for ids in self.joints for j in ids
-               if m.jnt_stiffness[j] > 0]
+        tau = [
+            m.dof_damping[m.jnt_dofadr[j]] / m.jnt_stiffness[j]
+            for ids in self.joints
+            for j in ids
+            if m.jnt_stiffness[j] > 0
+        ]
         return max(self.settings.ramp, self.settings.ramp_time_constants * max(tau, default=0.0))
 
     # -- brakes -----------------------------------------------------------------------------------
@@ -272,9 +279,14 @@ class Simulation:
             lim = self.brake_limit.get(e)
             if lim is not None and self.d.eq_active[e] and abs(tau) > lim:
                 self.d.eq_active[e] = 0
-                self.releases.append({"load_N": float(np.linalg.norm(self.load)),
-                                      "equality": self.mj.mj_id2name(self.m, self.mj.mjtObj.mjOBJ_EQUALITY, e),
-                                      "torque_Nm": abs(tau), "limit_Nm": lim})
+                self.releases.append(
+                    {
+                        "load_N": float(np.linalg.norm(self.load)),
+                        "equality": self.mj.mj_id2name(self.m, self.mj.mjtObj.mjOBJ_EQUALITY, e),
+                        "torque_Nm": abs(tau),
+                        "limit_Nm": lim,
+                    }
+                )
 
     # -- friction ---------------------------------------------------------------------------------
     def frictionless(self):
@@ -287,6 +299,7 @@ class Simulation:
         def restore():
             m.pair_friction[:] = saved[0]
             m.pair_dim[:] = saved[1]
+
         return restore
 
     # -- reading ----------------------------------------------------------------------------------
@@ -308,7 +321,7 @@ class Simulation:
             pen = max(pen, -float(con.dist))
             mj.mj_contactForce(m, d, i, f6)
             frame = np.asarray(con.frame).reshape(3, 3)
-            f_world = frame.T @ f6[:3]          # on geom2, from geom1
+            f_world = frame.T @ f6[:3]  # on geom2, from geom1
             on_obj = (f_world if con.geom2 == self.object_geom else -f_world)[:2]
             other = con.geom2 if con.geom1 == self.object_geom else con.geom1
             if other == self.palm_geom:
@@ -327,11 +340,12 @@ class Simulation:
                 jid = int(d.efc_id[r])
                 qa = d.qpos[m.jnt_qposadr[jid]]
                 lo, hi = m.jnt_range[jid]
-                sign = 1.0 if abs(qa - lo) < abs(qa - hi) else -1.0     # lower stop pushes +
+                sign = 1.0 if abs(qa - lo) < abs(qa - hi) else -1.0  # lower stop pushes +
                 limit_tau[jid] = limit_tau.get(jid, 0.0) - sign * float(d.efc_force[r])
         eq_tau = self._equality_torque()
-        lock_of = {int(m.eq_obj1id[e]): e for e in range(m.neq) if d.eq_active[e]
-                   and m.eq_type[e] == mj.mjtEq.mjEQ_JOINT}
+        lock_of = {
+            int(m.eq_obj1id[e]): e for e in range(m.neq) if d.eq_active[e] and m.eq_type[e] == mj.mjtEq.mjEQ_JOINT
+        }
         lock_err = 0.0
         for f in range(F):
             qf, hf = [], []
@@ -353,8 +367,9 @@ class Simulation:
         pose[:2] = body_pos[:2]
         if len(self.object_dofs) == 3:
             pose[2] = d.qpos[self.object_qpos[2]]
-        return SimState(q, finger_force, palm, hold, pose, pen, max(over, 0.0), lock_err, contacts,
-                        settled, float(d.time))
+        return SimState(
+            q, finger_force, palm, hold, pose, pen, max(over, 0.0), lock_err, contacts, settled, float(d.time)
+        )
 
     def touching(self) -> bool:
         """Some finger touches the object now."""
@@ -362,7 +377,8 @@ class Simulation:
         for i in range(d.ncon):
             con = d.contact[i]
             if self.object_geom in (con.geom1, con.geom2) and (
-                    con.geom1 in self.geom_finger or con.geom2 in self.geom_finger):
+                con.geom1 in self.geom_finger or con.geom2 in self.geom_finger
+            ):
                 return True
         return False
 
