@@ -178,7 +178,7 @@ def test_random_designs_random_directions(p, seed):
         w = rng.normal(size=len(_quantities(n)))
         h = 1e-7
 
-        def moved(sign):
+        def moved(sign, w=w, h=h):
             out = (d, obj[:2], obj[2], p["f"])
             for wi, what in zip(w, _quantities(n)):
                 out = _move(*out, what, sign * h * wi * _step(what, d, p["f"]) / 1e-6)

@@ -259,7 +259,10 @@ def _finger_required(d, req, o: OneSided, loads: np.ndarray, m: int) -> list[One
     nrm = o[s["normal"]]  # column-major (2, n)
     coef = req.coefficients
     ks = [int(k) - 1 for k in coef.phalanges]
-    col = lambda i, c: JR[i + n * c]
+
+    def col(i, c):
+        return JR[i + n * c]
+
     cases = req.cases
     # the grip loads: γ, μ of the design case and of each load case, as the state orders them
     gm = [

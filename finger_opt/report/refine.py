@@ -47,7 +47,8 @@ def refine_table(refinements, study) -> str:
         gain = s["improvement"]
         out.append(
             f"design {s['start']}: {s['iterations']} iterations, {s['evaluations']} evaluations "
-            f"(each: the objective and constraint metrics with their exact gradients; {s['solves']} equilibrium solves in all), "
+            "(each: the objective and constraint metrics with their exact gradients; "
+            f"{s['solves']} equilibrium solves in all), "
             f"{s['seconds']:.1f} s; {s['objective'][0]} "
             f"{'+' if gain is not None and gain >= 0 else ''}{num(gain)}; {s['stop']}"
         )

@@ -172,7 +172,7 @@ def plot_tornado(data: dict, path, quantity: str, title: str = "", top: int = 15
     fig, ax = plt.subplots(figsize=(7.0, 0.38 * max(len(bars), 3) + 1.3))
     ys = np.arange(len(bars))[::-1]
     step = "its tolerance" if data["scaled"] == "tolerance" else "1 % of its value"
-    for k, (y, (label, down, up)) in enumerate(zip(ys, bars)):
+    for k, (y, (_label, down, up)) in enumerate(zip(ys, bars)):
         ax.barh(y, down, color="#4477aa", height=0.6, label=f"parameter − {step}" if k == 0 else None)
         ax.barh(y, up, color="#cc6677", height=0.6, label=f"parameter + {step}" if k == 0 else None)
     ax.set_yticks(ys, [b[0] for b in bars], fontsize=8)

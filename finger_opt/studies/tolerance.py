@@ -8,8 +8,8 @@ separately.  Two answers:
 * **First order.**  The exact gradient of each metric in the coordinates (:mod:`.sensitivity`)
   gives the worst case over the tolerance box of the linearised metric, ``f ± Σ |∂f/∂x_j| t_j``,
   and its standard deviation under the distribution (none where the metric sits on a kink: one
-  slope per coordinate is no model of the smallest of two tied fingers' forces).  The two corners of the box that attain it are
-  evaluated exactly as well, and the first-order model of every equilibrium involved says
+  slope per coordinate is no model of the smallest of two tied fingers' forces).  The two corners
+  of the box that attain it are evaluated exactly as well, and the first-order model of every equilibrium involved says
   whether a contact, stop or joint limit would change within the box ("smooth over the box").
 * **Monte Carlo.**  Deviations drawn uniformly over ± (or normally, ± = ``sigmas`` σ) with the
   block's seed, every sample solved in the batch solver (:mod:`.montecarlo`): mean, spread,
