@@ -504,3 +504,34 @@ def test_views_round_trip_without_pickles(tmp_path):
                 assert a == b, f
     with np.load(tmp_path / "hand.npz", allow_pickle=False) as z:
         assert "__meta__" in z.files
+
+
+def test_study_plot_axes_name_parameters_in_words_with_units(tmp_path, monkeypatch):
+    """The heatmaps and line plots of a sweep label each parameter axis with its quantity and unit."""
+    import pandas as pd
+
+    from finger_opt.report import study_plots as SP
+
+    drawn = []
+    monkeypatch.setattr(SP, "save_png", lambda fig, path: drawn.append(fig))
+    info = {"pull_in_N": {"quantity": "pull-in force", "unit": "N", "direction": "maximize"}}
+    grid = [(b1, b2) for b1 in (0.5, 0.7) for b2 in (0.3, 0.42)]
+    df = pd.DataFrame(
+        {
+            "index": range(4),
+            "beta1": [g[0] for g in grid],
+            "beta2": [g[1] for g in grid],
+            "pull_in_N": [1.0, 2.0, 3.0, 4.0],
+            "status": "ok",
+            "pareto": False,
+        }
+    )
+    SP.plot_metrics(df, ["beta1", "beta2"], ["pull_in_N"], info, tmp_path / "h.png", grid=True)
+    ax = drawn[-1].axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("pulley ratio β2", "pulley ratio β1")
+    line = pd.DataFrame(
+        {"index": range(3), "hand.base_spacing_mm": [20.0, 30.0, 40.0], "pull_in_N": [1.0, 2.0, 1.5], "status": "ok"}
+    )
+    SP.plot_metrics(line, ["hand.base_spacing_mm"], ["pull_in_N"], info, tmp_path / "l.png", grid=True)
+    assert drawn[-1].axes[-1].get_xlabel() == "base spacing [mm]"
+    assert drawn[-1].axes[0].get_ylabel() == "pull-in force [N] ↑"

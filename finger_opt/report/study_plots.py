@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..io import atomic_savefig
+from ..studies.sensitivity import parameter_quantity, parameter_unit
 
 DPI = 110
 # Designs by class; a status not listed here (a new one) gets a colour of its own from _EXTRA.
@@ -51,6 +52,12 @@ def axis_label(label: str, info: dict) -> str:
     unit = i.get("unit", "")
     arrow = {"maximize": " ↑", "minimize": " ↓"}.get(i.get("direction", ""), "")
     return f"{i.get('quantity', label)}{f' [{unit}]' if unit and unit != '1' else ''}{arrow}"
+
+
+def parameter_label(path: str) -> str:
+    """``pulley ratio β1``, ``base spacing [mm]``: a study parameter in words, with its unit."""
+    unit = parameter_unit(path)
+    return f"{parameter_quantity(path)}{f' [{unit}]' if unit != '1' else ''}"
 
 
 def pyplot():
@@ -384,7 +391,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
                 ax.legend(fontsize=7)
             ax.set_ylabel(axis_label(m, info), fontsize=8)
             ax.grid(alpha=0.3)
-        axes[-1, 0].set_xlabel(p)
+        axes[-1, 0].set_xlabel(parameter_label(p))
     elif grid and len(num) == 2 and len(params) == 2:
         cols = min(M, 3)
         rows = math.ceil(M / cols)
@@ -406,8 +413,8 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
                     ax.scatter([v[px]], [v[py]], marker="*", s=120, facecolor="gold", edgecolor="k", zorder=5)
                 elif r["role"].startswith("reference:") and v.get(px) is not None:
                     ax.scatter([v[px]], [v[py]], marker="^", s=60, facecolor="none", edgecolor="w", lw=1.5, zorder=5)
-            ax.set_xlabel(px, fontsize=8)
-            ax.set_ylabel(py, fontsize=8)
+            ax.set_xlabel(parameter_label(px), fontsize=8)
+            ax.set_ylabel(parameter_label(py), fontsize=8)
             ax.set_title(axis_label(m, info), fontsize=9)
         for j in range(M, rows * cols):
             axes[j // cols, j % cols].axis("off")
@@ -419,7 +426,7 @@ def plot_metrics(df, params, metrics, info, path, grid: bool, title="", recs=())
                 ax = axes[i, j]
                 ax.scatter(df.loc[ok, p], df.loc[ok, m], s=8, c="tab:blue", alpha=0.7)
                 if i == M - 1:
-                    ax.set_xlabel(p, fontsize=7)
+                    ax.set_xlabel(parameter_label(p), fontsize=7)
                 if j == 0:
                     ax.set_ylabel(axis_label(m, info), fontsize=7)
                 ax.tick_params(labelsize=6)
@@ -453,7 +460,7 @@ def plot_importances(imp: dict, info, path, title="") -> bool:
     fig, axes = plt.subplots(1, len(objs), figsize=(4.2 * len(objs), 3.0), squeeze=False)
     for ax, o in zip(axes[0], objs):
         items = sorted(imp[o].items(), key=lambda kv: kv[1])
-        ax.barh([k for k, _ in items], [v for _, v in items], color="tab:blue")
+        ax.barh([parameter_label(k) for k, _ in items], [v for _, v in items], color="tab:blue")
         ax.set_title(axis_label(o, info), fontsize=9)
         ax.set_xlabel("importance (PED-ANOVA)", fontsize=8)
         ax.tick_params(labelsize=7)
