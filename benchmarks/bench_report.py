@@ -6,7 +6,8 @@ Times, in one run on the same machine, for ``sweeps/pulley_ratio.yaml``:
    ``bench_sweep.py``;
 2. the decision stage: ``finish_study`` on the sweep's table (constraints, front, knee,
    recommended designs, reference designs, and the drawings' data of the recommended designs:
-   it solves their fields), which the sweep runs at its end;
+   it solves their fields; their exact sensitivities and, with the study's ``tolerances:``
+   block, their Monte Carlo tolerance analyses), which the sweep runs at its end;
 3. the report stage: ``write_report`` (figures, templates, report.md and report.html); it solves
    nothing.  The first call in the process includes importing matplotlib and Jinja2, as a command
    line run does; the others are warm.

@@ -398,6 +398,7 @@ def sweep_speed(ctx) -> str:
     cold = num(r"report stage, first in the process\s+([\d.]+)", rp)
     warm = num(r"report stage, warm\s+([\d.]+)", rp)
     ratio = num(r"target < 1\): cold ([\d.]+)", rp)
+    decide = num(r"decision stage \(front, references, views\)\s+([\d.]+)", rp)
     return (
         f"```\n$ {BENCH_SWEEP}\n{sw}\n\n$ {BENCH_REPORT}\n{rp}\n```\n\n"
         "Separate runs differ by up to ±15 % on this shared 2-core machine, so the overhead is measured two ways\n"
@@ -406,8 +407,10 @@ def sweep_speed(ctx) -> str:
         "(this also counts building each design's problem, the start-up and the tables). Study I's 100 designs\n"
         f"take {cli:.1f} s as a command (target: under 2 minutes). The report stage takes {cold:.2f} s the first time in a\n"
         f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
-        f"(target: less than the evaluations; ratio {ratio:.2f} cold). These were measured while other work\n"
-        "shared the machine; the benchmarks time both sides in one run, so their ratios hold.\n"
+        f"(target: less than the evaluations; ratio {ratio:.2f} cold). The decision stage ({decide:.2f} s) also\n"
+        "computes the recommended designs' exact sensitivities and, as the study file has a `tolerances:`\n"
+        "block, their 2000-sample tolerance analyses. The benchmarks time both sides in one run, so their\n"
+        "ratios hold where the machine's speed drifts.\n"
     )
 
 
