@@ -154,7 +154,8 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
     lines = [
         "| `finger-opt field`, 101² grid, one Table 3 finger | time [s] | IPOPT / this |",
         "|---|---|---|",
-        f"| field solve ({pts.shape[0]} points, {valid} valid) | {solve:.2f} | {ipopt / solve:.0f}× |",
+        f"| field solve ({pts.shape[0]} points and the {hp.xs.size}-point palm row, {valid} valid) "
+        f"| {solve:.2f} | {ipopt / solve:.0f}× |",
         f"| acquisition | {acq:.2f} ({acq / solve * 100:.0f} % of the solve) | |",
         f"| start-up and the rest (imports, kernels, pull-in, tables) | {startup:.2f} | |",
         f"| **whole command** | **{wall:.2f}** | **{ipopt / wall:.1f}×** |",

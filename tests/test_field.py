@@ -123,6 +123,24 @@ def test_acquisition_area_and_hull(hp33, coarse_field):
     assert palm.area <= acq.area
 
 
+def test_palm_row_solved_with_the_field_equals_its_own_batch(hp33, coarse_field):
+    """The field's palm row (object on the palm at every x) is the separate solve, and the acquisition
+    is the same whether it takes the row from the field or solves it itself."""
+    import dataclasses
+
+    R = hp33.object_radius
+    own = hand_forces(hp33.hand, np.c_[coarse_field.xs, np.full(coarse_field.xs.size, R)], R, hp33.tendon)
+    palm = coarse_field.palm
+    np.testing.assert_array_equal(palm.ok, own.ok)
+    np.testing.assert_allclose(palm.force, own.force, rtol=0, atol=1e-12)
+    assert coarse_field.forces.points.shape[0] == coarse_field.xs.size * coarse_field.ys.size
+    bare = dataclasses.replace(coarse_field, palm=None)
+    for goal in ("palm", "grasp"):
+        a = acquisition_region(hp33.hand, coarse_field, goal=goal)
+        b = acquisition_region(hp33.hand, bare, goal=goal)
+        np.testing.assert_array_equal(a.acquired, b.acquired)
+
+
 def test_pull_in(hp33, coarse_field):
     pin = pull_in(hp33.hand, coarse_field)
     assert np.allclose(pin.position, [0, hp33.object_radius])

@@ -98,7 +98,9 @@ class FieldVelocity:
         keep = ff.ys > R + 1e-12
         ys = np.r_[R, ff.ys[keep]]
         F = np.where(ff.ok[..., None], ff.force, np.nan)[keep]
-        palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], R, ff.tendon, options)
+        palm = ff.palm
+        if palm is None:  # a field built without its palm row
+            palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], R, ff.tendon, options)
         Fp = np.where(palm.ok[:, None], palm.force, np.nan)[None]
         self.values = np.concatenate([Fp, F], axis=0)
         # where some finger touches the object (the grid of values; for the basin's classes)

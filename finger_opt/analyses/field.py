@@ -63,6 +63,20 @@ class HandForces:
     reason: list
     batches: list
 
+    def rows(self, rows) -> HandForces:
+        """The positions ``rows`` (indices, shape (K,)), as forces of their own."""
+        rows = np.asarray(rows)
+        return HandForces(
+            self.points[rows],
+            self.force[rows],
+            self.finger_force[:, rows],
+            self.contacts[:, rows],
+            self.valid[rows],
+            self.ok[rows],
+            [self.reason[k] for k in rows],
+            [take(b, rows) for b in self.batches],
+        )
+
 
 def hand_forces(
     hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None, progress=None
@@ -178,6 +192,10 @@ class ForceField:
         Flattened in row-major order (y outer, x inner).
     seconds : float
         Wall time of the solves.
+    palm : HandForces or None
+        The hand's force with the object resting on the palm (centres ``(xs, radius)``): the
+        row the acquisition's trajectories slide along, solved in the same batch as the grid
+        (None where the field was built without it).
     """
 
     xs: np.ndarray
@@ -186,6 +204,7 @@ class ForceField:
     tendon: float
     forces: HandForces
     seconds: float
+    palm: HandForces | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -254,7 +273,10 @@ def force_field(
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
     X, Y = np.meshgrid(xs, ys)
-    pts = np.c_[X.ravel(), Y.ravel()]
+    grid = np.c_[X.ravel(), Y.ravel()]
+    # the palm row in the same batch: the acquisition needs it, and a few more points of a large
+    # batch cost less than a batch of their own
+    pts = np.r_[grid, np.c_[xs, np.full(xs.size, radius)]]
     total = pts.shape[0] * len(hand)
     bar = None
     if progress or (progress is None and total > 2000):
@@ -268,4 +290,6 @@ def force_field(
     finally:
         if bar is not None:
             bar.close()
-    return ForceField(xs, ys, radius, tendon, hf, time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    n = grid.shape[0]
+    return ForceField(xs, ys, radius, tendon, hf.rows(np.arange(n)), seconds, hf.rows(np.arange(n, pts.shape[0])))

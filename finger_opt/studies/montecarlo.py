@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analyses.field import CHUNK, ForceField, HandForces, combine, concat, take
+from ..analyses.field import CHUNK, ForceField, combine, concat
 from ..model.hand import Hand
 from ..objectives.evaluation import DesignEvaluation
 from ..objectives.registry import Infeasible, MetricRef
@@ -121,20 +121,6 @@ def sample_problem(p, kind: str, state, row: np.ndarray):
     return dataclasses.replace(p, hand=Hand(tuple(fingers), tuple(locks)), **common), ""
 
 
-def _slice(hf: HandForces, rows) -> HandForces:
-    rows = np.asarray(rows)
-    return HandForces(
-        hf.points[rows],
-        hf.force[rows],
-        hf.finger_force[:, rows],
-        hf.contacts[:, rows],
-        hf.valid[rows],
-        hf.ok[rows],
-        [hf.reason[k] for k in rows],
-        [take(b, rows) for b in hf.batches],
-    )
-
-
 def _solve(designs, objs, tendons, locked, bar) -> object:
     """One batch per chunk of rows (each row its own design), concatenated."""
     parts = []
@@ -208,12 +194,12 @@ def evaluate_states(
             eq = batches[0].point_result(j)
             ev = sample_evaluation(built[k], kind, equilibrium=eq, lock=[eq])
         else:
-            ref = _slice(hf, [j])
+            ref = hf.rows([j])
             forces = None
             if fields is not None:
                 rows = np.arange(j * G, (j + 1) * G)
                 forces = ForceField(
-                    problem.xs, problem.ys, built[k].object_radius, built[k].tendon, _slice(fields, rows), 0.0
+                    problem.xs, problem.ys, built[k].object_radius, built[k].tendon, fields.rows(rows), 0.0
                 )
             lock = [b.point_result(0) for b in ref.batches] if no_locks else None
             ev = sample_evaluation(built[k], kind, reference=ref, forces=forces, lock=lock)
