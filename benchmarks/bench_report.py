@@ -6,7 +6,8 @@ Times, in one run on the same machine, for ``sweeps/pulley_ratio.yaml``:
    ``bench_sweep.py``;
 2. the decision stage: ``finish_study`` on the sweep's table (constraints, front, knee,
    recommended designs, reference designs, and the drawings' data of the recommended designs:
-   it solves their fields), which the sweep runs at its end;
+   it solves their fields; their exact sensitivities and, with the study's ``tolerances:``
+   block, their Monte Carlo tolerance analyses), which the sweep runs at its end;
 3. the report stage: ``write_report`` (figures, templates, report.md and report.html); it solves
    nothing.  The first call in the process includes importing matplotlib and Jinja2, as a command
    line run does; the others are warm.
@@ -33,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_sweep import plain_loop as evaluations  # noqa: E402  (the analyses alone, as bench_sweep times them)
+
 from finger_opt.studies.spec import load_study  # noqa: E402
 from finger_opt.studies.sweep import run_sweep  # noqa: E402
 
@@ -42,12 +44,12 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--study", default=str(ROOT / "sweeps" / "pulley_ratio.yaml"))
     args = ap.parse_args()
-    from finger_opt.studies.finish import finish_study, VIEWS_DIR
+    from finger_opt.studies.finish import VIEWS_DIR, finish_study
 
     study = load_study(args.study)
     tmp = Path(tempfile.mkdtemp(prefix="bench-report-"))
     try:
-        evaluations(study)                                    # warm: kernels compiled and loaded
+        evaluations(study)  # warm: kernels compiled and loaded
         out = run_sweep(study, tmp, progress=False, views=False, restart=True)
         params = [p.path for p in study.parameters]
         grids = {p.path: [float(v) for v in g] for p, g in zip(study.parameters, study.grids)}
@@ -61,6 +63,7 @@ def main() -> None:
             decides.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             from finger_opt.report.study import write_report
+
             write_report(out.folder)
             dt = time.perf_counter() - t0
             if cold is None:

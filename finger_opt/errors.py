@@ -1,12 +1,15 @@
-"""Exceptions that separate a user's mistake from a bug.
+"""Exceptions that separate a user's mistake and an analysis without an answer from a bug.
 
 A :class:`ConfigError` is raised for anything wrong in a problem file or in
 arguments a user typed; the CLI prints ``str(err)`` (one line, naming the key
-path) and exits with status 2.  Everything else is a bug and keeps its
-traceback.
+path) and exits with status 2.  An :class:`AnalysisError` says that an analysis
+ran but found no valid answer (exit status 1).  Everything else is a bug and
+keeps its traceback.
 """
 
 from __future__ import annotations
+
+import re
 
 
 class FingerOptError(Exception):
@@ -31,6 +34,10 @@ class ConfigError(FingerOptError):
         super().__init__(f"{path}: {message}" if path else message)
 
 
+class AnalysisError(FingerOptError):
+    """An analysis ran but found no valid answer (a solve that did not converge); exit status 1."""
+
+
 def format_path(loc) -> str:
     """Join a location tuple ``('finger', 'links_mm', 1)`` as ``finger.links_mm[1]``."""
     out = ""
@@ -40,3 +47,19 @@ def format_path(loc) -> str:
         else:
             out += ("." if out else "") + str(part)
     return out
+
+
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+
+def parse_path(path: str) -> tuple:
+    """``'hand.finger.links_mm[2]'`` → ``('hand', 'finger', 'links_mm', 2)`` (the inverse of
+    :func:`format_path`); ValueError if malformed."""
+    parts: list = []
+    for seg in path.split("."):
+        m = _TOKEN.fullmatch(seg)
+        if not m:
+            raise ValueError(f"malformed path {path!r} (write keys with dots and list items as [i])")
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return tuple(parts)

@@ -6,16 +6,28 @@ from functools import cache
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from conftest import DEG, MM, sri_design
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LineString, MultiPoint, Point, Polygon
 from shapely.geometry.polygon import orient
 
-from conftest import DEG, MM, sri_design
 from finger_opt.errors import ConfigError
 from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions, mapped
-from finger_opt.model.shape import (Shape, box, candidate_pairs, capsule, circle, core_overlap, gap,
-                                    pair_gaps, phalanx_profile, rounded_polygon, validate_outline)
+from finger_opt.model.shape import (
+    Shape,
+    box,
+    candidate_pairs,
+    capsule,
+    circle,
+    core_overlap,
+    gap,
+    pair_gaps,
+    phalanx_profile,
+    rounded_polygon,
+    validate_outline,
+)
 from finger_opt.model.shape_contact import PAIR_OUTPUTS, build_shape_contacts, shape_contacts
 
 
@@ -47,7 +59,7 @@ def shapes(draw, kinds=("point", "segment", "polygon", "ngon"), count=None):
         verts = [list(c) for c in orient(hull, 1.0).exterior.coords[:-1]]
     try:
         return Shape(np.array(verts), radius, center, angle)
-    except ConfigError:          # a hull vertex turning by less than CONVEX_TOL
+    except ConfigError:  # a hull vertex turning by less than CONVEX_TOL
         assume(False)
 
 
@@ -57,8 +69,11 @@ def exact_gap(a: Shape, b: Shape) -> float:
     va, vb = a.world_vertices(), b.world_vertices()
     diff = MultiPoint([tuple(p - q) for p in va for q in vb]).convex_hull
     origin = Point(0.0, 0.0)
-    sd = (-diff.exterior.distance(origin) if isinstance(diff, Polygon) and diff.contains(origin)
-          else diff.distance(origin))
+    sd = (
+        -diff.exterior.distance(origin)
+        if isinstance(diff, Polygon) and diff.contains(origin)
+        else diff.distance(origin)
+    )
     return sd - a.radius - b.radius
 
 
@@ -106,8 +121,7 @@ def test_every_pair_is_a_disc_against_a_capsule(a, b):
     off = out["gap"].ravel() + a.radius + b.radius > 1e-9
     n = out["normal"][:, off]
     np.testing.assert_allclose(np.hypot(*n), 1.0, atol=1e-14)
-    np.testing.assert_allclose((out["point_a"] - out["point_b"])[:, off], n * out["gap"].ravel()[off],
-                               atol=1e-15)
+    np.testing.assert_allclose((out["point_a"] - out["point_b"])[:, off], n * out["gap"].ravel()[off], atol=1e-15)
     # Moving A along the normal of a pair opens that pair's gap at unit rate.
     np.testing.assert_allclose(out["dgap"][off, 0:2], n.T, atol=1e-14)
     np.testing.assert_allclose(out["dgap"][off, 3:5], -n.T, atol=1e-14)
@@ -132,8 +146,7 @@ def test_gap_by_hand():
 def test_box_degenerates_to_circle_and_stadium():
     """``size_mm`` is the outer size: corners as round as the box is wide leave a segment, as
     round as both sides a point; the gaps are those of the equal circle and capsule."""
-    other = rounded_polygon(np.array([[0, 0], [8, 1], [3, 6]]) * MM, 1 * MM, center=[30 * MM, 5 * MM],
-                            angle=0.4)
+    other = rounded_polygon(np.array([[0, 0], [8, 1], [3, 6]]) * MM, 1 * MM, center=[30 * MM, 5 * MM], angle=0.4)
     round_box = box([20 * MM, 20 * MM], 10 * MM, center=[1 * MM, 2 * MM], angle=0.7)
     assert round_box.count == 1
     assert gap(round_box, other) == pytest.approx(gap(circle(10 * MM, [1 * MM, 2 * MM]), other), abs=1e-15)
@@ -144,18 +157,21 @@ def test_box_degenerates_to_circle_and_stadium():
 
 
 def test_candidate_pairs_counts():
-    assert len(candidate_pairs(1, 1)) == 1          # circle–circle: centre to centre
-    assert len(candidate_pairs(1, 2)) == 1          # circle–capsule: today's one gap
-    assert len(candidate_pairs(2, 2)) == 4          # capsule–capsule (finger against finger)
-    assert len(candidate_pairs(4, 2)) == 12         # box–capsule
+    assert len(candidate_pairs(1, 1)) == 1  # circle–circle: centre to centre
+    assert len(candidate_pairs(1, 2)) == 1  # circle–capsule: today's one gap
+    assert len(candidate_pairs(2, 2)) == 4  # capsule–capsule (finger against finger)
+    assert len(candidate_pairs(4, 2)) == 12  # box–capsule
     assert len(candidate_pairs(4, 4)) == 32
 
 
 # ---- today's circle and capsule, exactly ----------------------------------------------------------
 @settings(max_examples=60, deadline=None)
-@given(q=st.lists(st.floats(-0.3, 1.8), min_size=3, max_size=3),
-       c=st.tuples(st.floats(-0.08, 0.12), st.floats(0.0, 0.15)), R=st.floats(0.005, 0.05),
-       flexion=st.sampled_from(["ccw", "cw"]))
+@given(
+    q=st.lists(st.floats(-0.3, 1.8), min_size=3, max_size=3),
+    c=st.tuples(st.floats(-0.08, 0.12), st.floats(0.0, 0.15)),
+    R=st.floats(0.005, 0.05),
+    flexion=st.sampled_from(["ccw", "cw"]),
+)
 def test_circle_against_capsule_is_todays_gap(q, c, R, flexion):
     """A circle (a point grown by R) against each phalanx's capsule (its link grown by ρ, placed
     at the inboard joint) gives today's capsule–circle gap, contact parameter, normal and contact
@@ -173,6 +189,7 @@ def test_circle_against_capsule_is_todays_gap(q, c, R, flexion):
     # the phalanx pose as a symbolic function of q, for the chain rule
     qs = ca.SX.sym("q", 3)
     from finger_opt.model.phalanx import absolute_angles, joint_positions
+
     js = joint_positions(qs, ca.DM(dv), 3)
     pose_jac = []
     for i, th in enumerate(absolute_angles(qs)):
@@ -184,7 +201,7 @@ def test_circle_against_capsule_is_todays_gap(q, c, R, flexion):
         link = capsule(d.links[i], d.pad_radius).placed(joints[:, i], angle)
         out = evaluate(ball, link)
         assert out["gap"].shape == (1, 1)
-        assume(out["gap"][0, 0] + R + d.pad_radius > 1e-6)      # centre off the link axis
+        assume(out["gap"][0, 0] + R + d.pad_radius > 1e-6)  # centre off the link axis
         np.testing.assert_allclose(out["gap"][0, 0], today[0][i, 0], rtol=0, atol=1e-15)
         np.testing.assert_allclose(out["t"][0, 0], today[1][i, 0], rtol=0, atol=1e-12)
         np.testing.assert_allclose(out["normal"][:, 0], today[2][:, i], rtol=0, atol=1e-13)
@@ -246,10 +263,10 @@ def test_pair_derivatives_match_central_differences(a, b):
     m = base["gap"].size
     np.testing.assert_allclose(fd("gap")[keep, 0], base["dgap"][keep], rtol=1e-6, atol=1e-8)
     for key, sub in (("normal", "dnormal"), ("point_a", "dpoint_a"), ("point_b", "dpoint_b")):
-        num = fd(key)                                        # (2, m, 6)
+        num = fd(key)  # (2, m, 6)
         ana = base[sub].reshape(m, 2, 6).transpose(1, 0, 2)
         np.testing.assert_allclose(num[:, keep], ana[:, keep], rtol=1e-5, atol=1e-6)
-    num_h = fd("dgap")                                      # (m, 6, 6): column j = d(dgap)/dx_j
+    num_h = fd("dgap")  # (m, 6, 6): column j = d(dgap)/dx_j
     ana_h = base["hess"].reshape(m, 6, 6)
     np.testing.assert_allclose(num_h[keep], ana_h[keep], rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(ana_h, ana_h.transpose(0, 2, 1), atol=1e-15)
@@ -274,9 +291,13 @@ def _automatic_and_closed(ka: int, kb: int) -> ca.Function:
     x = ca.vertcat(pa, pb)
     sc = shape_contacts(va, ra, pa, vb, rb, pb)
     m = sc["gap"].numel()
-    auto = [ca.jacobian(sc["gap"], x), ca.vertcat(*[ca.hessian(sc["gap"][c], x)[0] for c in range(m)]),
-            ca.jacobian(ca.vec(sc["normal"]), x), ca.jacobian(ca.vec(sc["point_a"]), x),
-            ca.jacobian(ca.vec(sc["point_b"]), x)]
+    auto = [
+        ca.jacobian(sc["gap"], x),
+        ca.vertcat(*[ca.hessian(sc["gap"][c], x)[0] for c in range(m)]),
+        ca.jacobian(ca.vec(sc["normal"]), x),
+        ca.jacobian(ca.vec(sc["point_a"]), x),
+        ca.jacobian(ca.vec(sc["point_b"]), x),
+    ]
     closed = [sc["dgap"], sc["hess"], sc["dnormal"], sc["dpoint_a"], sc["dpoint_b"]]
     return ca.Function("f", [va, ra, pa, vb, rb, pb], auto + closed)
 
@@ -293,8 +314,10 @@ def test_closed_form_derivatives_equal_automatic_differentiation(ka, kb, data):
     a = data.draw(shapes(kinds.get(ka, ("ngon",)), ka))
     b = data.draw(shapes(kinds.get(kb, ("ngon",)), kb))
     assert a.count == ka and b.count == kb
-    res = [np.asarray(r) for r in _automatic_and_closed(ka, kb)(a.vertices.T, a.radius, a.pose,
-                                                                b.vertices.T, b.radius, b.pose)]
+    res = [
+        np.asarray(r)
+        for r in _automatic_and_closed(ka, kb)(a.vertices.T, a.radius, a.pose, b.vertices.T, b.radius, b.pose)
+    ]
     m = len(candidate_pairs(ka, kb))
     # (1/distance amplifies rounding in both: compare pairs with the vertex 0.1 mm off its edge)
     far = pair_gaps(a, b) + a.radius + b.radius > 1e-4
@@ -314,14 +337,15 @@ def test_map_equals_loop():
     N = 23
     pa = np.vstack([rng.uniform(-0.05, 0.05, (2, N)), rng.uniform(-3, 3, N)])
     pb = np.vstack([rng.uniform(-0.05, 0.05, (2, N)), rng.uniform(-3, 3, N)])
-    batch = mapped(fn, N)(np.tile(a.vertices.T, (1, N)), np.full(N, a.radius), pa,
-                          np.tile(b.vertices.T, (1, N)), np.full(N, b.radius), pb)
+    batch = mapped(fn, N)(
+        np.tile(a.vertices.T, (1, N)), np.full(N, a.radius), pa, np.tile(b.vertices.T, (1, N)), np.full(N, b.radius), pb
+    )
     for k in range(N):
         one = fn(a.vertices.T, a.radius, pa[:, k], b.vertices.T, b.radius, pb[:, k])
         for bt, o in zip(batch, one):
             bt, o = np.asarray(bt), np.asarray(o)
             cols = o.shape[1]
-            np.testing.assert_array_equal(bt[:, k * cols:(k + 1) * cols], o)
+            np.testing.assert_array_equal(bt[:, k * cols : (k + 1) * cols], o)
 
 
 def test_functions_are_named():
@@ -337,37 +361,58 @@ def test_functions_are_named():
 SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 
 
-@pytest.mark.parametrize("build, expected", [
-    (lambda: rounded_polygon(SQUARE[::-1]),
-     "object.vertices_mm: runs clockwise: list the vertices counter-clockwise"),
-    (lambda: rounded_polygon([[0, 0], [2, 0], [1, 0.5], [2, 2], [0, 2]]),
-     "object.vertices_mm[2]: turns clockwise: the outline must be convex, its vertices counter-clockwise"),
-    (lambda: rounded_polygon([[0, 0], [1, 0], [2, 0], [1, 1]]),
-     "object.vertices_mm[1]: lies on the line through its neighbours"),
-    (lambda: rounded_polygon([[0, 0], [1, 0], [1, 1], [1, 0]]), "object.vertices_mm[3]: repeats vertices_mm[1]"),
-    (lambda: rounded_polygon([[math.cos(4 * math.pi * i / 5), math.sin(4 * math.pi * i / 5)] for i in range(5)]),
-     "object.vertices_mm: winds round 2 times: a convex outline winds round once"),
-    (lambda: rounded_polygon(SQUARE, -1.0), "object.corner_radius_mm: must be >= 0"),
-    (lambda: rounded_polygon(SQUARE, math.nan), "object.corner_radius_mm: must be a finite number"),
-    (lambda: rounded_polygon([[0, 0], [1, math.inf], [0, 1]]), "object.vertices_mm[1]: must be two finite numbers"),
-    (lambda: rounded_polygon([[0, 0], [1, 0, 0], [0, 1]]), "object.vertices_mm[1]: must be a vertex [x, y]"),
-    (lambda: rounded_polygon([]), "object.vertices_mm: must list at least 1 vertex"),
-    (lambda: rounded_polygon([[0, 0], [1, 0]]),
-     "object.corner_radius_mm: must be > 0 for an outline of 2 vertices (a point or a segment has no area)"),
-    (lambda: circle(0.0), "object.radius_mm: must be > 0 for an outline of 1 vertex"),
-    (lambda: box([0.06, 0.0]), "object.size_mm[1]: must be > 0"),
-    (lambda: box([0.06, 0.04, 0.01]), "object.size_mm: must be [width, height]"),
-    (lambda: box([0.06, 0.04], 0.021),
-     "object.corner_radius_mm: must be <= half of object.size_mm[1] (the corners are rounded inside"),
-    (lambda: box([0.06, 0.04], -0.001), "object.corner_radius_mm: must be >= 0"),
-    (lambda: phalanx_profile([[0, 0], [0.04, 0], [0.04, -0.01]], 0.002, path="finger.profiles[1]"),
-     "finger.profiles[1].vertices_mm: runs clockwise"),
-    (lambda: phalanx_profile(SQUARE, -0.002, path="hand.fingers[0].profiles[2]"),
-     "hand.fingers[0].profiles[2].radius_mm: must be >= 0"),
-    (lambda: phalanx_profile(SQUARE, 0.0, path="finger.profiles[0]"),
-     "finger.profiles[0].radius_mm: must be > 0 (a phalanx's profile is grown by its pad radius"),
-    (lambda: capsule(0.0, 0.01), "finger.links_mm: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "build, expected",
+    [
+        (
+            lambda: rounded_polygon(SQUARE[::-1]),
+            "object.vertices_mm: runs clockwise: list the vertices counter-clockwise",
+        ),
+        (
+            lambda: rounded_polygon([[0, 0], [2, 0], [1, 0.5], [2, 2], [0, 2]]),
+            "object.vertices_mm[2]: turns clockwise: the outline must be convex, its vertices counter-clockwise",
+        ),
+        (
+            lambda: rounded_polygon([[0, 0], [1, 0], [2, 0], [1, 1]]),
+            "object.vertices_mm[1]: lies on the line through its neighbours",
+        ),
+        (lambda: rounded_polygon([[0, 0], [1, 0], [1, 1], [1, 0]]), "object.vertices_mm[3]: repeats vertices_mm[1]"),
+        (
+            lambda: rounded_polygon([[math.cos(4 * math.pi * i / 5), math.sin(4 * math.pi * i / 5)] for i in range(5)]),
+            "object.vertices_mm: winds round 2 times: a convex outline winds round once",
+        ),
+        (lambda: rounded_polygon(SQUARE, -1.0), "object.corner_radius_mm: must be >= 0"),
+        (lambda: rounded_polygon(SQUARE, math.nan), "object.corner_radius_mm: must be a finite number"),
+        (lambda: rounded_polygon([[0, 0], [1, math.inf], [0, 1]]), "object.vertices_mm[1]: must be two finite numbers"),
+        (lambda: rounded_polygon([[0, 0], [1, 0, 0], [0, 1]]), "object.vertices_mm[1]: must be a vertex [x, y]"),
+        (lambda: rounded_polygon([]), "object.vertices_mm: must list at least 1 vertex"),
+        (
+            lambda: rounded_polygon([[0, 0], [1, 0]]),
+            "object.corner_radius_mm: must be > 0 for an outline of 2 vertices (a point or a segment has no area)",
+        ),
+        (lambda: circle(0.0), "object.radius_mm: must be > 0 for an outline of 1 vertex"),
+        (lambda: box([0.06, 0.0]), "object.size_mm[1]: must be > 0"),
+        (lambda: box([0.06, 0.04, 0.01]), "object.size_mm: must be [width, height]"),
+        (
+            lambda: box([0.06, 0.04], 0.021),
+            "object.corner_radius_mm: must be <= half of object.size_mm[1] (the corners are rounded inside",
+        ),
+        (lambda: box([0.06, 0.04], -0.001), "object.corner_radius_mm: must be >= 0"),
+        (
+            lambda: phalanx_profile([[0, 0], [0.04, 0], [0.04, -0.01]], 0.002, path="finger.profiles[1]"),
+            "finger.profiles[1].vertices_mm: runs clockwise",
+        ),
+        (
+            lambda: phalanx_profile(SQUARE, -0.002, path="hand.fingers[0].profiles[2]"),
+            "hand.fingers[0].profiles[2].radius_mm: must be >= 0",
+        ),
+        (
+            lambda: phalanx_profile(SQUARE, 0.0, path="finger.profiles[0]"),
+            "finger.profiles[0].radius_mm: must be > 0 (a phalanx's profile is grown by its pad radius",
+        ),
+        (lambda: capsule(0.0, 0.01), "finger.links_mm: must be > 0"),
+    ],
+)
 def test_invalid_shapes_name_the_key(build, expected):
     with pytest.raises(ConfigError) as err:
         build()

@@ -31,65 +31,26 @@ friction box λ_k ∈ [−μ, μ] its extremes lie at vertices — ``λ_k = ∓�
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:   # pandas is imported where a table is made (it costs 0.2 s at start-up)
+if TYPE_CHECKING:  # pandas is imported where a table is made (it costs 0.2 s at start-up)
     import pandas as pd
 from ..model.brake import BrakeSizing, ElectrolaminateModel, size_brake
 from ..model.design import FingerDesign, design_vector
+from ..model.load import DEFAULT_CURVE, DEFAULT_GAMMA, DEFAULT_MU, DEFAULT_SAFETY, LoadCase
 from ..statics.equilibrium import Equilibrium, solve_equilibrium
 from ..statics.residual import joint_load_function
-
-
-# The paper's §4.4 case: twice the equilibrium normal force, friction up to 0.5.
-DEFAULT_GAMMA = 2.0
-DEFAULT_MU = 0.5
-# A common machine-design safety factor on a friction device's holding torque.
-DEFAULT_SAFETY = 1.5
-DEFAULT_CURVE = (0.0, 3.0, 31)
-
-
-class BrakeAnalysisError(ValueError):
-    """The brake analysis cannot be set up (e.g. every joint locked: contact force indeterminate)."""
-
-
-class LockPostureError(BrakeAnalysisError):
-    """The equilibrium to lock at did not converge (a numerical failure, not a user mistake)."""
-
-
-@dataclass(frozen=True)
-class LoadCase:
-    """One grip load on the locked finger.
-
-    Attributes
-    ----------
-    gamma : float
-        Scale of every contact's equilibrium normal force.
-    mu : float
-        Friction bound: λ_k ranges over [−μ, μ] (0 = frictionless).
-    extra_forces : dict of int to ndarray, shape (2,)
-        Extra force on the object at the contact on phalanx ``k`` (1-based),
-        palm frame [N], added to the scaled load.
-    label : str
-    """
-
-    gamma: float = 1.0
-    mu: float = 0.0
-    extra_forces: dict = field(default_factory=dict)
-    label: str = ""
-
-    def name(self) -> str:
-        if self.label:
-            return self.label
-        s = f"gamma={self.gamma:g} mu={self.mu:g}"
-        if self.extra_forces:
-            s += " + " + ", ".join(f"F{k}=({v[0]:g}, {v[1]:g}) N"
-                                   for k, v in sorted(self.extra_forces.items()))
-        return s
+from .brake_errors import (
+    BrakeAnalysisError,
+    LoadCaseError,
+    LockedJointsError,
+    LockPostureError,
+    NoGripLoadError,
+    ObjectPlacementError,
+)
 
 
 @dataclass
@@ -140,12 +101,13 @@ class BrakeCoefficients:
         for ph, f in extra_forces.items():
             hit = np.flatnonzero(self.phalanges == ph)
             if hit.size == 0:
-                raise BrakeAnalysisError(
+                raise LoadCaseError(
                     f"extra force on phalanx {ph}: that phalanx has no contact at the locked "
-                    f"posture (contacts on {', '.join(map(str, self.phalanges)) or 'none'})")
+                    f"posture (contacts on {', '.join(map(str, self.phalanges)) or 'none'})"
+                )
             k = hit[0]
             fc = self.palm_to_contact[k] @ np.asarray(f, float)  # (normal, tangential)
-            out += self.JR[:, 2 * k:2 * k + 2] @ fc
+            out += self.JR[:, 2 * k : 2 * k + 2] @ fc
         return out
 
     def holding_torque(self, gamma: float, lam, extra_forces: dict | None = None) -> np.ndarray:
@@ -159,8 +121,7 @@ class BrakeCoefficients:
     def brake_torque(self, tau) -> np.ndarray:
         """The part of holding torque(s) τ (…, n) the brakes carry, the stops taking theirs."""
         tau = np.asarray(tau, float)
-        return np.where(self.stop > 0, np.minimum(tau, 0.0),
-                        np.where(self.stop < 0, np.maximum(tau, 0.0), tau))
+        return np.where(self.stop > 0, np.minimum(tau, 0.0), np.where(self.stop < 0, np.maximum(tau, 0.0), tau))
 
     def worst_case(self, case: LoadCase):
         """Worst brake torque per joint over the friction box of one load case.
@@ -175,10 +136,10 @@ class BrakeCoefficients:
             The worst vertex per joint.
         """
         c = self.holding_torque(case.gamma, 0.0, case.extra_forces)
-        sgn = np.where(self.tangential >= 0, 1.0, -1.0)          # (n, K)
+        sgn = np.where(self.tangential >= 0, 1.0, -1.0)  # (n, K)
         spread = case.gamma * case.mu * np.abs(self.tangential).sum(axis=1)
-        hi = self.brake_torque(c + spread)   # reached at λ = −μ sign(a_t)
-        lo = self.brake_torque(c - spread)   # reached at λ = +μ sign(a_t)
+        hi = self.brake_torque(c + spread)  # reached at λ = −μ sign(a_t)
+        lo = self.brake_torque(c - spread)  # reached at λ = +μ sign(a_t)
         take_hi = np.abs(hi) >= np.abs(lo)
         lam = np.where(take_hi[:, None], -case.mu * sgn, case.mu * sgn) + 0.0  # no -0.0
         signed = np.where(take_hi, hi, lo)
@@ -195,7 +156,8 @@ def brake_coefficients(design: FingerDesign, eq: Equilibrium) -> BrakeCoefficien
         Converged; its contacts and forces are the reference load (γ = 1).
     """
     if not eq.converged:
-        raise LockPostureError(f"the lock posture is not a converged equilibrium: {eq.reason}")
+        error = LockPostureError if eq.valid else ObjectPlacementError
+        raise error(f"the lock posture is not a converged equilibrium: {eq.reason}", eq.reason)
     n = design.n
     u = np.zeros(n)
     v = np.zeros(n)
@@ -219,10 +181,17 @@ def brake_coefficients(design: FingerDesign, eq: Equilibrium) -> BrakeCoefficien
         frames.append(np.stack([nrm, t]))
     stop = np.array([{"upper": 1, "lower": -1}.get(a, 0) for a in eq.at_limit], int)
     return BrakeCoefficients(
-        q=eq.q.copy(), tendon=eq.tendon, phalanges=np.array([c.phalanx for c in eq.contacts], int),
-        normal_force=fn, constant=hold_free, normal=a_n, tangential=a_t,
+        q=eq.q.copy(),
+        tendon=eq.tendon,
+        phalanges=np.array([c.phalanx for c in eq.contacts], int),
+        normal_force=fn,
+        constant=hold_free,
+        normal=a_n,
+        tangential=a_t,
         stop=np.where(eq.locked, 0, stop),
-        palm_to_contact=np.array(frames).reshape(-1, 2, 2), JR=JR[:, cols])
+        palm_to_contact=np.array(frames).reshape(-1, 2, 2),
+        JR=JR[:, cols],
+    )
 
 
 @dataclass
@@ -261,7 +230,7 @@ class BrakeRequirements:
     holds : ndarray of bool or None
     margin : ndarray or None
         ``limit − required`` [N·m].
-    curve : pandas.DataFrame
+    curve : pandas.DataFrame or None
         Per γ and joint: ``torque_Nm`` (λ = 0) and the band ``low_Nm``..``high_Nm``
         over λ ∈ [−μ, μ] (brake torques, signed), and ``required_Nm``.
     sizing : list of BrakeSizing or None
@@ -279,7 +248,7 @@ class BrakeRequirements:
     limit: np.ndarray | None
     holds: np.ndarray | None
     margin: np.ndarray | None
-    curve: pd.DataFrame
+    curve: pd.DataFrame | None
     safety_factor: float
     sizing: list | None = None
     model: ElectrolaminateModel | None = None
@@ -295,19 +264,37 @@ def gamma_curve(coef: BrakeCoefficients, gammas, mu: float) -> pd.DataFrame:
         spread = g * mu * np.abs(coef.tangential).sum(axis=1)
         lo, hi = coef.brake_torque(c - spread), coef.brake_torque(c + spread)
         for i in range(coef.n):
-            rows.append({"gamma": float(g), "joint": i + 1, "torque_Nm": float(base[i]),
-                         "low_Nm": float(min(lo[i], hi[i])), "high_Nm": float(max(lo[i], hi[i])),
-                         "required_Nm": float(req[i])})
+            rows.append(
+                {
+                    "gamma": float(g),
+                    "joint": i + 1,
+                    "torque_Nm": float(base[i]),
+                    "low_Nm": float(min(lo[i], hi[i])),
+                    "high_Nm": float(max(lo[i], hi[i])),
+                    "required_Nm": float(req[i]),
+                }
+            )
     import pandas as pd
 
     return pd.DataFrame(rows)
 
 
-def brake_requirements(design: FingerDesign, object_center, object_radius: float, tendon: float,
-                       gamma: float = DEFAULT_GAMMA, mu: float = DEFAULT_MU, load_cases=(),
-                       locked=None, curve=DEFAULT_CURVE, safety_factor: float = DEFAULT_SAFETY,
-                       model: ElectrolaminateModel | None = None, max_outer_diameter=None,
-                       max_layers=None) -> BrakeRequirements:
+def brake_requirements(
+    design: FingerDesign,
+    object_center,
+    object_radius: float,
+    tendon: float,
+    gamma: float = DEFAULT_GAMMA,
+    mu: float = DEFAULT_MU,
+    load_cases=(),
+    locked=None,
+    curve=DEFAULT_CURVE,
+    safety_factor: float = DEFAULT_SAFETY,
+    model: ElectrolaminateModel | None = None,
+    max_outer_diameter=None,
+    max_layers=None,
+    equilibrium: Equilibrium | None = None,
+) -> BrakeRequirements:
     """Required brake torques (and, given a brake model, brake sizes) for grip loads.
 
     Parameters
@@ -326,8 +313,8 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
         (NaN = free); every joint is then locked at the resulting equilibrium.
         At least one joint must be free, or the contact force is statically
         indeterminate.
-    curve : (start, stop, count)
-        γ grid of the required-torque curve.
+    curve : (start, stop, count) or None
+        γ grid of the required-torque curve (None: no curve, as the metrics need none).
     safety_factor : float
         Multiplies the required torque for sizing.
     model : ElectrolaminateModel, optional
@@ -335,6 +322,9 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     max_outer_diameter : array_like, shape (n,)
         [m]; required with ``model``.
     max_layers : array_like of int, shape (n,)
+    equilibrium : Equilibrium, optional
+        The equilibrium to lock at when it is solved already (with these arguments, e.g. in a
+        batch); by default it is solved here.
 
     Returns
     -------
@@ -350,19 +340,28 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     if locked is not None:
         lk = np.asarray(locked, float)
         if lk.shape != (n,):
-            raise BrakeAnalysisError(f"locked angles must have {n} values, got {lk.size}")
+            raise LockedJointsError(f"locked angles must have {n} values, got {lk.size}")
         if not np.isnan(lk).any():
-            raise BrakeAnalysisError(
+            raise LockedJointsError(
                 "every joint locked while closing: the contact force is statically indeterminate; "
-                "leave at least one joint free")
-    eq = solve_equilibrium(design, object_center, object_radius, tendon, locked=locked)
+                "leave at least one joint free"
+            )
+    eq = (
+        equilibrium
+        if equilibrium is not None
+        else solve_equilibrium(design, object_center, object_radius, tendon, locked=locked)
+    )
     coef = brake_coefficients(design, eq)
     design_case = LoadCase(gamma=gamma, mu=mu, label=f"gamma={gamma:g} mu={mu:g}")
     results = []
-    for case in [design_case, *load_cases]:
-        req, signed, lam = coef.worst_case(case)
+    for k, case in enumerate([design_case, *load_cases]):
+        try:
+            req, signed, lam = coef.worst_case(case)
+        except LoadCaseError as exc:
+            exc.case = k - 1
+            raise
         results.append(CaseResult(case, req, signed, lam))
-    table = np.stack([r.required for r in results])     # (cases, n)
+    table = np.stack([r.required for r in results])  # (cases, n)
     pick = np.argmax(table, axis=0)
     required = table[pick, np.arange(n)]
     governing = [results[c].case.name() for c in pick]
@@ -373,28 +372,40 @@ def brake_requirements(design: FingerDesign, object_center, object_radius: float
     if limit is not None:
         margin = limit - required
         holds = margin >= 0
-    start, stop, count = curve
-    df = gamma_curve(coef, np.linspace(start, stop, int(count)), mu)
-    out = BrakeRequirements(equilibrium=eq, coefficients=coef, design_case=results[0],
-                            cases=results, required=required, governing=governing,
-                            worst_lambda=worst_lam, worst_torque=worst_signed, limit=limit,
-                            holds=holds, margin=margin, curve=df, safety_factor=safety_factor,
-                            model=model)
+    df = None if curve is None else gamma_curve(coef, np.linspace(curve[0], curve[1], int(curve[2])), mu)
+    out = BrakeRequirements(
+        equilibrium=eq,
+        coefficients=coef,
+        design_case=results[0],
+        cases=results,
+        required=required,
+        governing=governing,
+        worst_lambda=worst_lam,
+        worst_torque=worst_signed,
+        limit=limit,
+        holds=holds,
+        margin=margin,
+        curve=df,
+        safety_factor=safety_factor,
+        model=model,
+    )
     if model is not None:
         od = np.broadcast_to(np.asarray(max_outer_diameter, float), (n,))
         ml = np.broadcast_to(np.asarray(max_layers, int), (n,))
-        out.sizing = [size_brake(model, float(required[i] * safety_factor), float(od[i]), int(ml[i]))
-                      for i in range(n)]
+        out.sizing = [size_brake(model, float(required[i] * safety_factor), float(od[i]), int(ml[i])) for i in range(n)]
     return out
 
 
-def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> BrakeRequirements:
+def brakes_for_problem(
+    prob, gamma=None, mu=None, safety=None, locked=None, equilibrium: Equilibrium | None = None, curve: bool = True
+) -> BrakeRequirements:
     """Run the brake analysis a problem file describes, with overrides.
 
     ``gamma``, ``mu``, ``safety`` override the ``brakes:`` block (defaults 2,
     0.5 and 1.5 without one: the paper's §4.4 case); ``locked`` (n,) [rad, NaN
     free] overrides the file's ``locked_deg``.  Brakes are sized only when the
-    file has a ``brakes:`` block.
+    file has a ``brakes:`` block.  ``equilibrium``: the lock posture's equilibrium if solved already;
+    ``curve=False``: without the γ curve (what the metrics need).
     """
     b = prob.brakes
     g = gamma if gamma is not None else (b.gamma if b else DEFAULT_GAMMA)
@@ -402,13 +413,80 @@ def brakes_for_problem(prob, gamma=None, mu=None, safety=None, locked=None) -> B
     sf = safety if safety is not None else (b.safety_factor if b else DEFAULT_SAFETY)
     lk = prob.locked if locked is None else locked
     return brake_requirements(
-        prob.design, prob.object_center, prob.object_radius, prob.tendon, gamma=g, mu=m,
-        load_cases=b.load_cases if b else (), locked=None if np.isnan(lk).all() else lk,
-        curve=b.curve if b else DEFAULT_CURVE, safety_factor=sf,
+        prob.design,
+        prob.object_center,
+        prob.object_radius,
+        prob.tendon,
+        gamma=g,
+        mu=m,
+        load_cases=b.load_cases if b else (),
+        locked=None if np.isnan(lk).all() else lk,
+        curve=(b.curve if b else DEFAULT_CURVE) if curve else None,
+        safety_factor=sf,
         model=b.model if b else None,
         max_outer_diameter=b.max_outer_diameter if b else None,
-        max_layers=b.max_layers if b else None)
+        max_layers=b.max_layers if b else None,
+        equilibrium=equilibrium,
+    )
 
 
-__all__ = ["BrakeAnalysisError", "LockPostureError", "LoadCase", "brakes_for_problem",
-           "BrakeCoefficients", "brake_coefficients", "CaseResult", "BrakeRequirements", "brake_requirements", "gamma_curve", "BrakeSizing"]
+def hand_brakes_for_problem(problem, equilibria=None, curve: bool = True) -> list[BrakeRequirements]:
+    """The brake analysis of every finger of a hand problem, at its pull-in position.
+
+    Each finger closes on the object at ``object.center_mm`` (its joints free) and locks there;
+    the grip loads and the brake model are the problem's ``brakes:`` block.  ``equilibria``: per
+    finger, its lock posture's equilibrium if solved already (None: solved here); ``curve=False``:
+    without the γ curve (what the metrics need).
+
+    Raises
+    ------
+    BrakeAnalysisError
+        No ``brakes:`` block; :class:`NoGripLoadError` where a finger does not touch the object;
+        the errors of :func:`brake_requirements`.
+    """
+    b = problem.brakes
+    if b is None:
+        raise BrakeAnalysisError("the hand problem has no brakes: block (grip load and brake model)")
+    out = []
+    for i, d in enumerate(problem.hand.fingers):
+        req = brake_requirements(
+            d,
+            problem.object_center,
+            problem.object_radius,
+            problem.tendon,
+            gamma=b.gamma,
+            mu=b.mu,
+            load_cases=b.load_cases,
+            curve=b.curve if curve else None,
+            safety_factor=b.safety_factor,
+            model=b.model,
+            max_outer_diameter=b.max_outer_diameter,
+            max_layers=b.max_layers,
+            equilibrium=None if equilibria is None else equilibria[i],
+        )
+        if not req.equilibrium.contacts:
+            raise NoGripLoadError(
+                f"finger {i + 1} does not touch the object at the pull-in position: no grip load for its brakes"
+            )
+        out.append(req)
+    return out
+
+
+__all__ = [
+    "BrakeAnalysisError",
+    "BrakeCoefficients",
+    "BrakeRequirements",
+    "BrakeSizing",
+    "CaseResult",
+    "LoadCase",
+    "LoadCaseError",
+    "LockPostureError",
+    "LockedJointsError",
+    "NoGripLoadError",
+    "ObjectPlacementError",
+    "brake_coefficients",
+    "brake_requirements",
+    "brakes_for_problem",
+    "gamma_curve",
+    "hand_brakes_for_problem",
+]

@@ -13,11 +13,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..model.hand import Hand
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
+from ..units import M_TO_MM
+
+if TYPE_CHECKING:  # (pandas is imported where a frame is built: 0.3 s)
+    import pandas as pd
 
 # Largest number of points per batched solve: large enough to amortise the
 # per-call overhead (a few ms per solve), small enough for a progress bar that
@@ -58,9 +63,24 @@ class HandForces:
     reason: list
     batches: list
 
+    def rows(self, rows) -> HandForces:
+        """The positions ``rows`` (indices, shape (K,)), as forces of their own."""
+        rows = np.asarray(rows)
+        return HandForces(
+            self.points[rows],
+            self.force[rows],
+            self.finger_force[:, rows],
+            self.contacts[:, rows],
+            self.valid[rows],
+            self.ok[rows],
+            [self.reason[k] for k in rows],
+            [take(b, rows) for b in self.batches],
+        )
 
-def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None,
-                progress=None) -> HandForces:
+
+def hand_forces(
+    hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None, progress=None
+) -> HandForces:
     """Solve every finger of ``hand`` against the object at each of ``points``.
 
     Parameters
@@ -78,25 +98,39 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
     """
     pts = np.atleast_2d(np.asarray(points, float))
     M = pts.shape[0]
-    F = len(hand)
     obj = np.c_[pts, np.full(M, radius)]
     ften = np.broadcast_to(np.asarray(tendon, float), (M,))
-    finger_force = np.zeros((F, M, 2))
-    contacts = np.zeros((F, M), int)
-    valid = np.ones(M, bool)
-    conv = np.ones(M, bool)
-    reason = [""] * M
     batches = []
-    for fi, (design, lk) in enumerate(zip(hand.fingers, hand.locked)):
+    for design, lk in zip(hand.fingers, hand.locked):
         parts = []
-        size = -(-M // max(1, -(-M // CHUNK)))     # equal chunks, none of a few points
+        size = -(-M // max(1, -(-M // CHUNK)))  # equal chunks, none of a few points
         for a in range(0, M, size):
             b = min(M, a + size)
             parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
             if progress is not None:
                 progress(b - a)
-        batch = _concat(parts)
-        batches.append(batch)
+        batches.append(concat(parts))
+    return combine(batches, pts)
+
+
+def combine(batches: list[BatchEquilibrium], points) -> HandForces:
+    """The hand's forces at M object positions from each finger's batch of equilibria there.
+
+    Parameters
+    ----------
+    batches : list of BatchEquilibrium
+        One per finger, each of the M positions (in order).
+    points : array_like, shape (M, 2)
+        The object centres [m].
+    """
+    pts = np.atleast_2d(np.asarray(points, float))
+    M, F = pts.shape[0], len(batches)
+    finger_force = np.zeros((F, M, 2))
+    contacts = np.zeros((F, M), int)
+    valid = np.ones(M, bool)
+    conv = np.ones(M, bool)
+    reason = [""] * M
+    for fi, batch in enumerate(batches):
         finger_force[fi] = np.where(batch.converged[:, None], batch.force_on_object, 0.0)
         contacts[fi] = np.where(batch.converged, batch.active.sum(axis=1), 0)
         for k in np.flatnonzero(~batch.converged):
@@ -110,10 +144,26 @@ def hand_forces(hand: Hand, points, radius: float, tendon, options: SolverOption
             reason[k] = ""
     force = np.where(ok[:, None], finger_force.sum(axis=0), 0.0)
     finger_force = np.where(ok[None, :, None], finger_force, 0.0)
-    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, batches)
+    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches))
 
 
-def _concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
+def take(batch: BatchEquilibrium, rows) -> BatchEquilibrium:
+    """The problems ``rows`` of a batch, as a batch of their own."""
+    rows = np.asarray(rows)
+    kw = {}
+    for name in BatchEquilibrium.__dataclass_fields__:
+        v = getattr(batch, name)
+        if v is None:
+            kw[name] = None
+        elif isinstance(v, list):
+            kw[name] = [v[k] for k in rows]
+        else:
+            kw[name] = v[rows]
+    return BatchEquilibrium(**kw)
+
+
+def concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
+    """Batches of equilibria one after the other, as one batch."""
     if len(parts) == 1:
         return parts[0]
     kw = {}
@@ -142,6 +192,10 @@ class ForceField:
         Flattened in row-major order (y outer, x inner).
     seconds : float
         Wall time of the solves.
+    palm : HandForces or None
+        The hand's force with the object resting on the palm (centres ``(xs, radius)``): the
+        row the acquisition's trajectories slide along, solved in the same batch as the grid
+        (None where the field was built without it).
     """
 
     xs: np.ndarray
@@ -150,6 +204,7 @@ class ForceField:
     tendon: float
     forces: HandForces
     seconds: float
+    palm: HandForces | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -176,8 +231,14 @@ class ForceField:
         """The columns of :meth:`frame` as arrays, in order (no pandas needed)."""
         h = self.forces
         status = np.where(h.ok, "ok", np.where(h.valid, "failed", "invalid"))
-        cols = {"x_mm": h.points[:, 0] * 1e3, "y_mm": h.points[:, 1] * 1e3, "valid": h.valid,
-                "status": status, "fx_N": h.force[:, 0], "fy_N": h.force[:, 1]}
+        cols = {
+            "x_mm": h.points[:, 0] * M_TO_MM,
+            "y_mm": h.points[:, 1] * M_TO_MM,
+            "valid": h.valid,
+            "status": status,
+            "fx_N": h.force[:, 0],
+            "fy_N": h.force[:, 1],
+        }
         for i in range(h.finger_force.shape[0]):
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
             cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
@@ -193,8 +254,9 @@ class ForceField:
         return pd.DataFrame(self.columns())
 
 
-def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
-                options: SolverOptions | None = None, progress: bool | None = None) -> ForceField:
+def force_field(
+    hand: Hand, xs, ys, radius: float, tendon: float, options: SolverOptions | None = None, progress: bool | None = None
+) -> ForceField:
     """The hand's force on the object at every point of the grid ``xs × ys``.
 
     Parameters
@@ -211,11 +273,15 @@ def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
     X, Y = np.meshgrid(xs, ys)
-    pts = np.c_[X.ravel(), Y.ravel()]
+    grid = np.c_[X.ravel(), Y.ravel()]
+    # the palm row in the same batch: the acquisition needs it, and a few more points of a large
+    # batch cost less than a batch of their own
+    pts = np.r_[grid, np.c_[xs, np.full(xs.size, radius)]]
     total = pts.shape[0] * len(hand)
     bar = None
     if progress or (progress is None and total > 2000):
         from tqdm import tqdm
+
         # disable=None: no bar when stderr is not a terminal (logs, CI)
         bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()
@@ -224,4 +290,6 @@ def force_field(hand: Hand, xs, ys, radius: float, tendon: float,
     finally:
         if bar is not None:
             bar.close()
-    return ForceField(xs, ys, radius, tendon, hf, time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    n = grid.shape[0]
+    return ForceField(xs, ys, radius, tendon, hf.rows(np.arange(n)), seconds, hf.rows(np.arange(n, pts.shape[0])))

@@ -10,8 +10,8 @@ object rests on it) is followed as ``s`` grows, by damped Newton steps from
 the previous equilibrium with a finite-difference Jacobian of the exact
 ``f_hand`` — or, where the force jumps (a locked finger with more contacts
 than free joints wedges the object, and its contact forces are then not
-unique), by following eq. 33 under the load until the object rests; the pullout force is the largest ``s`` for which a stable
-equilibrium still exists — the end of the branch, located by bisection to
+unique), by following eq. 33 under the load until the object rests; the pullout force is the
+largest ``s`` for which a stable equilibrium still exists — the end of the branch, located by bisection to
 ``tolerance``.  Every force evaluation is an exact equilibrium solve of every
 finger (batched over the pull directions and the difference stencil), not the
 interpolated field.
@@ -26,17 +26,27 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
-from .acquisition import ExactVelocity, integrate
+from .acquisition import integrate
 from .field import hand_forces
+from .settle import settle
 
-FD_STEP = 2e-5       # m: central differences of f_hand (its curvature scale is millimetres)
-NEWTON_TOL = 1e-7    # N: equilibrium residual accepted
-TRUST = 2e-3         # m: largest Newton step
+FD_STEP = 2e-5  # m: central differences of f_hand (its curvature scale is millimetres)
+NEWTON_TOL = 1e-7  # N: equilibrium residual accepted
+TRUST = 2e-3  # m: largest Newton step
 MAX_NEWTON = 25
+
+# How each pull ended (``PulloutResult.outcome``): the force is a pullout force where the branch
+# ended or the search limit was reached (a lower bound, then); a wedged grasp reports its holding
+# capacity, an unsettled or unstable start no force.
+ENDED = "ended"  # no equilibrium beyond this load: the end of the branch
+HELD = "held"  # still held at the search limit
+WEDGED = "wedged"  # a wedged grasp: the rigid model's holding capacity (no branch followed)
+UNSETTLED = "unsettled"  # the object did not settle in a stable grasp
+UNSTABLE = "unstable"  # no stable equilibrium at zero load along this direction
+MEASURED = (ENDED, HELD)
 
 
 @dataclass
@@ -60,6 +70,9 @@ class PulloutResult:
         Why each branch ended.
     evaluations : int
         Hand-force evaluations (each one equilibrium solve per finger).
+    outcome : list of str
+        How each pull ended: :data:`ENDED`, :data:`HELD`, :data:`WEDGED`, :data:`UNSETTLED` or
+        :data:`UNSTABLE`.
     """
 
     angles: np.ndarray
@@ -70,11 +83,12 @@ class PulloutResult:
     reason: list
     evaluations: int = 0
     hand: Hand = field(default=None, repr=False)
+    outcome: list = field(default_factory=list)
 
-    def frame(self) -> pd.DataFrame:
-        return pd.DataFrame({"angle_deg": np.degrees(self.angles), "pullout_N": self.force,
-                             "locked": any(bool(np.isfinite(v).any()) for v in self.locked),
-                             "reason": self.reason})
+    @property
+    def measured(self) -> np.ndarray:
+        """(A,) bool: the force is a pullout force (the branch ended, or the search limit held)."""
+        return np.array([o in MEASURED for o in self.outcome], bool)
 
 
 class _Forces:
@@ -108,16 +122,17 @@ def _newton(forces: _Forces, x0, s, u, R):
         if idx.size == 0:
             break
         P = (x[idx, None, :] + sten[None]).reshape(-1, 2)
-        P[:, 1] = np.maximum(P[:, 1], R)     # the stencil stays out of the palm
+        P[:, 1] = np.maximum(P[:, 1], R)  # the stencil stays out of the palm
         Fv, touch = forces(P)
         Fv = Fv.reshape(idx.size, 5, 2)
         touch = touch.reshape(idx.size, 5)
         G = Fv[:, 0] + s[idx, None] * u[idx]
         dy_up = P.reshape(idx.size, 5, 2)[:, 3, 1] - P.reshape(idx.size, 5, 2)[:, 4, 1]
-        J = np.stack([(Fv[:, 1] - Fv[:, 2]) / (2 * h),
-                      (Fv[:, 3] - Fv[:, 4]) / np.maximum(dy_up, 1e-12)[:, None]], axis=2)
+        J = np.stack(
+            [(Fv[:, 1] - Fv[:, 2]) / (2 * h), (Fv[:, 3] - Fv[:, 4]) / np.maximum(dy_up, 1e-12)[:, None]], axis=2
+        )
         on_palm = x[idx, 1] <= R + 1e-12
-        pressed = on_palm & (G[:, 1] < 0)          # the palm pushes back: only x is free
+        pressed = on_palm & (G[:, 1] < 0)  # the palm pushes back: only x is free
         res = np.where(pressed, np.abs(G[:, 0]), np.linalg.norm(G, axis=1))
         lost = ~np.isfinite(res) | ~touch[:, 0]
         alive[idx[lost]] = False
@@ -146,8 +161,7 @@ def _newton(forces: _Forces, x0, s, u, R):
 def _relax(forces: _Forces, x0, s, u, R, step=2.5e-4, max_steps=400):
     """Fallback where Newton fails (a force jump: contacts over-determine a locked finger, so the
     object is wedged): follow eq. 33 under each row's load to rest; ok = at rest and touched."""
-    tr = integrate(lambda pts: forces(pts)[0], x0, R, (-10.0, 10.0, R, 10.0), step,
-                   s[:, None] * u, max_steps=max_steps)
+    tr = integrate(lambda pts: forces(pts)[0], x0, R, (-10.0, 10.0, R, 10.0), step, s[:, None] * u, max_steps=max_steps)
     ok = tr.outcome == "rest"
     if ok.any():
         _, touch = forces(tr.end[ok])
@@ -165,7 +179,7 @@ def _equilibria(forces: _Forces, x0, s, u, R):
     return x, ok
 
 
-WEDGE_GAP = 1e-7   # m: a phalanx this close to the object counts as touching it
+WEDGE_GAP = 1e-7  # m: a phalanx this close to the object counts as touching it
 
 
 def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_force: float):
@@ -195,7 +209,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
 
     hf = hand_forces(hand, np.asarray(x, float)[None], radius, tendon)
     obj = np.r_[x, radius]
-    blocks = []   # per finger: (JR normal columns (n, K), b (n,), normals (2, K), kind (n,), limit (n,))
+    blocks = []  # per finger: (JR normal columns (n, K), b (n,), normals (2, K), kind (n,), limit (n,))
     for d, lk, bt in zip(hand.fingers, hand.locked, hf.batches):
         if not bt.converged[0]:
             return np.zeros(len(angles))
@@ -203,11 +217,10 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         fns = finger_functions(d.n)
         gap, _, normal, _, uu, vv, phi = (np.asarray(a) for a in fns.phalanx_gaps(q, design_vector(d), obj))
         touch = np.flatnonzero(gap.ravel() <= WEDGE_GAP)
-        hold_free, JR = joint_load_function(d.n)(q, design_vector(d), uu.ravel(), vv.ravel(),
-                                                 phi.ravel(), tendon)
+        hold_free, JR = joint_load_function(d.n)(q, design_vector(d), uu.ravel(), vv.ravel(), phi.ravel(), tendon)
         JR = np.asarray(JR)
-        kind = np.where(np.isfinite(lk), 2, bt.bound[0])    # 2 locked, ±1 stop, 0 free
-        lim = (np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float))
+        kind = np.where(np.isfinite(lk), 2, bt.bound[0])  # 2 locked, ±1 stop, 0 free
+        lim = np.full(d.n, np.inf) if d.brake_limit is None else np.asarray(d.brake_limit, float)
         blocks.append((JR[:, 2 * touch], np.asarray(hold_free).ravel(), normal[:, touch], kind, lim))
     K = sum(b[0].shape[1] for b in blocks)
     H = sum(b[0].shape[0] for b in blocks)
@@ -219,11 +232,11 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         u = np.array([np.sin(th), np.cos(th)])
         A_eq, b_eq = [], []
         k0 = h0 = 0
-        for JRn, bfree, nrm, kind, lim in blocks:
+        for JRn, bfree, _, _, _ in blocks:
             nK, nH = JRn.shape[1], JRn.shape[0]
             for i in range(nH):
                 row = np.zeros(nv)
-                row[k0:k0 + nK] = JRn[i]
+                row[k0 : k0 + nK] = JRn[i]
                 row[K + h0 + i] = 1.0
                 A_eq.append(row)
                 b_eq.append(bfree[i])
@@ -232,8 +245,8 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         for c in range(2):
             row = np.zeros(nv)
             col = 0
-            for JRn, _, nrm, _, _ in blocks:
-                row[col:col + nrm.shape[1]] = nrm[c]
+            for _, _, nrm, _, _ in blocks:
+                row[col : col + nrm.shape[1]] = nrm[c]
                 col += nrm.shape[1]
             row[K + H] = 1.0 if c == 1 else 0.0
             row[K + H + 1] = u[c]
@@ -243,8 +256,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
         for _, _, _, kind, lim in blocks:
             for i, kd in enumerate(kind):
                 if kd == 2:
-                    bounds.append((-lim[i] if np.isfinite(lim[i]) else None,
-                                   lim[i] if np.isfinite(lim[i]) else None))
+                    bounds.append((-lim[i] if np.isfinite(lim[i]) else None, lim[i] if np.isfinite(lim[i]) else None))
                 elif kd == 1:
                     bounds.append((0, None))
                 elif kd == -1:
@@ -260,19 +272,19 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
     return out
 
 
-def settle(hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None,
-           step: float = 2.5e-4, max_steps: int = 4000) -> tuple[np.ndarray, str]:
-    """Where the object comes to rest from ``start`` (eq. 33 with exact forces) and the outcome."""
-    vel = ExactVelocity(hand, radius, tendon, options)
-    big = 10.0
-    tr = integrate(vel, np.atleast_2d(start), radius, (-big, big, radius, big), step,
-                   max_steps=max_steps)
-    return tr.end[0], str(tr.outcome[0])
-
-
-def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints=(),
-            max_force: float = 200.0, tolerance: float = 0.01, options: SolverOptions | None = None,
-            method: str = "bisection", increment: float | None = None) -> PulloutResult:
+def pullout(
+    hand: Hand,
+    radius: float,
+    tendon: float,
+    start,
+    angles,
+    lock_joints=(),
+    max_force: float = 200.0,
+    tolerance: float = 0.01,
+    options: SolverOptions | None = None,
+    method: str = "bisection",
+    increment: float | None = None,
+) -> PulloutResult:
     """Pullout force along each direction in ``angles``.
 
     Parameters
@@ -327,30 +339,33 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
             cap = holding_capacity(h, radius, tendon, x0, angles, max_force)
             forces.count += len(h)
             why = ["wedged grasp: holding capacity of the rigid model at the settled posture (LP)"] * A
-            return PulloutResult(angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why,
-                                 forces.count, h)
+            return PulloutResult(
+                angles, cap, x0, locked, [np.array([[c, *x0]]) for c in cap], why, forces.count, h, [WEDGED] * A
+            )
     u = np.c_[np.sin(angles), np.cos(angles)]
     x = np.tile(x0, (A, 1))
     s_ok = np.zeros(A)
     x_ok = x.copy()
     paths = [[np.r_[0.0, x0]] for _ in range(A)]
     reason = [""] * A
+    outcome = [""] * A
     x, ok0 = _equilibria(forces, x.copy(), np.zeros(A), u, radius)
     x_ok = x.copy()
     if not ok0.any():
         why = f"the object did not settle in a stable grasp (settling: {outcome})"
-        return PulloutResult(angles, np.zeros(A), x0, locked, [np.array(p) for p in paths],
-                             [why] * A, forces.count, h)
+        return PulloutResult(
+            angles, np.zeros(A), x0, locked, [np.array(p) for p in paths], [why] * A, forces.count, h, [UNSETTLED] * A
+        )
     active = ok0.copy()
     for a in np.flatnonzero(~ok0):
-        reason[a] = "no stable equilibrium at zero load"
+        reason[a], outcome[a] = "no stable equilibrium at zero load", UNSTABLE
     if method == "incremental":
         ds = np.full(A, increment or max(tolerance, 0.005 * max_force))
         while active.any():
             s_try = s_ok + ds
             over = active & (s_try > max_force)
             for a in np.flatnonzero(over):
-                reason[a] = f"still held at the search limit {max_force:g} N"
+                reason[a], outcome[a] = f"still held at the search limit {max_force:g} N", HELD
             active &= ~over
             idx = np.flatnonzero(active)
             if idx.size == 0:
@@ -362,7 +377,8 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
                     paths[a].append(np.r_[s_ok[a], xn[k]])
                 else:
                     active[a] = False
-                    reason[a] = reason[a] or "no equilibrium beyond this load (branch ended)"
+                    if not reason[a]:
+                        reason[a], outcome[a] = "no equilibrium beyond this load (branch ended)", ENDED
     else:
         ds = np.full(A, max(0.02 * max_force, 4 * tolerance))
         s_fail = np.full(A, np.inf)
@@ -378,11 +394,91 @@ def pullout(hand: Hand, radius: float, tendon: float, start, angles, lock_joints
                     ds[a] *= 1.5
                     if s_ok[a] >= max_force:
                         active[a] = False
-                        reason[a] = f"still held at the search limit {max_force:g} N"
+                        reason[a], outcome[a] = f"still held at the search limit {max_force:g} N", HELD
                 else:
                     s_fail[a] = s_try[a]
                 if np.isfinite(s_fail[a]) and s_fail[a] - s_ok[a] <= tolerance:
                     active[a] = False
-                    reason[a] = "no equilibrium beyond this load (branch ended)"
-    return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths],
-                         reason, forces.count, h)
+                    reason[a], outcome[a] = "no equilibrium beyond this load (branch ended)", ENDED
+    return PulloutResult(angles, s_ok, x0, locked, [np.array(p) for p in paths], reason, forces.count, h, outcome)
+
+
+def pullout_for_problem(problem, angles=None, lock_joints=None, method: str = "bisection") -> PulloutResult:
+    """:func:`pullout` of a hand problem: its hand, object (settling from ``object.center_mm``),
+    tendon and ``pullout:`` block (angles, lock_joints, max_force_N, tolerance_N).
+
+    ``angles`` [rad] and ``lock_joints`` (1-based) override the block's.
+    """
+    return pullout(
+        problem.hand,
+        problem.object_radius,
+        problem.tendon,
+        problem.object_center,
+        problem.angles if angles is None else angles,
+        lock_joints=problem.lock_joints if lock_joints is None else lock_joints,
+        max_force=problem.max_force,
+        tolerance=problem.force_tol,
+        method=method,
+    )
+
+
+@dataclass
+class PulloutAnalysis:
+    """What ``finger-opt pullout`` computes of a hand problem: the pulls from one settled grasp.
+
+    Attributes
+    ----------
+    frictional : bool
+        Incremental loading with Coulomb friction, or the frictionless bisection.
+    runs : list
+        Frictionless: :class:`PulloutResult` of the free hand, then with ``lock_joints`` locked.
+        Frictional: :class:`~.friction.FrictionalPulloutResult` without friction (free, locked),
+        then with it (free, locked) unless the friction model is frictionless.
+    lock_joints : list of int
+    start : ndarray, shape (2,)
+        Where the object settled [m].
+    friction : FrictionModel or None
+        The friction model of the frictional runs.
+    field : ForceField or None
+        With ``field=True`` (frictional): the hand's frictionless force field over the file's grid,
+        which the paths are drawn over.
+    """
+
+    frictional: bool
+    runs: list
+    lock_joints: list
+    start: np.ndarray
+    friction: object = None
+    field: object = None
+
+
+def pullout_analysis_for_problem(
+    problem,
+    angles=None,
+    lock_joints=None,
+    friction: float | None = None,
+    frictionless: bool = False,
+    increment: float | None = None,
+    field: bool = False,
+) -> PulloutAnalysis:
+    """The pulls of ``finger-opt pullout``: frictional with ``friction`` (μ at every contact and the
+    palm) or the problem's ``friction:`` block (unless ``frictionless``), else frictionless.
+
+    ``angles`` [rad], ``lock_joints`` and ``increment`` [N] override the ``pullout:`` block's.
+    """
+    from .friction import friction_for_problem, frictional_runs_for_problem
+
+    lock = list(problem.lock_joints if lock_joints is None else lock_joints)
+    if friction is not None or (problem.friction is not None and not frictionless):
+        fm = friction_for_problem(problem, friction)
+        grasp, runs = frictional_runs_for_problem(problem, angles, lock, fm, increment)
+        ff = None
+        if field:
+            from .field_analysis import force_field_for_problem
+
+            ff = force_field_for_problem(problem)
+        return PulloutAnalysis(True, runs, lock, grasp.position, fm, ff)
+    runs = [pullout_for_problem(problem, angles, lock_joints=())]
+    if lock:
+        runs.append(pullout_for_problem(problem, angles, lock_joints=lock))
+    return PulloutAnalysis(False, runs, lock, runs[0].start)

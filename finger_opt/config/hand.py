@@ -22,22 +22,27 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Any, ClassVar, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from ..errors import ConfigError
+from ..model.friction import FrictionModel
 from ..model.hand import Hand
-from .problem import (_STRICT, DEG, MM, BrakeSettings, BrakesSpec, FingerDesignSpec, _brake_settings,
-                      _check_lengths, _finger_design, validate_spec)
+from ..model.scene import Scene
+from ..units import MM_TO_M
+from .brakes import BrakeSettings, BrakesSpec, brake_settings
+from .finger import FingerDesignSpec, finger_design, locked_angles
+from .tolerances import TolerancesSpec, tolerance_validator
+from .validate import STRICT, validate_spec
 from .yaml_io import load_yaml, parse_yaml
 
 
 class HandFingerSpec(BaseModel):
     """``hand.fingers[i]`` — one finger's placement (and, optionally, its own design)."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     base_mm: list[float] = Field(min_length=2, max_length=2)
     flexion: Literal["ccw", "cw"] = "ccw"
@@ -48,7 +53,7 @@ class HandFingerSpec(BaseModel):
 class HandSpec(BaseModel):
     """``hand:`` — the fingers around the object."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     finger: Optional[FingerDesignSpec] = None
     base_spacing_mm: Optional[float] = Field(default=None, gt=0)
@@ -59,7 +64,7 @@ class HandSpec(BaseModel):
 class HandObjectSpec(BaseModel):
     """``object:`` of a hand problem; the centre is optional."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     radius_mm: float = Field(gt=0)
     center_mm: Optional[list[float]] = Field(default=None, min_length=2, max_length=2)
@@ -68,7 +73,7 @@ class HandObjectSpec(BaseModel):
 class FieldSpec(BaseModel):
     """``field:`` — the grid of object positions, ``[start, stop, count]`` per axis."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     x_mm: list[float] = Field(default=[-60.0, 60.0, 41], min_length=3, max_length=3)
     y_mm: list[float] = Field(default=[0.0, 150.0, 41], min_length=3, max_length=3)
@@ -77,7 +82,7 @@ class FieldSpec(BaseModel):
 class AcquisitionSpec(BaseModel):
     """``acquisition:`` — trajectories and the goal region."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     goal_half_width_mm: float = Field(default=5.0, gt=0)
     goal_gap_mm: float = Field(default=1.0, gt=0)
@@ -92,7 +97,7 @@ class AcquisitionSpec(BaseModel):
 class PulloutSpec(BaseModel):
     """``pullout:`` — pull directions and locked joints."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     angles_deg: list[float] = Field(default=[0.0, 15.0, 30.0, 45.0, 60.0], min_length=1)
     lock_joints: list[int] = []
@@ -104,7 +109,7 @@ class PulloutSpec(BaseModel):
 class FrictionSpec(BaseModel):
     """``friction:`` — Coulomb friction for the frictional pullout (finger_opt.analyses.friction)."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     mu: Union[float, list[float]]
     palm_mu: Optional[float] = None
@@ -114,7 +119,7 @@ class FrictionSpec(BaseModel):
 class HandProblemSpec(BaseModel):
     """A hand problem file."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     name: str = ""
     hand: HandSpec
@@ -125,6 +130,9 @@ class HandProblemSpec(BaseModel):
     pullout: PulloutSpec = PulloutSpec()
     brakes: Optional[BrakesSpec] = None
     friction: Optional[FrictionSpec] = None
+    tolerances: Optional[TolerancesSpec] = None
+
+    _tolerances = model_validator(mode="after")(tolerance_validator)
 
 
 @dataclass(frozen=True)
@@ -196,29 +204,22 @@ class HandProblem:
     brakes: Optional[BrakeSettings] = None
     friction: Any = None
     increment: float = 0.1
+    kind: ClassVar[str] = "hand"
 
+    @property
+    def designs(self) -> list:
+        """The finger designs of the problem, one per finger."""
+        return list(self.hand.fingers)
 
-def _locked(values, design, path: str) -> np.ndarray:
-    n = design.n
-    out = np.full(n, np.nan)
-    if values is None:
-        return out
-    _check_lengths(values, n, path)
-    for i, v in enumerate(values):
-        if v is None:
-            continue
-        lo, hi = np.degrees(design.joint_limits[i])
-        if not lo - 1e-9 <= v <= hi + 1e-9:
-            raise ConfigError(f"{path}[{i}]", f"must lie within the joint limits [{lo:g}, {hi:g}]")
-        out[i] = v * DEG
-    return out
+    def scene(self) -> Scene:
+        """The hand and its object at ``object.center_mm``, with the ``friction:`` block."""
+        return Scene(self.hand, self.object_center, self.object_radius, self.tendon, self.friction, self.name)
 
 
 def _friction(spec: FrictionSpec | None, fingers) -> Any:
     """The ``friction:`` block as a FrictionModel (or None)."""
     if spec is None:
         return None
-    from ..analyses.friction import FrictionModel
 
     def coefficient(v, path):
         if not np.isfinite(v) or v < 0:
@@ -228,8 +229,10 @@ def _friction(spec: FrictionSpec | None, fingers) -> Any:
     if isinstance(spec.mu, list):
         for f, d in enumerate(fingers):
             if len(spec.mu) != d.n:
-                raise ConfigError("friction.mu", f"must have one coefficient per phalanx ({d.n} for finger "
-                                                 f"{f + 1}), got {len(spec.mu)}")
+                raise ConfigError(
+                    "friction.mu",
+                    f"must have one coefficient per phalanx ({d.n} for finger {f + 1}), got {len(spec.mu)}",
+                )
         mu = [coefficient(v, f"friction.mu[{i}]") for i, v in enumerate(spec.mu)]
         per = tuple(np.array(mu) for _ in fingers)
         top = max(mu)
@@ -246,7 +249,7 @@ def _grid(values, path: str) -> np.ndarray:
         raise ConfigError(f"{path}[2]", f"must be a whole number of points from 2 to 2001, got {count:g}")
     if not stop > start:
         raise ConfigError(f"{path}[1]", f"must be > start ({start:g}), got {stop:g}")
-    return np.linspace(start, stop, int(count)) * MM
+    return np.linspace(start, stop, int(count)) * MM_TO_M
 
 
 def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
@@ -258,54 +261,77 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         With the key path of the first problem found.
     """
     if isinstance(data, dict) and "finger" in data and "hand" not in data:
-        raise ConfigError("hand", "required key is missing (this command takes a hand problem file; "
-                                  "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)")
+        raise ConfigError(
+            "hand",
+            "required key is missing (this command takes a hand problem file; "
+            "a single finger is `hand: {finger: ..., fingers: [{base_mm: ..., flexion: ...}]}`)",
+        )
     spec = validate_spec(HandProblemSpec, data, source)
     h = spec.hand
     if h.fingers is None and h.base_spacing_mm is None:
         raise ConfigError("hand", "give base_spacing_mm (an opposed pair) or fingers (a list of placements)")
     if h.fingers is not None and h.base_spacing_mm is not None:
         raise ConfigError("hand.base_spacing_mm", "give base_spacing_mm or fingers, not both")
-    placements = (h.fingers if h.fingers is not None else
-                  [HandFingerSpec(base_mm=[h.base_spacing_mm, 0.0], flexion="ccw"),
-                   HandFingerSpec(base_mm=[-h.base_spacing_mm, 0.0], flexion="cw")])
+    placements = (
+        h.fingers
+        if h.fingers is not None
+        else [
+            HandFingerSpec(base_mm=[h.base_spacing_mm, 0.0], flexion="ccw"),
+            HandFingerSpec(base_mm=[-h.base_spacing_mm, 0.0], flexion="cw"),
+        ]
+    )
     fingers, locked = [], []
     for i, pl in enumerate(placements):
         if pl.finger is None and h.finger is None:
             raise ConfigError(f"hand.fingers[{i}].finger", "required key is missing (no hand.finger to default to)")
         fspec = pl.finger if pl.finger is not None else h.finger
         prefix = f"hand.fingers[{i}].finger" if pl.finger is not None else "hand.finger"
-        d = _finger_design(fspec, prefix, base=pl.base_mm, flexion=pl.flexion)
+        d = finger_design(fspec, prefix, base=pl.base_mm, flexion=pl.flexion)
         fingers.append(d)
         if pl.locked_deg is not None:
-            locked.append(_locked(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
+            locked.append(locked_angles(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
         else:
-            locked.append(_locked(h.locked_deg, d, "hand.locked_deg"))
-    radius = spec.object.radius_mm * MM
-    center = (np.array([0.0, radius]) if spec.object.center_mm is None
-              else np.array(spec.object.center_mm) * MM)
+            locked.append(locked_angles(h.locked_deg, d, "hand.locked_deg"))
+    radius = spec.object.radius_mm * MM_TO_M
+    center = np.array([0.0, radius]) if spec.object.center_mm is None else np.array(spec.object.center_mm) * MM_TO_M
     if center[1] < radius - 1e-12:
-        raise ConfigError("object.center_mm[1]", f"must be >= radius_mm ({spec.object.radius_mm:g}): "
-                                                 "the object would overlap the palm")
+        raise ConfigError(
+            "object.center_mm[1]",
+            f"must be >= radius_mm ({spec.object.radius_mm:g}): the object would overlap the palm",
+        )
     xs = _grid(spec.field.x_mm, "field.x_mm")
     ys = _grid(spec.field.y_mm, "field.y_mm")
-    nmin = min(f.n for f in fingers)   # a locked joint must exist on every finger
+    nmin = min(f.n for f in fingers)  # a locked joint must exist on every finger
     for j, jt in enumerate(spec.pullout.lock_joints):
         if not 1 <= jt <= nmin:
             raise ConfigError(f"pullout.lock_joints[{j}]", f"must be a joint number 1..{nmin}")
     acq = spec.acquisition
     return HandProblem(
         name=spec.name or (Path(source).stem if source else ""),
-        hand=Hand(tuple(fingers), tuple(locked)), tendon=float(spec.tendon_N),
-        object_radius=radius, object_center=center, xs=xs, ys=ys,
-        goal=acq.goal, goal_half_width=acq.goal_half_width_mm * MM, goal_gap=acq.goal_gap_mm * MM,
-        external_force=np.array(acq.external_force_N, float), refine=acq.refine, exact=acq.exact,
-        step=None if acq.step_mm is None else acq.step_mm * MM, max_steps=acq.max_steps,
-        angles=np.radians(spec.pullout.angles_deg), lock_joints=list(spec.pullout.lock_joints),
-        max_force=spec.pullout.max_force_N, force_tol=spec.pullout.tolerance_N,
-        spec=spec, source=source,
-        brakes=None if spec.brakes is None else _brake_settings(spec.brakes, nmin),
-        friction=_friction(spec.friction, fingers), increment=spec.pullout.increment_N)
+        hand=Hand(tuple(fingers), tuple(locked)),
+        tendon=float(spec.tendon_N),
+        object_radius=radius,
+        object_center=center,
+        xs=xs,
+        ys=ys,
+        goal=acq.goal,
+        goal_half_width=acq.goal_half_width_mm * MM_TO_M,
+        goal_gap=acq.goal_gap_mm * MM_TO_M,
+        external_force=np.array(acq.external_force_N, float),
+        refine=acq.refine,
+        exact=acq.exact,
+        step=None if acq.step_mm is None else acq.step_mm * MM_TO_M,
+        max_steps=acq.max_steps,
+        angles=np.radians(spec.pullout.angles_deg),
+        lock_joints=list(spec.pullout.lock_joints),
+        max_force=spec.pullout.max_force_N,
+        force_tol=spec.pullout.tolerance_N,
+        spec=spec,
+        source=source,
+        brakes=None if spec.brakes is None else brake_settings(spec.brakes, nmin),
+        friction=_friction(spec.friction, fingers),
+        increment=spec.pullout.increment_N,
+    )
 
 
 def load_hand_problem(path: str | Path) -> HandProblem:

@@ -129,8 +129,7 @@ def _noun(k: int) -> str:
     return f"{k} vertex" if k == 1 else f"{k} vertices"
 
 
-def validate_outline(vertices, radius, vertices_path: str = "vertices",
-                     radius_path: str = "radius") -> np.ndarray:
+def validate_outline(vertices, radius, vertices_path: str = "vertices", radius_path: str = "radius") -> np.ndarray:
     """The core vertices as a (k, 2) float array, or a :class:`ConfigError` naming the key.
 
     Checks: at least one vertex, each a pair of finite numbers; no vertex
@@ -168,8 +167,7 @@ def validate_outline(vertices, radius, vertices_path: str = "vertices",
     v = np.array(rows, float)
     k = len(v)
     if k <= 2 and r == 0:
-        raise ConfigError(radius_path, f"must be > 0 for an outline of {_noun(k)} "
-                                       "(a point or a segment has no area)")
+        raise ConfigError(radius_path, f"must be > 0 for an outline of {_noun(k)} (a point or a segment has no area)")
     if k == 1:
         return v
     diff = v[:, None, :] - v[None, :, :]
@@ -181,8 +179,8 @@ def validate_outline(vertices, radius, vertices_path: str = "vertices",
             raise ConfigError(f"{vertices_path}[{j}]", f"repeats {vertices_path.rsplit('.', 1)[-1]}[{i}]")
     if k == 2:
         return v
-    e = np.roll(v, -1, axis=0) - v                      # e[i]: vertex i -> i+1
-    e_in = np.roll(e, 1, axis=0)                        # edge arriving at vertex i
+    e = np.roll(v, -1, axis=0) - v  # e[i]: vertex i -> i+1
+    e_in = np.roll(e, 1, axis=0)  # edge arriving at vertex i
     cross = e_in[:, 0] * e[:, 1] - e_in[:, 1] * e[:, 0]
     dot = np.einsum("ij,ij->i", e_in, e)
     sine = cross / (np.hypot(*e_in.T) * np.hypot(*e.T))
@@ -190,12 +188,14 @@ def validate_outline(vertices, radius, vertices_path: str = "vertices",
         raise ConfigError(vertices_path, "runs clockwise: list the vertices counter-clockwise")
     for i in range(k):
         if abs(sine[i]) < CONVEX_TOL:
-            raise ConfigError(f"{vertices_path}[{i}]",
-                              "lies on the line through its neighbours: a convex outline has a corner "
-                              "at every vertex (remove it)")
+            raise ConfigError(
+                f"{vertices_path}[{i}]",
+                "lies on the line through its neighbours: a convex outline has a corner at every vertex (remove it)",
+            )
         if sine[i] < 0:
-            raise ConfigError(f"{vertices_path}[{i}]",
-                              "turns clockwise: the outline must be convex, its vertices counter-clockwise")
+            raise ConfigError(
+                f"{vertices_path}[{i}]", "turns clockwise: the outline must be convex, its vertices counter-clockwise"
+            )
     turns = round(float(np.sum(np.arctan2(cross, dot))) / (2 * math.pi))
     if turns != 1:
         raise ConfigError(vertices_path, f"winds round {turns} times: a convex outline winds round once")
@@ -209,8 +209,7 @@ def circle(radius: float, center=(0.0, 0.0), *, path: str = "object") -> Shape:
     return Shape(np.zeros((1, 2)), radius, center, 0.0)
 
 
-def box(size, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0, *,
-        path: str = "object") -> Shape:
+def box(size, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0, *, path: str = "object") -> Shape:
     """``object: {shape: box, size_mm: [w, h], corner_radius_mm, center_mm, angle_deg}``.
 
     ``size`` is the *outer* size [m], as in CAD: the box is the rectangle
@@ -235,8 +234,9 @@ def box(size, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0,
     for i, s in enumerate(size):
         h = float(s) / 2 - r
         if h < -REPEAT_TOL * float(s):
-            raise ConfigError(r_path, f"must be <= half of {size_path}[{i}] (the corners are rounded "
-                                      "inside the outer size)")
+            raise ConfigError(
+                r_path, f"must be <= half of {size_path}[{i}] (the corners are rounded inside the outer size)"
+            )
         half.append(h if h > REPEAT_TOL * float(s) else 0.0)
     a, b = half
     if a > 0 and b > 0:
@@ -250,8 +250,9 @@ def box(size, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0,
     return Shape(np.array(core), r, center, angle)
 
 
-def rounded_polygon(vertices, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0, *,
-                    path: str = "object") -> Shape:
+def rounded_polygon(
+    vertices, corner_radius: float = 0.0, center=(0.0, 0.0), angle: float = 0.0, *, path: str = "object"
+) -> Shape:
     """``object: {shape: rounded_polygon, vertices_mm, corner_radius_mm, center_mm, angle_deg}``.
 
     ``vertices`` [m] is the convex outline before it is grown, in the object
@@ -278,8 +279,9 @@ def phalanx_profile(vertices, radius: float, *, path: str) -> Shape:
     """
     v = validate_outline(vertices, radius, f"{path}.vertices_mm", f"{path}.radius_mm")
     if not float(radius) > 0:
-        raise ConfigError(f"{path}.radius_mm", "must be > 0 (a phalanx's profile is grown by its pad "
-                                               "radius, as the capsule is)")
+        raise ConfigError(
+            f"{path}.radius_mm", "must be > 0 (a phalanx's profile is grown by its pad radius, as the capsule is)"
+        )
     return Shape(v, radius)
 
 
@@ -287,8 +289,7 @@ def capsule(length: float, radius: float, *, path: str = "finger") -> Shape:
     """Today's phalanx: the link segment ``(0, 0)–(length, 0)`` grown by the pad radius [m]."""
     if not (math.isfinite(length) and length > 0):
         raise ConfigError(f"{path}.links_mm", "must be > 0")
-    v = validate_outline([[0.0, 0.0], [float(length), 0.0]], radius, f"{path}.links_mm",
-                         f"{path}.pad_radius_mm")
+    v = validate_outline([[0.0, 0.0], [float(length), 0.0]], radius, f"{path}.links_mm", f"{path}.pad_radius_mm")
     return Shape(v, radius)
 
 
@@ -318,8 +319,7 @@ def candidate_pairs(count_a: int, count_b: int) -> list[Pair]:
     ea, eb = edges(count_a), edges(count_b)
     if not ea and not eb:
         return [Pair("a", 0, (0, 0))]
-    return ([Pair("a", i, e) for i in range(count_a) for e in eb]
-            + [Pair("b", j, e) for j in range(count_b) for e in ea])
+    return [Pair("a", i, e) for i in range(count_a) for e in eb] + [Pair("b", j, e) for j in range(count_b) for e in ea]
 
 
 def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

@@ -61,8 +61,7 @@ from .shape import candidate_pairs
 # Pose layout: [x, y, θ] in metres and radians.
 POSE_SIZE = 3
 # Names of the per-pair outputs, in order.
-PAIR_OUTPUTS = ("gap", "t", "normal", "point_a", "point_b",
-                "dgap", "hess", "dnormal", "dpoint_a", "dpoint_b")
+PAIR_OUTPUTS = ("gap", "t", "normal", "point_a", "point_b", "dgap", "hess", "dnormal", "dpoint_a", "dpoint_b")
 # ``(pose_E, pose_V)`` → ``(pose_V, pose_E)``: the derivative columns of a pair
 # whose vertex owner is B, seen from (A, B).
 _SWAP = [3, 4, 5, 0, 1, 2]
@@ -78,8 +77,9 @@ def _perp(u: ca.SX) -> ca.SX:
     return ca.vertcat(-u[1], u[0])
 
 
-def vertex_feature(vertex: ca.SX, r_v: ca.SX, pose_v: ca.SX, edge_start: ca.SX,
-                   edge_end: ca.SX | None, r_e: ca.SX, pose_e: ca.SX) -> dict[str, ca.SX]:
+def vertex_feature(
+    vertex: ca.SX, r_v: ca.SX, pose_v: ca.SX, edge_start: ca.SX, edge_end: ca.SX | None, r_e: ca.SX, pose_e: ca.SX
+) -> dict[str, ca.SX]:
     """One candidate pair, vertex owner first (symbolic); see the module's equations.
 
     Parameters
@@ -144,15 +144,22 @@ def vertex_feature(vertex: ca.SX, r_v: ca.SX, pose_v: ca.SX, edge_start: ca.SX,
         dn = ca.if_else(flat, dn_flat, dn)
         hess = ca.if_else(flat, h_flat, hess)
     return {
-        "gap": dist - r_v - r_e, "t": t, "normal": n,
-        "point_v": p - r_v * n, "point_e": s + r_e * n,
-        "dgap": dgap, "hess": hess, "dnormal": dn,
-        "dpoint_v": Dp - r_v * dn, "dpoint_e": Dp - ca.mtimes(n, dgap) - (dist - r_e) * dn,
+        "gap": dist - r_v - r_e,
+        "t": t,
+        "normal": n,
+        "point_v": p - r_v * n,
+        "point_e": s + r_e * n,
+        "dgap": dgap,
+        "hess": hess,
+        "dnormal": dn,
+        "dpoint_v": Dp - r_v * dn,
+        "dpoint_e": Dp - ca.mtimes(n, dgap) - (dist - r_e) * dn,
     }
 
 
-def shape_contacts(vert_a: ca.SX, r_a: ca.SX, pose_a: ca.SX, vert_b: ca.SX, r_b: ca.SX,
-                   pose_b: ca.SX) -> dict[str, ca.SX]:
+def shape_contacts(
+    vert_a: ca.SX, r_a: ca.SX, pose_a: ca.SX, vert_b: ca.SX, r_b: ca.SX, pose_b: ca.SX
+) -> dict[str, ca.SX]:
     """Every candidate pair of two shapes, oriented from ``B`` to ``A`` (symbolic).
 
     Parameters
@@ -179,24 +186,38 @@ def shape_contacts(vert_a: ca.SX, r_a: ca.SX, pose_a: ca.SX, vert_b: ca.SX, r_b:
     for pr in candidate_pairs(vert_a.shape[1], vert_b.shape[1]):
         own, other = (vert_a, vert_b) if pr.owner == "a" else (vert_b, vert_a)
         s, e = pr.edge
-        args = ((own[:, pr.vertex], r_a, pose_a, other[:, s], None if s == e else other[:, e], r_b, pose_b)
-                if pr.owner == "a" else
-                (own[:, pr.vertex], r_b, pose_b, other[:, s], other[:, e], r_a, pose_a))
+        args = (
+            (own[:, pr.vertex], r_a, pose_a, other[:, s], None if s == e else other[:, e], r_b, pose_b)
+            if pr.owner == "a"
+            else (own[:, pr.vertex], r_b, pose_b, other[:, s], other[:, e], r_a, pose_a)
+        )
         f = vertex_feature(*args)
         if pr.owner == "a":
-            out = {"normal": f["normal"], "point_a": f["point_v"], "point_b": f["point_e"],
-                   "dgap": f["dgap"], "hess": f["hess"], "dnormal": f["dnormal"],
-                   "dpoint_a": f["dpoint_v"], "dpoint_b": f["dpoint_e"]}
-        else:   # seen from (B, A): turn the normal round and reorder the pose columns
-            out = {"normal": -f["normal"], "point_a": f["point_e"], "point_b": f["point_v"],
-                   "dgap": f["dgap"][:, _SWAP], "hess": f["hess"][_SWAP, _SWAP],
-                   "dnormal": -f["dnormal"][:, _SWAP], "dpoint_a": f["dpoint_e"][:, _SWAP],
-                   "dpoint_b": f["dpoint_v"][:, _SWAP]}
+            out = {
+                "normal": f["normal"],
+                "point_a": f["point_v"],
+                "point_b": f["point_e"],
+                "dgap": f["dgap"],
+                "hess": f["hess"],
+                "dnormal": f["dnormal"],
+                "dpoint_a": f["dpoint_v"],
+                "dpoint_b": f["dpoint_e"],
+            }
+        else:  # seen from (B, A): turn the normal round and reorder the pose columns
+            out = {
+                "normal": -f["normal"],
+                "point_a": f["point_e"],
+                "point_b": f["point_v"],
+                "dgap": f["dgap"][:, _SWAP],
+                "hess": f["hess"][_SWAP, _SWAP],
+                "dnormal": -f["dnormal"][:, _SWAP],
+                "dpoint_a": f["dpoint_e"][:, _SWAP],
+                "dpoint_b": f["dpoint_v"][:, _SWAP],
+            }
         out["gap"], out["t"] = f["gap"], f["t"]
         for key in PAIR_OUTPUTS:
             cols[key].append(out[key])
-    stack = {"gap": ca.vertcat, "t": ca.vertcat, "normal": ca.horzcat, "point_a": ca.horzcat,
-             "point_b": ca.horzcat}
+    stack = {"gap": ca.vertcat, "t": ca.vertcat, "normal": ca.horzcat, "point_a": ca.horzcat, "point_b": ca.horzcat}
     return {key: stack.get(key, ca.vertcat)(*cols[key]) for key in PAIR_OUTPUTS}
 
 
@@ -219,16 +240,23 @@ def build_shape_contacts(count_a: int, count_b: int) -> dict[str, ca.Function]:
     sc = shape_contacts(va, ra, pa, vb, rb, pb)
     xi, e0, e1 = ca.SX.sym("vertex", 2), ca.SX.sym("edge_start", 2), ca.SX.sym("edge_end", 2)
     pair = vertex_feature(xi, ra, pa, e0, e1, rb, pb)
-    pair_out = ["gap", "t", "normal", "point_v", "point_e", "dgap", "hess", "dnormal", "dpoint_v",
-                "dpoint_e"]
+    pair_out = ["gap", "t", "normal", "point_v", "point_e", "dgap", "hess", "dnormal", "dpoint_v", "dpoint_e"]
     opts = {"cse": True}
     return {
         "shape_contacts": ca.Function(
-            "shape_contacts", [va, ra, pa, vb, rb, pb], [sc[k] for k in PAIR_OUTPUTS],
-            ["vertices_a", "radius_a", "pose_a", "vertices_b", "radius_b", "pose_b"], list(PAIR_OUTPUTS),
-            opts),
+            "shape_contacts",
+            [va, ra, pa, vb, rb, pb],
+            [sc[k] for k in PAIR_OUTPUTS],
+            ["vertices_a", "radius_a", "pose_a", "vertices_b", "radius_b", "pose_b"],
+            list(PAIR_OUTPUTS),
+            opts,
+        ),
         "vertex_edge": ca.Function(
-            "vertex_edge", [xi, ra, pa, e0, e1, rb, pb], [pair[k] for k in pair_out],
-            ["vertex", "radius_v", "pose_v", "edge_start", "edge_end", "radius_e", "pose_e"], pair_out,
-            opts),
+            "vertex_edge",
+            [xi, ra, pa, e0, e1, rb, pb],
+            [pair[k] for k in pair_out],
+            ["vertex", "radius_v", "pose_v", "edge_start", "edge_end", "radius_e", "pose_e"],
+            pair_out,
+            opts,
+        ),
     }

@@ -43,48 +43,23 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from ..errors import ConfigError, format_path
+from ..config.kinds import KINDS, kind_of
+from ..errors import ConfigError, format_path, parse_path
+from ..model.pulley import tendon_travel
 
-_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 BETA = re.compile(r"beta([1-9][0-9]*)$")
 DERIVED_LENGTH = ("phalanx_ratio", "finger_length_mm")
 DERIVED_PULLEY = ("tendon_travel_mm",)
 
 
 def problem_kind(data: Any) -> str:
-    """``finger``, ``hand`` or ``focus``: which problem file a mapping is."""
-    if isinstance(data, dict):
-        if "hand" in data:
-            return "hand"
-        if "focus" in data:
-            return "focus"
-        if "finger" in data:
-            return "finger"
-    raise ConfigError("problem", "must be a finger (finger:), hand (hand:) or focus (focus:) problem file")
+    """``finger``, ``hand`` or ``focus``: which problem file a mapping is (:func:`~finger_opt.config.kinds.kind_of`)."""
+    return kind_of(data).name
 
 
 def schema(kind: str) -> type[BaseModel]:
     """The pydantic model of a problem kind."""
-    if kind == "hand":
-        from ..config.hand import HandProblemSpec
-        return HandProblemSpec
-    if kind == "focus":
-        from ..config.focus import FocusProblemSpec
-        return FocusProblemSpec
-    from ..config.problem import ProblemSpec
-    return ProblemSpec
-
-
-def parse_path(path: str) -> tuple:
-    """``'hand.finger.links_mm[2]'`` → ``('hand', 'finger', 'links_mm', 2)``; ValueError if malformed."""
-    parts: list = []
-    for seg in path.split("."):
-        m = _TOKEN.fullmatch(seg)
-        if not m:
-            raise ValueError(f"malformed path {path!r} (write keys with dots and list items as [i])")
-        parts.append(m.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return tuple(parts)
+    return KINDS[kind].schema
 
 
 def is_derived(path: str) -> bool:
@@ -177,66 +152,67 @@ def check_direct_path(path: str, base: dict, kind: str, where: str, numeric: boo
     cur: Any = base
     for k, part in enumerate(parts):
         nxt = _child(ann, part)
-        shown = format_path(parts[:k + 1])
+        shown = format_path(parts[: k + 1])
         if nxt is None:
             if isinstance(part, int):
                 raise ConfigError(where, f"unknown parameter path {path!r}: {format_path(parts[:k])} is not a list")
             keys = _keys(ann)
             hint = f" (keys there: {', '.join(keys)})" if keys else ""
-            raise ConfigError(where, f"unknown parameter path {path!r}: no key {part!r} at "
-                                     f"{format_path(parts[:k]) or 'the top level'}{hint}")
+            raise ConfigError(
+                where,
+                f"unknown parameter path {path!r}: no key {part!r} at "
+                f"{format_path(parts[:k]) or 'the top level'}{hint}",
+            )
         if cur is not None:
             if isinstance(part, int):
                 if not isinstance(cur, list):
-                    raise ConfigError(where, f"{format_path(parts[:k])} is a single value in the base problem, "
-                                             f"not a list; sweep {format_path(parts[:k])!r} itself or write a list there")
+                    raise ConfigError(
+                        where,
+                        f"{format_path(parts[:k])} is a single value in the base problem, "
+                        f"not a list; sweep {format_path(parts[:k])!r} itself or write a list there",
+                    )
                 if part >= len(cur):
-                    raise ConfigError(where, f"index {part} is out of range: {format_path(parts[:k])} has "
-                                             f"{len(cur)} items in the base problem")
+                    raise ConfigError(
+                        where,
+                        f"index {part} is out of range: {format_path(parts[:k])} has "
+                        f"{len(cur)} items in the base problem",
+                    )
                 cur = cur[part]
             else:
                 cur = cur.get(part) if isinstance(cur, dict) else None
                 if cur is None and k < len(parts) - 1 and isinstance(parts[k + 1], int):
-                    raise ConfigError(where, f"{shown} is not set in the base problem; "
-                                             "give the list there before sweeping one item")
+                    raise ConfigError(
+                        where, f"{shown} is not set in the base problem; give the list there before sweeping one item"
+                    )
         ann = nxt
     num = _leaf_numeric(ann)
     if not numeric:
-        return Parameter(path, num or "any", None if num is None or isinstance(cur, (list, dict)) or cur is None
-                         else float(cur))
+        return Parameter(
+            path, num or "any", None if num is None or isinstance(cur, (list, dict)) or cur is None else float(cur)
+        )
     if num is None or isinstance(cur, (list, dict)):
-        raise ConfigError(where, f"{path!r} is not a number in a {kind} problem"
-                                 + (" (it is a list: name one item, e.g. " + path + "[0])" if isinstance(cur, list) else ""))
+        raise ConfigError(
+            where,
+            f"{path!r} is not a number in a {kind} problem"
+            + (" (it is a list: name one item, e.g. " + path + "[0])" if isinstance(cur, list) else ""),
+        )
     return Parameter(path, num, None if cur is None else float(cur))
 
 
 def finger_paths(base: dict, kind: str) -> list[tuple]:
     """Key paths of every finger design (links, pulleys, limits) in a problem mapping."""
-    out = []
-    if kind == "finger":
-        out.append(("finger",))
-    elif kind == "hand":
-        h = base.get("hand") or {}
-        if isinstance(h.get("finger"), dict):
-            out.append(("hand", "finger"))
-        for i, f in enumerate(h.get("fingers") or []):
-            if isinstance(f, dict) and isinstance(f.get("finger"), dict):
-                out.append(("hand", "fingers", i, "finger"))
-    else:
-        fs = base.get("fingers") or {}
-        for key in ("planar", "tendon"):
-            if isinstance(fs.get(key), dict) and isinstance(fs[key].get("finger"), dict):
-                out.append(("fingers", key, "finger"))
-    return out
+    return KINDS[kind].finger_paths(base)
 
 
-def _get(data, parts):
+def get_path(data, parts: tuple):
+    """The value at key path ``parts`` of a mapping."""
     for p in parts:
         data = data[p]
     return data
 
 
-def _set(data: dict, parts: tuple, value) -> None:
+def set_path(data: dict, parts: tuple, value) -> None:
+    """Set the value at key path ``parts`` (creating missing mappings on the way)."""
     cur = data
     for p in parts[:-1]:
         if isinstance(p, str) and p not in cur:
@@ -249,14 +225,21 @@ def check_derived(path: str, base: dict, kind: str, where: str, direct: list[str
     """Validate a derived parameter: the base problem needs a finger with the fields it rewrites."""
     fps = finger_paths(base, kind)
     if not fps:
-        raise ConfigError(where, f"{path!r} needs a finger design (links_mm, pulley_radii_mm) in the base "
-                                 f"problem; this {kind} problem has none")
-    f0 = _get(base, fps[0])
+        raise ConfigError(
+            where,
+            f"{path!r} needs a finger design (links_mm, pulley_radii_mm) in the base "
+            f"problem; this {kind} problem has none",
+        )
+    f0 = get_path(base, fps[0])
     n = len(f0.get("links_mm", []))
     m = BETA.match(path)
     if m and not 1 <= int(m.group(1)) <= n - 1:
-        raise ConfigError(where, f"{path!r}: the finger has {n} phalanges, so pulley ratios are "
-                                 f"beta1..beta{n - 1}" if n > 1 else f"{path!r}: a one-phalanx finger has no pulley ratio")
+        raise ConfigError(
+            where,
+            f"{path!r}: the finger has {n} phalanges, so pulley ratios are beta1..beta{n - 1}"
+            if n > 1
+            else f"{path!r}: a one-phalanx finger has no pulley ratio",
+        )
     pulley = bool(m) or path in DERIVED_PULLEY
     field = "pulley_radii_mm" if pulley else "links_mm"
     for d in direct:
@@ -280,16 +263,41 @@ def derived_values(f: dict) -> dict:
     radii = [float(v) for v in f["pulley_radii_mm"]]
     d = _deltas(f)
     total = sum(links)
-    ratio = (sum(links[i + 1] / links[i] for i in range(len(links) - 1)) / (len(links) - 1)
-             if len(links) > 1 else 1.0)
-    return {"beta": [radii[i + 1] / radii[i] for i in range(len(radii) - 1)],
-            "travel_mm": sum(r * math.radians(x) for r, x in zip(radii, d)),
-            "phalanx_ratio": ratio, "finger_length_mm": total}
+    ratio = sum(links[i + 1] / links[i] for i in range(len(links) - 1)) / (len(links) - 1) if len(links) > 1 else 1.0
+    return {
+        "beta": [radii[i + 1] / radii[i] for i in range(len(radii) - 1)],
+        "travel_mm": tendon_travel(radii, [math.radians(x) for x in d]),
+        "phalanx_ratio": ratio,
+        "finger_length_mm": total,
+    }
 
 
 def tendon_travel_mm(f: dict) -> float:
     """Eq. 36: s_t = Σ r_i (q_i⁺ − q_i⁻) of a finger mapping [mm]."""
     return derived_values(f)["travel_mm"]
+
+
+def geometric_links(ratio, total, n: int) -> list:
+    """Links ``l_i = total · α^i / Σ_j α^j`` (i = 0 … n−1): the phalanx ratio at a total length.
+
+    Plain arithmetic, so it serves floats and CasADi symbols alike (exact derivatives of the
+    study's map, :mod:`.sensitivity`).
+    """
+    w = [ratio**i for i in range(n)]
+    total_w = sum(w)
+    return [total * wi / total_w for wi in w]
+
+
+def radii_at_travel(betas, travel, deltas_rad) -> list:
+    """Radii ``r_i = r_1 Π_{k<i} β_k`` with ``r_1`` fixing ``s_t = Σ r_i Δ_i`` (eq. 36).
+
+    ``deltas_rad``: the joint ranges q⁺ − q⁻ [rad]; floats or CasADi symbols alike.
+    """
+    shape = [1.0]
+    for b in betas:
+        shape.append(shape[-1] * b)
+    r1 = travel / tendon_travel(shape, deltas_rad)
+    return [r1 * s for s in shape]
 
 
 def _apply_lengths(f: dict, values: dict) -> None:
@@ -300,8 +308,7 @@ def _apply_lengths(f: dict, values: dict) -> None:
         total = float(values.get("finger_length_mm", sum(links)))
         if not a > 0:
             raise ConfigError("phalanx_ratio", f"must be > 0, got {a:g}")
-        w = [a ** i for i in range(n)]
-        f["links_mm"] = [total * wi / sum(w) for wi in w]
+        f["links_mm"] = geometric_links(a, total, n)
     elif "finger_length_mm" in values:
         s = float(values["finger_length_mm"]) / sum(links)
         f["links_mm"] = [v * s for v in links]
@@ -317,15 +324,10 @@ def _apply_pulleys(f: dict, values: dict, base_travel: float) -> None:
             if not beta[k] > 0:
                 raise ConfigError(f"beta{k + 1}", f"must be > 0, got {beta[k]:g}")
     travel = float(values.get("tendon_travel_mm", base_travel))
-    # r_i = r_1 Π_{k<i} β_k, and s_t = r_1 Σ_i (Π_{k<i} β_k) Δ_i fixes r_1 (eq. 36)
-    shape = [1.0]
-    for b in beta:
-        shape.append(shape[-1] * b)
-    weight = sum(s * math.radians(x) for s, x in zip(shape, _deltas(f)))
-    if not weight > 0:
+    deltas = [math.radians(x) for x in _deltas(f)]
+    if not sum(deltas) > 0:
         raise ConfigError("tendon_travel_mm", "the joint ranges are zero: the tendon travel fixes no radius")
-    r1 = travel / weight
-    f["pulley_radii_mm"] = [r1 * s for s in shape]
+    f["pulley_radii_mm"] = radii_at_travel(beta, travel, deltas)
 
 
 def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None = None) -> dict:
@@ -347,12 +349,11 @@ def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None =
     derived = {k: v for k, v in values.items() if is_derived(k)}
     for path, v in values.items():
         if not is_derived(path):
-            _set(data, parse_path(path), v)
+            set_path(data, parse_path(path), v)
     if derived:
         for i, fp in enumerate(finger_paths(data, kind)):
-            f = _get(data, fp)
-            travel = (base_travel[i] if base_travel is not None
-                      else tendon_travel_mm(_get(base, fp)))
+            f = get_path(data, fp)
+            travel = base_travel[i] if base_travel is not None else tendon_travel_mm(get_path(base, fp))
             _apply_lengths(f, derived)
             if any(BETA.match(k) for k in derived) or "tendon_travel_mm" in derived:
                 _apply_pulleys(f, derived, travel)
@@ -365,5 +366,21 @@ def config_hash(data: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-__all__ = ["Parameter", "apply", "check_direct_path", "check_derived", "config_hash", "derived_values",
-           "finger_paths", "is_derived", "parse_path", "problem_kind", "schema", "tendon_travel_mm"]
+__all__ = [
+    "Parameter",
+    "apply",
+    "check_direct_path",
+    "check_derived",
+    "config_hash",
+    "derived_values",
+    "finger_paths",
+    "geometric_links",
+    "get_path",
+    "is_derived",
+    "parse_path",
+    "problem_kind",
+    "radii_at_travel",
+    "schema",
+    "set_path",
+    "tendon_travel_mm",
+]

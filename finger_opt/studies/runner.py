@@ -15,16 +15,14 @@ import os
 import signal
 import socket
 import threading
-import time
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ConfigError
+from .point import error_result, evaluate_payload
 
 log = logging.getLogger("finger_opt.studies")
-
-_REFS: dict = {}
 
 
 def worker_id() -> str:
@@ -32,41 +30,9 @@ def worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
 
 
-def evaluate_payload(payload: dict, values: dict) -> dict:
-    """Evaluate one design (in a worker process or inline) → a result mapping.
-
-    ``payload`` is :meth:`Study.metric_payload`; ``values`` the point's parameters.
-    """
-    from ..objectives.evaluation import PointResult, evaluate
-    from ..objectives.registry import resolve
-    from . import parameters as P
-
-    key = (payload["kind"], tuple(payload["metrics"]))
-    refs = _REFS.get(key)
-    if refs is None:
-        refs = _REFS[key] = [resolve(m, payload["kind"], "metrics") for m in payload["metrics"]]
-    t0 = time.perf_counter()
-    try:
-        data = P.apply(payload["base"], payload["kind"], values, payload.get("base_travel") or None)
-    except ConfigError as exc:
-        res = PointResult({r.label: None for r in refs}, "infeasible", f"invalid design: {exc}",
-                          time.perf_counter() - t0)
-    else:
-        res = evaluate(data, payload["kind"], refs, source=f"{payload['name']} point")
-        res.extra["hash"] = P.config_hash(data)
-    out = res.to_dict()
-    out["hash"] = res.extra.get("hash", "")
-    return out
-
-
-def error_result(labels, exc: BaseException) -> dict:
-    """The recorded result of a design whose evaluation raised (a bug or a dead worker process)."""
-    return {"values": {m: None for m in labels}, "status": "error",
-            "reason": f"{type(exc).__name__}: {exc}", "seconds": 0.0, "hash": ""}
-
-
-class Evaluator:
-    """Runs evaluations inline (``workers == 1``) or in worker processes (:class:`.pool.WorkerPool`).
+class PointRunner:
+    """Runs the points of a study (:func:`.point.evaluate_point`) inline (``workers == 1``) or in worker
+    processes (:class:`.pool.WorkerPool`).
 
     ``submit(key, payload, values)`` while ``free() > 0``; ``wait(timeout)`` returns finished
     ``(key, result)`` pairs, an evaluation that raised, or whose worker process died, as its
@@ -89,11 +55,12 @@ class Evaluator:
         if self.workers == 1:
             try:
                 self._done.append((key, evaluate_payload(payload, values)))
-            except Exception as exc:       # noqa: BLE001 — recorded as the design's result
+            except Exception as exc:  # noqa: BLE001 — recorded as the design's result
                 self._done.append((key, error_result(payload["metrics"], exc)))
             return
         if self._pool is None:
             from .pool import WorkerPool, boot_message
+
             self._pool = WorkerPool(self.workers, boot_message(payload["metrics"]))
         self._pool.submit(key, payload, values)
 
@@ -144,7 +111,7 @@ class Heartbeat(threading.Thread):
         while not self._stop.wait(self.interval):
             try:
                 self.beat(self.keys())
-            except Exception:      # noqa: BLE001 — a missed beat is retried; stale only after many
+            except Exception:  # noqa: BLE001 — a missed beat is retried; stale only after many
                 pass
 
     def stop(self):
@@ -173,9 +140,12 @@ class LocalLock:
             self._fh.seek(0)
             who = self._fh.read().strip()
             self._fh.close()
-            raise ConfigError("--storage", f"another run is using {self.path.parent} ({who or 'unknown'}); "
-                                           "use --workers N for more processes, or a shared "
-                                           "--storage postgresql://… for several commands") from None
+            raise ConfigError(
+                "--storage",
+                f"another run is using {self.path.parent} ({who or 'unknown'}); "
+                "use --workers N for more processes, or a shared "
+                "--storage postgresql://… for several commands",
+            ) from None
         self._fh.seek(0)
         self._fh.truncate()
         self._fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
@@ -219,6 +189,7 @@ class InterruptFlag:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
+
             def handler(signum, frame):
                 if self.signum:
                     return
@@ -255,26 +226,34 @@ def note_lost_results(folder: Path, stored: int) -> None:
         return
     try:
         import pyarrow.parquet as pq
+
         listed = pq.ParquetFile(f).metadata.num_rows
-    except Exception:      # noqa: BLE001 — an unreadable old table says nothing about the store
+    except Exception:  # noqa: BLE001 — an unreadable old table says nothing about the store
         return
     if listed > stored:
-        log.warning(f"{folder}: the store holds {stored} finished design{'s' if stored != 1 else ''}, but "
-                    f"results.parquet of an earlier run lists {listed}: the store was emptied, rebuilt or "
-                    "replaced, and the missing designs will be evaluated again")
+        log.warning(
+            f"{folder}: the store holds {stored} finished design{'s' if stored != 1 else ''}, but "
+            f"results.parquet of an earlier run lists {listed}: the store was emptied, rebuilt or "
+            "replaced, and the missing designs will be evaluated again"
+        )
 
 
 def progress_bar(total: int, initial: int, desc: str, enabled: bool | None):
     from tqdm import tqdm
 
     # disable=None: a bar only on a terminal (logs and CI stay clean)
-    return tqdm(total=total, initial=initial, desc=desc, unit="design", dynamic_ncols=True,
-                disable=None if enabled is None else not enabled)
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit="design",
+        dynamic_ncols=True,
+        disable=None if enabled is None else not enabled,
+    )
 
 
 def best_postfix(best: dict) -> str:
-    return "  ".join(f"{k}{'↑' if d == 'maximize' else '↓'} {v:.4g}" for k, (d, v) in best.items()
-                     if v is not None)
+    return "  ".join(f"{k}{'↑' if d == 'maximize' else '↓'} {v:.4g}" for k, (d, v) in best.items() if v is not None)
 
 
 def update_best(best: dict, objectives, result: dict) -> None:
@@ -287,4 +266,3 @@ def update_best(best: dict, objectives, result: dict) -> None:
         cur = best.get(label, (direction, None))[1]
         if cur is None or (v > cur if direction == "maximize" else v < cur):
             best[label] = (direction, v)
-

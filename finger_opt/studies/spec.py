@@ -35,104 +35,18 @@ import re
 from dataclasses import dataclass, field
 from decimal import Decimal, localcontext
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, Field
 
-from ..config.problem import _STRICT, validate_spec
+from ..config.kinds import KINDS
+from ..config.tolerances import TolerancesSpec, split_tolerances, study_tolerances, with_tolerances
+from ..config.validate import validate_spec
 from ..config.yaml_io import load_yaml, parse_yaml
 from ..errors import ConfigError
 from ..objectives.registry import DIRECTIONS, MetricRef, resolve
 from . import parameters as P
-
-Number = Union[int, float]
-_NAME_CHARS = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
-
-
-class GridSpec(BaseModel):
-    """``parameters[i]`` — one swept parameter: ``values``, or ``start``/``stop``/``count``."""
-
-    model_config = _STRICT
-
-    path: str
-    values: Optional[list[Number]] = None
-    start: Optional[Number] = None
-    stop: Optional[Number] = None
-    count: Optional[int] = Field(default=None, ge=1, le=100000)
-    scale: Literal["linear", "log"] = "linear"
-
-
-class SearchParameterSpec(BaseModel):
-    """``search.parameters[i]`` — a range (float, int, log, step) or categorical ``choices``."""
-
-    model_config = _STRICT
-
-    path: str
-    low: Optional[Number] = None
-    high: Optional[Number] = None
-    log: bool = False
-    step: Optional[Number] = Field(default=None, gt=0)
-    type: Literal["float", "int"] = "float"
-    choices: Optional[list[Any]] = Field(default=None, min_length=1)
-
-
-class ConstraintSpec(BaseModel):
-    """``constraints[i]`` — a bound on a metric; Optuna's g ≤ 0 convention inside."""
-
-    model_config = _STRICT
-
-    metric: str
-    max: Optional[float] = None
-    min: Optional[float] = None
-
-
-class SearchSpec(BaseModel):
-    """``search:`` — what the sampler may vary, how, and for how long."""
-
-    model_config = _STRICT
-
-    parameters: list[SearchParameterSpec] = Field(min_length=1)
-    sampler: Literal["auto", "nsga2", "tpe", "random", "qmc"] = "auto"
-    n_trials: int = Field(default=50, ge=1, le=1000000)
-    seed: Optional[int] = None
-    population_size: Optional[int] = Field(default=None, ge=2)
-
-
-class ReportSpec(BaseModel):
-    """``report:`` — reference designs, spread designs, and whether to draw the recommended designs.
-
-    ``references: {paper: {beta1: 0.7, beta2: 0.42}}`` names designs to compare with the front
-    (every parameter of the study, by its path); each is evaluated even when it is not on the
-    grid.  ``spread``: how many well-spread front designs to recommend beside the knee and the
-    extremes when there are three or more objectives.  ``conditions: {brakes.gamma: 2}`` names
-    grid parameters that are conditions (a load), not choices: the front and the
-    recommendations are taken among the designs at those values, the tables cover them all.
-    """
-
-    model_config = _STRICT
-
-    designs: bool = True
-    spread: int = Field(default=3, ge=0, le=10)
-    references: dict[str, dict[str, Any]] = {}
-    conditions: dict[str, Number] = {}
-
-
-class StudySpec(BaseModel):
-    """A sweep / search file."""
-
-    model_config = _STRICT
-
-    name: str = Field(pattern=_NAME_CHARS, max_length=80)
-    problem: str
-    description: str = ""
-    overrides: dict[str, Any] = {}
-    parameters: list[GridSpec] = []
-    metrics: list[str] = Field(min_length=1)
-    objectives: dict[str, Literal["maximize", "minimize"]] = {}
-    constraints: list[ConstraintSpec] = []
-    search: Optional[SearchSpec] = None
-    report: ReportSpec = ReportSpec()
+from .study_schema import NAME_CHARS, GridSpec, ReportSpec, SearchParameterSpec, SearchSpec, StudySpec
 
 
 @dataclass(frozen=True)
@@ -152,7 +66,7 @@ class Constraint:
 @dataclass(frozen=True)
 class SearchParameter:
     path: str
-    kind: str                # 'float', 'int', 'categorical'
+    kind: str  # 'float', 'int', 'categorical'
     low: float | None = None
     high: float | None = None
     log: bool = False
@@ -206,6 +120,7 @@ class Study:
     description: str = ""
     base_travel: list = field(default_factory=list)
     references: dict = field(default_factory=dict)
+    tolerances: TolerancesSpec | None = None
 
     @property
     def n_points(self) -> int:
@@ -215,28 +130,38 @@ class Study:
         """``(index, {path: value})`` for every grid point, last parameter fastest."""
         paths = [p.path for p in self.parameters]
         for i, combo in enumerate(itertools.product(*[list(g) for g in self.grids])):
-            yield i, {p: _py(v) for p, v in zip(paths, combo)}
+            yield i, {p: python_number(v) for p, v in zip(paths, combo)}
 
     def point_problem(self, values: dict) -> dict:
         """The problem mapping of one point (raises ConfigError for a value the design cannot take)."""
         return P.apply(self.base, self.kind, values, self.base_travel or None)
 
     def config(self) -> dict:
-        """The resolved study: the file as validated plus the base problem inline."""
-        return {"study": self.spec.model_dump(mode="json"), "base_problem": self.base, "kind": self.kind,
-                "metrics": [m.label for m in self.metrics]}
+        """The resolved study: the file as validated plus the base problem inline (its tolerances: too)."""
+        base = self.base if self.spec.tolerances is not None else with_tolerances(self.base, self.tolerances)
+        return {
+            "study": self.spec.model_dump(mode="json"),
+            "base_problem": base,
+            "kind": self.kind,
+            "metrics": [m.label for m in self.metrics],
+        }
 
     def config_hash(self) -> str:
-        """The hash of what decides the results: the study without its ``report:`` block and
-        description (changing how results are reported needs no new evaluation)."""
+        """The hash of what decides the results: the study less its report:, description and tolerances."""
         cfg = self.config()
-        cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description")}
+        cfg["study"] = {k: v for k, v in cfg["study"].items() if k not in ("report", "description", "tolerances")}
+        cfg["base_problem"] = self.base
         return P.config_hash(cfg)
 
     def metric_payload(self) -> dict:
         """What a worker process needs to evaluate points (picklable, small)."""
-        return {"base": self.base, "kind": self.kind, "metrics": [m.label for m in self.metrics],
-                "base_travel": self.base_travel, "name": self.name}
+        return {
+            "base": self.base,
+            "kind": self.kind,
+            "metrics": [m.label for m in self.metrics],
+            "base_travel": self.base_travel,
+            "name": self.name,
+        }
 
     @property
     def parameter_paths(self) -> list[str]:
@@ -249,7 +174,7 @@ class Study:
         return {m.label: m.info() for m in self.metrics}
 
 
-def _py(v):
+def python_number(v):
     """numpy scalars → Python numbers (for JSON and YAML)."""
     if isinstance(v, (np.integer,)):
         return int(v)
@@ -296,12 +221,14 @@ def _grid(g: GridSpec, where: str, kind: str) -> np.ndarray:
             if not (g.start > 0 and g.stop > 0):
                 raise ConfigError(f"{where}.start", "a log grid needs start > 0 and stop > 0")
             vals = np.geomspace(g.start, g.stop, g.count)
-            vals[[0, -1]] = g.start, g.stop       # the ends exactly as written
+            vals[[0, -1]] = g.start, g.stop  # the ends exactly as written
         else:
             vals = linear_grid(g.start, g.stop, g.count)
     if kind == "int":
         if not np.all(vals == np.round(vals)):
-            raise ConfigError(where, f"{g.path!r} takes whole numbers; the grid has {vals[vals != np.round(vals)][0]:g}")
+            raise ConfigError(
+                where, f"{g.path!r} takes whole numbers; the grid has {vals[vals != np.round(vals)][0]:g}"
+            )
         vals = vals.astype(int)
     return vals
 
@@ -323,12 +250,12 @@ def _search_param(s: SearchParameterSpec, where: str, param: P.Parameter) -> Sea
     kind = "int" if (s.type == "int" or param.kind == "int") else "float"
     if kind == "int" and (s.low != int(s.low) or s.high != int(s.high)):
         raise ConfigError(f"{where}.low", f"{s.path!r} takes whole numbers")
-    return SearchParameter(s.path, kind, float(s.low), float(s.high), s.log,
-                           None if s.step is None else float(s.step))
+    return SearchParameter(s.path, kind, float(s.low), float(s.high), s.log, None if s.step is None else float(s.step))
 
 
-def _check_paths(paths: list[str], where: list[str], base: dict, kind: str,
-                 categorical: list[bool] | None = None) -> list[P.Parameter]:
+def _check_paths(
+    paths: list[str], where: list[str], base: dict, kind: str, categorical: list[bool] | None = None
+) -> list[P.Parameter]:
     seen = {}
     direct = [p for p in paths if not P.is_derived(p)]
     out = []
@@ -337,8 +264,11 @@ def _check_paths(paths: list[str], where: list[str], base: dict, kind: str,
             raise ConfigError(f"{w}.path", f"{p!r} is already a parameter ({seen[p]})")
         seen[p] = w
         cat = bool(categorical and categorical[k])
-        out.append(P.check_derived(p, base, kind, f"{w}.path", direct) if P.is_derived(p)
-                   else P.check_direct_path(p, base, kind, f"{w}.path", numeric=not cat))
+        out.append(
+            P.check_derived(p, base, kind, f"{w}.path", direct)
+            if P.is_derived(p)
+            else P.check_direct_path(p, base, kind, f"{w}.path", numeric=not cat)
+        )
     return out
 
 
@@ -364,24 +294,27 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
             raise ConfigError("problem", f"no such problem file: {ppath}")
         problem_data = load_yaml(ppath)
     kind = P.problem_kind(problem_data)
+    problem_data, base_tol = split_tolerances(problem_data)
     if spec.overrides:
         import copy
+
         problem_data = copy.deepcopy(problem_data)
         for path, value in spec.overrides.items():
             try:
-                P._set(problem_data, P.parse_path(path), value)
+                P.set_path(problem_data, P.parse_path(path), value)
             except (ValueError, KeyError, IndexError, TypeError) as exc:
                 raise ConfigError(f"overrides.{path}", f"cannot set it in the base problem ({exc})") from None
     # the base problem itself must be valid: a study of an invalid design is a user's mistake
-    from ..objectives.evaluation import DesignEvaluation
     try:
-        DesignEvaluation(problem_data, kind, str(ppath)).problem
+        base_problem = KINDS[kind].parse({**problem_data, **({"tolerances": base_tol} if base_tol else {})}, str(ppath))
     except ConfigError as exc:
         where = "overrides" if spec.overrides else "problem"
         raise ConfigError(f"{where} ({ppath})", str(exc)) from None
+    tolerances = study_tolerances(spec.tolerances, base_problem.spec)
 
-    params = _check_paths([g.path for g in spec.parameters],
-                          [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind)
+    params = _check_paths(
+        [g.path for g in spec.parameters], [f"parameters[{i}]" for i in range(len(spec.parameters))], problem_data, kind
+    )
     grids = [_grid(g, f"parameters[{i}]", p.kind) for i, (g, p) in enumerate(zip(spec.parameters, params))]
 
     labels: list[str] = []
@@ -399,7 +332,7 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
     objectives = []
     for label, direction in spec.objectives.items():
         add(label, f"objectives.{label}")
-        if direction not in DIRECTIONS:       # pydantic checks too; kept for the API path
+        if direction not in DIRECTIONS:  # pydantic checks too; kept for the API path
             raise ConfigError(f"objectives.{label}", f"must be one of {DIRECTIONS}")
         objectives.append((label, direction))
     if not objectives:
@@ -409,32 +342,57 @@ def parse_study(data: Any, source: str = "<string>", problem_data: dict | None =
         add(c.metric, f"constraints[{i}].metric")
         if (c.max is None) == (c.min is None):
             raise ConfigError(f"constraints[{i}]", "give exactly one of max or min")
-        constraints.append(Constraint(c.metric, c.max if c.max is not None else c.min,
-                                      "max" if c.max is not None else "min"))
+        constraints.append(
+            Constraint(c.metric, c.max if c.max is not None else c.min, "max" if c.max is not None else "min")
+        )
 
     search = None
     if spec.search is not None:
         sp = spec.search.parameters
-        sparams = _check_paths([s.path for s in sp], [f"search.parameters[{i}]" for i in range(len(sp))],
-                               problem_data, kind, categorical=[s.choices is not None for s in sp])
+        sparams = _check_paths(
+            [s.path for s in sp],
+            [f"search.parameters[{i}]" for i in range(len(sp))],
+            problem_data,
+            kind,
+            categorical=[s.choices is not None for s in sp],
+        )
         search = [_search_param(s, f"search.parameters[{i}]", p) for i, (s, p) in enumerate(zip(sp, sparams))]
         if not spec.objectives:
             raise ConfigError("objectives", "a search needs objectives (metric: maximize|minimize)")
 
     fps = P.finger_paths(problem_data, kind)
-    travel = [P.tendon_travel_mm(P._get(problem_data, fp)) for fp in fps
-              if "pulley_radii_mm" in P._get(problem_data, fp)]
-    study = Study(name=spec.name, source=source, problem_path=str(ppath), base=problem_data, kind=kind,
-                  parameters=params, grids=grids, metrics=refs, objectives=objectives,
-                  constraints=constraints, search=search, search_settings=spec.search, report=spec.report,
-                  spec=spec, description=spec.description, base_travel=travel)
+    travel = [
+        P.tendon_travel_mm(P.get_path(problem_data, fp))
+        for fp in fps
+        if "pulley_radii_mm" in P.get_path(problem_data, fp)
+    ]
+    study = Study(
+        name=spec.name,
+        source=source,
+        problem_path=str(ppath),
+        base=problem_data,
+        kind=kind,
+        parameters=params,
+        grids=grids,
+        metrics=refs,
+        objectives=objectives,
+        constraints=constraints,
+        search=search,
+        search_settings=spec.search,
+        report=spec.report,
+        spec=spec,
+        description=spec.description,
+        base_travel=travel,
+        tolerances=tolerances,
+    )
     study.references = _references(study, params)
     for k, v in spec.report.conditions.items():
         where = f"report.conditions.{k}"
         grid = dict(zip([p.path for p in params], grids)).get(k)
         if grid is None:
-            raise ConfigError(where, f"not a grid parameter of this study (parameters: "
-                                     f"{', '.join(p.path for p in params) or 'none'})")
+            raise ConfigError(
+                where, f"not a grid parameter of this study (parameters: {', '.join(p.path for p in params) or 'none'})"
+            )
         if not np.any(np.asarray(grid, float) == float(v)):
             raise ConfigError(where, f"{v!r} is not on the grid ({', '.join(f'{g:g}' for g in grid)})")
     return study
@@ -452,7 +410,7 @@ def _references(study: Study, grid_params: list) -> dict:
     out = {}
     for name, values in study.report.references.items():
         where = f"report.references.{name}"
-        if not re.match(_NAME_CHARS, name):
+        if not re.match(NAME_CHARS, name):
             raise ConfigError(where, "a reference name takes letters, digits, '_', '.' and '-'")
         if not paths:
             raise ConfigError(where, "the study has no parameters to place a reference design in")
@@ -461,8 +419,9 @@ def _references(study: Study, grid_params: list) -> dict:
                 raise ConfigError(f"{where}.{k}", f"not a parameter of this study (parameters: {', '.join(paths)})")
         for k in paths:
             if k not in values:
-                raise ConfigError(where, f"missing parameter {k!r} (a reference gives every parameter: "
-                                         f"{', '.join(paths)})")
+                raise ConfigError(
+                    where, f"missing parameter {k!r} (a reference gives every parameter: {', '.join(paths)})"
+                )
         point = {}
         for k in paths:
             v = values[k]
@@ -474,12 +433,11 @@ def _references(study: Study, grid_params: list) -> dict:
             elif kinds[k] == "int" and v != int(v):
                 raise ConfigError(f"{where}.{k}", f"{k!r} takes whole numbers, got {v!r}")
             else:
-                v = int(v) if kinds[k] == "int" else float(v)    # as the grid holds it (same design hash)
+                v = int(v) if kinds[k] == "int" else float(v)  # as the grid holds it (same design hash)
             point[k] = v
         try:
             data = study.point_problem(point)
-            from ..objectives.evaluation import DesignEvaluation
-            DesignEvaluation(data, study.kind, where).problem
+            KINDS[study.kind].parse(data, where)
         except ConfigError as exc:
             raise ConfigError(where, f"not a design this study can take ({exc})") from None
         out[name] = point
