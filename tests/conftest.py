@@ -26,6 +26,29 @@ def sri_design(**over) -> FingerDesign:
     return FingerDesign(**kw)
 
 
+def design_strategy(**ranges):
+    """The property tests' random draw for :func:`random_design`: each key a hypothesis strategy,
+    the defaults below, ``ranges`` replacing or adding keys (a strategy, or ``None`` to drop one)."""
+    from hypothesis import strategies as st
+
+    keys = {
+        "n": st.sampled_from([2, 3, 4]),
+        "link": st.floats(20, 70),
+        "ratio": st.floats(0.5, 1.0),
+        "pad": st.floats(4, 12),
+        "r1": st.floats(4, 15),
+        "beta": st.floats(0.3, 1.0),
+        "k": st.floats(0.02, 0.2),
+        "pre": st.floats(-70, -5),
+        "f": st.floats(0.5, 50),
+        "R": st.floats(5, 60),
+        "cx": st.floats(-100, 120),
+        "cy": st.floats(0, 200),
+    }
+    keys.update(ranges)
+    return st.fixed_dictionaries({k: v for k, v in keys.items() if v is not None})
+
+
 def random_design(p: dict):
     """The finger and object ``[cx, cy, R]`` [m] of a property test's draw ``p`` (mm, deg):
     ``n`` phalanges, links ``link·ratio^i``, pulley radii ``r1·beta^i``, one stiffness and

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import random_design, sri_design
+from conftest import design_strategy, random_design, sri_design
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -240,22 +240,7 @@ def _assert_local_minimum(d, obj, f, eq, rng):
     assert worse == 0
 
 
-design_st = st.fixed_dictionaries(
-    {
-        "n": st.sampled_from([2, 3, 4]),
-        "link": st.floats(20, 70),
-        "ratio": st.floats(0.5, 1.0),
-        "pad": st.floats(4, 12),
-        "r1": st.floats(4, 15),
-        "beta": st.floats(0.3, 1.0),
-        "k": st.floats(0.02, 0.2),
-        "pre": st.floats(-70, -5),
-        "f": st.floats(0.5, 50),
-        "R": st.floats(5, 60),
-        "cx": st.floats(-100, 120),
-        "cy": st.floats(0, 200),
-    }
-)
+design_st = design_strategy()
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

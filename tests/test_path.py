@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, ROOT, random_design, sri_design
+from conftest import DEG, MM, ROOT, design_strategy, random_design, sri_design
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -86,22 +86,7 @@ def _gaps(fns, Q, dv, obj):
     return np.asarray(fns.phalanx_gaps.map(Q.shape[0])(Q.T, dv, obj)[0]).T
 
 
-design_st = st.fixed_dictionaries(
-    {
-        "n": st.sampled_from([2, 3, 4]),
-        "link": st.floats(20, 70),
-        "ratio": st.floats(0.5, 1.0),
-        "pad": st.floats(4, 12),
-        "r1": st.floats(4, 15),
-        "beta": st.floats(0.3, 1.0),
-        "k": st.floats(0.02, 0.2),
-        "pre": st.floats(-70, -5),
-        "log_f": st.floats(math.log10(0.5), math.log10(5000.0)),
-        "R": st.floats(5, 60),
-        "cx": st.floats(-100, 120),
-        "cy": st.floats(0, 200),
-    }
-)
+design_st = design_strategy(f=None, log_f=st.floats(math.log10(0.5), math.log10(5000.0)))
 
 
 # 40 examples, or the profile's where it asks for more (`--hypothesis-profile explore`: 500; an

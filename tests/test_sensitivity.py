@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, random_design, sri_design
+from conftest import DEG, MM, design_strategy, random_design, sri_design
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -143,21 +143,10 @@ def test_locked_joint_and_a_stop():
     assert fd == pytest.approx(ex.plus[output_slices(3)["tau"], 0], rel=1e-6, abs=1e-9)
 
 
-design_st = st.fixed_dictionaries(
-    {
-        "n": st.sampled_from([2, 3, 4]),
-        "link": st.floats(20, 70),
-        "ratio": st.floats(0.5, 1.0),
-        "pad": st.floats(4, 12),
-        "r1": st.floats(4, 15),
-        "beta": st.floats(0.3, 1.0),
-        "k": st.floats(0.02, 0.2),
-        "pre": st.floats(-70, -5),
-        "f": st.floats(0.5, 50),
-        "R": st.floats(5, 40),
-        "cx": st.floats(-40, 80),
-        "cy": st.floats(20, 130),  # within the fingers' reach mostly
-    }
+design_st = design_strategy(
+    R=st.floats(5, 40),
+    cx=st.floats(-40, 80),
+    cy=st.floats(20, 130),  # within the fingers' reach mostly
 )
 
 

@@ -142,9 +142,9 @@ class Evaluator:
             q_out[sel], done_out[sel] = qn, dn > 0.5
         return q_out, done_out
 
-    def polish(self, idx, q, lam, active, bound, bound_q):
-        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
-        cols = [
+    def _kkt_columns(self, idx, q, lam, active, bound, bound_q) -> list:
+        # the KKT kernels' inputs, one column per problem
+        return [
             q.T,
             lam.T,
             active.T.astype(float),
@@ -154,6 +154,10 @@ class Evaluator:
             self.O_rows[idx].T,
             self.F[:, idx],
         ]
+
+    def polish(self, idx, q, lam, active, bound, bound_q):
+        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
+        cols = self._kkt_columns(idx, q, lam, active, bound, bound_q)
         qn, ln, conv = self.call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
 
@@ -161,16 +165,7 @@ class Evaluator:
         """KKT Newton steps on problems ``idx`` until each converges, at most
         ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
         number of blocks each took (as calling :meth:`polish` until converged)."""
-        cols = [
-            q.T,
-            lam.T,
-            active.T.astype(float),
-            bound.T.astype(float),
-            bound_q.T,
-            self.D_rows[idx].T,
-            self.O_rows[idx].T,
-            self.F[:, idx],
-        ]
+        cols = self._kkt_columns(idx, q, lam, active, bound, bound_q)
         qn, ln, conv, blocks = self.call(self.polish_loop, idx, cols)
         return qn, ln, conv > 0.5, blocks.astype(int)
 
