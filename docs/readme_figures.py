@@ -506,6 +506,6 @@ def design_speed(ctx) -> str:
     return (
         f"```\n$ {BENCH_REFINE}\n{outs[BENCH_REFINE]}\n\n$ {BENCH_TOLERANCE}\n{outs[BENCH_TOLERANCE]}\n\n"
         f"$ {BENCH_SENSITIVITY}    (the summary lines; it prints every derivative beside its difference)\n"
-        f"{sens}\n```\n\nMeasured on the shared 2-core development machine while other work ran; each benchmark "
-        "times both sides in one run, so the ratios hold.\n"
+        f"{sens}\n```\n\nMeasured on the 2-core development machine, whose speed drifts by tens of per cent; each "
+        "benchmark times both sides in one run, so the ratios hold.\n"
     )
