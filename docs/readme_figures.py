@@ -373,6 +373,18 @@ def field_command_speed(ctx) -> str:
     return f"`{BENCH_FIELD_COMMAND}` on the 2-core development machine:\n\n{table}\n"
 
 
+BENCH_EQUILIBRIUM = "python benchmarks/bench_equilibrium.py"
+
+
+@figure("equilibrium-speed", commands=[BENCH_EQUILIBRIUM], timing=True)
+def equilibrium_speed(ctx) -> str:
+    """A single equilibrium against per-point IPOPT on the same problems (``bench_equilibrium.py``)."""
+    r = subprocess.run(
+        [sys.executable, *BENCH_EQUILIBRIUM.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    return f"```\n$ {BENCH_EQUILIBRIUM}\n{r.stdout.strip()}\n```\n"
+
+
 BENCH_SWEEP = "python benchmarks/bench_sweep.py --repeat 5"
 BENCH_REPORT = "python benchmarks/bench_report.py --repeat 3"
 
