@@ -7,8 +7,10 @@ click with real mouse events.  Never downloads a browser: it uses the system's `
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -55,6 +57,7 @@ class Browser:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
+            start_new_session=True,  # its own process group: close() ends every helper process too
         )
         port = None
         deadline = time.monotonic() + timeout
@@ -98,6 +101,19 @@ class Browser:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        # Chromium's helper processes (zygote, utilities, crash handler) can outlive the browser
+        # and still write into the profile: end the whole group and wait until none is left
+        # before the profile is removed.
+        pgid = self.proc.pid
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                os.killpg(pgid, signal.SIGKILL)
+            except ProcessLookupError:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"chromium's helper processes (group {pgid}) did not end")
+            time.sleep(0.05)
         self._tmp.cleanup()
 
     def _handle(self, msg: dict) -> None:
