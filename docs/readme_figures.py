@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pandas as pd
 import yaml
@@ -360,72 +358,6 @@ def verify_pullout(ctx) -> str:
     return ctx.verbatim(ctx.run(VERIFY_PULLOUT))
 
 
-BENCH_FIELD_COMMAND = "python benchmarks/bench_field.py --command --markdown"
-
-
-@figure("field-command-speed", commands=[BENCH_FIELD_COMMAND], timing=True)
-def field_command_speed(ctx) -> str:
-    """The whole ``finger-opt field`` command against per-point IPOPT (``bench_field.py --command``)."""
-    r = subprocess.run(
-        [sys.executable, *BENCH_FIELD_COMMAND.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True
-    )
-    table = "\n".join(line for line in r.stdout.strip().splitlines() if not line.startswith("<!-- "))
-    return f"`{BENCH_FIELD_COMMAND}` on the 2-core development machine:\n\n{table}\n"
-
-
-BENCH_EQUILIBRIUM = "python benchmarks/bench_equilibrium.py"
-
-
-@figure("equilibrium-speed", commands=[BENCH_EQUILIBRIUM], timing=True)
-def equilibrium_speed(ctx) -> str:
-    """A single equilibrium against per-point IPOPT on the same problems (``bench_equilibrium.py``)."""
-    r = subprocess.run(
-        [sys.executable, *BENCH_EQUILIBRIUM.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True
-    )
-    return f"```\n$ {BENCH_EQUILIBRIUM}\n{r.stdout.strip()}\n```\n"
-
-
-BENCH_SWEEP = "python benchmarks/bench_sweep.py --repeat 5"
-BENCH_REPORT = "python benchmarks/bench_report.py --repeat 3"
-
-
-@figure("sweep-speed", commands=[BENCH_SWEEP, BENCH_REPORT], timing=True)
-def sweep_speed(ctx) -> str:
-    import re
-
-    outs = {}
-    for cmd in (BENCH_SWEEP, BENCH_REPORT):
-        r = subprocess.run([sys.executable, *cmd.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True)
-        outs[cmd] = r.stdout.strip()
-    sw, rp = outs[BENCH_SWEEP], outs[BENCH_REPORT]
-
-    def num(pattern, text):
-        return float(re.search(pattern, text).group(1))
-
-    mach_ms = num(r"analyses no-op\s+[\d.]+\s+([\d.]+)", sw)
-    mach_pct = num(r"machinery / analyses alone:\s+([\d.]+) %", sw)
-    inside = num(r"within one sweep .*?:\s+([\d.]+) %", sw)
-    cli = num(r"whole command: ([\d.]+) s", sw)
-    ev = num(r"evaluations \(plain loop of the analyses\)\s+([\d.]+)", rp)
-    cold = num(r"report stage, first in the process\s+([\d.]+)", rp)
-    warm = num(r"report stage, warm\s+([\d.]+)", rp)
-    ratio = num(r"target < 1\): cold ([\d.]+)", rp)
-    decide = num(r"decision stage \(front, references, views\)\s+([\d.]+)", rp)
-    return (
-        f"```\n$ {BENCH_SWEEP}\n{sw}\n\n$ {BENCH_REPORT}\n{rp}\n```\n\n"
-        "Separate runs differ by up to ±15 % on this shared 2-core machine, so the overhead is measured two ways\n"
-        f"that do not depend on that noise: the machinery alone costs about {mach_ms:.1f} ms per design ({mach_pct:.1f} % of the\n"
-        f"analyses), and within one sweep the wall time exceeds the time spent inside the analyses by {inside:.1f} %\n"
-        "(this also counts building each design's problem, the start-up and the tables). Study I's 100 designs\n"
-        f"take {cli:.1f} s as a command (target: under 2 minutes). The report stage takes {cold:.2f} s the first time in a\n"
-        f"process (importing matplotlib and Jinja2) and {warm:.2f} s warm, against {ev:.2f} s for the 100 evaluations\n"
-        f"(target: less than the evaluations; ratio {ratio:.2f} cold). The decision stage ({decide:.2f} s) also\n"
-        "computes the recommended designs' exact sensitivities and, as the study file has a `tolerances:`\n"
-        "block, their 2000-sample tolerance analyses. The benchmarks time both sides in one run, so their\n"
-        "ratios hold where the machine's speed drifts.\n"
-    )
-
-
 # ---- sensitivities, tolerances, refinement (issue 18) -------------------------------------------
 SENS_PINCH = (
     "finger-opt sensitivity problems/aukes2014_pinch.yaml --metrics tip_force_N,brake_torque_Nm[1] "
@@ -501,23 +433,41 @@ force follows another piece.
 """
 
 
-BENCH_REFINE = "python benchmarks/bench_refine.py"
-BENCH_TOLERANCE = "python benchmarks/bench_tolerance.py"
-BENCH_SENSITIVITY = "python benchmarks/bench_sensitivity.py"
+PINCH = "finger-opt equilibrium problems/aukes2014_pinch.yaml"
 
 
-@figure("design-speed", commands=[BENCH_REFINE, BENCH_TOLERANCE, BENCH_SENSITIVITY], timing=True)
-def design_speed(ctx) -> str:
-    outs = {}
-    for cmd in (BENCH_REFINE, BENCH_TOLERANCE, BENCH_SENSITIVITY):
-        r = subprocess.run([sys.executable, *cmd.split()[1:]], cwd=ROOT, capture_output=True, text=True, check=True)
-        outs[cmd] = r.stdout.strip()
-    sens = "\n".join(
-        line for line in outs[BENCH_SENSITIVITY].splitlines() if line.startswith(("aukes2014", "largest", "time for"))
-    )
-    return (
-        f"```\n$ {BENCH_REFINE}\n{outs[BENCH_REFINE]}\n\n$ {BENCH_TOLERANCE}\n{outs[BENCH_TOLERANCE]}\n\n"
-        f"$ {BENCH_SENSITIVITY}    (the summary lines; it prints every derivative beside its difference)\n"
-        f"{sens}\n```\n\nMeasured on the 2-core development machine, whose speed drifts by tens of per cent; each "
-        "benchmark times both sides in one run, so the ratios hold.\n"
-    )
+def _pinch_variant(ctx, name: str, **over) -> dict:
+    """The worked example with ``over`` changed (``tendon_N``, or a finger key), solved (its JSON)."""
+    data = yaml.safe_load((ROOT / "problems/aukes2014_pinch.yaml").read_text())
+    for key, value in over.items():
+        (data if key == "tendon_N" else data["finger"])[key] = value
+    path = ctx.out(f"pinch_{name}.yaml")
+    path.write_text(yaml.safe_dump(data))
+    return json.loads(ctx.run(f"finger-opt equilibrium {path} --json"))
+
+
+@figure("worked-example", commands=[PINCH + " --json"])
+def worked_example(ctx) -> str:
+    n = ctx.n
+    d = json.loads(ctx.run(PINCH + " --json"))
+    (c,) = d["contacts"]
+    q = "°, ".join(n(v, ".2f") for v in d["q_deg"]) + "°"
+    F = d["force_on_object_N"]
+    mag = (F[0] ** 2 + F[1] ** 2) ** 0.5
+    # a residual at the level of rounding errors: its bound, not its digits, is the claim
+    res = "below 1e−15 N·m" if d["residual_Nm"] < 1e-15 else f"{n(d['residual_Nm'], '.1e')} N·m"
+    where = "distal phalanx" if c["phalanx"] == 3 else f"phalanx {c['phalanx']}"
+    t = _pinch_variant(ctx, "26N", tendon_N=26.4)
+    k = _pinch_variant(ctx, "k055", stiffness_Nm_per_rad=0.055)
+    Ft = t["force_on_object_N"]
+    return f"""| quantity | paper | finger-opt |
+| --- | --- | --- |
+| q1, q2, q3 | 76°, 32°, 17° | {q} |
+| contact | distal phalanx, u3 = 19 mm, v3 = 10 mm | {where} ({c["region"]}), u3 = {n(c["u_mm"], ".2f")} mm, v3 = {n(c["v_mm"], ".2f")} mm |
+| force on the object | (−1.66, −1.18) N, \\|F\\| = 2.04 N | ({n(F[0], ".3f")}, {n(F[1], ".3f")}) N, \\|F\\| = {n(mag, ".3f")} N |
+| eq. 25 residual | — | {res} |
+
+(`{PINCH}`.) At 26.4 N (see below) finger-opt gives
+{"/".join(n(v, ".2f") for v in t["q_deg"])}° with \\|F\\| = {n((Ft[0] ** 2 + Ft[1] ** 2) ** 0.5, ".2f")} N; with
+k = 0.055 N·m/rad, {"/".join(n(v, ".2f") for v in k["q_deg"])}° and u3 = {n(k["contacts"][0]["u_mm"], ".1f")} mm.
+"""
