@@ -137,7 +137,7 @@ def test_pinch_at_tensions_rising_by_decades_stays_the_pinch(tendon):
     finger that got there through the object (what the solver did at 4500 N)."""
     prob, eq = _pinch(tendon)
     if not eq.converged:
-        assert "closing path" in eq.reason or eq.reason
+        assert eq.reason  # reported as not converged, with why: never the fully flexed finger
         return
     (ct,) = eq.contacts
     assert ct.phalanx == 3 and ct.region == "pad"
@@ -145,6 +145,19 @@ def test_pinch_at_tensions_rising_by_decades_stays_the_pinch(tendon):
     np.testing.assert_allclose(np.degrees(eq.q), [72, 37, 20], atol=9)
     # the contact force carries the tendon: about 0.136 N per N of tension from 250 N up
     assert ct.normal_force > 0.07 * tendon
+    assert_path_clean(prob.design, np.r_[prob.object_center, prob.object_radius], eq)
+
+
+@pytest.mark.parametrize("tendon", [45e3, 250e3])
+def test_a_step_halving_cannot_clean_is_repeated_with_a_stiffer_penalty(tendon):
+    """At 45 kN and 250 kN the schedule's step through 4.3–4.8 kN broke the path however often it
+    was halved (the descent jumped through the object at the level's penalty stiffness): with the
+    penalty stiffened, the finger follows the surface and the answer is the distal pinch."""
+    prob, eq = _pinch(tendon)
+    assert eq.converged, eq.reason
+    (ct,) = eq.contacts
+    assert ct.phalanx == 3 and ct.region == "pad"
+    np.testing.assert_allclose(np.degrees(eq.q), [71.1, 36.3, 26.1], atol=0.5)
     assert_path_clean(prob.design, np.r_[prob.object_center, prob.object_radius], eq)
 
 

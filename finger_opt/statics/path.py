@@ -80,7 +80,10 @@ between them not), the segment is sampled eight times finer.
 
 A step that breaks the straight-segment rule is refined — the
 tension increment halved, the descent repeated from the last accepted posture
-— up to ``SolverOptions.path_refinements`` times; then the point is reported
+— up to ``SolverOptions.path_refinements`` times.  A break that halving does
+not remove (the descent jumps through the object at the level's penalty
+stiffness: the §4.4 pinch at 45 kN) is tried again with κ tenfold and the
+halvings anew, up to the largest stiffness; then the point is reported
 not converged, with the tensions and the phalanx where the path broke.  Where
 the penalty solution of a level presses deeper than ``max_penalty_penetration``
 of the shortest link into the object (at an intermediate level: where its step
@@ -335,6 +338,13 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
         halvings[refine] += 1
         lam_try[refine] = 0.5 * (lam_acc[refine] + lam_try[refine])
         give_up = refine[halvings[refine] > opt.path_refinements]
+        # a break that halving did not remove: the descent jumped through the object at the
+        # level's stiffness; a stiffer penalty holds it to the surface (κ tenfold, the
+        # halvings begin again), up to the largest stiffness
+        stiffer = give_up[ev.kappa[give_up] < kappa_max]
+        ev.kappa[stiffer] *= 10.0
+        halvings[stiffer] = 0
+        give_up = give_up[ev.kappa[give_up] >= kappa_max] if stiffer.size else give_up
         quit_ = np.zeros(N, bool)
         quit_[give_up] = True
         for j, k in zip(np.flatnonzero(~ok), bad_idx):
