@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..statics.equilibrium import Equilibrium
+from ..statics.equilibrium import Equilibrium, SolverOptions
 from ..units import M_TO_MM, RAD_TO_DEG
 
 
@@ -74,7 +74,11 @@ def equilibrium_table(eq: Equilibrium, title: str = "") -> str:
         lines.append(f"{state}: {eq.reason}")
         return "\n".join(lines)
     lines.append(f"tendon tension      {eq.tendon:.3f} N")
-    lines.append(f"eq. 25 residual     {eq.residual:.2e} N·m (tolerance {eq.residual_tol:.1e} N·m)")
+    o = SolverOptions()  # the rule's constants, as the command solves with them
+    lines.append(
+        f"eq. 25 residual     {eq.residual:.2e} N·m (tolerance {eq.residual_tol:.1e} N·m: the larger of "
+        f"{o.residual_tol:g} N·m and {o.residual_rel_tol:g} of the largest torque involved)"
+    )
     lines.append("")
     lines.append(f"{'joint':>5} {'q [deg]':>10} {'stop':>7} {'stop torque':>12} {'locked':>7} {'brake torque':>13}")
     for i, qv in enumerate(eq.q):
