@@ -181,6 +181,19 @@ def test_sensitivity_command_json_shape_and_table():
         "sensitivity", "problems/aukes2014_pinch.yaml", "--metrics", "tip_force_N", "--params", "finger.links_mm[0]"
     )
     assert r.returncode == 0 and "per mm" in r.stdout and "tip_force_N [N]" in r.stdout
+    # the equilibrium's own rows by the names the table gives them
+    r = _cli(
+        "sensitivity",
+        "problems/aukes2014_pinch.yaml",
+        "--json",
+        "--metrics",
+        "q_deg[1],tip_force_N",
+        "--params",
+        "tendon_N",
+    )
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert "q_deg[1]" in out["metrics"] and out["metrics"].count("q_deg[1]") == 1 and "tip_force_N" in out["metrics"]
 
 
 @pytest.mark.parametrize(

@@ -38,7 +38,7 @@ examples:
         if args.out:
             out_dir(args.out)
         t = load_target(args.problem, args.from_, args.results_dir)
-        refs = metrics(t, args.metrics)
+        refs = _metrics(t, args.metrics)
         params = names(args.params)
         if params is None:
             params = t.study.parameter_paths if t.study is not None else default_parameters(t.data, t.kind)
@@ -58,6 +58,19 @@ examples:
                 if not args.json:
                     print(f"written {w}")
         return 0 if any(v is not None for v in sens.values.values()) else 1
+
+
+def _metrics(t, text: str | None) -> list:
+    """``--metrics`` resolved, accepting for a finger problem the equilibrium's own rows by the
+    names the table and JSON give them (``q_deg[i]``, ``force_on_object_N[x|y]``): a finger's
+    table always has them."""
+    given = names(text)
+    if given is None or t.kind != "finger":
+        return metrics(t, text)
+    n = len(t.data["finger"]["links_mm"])
+    own = {f"q_deg[{i + 1}]" for i in range(n)} | {"force_on_object_N[x]", "force_on_object_N[y]"}
+    rest = [m for m in given if m not in own]
+    return metrics(t, ",".join(rest)) if rest else []
 
 
 def _widths(t, params: list) -> dict | None:

@@ -21,11 +21,9 @@ import numpy as np
 
 from ..statics.onesided import OneSided, maximum, minimum
 from ..statics.sensitivity import equilibrium_sensitivity, output_slices
+from ..units import M_TO_MM
 from .registry import REGISTRY, Infeasible, MetricRef
 from .state import Directions
-
-M_TO_MM = 1e3
-M3_TO_MM3 = 1e9
 
 
 @dataclass(frozen=True)
