@@ -135,7 +135,7 @@ def tornado_data(sens, metric: str, widths: dict | None = None) -> dict | None:
     p, q = sens.plus.get(metric), sens.minus.get(metric)
     if p is None:
         return None
-    bars = []
+    bars, omitted = [], []
     for j, name in enumerate(sens.parameters):
         base = sens.parameter_values[j] if getattr(sens, "parameter_values", None) else None
         if widths is not None:
@@ -145,6 +145,7 @@ def tornado_data(sens, metric: str, widths: dict | None = None) -> dict | None:
             step, label = widths[name], f"{parameter_quantity(name)} ±{widths[name]:g} {unit}".strip()
         else:
             if base is None or base == 0:
+                omitted.append(parameter_quantity(name))  # no 1 % of zero: said under the plot
                 continue
             step, label = 0.01 * abs(base), f"{parameter_quantity(name)} ±1 %"
         up, down = p[j] * step, -q[j] * step
@@ -158,6 +159,7 @@ def tornado_data(sens, metric: str, widths: dict | None = None) -> dict | None:
         "unit": sens.units.get(metric, ""),
         "bars": bars,
         "scaled": "tolerance" if widths is not None else "1 %",
+        "omitted": omitted,
     }
 
 
@@ -182,7 +184,15 @@ def plot_tornado(data: dict, path, quantity: str, title: str = "", top: int = 15
     ax.set_title(title or quantity, fontsize=9)
     if bars:
         ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    if data.get("omitted"):
+        fig.text(
+            0.01,
+            0.005,
+            "not drawn (value 0: no 1 % step; give it a tolerance): " + ", ".join(data["omitted"]),
+            fontsize=7,
+            va="bottom",
+        )
+    fig.tight_layout(rect=(0, 0.04 if data.get("omitted") else 0, 1, 1))
     atomic_savefig(fig, path, dpi=130)
     plt.close(fig)
 
