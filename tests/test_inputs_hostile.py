@@ -196,7 +196,7 @@ metrics: [tendon_travel_mm]
         (".inf", "must be a whole number, not infinity"),
         ("-.inf", "must be a whole number, not -infinity"),
         ("2.5", "must be a whole number, got 2.5"),
-        ("10.0", "must be a whole number, written without a decimal point (got 10.0)"),
+        ("10.0", "must be a whole number, written as one (e.g. 10), not as a float (got 10.0)"),
         ("ten", "must be a number, not str"),
     ],
 )

@@ -81,7 +81,7 @@ def _not_whole(v: float) -> str:
         return f"must be a whole number, not {'-' if v < 0 else ''}infinity"
     if v != int(v):
         return f"must be a whole number, got {v:g}"
-    return f"must be a whole number, written without a decimal point (got {v!r})"
+    return f"must be a whole number, written as one (e.g. {int(v)}), not as a float (got {v!r})"
 
 
 def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:

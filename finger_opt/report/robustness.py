@@ -99,7 +99,7 @@ def tolerance_card(t: dict, quantity) -> tuple[dict | None, list]:
     lines += [f"{quantity(m['label'], False)}: {m['note']}" for m in t["metrics"] if m.get("note")]
     if t.get("field_metrics"):
         lines.append(
-            ", ".join(t["field_metrics"]) + " need a force field per sample: "
+            "the " + ", ".join(quantity(m, False) for m in t["field_metrics"]) + " needs a force field per sample: "
             "`finger-opt tolerance STUDY --from INDEX` gives them"
         )
     return {"columns": HEADERS, "rows": [{"cells": _cells(r), "cls": ""} for r in rows]}, lines

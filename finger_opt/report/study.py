@@ -371,8 +371,8 @@ def study_summary_text(folder: str | Path, parameter_paths, objectives) -> str:
     dec = json.loads((folder / "decision.json").read_text())
     lines = [
         f"{dec['n_designs']} designs: "
-        + ", ".join(f"{v} {k}" for k, v in dec["counts"].items())
-        + f"; {dec['n_feasible']} feasible, {len(dec['front'])} on the front"
+        + ", ".join(f"{v} {CLASS_WORDS.get(k, k)}" for k, v in dec["counts"].items())
+        + f" ({dec['n_feasible']} feasible)"
     ]
     if dec["n_feasible"] == 0 and dec["n_designs"]:
         lines.append("no design meets the constraints: the recommendations are the least-violating designs")

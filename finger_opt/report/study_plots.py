@@ -23,7 +23,7 @@ DPI = 110
 # Designs by class; a status not listed here (a new one) gets a colour of its own from _EXTRA.
 STYLE = {
     "pareto": dict(c="tab:red", marker="o", s=30, zorder=4, label="front: feasible, non-dominated"),
-    "dominated": dict(c="0.55", marker="o", s=14, zorder=3, label="feasible, dominated"),
+    "dominated": dict(c="0.55", marker="o", s=14, zorder=3, label="feasible but dominated"),
     "violates": dict(c="tab:purple", marker="s", s=14, zorder=2, label="violates a constraint"),
     "other condition": dict(c="0.8", marker="o", s=10, zorder=1, label="feasible, at another condition"),
     "infeasible": dict(c="k", marker="x", s=20, zorder=1, label="infeasible"),

@@ -9,7 +9,7 @@ import pandas as pd
 MINUS = "−"
 CLASS_WORDS = {
     "pareto": "on the front",
-    "dominated": "feasible, dominated",
+    "dominated": "feasible but dominated",
     "violates": "violate a constraint",
     "duplicate": "repeat an earlier design",
     "other condition": "feasible at another condition",
