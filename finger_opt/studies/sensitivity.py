@@ -350,7 +350,10 @@ class Sensitivity:
             if self.plus.get(m) is not None
         }
         out["notes"] = dict(self.notes)
-        out["parameter_values"] = dict(zip(self.parameters, self.parameter_values))
+        # as the file would write them: 0.3, not 0.30000000000000004 (a ratio of two radii)
+        out["parameter_values"] = {
+            p: None if v is None else float(f"{v:.12g}") for p, v in zip(self.parameters, self.parameter_values)
+        }
         return _finite(out)
 
 
