@@ -211,6 +211,11 @@ class HandProblem:
         """The finger designs of the problem, one per finger."""
         return list(self.hand.fingers)
 
+    @property
+    def locks(self) -> list:
+        """Per finger its locked angles [rad] (NaN: free), as :attr:`designs`."""
+        return list(self.hand.locked)
+
     def scene(self) -> Scene:
         """The hand and its object at ``object.center_mm``, with the ``friction:`` block."""
         return Scene(self.hand, self.object_center, self.object_radius, self.tendon, self.friction, self.name)

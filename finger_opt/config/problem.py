@@ -92,6 +92,11 @@ class FingerProblem:
         """The finger designs of the problem: its one finger."""
         return [self.design]
 
+    @property
+    def locks(self) -> list[np.ndarray]:
+        """Per finger its locked angles [rad] (NaN: free), as :attr:`designs`."""
+        return [self.locked]
+
     def scene(self) -> Scene:
         """The finger (a hand of one, its ``locked_deg``) with its object, frictionless."""
         return Scene(

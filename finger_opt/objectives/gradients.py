@@ -233,7 +233,7 @@ def _required(ctx: GradientContext) -> list[OneSided]:
     ev, p, dirs = ctx.ev, ctx.ev.problem, ctx.dirs
     loads = dirs.shared("loads")
     per_finger = []
-    designs = [p.design] if ev.kind == "finger" else list(p.hand.fingers)
+    designs = p.designs
     for i, (d, req) in enumerate(zip(designs, ev.brakes)):
         o = ctx.outputs(i, d, req.equilibrium, p.object_center, p.object_radius, True, key="brakes")
         per_finger.append(_finger_required(d, req, o, loads, ctx.m))

@@ -73,13 +73,10 @@ def finger_state(design, locked) -> np.ndarray:
 
 def problem_state(problem, kind: str) -> ProblemState:
     """The state of a validated finger, hand or focus problem."""
-    if kind == "finger":
-        fingers = [finger_state(problem.design, problem.locked)]
+    if hasattr(problem, "locks"):  # a finger or a hand: its fingers against one object
+        fingers = [finger_state(d, lk) for d, lk in zip(problem.designs, problem.locks)]
         center, radius, tendon = problem.object_center, problem.object_radius, problem.tendon
-    elif kind == "hand":
-        fingers = [finger_state(d, lk) for d, lk in zip(problem.hand.fingers, problem.hand.locked)]
-        center, radius, tendon = problem.object_center, problem.object_radius, problem.tendon
-    else:
+    else:  # a grasp-focus hand: its tendon fingers, no object position
         from ..model.design import FingerDesign
 
         hand = problem.hand

@@ -151,8 +151,8 @@ def evaluate_states(
             why[f"invalid design: {reason}"] += 1
     ok = np.array([b is not None for b in built])
     idx = np.flatnonzero(ok)
-    fingers = [[built[k].design] for k in idx] if kind == "finger" else [list(built[k].hand.fingers) for k in idx]
-    locks = [[built[k].locked] for k in idx] if kind == "finger" else [list(built[k].hand.locked) for k in idx]
+    fingers = [built[k].designs for k in idx]
+    locks = [built[k].locks for k in idx]
     F = len(fingers[0]) if idx.size else 0
     objs = np.array([[*built[k].object_center, built[k].object_radius] for k in idx]).reshape(-1, 3)
     tens = np.array([built[k].tendon for k in idx])

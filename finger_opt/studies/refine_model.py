@@ -50,7 +50,7 @@ def equilibrium_solves(ev: DesignEvaluation) -> int:
     done = ev.__dict__
     if "problem" not in done:
         return 0
-    F = 1 if ev.kind == "finger" else len(getattr(ev.problem, "hand", ()) or ())
+    F = len(getattr(ev.problem, "designs", ()))
     n = int("equilibrium_result" in done) + (F if "reference_equilibria" in done else 0)
     if "field" in done:
         n += F * int(done["field"].forces.points.shape[0])

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..analyses.field import hand_forces
 from ..analyses.friction import frictional_pullout_for_problem
+from ..config.kinds import kind_named
 from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
 from ..statics.equilibrium import solve_equilibria
@@ -411,7 +412,7 @@ def verify_problem(
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
     problem_scene(problem)  # a kind MuJoCo cannot simulate fails here, with its name
-    if pullout and problem.kind != "hand":
+    if pullout and "pullout" not in kind_named(problem.kind).analyses:
         raise ValueError("a pullout needs a hand problem (hand: block)")
     if pullout:
         return verify_pullout(problem, angles, lock_joints, settings=settings, tolerances=tolerances, progress=progress)
