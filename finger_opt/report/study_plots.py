@@ -93,8 +93,9 @@ def staircase(x: np.ndarray, y: np.ndarray, directions) -> tuple[np.ndarray, np.
     return np.array(px) * sx, np.array(py) * sy
 
 
-def _marks(ax, values_of, recs):
-    """Knee (star), extremes (diamonds) and references (triangles) with their names."""
+def _marks(ax, values_of, recs, names: bool = True):
+    """Knee (star), extremes (diamonds) and references (triangles), with their names where
+    ``names`` (not on an overview whose scale would put a name beside another design)."""
     done = set()
     for r in recs:
         role = r["role"]
@@ -113,7 +114,10 @@ def _marks(ax, values_of, recs):
             lab = "reference design" if "ref" not in done else None
             done.add("ref")
             ax.scatter([x], [y], marker="^", s=110, facecolor="none", edgecolor="k", lw=1.6, zorder=7, label=lab)
-            ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, -13), fontsize=8, weight="bold", zorder=8)
+            if names:
+                ax.annotate(
+                    name, (x, y), textcoords="offset points", xytext=(6, -13), fontsize=8, weight="bold", zorder=8
+                )
 
 
 def plot_front(df, cls, objectives, info, recs, path, title="", constraints=()):
@@ -238,7 +242,7 @@ def _two_objectives(ax, df, cls, objectives, info, recs, index_labels=True, cons
         vx, vy = r["values"].get(labels[0]), r["values"].get(labels[1])
         return None if vx is None or vy is None else (vx, vy)
 
-    _marks(ax, xy, recs)
+    _marks(ax, xy, recs, names=index_labels)
     ax.set_xlabel(axis_label(labels[0], info))
     ax.set_ylabel(axis_label(labels[1], info))
     _hidden_note(ax, hidden)
