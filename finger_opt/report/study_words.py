@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .study_plots import parameter_label
+
 MINUS = "−"
 CLASS_WORDS = {
     "pareto": "on the front",
@@ -63,7 +65,9 @@ def table(df: pd.DataFrame, headers: dict | None = None, params=(), cls=None) ->
     for i, (_, r) in enumerate(df.iterrows()):
         cells = [cell(r[c], fmt_param(r[c]) if c in params else None) for c in df.columns]
         rows.append({"cells": cells, "cls": "" if cls is None else str(cls.iloc[i])})
-    return {"columns": [headers.get(c, c) for c in df.columns], "rows": rows}
+    # parameters by their quantity and unit, as the plots name them (the CSV keeps the keys)
+    names = {p: parameter_label(p) for p in params} | headers
+    return {"columns": [names.get(c, c) for c in df.columns], "rows": rows}
 
 
 def quantity(label, info, unit=True) -> str:
