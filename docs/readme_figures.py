@@ -405,9 +405,12 @@ tolerance at its limit at once). The first-order model evaluated at the same sam
 are the first-order extremes. The worst case is a guarantee for any design built within tolerance; the
 Monte Carlo says how likely each value is (here the spread is {n(mc["std"], ".3f")} N, the first-order standard deviation
 {n(pin["std"], ".3f")} N). The fingertip force of this symmetric hand is the smaller of its two fingers' forces, which tie at
-the nominal design: it has no single gradient there, so it gets no first-order worst case, only the Monte
-Carlo ({n(tip["mc"]["min"], ".2f")} … {n(tip["mc"]["max"], ".2f")} N, mean {n(tip["mc"]["mean"], ".3f")} N, below the nominal {n(tip["nominal"], ".3f")} N because either finger's
-error lowers the minimum).
+the nominal design: it has no single gradient there, only one-sided slopes. Its directional derivative is
+concave (a minimum), so the one-sided slopes still bound it over the box (superadditivity): {n(tip["low"], ".3f")} … {n(tip["high"], ".3f")} N,
+a bound rather than a worst case attained (it adds both fingers' worst errors where only the weaker
+finger's counts; the corners it points to give {n(tip["corner_low"], ".3f")} … {n(tip["corner_high"], ".3f")} N). The Monte Carlo gives {n(tip["mc"]["min"], ".2f")} …
+{n(tip["mc"]["max"], ".2f")} N, mean {n(tip["mc"]["mean"], ".3f")} N, below the nominal {n(tip["nominal"], ".3f")} N because either finger's error lowers the
+minimum.
 """
 
 

@@ -274,3 +274,45 @@ def test_sensitivity_refuses_an_unconverged_equilibrium():
     assert not eq.converged
     with pytest.raises(ValueError, match="did not converge"):
         equilibrium_sensitivity(d, eq, [0, 0.005], 0.02)
+
+
+def test_onesided_shapes_of_kinks():
+    """The shape of the directional derivative: minima concave, maxima convex, |x| at zero convex,
+    negation and negative factors swap them, a sum of both kinds is neither."""
+    from finger_opt.statics.onesided import CONCAVE, CONVEX, LINEAR, MIXED, OneSided, maximum, minimum
+
+    a = OneSided.linear(1.0, [[1.0, -2.0]])
+    b = OneSided.linear(1.0, [[-1.0, 0.5]])
+    lo, hi = minimum([a, b]), maximum([a, b])
+    assert (int(lo.shape[0]), int(hi.shape[0])) == (CONCAVE, CONVEX)
+    assert int((-lo).shape[0]) == CONVEX and int((lo * -2.0).shape[0]) == CONVEX
+    assert int((lo + a).shape[0]) == CONCAVE and int((lo + hi).shape[0]) == MIXED
+    assert int((a - b).abs().shape[0]) == CONVEX and int(a.shape[0]) == LINEAR
+    assert int(minimum([a, a]).shape[0]) == LINEAR  # a tie of equal slopes does not bend
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    g=st.lists(st.floats(-3, 3), min_size=6, max_size=6),
+    w=st.lists(st.floats(0.01, 2), min_size=3, max_size=3),
+    sense=st.sampled_from([-1, 1]),
+)
+def test_kinked_first_order_bounds_hold_over_the_box(g, w, sense):
+    """At a tie of two smooth pieces the one-sided slopes bound the first-order model over the
+    whole tolerance box (min: concave, max: convex), and equal the plain worst case where smooth."""
+    from finger_opt.statics.onesided import maximum, minimum
+    from finger_opt.studies.tolerance import _kinked_bounds
+
+    g1, g2, widths = np.array(g[:3]), np.array(g[3:]), np.array(w)
+    a, b = OneSided.linear(2.0, [g1]), OneSided.linear(2.0, [g2])
+    f = (minimum if sense < 0 else maximum)([a, b])
+    low, high, lo_c, hi_c = _kinked_bounds(f, widths)
+    rng = np.random.default_rng(0)
+    d = rng.uniform(-1, 1, (400, 3)) * widths
+    d = np.vstack([d, np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T * widths])
+    model = 2.0 + (np.minimum if sense < 0 else np.maximum)(d @ g1, d @ g2)
+    tol = 1e-12 * (1 + np.abs(g).sum())
+    assert model.min() >= low - tol and model.max() <= high + tol
+    if np.allclose(g1, g2):
+        reach = np.abs(g1) @ widths
+        assert low == pytest.approx(2.0 - reach) and high == pytest.approx(2.0 + reach)

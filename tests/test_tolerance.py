@@ -103,16 +103,23 @@ def test_first_order_worst_case_against_the_exact_corners_and_the_samples():
     assert js["samples"] == 400 and len(js["tolerances"]) == len(ta.coordinates) == 3 + 1 + 1 + 3 + 1 + 1
 
 
-def test_a_kink_has_no_first_order_worst_case():
-    """The smallest tip force of two tied fingers, each made separately: no first-order model,
-    the Monte Carlo only (and its mean sits below the design's: either finger's error lowers it)."""
+def test_a_kink_of_a_minimum_gets_a_bound_from_its_one_sided_slopes():
+    """The smallest tip force of two tied fingers, each made separately: no gradient, so no
+    first-order standard deviation, but its directional derivative is concave and the one-sided
+    slopes bound it over the box; every sample and the corners it points to lie within the bound
+    (and the Monte Carlo mean sits below the design's: either finger's error lowers it)."""
     data = P.apply(
         yaml.safe_load((ROOT / "problems/aukes2014_study1.yaml").read_text()), "hand", {"beta1": 0.7, "beta2": 0.3}
     )
     spec = TolerancesSpec(quantities={"hand.finger.links_mm": 0.2}, samples=200, seed=1)
     ta = tolerance_analysis(data, "hand", [resolve("tip_force_N", "hand", "t")], spec)
     m = ta.metrics[0]
-    assert m.low is None and m.std is None and not m.smooth and "not differentiable" in m.note
+    assert m.std is None and not m.smooth and "not differentiable" in m.note and "bound" in m.note
+    assert m.low < m.nominal < m.high
+    # the bound is first order: the solved values may step past it by a second-order amount
+    slack = 0.05 * (m.high - m.low)
+    assert m.low - slack <= m.mc["min"] and m.mc["max"] <= m.high + slack
+    assert m.low - slack <= m.corner_low <= m.corner_high <= m.high + slack
     assert m.mc["mean"] < m.nominal
 
 

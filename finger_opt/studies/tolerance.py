@@ -7,10 +7,13 @@ separately.  Two answers:
 
 * **First order.**  The exact gradient of each metric in the coordinates (:mod:`.sensitivity`)
   gives the worst case over the tolerance box of the linearised metric, ``f ± Σ |∂f/∂x_j| t_j``,
-  and its standard deviation under the distribution (none where the metric sits on a kink: one
-  slope per coordinate is no model of the smallest of two tied fingers' forces).  The two corners
-  of the box that attain it are evaluated exactly as well, and the first-order model of every equilibrium involved says
-  whether a contact, stop or joint limit would change within the box ("smooth over the box").
+  and its standard deviation under the distribution.  At a kink (the smallest of two tied
+  fingers' forces) one slope per coordinate is no model, but where the directional derivative is
+  concave (a minimum) or convex (a maximum) the one-sided slopes bound it over the box
+  (:func:`_kinked_bounds`); a kink of neither kind gets no first-order answer.  The two corners of the box
+  that attain the worst case are evaluated exactly as well, and the first-order model of every
+  equilibrium involved says whether a contact, stop or joint limit would change within the box
+  ("smooth over the box").
 * **Monte Carlo.**  Deviations drawn uniformly over ± (or normally, ± = ``sigmas`` σ) with the
   block's seed, every sample solved in the batch solver (:mod:`.montecarlo`): mean, spread,
   extremes, the probability of meeting each constraint of a study, and every sample's values.
@@ -30,6 +33,7 @@ from ..objectives.evaluation import DesignEvaluation
 from ..objectives.gradients import GradientContext, metric_gradient
 from ..objectives.registry import Infeasible, MetricRef
 from ..objectives.state import Directions
+from ..statics.onesided import CONCAVE, CONVEX
 from ..statics.sensitivity import output_slices
 from .montecarlo import deviations, evaluate_states
 from .sensitivity import differentiable, directions, parameter_unit, value_at
@@ -206,6 +210,32 @@ def _first_order(g, widths, distribution: str, sigmas: float) -> tuple:
     return float(g.scalar - reach.sum()), float(g.scalar + reach.sum()), std, -side * widths, side * widths
 
 
+def _kinked_bounds(g, widths) -> tuple:
+    """(low, high, low corner, high corner) bounding the first-order model of a metric at a kink.
+
+    The directional derivative ``h`` at a kink of a minimum is concave and positively homogeneous,
+    so superadditive: ``h(δ) ≥ Σ_j h(δ_j e_j)``, and ``h(δ) ≤ −h(−δ) ≤ −Σ_j h(−δ_j e_j)``; with
+    ``h(e_j) = D₊_j`` and ``h(−e_j) = −D₋_j`` each term is one coordinate's one-sided slope, so over
+    the box ``|δ_j| ≤ t_j`` ::
+
+        low  = f + Σ_j t_j min(D₊_j, −D₋_j, 0),    high = f + Σ_j t_j max(D₋_j, −D₊_j, 0).
+
+    A maximum (convex ``h``, subadditive) gives the mirror image.  Where the metric is smooth both
+    are ``f ∓ Σ |∂f/∂x_j| t_j``.  The bounds hold for every point of the box (to first order); the
+    corners returned are where each coordinate's term is attained, evaluated exactly as a check.
+    """
+    dp, dm = g.plus[0], g.minus[0]
+    if int(g.shape[0]) == CONVEX:  # the mirror image: −f is concave
+        neg = type(g)(-g.value, -g.plus, -g.minus, g.kinks, -g.shape)
+        low, high, lo_c, hi_c = _kinked_bounds(neg, widths)
+        return -high, -low, hi_c, lo_c
+    down = np.minimum(np.minimum(dp, -dm), 0.0)
+    up = np.maximum(np.maximum(dm, -dp), 0.0)
+    lo_c = np.where(dp <= -dm, 1.0, -1.0) * widths
+    hi_c = np.where(dm >= -dp, 1.0, -1.0) * widths
+    return float(g.scalar + down @ widths), float(g.scalar + up @ widths), lo_c, hi_c
+
+
 def active_set_changes(ctx: GradientContext, widths: np.ndarray) -> list[str]:
     """What the first-order model of the reference equilibria says would change within the box."""
     out = []
@@ -289,9 +319,20 @@ def tolerance_analysis(
             continue
         mt.slopes = {c: [float(a), float(b)] for c, a, b in zip(coords.names, g.plus[0], g.minus[0])}
         if not g.differentiable()[0].all():
-            # one slope per coordinate does not make a first-order model at a kink (the smallest
-            # of two tied fingers' forces drops with either finger's error): Monte Carlo only
-            mt.note = "not differentiable at the design (" + "; ".join(g.kinks) + "): no first-order worst case"
+            # one slope per coordinate is no first-order model at a kink (the smallest of two tied
+            # fingers' forces drops with either finger's error), but where the directional
+            # derivative is concave or convex it still bounds the worst case (_kinked_bounds)
+            why = "not differentiable at the design (" + "; ".join(g.kinks) + ")"
+            if int(g.shape[0]) not in (CONCAVE, CONVEX):
+                mt.note = why + ": no first-order worst case"
+                out.append(mt)
+                continue
+            mt.low, mt.high, lo_c, hi_c = _kinked_bounds(g, coords.widths)
+            mt.smooth = False
+            mt.note = "; ".join(
+                [why + ": the first-order worst case is a bound from the one-sided derivatives", *changes]
+            )
+            corners.append((len(out), lo_c, hi_c))
             out.append(mt)
             continue
         mt.low, mt.high, mt.std, lo_c, hi_c = _first_order(g, coords.widths, spec.distribution, spec.sigmas)
