@@ -105,6 +105,7 @@ def readme_check(tmp_path_factory):
     sys.path.insert(0, str(ROOT / "docs"))
     import figures
     import readme_figures  # noqa: F401  (registers the figures)
+    import readme_figures_analyses  # noqa: F401
 
     work = tmp_path_factory.mktemp("readme")
     buf = io.StringIO()
