@@ -145,3 +145,107 @@ def brake_design_paper(ctx) -> str:
 The paper requires 0.29 N·m at the proximal joint in §4.4. The model is only as good as its
 pressure: calibrate `holding_stress_kPa` on a real stack before building to its numbers.
 """
+
+
+def _focus_cmd(name: str, out: str) -> str:
+    return f"finger-opt focus {name} --out {out} --json --no-plots"
+
+
+SRI_BRAKES = _focus_cmd("problems/sri_focus_brakes.yaml", "sri_brakes")
+SRI_NO_BRAKES = _focus_cmd("problems/sri_focus_no_brakes.yaml", "sri_no_brakes")
+
+
+def _binding(limits: list[str]) -> str:
+    """The binding constraints in words: the leading tendons, then what binds next."""
+    tendons = []
+    for c in limits:
+        if not c.startswith("T"):
+            break
+        tendons.append(str(int(c[1:]) + 1))  # 0-based finger → the README's 1-based
+    assert tendons and limits[len(tendons)].startswith("B1"), limits  # the prose names the middle brakes
+    return f"tendon (finger {', '.join(tendons)}), then the middle brakes"
+
+
+@figure("focus-brakes", commands=[SRI_BRAKES, SRI_NO_BRAKES])
+def focus_brakes(ctx) -> str:
+    n = ctx.n
+    b, nb = json.loads(ctx.run(SRI_BRAKES)), json.loads(ctx.run(SRI_NO_BRAKES))
+    # without brakes every limit is a joint's balance (B…), and nothing is admissible
+    assert all(c.startswith("B") for c in nb["limiting_joints"]) and nb["max_moment_Nm"] == 0, nb
+    return f"""| | with brakes (0.3 / 0.15 / 0.08 N·m) | without brakes |
+| --- | --- | --- |
+| stable region | {n(b["stable_area_mm2"], ".0f")} mm² | {n(nb["stable_area_mm2"], ".0f")} mm² |
+| net SAS region | {n(b["net_sas_area_mm2"], ".0f")} mm² | **{n(nb["net_sas_area_mm2"], ".0f")} mm²** |
+| robust maximum moment, ±{n(b["error_radius_mm"], ".0f")} mm about the centre | {n(b["max_moment_Nm"], ".3f")} N·m at m_g = {n(b["max_moment_grasp_force_N"], ".1f")} N | {n(nb["max_moment_Nm"], ".0f")} |
+| binding | {_binding(b["limiting_joints"])} | every joint's balance |
+
+(`{SRI_BRAKES}`, and the same for `sri_focus_no_brakes.yaml`.)
+"""
+
+
+ZAYAS_STABLE = _focus_cmd("problems/zayas1992_stable_region.yaml", "zayas_stable")
+ZAYAS_100 = _focus_cmd("problems/zayas1992_max_moment_100deg.yaml", "zayas100")
+ZAYAS_50 = _focus_cmd("problems/zayas1992_robust_50deg.yaml", "zayas50")
+
+
+@figure("focus-thesis", commands=[ZAYAS_STABLE, ZAYAS_100, ZAYAS_50])
+def focus_thesis(ctx) -> str:
+    import yaml
+
+    from finger_opt.model import utah_mit
+    from finger_opt.model.grasp import internal_forces, particular_forces
+
+    n = ctx.n
+    # the row "stable region at c_map = 0.4891" names the thesis's c_map; the file's M and m_g give it
+    st, d100, d50 = (json.loads(ctx.run(c)) for c in (ZAYAS_STABLE, ZAYAS_100, ZAYAS_50))
+    # the centre alone over 50°: the same file with no error disk
+    data = yaml.safe_load((ROOT / "problems/zayas1992_robust_50deg.yaml").read_text())
+    data["focus"]["error_radius_mm"] = 0
+    p = ctx.out("zayas50_centre.yaml")
+    p.write_text(yaml.safe_dump(data))
+    c50 = json.loads(ctx.run(_focus_cmd(str(p), "zayas50_centre")))
+    assert abs(st["c_map"] - 0.4891) < 1e-4, st["c_map"]
+    # "the 50° case falls between the full-disk and centre-only values"
+    assert d50["max_moment_Nm"] < 1.2 < c50["max_moment_Nm"]
+    # Table 5-1 from the model's force solutions (no command prints them), at the thesis's exact
+    # radius (1.0812 in; the problem files round it to 27.46 mm), as tests/test_focus.py
+    psi = np.radians(st["contact_angles_deg"])
+    X, Z = internal_forces(psi, [0.0], [0.0], 89.33, utah_mit.RADIUS)
+    centre = np.hypot(X, Z)[0]
+    XE = particular_forces(psi, 1.2, utah_mit.RADIUS)
+    scale = d100["c_map"] * d100["object_radius_mm"] * 1e-3  # M = c_map r_c m_g
+    best100, best_at = d100["best_single_focus_moment_Nm"], d100["best_single_focus_mm"]
+    spacing_um = 2 * d100["map_half_width_mm"] / (d100["map_points"] - 1) * 1e3
+    agree100 = abs(best100 / 1.07 - 1) * 100
+    agree50 = abs(d50["max_moment_Nm"] / 1.2 - 1) * 100
+    below = (1 - c50["max_moment_Nm"] / c50["best_single_focus_moment_Nm"]) * 100
+
+    def limited(d):  # 'J22 at phi_b = 25 deg' → 'J22 at φ_b = 25°'
+        j, _, at = d["max_moment_limited_by"].partition(" at phi_b = ")
+        return f"{j} at φ_b = {n(float(at.removesuffix(' deg')), '.0f')}°"
+
+    def at(pt):
+        return f"({n(pt[0], '.2f')}, {n(pt[1], '.2f')}) mm"
+
+    return f"""| quantity | thesis | finger-opt |
+| --- | --- | --- |
+| centre internal forces at m_g = 89.33 N (Table 5-1) | 38.75, 25.29, 25.29 N | {", ".join(n(f, ".2f") for f in centre)} N |
+| tangential forces at M = 1.2 N·m | −18.95, −12.37, −12.37 N | {", ".join(n(f, ".3f") for f in XE)} N |
+| stable region at c_map = 0.4891 | (plot) | {n(st["stable_area_mm2"], ".1f")} mm² |
+| max moment, retracted finger-bias, 100° of rotation, single focus | 1.07 N·m at m_g = 79.65 N | {n(best100, ".3f")} N·m at {n(best100 / scale, ".2f")} N, focus at {at(best_at)} ({n(d100["map_points"], ".0f")}² grid, {n(spacing_um, ".0f")} µm spacing) |
+| the same, 50°, focus anywhere within 1 mm of the centre | 1.2 N·m at m_g = 89.33 N | {n(d50["max_moment_Nm"], ".3f")} N·m at {n(d50["max_moment_grasp_force_N"], ".2f")} N (limited by {limited(d50)}); the centre alone: {n(c50["max_moment_Nm"], ".3f")} N·m at {n(c50["max_moment_grasp_force_N"], ".1f")} N |
+
+![net SAS over 50°](docs/zayas1992_robust_50deg.png)
+
+The thesis searched by hand. It scaled M_Bz and m_g together and read the plots until "a few pixel
+points" (100°) or a region about 1 mm around the centre (50°) were left. Here the numbers are exact, and
+they agree within {n(agree100, ".1f")} % and {n(agree50, ".0f")} %. The 50° case falls between the full-disk and centre-only values, as a
+visual "about 1 mm" criterion would. The net region is bounded on the left and below by J20 and J22, as
+in the thesis's Fig. 5-17.
+
+**The thesis's claim that the object centre is the best focus for torque** holds for stability alone: at
+the centre all three contacts share one slip potential, |X|/Z = c_map. It does not hold once joint torques
+count over 100° of rotation. There the centre admits only {n(d100["max_moment_Nm"], ".3f")} N·m, limited by {limited(d100)}, while
+{at(best_at)} admits {n(best100, ".3f")} N·m. Over 50° the centre admits {n(c50["max_moment_Nm"], ".3f")} N·m, {n(below, ".1f")} % below the best single focus,
+{at(c50["best_single_focus_mm"])} ({n(c50["best_single_focus_moment_Nm"], ".3f")} N·m).
+"""
