@@ -249,3 +249,117 @@ count over 100° of rotation. There the centre admits only {n(d100["max_moment_N
 {at(best_at)} admits {n(best100, ".3f")} N·m. Over 50° the centre admits {n(c50["max_moment_Nm"], ".3f")} N·m, {n(below, ".1f")} % below the best single focus,
 {at(c50["best_single_focus_mm"])} ({n(c50["best_single_focus_moment_Nm"], ".3f")} N·m).
 """
+
+
+P44 = "problems/aukes2014_pullout_44mm.yaml"
+ANGLES = "0,10,20,30,40,50,60"
+PULL_FRICTION = (
+    f"finger-opt pullout {P44} --friction 0.5 --locked 2 --angles-deg {ANGLES} --out pullout44 --json --no-plots"
+)
+PULL_BISECTION = f"finger-opt pullout {P44} --frictionless --locked 2 --angles-deg {ANGLES} --json"
+
+
+def _paths_at(traj, angle: float) -> dict:
+    """Per (μ, locked) at ``angle`` [deg]: the first and last step of its path (``trajectories.csv``)."""
+    t = traj[np.isclose(traj["angle_deg"], angle)]
+    out = {}
+    for (mu, locked), g in t.groupby(["mu", t["locked"].notna()]):
+        g = g.sort_values("step")
+        out[float(mu), bool(locked)] = (g.iloc[0], g.iloc[-1], g)
+    return out
+
+
+@figure("pullout-friction", commands=[PULL_FRICTION, PULL_BISECTION])
+def pullout_friction(ctx) -> str:
+    import pandas as pd
+    import yaml
+
+    n = ctx.n
+    d = json.loads(ctx.run(PULL_FRICTION))
+    runs = {(r["mu"][0][0], bool(r["locked_joints"])): np.array(r["pullout_N"]) for r in d["runs"]}
+    (free0, lock0), (free5, lock5) = (runs[0.0, False], runs[0.0, True]), (runs[0.5, False], runs[0.5, True])
+    bis_free, bis_lock = (np.array(r["pullout_N"]) for r in json.loads(ctx.run(PULL_BISECTION))["runs"])
+    angles = np.array(d["runs"][0]["angles_deg"])
+    tol = yaml.safe_load((ROOT / P44).read_text())["pullout"]["tolerance_N"]
+    # the prose's claims in words: if one stops holding, the figure fails instead of printing it
+    assert np.all(lock0 > free0) and np.all(lock5 > free5)  # locking raises it at every angle
+    assert np.all(free5 > free0) and np.all(lock5 > lock0)  # so does friction
+    assert np.argmax(free5 / free0) == 0  # most at 0°
+    assert np.max(np.abs(free0 - bis_free)) <= tol  # μ = 0 is the bisection method to the tolerance
+    table = "\n".join(
+        f"| {n(a, '.0f')}° | " + " | ".join(n(v[i], ".3f") for v in (free0, lock0, free5, lock5, bis_free)) + " |"
+        for i, a in enumerate(angles)
+    )
+    traj = pd.read_csv(ctx.out("pullout44") / "trajectories.csv")
+    at0, at30 = _paths_at(traj, 0.0), _paths_at(traj, 30.0)
+    assert max(abs(g["x_mm"]).max() + abs(g["rotation_deg"]).max() for _, _, g in at0.values()) < 1e-6
+
+    def end_x(mu, locked):
+        return n(at30[mu, locked][1]["x_mm"], ".1f")
+
+    def lean(mu, locked):  # lateral over vertical travel to pullout
+        s, e, _ = at30[mu, locked]
+        return (e["x_mm"] - s["x_mm"]) / (e["y_mm"] - s["y_mm"])
+
+    assert lean(0.5, False) > lean(0.0, False) and lean(0.5, True) > lean(0.0, True)
+    # the snap at 0°: the first load at which the object jumps up between the proximal phalanges
+    g = at0[0.0, False][2]
+    jump = np.diff(g["y_mm"].to_numpy())
+    snap0, snap5 = (runs_snap[0][0] for runs_snap in (d["runs"][0]["snaps_N"], d["runs"][2]["snaps_N"]))
+    # 25 N: the same file at the paper's analysis tension
+    data = yaml.safe_load((ROOT / P44).read_text())
+    data["tendon_N"] = 25
+    p = ctx.out("pullout_44mm_25N.yaml")
+    p.write_text(yaml.safe_dump(data))
+    hi = {
+        (r["mu"][0][0], bool(r["locked_joints"])): r["pullout_N"]
+        for r in json.loads(ctx.run(f"finger-opt pullout {p} --friction 0.5 --locked 2 --angles-deg 0,30 --json"))[
+            "runs"
+        ]
+    }
+
+    def pair(mu, locked, spec=".2f"):
+        return f"{n(hi[mu, locked][0], spec)} / {n(hi[mu, locked][1], spec)}"
+
+    k = int(np.argmax(lock0 - bis_lock))  # where the frictionless method's locked branch ends earliest
+    assert lock0[k] - bis_lock[k] > tol
+    gain0, gain5 = (lock0 / free0 - 1) * 100, (lock5 / free5 - 1) * 100
+    return f"""**Results** (`{PULL_FRICTION.replace(" --out pullout44 --json --no-plots", "")}`;
+the last column with `--frictionless` instead of `--friction 0.5`; μ = 0.5 at the phalanges and the palm, joint 2 locked
+at the settled angle, brakes unlimited; pullout force in N):
+
+| angle | μ=0 free | μ=0 locked | μ=0.5 free | μ=0.5 locked | frictionless bisection (free) |
+|---:|---:|---:|---:|---:|---:|
+{table}
+
+Trajectories (`trajectories.csv`): at 0° every path stays on the centre line (|x| = 0 to round-off, no
+rotation), as the paper says it must by symmetry. At 30° the object ends, at pullout, at x = {end_x(0.0, False)} mm
+(free) / {end_x(0.0, True)} mm (locked) without friction and at {end_x(0.5, False)} mm / {end_x(0.5, True)} mm with μ = 0.5 (lateral over vertical
+travel {n(lean(0.0, False), ".2f")} → {n(lean(0.5, False), ".2f")} free, {n(lean(0.0, True), ".2f")} → {n(lean(0.5, True), ".2f")} locked), rolling {n(at30[0.5, False][1]["rotation_deg"], ".0f")}° / {n(at30[0.5, True][1]["rotation_deg"], ".0f")}° as it goes.
+
+**Against the paper.**
+* *Locking raises the pullout force at every angle* (Fig. 17): reproduced, with and without friction
+  (+{n(gain0.min(), ".0f")}…{n(gain0.max(), ".0f")} % without, +{n(gain5.min(), ".0f")}…{n(gain5.max(), ".0f")} % with friction here).
+* *Friction adds lateral motion at 30°* (Fig. 16: "the frictionless simulation underestimates the lateral
+  motion"): reproduced — the frictional paths lean further towards the pull.
+* Friction raises the pullout force at every angle, most at 0° (+{n((free5[0] / free0[0] - 1) * 100, ".0f")} % free); the frictionless method is
+  reproduced by μ = 0 to the tolerance (at most {n(np.max(np.abs(free0 - bis_free)), ".4f")} N apart in the table; tested).
+* Not comparable in magnitude: the paper's forces come from the real hand at 10 N; ours from the model at
+  15 N (above), and the model's grasp differs in kind: on the palm the object is held only by the small
+  pull-in force, and at {n(snap0, ".2f")} N (μ = 0) or {n(snap5, ".1f")} N (μ = 0.5) it snaps up to a second equilibrium between the
+  proximal phalanges, ~{n(jump.max(), ".0f")} mm higher, from which it is then pulled out. At 25 N (the paper's analysis
+  tension; the same file with `tendon_N: 25`) the same trends hold:
+  0° / 30° pullout {pair(0.0, False)} (μ=0 free), {pair(0.0, True)} (μ=0 locked), {pair(0.5, False)} (μ=0.5 free),
+  {pair(0.5, True, ".1f")} N (μ=0.5 locked; stuck contacts wedge the locked fingers).
+
+**More friction never lowered the pullout force** in our runs (tested at μ = 0, 0.25, 0.5, free and
+locked, 0° and 30°), but the model does not guarantee it: friction changes the path, and a path that sticks
+in a worse place, or a stuck contact that makes a brake slip earlier, can lower it.
+
+**μ = 0.** The incremental method then follows the frictionless equilibria continuously and agrees with
+the bisection method to the tolerance (table). For locked grasps it can report *more*: where contacts wedge
+a locked finger during the pull, the frictionless method's force field is not smooth and its branch ends
+early (or it reports the wedge's holding capacity, a lower bound), while the incremental method finds the
+contact forces by the linear programme and goes on (e.g. {n(lock0[k], ".2f")} N against {n(bis_lock[k], ".2f")} N at {n(angles[k], ".0f")}° here, joint 2
+locked, the table's `--frictionless` run).
+"""
