@@ -102,6 +102,7 @@ class DesignEvaluation:
     brakes = _OtherKinds()
     reference_equilibria = _OtherKinds()
     reference_forces = _OtherKinds()
+    finger_equilibria = _OtherKinds()
     field = _OtherKinds()
     acquisition = _OtherKinds()
     pullout = _OtherKinds()
@@ -131,6 +132,11 @@ class FingerEvaluation(DesignEvaluation):
             # an object overlapping the finger is the design's; a solve that did not converge is not
             raise (NotConverged if eq.valid else Infeasible)(f"no equilibrium: {eq.reason}")
         return eq
+
+    @property
+    def finger_equilibria(self) -> list:
+        """Per finger its converged equilibrium at the problem's object position (one)."""
+        return [self.equilibrium]
 
     @property
     def tip_forces(self) -> list[float]:
@@ -168,6 +174,11 @@ class HandEvaluation(DesignEvaluation):
                 f"no equilibrium at the pull-in position: {hf.reason[0] or 'invalid position'}"
             )
         return hf
+
+    @property
+    def finger_equilibria(self) -> list:
+        """Per finger its converged equilibrium with the object at the pull-in position."""
+        return [b.point_result(0) for b in self.reference_forces.batches]
 
     @property
     def tip_forces(self) -> list[float]:

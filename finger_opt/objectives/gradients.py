@@ -123,17 +123,11 @@ class GradientContext:
         if "reference" in self._cache:
             return self._cache["reference"]
         ev, p = self.ev, self.ev.problem
-        if ev.kind == "finger":
-            eq = ev.equilibrium
-            out = [(p.design, eq, self.outputs(0, p.design, eq, p.object_center, p.object_radius, True))]
-        elif ev.kind == "hand":
-            hf = ev.reference_forces
-            out = []
-            for i, (d, b) in enumerate(zip(p.hand.fingers, hf.batches)):
-                eq = b.point_result(0)
-                out.append((d, eq, self.outputs(i, d, eq, p.object_center, p.object_radius, True)))
-        else:
-            raise Infeasible("no equilibrium in a focus problem")
+        eqs = ev.finger_equilibria  # Infeasible for a kind without them (a focus problem)
+        out = [
+            (d, eq, self.outputs(i, d, eq, p.object_center, p.object_radius, True))
+            for i, (d, eq) in enumerate(zip(p.designs, eqs))
+        ]
         self._cache["reference"] = out
         return out
 
