@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from badconfig import assert_config_error
+from conftest import sri_design
 
 from finger_opt.analyses.acquisition import acquisition_region, integrate, pull_in
 from finger_opt.analyses.field import force_field, hand_forces
@@ -362,17 +363,7 @@ def test_basin_equals_the_integration_cell_by_cell(name, goal, refine):
 def test_basin_on_the_benchmark_finger():
     """One Table 3 finger, object r 20 mm, 25 N (the benchmark's hand) on a 41² grid: the
     same acquired cells and area as the integration, for both goals."""
-    from finger_opt.model.design import FingerDesign
-
-    d = FingerDesign(
-        links=np.array([57, 40, 28]) * MM,
-        pad_radius=10 * MM,
-        joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
-        pulley_radii=np.array([12, 8.4, 3.5]) * MM,
-        stiffness=0.063,
-        preload=np.radians([-40, -60, -40]),
-        base=[0.033, 0.0],
-    )
+    d = sri_design()  # the benchmark's Table 3 finger
     hand = Hand((d,))
     ff = force_field(hand, np.linspace(-0.06, 0.06, 41), np.linspace(0.025, 0.15, 41), 0.02, 25.0, progress=False)
     for goal in ("palm", "grasp"):

@@ -284,15 +284,7 @@ def test_a_snap_is_followed_by_the_descents_own_path():
     18 mm into the object, which the straight-segment rule allows but cannot tell from cutting
     through it.  Its followed path is the descent's own iterates, pushed out of the object:
     every sample clear to 1e-9 m, every chord within 5 % of R + ρ."""
-    d = FingerDesign(
-        links=np.array([57, 40, 28]) * MM,
-        pad_radius=10 * MM,
-        joint_limits=np.radians([[0, 120], [-20, 100], [0, 100]]),
-        pulley_radii=np.array([12, 8.4, 3.5]) * MM,
-        stiffness=0.063,
-        preload=np.radians([-40, -60, -40]),
-        base=[0.033, 0.0],
-    )
+    d = sri_design()  # the benchmark's Table 3 finger
     obj = np.array([-0.060, 0.0675, 0.020])
     eq = solve_equilibrium(d, obj[:2], obj[2], 25.0, options=SolverOptions(record_path=True))
     assert eq.converged

@@ -141,8 +141,9 @@ def frictional_pullout(
                 if j - 1 < q.size:
                     locked_angles[f][j - 1] = q[j - 1]
     h = hand.with_locked(locked_angles)
-    if not held or any(not np.all(np.isfinite(q)) for q in qs):
-        why = f"the object did not settle in a grasp (settling: {grasp.outcome})"
+
+    def no_pull(why: str, outcome) -> FrictionalPulloutResult:
+        # no pull at any angle: the same reason and outcome for each
         return FrictionalPulloutResult(
             angles,
             np.zeros(A),
@@ -156,28 +157,17 @@ def frictional_pullout(
             h,
             float(radius),
             float(tendon),
-            [UNSETTLED] * A,
+            [outcome] * A,
         )
+
+    if not held or any(not np.all(np.isfinite(q)) for q in qs):
+        return no_pull(f"the object did not settle in a grasp (settling: {grasp.outcome})", UNSETTLED)
     solver = FrictionalPull(h, radius, tendon, fr, opt)
     lockval = np.r_[np.concatenate([np.nan_to_num(lk) for lk in locked_angles]), 0, 0, 0]
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
     st0 = solver.start(x0, qs, locked, lockval)
     if st0 is None:
-        return FrictionalPulloutResult(
-            angles,
-            np.zeros(A),
-            x0,
-            [],
-            fr,
-            tuple(lock_joints),
-            locked_angles,
-            [START_FAILED] * A,
-            time.perf_counter() - t0,
-            h,
-            float(radius),
-            float(tendon),
-            [NO_START] * A,
-        )
+        return no_pull(START_FAILED, NO_START)
     bar = None
     if progress or progress is None:
         from tqdm import tqdm
