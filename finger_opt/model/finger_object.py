@@ -105,8 +105,10 @@ class ContactLayout:
 
     @property
     def tag(self) -> str:
-        """Part of the kernels' names: ``n3_o4_p0-0-0``."""
-        return f"n{self.n}_o{self.object_count}_p{'-'.join(map(str, self.profiles))}"
+        """Part of the kernels' names: ``n3_o4_p000`` (profile vertex counts, ``x``-separated where one
+        has two digits)."""
+        sep = "x" if any(k > 9 for k in self.profiles) else ""
+        return f"n{self.n}_o{self.object_count}_p{sep.join(map(str, self.profiles))}"
 
     @cached_property
     def pair_phalanx(self) -> np.ndarray:
@@ -313,3 +315,126 @@ def palm_clearance(rows: np.ndarray, layout) -> np.ndarray:
     ang = rows[:, 2:3]
     y = rows[:, 1:2] + np.sin(ang) * xi[:, :, 0] + np.cos(ang) * xi[:, :, 1]
     return y.min(axis=1) - rows[:, 3]
+
+
+def contact_dims(key) -> tuple[int, int, int, str]:
+    """``(n, m, object_size, tag)`` of a kernel key: ``n`` (today's, one gap per phalanx, object
+    ``[c_x, c_y, R]``, names ``n{n}``) or a :class:`ContactLayout`."""
+    if isinstance(key, ContactLayout):
+        return key.n, key.m, key.object_size, key.tag
+    from .contact import OBJECT_SIZE
+
+    return key, key, OBJECT_SIZE, f"n{key}"
+
+
+def key_gap_derivatives(q, d, obj, key, weights=None) -> dict[str, ca.SX]:
+    """:func:`.contact.gap_derivatives` for ``n``, :func:`shaped_gap_derivatives` for a layout."""
+    if isinstance(key, ContactLayout):
+        return shaped_gap_derivatives(q, d, obj, key, weights)
+    from .contact import gap_derivatives
+
+    return gap_derivatives(q, d, obj, key, weights)
+
+
+def pair_phalanx(key) -> np.ndarray:
+    """Phalanx (0-based) of each gap of a kernel key (m,)."""
+    return key.pair_phalanx if isinstance(key, ContactLayout) else np.arange(key)
+
+
+def profile_reach(obj, key):
+    """How far a profile vertex can lie from its inboard joint beyond the link [m] (symbolic; 0 for
+    capsules): motion bounds add it to the chain length, as a point of link ``j`` at ``J_{j−1} + ζ``
+    lies within ``Σ ℓ + |ζ|`` of an inboard joint."""
+    if not isinstance(key, ContactLayout) or not any(key.profiles):
+        return 0
+    _c, _a, _r, _v, profiles = _unpack_object(obj, key)
+    norms = [ca.norm_2(pv[:, b]) for p in profiles if p is not None for pv in [p[1]] for b in range(pv.shape[1])]
+    return ca.mmax(ca.vertcat(*norms))
+
+
+def profile_reach_rows(rows: np.ndarray, key) -> np.ndarray:
+    """:func:`profile_reach` of object columns (N, ·) [m] (N,)."""
+    rows = np.atleast_2d(rows)
+    out = np.zeros(rows.shape[0])
+    if not isinstance(key, ContactLayout):
+        return out
+    r = 4 + 2 * key.object_count
+    for kj in key.profiles:
+        if kj:
+            v = rows[:, r + 1 : r + 1 + 2 * kj].reshape(-1, kj, 2)
+            out = np.maximum(out, np.hypot(v[..., 0], v[..., 1]).max(axis=1))
+            r += 1 + 2 * kj
+    return out
+
+
+@dataclass(frozen=True)
+class ObjectPoses:
+    """One shaped object at N poses, for a batch of solves (a force field moves it over a grid).
+
+    ``shape`` gives the core and radius (its own pose is ignored); ``poses`` (N, 3) ``[x, y, θ]``
+    [m, m, rad] in the palm frame."""
+
+    shape: Shape
+    poses: np.ndarray
+
+    @classmethod
+    def at(cls, shape: Shape, centers, angle: float | None = None) -> ObjectPoses:
+        """``shape`` at each of ``centers`` (N, 2) [m], turned by ``angle`` (default: its own)."""
+        c = np.atleast_2d(np.asarray(centers, float))
+        a = np.full((c.shape[0], 1), shape.angle if angle is None else angle)
+        return cls(shape, np.hstack([c, a]))
+
+
+def encode_objects(objects, n: int, profiles_per_row) -> tuple[ContactLayout | int, np.ndarray]:
+    """The kernels' key and object columns (N, ·) of a batch's objects.
+
+    ``objects``: circle rows ``[c_x, c_y, R]`` (N, 3) or (3,) [m] (today's); a :class:`Shape`
+    (every problem); a sequence of Shapes of one vertex count (one per problem); or
+    :class:`ObjectPoses`.  ``profiles_per_row``: per problem its design's ``profiles`` (or None),
+    a list of N (or of 1, for every problem).  A circle with capsules gives today's key ``n`` and
+    rows ``[c_x, c_y, R]``, to the bit the values a caller would have written.
+    """
+    if isinstance(objects, Shape):
+        objects = [objects]
+    if isinstance(objects, ObjectPoses):
+        shape, poses = objects.shape, np.atleast_2d(np.asarray(objects.poses, float))
+    elif isinstance(objects, (list, tuple)) and objects and isinstance(objects[0], Shape):
+        shape = objects[0]
+        if any(o.count != shape.count for o in objects):
+            raise ValueError("all objects of a batch must have the same number of core vertices")
+        poses = np.array([o.pose for o in objects])
+    else:
+        rows = np.atleast_2d(np.asarray(objects, float))
+        if rows.shape[1] != 3:
+            raise ValueError("circle objects are rows [centre_x, centre_y, radius]; give other shapes as Shapes")
+        if any(p is not None and any(x is not None for x in p) for p in profiles_per_row):
+            shapes = [Shape(np.zeros((1, 2)), r[2], r[:2]) for r in rows]
+            return encode_objects(shapes, n, profiles_per_row)
+        return n, rows
+    N = poses.shape[0]
+    profs = list(profiles_per_row)
+    if len(profs) == 1 and N > 1:
+        profs = profs * N
+    if len(profs) != N and N == 1:
+        poses = np.repeat(poses, len(profs), axis=0)
+        N = len(profs)
+    key = layout_of(n, shape, profs[0])
+    if not isinstance(key, ContactLayout):
+        if isinstance(objects, (list, tuple)):
+            radii = np.array([o.radius for o in objects])
+            radii = np.repeat(radii, N // len(radii)) if len(radii) != N else radii
+        else:
+            radii = np.full(N, shape.radius)
+        return n, np.column_stack([poses[:, 0], poses[:, 1], radii])
+    if any(layout_of(n, shape, p) != key for p in profs):
+        raise ValueError("all designs of a batch must have the same profile vertex counts")
+    shapes = objects if isinstance(objects, (list, tuple)) and len(objects) == N else [shape] * N
+    rows = np.empty((N, key.object_size))
+    same = all(p is profs[0] for p in profs) and all(s is shape for s in shapes)
+    if same:
+        rows[:] = object_vector(shape, profs[0])
+    else:
+        for i in range(N):
+            rows[i] = object_vector(shapes[i], profs[i])
+    rows[:, 0:3] = poses
+    return key, rows

@@ -15,8 +15,8 @@ from functools import lru_cache
 
 import casadi as ca
 
-from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size, design_slices
+from ..model.finger_object import contact_dims
 from .ldl import finite_or_zero, ldl_pivots_ok, spd_solve
 from .packed import Packed, stored
 from .potential import solver_functions
@@ -149,7 +149,8 @@ def _backtrack(fs, x, step, val, G, lo, hi, d, obj, f_t, kappa, line_search):
     return best_q, found
 
 
-def _descent_symbols(n):
+def _descent_symbols(key):
+    n, _m, object_size, _tag = contact_dims(key)
     return (
         ca.SX.sym("q", n),
         ca.SX.sym("lo", n),
@@ -157,7 +158,7 @@ def _descent_symbols(n):
         ca.SX.sym("fixed", n),
         ca.SX.sym("done"),
         ca.SX.sym("design", design_size(n)),
-        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("object", object_size),
         ca.SX.sym("f_tendon"),
         ca.SX.sym("kappa"),
         ca.SX.sym("grad_tol"),
@@ -171,7 +172,7 @@ _DESCENT_OUT = ["q_out", "done_out", "stuck", "iterations"]
 
 @lru_cache(maxsize=None)
 @stored
-def descent_block(n: int, iterations: int, line_search: int, compile: bool = True, penalised: bool = True) -> Packed:
+def descent_block(n, iterations: int, line_search: int, compile: bool = True, penalised: bool = True) -> Packed:
     """``iterations`` projected-Newton steps on the penalised potential, compiled.
 
     ``descent(q, lo, hi, fixed, done, design, object, f_tendon, kappa, grad_tol, trust)
@@ -190,6 +191,7 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
+    n, _m, _osz, tag_n = contact_dims(n)
     q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
     x, done, stuck, count = q, done0, ca.SX(0), ca.SX(0)
     for _ in range(iterations):
@@ -204,7 +206,7 @@ def descent_block(n: int, iterations: int, line_search: int, compile: bool = Tru
         x = ca.if_else(done_new, x, new_q)
         done = ca.fmax(done_new, none)
     fn = ca.Function(
-        f"descent_n{n}_i{iterations}_l{line_search}{'' if penalised else '_c'}",
+        f"descent_{tag_n}_i{iterations}_l{line_search}{'' if penalised else '_c'}",
         list(syms),
         [x, done, stuck, count],
         _DESCENT_IN,
@@ -219,7 +221,7 @@ _DESCENT_INNER = 6
 
 @lru_cache(maxsize=None)
 @stored
-def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool = True) -> Packed:
+def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = True) -> Packed:
     """Up to ``max_iterations`` projected-Newton steps in one compiled call, stopping early.
 
     Same signature and iterates as :func:`descent_block`.  The loop is a chain
@@ -232,6 +234,8 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     """
     fs = solver_functions(n)
     syms = _descent_symbols(n)
+    # n: the joints; m gaps (n for a circle against capsules); tn names the kernels
+    n, m, object_size, tn = contact_dims(n)
     q, lo, hi, fixed, done0, d, obj, f_t, kappa, grad_tol, trust = syms
     # The direction in three compiled pieces: the model and the first semi-smooth
     # pass; the remaining passes, run only where the first one changed the
@@ -244,7 +248,7 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     step1, S1 = _semismooth_pass(n, S0, A_h, gap_h, gV_h, Hb_h, ff_h, bind_h, free_h, kappa, Smin_h)
     same = ca.mmin(S1 == S0)
     head = ca.Function(
-        f"descent_head_n{n}{tag}",
+        f"descent_head_{tn}{tag}",
         list(syms)[:10],
         [done_h, val_h, G_h, gV_h, gap_h, A_h, Hb_h, ff_h, bind_h, free_h, pg_h, step1, S1, same, Smin_h],
     )
@@ -252,24 +256,24 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         ca.SX.sym(name, *shape)
         for name, shape in [
             ("step", (n, 1)),
-            ("S", (n, 1)),
-            ("A", (n, n)),
-            ("gap", (n, 1)),
+            ("S", (m, 1)),
+            ("A", (m, n)),
+            ("gap", (m, 1)),
             ("gV", (n, 1)),
             ("Hbase", (n, n)),
             ("ff", (n, n)),
             ("bind", (n, 1)),
             ("free", (n, 1)),
             ("kappa", (1, 1)),
-            ("S_min", (n, 1)),
+            ("S_min", (m, 1)),
         ]
     ]
     # Each further pass runs only where the previous one changed the predicted
     # contacts (a pass from an unchanged set repeats the previous one exactly).
     st_r, S_r = _semismooth_pass(n, m_in[1], *m_in[2:])
-    one = ca.Function(f"descent_pass_n{n}{tag}", m_in, [st_r, S_r, ca.mmin(S_r == m_in[1])])
-    keep = ca.Function(f"descent_no_pass_n{n}{tag}", m_in, [m_in[0], m_in[1], ca.SX(1)])
-    pass_or_keep = ca.Function.conditional(f"descent_semismooth_n{n}{tag}", [one], keep)
+    one = ca.Function(f"descent_pass_{tn}{tag}", m_in, [st_r, S_r, ca.mmin(S_r == m_in[1])])
+    keep = ca.Function(f"descent_no_pass_{tn}{tag}", m_in, [m_in[0], m_in[1], ca.SX(1)])
+    pass_or_keep = ca.Function.conditional(f"descent_semismooth_{tn}{tag}", [one], keep)
 
     def passes(same_m, step_m, S_m, *rest):
         for _inner in range(n + 1):
@@ -292,7 +296,7 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         ca.SX.sym("G", n),
         ca.SX.sym("step1", n),
     ]
-    tail = ca.Function(f"descent_tail_n{n}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
+    tail = ca.Function(f"descent_tail_{tn}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
 
     def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
         (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
@@ -317,19 +321,19 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         line_search,
     )
     bt_in = [q, step_s, val_s, G_s, lo, hi, d, obj, f_t, kappa]
-    backtrack = ca.Function(f"descent_backtrack_n{n}{tag}_l{line_search}", bt_in, [bq, bfound])
-    no_bt = ca.Function(f"descent_no_backtrack_n{n}{tag}", bt_in, [q, ca.SX(0)])
-    bt_switch = ca.Function.conditional(f"descent_line_search_n{n}{tag}_l{line_search}", [backtrack], no_bt)
+    backtrack = ca.Function(f"descent_backtrack_{tn}{tag}_l{line_search}", bt_in, [bq, bfound])
+    no_bt = ca.Function(f"descent_no_backtrack_{tn}{tag}", bt_in, [q, ca.SX(0)])
+    bt_switch = ca.Function.conditional(f"descent_line_search_{tn}{tag}_l{line_search}", [backtrack], no_bt)
 
     # one iteration on the MX level: state = [q, done, stuck, count]
-    P = ca.MX.sym("params", 3 * n + design_size(n) + OBJECT_SIZE + 4)
+    P = ca.MX.sym("params", 3 * n + design_size(n) + object_size + 4)
     S = ca.MX.sym("state", n + 3)
     xq, dn = S[0:n], S[n]
     lo_m, hi_m, fx_m = P[0:n], P[n : 2 * n], P[2 * n : 3 * n]
     rest = P[3 * n :]
     nd = design_size(n)
-    d_m, o_m = rest[0:nd], rest[nd : nd + OBJECT_SIZE]
-    f_m, k_m, g_m, t_m = (rest[nd + OBJECT_SIZE + i] for i in range(4))
+    d_m, o_m = rest[0:nd], rest[nd : nd + object_size]
+    f_m, k_m, g_m, t_m = (rest[nd + object_size + i] for i in range(4))
     dn2, fq, fok, v0, G0, st, pgm = direction(xq, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m)
     need = (1 - dn2) * (1 - fok)
     bq_m, found = bt_switch(1 - need, xq, st, v0, G0, lo_m, hi_m, d_m, o_m, f_m, k_m)
@@ -338,9 +342,9 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
     nxt = ca.vertcat(
         ca.if_else(dn2, xq, new_q), ca.fmax(dn2, none), ca.fmax(S[n + 1], none * (pgm > 1e-6)), S[n + 2] + (1 - dn2)
     )
-    step_fn = ca.Function(f"descent_iteration_n{n}{tag}", [S, P], [nxt])
-    skip = ca.Function(f"descent_skip_n{n}{tag}", [S, P], [S])
-    body = ca.Function.conditional(f"descent_step_or_skip_n{n}{tag}_l{line_search}", [step_fn], skip)
+    step_fn = ca.Function(f"descent_iteration_{tn}{tag}", [S, P], [nxt])
+    skip = ca.Function(f"descent_skip_{tn}{tag}", [S, P], [S])
+    body = ca.Function.conditional(f"descent_step_or_skip_{tn}{tag}_l{line_search}", [step_fn], skip)
     # The iterations are unrolled on the MX level (every call reads the parameters
     # in place, no per-iteration copies) in blocks; a converged point runs the
     # no-op branch once per remaining block, not once per remaining iteration.
@@ -360,15 +364,15 @@ def descent_loop(n: int, max_iterations: int, line_search: int, penalised: bool 
         left -= size
     switch = {}
     for size in set(blocks):
-        blk = ca.Function(f"descent_block_n{n}{tag}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
-        switch[size] = ca.Function.conditional(f"descent_blocks_n{n}{tag}_l{line_search}_k{size}", [blk], skip)
+        blk = ca.Function(f"descent_block_{tn}{tag}_l{line_search}_k{size}", [Sx, Px], [iterate(Sx, Px, size)])
+        switch[size] = ca.Function.conditional(f"descent_blocks_{tn}{tag}_l{line_search}_k{size}", [blk], skip)
     zin = ca.MX.sym("z", n * 4 + 1 + P.numel() - 3 * n)
     state = ca.vertcat(zin[0:n], zin[4 * n], 0, 0)
     P0 = ca.vertcat(zin[n : 4 * n], zin[4 * n + 1 :])
     for size in blocks:
         state = switch[size](state[n], state, P0)
     out = state
-    fn = ca.Function(f"descent_loop_n{n}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
+    fn = ca.Function(f"descent_loop_{tn}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
     return Packed.stacked(
-        fn, [n, n, n, n, 1, nd, OBJECT_SIZE, 1, 1, 1, 1], [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True]
+        fn, [n, n, n, n, 1, nd, object_size, 1, 1, 1, 1], [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True]
     )

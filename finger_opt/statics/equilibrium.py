@@ -62,6 +62,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.design import FingerDesign, design_slices, design_vector
+from ..model.finger_object import ObjectPoses, encode_objects, palm_clearance
+from ..model.shape import Shape
 from ..units import M_TO_MM
 from .evaluator import Evaluator, projected_newton
 from .options import SolverOptions, residual_tolerance, torque_scale
@@ -93,6 +95,7 @@ class _Batch:
 
     n: int
     objects: np.ndarray
+    key: object
     dv: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
@@ -113,12 +116,12 @@ class _Batch:
 
 def _batch(designs, objects, tendon, locked) -> _Batch:
     """The arrays of a batch (see :func:`solve_equilibria`)."""
-    objects = np.atleast_2d(np.asarray(objects, float))
-    N = objects.shape[0]
     if isinstance(designs, FingerDesign):
         designs = [designs]
     designs = list(designs)
     n = designs[0].n
+    key, objects = encode_objects(objects, n, [getattr(d, "profiles", None) for d in designs])
+    N = objects.shape[0]
     if any(d.n != n for d in designs):
         raise ValueError("all designs of a batch must have the same number of phalanges")
     if len(designs) == 1 and N > 1:
@@ -143,6 +146,7 @@ def _batch(designs, objects, tendon, locked) -> _Batch:
     return _Batch(
         n,
         objects,
+        key,
         dv,
         lo,
         hi,
@@ -169,7 +173,7 @@ def _open_posture(b: _Batch, ev: Evaluator):
     """Validity of each problem (the object clear of the palm and of the open finger):
     ``valid`` (N,), ``reason`` (N strings), the open posture ``q_open`` (N, n)."""
     reason = [""] * b.N
-    palm = b.objects[:, 1] - b.objects[:, 2]
+    palm = palm_clearance(b.objects, b.key)
     q_open = np.where(b.fixed, b.locked, np.clip(b.p, b.lo, b.hi))
     g_open = ev.gaps(q_open)
     in_palm = palm < 0
@@ -343,8 +347,14 @@ def solve_equilibria(
     ----------
     designs : FingerDesign or sequence of FingerDesign
         One design for all problems, or one per problem (same phalanx count).
-    objects : array_like, shape (N, 3) or (3,)
-        Object ``[centre_x, centre_y, radius]`` per problem [m].
+    objects : array_like, shape (N, 3) or (3,); Shape; sequence of Shape; or ObjectPoses
+        Circles as rows ``[centre_x, centre_y, radius]`` per problem [m]; or the object as a
+        :class:`~finger_opt.model.shape.Shape` placed in the palm frame (a box, a rounded box, a
+        rounded polygon, a circle), one for every problem or one per problem (same vertex count);
+        or one shape at N poses (:class:`~finger_opt.model.finger_object.ObjectPoses`, the fast
+        form for a field).  A circle with capsule phalanges runs today's kernels, to the bit; any
+        other shape, or a design with ``profiles``, the pair kernels of
+        :mod:`finger_opt.model.finger_object` (design §2–3).
     tendon : float or array_like, shape (N,)
         Tendon tension [N].
     locked : array_like, shape (n,) or (N, n), optional
@@ -359,7 +369,7 @@ def solve_equilibria(
     """
     opt = options or SolverOptions()
     b = _batch(designs, objects, tendon, locked)
-    ev = Evaluator(b.n, b.dv.T.copy(), b.objects.T.copy(), b.tendon, opt)
+    ev = Evaluator(b.key, b.dv.T.copy(), b.objects.T.copy(), b.tendon, opt)
     valid, reason, q_open = _open_posture(b, ev)
     closing = _Closing(b, ev, opt, *_free_closing(b, ev, valid, q_open), progress)
     closing.continuation()
@@ -390,7 +400,7 @@ def solve_equilibria(
 def solve_equilibrium(
     design: FingerDesign,
     object_center,
-    object_radius: float,
+    object_radius: float | None,
     tendon: float,
     locked=None,
     options: SolverOptions | None = None,
@@ -400,9 +410,10 @@ def solve_equilibrium(
     Parameters
     ----------
     design : FingerDesign
-    object_center : array_like, shape (2,)
-        Object centre in the palm frame [m].
-    object_radius : float
+    object_center : array_like, shape (2,), or Shape
+        Object centre in the palm frame [m]; or the placed object itself (any
+        :class:`~finger_opt.model.shape.Shape`), with ``object_radius`` None.
+    object_radius : float or None
         [m]
     tendon : float
         Tendon tension [N].
@@ -413,6 +424,9 @@ def solve_equilibrium(
     -------
     Equilibrium
     """
-    obj = np.array([[object_center[0], object_center[1], object_radius]], float)
+    if isinstance(object_center, (Shape, ObjectPoses)):
+        obj = object_center
+    else:
+        obj = np.array([[object_center[0], object_center[1], object_radius]], float)
     batch = solve_equilibria(design, obj, tendon, locked=locked, options=options)
     return batch.point_result(0)

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.design import design_slices
 from ..model.finger import mapped
+from ..model.finger_object import ContactLayout, contact_dims, profile_reach_rows
 from . import kernels
 from .follow import path_step_kernel, push_out_kernel
 from .options import SolverOptions
@@ -29,31 +31,44 @@ class Evaluator:
     costs nothing more.
     """
 
-    def __init__(self, n: int, design_cols: np.ndarray, obj_cols: np.ndarray, tendon: np.ndarray, opt: SolverOptions):
+    def __init__(self, n, design_cols: np.ndarray, obj_cols: np.ndarray, tendon: np.ndarray, opt: SolverOptions):
+        # n: the kernels' key, the phalanx count (a circle against capsules) or a ContactLayout
+        self.key = n
+        n, self.m = contact_dims(n)[:2]
         self.n, self.N = n, design_cols.shape[1]
         self.opt = opt
         self.D_np = design_cols  # (D, N)
-        self.O_np = obj_cols  # (3, N)
+        self.O_np = obj_cols  # (3, N), or the object columns of a layout
         # row-major copies: gathering the rows of a subset is a contiguous copy
         self.D_rows = np.ascontiguousarray(design_cols.T)
         self.O_rows = np.ascontiguousarray(obj_cols.T)
+        shaped = isinstance(self.key, ContactLayout)
+        # the phalanx of each gap (None: one gap per phalanx), how far profiles reach beyond
+        # their links, and the object and pad radii r_A + r_B of the path's allowances [m]
+        self.pair_phalanx = self.key.pair_phalanx if shaped else None
+        self.reach_rows = profile_reach_rows(self.O_rows, self.key)
+        pad = self.D_rows[:, design_slices(n)["pad_radius"]]
+        self.radius_rows = (
+            self.O_rows[:, 3] + _smallest_radius(self.O_rows, self.key, pad) if shaped else (self.O_rows[:, 2] + pad)
+        )
+        key = self.key
         self._descent = (
-            kernels.descent_loop(n, opt.max_newton, opt.line_search_steps)
+            kernels.descent_loop(key, opt.max_newton, opt.line_search_steps)
             if opt.newton_block <= 0
-            else kernels.descent_block(n, opt.newton_block, opt.line_search_steps)
+            else kernels.descent_block(key, opt.newton_block, opt.line_search_steps)
         )
         self._descent_safe = None  # the conservative model, built on first need
         # points that follow the conservative Newton model throughout (see solve_equilibria)
         self.safe = np.zeros(self.N, bool)
-        self._polish = kernels.polish_block(n, opt.polish_block)
+        self._polish = kernels.polish_block(key, opt.polish_block)
         self.polish_loop = (
-            kernels.polish_loop(n, opt.polish_block, opt.polish_calls)
+            kernels.polish_loop(key, opt.polish_block, opt.polish_calls)
             if opt.polish_block > 0 and opt.polish_calls > 0
             else None
         )
-        self._kkt = kernels.kkt_kernel(n)
-        self._gaps = kernels.gaps_kernel(n)
-        self._first = kernels.first_contact_kernel(n, opt.free_path_samples, opt.bisection_steps)
+        self._kkt = kernels.kkt_kernel(key)
+        self._gaps = kernels.gaps_kernel(key)
+        self._first = kernels.first_contact_kernel(key, opt.free_path_samples, opt.bisection_steps)
         self.kappa = np.full(self.N, opt.kappa)
         self._path = None
         self._push = None
@@ -103,9 +118,9 @@ class Evaluator:
         if safe:
             if self._descent_safe is None:
                 self._descent_safe = (
-                    kernels.descent_loop(self.n, o.max_newton, o.line_search_steps, penalised=False)
+                    kernels.descent_loop(self.key, o.max_newton, o.line_search_steps, penalised=False)
                     if o.newton_block <= 0
-                    else kernels.descent_block(self.n, o.newton_block, o.line_search_steps, penalised=False)
+                    else kernels.descent_block(self.key, o.newton_block, o.line_search_steps, penalised=False)
                 )
             kernel = self._descent_safe
         qn, dn, st, it = self.call(kernel, idx, cols)
@@ -122,7 +137,7 @@ class Evaluator:
             if sel.size == 0:
                 continue
             if safe not in self._step1:
-                self._step1[safe] = kernels.descent_loop(self.n, 1, o.line_search_steps, penalised=not safe)
+                self._step1[safe] = kernels.descent_loop(self.key, 1, o.line_search_steps, penalised=not safe)
             rows = idx[sel]
             gt = np.broadcast_to(np.asarray(grad_tol, float), idx.shape)[sel].reshape(1, -1)
             cols = [
@@ -194,23 +209,38 @@ class Evaluator:
     def path_kernel(self) -> kernels.Packed:
         """The compiled step check of :mod:`.path` (built on first use)."""
         if self._path is None:
-            self._path = path_step_kernel(self.n)
+            self._path = path_step_kernel(self.key)
         return self._path
 
     def push_kernel(self) -> kernels.Packed:
         """The compiled push-out of :mod:`.path`'s followed paths (built on first use)."""
         if self._push is None:
-            self._push = push_out_kernel(self.n)
+            self._push = push_out_kernel(self.key)
         return self._push
 
+    def phalanx_of(self, gap_index):
+        """The 0-based phalanx of gap(s) ``gap_index`` (the index itself with one gap per phalanx)."""
+        return gap_index if self.pair_phalanx is None else self.pair_phalanx[gap_index]
+
     def gaps(self, q):
-        """Gaps (N, n) at postures q (N, n) of this batch."""
+        """Gaps (N, m) at postures q (N, n) of this batch (m = n for a circle against capsules)."""
         return self.gaps_many(q, self.D_np, self.O_np)
 
     def gaps_many(self, qs, design_cols, object_cols):
         """Gaps (M, n) at postures qs (M, n) with design and object columns (·, M)."""
         idx = np.arange(qs.shape[0])
         return self.call(self._gaps, idx, [qs.T, design_cols, object_cols])[0]
+
+
+def _smallest_radius(rows, layout: ContactLayout, pad) -> np.ndarray:
+    """The smallest phalanx radius (a capsule's pad, or a profile's) of each problem [m] (N,)."""
+    radii = [pad] if not all(layout.profiles) else []
+    r = 4 + 2 * layout.object_count
+    for kj in layout.profiles:
+        if kj:
+            radii.append(rows[:, r])
+            r += 1 + 2 * kj
+    return np.min(np.stack(radii), axis=0)
 
 
 def projected_newton(ev: Evaluator, q, lo, hi, fixed, work, opt: SolverOptions, grad_tol: float):

@@ -8,8 +8,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size, design_slices
+from ..model.finger_object import contact_dims, profile_reach
 from .packed import Packed, stored
 from .potential import solver_functions
 
@@ -22,12 +22,13 @@ def free_posture(n, f, d, lo, hi, locked_q, free):
     return ca.if_else(free, ca.fmin(ca.fmax(p + f * r / k, lo), hi), locked_q)
 
 
-def _first_contact_symbols(n):
+def _first_contact_symbols(key):
+    n, _m, object_size, _tag = contact_dims(key)
     return (
         ca.SX.sym("f_start"),
         ca.SX.sym("f_end"),
         ca.SX.sym("design", design_size(n)),
-        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("object", object_size),
         ca.SX.sym("lo", n),
         ca.SX.sym("hi", n),
         ca.SX.sym("locked_q", n),
@@ -55,10 +56,11 @@ def _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free):
 
 @lru_cache(maxsize=None)
 @stored
-def first_contact_dense(n: int, samples: int, bisection: int) -> Packed:
+def first_contact_dense(n, samples: int, bisection: int) -> Packed:
     """:func:`first_contact_kernel` evaluating every sample (the reference it must equal)."""
     fs = solver_functions(n)
     syms = _first_contact_symbols(n)
+    n, _m, _osz, tn = contact_dims(n)
     f0, f1, d, obj, lo, hi, lq, free = syms
     hit, fa, fb = ca.SX(0), f1, f1
     prev = f0
@@ -71,7 +73,7 @@ def first_contact_dense(n: int, samples: int, bisection: int) -> Packed:
         prev = f
     fa = _bisect(fs, n, fa, fb, bisection, d, obj, lo, hi, lq, free)
     fn = ca.Function(
-        f"first_contact_dense_n{n}_s{samples}_b{bisection}", list(syms), [hit, fa], _FIRST_IN, ["hit", "f_touch"]
+        f"first_contact_dense_{tn}_s{samples}_b{bisection}", list(syms), [hit, fa], _FIRST_IN, ["hit", "f_touch"]
     )
     return Packed(fn, scalars=("hit", "f_touch"))
 
@@ -82,7 +84,7 @@ _SKIP_SAFETY = 0.75
 
 @lru_cache(maxsize=None)
 @stored
-def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
+def first_contact_kernel(n, samples: int, bisection: int) -> Packed:
     """First contact along the exact contact-free closing path, compiled.
 
     ``first_contact(f_start, f_end, design, object, lo, hi, locked_q, free) -> hit, f_touch``
@@ -109,10 +111,14 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     """
     fs = solver_functions(n)
     syms = _first_contact_symbols(n)
+    key = n
+    n, _m, _osz, tn = contact_dims(key)
     f0, f1, d, obj, lo, hi, lq, free = syms
     sl = design_slices(n)
     links, r, k, p = d[sl["links"]], d[sl["pulley_radii"]], d[sl["stiffness"]], d[sl["preload"]]
-    reach = ca.vertcat(*[sum((ca.fabs(links[m]) for m in range(i, n)), 0) for i in range(n)])
+    # (a profile's vertex may lie off its link: its distance from the link's joint adds to the reach)
+    extra = profile_reach(obj, key)
+    reach = ca.vertcat(*[sum((ca.fabs(links[m]) for m in range(i, n)), extra) for i in range(n)])
     last = max(samples - 1, 1)
 
     def tension(j):
@@ -146,10 +152,10 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
         b = ca.if_else(ok, b, mid)
     nxt = ca.vertcat(ca.if_else(ins, j, ca.fmax(a, j) + 1), ins, ca.if_else(ins, f_prev, f1), ca.if_else(ins, f, f1))
     P = ca.vertcat(*syms)
-    sample = ca.Function(f"first_contact_sample_n{n}_s{samples}", [S, P], [nxt])
+    sample = ca.Function(f"first_contact_sample_{tn}_s{samples}", [S, P], [nxt])
     Ss, Ps = ca.SX.sym("state", 4), ca.SX.sym("params", P.numel())
-    idle = ca.Function(f"first_contact_idle_n{n}", [Ss, Ps], [Ss])
-    body = ca.Function.conditional(f"first_contact_step_n{n}_s{samples}", [sample], idle)
+    idle = ca.Function(f"first_contact_idle_{tn}", [Ss, Ps], [Ss])
+    body = ca.Function.conditional(f"first_contact_step_{tn}_s{samples}", [sample], idle)
 
     # Unrolled on the MX level (each call reads the parameters in place), in blocks
     # of 8 samples: a point whose scan has ended runs the idle branch, per block.
@@ -161,9 +167,9 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
 
     inner = 8
     Sx, Px = ca.MX.sym("state", 4), ca.MX.sym("params", P.numel())
-    block = ca.Function(f"first_contact_block_n{n}_s{samples}", [Sx, Px], [scan(Sx, Px, inner)])
-    block_idle = ca.Function(f"first_contact_block_idle_n{n}", [Sx, Px], [Sx])
-    block_sw = ca.Function.conditional(f"first_contact_blocks_n{n}_s{samples}", [block], block_idle)
+    block = ca.Function(f"first_contact_block_{tn}_s{samples}", [Sx, Px], [scan(Sx, Px, inner)])
+    block_idle = ca.Function(f"first_contact_block_idle_{tn}", [Sx, Px], [Sx])
+    block_sw = ca.Function.conditional(f"first_contact_blocks_{tn}_s{samples}", [block], block_idle)
     zin = ca.MX.sym("z", P.numel())
     ins_mx = ca.vertsplit(zin, np.cumsum([0] + [int(x.numel()) for x in syms]).tolist())
     f1_mx = ins_mx[1]
@@ -174,10 +180,10 @@ def first_contact_kernel(n: int, samples: int, bisection: int) -> Packed:
     # bisection of the bracket, as in the dense scan
     Fa, Fb = ca.SX.sym("fa"), ca.SX.sym("fb")
     bis = ca.Function(
-        f"first_contact_bisect_n{n}_b{bisection}",
+        f"first_contact_bisect_{tn}_b{bisection}",
         [Fa, Fb, *syms],
         [_bisect(fs, n, Fa, Fb, bisection, d, obj, lo, hi, lq, free)],
     )
     fa = bis(state[2], state[3], *ins_mx)
-    fn = ca.Function(f"first_contact_n{n}_s{samples}_b{bisection}", [zin], [ca.vertcat(state[1], fa)], ["z"], ["y"])
+    fn = ca.Function(f"first_contact_{tn}_s{samples}_b{bisection}", [zin], [ca.vertcat(state[1], fa)], ["z"], ["y"])
     return Packed.stacked(fn, [int(x.numel()) for x in syms], [(1, 1), (1, 1)], [True, True])

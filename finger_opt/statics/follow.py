@@ -15,8 +15,8 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from ..model.contact import OBJECT_SIZE, gap_derivatives
 from ..model.design import design_size, design_slices
+from ..model.finger_object import contact_dims, key_gap_derivatives, pair_phalanx, profile_reach
 from .kernels import Packed, spd_solve, stored
 from .potential import solver_functions
 
@@ -40,7 +40,7 @@ PUSH_TRUST = 0.2
 
 @cache
 @stored
-def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
+def path_step_kernel(n, samples: int = PATH_SAMPLES) -> Packed:
     """Gaps along the joint-space segment of one continuation step, compiled.
 
     ``path_step(q_a, q_b, design, object) -> lower, sampled, s_min, gap_a, gap_b``
@@ -52,19 +52,24 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
     ``gap_a``, ``gap_b`` (n,) [m]: the gaps at the ends.
     """
     fs = solver_functions(n)
+    key = n
+    n, m, object_size, tn = contact_dims(key)
     q_a, q_b = ca.SX.sym("q_a", n), ca.SX.sym("q_b", n)
-    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE)
+    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", object_size)
     links = d[design_slices(n)["links"]]
+    extra = profile_reach(obj, key)
     dq = ca.fabs(q_b - q_a)
     # motion bound of link j over the whole segment [m]
-    reach = [sum((links[m] for m in range(i, j + 1)), 0) for j in range(n) for i in range(j + 1)]
+    reach = [sum((links[k] for k in range(i, j + 1)), extra) for j in range(n) for i in range(j + 1)]
     bound, r = [], 0
     for j in range(n):
         bound.append(sum((reach[r + i] * dq[i] for i in range(j + 1)), 0))
         r += j + 1
     B = ca.vertcat(*bound) / samples
+    if m != n:  # one bound per pair: its phalanx's
+        B = ca.vertcat(*[B[int(j)] for j in pair_phalanx(key)])
     gaps = [fs["free_gaps"](q_a + (k / samples) * (q_b - q_a), d, obj) for k in range(samples + 1)]
-    sampled, s_min, lower = gaps[0], ca.SX.zeros(n), gaps[0]
+    sampled, s_min, lower = gaps[0], ca.SX.zeros(m), gaps[0]
     for k in range(1, samples + 1):
         g = gaps[k]
         lower = ca.fmin(lower, (gaps[k - 1] + g - B) / 2)
@@ -73,7 +78,7 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
         sampled = ca.fmin(sampled, g)
     lower = ca.fmin(lower, sampled)
     fn = ca.Function(
-        f"path_step_n{n}_s{samples}",
+        f"path_step_{tn}_s{samples}",
         [q_a, q_b, d, obj],
         [lower, sampled, s_min, gaps[0], gaps[-1]],
         ["q_a", "q_b", "design", "object"],
@@ -84,7 +89,7 @@ def path_step_kernel(n: int, samples: int = PATH_SAMPLES) -> Packed:
 
 @cache
 @stored
-def push_out_kernel(n: int, iterations: int = PUSH_ITERATIONS) -> Packed:
+def push_out_kernel(n, iterations: int = PUSH_ITERATIONS) -> Packed:
     """The posture nearest a target that the object leaves free, near a start, compiled.
 
     ``push_out(target, start, lo, hi, free, design, object) -> q_out, gap``
@@ -97,26 +102,28 @@ def push_out_kernel(n: int, iterations: int = PUSH_ITERATIONS) -> Packed:
     the iterate.  Started from the previous sample of a followed path it slides along
     the object on that side, never jumping to the other.  ``gap`` (n,) [m]: at ``q_out``.
     """
+    key = n
+    n, m, object_size, tn = contact_dims(key)
     s = ca.SX.sym("target", n)
     q = ca.SX.sym("start", n)
     lo, hi, free = ca.SX.sym("lo", n), ca.SX.sym("hi", n), ca.SX.sym("free", n)
-    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", OBJECT_SIZE)
+    d, obj = ca.SX.sym("design", design_size(n)), ca.SX.sym("object", object_size)
     x = q
     for _ in range(iterations):
-        gd = gap_derivatives(x, d, obj, n, ca.SX.zeros(n))
+        gd = key_gap_derivatives(x, d, obj, key, ca.SX.zeros(m))
         g, J = gd["gap"], gd["dgap"] @ ca.diag(free)
         pred = g + J @ (s - x)  # the gaps at the target, to first order
         w = ca.if_else(pred < PUSH_MARGIN, 1, 0)
         Jw = ca.diag(w) @ J
         # active rows: Jw (s + Jwᵀ y − x) + g = margin; the others: y = 0
-        A = Jw @ Jw.T + ca.diag(1 - w) + 1e-14 * ca.SX.eye(n)
-        y = spd_solve(A, w * (PUSH_MARGIN - pred), n)
+        A = Jw @ Jw.T + ca.diag(1 - w) + 1e-14 * ca.SX.eye(m)
+        y = spd_solve(A, w * (PUSH_MARGIN - pred), m)
         dx = s + Jw.T @ y - x
         dx = dx * ca.fmin(1, PUSH_TRUST / ca.fmax(ca.norm_inf(dx), 1e-300))
         x = ca.fmin(ca.fmax(x + dx, lo), hi)
-    gap = gap_derivatives(x, d, obj, n)["gap"]
+    gap = key_gap_derivatives(x, d, obj, key)["gap"]
     fn = ca.Function(
-        f"push_out_n{n}_i{iterations}",
+        f"push_out_{tn}_i{iterations}",
         [s, q, lo, hi, free, d, obj],
         [x, gap],
         ["target", "start", "lo", "hi", "free", "design", "object"],
@@ -130,23 +137,32 @@ def _evaluate(ev, kernel, idx, *cols):
     return ev.call(kernel, idx, [c.T for c in cols] + [ev.D_rows[idx].T, ev.O_rows[idx].T])
 
 
-def motion_bound(links: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def motion_bound(links: np.ndarray, dq: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
     """How far any point of each link can move along a joint-space segment [m], (m, n).
 
     ``links`` (m, n) [m], ``dq`` (m, n) the segment's joint change [rad]:
     ``B_j = Σ_{i ≤ j} ℓ_ij |Δq_i|``, ``ℓ_ij`` the chain length from joint ``i`` to the
-    outboard end of link ``j``.
+    outboard end of link ``j`` (plus ``extra`` (m,) [m], how far a profile reaches beyond its link:
+    :func:`~finger_opt.model.finger_object.profile_reach`).
     """
     C = np.concatenate([np.zeros((links.shape[0], 1)), np.cumsum(links, axis=1)], axis=1)
+    if extra is not None and np.any(extra):
+        C = C + np.concatenate([np.zeros((links.shape[0], 1)), np.repeat(extra[:, None], links.shape[1], 1)], 1)
     a = np.abs(dq)
     n = links.shape[1]
     return np.stack([sum((C[:, j + 1] - C[:, i]) * a[:, i] for i in range(j + 1)) for j in range(n)], axis=1)
 
 
+def pair_motion_bound(ev, idx, dq) -> np.ndarray:
+    """:func:`motion_bound` of problems ``idx`` for each of their gaps (rows, m): its phalanx's."""
+    B = motion_bound(ev.D_rows[idx][:, design_slices(ev.n)["links"]], dq, ev.reach_rows[idx])
+    return B if ev.m == ev.n and ev.pair_phalanx is None else B[:, ev.pair_phalanx]
+
+
 def follow_allowance(ev, idx) -> np.ndarray:
-    """How deep a chord of a phalanx in contact may cut [m] (m,): ``FOLLOW_CUT (R + ρ)``."""
-    n = ev.n
-    return FOLLOW_CUT * (ev.O_rows[idx][:, 2] + ev.D_rows[idx][:, design_slices(n)["pad_radius"]])
+    """How deep a chord of a phalanx in contact may cut [m] (m,): ``FOLLOW_CUT (R + ρ)`` (object and
+    pad radius; on shapes ``r_A + r_B``, the smallest over the phalanges)."""
+    return FOLLOW_CUT * ev.radius_rows[idx]
 
 
 def check_segments(ev, idx, q_a, q_b, tol, eps, allowed=None, grow=False):
@@ -172,8 +188,9 @@ def check_segments(ev, idx, q_a, q_b, tol, eps, allowed=None, grow=False):
         qa = (q_a[u][:, None] + t[:-1, None] * da[:, None]).reshape(-1, n)
         qb = (q_a[u][:, None] + t[1:, None] * da[:, None]).reshape(-1, n)
         lo2, sa2, sm2, _, _ = _evaluate(ev, ev.path_kernel(), np.repeat(idx[u], PATH_SPLIT), qa, qb)
-        lo2, sa2 = lo2.reshape(u.size, PATH_SPLIT, n), sa2.reshape(u.size, PATH_SPLIT, n)
-        sm2 = (sm2.reshape(u.size, PATH_SPLIT, n) + np.arange(PATH_SPLIT)[None, :, None]) / PATH_SPLIT
+        m = lower.shape[1]  # gaps: n, or the pairs of a shaped object
+        lo2, sa2 = lo2.reshape(u.size, PATH_SPLIT, m), sa2.reshape(u.size, PATH_SPLIT, m)
+        sm2 = (sm2.reshape(u.size, PATH_SPLIT, m) + np.arange(PATH_SPLIT)[None, :, None]) / PATH_SPLIT
         k = np.argmin(sa2, axis=1)
         lower[u] = lo2.min(axis=1)
         sampled[u] = np.take_along_axis(sa2, k[:, None], 1)[:, 0]
@@ -200,7 +217,7 @@ def pushed_path(ev, idx, q_a, q_b, tol, allowed, lo, hi, fixed):
         rows = idx[todo]
         lo_t, hi_t, free_t = lo[todo], hi[todo], free[todo]
         P = np.empty((c, K - 1, n))
-        G = np.empty((c, K - 1, n))
+        G = np.empty((c, K - 1, ev.m))
         prev = q_a[todo]
         for k in range(1, K):  # each sample from the one before: the path slides on one side
             target = q_a[todo] + (k / K) * (q_b[todo] - q_a[todo])
@@ -271,7 +288,7 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     A, B = np.vstack([A, P[np.cumsum(T) - 1]]), np.vstack([P, q_b[cand]])
     gA, gB = np.vstack([gA, G[np.cumsum(T) - 1]]), np.vstack([G, g_ends[1][cand]])
     al = allowed[sub_who]
-    bound = (gA + gB - motion_bound(ev.D_rows[rows[sub_who]][:, :n], B - A)) / 2
+    bound = (gA + gB - pair_motion_bound(ev, rows[sub_who], B - A)) / 2
     unproven = np.flatnonzero((np.minimum(bound, np.minimum(gA, gB)) < -al).any(axis=1))
     broken = np.zeros(sub_who.size, bool)
     if unproven.size:

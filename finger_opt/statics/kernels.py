@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from ..model.finger_object import ContactLayout, shaped_geometry
 from .descent import ARMIJO, BIND_EPS_MAX, BOUND_EPS, descent_block, descent_loop
 from .first_contact import first_contact_dense, first_contact_kernel, free_posture
 from .kkt import kkt_kernel, polish_block, polish_loop
@@ -45,15 +46,31 @@ __all__ = [
 
 @lru_cache(maxsize=None)
 @stored
-def gaps_kernel(n: int) -> Packed:
-    """Packed, compiled ``free_gaps(q, design, object) -> gap`` (n,) [m]."""
+def gaps_kernel(n) -> Packed:
+    """Packed, compiled ``free_gaps(q, design, object) -> gap`` (m,) [m] (``n``: the kernels' key)."""
     return Packed(solver_functions(n)["free_gaps"])
 
 
 @lru_cache(maxsize=None)
 @stored
-def geometry_kernel(n: int) -> Packed:
-    """Packed, compiled ``phalanx_gaps`` (see :func:`finger_opt.model.contact.build_contact`)."""
+def geometry_kernel(n) -> Packed:
+    """Packed, compiled ``phalanx_gaps`` (see :func:`finger_opt.model.contact.build_contact`); for a
+    :class:`~finger_opt.model.finger_object.ContactLayout` the same per pair, with ``point_object``
+    (:func:`~finger_opt.model.finger_object.shaped_geometry`)."""
+    if isinstance(n, ContactLayout):
+        import casadi as ca
+
+        from ..model.design import design_size
+
+        q = ca.SX.sym("q", n.n)
+        d = ca.SX.sym("design", design_size(n.n))
+        obj = ca.SX.sym("object", n.object_size)
+        geo = shaped_geometry(q, d, obj, n)
+        names = ["gap", "t", "normal", "point", "u", "v", "phi", "point_object"]
+        fn = ca.Function(
+            f"pair_geometry_{n.tag}", [q, d, obj], [geo[k] for k in names], ["q", "design", "object"], names
+        )
+        return Packed(fn, matrices=("normal", "point", "point_object"))
     from ..model.finger import finger_functions
 
     return Packed(finger_functions(n).phalanx_gaps, matrices=("normal", "point"))
@@ -61,8 +78,9 @@ def geometry_kernel(n: int) -> Packed:
 
 @lru_cache(maxsize=None)
 @stored
-def statics_kernel(n: int) -> Packed:
-    """Packed, compiled eq. 25 residual (:func:`finger_opt.statics.residual.statics_function`)."""
+def statics_kernel(n: int, per: int = 1) -> Packed:
+    """Packed, compiled eq. 25 residual (:func:`finger_opt.statics.residual.statics_function`), with
+    ``per`` contacts per phalanx."""
     from .residual import statics_function
 
-    return Packed(statics_function(n))
+    return Packed(statics_function(n) if per == 1 else statics_function(n, per))

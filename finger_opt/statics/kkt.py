@@ -7,22 +7,23 @@ from functools import lru_cache
 
 import casadi as ca
 
-from ..model.contact import OBJECT_SIZE
 from ..model.design import design_size
+from ..model.finger_object import contact_dims
 from .ldl import finite_or_zero
 from .packed import Packed, stored
 from .potential import solver_functions
 
 
-def _polish_symbols(n):
+def _polish_symbols(key):
+    n, m, object_size, _tag = contact_dims(key)
     return (
         ca.SX.sym("q", n),
-        ca.SX.sym("lam", n),
-        ca.SX.sym("active", n),
+        ca.SX.sym("lam", m),
+        ca.SX.sym("active", m),
         ca.SX.sym("bound", n),
         ca.SX.sym("bound_q", n),
         ca.SX.sym("design", design_size(n)),
-        ca.SX.sym("object", OBJECT_SIZE),
+        ca.SX.sym("object", object_size),
         ca.SX.sym("f_tendon"),
     )
 
@@ -45,13 +46,14 @@ def _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
     """One Newton step on the KKT equations (none where already converged):
     ``x, lm, conv`` with ``conv`` the test at the point the step starts from."""
     Fq, Fl, conv, dgap, hL = _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)
+    m = dgap.shape[0]
     eye = ca.SX.eye(n)
     B = ca.repmat(bound, 1, n)
     Ac = ca.repmat(active, 1, n)
     Jqq = B * eye + (1 - B) * hL
-    Jql = -(1 - B) * dgap.T
+    Jql = -(ca.repmat(1 - bound, 1, m) if m != n else (1 - B)) * dgap.T
     Jlq = Ac * dgap
-    Jll = (1 - Ac) * eye
+    Jll = (1 - ca.repmat(active, 1, m)) * ca.SX.eye(m) if m != n else (1 - Ac) * eye
     J = ca.vertcat(ca.horzcat(Jqq, Jql), ca.horzcat(Jlq, Jll))
     dz = finite_or_zero(ca.solve(J, -ca.vertcat(Fq, Fl))) * (1 - conv)
     return x + dz[:n], lm + dz[n:], conv
@@ -59,7 +61,7 @@ def _kkt_step(fs, n, x, lm, active, bound, bound_q, d, obj, f_t):
 
 @lru_cache(maxsize=None)
 @stored
-def polish_block(n: int, iterations: int) -> Packed:
+def polish_block(n, iterations: int) -> Packed:
     """``iterations`` Newton steps on the KKT equations of a given active set, compiled.
 
     ``polish(q, lam, active, bound, bound_q, design, object, f_tendon) -> q_out, lam_out, converged``
@@ -71,6 +73,7 @@ def polish_block(n: int, iterations: int) -> Packed:
     """
     fs = solver_functions(n)
     syms = _polish_symbols(n)
+    n, _m, _osz, tn = contact_dims(n)
     q, lam, active, bound, bound_q, d, obj, f_t = syms
     x, lm = q, lam
     for _ in range(iterations):
@@ -78,14 +81,14 @@ def polish_block(n: int, iterations: int) -> Packed:
     # Report convergence of the final iterate, not of the one before the last step.
     conv = _kkt_residual(fs, n, x, lm, active, bound, bound_q, d, obj, f_t)[2]
     fn = ca.Function(
-        f"polish_n{n}_i{iterations}", list(syms), [x, lm, conv], _POLISH_IN, ["q_out", "lam_out", "converged"]
+        f"polish_{tn}_i{iterations}", list(syms), [x, lm, conv], _POLISH_IN, ["q_out", "lam_out", "converged"]
     )
     return Packed(fn, scalars=("converged",))
 
 
 @lru_cache(maxsize=None)
 @stored
-def polish_loop(n: int, block: int, calls: int) -> Packed:
+def polish_loop(n, block: int, calls: int) -> Packed:
     """Up to ``calls`` blocks of ``block`` KKT Newton steps in one compiled call, stopping early.
 
     ``polish_loop(q, lam, active, bound, bound_q, design, object, f_tendon)
@@ -98,43 +101,45 @@ def polish_loop(n: int, block: int, calls: int) -> Packed:
     """
     fs = solver_functions(n)
     syms = _polish_symbols(n)
+    n, m, _osz, tn = contact_dims(n)
+    nm = n + m  # the state's KKT unknowns: posture and multipliers
     q, lam, active, bound, bound_q, d, obj, f_t = syms
     # one step on the MX level: state = [x, lm, done, updates]
-    S = ca.SX.sym("state", 2 * n + 2)
+    S = ca.SX.sym("state", nm + 2)
     P = ca.vertcat(*syms[2:])
-    x2, lm2, conv = _kkt_step(fs, n, S[0:n], S[n : 2 * n], active, bound, bound_q, d, obj, f_t)
-    nxt = ca.vertcat(x2, lm2, conv, S[2 * n + 1] + (1 - conv))
-    step = ca.Function(f"polish_step_n{n}", [S, P], [nxt])
-    Ss, Ps = ca.SX.sym("state", 2 * n + 2), ca.SX.sym("params", P.numel())
-    skip = ca.Function(f"polish_skip_n{n}", [Ss, Ps], [Ss])
-    body = ca.Function.conditional(f"polish_step_or_skip_n{n}", [step], skip)
-    Sx, Px = ca.MX.sym("state", 2 * n + 2), ca.MX.sym("params", P.numel())
+    x2, lm2, conv = _kkt_step(fs, n, S[0:n], S[n:nm], active, bound, bound_q, d, obj, f_t)
+    nxt = ca.vertcat(x2, lm2, conv, S[nm + 1] + (1 - conv))
+    step = ca.Function(f"polish_step_{tn}", [S, P], [nxt])
+    Ss, Ps = ca.SX.sym("state", nm + 2), ca.SX.sym("params", P.numel())
+    skip = ca.Function(f"polish_skip_{tn}", [Ss, Ps], [Ss])
+    body = ca.Function.conditional(f"polish_step_or_skip_{tn}", [step], skip)
+    Sx, Px = ca.MX.sym("state", nm + 2), ca.MX.sym("params", P.numel())
     st = Sx
     for _ in range(block):
-        st = body(st[2 * n], st, Px)
-    blk = ca.Function(f"polish_steps_n{n}_k{block}", [Sx, Px], [st])
-    blk_sw = ca.Function.conditional(f"polish_blocks_n{n}_k{block}", [blk], skip)
-    fin_res = _kkt_residual(fs, n, S[0:n], S[n : 2 * n], active, bound, bound_q, d, obj, f_t)[2]
-    final = ca.Function(f"polish_final_n{n}", [S, P], [fin_res])
+        st = body(st[nm], st, Px)
+    blk = ca.Function(f"polish_steps_{tn}_k{block}", [Sx, Px], [st])
+    blk_sw = ca.Function.conditional(f"polish_blocks_{tn}_k{block}", [blk], skip)
+    fin_res = _kkt_residual(fs, n, S[0:n], S[n:nm], active, bound, bound_q, d, obj, f_t)[2]
+    final = ca.Function(f"polish_final_{tn}", [S, P], [fin_res])
     zin = ca.MX.sym("z", sum(int(x.numel()) for x in syms))
-    state = ca.vertcat(zin[0 : 2 * n], 0, 0)
-    params = zin[2 * n :]
+    state = ca.vertcat(zin[0:nm], 0, 0)
+    params = zin[nm:]
     for _ in range(calls):
-        state = blk_sw(state[2 * n], state, params)
+        state = blk_sw(state[nm], state, params)
     # converged: seen during the steps, or at the final iterate
-    conv_out = ca.fmax(state[2 * n], final(state, params))
-    updates = state[2 * n + 1]
-    blocks = ca.if_else(state[2 * n], ca.fmax(1, ca.ceil(updates / block)), calls)
+    conv_out = ca.fmax(state[nm], final(state, params))
+    updates = state[nm + 1]
+    blocks = ca.if_else(state[nm], ca.fmax(1, ca.ceil(updates / block)), calls)
     fn = ca.Function(
-        f"polish_loop_n{n}_k{block}_c{calls}", [zin], [ca.vertcat(state[0 : 2 * n], conv_out, blocks)], ["z"], ["y"]
+        f"polish_loop_{tn}_k{block}_c{calls}", [zin], [ca.vertcat(state[0:nm], conv_out, blocks)], ["z"], ["y"]
     )
     return Packed.stacked(
-        fn, [int(x.numel()) for x in syms], [(n, 1), (n, 1), (1, 1), (1, 1)], [False, False, True, True]
+        fn, [int(x.numel()) for x in syms], [(n, 1), (m, 1), (1, 1), (1, 1)], [False, False, True, True]
     )
 
 
 @lru_cache(maxsize=None)
 @stored
-def kkt_kernel(n: int) -> Packed:
+def kkt_kernel(n) -> Packed:
     """Packed, compiled ``kkt_data`` (see :func:`~finger_opt.statics.potential.solver_functions`)."""
     return Packed(solver_functions(n)["kkt_data"], matrices=("dgap", "hess_L"))

@@ -105,7 +105,7 @@ from .follow import (
     check_segments,
     descent_path,
     follow_allowance,
-    motion_bound,
+    pair_motion_bound,
     pushed_path,
 )
 
@@ -169,7 +169,7 @@ def check_steps(
     rest = np.arange(m)
     if g_a is not None and g_b is not None:
         allowed = np.where(np.minimum(g_a, g_b) <= deep, deep, tol)
-        bound = (g_a + g_b - motion_bound(ev.D_rows[idx][:, design_slices(n)["links"]], q_b - q_a)) / 2
+        bound = (g_a + g_b - pair_motion_bound(ev, idx, q_b - q_a)) / 2
         lower = np.minimum(bound, np.minimum(g_a, g_b))
         proven = (lower >= -allowed).all(axis=1)
         # (a step proven clean by the strict allowance needs no followed path either)
@@ -185,7 +185,7 @@ def check_steps(
         worst = np.argmax(excess, axis=1)
         rows = np.arange(rest.size)
         out.clean[rest] = ~broken
-        out.phalanx[rest] = np.where(broken, worst + 1, 0)
+        out.phalanx[rest] = np.where(broken, ev.phalanx_of(worst) + 1, 0)
         out.depth[rest] = np.where(broken, np.maximum(-sampled[rows, worst], -lower[rows, worst]), 0.0)
         out.s[rest] = np.where(broken, s_min[rows, worst], 0.0)
         if box is not None:
@@ -279,7 +279,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
     links_min = ev.D_np[design_slices(n)["links"]].min(axis=0)
     kappa_max = opt.kappa * KAPPA_MAX_FACTOR
     active = todo.copy()
-    g_acc = np.zeros((N, n))  # gaps at the last accepted posture
+    g_acc = np.zeros((N, ev.m))  # gaps at the last accepted posture
     first = np.flatnonzero(todo)
     if first.size:
         g_acc[first] = ev.gaps_many(q[first], ev.D_np[:, first], ev.O_np[:, first])

@@ -38,14 +38,15 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     """Exact KKT solve on the active set suggested by the penalty solution ``q`` (N, n) of the points
     flagged in ``valid``."""
     N, n = q.shape
+    m = ev.m  # contacts: one per phalanx against a circle, else the candidate pairs
     # our own copy: the caller keeps the penalty solution (the κ retry restarts from it)
     q = np.array(q, dtype=float, copy=True)
     # KKT data of the points to polish only (a retry polishes a few of the batch)
-    gV, gap, dgap, hL = np.zeros((N, n)), np.full((N, n), np.inf), np.zeros((N, n, n)), np.zeros((N, n, n))
-    t = np.zeros((N, n))
+    gV, gap, dgap, hL = np.zeros((N, n)), np.full((N, m), np.inf), np.zeros((N, m, n)), np.zeros((N, n, n))
+    t = np.zeros((N, m))
     rows0 = np.flatnonzero(valid)
     if rows0.size:
-        for arr, new in zip((gV, gap, dgap, hL, t), ev.kkt(q[rows0], np.zeros((rows0.size, n)), rows0)):
+        for arr, new in zip((gV, gap, dgap, hL, t), ev.kkt(q[rows0], np.zeros((rows0.size, m)), rows0)):
             arr[rows0] = new
     # A contact belongs to the initial active set if it penetrates, or if its gap
     # is within a few penalty penetrations of zero (the polish moves the finger by
@@ -70,7 +71,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     radius = np.maximum(opt.polish_radius, 5.0 * np.maximum(-gap.min(axis=1), 0.0) / links_min)
     ok = np.zeros(N, bool)
     why = [""] * N
-    merged = np.zeros((N, n), bool)
+    merged = np.zeros((N, m), bool)
     iters = np.zeros(N, int)
     hold = np.zeros((N, n))
 
@@ -85,6 +86,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     # a row that is ok, or invalid, keeps its state (apart from the clip at the end
     # of a round, which cannot change it).
     cols = np.arange(n)[None]
+    cols_c = np.arange(m)[None]
     for _round in range(opt.max_polish):
         w = np.flatnonzero(valid & ~ok)
         # A contact exactly at the joint between phalanges j and j+1 is one contact
@@ -96,12 +98,15 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
             refresh(w)
         merged[w] &= active[w]  # a merged contact stays merged while it is held
         act_w, lam_w, mrg_w, t_w = active[w], lam[w], merged[w], t[w]
-        for j in range(n - 1):
-            dup = act_w[:, j] & act_w[:, j + 1] & (t_w[:, j] >= 1.0) & (t_w[:, j + 1] <= 0.0)
-            mrg_w[:, j] |= dup
-            act_w[:, j + 1] &= ~dup
-            lam_w[:, j] += np.where(dup, lam_w[:, j + 1], 0.0)
-            lam_w[:, j + 1] = np.where(dup, 0.0, lam_w[:, j + 1])
+        if ev.pair_phalanx is None:
+            for j in range(n - 1):
+                dup = act_w[:, j] & act_w[:, j + 1] & (t_w[:, j] >= 1.0) & (t_w[:, j + 1] <= 0.0)
+                mrg_w[:, j] |= dup
+                act_w[:, j + 1] &= ~dup
+                lam_w[:, j] += np.where(dup, lam_w[:, j + 1], 0.0)
+                lam_w[:, j + 1] = np.where(dup, 0.0, lam_w[:, j + 1])
+        else:
+            merge_pairs(ev.key, act_w, lam_w, mrg_w, t_w)
         active[w], lam[w], merged[w] = act_w, lam_w, mrg_w
         newton_w = np.zeros(w.size, bool)
         if ev.polish_loop is not None and w.size:
@@ -131,7 +136,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         wrong_hi = athi_w & (hold_w < -opt.force_tol)  # upper stop resists flexion: hold ≥ 0
         out_lo = ~bset_w & (q_w < lo_w - 1e-12)
         out_hi = ~bset_w & (q_w > hi_w + 1e-12)
-        consistent = ~(neg | pen | wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
+        consistent = ~(neg | pen).any(axis=1) & ~(wrong_lo | wrong_hi | out_lo | out_hi).any(axis=1)
         near_w = np.max(np.abs(q_w - q_descent[w]), axis=1) <= radius[w]
         ok_w = consistent & newton_w & near_w
         ok[w] = ok_w
@@ -163,7 +168,7 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         # open there, and restart from the descent solution.
         cstall = ~newton_c & ~held.any(axis=1) & (act_c.sum(axis=1) > 1)
         most_open = np.argmax(np.where(act_c, gap0[c], -np.inf), axis=1)
-        drop = cstall[:, None] & (cols == most_open[:, None])
+        drop = cstall[:, None] & (cols_c == most_open[:, None])
         act_c = act_c & ~drop
         q[c] = np.where(cstall[:, None], q_descent[c], q[c])
         lam_c = np.where(cstall[:, None], np.where(act_c, lam0[c], 0.0), np.where(drop, 0.0, lam_c))
@@ -195,6 +200,26 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     return Polished(q, lam, active, hold, bound, ok, why, merged, iters)
 
 
+def merge_pairs(layout, active, lam, merged, t) -> None:
+    """The pair merge of design §3.2, in place on rows of a batch (arrays (rows, m)): among active
+    pairs with equal merge keys (vertex against vertex: the two body vertices; a vertex on a flat:
+    the pair itself) only the first stays active, with the others' multipliers added to it and
+    ``merged`` set.  This is today's joint merge (two capsules' end caps at their joint) for pairs."""
+    clipped = active & ((t <= 0.0) | (t >= 1.0))
+    for r in np.flatnonzero(clipped.sum(axis=1) > 1):
+        first = {}
+        for c in np.flatnonzero(clipped[r]):
+            key = layout.merge_key(int(c), float(t[r, c]))
+            if key in first:
+                k = first[key]
+                lam[r, k] += lam[r, c]
+                lam[r, c] = 0.0
+                active[r, c] = False
+                merged[r, k] = True
+            else:
+                first[key] = c
+
+
 def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_hi, opt: SolverOptions, radius: float):
     """Exact equilibrium of point ``k`` when its contacts and stops over-determine the posture.
 
@@ -205,7 +230,7 @@ def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_
     active, hold, at_lo, at_hi)`` or None if this is not a consistent
     equilibrium either.
     """
-    n = q0.size
+    n, m = q0.size, ev.m
     held = fixed | at_lo | at_hi
     free = ~held
     if not active.any() or active.sum() < free.sum():
@@ -217,7 +242,7 @@ def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_
     q = q0.copy()
     A = np.flatnonzero(active)
     for _ in range(30):
-        gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, n)), idx))
+        gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, m)), idx))
         g = gap[A]
         if np.max(np.abs(g)) <= 1e-15:
             break
@@ -225,11 +250,11 @@ def _overdetermined(ev: Evaluator, k: int, q0, lo, hi, fixed, active, at_lo, at_
         dq = np.zeros(n)
         dq[free] = -np.linalg.lstsq(Jf, g, rcond=None)[0]
         q = np.clip(q + dq, lo, hi)
-    gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, n)), idx))
+    gV, gap, dgap, _, _ = (a[0] for a in ev.kkt(q[None], np.zeros((1, m)), idx))
     if np.max(np.abs(gap[A])) > opt.penetration_tol or np.max(np.abs(q - q0)) > radius:
         return None
     lam_a, res = nnls(dgap[np.ix_(A, np.flatnonzero(free))].T, gV[free])
-    lam = np.zeros(n)
+    lam = np.zeros(m)
     lam[A] = lam_a
     stat = gV - dgap.T @ lam
     d, sl = ev.D_np[:, k], design_slices(n)

@@ -24,8 +24,8 @@ from functools import lru_cache
 
 import casadi as ca
 
-from ..model.contact import OBJECT_SIZE, gap_derivatives
 from ..model.design import design_size
+from ..model.finger_object import contact_dims, key_gap_derivatives
 from ..model.pulley import tendon_length
 from ..model.spring import spring_energy
 
@@ -36,8 +36,12 @@ def potential(q: ca.SX, d: ca.SX, f_t: ca.SX, n: int) -> ca.SX:
 
 
 @lru_cache(maxsize=None)
-def solver_functions(n: int) -> dict[str, ca.Function]:
+def solver_functions(key) -> dict[str, ca.Function]:
     """Functions the equilibrium solver evaluates (batched with ``map``).
+
+    ``key`` is the phalanx count ``n`` (a circle against capsules: one gap per phalanx) or a
+    :class:`~finger_opt.model.finger_object.ContactLayout` (``m`` pair gaps; below, ``(n)`` for
+    the gaps reads ``(m)``).
 
     ``penalty_data(q, design, object, f_tendon, kappa) -> value, grad_V (n), gap (n), dgap (n, n), hess_L (n, n)``
         Penalised potential, the gradient of the unpenalised potential, the
@@ -52,27 +56,28 @@ def solver_functions(n: int) -> dict[str, ca.Function]:
     ``free_gaps(q, design, object) -> gap (n)``
         Gaps alone, for sampling the contact-free closing path.
     """
+    n, m, object_size, _tag = contact_dims(key)
     q = ca.SX.sym("q", n)
     d = ca.SX.sym("design", design_size(n))
-    obj = ca.SX.sym("object", OBJECT_SIZE)
+    obj = ca.SX.sym("object", object_size)
     f_t = ca.SX.sym("f_tendon")
     kappa = ca.SX.sym("kappa")
-    lam = ca.SX.sym("lam", n)
+    lam = ca.SX.sym("lam", m)
     V = potential(q, d, f_t, n)
     grad_V = ca.gradient(V, q)
     hess_V = ca.hessian(V, q)[0]
     # Gaps and their derivatives in closed form (model.contact.gap_derivatives):
     # a fifth of the instructions of CasADi's second derivatives of
     # phalanx_gaps, which the proof keeps using, independently.
-    gap = gap_derivatives(q, d, obj, n)["gap"]
+    gap = key_gap_derivatives(q, d, obj, key)["gap"]
     pen = ca.fmin(gap, 0)
     value = V + kappa * ca.dot(pen, pen) / 2
     # The penalty's own multiplier estimate λ = κ·max(0, −g): the curvature of
     # the constraints weighted by it is what keeps full Newton steps along a
     # curved contact surface acceptable (without it they are rejected).
-    pd = gap_derivatives(q, d, obj, n, kappa * pen)
+    pd = key_gap_derivatives(q, d, obj, key, kappa * pen)
     hess_curv = hess_V + pd["hess"]
-    kd = gap_derivatives(q, d, obj, n, -lam)
+    kd = key_gap_derivatives(q, d, obj, key, -lam)
     hess_L = hess_V + kd["hess"]
     # cse: the penalty weights and the gap derivatives share the gaps
     opts = {"cse": True}

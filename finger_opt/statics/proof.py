@@ -9,7 +9,8 @@ from . import kernels
 from .evaluator import Evaluator
 from .options import SolverOptions, residual_tolerance, torque_scale
 from .polish import Polished
-from .solution import BatchEquilibrium
+from .shaped_proof import exact_min_gap, pair_slots
+from .solution import BatchEquilibrium, PairArrays
 
 
 def prove(
@@ -37,20 +38,28 @@ def prove(
     q, lam, active, hold, bound = res.q, res.lam, res.active, res.hold, res.bound
     N, n = q.shape
     all_idx = np.arange(N)
-    gap, t, normal, point, uu, vv, phi = ev.call(kernels.geometry_kernel(n), all_idx, [q.T, ev.D_np, ev.O_np])
-    f_c = np.zeros((N, 2 * n))
-    f_c[:, 0::2] = np.where(active, lam, 0.0)
+    shaped = ev.pair_phalanx is not None
+    geo = ev.call(kernels.geometry_kernel(ev.key), all_idx, [q.T, ev.D_np, ev.O_np])
+    gap, t, normal, point, uu, vv, phi = geo[:7]
+    # the contacts of eq. 25 in slots: contact s·n + j is the s-th pair of phalanx j
+    slot = pair_slots(ev.pair_phalanx, n) if shaped else np.arange(n)
+    per = int(slot.max()) // n + 1
+    U, V, PHI = (np.zeros((N, per * n)) for _ in range(3))
+    U[:, slot], V[:, slot], PHI[:, slot] = uu, vv, phi
+    f_c = np.zeros((N, 2 * per * n))
+    f_c[:, 2 * slot] = np.where(active, lam, 0.0)
     tau_lim = np.where(np.abs(bound) == 1, hold, 0.0)
     tau_brk = np.where(bound == 2, hold, 0.0)
     # eq. 25 from Kane's contact Jacobian: independent of the gap gradients the solver used
     resid = ev.call(
-        kernels.statics_kernel(n),
+        kernels.statics_kernel(n, per) if per > 1 else kernels.statics_kernel(n),
         all_idx,
-        [q.T, ev.D_np, uu.T, vv.T, phi.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T],
+        [q.T, ev.D_np, U.T, V.T, PHI.T, f_c.T, tendon.reshape(1, -1), tau_brk.T, tau_lim.T],
     )[0]
     resid_max = np.max(np.abs(resid), axis=1)
     res_tol = residual_tolerance(opt, torque_scale(q, k, p, r, tendon, hold))
-    min_gap = gap.min(axis=1)
+    # on shapes the exact gap (it also sees cores that overlap, which no pair does)
+    min_gap = gap.min(axis=1) if not shaped else exact_min_gap(ev, q, gap)
     eig = reduced_min_eig(ev, q, lam, active, bound, opt, np.flatnonzero(converged))
     with np.errstate(invalid="ignore"):
         bad_res = converged & ~(np.isfinite(resid_max) & (resid_max <= res_tol))
@@ -67,6 +76,14 @@ def prove(
         reason[j] = "joint outside its limits"
     converged = converged & ~(bad_res | bad_pen | bad_eig | bad_lim)
     force = np.einsum("kij,kj->ki", normal, np.where(active, lam, 0.0))
+    pairs = None
+    if shaped:
+        pairs = PairArrays(ev.key, lam=np.where(active, lam, 0.0), active=active, normal=normal, point=point, t=t)
+        pairs.point_object = geo[7]
+        pairs.u, pairs.v, pairs.phi = uu, vv, phi
+        lam, active, normal, point, uu, vv, t, phi, merged = pairs.per_phalanx(gap, res.merged)
+    else:
+        merged = res.merged
     return BatchEquilibrium(
         q=q,
         lam=np.where(active, lam, 0.0),
@@ -88,9 +105,10 @@ def prove(
         phi=phi,
         tendon=tendon,
         iterations=iterations,
-        merged=res.merged,
+        merged=merged,
         brake_limit=brake_limit,
         residual_tol=res_tol,
+        pairs=pairs,
     )
 
 

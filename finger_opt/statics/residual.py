@@ -32,21 +32,24 @@ from ..model.spring import spring_torque
 
 
 @lru_cache(maxsize=None)
-def statics_function(n: int) -> ca.Function:
+def statics_function(n: int, per: int = 1) -> ca.Function:
     """``statics(q, design, u, v, phi, f_contact, f_tendon, tau_brake, tau_limit) -> residual``.
 
-    Shapes: q, u, v, phi, tau_brake, tau_limit (n,); f_contact (2n,); f_tendon
+    Shapes: q, tau_brake, tau_limit (n,); u, v, phi (per·n,); f_contact (2·per·n,); f_tendon
     scalar; residual (n,) [N·m].  ``(u_i, v_i)`` locate the contact on phalanx
-    ``i`` in its frame [m]; a phalanx without contact has zero force there.
+    ``i`` in its frame [m]; a phalanx without contact has zero force there.  With ``per``
+    contacts per phalanx (a flat pad on a box face has two), contact ``s·n + i`` is the
+    ``s``-th on phalanx ``i``.
     """
     q = ca.SX.sym("q", n)
     d = ca.SX.sym("design", design_size(n))
-    u, v, phi = ca.SX.sym("u", n), ca.SX.sym("v", n), ca.SX.sym("phi", n)
-    f_c = ca.SX.sym("f_contact", 2 * n)
+    u, v, phi = ca.SX.sym("u", per * n), ca.SX.sym("v", per * n), ca.SX.sym("phi", per * n)
+    f_c = ca.SX.sym("f_contact", 2 * per * n)
     f_t = ca.SX.sym("f_tendon")
     tau_b, tau_l = ca.SX.sym("tau_brake", n), ca.SX.sym("tau_limit", n)
-    J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
-    R = contact_rotation(q, d, phi, n)
+    slots = [slice(s * n, (s + 1) * n) for s in range(per)]
+    J = ca.jacobian(ca.vertcat(*[p for sl in slots for p in material_points(q, d, u[sl], v[sl], n)]), q)
+    R = ca.diagcat(*[contact_rotation(q, d, phi[sl], n) for sl in slots])
     J_tr = ca.jacobian(tendon_length(q, d, n), q)
     res = J.T @ (R @ f_c) + spring_torque(q, d, n) + tau_b + tau_l - J_tr.T * f_t
     return ca.Function(

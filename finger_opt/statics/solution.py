@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.finger_object import ContactLayout, FingerPair
 from .path import ClosingPath
 
 
@@ -28,8 +29,13 @@ class Contact:
         Contact point in the phalanx frame [m] (eq. 9).
     phi : float
         Angle of the normal from the phalanx's ``a_x`` [rad] (90° on the pad).
-    region : {'pad', 'inboard end', 'outboard end', 'joint'}
-        Where on the capsule the contact lies.
+    region : {'pad', 'inboard end', 'outboard end', 'joint', 'profile edge i', 'profile vertex i'}
+        Where on the capsule (or on the phalanx's profile) the contact lies.
+    pair : FingerPair or None
+        The candidate pair (:class:`~finger_opt.model.finger_object.FingerPair`) on a shaped object or
+        profiled phalanx; None against a circle with capsules (one pair per phalanx).
+    point_object : ndarray, shape (2,) or None
+        Contact point on the object's surface [m] (shaped objects).
     """
 
     phalanx: int
@@ -40,6 +46,8 @@ class Contact:
     v: float
     phi: float
     region: str
+    pair: FingerPair | None = None
+    point_object: np.ndarray | None = None
 
     @property
     def force_on_object(self) -> np.ndarray:
@@ -124,6 +132,11 @@ class BatchEquilibrium:
     touching phalanx j+1 at their shared joint; ``residual_tol`` (N,) the residual
     tolerance each point was checked against [N·m]; ``path`` list of N
     :class:`~.path.ClosingPath` (with ``SolverOptions.record_path``, else None).
+
+    On a shaped object or with profiled phalanges (``pairs`` not None) a phalanx can touch at
+    several pairs (a flat pad on a face: two): the per-phalanx arrays then describe each phalanx's
+    strongest active pair (its nearest pair where none is active), ``active`` is any pair of it
+    active, and ``pairs`` (:class:`PairArrays`) holds every pair; ``force_on_object`` sums them all.
     """
 
     q: np.ndarray
@@ -150,6 +163,7 @@ class BatchEquilibrium:
     brake_limit: np.ndarray | None = None
     residual_tol: np.ndarray | None = None
     path: list | None = None
+    pairs: PairArrays | None = None
 
     def __len__(self) -> int:
         return len(self.converged)
@@ -175,8 +189,8 @@ class BatchEquilibrium:
                 residual_tol=self._res_tol(k),
                 path=None if self.path is None else self.path[k],
             )
-        contacts = []
-        for j in np.flatnonzero(self.active[k]):
+        contacts = [] if self.pairs is None else self.pairs.contacts(k)
+        for j in np.flatnonzero(self.active[k]) if self.pairs is None else ():
             t = self.t[k, j]
             if t <= 0.0:
                 region = "inboard end"
@@ -229,3 +243,103 @@ class BatchEquilibrium:
     def active_merged(self, k: int, j: int) -> bool:
         """Whether the contact on phalanx j+1 (0-based j) also touches phalanx j+2 at their joint."""
         return bool(self.merged[k, j])
+
+
+@dataclass
+class PairArrays:
+    """Every candidate pair of a batch on a shaped object (N points, m pairs of ``layout``).
+
+    ``lam`` (N, m) normal forces [N]; ``active`` (N, m); ``normal`` (N, 2, m) from the finger into
+    the object; ``point`` (N, 2, m) on the finger surface, ``point_object`` (N, 2, m) on the object's
+    [m]; ``u``, ``v``, ``phi``, ``t`` (N, m) as the per-phalanx arrays; ``phalanx`` (m,) 0-based.
+    ``key(k, c)`` is pair ``c``'s merge key at point ``k`` (design §3.2).
+    """
+
+    layout: ContactLayout
+    lam: np.ndarray
+    active: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray
+    t: np.ndarray
+    point_object: np.ndarray | None = None
+    u: np.ndarray | None = None
+    v: np.ndarray | None = None
+    phi: np.ndarray | None = None
+
+    @property
+    def phalanx(self) -> np.ndarray:
+        return self.layout.pair_phalanx
+
+    def key(self, k: int, c: int):
+        return self.layout.merge_key(c, float(self.t[k, c]))
+
+    def per_phalanx(self, gap: np.ndarray, merged: np.ndarray):
+        """The per-phalanx arrays of :class:`BatchEquilibrium` from the pairs: ``lam, active, normal,
+        point, u, v, t, phi, merged`` of each phalanx's strongest active pair (nearest if none)."""
+        N, n = self.lam.shape[0], self.layout.n
+        score = np.where(self.active, self.lam, -np.inf)
+        out_idx = np.zeros((N, n), int)
+        for j in range(n):
+            cols = np.flatnonzero(self.phalanx == j)
+            strongest = cols[np.argmax(score[:, cols], axis=1)]
+            nearest = cols[np.argmin(np.nan_to_num(gap[:, cols], nan=np.inf), axis=1)]
+            out_idx[:, j] = np.where(self.active[:, cols].any(axis=1), strongest, nearest)
+        rows = np.arange(N)[:, None]
+
+        def pick(a):
+            return a[rows, out_idx]
+
+        def pick2(a):
+            return np.stack([a[:, 0][rows, out_idx], a[:, 1][rows, out_idx]], axis=1)
+
+        act = np.stack([self.active[:, self.phalanx == j].any(axis=1) for j in range(n)], axis=1)
+        mrg = pick(merged) & act
+        return (
+            pick(self.lam),
+            act,
+            pick2(self.normal),
+            pick2(self.point),
+            pick(self.u),
+            pick(self.v),
+            pick(self.t),
+            pick(self.phi),
+            mrg,
+        )
+
+    def region(self, k: int, c: int) -> str:
+        """Where on the finger pair ``c`` touches at point ``k`` (see :class:`Contact`)."""
+        pr = self.layout.pairs[c]
+        capsule = self.layout.profiles[pr.phalanx] == 0
+        t = float(self.t[k, c])
+        if pr.kind == "object":  # an object vertex on a finger edge
+            if capsule:
+                return "pad" if 0.0 < t < 1.0 else ("inboard end" if t <= 0.0 else "outboard end")
+            if 0.0 < t < 1.0:
+                return f"profile edge {pr.edge[0]}"
+            return f"profile vertex {pr.edge[0] if t <= 0.0 else pr.edge[1]}"
+        if not capsule:
+            return f"profile vertex {pr.vertex}"
+        if pr.vertex == 0:
+            return "inboard end"
+        inner = pr.phalanx + 1 < self.layout.n and self.layout.profiles[pr.phalanx + 1] == 0
+        return "joint" if inner else "outboard end"
+
+    def contacts(self, k: int) -> list[Contact]:
+        """The active pairs of point ``k`` as :class:`Contact` s (a merged pair once)."""
+        out = []
+        for c in np.flatnonzero(self.active[k]):
+            out.append(
+                Contact(
+                    phalanx=int(self.phalanx[c] + 1),
+                    point=self.point[k, :, c].copy(),
+                    normal=self.normal[k, :, c].copy(),
+                    normal_force=float(self.lam[k, c]),
+                    u=float(self.u[k, c]),
+                    v=float(self.v[k, c]),
+                    phi=float(self.phi[k, c]),
+                    region=self.region(k, c),
+                    pair=self.layout.pairs[c],
+                    point_object=None if self.point_object is None else self.point_object[k, :, c].copy(),
+                )
+            )
+        return out
