@@ -34,6 +34,20 @@ class ConfigError(FingerOptError):
         super().__init__(f"{path}: {message}" if path else message)
 
 
+class NeedsCircle(ConfigError, TypeError):
+    """An analysis that so far works on circular objects only was given another shape.
+
+    A :class:`ConfigError` (one line, exit status 2, at ``object.shape``) for the user who asked, and a
+    ``TypeError`` for code that asks a shape for its radius.
+    """
+
+    def __init__(self, what: str, count: int):
+        super().__init__(
+            "object.shape",
+            f"{what} works on circular objects only (shape: circle); this object is a {count}-vertex outline",
+        )
+
+
 class AnalysisError(FingerOptError):
     """An analysis ran but found no valid answer (a solve that did not converge); exit status 1."""
 

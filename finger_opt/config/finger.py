@@ -13,10 +13,24 @@ from pydantic import BaseModel, Field
 
 from ..errors import ConfigError
 from ..model.design import FingerDesign
+from ..model.shape import phalanx_profile
 from ..units import DEG_TO_RAD, MM_TO_M
 from .validate import STRICT
 
 PerJoint = Union[float, list[float]]
+
+
+class ProfileSpec(BaseModel):
+    """``profiles[i]`` — a phalanx's outline: a convex polygon in the phalanx frame grown by ``radius_mm``.
+
+    ``u`` (the first coordinate) runs along the link from the inboard joint, ``v`` across it towards
+    the palmar side, both in mm; the vertices are listed counter-clockwise in that ``(u, v)`` frame.
+    """
+
+    model_config = STRICT
+
+    vertices_mm: list[list[float]] = Field(min_length=1)
+    radius_mm: float
 
 
 class FingerDesignSpec(BaseModel):
@@ -32,6 +46,7 @@ class FingerDesignSpec(BaseModel):
     preload_deg: list[float]
     damping_Nms_per_rad: PerJoint = 0.0
     brake_limit_Nm: Optional[list[float]] = None
+    profiles: Optional[list[Optional[ProfileSpec]]] = None
 
 
 class FingerSpec(FingerDesignSpec):
@@ -93,6 +108,7 @@ def finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None, flexio
                 raise ConfigError(f"{prefix}.brake_limit_Nm[{i}]", "must be >= 0")
         brake = np.array(f.brake_limit_Nm)
     return FingerDesign(
+        profiles=phalanx_profiles(f.profiles, n, f"{prefix}.profiles"),
         links=np.array(f.links_mm) * MM_TO_M,
         pad_radius=f.pad_radius_mm * MM_TO_M,
         joint_limits=np.array(f.joint_limits_deg) * DEG_TO_RAD,
@@ -104,6 +120,25 @@ def finger_design(f: FingerDesignSpec, prefix: str = "finger", base=None, flexio
         base=np.array(base if base is not None else getattr(f, "base_mm", [0.0, 0.0])) * MM_TO_M,
         flexion=flexion or getattr(f, "flexion", "ccw"),
     )
+
+
+def phalanx_profiles(profiles, n: int, path: str) -> tuple | None:
+    """``profiles:`` (one entry per phalanx, null: the capsule) as SI shapes in the phalanx frames."""
+    if profiles is None:
+        return None
+    check_lengths(profiles, n, path)
+    out = []
+    for i, p in enumerate(profiles):
+        if p is None:
+            out.append(None)
+            continue
+        for j, v in enumerate(p.vertices_mm):
+            if len(v) != 2:
+                raise ConfigError(f"{path}[{i}].vertices_mm[{j}]", f"must be [u, v], got {len(v)} items")
+        out.append(
+            phalanx_profile(np.array(p.vertices_mm, float) * MM_TO_M, p.radius_mm * MM_TO_M, path=f"{path}[{i}]")
+        )
+    return None if all(p is None for p in out) else tuple(out)
 
 
 def locked_angles(values, design: FingerDesign, path: str) -> np.ndarray:

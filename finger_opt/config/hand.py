@@ -31,9 +31,11 @@ from ..errors import ConfigError
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.scene import Scene
+from ..model.shape import Shape, circle_radius
 from ..units import MM_TO_M
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerDesignSpec, finger_design, locked_angles
+from .objects import HandObjectSpec, object_shape
 from .tolerances import TolerancesSpec, tolerance_validator
 from .validate import STRICT, validate_spec
 from .yaml_io import load_yaml, parse_yaml
@@ -59,15 +61,7 @@ class HandSpec(BaseModel):
     base_spacing_mm: Optional[float] = Field(default=None, gt=0)
     fingers: Optional[list[HandFingerSpec]] = Field(default=None, min_length=1)
     locked_deg: Optional[list[Optional[float]]] = None
-
-
-class HandObjectSpec(BaseModel):
-    """``object:`` of a hand problem; the centre is optional."""
-
-    model_config = STRICT
-
-    radius_mm: float = Field(gt=0)
-    center_mm: Optional[list[float]] = Field(default=None, min_length=2, max_length=2)
+    coupled: Union[bool, Literal["auto"]] = "auto"
 
 
 class FieldSpec(BaseModel):
@@ -145,10 +139,9 @@ class HandProblem:
     hand : Hand
     tendon : float
         [N], the same for every finger.
-    object_radius : float
-        [m]
-    object_center : ndarray, shape (2,)
-        Pull-in position and pullout start [m]; default: on the centre line touching the palm.
+    object : Shape
+        The object, placed at the pull-in position and pullout start (``object.center_mm``; default: on
+        the centre line resting on the palm) and turned by ``object.angle_deg``.
     xs, ys : ndarray
         Field grid [m].
     goal : {'palm', 'grasp'}
@@ -174,6 +167,10 @@ class HandProblem:
         The ``friction:`` block (coefficients per finger and phalanx, palm, object rotation).
     increment : float
         Load increment of the frictional pullout [N].
+    coupled : bool or None
+        ``hand.coupled``: solve the fingers as one system with finger–finger contact (True), each finger
+        alone against the object (False, superposition), or None (``auto``): coupled where fingers reach
+        each other.
     spec : HandProblemSpec
     source : str
     brakes : BrakeSettings or None
@@ -183,8 +180,7 @@ class HandProblem:
     name: str
     hand: Hand
     tendon: float
-    object_radius: float
-    object_center: np.ndarray
+    object: Shape
     xs: np.ndarray
     ys: np.ndarray
     goal: str
@@ -204,7 +200,18 @@ class HandProblem:
     brakes: Optional[BrakeSettings] = None
     friction: Any = None
     increment: float = 0.1
+    coupled: bool | None = None
     kind: ClassVar[str] = "hand"
+
+    @property
+    def object_center(self) -> np.ndarray:
+        """The object's centre (2,) [m]: the pull-in position and pullout start."""
+        return self.object.center
+
+    @property
+    def object_radius(self) -> float:
+        """A circular object's radius [m] (``TypeError`` for another shape)."""
+        return circle_radius(self.object)
 
     @property
     def designs(self) -> list:
@@ -218,7 +225,7 @@ class HandProblem:
 
     def scene(self) -> Scene:
         """The hand and its object at ``object.center_mm``, with the ``friction:`` block."""
-        return Scene(self.hand, self.object_center, self.object_radius, self.tendon, self.friction, self.name)
+        return Scene(self.hand, self.object, self.tendon, self.friction, self.name)
 
 
 def _friction(spec: FrictionSpec | None, fingers) -> Any:
@@ -297,13 +304,7 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
             locked.append(locked_angles(pl.locked_deg, d, f"hand.fingers[{i}].locked_deg"))
         else:
             locked.append(locked_angles(h.locked_deg, d, "hand.locked_deg"))
-    radius = spec.object.radius_mm * MM_TO_M
-    center = np.array([0.0, radius]) if spec.object.center_mm is None else np.array(spec.object.center_mm) * MM_TO_M
-    if center[1] < radius - 1e-12:
-        raise ConfigError(
-            "object.center_mm[1]",
-            f"must be >= radius_mm ({spec.object.radius_mm:g}): the object would overlap the palm",
-        )
+    shape = object_shape(spec.object, on_palm=True)
     xs = _grid(spec.field.x_mm, "field.x_mm")
     ys = _grid(spec.field.y_mm, "field.y_mm")
     nmin = min(f.n for f in fingers)  # a locked joint must exist on every finger
@@ -315,8 +316,8 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         name=spec.name or (Path(source).stem if source else ""),
         hand=Hand(tuple(fingers), tuple(locked)),
         tendon=float(spec.tendon_N),
-        object_radius=radius,
-        object_center=center,
+        object=shape,
+        coupled={"auto": None, True: True, False: False}[h.coupled],
         xs=xs,
         ys=ys,
         goal=acq.goal,

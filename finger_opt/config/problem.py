@@ -19,21 +19,13 @@ from pydantic import BaseModel, Field, model_validator
 from ..model.design import FingerDesign
 from ..model.hand import Hand
 from ..model.scene import Scene
-from ..units import MM_TO_M
+from ..model.shape import Shape, circle_radius
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerSpec, finger_design, locked_angles
+from .objects import ObjectSpec, object_shape
 from .tolerances import TolerancesSpec, tolerance_validator
 from .validate import STRICT, validate_spec
 from .yaml_io import load_yaml, parse_yaml
-
-
-class ObjectSpec(BaseModel):
-    """``object:`` — the circular object (planar section of a sphere or cylinder)."""
-
-    model_config = STRICT
-
-    radius_mm: float = Field(gt=0)
-    center_mm: list[float] = Field(min_length=2, max_length=2)
 
 
 class ProblemSpec(BaseModel):
@@ -62,10 +54,8 @@ class FingerProblem:
     design : FingerDesign
     tendon : float
         Tendon tension [N].
-    object_center : ndarray, shape (2,)
-        [m]
-    object_radius : float
-        [m]
+    object : Shape
+        The object, placed at ``object.center_mm`` and turned by ``object.angle_deg``.
     locked : ndarray, shape (n,)
         Locked joint angles [rad], NaN for free joints.
     spec : ProblemSpec
@@ -79,13 +69,22 @@ class FingerProblem:
     name: str
     design: FingerDesign
     tendon: float
-    object_center: np.ndarray
-    object_radius: float
+    object: Shape
     locked: np.ndarray
     spec: ProblemSpec
     source: str = ""
     brakes: Optional[BrakeSettings] = None
     kind: ClassVar[str] = "finger"
+
+    @property
+    def object_center(self) -> np.ndarray:
+        """The object's centre (2,) [m]."""
+        return self.object.center
+
+    @property
+    def object_radius(self) -> float:
+        """A circular object's radius [m] (``TypeError`` for another shape)."""
+        return circle_radius(self.object)
 
     @property
     def designs(self) -> list[FingerDesign]:
@@ -99,9 +98,7 @@ class FingerProblem:
 
     def scene(self) -> Scene:
         """The finger (a hand of one, its ``locked_deg``) with its object, frictionless."""
-        return Scene(
-            Hand((self.design,), (self.locked,)), self.object_center, self.object_radius, self.tendon, None, self.name
-        )
+        return Scene(Hand((self.design,), (self.locked,)), self.object, self.tendon, None, self.name)
 
 
 def parse_problem(data: Any, source: str = "") -> FingerProblem:
@@ -120,8 +117,7 @@ def parse_problem(data: Any, source: str = "") -> FingerProblem:
         name=spec.name or (Path(source).stem if source else ""),
         design=design,
         tendon=float(spec.tendon_N),
-        object_center=np.array(spec.object.center_mm) * MM_TO_M,
-        object_radius=spec.object.radius_mm * MM_TO_M,
+        object=object_shape(spec.object),
         locked=locked,
         spec=spec,
         source=source,

@@ -25,7 +25,7 @@ def validate_spec(model: type[BaseModel], data: Any, source: str = ""):
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise _first_error(exc, model) from None
+        raise _first_error(exc, model, data=data) from None
 
 
 def _type_name(err: dict) -> str:
@@ -84,10 +84,19 @@ def _not_whole(v: float) -> str:
     return f"must be a whole number, written as one (e.g. {int(v)}), not as a float (got {v!r})"
 
 
-def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:
-    """Field names of the model that owns the key at ``loc`` (for 'unknown key' hints)."""
+def _valid_keys(model: type[BaseModel], loc: tuple, data: Any = None) -> list[str] | None:
+    """Field names of the model that owns the key at ``loc`` (for 'unknown key' hints).
+
+    A schema whose keys depend on the block's own contents (the object's ``shape``) narrows them with
+    a ``valid_keys(block)`` classmethod; ``data`` is the parsed file it is looked up in.
+    """
     cur: Any = model
+    block = data
     for part in loc[:-1]:
+        try:
+            block = block[part]
+        except (KeyError, IndexError, TypeError):
+            block = None
         if isinstance(cur, type) and issubclass(cur, BaseModel) and isinstance(part, str):
             f = cur.model_fields.get(part)
             if f is None:
@@ -104,11 +113,12 @@ def _valid_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:
         else:
             return None
     if isinstance(cur, type) and issubclass(cur, BaseModel):
-        return list(cur.model_fields)
+        narrow = getattr(cur, "valid_keys", None)
+        return list(narrow(block) if narrow is not None and isinstance(block, dict) else cur.model_fields)
     return None
 
 
-def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> ConfigError:
+def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = (), data: Any = None) -> ConfigError:
     errs = exc.errors(include_url=False)
 
     # Union members show up as extra location parts ('float', 'list[float]'); keep
@@ -122,7 +132,7 @@ def _first_error(exc: ValidationError, model: type[BaseModel], prefix: tuple = (
     loc = clean(err["loc"])
     msg = _message(err)
     if err["type"] == "extra_forbidden":
-        keys = _valid_keys(model, err["loc"])
+        keys = _valid_keys(model, err["loc"], data)
         if keys:
             msg += f" (valid keys: {', '.join(keys)})"
     return ConfigError(format_path(prefix + loc), msg)

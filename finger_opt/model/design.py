@@ -41,6 +41,11 @@ class FingerDesign:
     flexion : {'ccw', 'cw'}
         ``ccw``: first angle from the palm's +x axis, flexion counter-clockwise;
         ``cw``: the mirror image about the palm's y axis.
+    profiles : tuple of (Shape or None), length n, or None
+        Phalanx outlines (:func:`finger_opt.model.shape.phalanx_profile`) in each phalanx's frame:
+        ``u`` along the link from its inboard joint (``a_x``), ``v`` along ``a_y`` (palmar).  None,
+        or a None entry: today's capsule (the link grown by ``pad_radius``).  Not part of
+        :func:`design_vector`.
     """
 
     links: np.ndarray
@@ -53,6 +58,7 @@ class FingerDesign:
     brake_limit: np.ndarray | None = None
     base: np.ndarray = field(default_factory=lambda: np.zeros(2))
     flexion: str = "ccw"
+    profiles: tuple | None = None
 
     def __post_init__(self):
         n = len(np.atleast_1d(self.links))
@@ -69,6 +75,11 @@ class FingerDesign:
         object.__setattr__(self, "pad_radius", float(self.pad_radius))
         if self.flexion not in ("ccw", "cw"):
             raise ValueError(f"flexion must be 'ccw' or 'cw', not {self.flexion!r}")
+        if self.profiles is not None:
+            profiles = tuple(self.profiles)
+            if len(profiles) != n:
+                raise ValueError(f"profiles must have one entry per phalanx ({n}), got {len(profiles)}")
+            object.__setattr__(self, "profiles", None if all(p is None for p in profiles) else profiles)
         for a in (self.links, self.joint_limits, self.pulley_radii, self.stiffness, self.preload):
             a.setflags(write=False)
 
@@ -76,6 +87,11 @@ class FingerDesign:
     def n(self) -> int:
         """Number of phalanges (= joints)."""
         return len(self.links)
+
+    @property
+    def profiled(self) -> bool:
+        """Some phalanx has an outline other than the capsule."""
+        return self.profiles is not None
 
     @property
     def mirror(self) -> float:

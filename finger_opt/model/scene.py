@@ -12,20 +12,19 @@ import numpy as np
 
 from .friction import FrictionModel
 from .hand import Hand
+from .shape import Shape, circle_radius
 
 
 @dataclass(frozen=True)
 class Scene:
-    """A hand around a circular object (SI).
+    """A hand around an object (SI).
 
     Attributes
     ----------
     hand : Hand
         The fingers and their locked joints (NaN free) [rad].
-    object_center : ndarray, shape (2,)
-        [m]
-    object_radius : float
-        [m]
+    object : Shape
+        The object's outline, placed (its ``center`` and ``angle`` in the palm frame).
     tendon : float
         Tendon tension of every finger [N].
     friction : FrictionModel or None
@@ -34,11 +33,20 @@ class Scene:
     """
 
     hand: Hand
-    object_center: np.ndarray
-    object_radius: float
+    object: Shape
     tendon: float
     friction: FrictionModel | None = None
     name: str = ""
+
+    @property
+    def object_center(self) -> np.ndarray:
+        """The object's centre (2,) [m]."""
+        return self.object.center
+
+    @property
+    def object_radius(self) -> float:
+        """A circular object's radius [m] (``TypeError`` for another shape)."""
+        return circle_radius(self.object)
 
     @property
     def fingers(self) -> list:

@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, NeedsCircle
 
 # Two vertices closer than this fraction of the outline's extent are one vertex.
 REPEAT_TOL = 1e-9
@@ -94,6 +94,11 @@ class Shape:
         return len(self.vertices)
 
     @property
+    def is_circle(self) -> bool:
+        """A circle: a one-point core grown by its radius."""
+        return len(self.vertices) == 1
+
+    @property
     def pose(self) -> np.ndarray:
         """``[x, y, θ]`` (3,) [m, m, rad], the pose input of :mod:`.shape_contact`."""
         return np.array([self.center[0], self.center[1], self.angle])
@@ -105,6 +110,13 @@ class Shape:
     def world_vertices(self) -> np.ndarray:
         """Core vertices in the palm frame (k, 2) [m]."""
         return self.center + self.vertices @ rotation(self.angle).T
+
+
+def circle_radius(shape: Shape, what: str = "this analysis") -> float:
+    """The radius of a circular object [m]; a ``TypeError`` naming ``what`` for any other shape."""
+    if not shape.is_circle:
+        raise NeedsCircle(what, shape.count)
+    return shape.radius
 
 
 def rotation(angle: float) -> np.ndarray:

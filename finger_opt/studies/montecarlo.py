@@ -92,13 +92,13 @@ def sample_problem(p, kind: str, state, row: np.ndarray):
     fs = state.finger_slices()
     sh = state.shared_slices()
     center = row[sh["center"]]
+    radius = float(row[sh["radius"]])
+    if not radius > 0:
+        return None, "the object radius is not positive"
     common = {
-        "object_center": center.copy(),
-        "object_radius": float(row[sh["radius"]]),
+        "object": dataclasses.replace(p.object, radius=radius, center=center.copy()),
         "tendon": float(row[sh["tendon"]]),
     }
-    if not common["object_radius"] > 0:
-        return None, "the object radius is not positive"
     if not common["tendon"] >= 0:
         return None, "the tendon tension is negative"
     if p.brakes is not None and state.loads.size:
