@@ -1,16 +1,18 @@
 """Objects of real shapes and phalanx profiles in problem files: parsing to SI, and one-line errors."""
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from badconfig import assert_config_error
 
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
-from finger_opt.config.problem import load_problem, problem_from_text
+from finger_opt.config.problem import load_problem, parse_problem, problem_from_text
 from finger_opt.model.shape import box, rotation
 
 ROOT = Path(__file__).parents[1]
@@ -205,3 +207,19 @@ def test_an_analysis_for_circles_refuses_a_box_in_one_line(tmp_path):
         "finger-opt: object.shape: this analysis works on circular objects only (shape: circle); "
         "this object is a 4-vertex outline"
     ]
+
+
+def test_readme_object_and_profile_examples_parse():
+    """The README's examples of the new keys are valid problem-file text."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"The object is a circle unless.*?```yaml\n(.*?)```", readme, re.S).group(1)
+    entries = re.split(r"\n(?=object:)", block.strip())
+    assert len(entries) == 3, entries
+    for entry in entries:
+        data = yaml.safe_load(PINCH)
+        data["object"] = yaml.safe_load(entry)["object"]
+        assert parse_problem(data).object.count in (1, 3, 4)
+    line = re.search(r"^  profiles: (\[.*\])\s+#", readme, re.M).group(1)
+    data = yaml.safe_load(PINCH)
+    data["finger"]["profiles"] = yaml.safe_load(line)
+    assert parse_problem(data).design.profiles[2].count == 4
