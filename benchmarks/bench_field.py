@@ -19,11 +19,19 @@ rule forbids) and "numeric" (same contacts, |Δq| > 1e-6 rad).
     python benchmarks/bench_field.py [--grids 21,41,81] [--phalanges 2,3,4] [--ipopt-max 2000]
                                      [--threads N] [--repeats 5] [--no-contact-curvature]
     python benchmarks/bench_field.py --command [--markdown]
+    python benchmarks/bench_field.py --shapes [--grids 41] [--repeats 5]
 
 ``--command`` times the whole ``finger-opt field`` command (a fresh process, start-up
 included) on a 101² grid of one Table 3 finger (object r 20 mm, tendon 25 N, x −60…60 mm,
 y 25…150 mm) against per-point IPOPT on the same points, and prints field solve,
 acquisition, start-up and total with the ratios (``--markdown``: as the README block).
+
+``--shapes`` times the field on shaped objects beside today's circle, interleaved (one field
+of each object in turn, ``--repeats`` rounds, the median reported): the Table 3 finger on a 41²
+grid (x −60…60 mm, y 0…150 mm, tendon 25 N) against a circle of radius 20 mm, a sharp
+40 × 40 mm box (the circle is its inscribed circle), and the box with 5 mm corners at 0° and at
+30°.  It prints µs per point, the points that converged, and the box/circle ratio (issue 19's
+target: at most 3×).
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
@@ -170,6 +178,46 @@ def command_row(ipopt_max: int, repeats: int, markdown: bool) -> None:
         print("\n".join(lines))
 
 
+def shapes_rows(grid: int, repeats: int, tendon: float, opt: SolverOptions) -> None:
+    """The ``--shapes`` rows: circle, sharp box, rounded box at 0° and 30°, interleaved."""
+    from finger_opt.model.shape import box, circle
+
+    objects = [
+        ("circle r 20 mm", circle(20 * MM)),
+        ("box 40x40 mm, sharp", box([40 * MM, 40 * MM])),
+        ("box 40x40 mm, r 5 mm, 0°", box([40 * MM, 40 * MM], 5 * MM)),
+        ("box 40x40 mm, r 5 mm, 30°", box([40 * MM, 40 * MM], 5 * MM, angle=30 * DEG)),
+    ]
+    hand = Hand((finger(3),))
+    xs, ys = np.linspace(-0.06, 0.06, grid), np.linspace(0.0, 0.15, grid)
+    for _, obj in objects:  # untimed warm-up: build, compile and import once
+        force_field(hand, xs[::4], ys[::4], obj, tendon, options=opt, progress=False)
+    runs = {name: [] for name, _ in objects}
+    fields = {}
+    for _ in range(repeats):
+        for name, obj in objects:
+            t0 = time.perf_counter()
+            fields[name] = force_field(hand, xs, ys, obj, tendon, options=opt, progress=False)
+            runs[name].append(time.perf_counter() - t0)
+    print(
+        f"force field of the Table 3 finger on a {grid}² grid (x -60..60 mm, y 0..150 mm), tendon {tendon:g} N, "
+        f"{opt.threads} thread(s); median of {repeats} interleaved runs"
+    )
+    print(f"{'object':<28} {'points':>7} {'valid':>6} {'converged':>10} {'field [s]':>10} {'µs/pt':>8} {'/ circle':>9}")
+    base = None
+    for name, _ in objects:
+        ff = fields[name]
+        b = ff.forces.batches[0]
+        M = ff.forces.points.shape[0] + (0 if ff.palm is None else ff.palm.points.shape[0])
+        t = float(np.median(runs[name]))
+        us = t / M * 1e6
+        base = base or us
+        print(
+            f"{name:<28} {M:>7} {int(b.valid.sum()):>6} {int(b.converged.sum()):>10} {t:>10.3f} {us:>8.1f} "
+            f"{us / base:>8.2f}×"
+        )
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--grids", default="21,41,81")
@@ -204,7 +252,17 @@ def main():
         action="store_true",
         help="with --command: print the README's <!-- figure: field-command-speed --> block",
     )
+    ap.add_argument(
+        "--shapes",
+        action="store_true",
+        help="the field on boxes beside the circle (Table 3 finger, first of --grids, default 41²)",
+    )
     args = ap.parse_args()
+    if args.shapes:
+        kw = {} if args.threads is None else {"threads": args.threads}
+        grid = 41 if args.grids == "21,41,81" else int(args.grids.split(",")[0])
+        shapes_rows(grid, args.repeats, args.tendon, SolverOptions(**kw))
+        return
     if args.command or args.markdown:
         command_row(args.ipopt_max, args.repeats, args.markdown)
         return

@@ -22,6 +22,13 @@ grid plus one extra row of exact solves on the palm line ``y = R``, which the
 sliding boundary needs.  ``exact=True`` solves the equilibria at every step
 instead (all trajectories in one batch per step), for a check of the
 interpolation error.
+
+On an object that is not a circle (a box, a rounded polygon) the trajectories are integrated with
+the object's orientation **held** at its ``angle_deg``: the field is over ``(x, y)`` at that angle
+and the palm line is the height at which the object rests on the palm at that angle,
+``y = r − min_i (R(θ) ξ_i)_y`` (:attr:`ForceField.palm_height`).  The hand's moment on the object
+(``HandForces.moment``) is not integrated: a free object would turn (design §4), which this does
+not model yet.  ``AcquisitionRegion.orientation_held`` says so, and so does the command's output.
 """
 
 from __future__ import annotations
@@ -84,6 +91,11 @@ class AcquisitionRegion:
     goal_kind: str = "palm"
     seconds: float = 0.0
 
+    @property
+    def orientation_held(self) -> bool:
+        """The object is not a circle and its trajectories kept its angle (see the module docstring)."""
+        return self.field.object is not None
+
 
 class FieldVelocity:
     """``f_hand`` interpolated on the field grid, with an exact row on the palm line.
@@ -94,13 +106,13 @@ class FieldVelocity:
     """
 
     def __init__(self, ff: ForceField, hand: Hand, options: SolverOptions | None = None):
-        R = ff.radius
+        R = ff.palm_height
         keep = ff.ys > R + 1e-12
         ys = np.r_[R, ff.ys[keep]]
         F = np.where(ff.ok[..., None], ff.force, np.nan)[keep]
         palm = ff.palm
         if palm is None:  # a field built without its palm row
-            palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], R, ff.tendon, options)
+            palm = hand_forces(hand, np.c_[ff.xs, np.full(ff.xs.size, R)], ff.solve_object, ff.tendon, options)
         Fp = np.where(palm.ok[:, None], palm.force, np.nan)[None]
         self.values = np.concatenate([Fp, F], axis=0)
         # where some finger touches the object (the grid of values; for the basin's classes)
@@ -136,7 +148,8 @@ class FieldVelocity:
 class ExactVelocity:
     """``f_hand`` from exact equilibria at the positions asked for (one batch per call)."""
 
-    def __init__(self, hand: Hand, radius: float, tendon: float, options: SolverOptions | None = None):
+    def __init__(self, hand: Hand, radius, tendon: float, options: SolverOptions | None = None):
+        # radius: a circle's [m], or the object's Shape (orientation held)
         self.hand, self.radius, self.tendon, self.options = hand, radius, tendon, options
 
     def __call__(self, pts: np.ndarray) -> np.ndarray:
@@ -337,12 +350,12 @@ def acquisition_region(
         raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
     if method not in ("basin", "integrate"):
         raise ValueError(f"method must be 'basin' or 'integrate', not {method!r}")
-    R = ff.radius
+    R = ff.palm_height  # the palm line: the circle's radius, a shape's resting height at its angle
     dx = float(np.diff(ff.xs).min()) if ff.xs.size > 1 else 1e-3
     dy = float(np.diff(ff.ys).min()) if ff.ys.size > 1 else 1e-3
     step = step or 0.25 * min(dx, dy)
     fv = FieldVelocity(ff, hand, options)
-    vel = ExactVelocity(hand, R, ff.tendon, options) if exact else fv
+    vel = ExactVelocity(hand, ff.solve_object, ff.tendon, options) if exact else fv
     bounds = (ff.xs[0], ff.xs[-1], R, ff.ys[-1])
     ok = ff.forces.ok
     pts = ff.forces.points
@@ -353,7 +366,7 @@ def acquisition_region(
         # one exact solve per distinct end point (trajectories that took a cell's outcome
         # share the end of the one they took it from)
         uniq, inv = np.unique(end, axis=0, return_inverse=True)
-        hf = hand_forces(hand, uniq, R, ff.tendon, options)
+        hf = hand_forces(hand, uniq, ff.solve_object, ff.tendon, options)
         return (hf.ok & (hf.contacts.sum(axis=0) > 0))[np.ravel(inv)]
 
     def trajectories(points, keep):
@@ -452,9 +465,9 @@ class PullIn:
 
 def pull_in(hand: Hand, ff: ForceField, position=None, options: SolverOptions | None = None) -> PullIn:
     """Pull-in at ``position`` (default: centre line, touching the palm) and its maximum over ``ff``."""
-    R = ff.radius
+    R = ff.palm_height
     pos = np.array([0.0, R]) if position is None else np.asarray(position, float)
-    hf = hand_forces(hand, pos[None], R, ff.tendon, options)
+    hf = hand_forces(hand, pos[None], ff.solve_object, ff.tendon, options)
     F = hf.force[0]
     force = float(-F[1]) if hf.ok[0] else float("nan")
     h = ff.forces

@@ -17,7 +17,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..model.finger_object import ObjectPoses, palm_height
 from ..model.hand import Hand
+from ..model.shape import Shape
 from ..statics.equilibrium import BatchEquilibrium, SolverOptions, solve_equilibria
 from ..units import M_TO_MM
 
@@ -52,6 +54,10 @@ class HandForces:
         Empty where ok.
     batches : list of BatchEquilibrium
         Per finger, everything the solver returned.
+    moment : ndarray, shape (M,) or None
+        The hand's moment on the object about its centre [N·m], ``Σ_c (p_c − c) × λ_c n_c`` over
+        every active contact (0 where not ok).  Exactly 0 on a circle, whose normals all pass
+        through the centre (it is then not computed).
     """
 
     points: np.ndarray
@@ -62,6 +68,7 @@ class HandForces:
     ok: np.ndarray
     reason: list
     batches: list
+    moment: np.ndarray | None = None
 
     def rows(self, rows) -> HandForces:
         """The positions ``rows`` (indices, shape (K,)), as forces of their own."""
@@ -75,11 +82,12 @@ class HandForces:
             self.ok[rows],
             [self.reason[k] for k in rows],
             [take(b, rows) for b in self.batches],
+            self.moment[rows],
         )
 
 
 def hand_forces(
-    hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None, progress=None
+    hand: Hand, points, radius: float | Shape, tendon, options: SolverOptions | None = None, progress=None
 ) -> HandForces:
     """Solve every finger of ``hand`` against the object at each of ``points``.
 
@@ -88,8 +96,9 @@ def hand_forces(
     hand : Hand
     points : array_like, shape (M, 2)
         Object centres [m].
-    radius : float
-        Object radius [m].
+    radius : float or Shape
+        Object radius [m] (a circle); or the object's :class:`~finger_opt.model.shape.Shape`, moved to
+        each point at its own angle (the orientation is held).
     tendon : float or array_like, shape (M,)
         Tendon tension of every finger [N].
     options : SolverOptions, optional
@@ -98,7 +107,10 @@ def hand_forces(
     """
     pts = np.atleast_2d(np.asarray(points, float))
     M = pts.shape[0]
-    obj = np.c_[pts, np.full(M, radius)]
+    if isinstance(radius, Shape) and radius.is_circle:
+        radius = radius.radius
+    shaped = isinstance(radius, Shape)
+    obj = ObjectPoses.at(radius, pts) if shaped else np.c_[pts, np.full(M, radius)]
     ften = np.broadcast_to(np.asarray(tendon, float), (M,))
     batches = []
     for design, lk in zip(hand.fingers, hand.locked):
@@ -106,7 +118,8 @@ def hand_forces(
         size = -(-M // max(1, -(-M // CHUNK)))  # equal chunks, none of a few points
         for a in range(0, M, size):
             b = min(M, a + size)
-            parts.append(solve_equilibria(design, obj[a:b], ften[a:b], locked=lk, options=options))
+            chunk = ObjectPoses(obj.shape, obj.poses[a:b]) if shaped else obj[a:b]
+            parts.append(solve_equilibria(design, chunk, ften[a:b], locked=lk, options=options))
             if progress is not None:
                 progress(b - a)
         batches.append(concat(parts))
@@ -144,7 +157,15 @@ def combine(batches: list[BatchEquilibrium], points) -> HandForces:
             reason[k] = ""
     force = np.where(ok[:, None], finger_force.sum(axis=0), 0.0)
     finger_force = np.where(ok[None, :, None], finger_force, 0.0)
-    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches))
+    moment = np.zeros(M)
+    for batch in batches:
+        if batch.pairs is not None:
+            pr = batch.pairs
+            arm = pr.point - pts[:, :, None]  # (M, 2, m)
+            f = pr.lam[:, None, :] * pr.normal
+            moment += np.where(batch.converged, (arm[:, 0] * f[:, 1] - arm[:, 1] * f[:, 0]).sum(axis=1), 0.0)
+    moment = np.where(ok, moment, 0.0)
+    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches), moment)
 
 
 def take(batch: BatchEquilibrium, rows) -> BatchEquilibrium:
@@ -155,6 +176,8 @@ def take(batch: BatchEquilibrium, rows) -> BatchEquilibrium:
         v = getattr(batch, name)
         if v is None:
             kw[name] = None
+        elif name == "pairs":
+            kw[name] = v.take(rows)
         elif isinstance(v, list):
             kw[name] = [v[k] for k in rows]
         else:
@@ -173,6 +196,8 @@ def concat(parts: list[BatchEquilibrium]) -> BatchEquilibrium:
             kw[name] = [r for v in vals for r in v]
         elif vals[0] is None:
             kw[name] = None
+        elif name == "pairs":
+            kw[name] = vals[0].concat(vals)
         else:
             kw[name] = np.concatenate(vals, axis=0)
     return BatchEquilibrium(**kw)
@@ -187,15 +212,18 @@ class ForceField:
     xs, ys : ndarray, shape (Nx,), (Ny,)
         Grid of object centres [m].
     radius, tendon : float
-        [m], [N]
+        [m], [N]; ``radius`` is NaN for an object that is not a circle.
     forces : HandForces
         Flattened in row-major order (y outer, x inner).
     seconds : float
         Wall time of the solves.
     palm : HandForces or None
-        The hand's force with the object resting on the palm (centres ``(xs, radius)``): the
-        row the acquisition's trajectories slide along, solved in the same batch as the grid
+        The hand's force with the object resting on the palm (centres ``(xs, palm_height)``):
+        the row the acquisition's trajectories slide along, solved in the same batch as the grid
         (None where the field was built without it).
+    object : Shape or None
+        The object's outline at its angle (its centre is each grid point); None for a circle
+        given by its radius.
     """
 
     xs: np.ndarray
@@ -205,6 +233,18 @@ class ForceField:
     forces: HandForces
     seconds: float
     palm: HandForces | None = None
+    object: Shape | None = None
+
+    @property
+    def solve_object(self) -> float | Shape:
+        """What :func:`hand_forces` takes for this field's object: the radius, or the Shape."""
+        return self.radius if self.object is None else self.object
+
+    @property
+    def palm_height(self) -> float:
+        """Height of the object's centre when it rests on the palm [m]: the radius of a circle,
+        ``r − min_i (R(θ) ξ_i)_y`` of a shape (its orientation held)."""
+        return self.radius if self.object is None else palm_height(self.object)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -239,6 +279,8 @@ class ForceField:
             "fx_N": h.force[:, 0],
             "fy_N": h.force[:, 1],
         }
+        if self.object is not None and h.moment is not None:  # (0 on a circle: not a column there)
+            cols["mz_Nm"] = h.moment
         for i in range(h.finger_force.shape[0]):
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
             cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
@@ -247,7 +289,8 @@ class ForceField:
         return cols
 
     def frame(self) -> "pd.DataFrame":
-        """One row per grid point: ``x_mm, y_mm, valid, status, fx_N, fy_N``, per finger
+        """One row per grid point: ``x_mm, y_mm, valid, status, fx_N, fy_N, mz_Nm`` (the hand's moment
+        on the object about its centre), per finger
         ``finger{i}_fx_N, finger{i}_fy_N, finger{i}_contacts``, and ``reason``."""
         import pandas as pd
 
@@ -255,7 +298,13 @@ class ForceField:
 
 
 def force_field(
-    hand: Hand, xs, ys, radius: float, tendon: float, options: SolverOptions | None = None, progress: bool | None = None
+    hand: Hand,
+    xs,
+    ys,
+    radius: float | Shape,
+    tendon: float,
+    options: SolverOptions | None = None,
+    progress: bool | None = None,
 ) -> ForceField:
     """The hand's force on the object at every point of the grid ``xs × ys``.
 
@@ -264,8 +313,11 @@ def force_field(
     hand : Hand
     xs, ys : array_like
         Object-centre coordinates [m].
-    radius, tendon : float
-        [m], [N]
+    radius : float or Shape
+        The circle's radius [m], or the object (any outline, held at its angle; its centre is each
+        grid point).
+    tendon : float
+        [N]
     options : SolverOptions, optional
     progress : bool, optional
         Show a progress bar with ETA (default: when the grid has over 2000 point-solves).
@@ -276,7 +328,11 @@ def force_field(
     grid = np.c_[X.ravel(), Y.ravel()]
     # the palm row in the same batch: the acquisition needs it, and a few more points of a large
     # batch cost less than a batch of their own
-    pts = np.r_[grid, np.c_[xs, np.full(xs.size, radius)]]
+    shape = radius if isinstance(radius, Shape) and not radius.is_circle else None
+    if isinstance(radius, Shape) and radius.is_circle:
+        radius = radius.radius
+    rest = radius if shape is None else palm_height(shape)
+    pts = np.r_[grid, np.c_[xs, np.full(xs.size, rest)]]
     total = pts.shape[0] * len(hand)
     bar = None
     if progress or (progress is None and total > 2000):
@@ -286,10 +342,11 @@ def force_field(
         bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()
     try:
-        hf = hand_forces(hand, pts, radius, tendon, options, progress=bar.update if bar else None)
+        hf = hand_forces(hand, pts, shape or radius, tendon, options, progress=bar.update if bar else None)
     finally:
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0
     n = grid.shape[0]
-    return ForceField(xs, ys, radius, tendon, hf.rows(np.arange(n)), seconds, hf.rows(np.arange(n, pts.shape[0])))
+    R = radius if shape is None else float("nan")
+    return ForceField(xs, ys, R, tendon, hf.rows(np.arange(n)), seconds, hf.rows(np.arange(n, pts.shape[0])), shape)

@@ -18,9 +18,7 @@ from .field import ForceField, HandForces, force_field, hand_forces
 
 def hand_forces_for_problem(problem) -> HandForces:
     """The hand's equilibria with the object at ``object.center_mm`` (the pull-in position), one point."""
-    return hand_forces(
-        problem.hand, np.asarray(problem.object_center, float)[None], problem.object_radius, problem.tendon
-    )
+    return hand_forces(problem.hand, np.asarray(problem.object_center, float)[None], problem.object, problem.tendon)
 
 
 def force_field_for_problem(problem, progress: bool | None = None) -> ForceField:
@@ -28,7 +26,7 @@ def force_field_for_problem(problem, progress: bool | None = None) -> ForceField
 
     ``progress``: a progress bar (default: on a terminal, for grids of over 2000 solves).
     """
-    return force_field(problem.hand, problem.xs, problem.ys, problem.object_radius, problem.tendon, progress=progress)
+    return force_field(problem.hand, problem.xs, problem.ys, problem.object, problem.tendon, progress=progress)
 
 
 def acquisition_for_problem(

@@ -37,7 +37,7 @@ example:
         if args.plot:
             from ..report.draw import plot_equilibrium
 
-            plot_equilibrium(eq, prob.design, prob.object_center, prob.object_radius, args.plot, title=prob.name)
+            plot_equilibrium(eq, prob.design, prob.object, args.plot, title=prob.name)
         if args.json:
             print(json.dumps(equilibrium_to_dict(eq)))
         else:

@@ -40,6 +40,7 @@ last the curvature of a point–point distance with ``∂²x_f/∂q_k∂q_m = �
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -438,3 +439,33 @@ def encode_objects(objects, n: int, profiles_per_row) -> tuple[ContactLayout | i
             rows[i] = object_vector(shapes[i], profs[i])
     rows[:, 0:3] = poses
     return key, rows
+
+
+def boundary(world: np.ndarray, radius: float, per_turn: int = 64) -> np.ndarray:
+    """Points round the boundary of a core (k, 2) grown by ``radius`` [m] (K, 2), counter-clockwise:
+    its edges pushed out by the radius, joined by arcs round the vertices (about ``per_turn`` points
+    a full turn).  For drawing."""
+    v = np.asarray(world, float)
+    if len(v) >= 3 and np.cross(v[1] - v[0], v[2] - v[1]) < 0:
+        v = v[::-1]  # a reflected (cw finger's) profile
+    if len(v) == 1:
+        t = np.linspace(0, 2 * np.pi, per_turn + 1)
+        return v[0] + radius * np.c_[np.cos(t), np.sin(t)]
+    k = len(v)
+    e = np.roll(v, -1, axis=0) - v
+    ang = np.arctan2(-e[:, 0], e[:, 1])  # outward normal of edge i (i → i+1)
+    out = []
+    for i in range(k):
+        a0, a1 = ang[i - 1], ang[i]
+        a1 = a1 + 2 * np.pi * np.ceil((a0 - a1) / (2 * np.pi) + 1e-12) if a1 <= a0 else a1
+        steps = max(1, int(np.ceil((a1 - a0) / (2 * np.pi) * per_turn))) if radius > 0 else 0
+        t = np.linspace(a0, a1, steps + 1) if steps else np.array([a0])
+        out.append(v[i] + radius * np.c_[np.cos(t), np.sin(t)])
+    pts = np.vstack(out)
+    return np.vstack([pts, pts[:1]])
+
+
+def palm_height(obj: Shape) -> float:
+    """Height of the object's centre when it rests on the palm ``y = 0`` at its angle [m]:
+    ``r − min_i (R(θ) ξ_i)_y`` (design §4: one candidate per object vertex, always flat)."""
+    return float(obj.radius - (obj.vertices @ np.array([math.sin(obj.angle), math.cos(obj.angle)])).min())

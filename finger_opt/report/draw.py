@@ -6,6 +6,7 @@ import numpy as np
 
 from ..model.design import FingerDesign, design_vector
 from ..model.finger import finger_functions
+from ..model.finger_object import boundary
 from ..units import M_TO_MM
 
 
@@ -16,9 +17,37 @@ def finger_outline(design: FingerDesign, q: np.ndarray) -> np.ndarray:
 
 
 def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=M_TO_MM, label=None):
-    """Draw the capsule phalanges of ``design`` at ``q`` onto ``ax`` (in mm by default)."""
-    pts = finger_outline(design, np.asarray(q, float)) * scale
-    return draw_capsules(ax, pts, design.pad_radius * scale, color=color, alpha=alpha, label=label)
+    """Draw the phalanges of ``design`` at ``q`` onto ``ax`` (in mm by default): capsules, and each
+    profiled phalanx's outline (its core grown by its radius) over its capsule's place."""
+    q = np.asarray(q, float)
+    pts = finger_outline(design, q) * scale
+    profiles = design.profiles or (None,) * design.n
+    if not any(p is not None for p in profiles):
+        return draw_capsules(ax, pts, design.pad_radius * scale, color=color, alpha=alpha, label=label)
+    from matplotlib.patches import Polygon
+
+    theta = np.cumsum(q)
+    for j, prof in enumerate(profiles):
+        if prof is None:
+            draw_capsules(ax, pts[j : j + 2], design.pad_radius * scale, color=color, alpha=alpha)
+            continue
+        ax_ = np.array([design.mirror * np.cos(theta[j]), np.sin(theta[j])])
+        ay_ = np.array([-design.mirror * np.sin(theta[j]), np.cos(theta[j])])
+        world = pts[j] / scale + prof.vertices[:, :1] * ax_ + prof.vertices[:, 1:] * ay_
+        ring = boundary(world, prof.radius) * scale
+        ax.add_patch(Polygon(ring, closed=True, fc=color, ec="none", alpha=alpha, label=label if j == 0 else None))
+    ax.plot(pts[:, 0], pts[:, 1], "-o", color="k", lw=1, ms=3)
+    return pts
+
+
+def draw_object(ax, obj, *, scale=M_TO_MM, **style):
+    """Draw a placed object (:class:`~finger_opt.model.shape.Shape`) to scale: its true outline (a
+    circle, a box, a rounded polygon).  Returns the outline's points (K, 2) in the drawing's units."""
+    from matplotlib.patches import Polygon
+
+    ring = boundary(obj.world_vertices(), obj.radius, per_turn=128) * scale
+    ax.add_patch(Polygon(ring, closed=True, **style))
+    return ring
 
 
 def draw_capsules(ax, pts, rho, *, color="0.35", alpha=0.85, label=None):
@@ -45,21 +74,20 @@ def draw_capsules(ax, pts, rho, *, color="0.35", alpha=0.85, label=None):
     return pts
 
 
-def plot_equilibrium(eq, design: FingerDesign, center, radius, path, title=""):
-    """Finger, object, palm and contact forces to scale; forces drawn in mm per N."""
+def plot_equilibrium(eq, design: FingerDesign, obj, path, title=""):
+    """Finger, object (its outline: a circle, a box, a polygon), palm and contact forces to scale;
+    forces drawn in mm per N."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle
 
     fig, ax = plt.subplots(figsize=(6.4, 6.4))
-    c = np.asarray(center) * M_TO_MM
-    R = radius * M_TO_MM
-    ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
+    ring = draw_object(ax, obj, fc="tab:orange", ec="k", alpha=0.35, label="object")
+    R = 0.5 * float(np.max(ring.max(axis=0) - ring.min(axis=0)))
     q = eq.q if eq.converged else design.open_posture
     pts = draw_finger(ax, design, q, label="finger" if eq.converged else "finger (open; no solution)")
-    span = np.concatenate([pts, [c + R, c - R]])
+    span = np.concatenate([pts, ring])
     lo, hi = span.min(axis=0) - 25, span.max(axis=0) + 25
     ax.axhspan(min(lo[1], -10), 0, color="0.85", zorder=0)
     ax.text(lo[0] + 3, -6, "palm", fontsize=8, color="0.4")

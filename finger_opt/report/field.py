@@ -12,7 +12,7 @@ import numpy as np
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from ..units import M2_TO_MM2, M_TO_MM
-from .draw import draw_finger
+from .draw import draw_finger, draw_object
 
 
 def field_summary(ff, acq, pin) -> dict:
@@ -23,7 +23,7 @@ def field_summary(ff, acq, pin) -> dict:
         "n_valid": int(h.valid.sum()),
         "n_ok": int(h.ok.sum()),
         "n_failed": int((h.valid & ~h.ok).sum()),
-        "object_radius_mm": ff.radius * M_TO_MM,
+        "object_radius_mm": ff.radius * M_TO_MM if ff.object is None else None,
         "tendon_N": ff.tendon,
         "acquisition_area_mm2": acq.area * M2_TO_MM2,
         "acquisition_grid_area_mm2": acq.grid_area * M2_TO_MM2,
@@ -44,6 +44,20 @@ def field_summary(ff, acq, pin) -> dict:
         "solve_seconds": ff.seconds,
         "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * M2_TO_MM2,
+    } | _object_summary(ff)
+
+
+def _object_summary(ff) -> dict:
+    """A shaped object's outline and the held orientation (nothing for a circle: today's summary)."""
+    if ff.object is None:
+        return {}
+    o = ff.object
+    return {
+        "object_core_mm": (o.vertices * M_TO_MM).tolist(),
+        "object_corner_radius_mm": o.radius * M_TO_MM,
+        "object_angle_deg": math.degrees(o.angle),
+        "orientation_held": True,
+        "max_abs_moment_Nm": float(np.max(np.abs(ff.forces.moment))) if ff.forces.moment is not None else None,
     }
 
 
@@ -73,6 +87,11 @@ def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
         + (f", {over * 100:+.0f} %" if over is not None else "")
         + ")"
     )
+    if summ.get("orientation_held"):
+        lines.append(
+            f"object: {len(summ['object_core_mm'])}-vertex outline at {summ['object_angle_deg']:.1f}°, orientation "
+            f"held (the hand's moment on it, up to {summ['max_abs_moment_Nm']:.4f} N·m, is not integrated)"
+        )
     return "\n".join(lines)
 
 
@@ -142,9 +161,12 @@ def plot_field(ff, hand, path, title="", reference=None) -> None:
         for d, qq in zip(hand.fingers, qs):
             if qq is not None and np.all(np.isfinite(qq)):
                 draw_finger(ax, d, qq, color="tab:blue", alpha=0.5)
-        from matplotlib.patches import Circle
+        if ff.object is None:
+            from matplotlib.patches import Circle
 
-        ax.add_patch(Circle(np.asarray(c) * M_TO_MM, ff.radius * M_TO_MM, fc="none", ec="tab:blue", ls="--"))
+            ax.add_patch(Circle(np.asarray(c) * M_TO_MM, ff.radius * M_TO_MM, fc="none", ec="tab:blue", ls="--"))
+        else:  # the object's own outline at its held angle
+            draw_object(ax, ff.object.placed(c, ff.object.angle), fc="none", ec="tab:blue", ls="--")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=150)
@@ -193,7 +215,7 @@ def plot_acquisition(acq, hand, path, title="") -> None:
         )
     else:
         hw, gap = acq.goal
-        R = ff.radius
+        R = ff.palm_height
         ax.add_patch(
             Rectangle(
                 (-hw * M_TO_MM, R * M_TO_MM),

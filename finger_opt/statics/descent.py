@@ -129,7 +129,7 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     S = gap < 0
     step1, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
     step = step1
-    for _inner in range(n + 1):
+    for _inner in range(gap.numel() + 1):  # (one more pass than contacts: n, or a shape's pairs)
         step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
     full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1)
     return done, full_q, full_ok, val, G, step, pg_max
@@ -276,7 +276,7 @@ def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = Tru
     pass_or_keep = ca.Function.conditional(f"descent_semismooth_{tn}{tag}", [one], keep)
 
     def passes(same_m, step_m, S_m, *rest):
-        for _inner in range(n + 1):
+        for _inner in range(m + 1):  # one more than the contacts (m = n against a circle)
             step_m, S_m, same_m = pass_or_keep(same_m, step_m, S_m, *rest)
         return step_m
 

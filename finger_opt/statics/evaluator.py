@@ -170,8 +170,33 @@ class Evaluator:
             self.F[:, idx],
         ]
 
+    def _slotted(self, kernel, idx, q, lam, active, bound, bound_q):
+        """A polish kernel on a shaped object: the active pairs (rows, m) into the kernel's ``n``
+        slots and the multipliers back.  A row with more active pairs than slots is returned
+        unchanged and not converged (its contacts over-determine the posture)."""
+        K = self.n
+        order = np.argsort(~active, axis=1, kind="stable")[:, :K]
+        used = np.take_along_axis(active, order, 1)
+        slot = np.where(used, order, -1).astype(float)
+        lam_s = np.where(used, np.take_along_axis(lam, order, 1), 0.0)
+        cols = self._kkt_columns(idx, q, lam_s, used, bound, bound_q)
+        cols.insert(3, slot.T)
+        out = self.call(kernel, idx, cols)
+        qn, ln = out[0], np.zeros_like(lam)
+        np.put_along_axis(ln, order, np.where(used, out[1], 0.0), 1)
+        ln = np.where(used.any(axis=1)[:, None] | ~active.any(axis=1)[:, None], ln, lam)
+        over = active.sum(axis=1) > K
+        qn = np.where(over[:, None], q, qn)
+        ln = np.where(over[:, None], lam, ln)
+        out[2] = np.where(over, 0.0, out[2])
+        return [qn, ln, *out[2:]]
+
     def polish(self, idx, q, lam, active, bound, bound_q):
-        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n)."""
+        """One block of KKT Newton steps on problems ``idx``; arrays (len(idx), n) (lam, active
+        (len(idx), m))."""
+        if self.pair_phalanx is not None:
+            qn, ln, conv = self._slotted(self._polish, idx, q, lam, active, bound, bound_q)
+            return qn, ln, conv > 0.5
         cols = self._kkt_columns(idx, q, lam, active, bound, bound_q)
         qn, ln, conv = self.call(self._polish, idx, cols)
         return qn, ln, conv > 0.5
@@ -180,6 +205,9 @@ class Evaluator:
         """KKT Newton steps on problems ``idx`` until each converges, at most
         ``polish_calls`` blocks of ``polish_block``: ``q, lam, converged`` and the
         number of blocks each took (as calling :meth:`polish` until converged)."""
+        if self.pair_phalanx is not None:
+            qn, ln, conv, blocks = self._slotted(self.polish_loop, idx, q, lam, active, bound, bound_q)
+            return qn, ln, conv > 0.5, blocks.astype(int)
         cols = self._kkt_columns(idx, q, lam, active, bound, bound_q)
         qn, ln, conv, blocks = self.call(self.polish_loop, idx, cols)
         return qn, ln, conv > 0.5, blocks.astype(int)

@@ -239,6 +239,26 @@ def record_step(path: list, tension: float, followed, q, snap: bool = False) -> 
     path.append((float(tension), q.copy(), 2 if snap else 0))
 
 
+def _follow_broken(ev, idx, q, q_new, lo, hi, fixed, tol, opt, chk, halvings):
+    """On a shaped object, a step whose straight segment breaks the rule after its tension increment
+    was halved ``path_refinements`` times is accepted where the descent's own path is a followed
+    path (:func:`descent_path`: its iterates pushed out of the object, every sub-step checked).  A
+    fingertip rolling round a box's corner snaps; the segment between its postures before and after
+    cuts the corner deeper than ``SNAP_DEPTH (r_A + r_B)`` (the pad radius alone on a sharp corner),
+    although the finger's own path stays outside.  (Circles keep today's rule.)"""
+    bad = np.flatnonzero(~chk.clean & (halvings[idx] >= opt.path_refinements))
+    if bad.size == 0:
+        return
+    rows = idx[bad]
+    fol, smp = descent_path(ev, rows, q[rows], q_new[rows], lo, hi, fixed, tol[rows], opt)
+    for j, k in enumerate(bad):
+        if fol[j]:
+            chk.clean[k] = True
+            chk.snap[k] = False
+            if chk.followed is not None:
+                chk.followed[k] = smp[j]
+
+
 def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None, record=None):
     """Raise the tension from ``f_start`` to ``f_final`` on the points ``todo``, checking each step.
 
@@ -309,6 +329,8 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
             chk.snap[sn[fol]] = False
             for j in np.flatnonzero(fol):
                 chk.followed[sn[j]] = smp[j]
+        if ev.pair_phalanx is not None:
+            _follow_broken(ev, idx, q, q_new, lo, hi, fixed, tol, opt, chk, halvings)
         depth = -g_new.min(axis=1)
         deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
         # at an intermediate level a deep penalty solution matters only where it breaks the path

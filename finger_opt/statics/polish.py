@@ -54,6 +54,8 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
     depth = np.maximum(-gap.min(axis=1), 0.0)
     near_gap = np.minimum(opt.active_gap, np.maximum(3.0 * depth, opt.penetration_tol))
     active = (gap < near_gap[:, None]) & valid[:, None]
+    if ev.pair_phalanx is not None:
+        thin_pairs(ev.key, active, gap, t)
     lam = np.where(active, ev.kappa[:, None] * np.maximum(-gap, 0.0), 0.0)
     gap0, lam0 = gap.copy(), lam.copy()
     active_init = active.copy()
@@ -198,6 +200,33 @@ def polish(ev: Evaluator, q, lo, hi, fixed, is_locked, valid, opt: SolverOptions
         )
     bound = np.where(fixed, 2, np.where(at_hi, 1, np.where(at_lo, -1, 0)))
     return Polished(q, lam, active, hold, bound, ok, why, merged, iters)
+
+
+def thin_pairs(layout, active, gap, t) -> None:
+    """The initial active set on shapes, in place (rows, m): of the pairs of one phalanx that share a
+    body vertex only the nearest is guessed active.  Near a corner of the object, a corner on the
+    flat of a pad (t inside its edge) and the same corner against the pad's end (t clipped) are both
+    within a few penalty depths of touching; held together they over-determine the posture (they
+    touch together only at the pad's very end) and the KKT Newton iteration leaves the descent's
+    basin.  A pair left out that the answer penetrates is added back by the polish's consistency
+    check, so a corner wedged between two phalanges (two phalanges, not thinned) still gets both."""
+    ph = layout.pair_phalanx
+    for r in np.flatnonzero(active.sum(axis=1) > 1):
+        cols = np.flatnonzero(active[r])
+        for j in np.unique(ph[cols]):
+            on = cols[ph[cols] == j]
+            if on.size < 2:
+                continue
+            order = on[np.argsort(gap[r, on], kind="stable")]
+            kept: list[set] = []
+            for c in order:
+                v, e0, e1 = layout.vertex_ids(int(c))
+                tc = t[r, c]
+                ids = {v} | ({e0} if tc <= 0.0 else set()) | ({e1} if tc >= 1.0 else set())
+                if any(ids & k for k in kept):
+                    active[r, c] = False
+                else:
+                    kept.append(ids)
 
 
 def merge_pairs(layout, active, lam, merged, t) -> None:

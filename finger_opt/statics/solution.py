@@ -270,6 +270,22 @@ class PairArrays:
     def phalanx(self) -> np.ndarray:
         return self.layout.pair_phalanx
 
+    _ARRAYS = ("lam", "active", "normal", "point", "t", "point_object", "u", "v", "phi")
+
+    def take(self, rows) -> PairArrays:
+        """The points ``rows`` only."""
+        kw = {k: None if getattr(self, k) is None else getattr(self, k)[rows] for k in self._ARRAYS}
+        return PairArrays(self.layout, **kw)
+
+    @staticmethod
+    def concat(parts: list) -> PairArrays:
+        """Batches of points one after the other."""
+        kw = {}
+        for k in PairArrays._ARRAYS:
+            vals = [getattr(p, k) for p in parts]
+            kw[k] = None if vals[0] is None else np.concatenate(vals, axis=0)
+        return PairArrays(parts[0].layout, **kw)
+
     def key(self, k: int, c: int):
         return self.layout.merge_key(c, float(self.t[k, c]))
 
