@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from finger_opt.analyses.field import force_field
 from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
-from finger_opt.model.finger_object import ObjectPoses
+from finger_opt.model.finger_object import ObjectPoses, encode_objects
 from finger_opt.model.hand import Hand
 from finger_opt.model.shape import box, capsule, circle, gap, rounded_polygon
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium
@@ -200,3 +200,61 @@ def test_a_non_convergence_is_reported_never_returned():
     for k in range(2):
         eq = b.point_result(k)
         assert eq.reason and np.isnan(eq.q).all() and not eq.contacts
+
+
+def test_scene_equilibria_and_the_hands_moment_on_a_box():
+    """The public path for a Scene with a box: each finger's answer against the box; the field's
+    moment on the box is ``Σ (p − c) × λ n`` of the answers' contacts, and 0 on a circle."""
+    from finger_opt.analyses.equilibrium import scene_equilibria
+    from finger_opt.analyses.field import hand_forces
+    from finger_opt.model.scene import Scene
+
+    d = sri_design()
+    hand = Hand((d, d.mirrored()), (np.full(3, np.nan), np.full(3, np.nan)))
+    obj = box([0.05, 0.04], 0.002, [0.004, 0.07], np.radians(15))
+    eqs = scene_equilibria(Scene(hand, obj, 25.0))
+    assert len(eqs) == 2 and all(e.converged for e in eqs)
+    hf = hand_forces(hand, [obj.center], obj, 25.0)
+
+    def moment(c):
+        (ax, ay), (fx, fy) = c.point - obj.center, c.force_on_object
+        return ax * fy - ay * fx
+
+    expect = sum(moment(c) for e in eqs for c in e.contacts)
+    assert abs(expect) > 1e-4
+    np.testing.assert_allclose(hf.moment[0], expect, rtol=1e-12, atol=1e-15)
+    for e, b in zip(eqs, hf.batches):
+        np.testing.assert_array_equal(e.q, b.q[0])
+    assert hand_forces(hand, [obj.center], circle(0.02), 25.0).moment[0] == 0.0
+
+
+def test_merged_pairs_are_one_contact_and_would_make_the_kkt_matrix_singular():
+    """A fingertip end cap on a sharp box corner is one contact met by several pairs (the corner
+    against the distal link's end, the tip's joint against both faces at the corner): their
+    gradients coincide, so held together they make the KKT matrix singular.  The polish keeps one,
+    with the force of all (``merged``)."""
+    from finger_opt.statics.evaluator import Evaluator
+
+    d = sri_design()
+    b = solve_equilibria(d, ObjectPoses.at(box([0.04, 0.04]), CENTERS), 25.0)
+    lay = b.pairs.layout
+    found = 0
+    for k in np.flatnonzero(b.converged):
+        eq = b.point_result(k)
+        tips = [c for c in eq.contacts if c.region in ("outboard end",) and c.pair.kind == "object"]
+        if not tips or tips[0].normal_force < 1e-3:
+            continue
+        c0 = [i for i, p in enumerate(lay.pairs) if p == tips[0].pair][0]
+        key = lay.merge_key(c0, float(b.pairs.t[k, c0]))
+        same = [c for c in range(lay.m) if lay.merge_key(c, float(b.pairs.t[k, c])) == key]
+        if len(same) < 2:
+            continue
+        found += 1
+        row = encode_objects(ObjectPoses.at(box([0.04, 0.04]), CENTERS[k : k + 1]), 3, [None])[1]
+        ev = Evaluator(lay, design_vector(d)[:, None], row.T.copy(), np.array([25.0]), SolverOptions())
+        _, gaps, dgap, _, _ = ev.kkt(eq.q[None], np.zeros((1, lay.m)))
+        np.testing.assert_allclose(gaps[0, same], 0.0, atol=1e-12)
+        A = dgap[0, same]
+        assert np.linalg.matrix_rank(A, tol=1e-9) == 1  # held together: rank-deficient KKT rows
+        assert not b.pairs.active[k, [c for c in same if c != c0]].any()
+    assert found

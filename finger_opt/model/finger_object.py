@@ -446,7 +446,8 @@ def boundary(world: np.ndarray, radius: float, per_turn: int = 64) -> np.ndarray
     its edges pushed out by the radius, joined by arcs round the vertices (about ``per_turn`` points
     a full turn).  For drawing."""
     v = np.asarray(world, float)
-    if len(v) >= 3 and np.cross(v[1] - v[0], v[2] - v[1]) < 0:
+    e1, e2 = (v[1] - v[0], v[2] - v[1]) if len(v) >= 3 else (None, None)
+    if e1 is not None and e1[0] * e2[1] - e1[1] * e2[0] < 0:
         v = v[::-1]  # a reflected (cw finger's) profile
     if len(v) == 1:
         t = np.linspace(0, 2 * np.pi, per_turn + 1)
