@@ -29,7 +29,9 @@ def draw_finger(ax, design: FingerDesign, q, *, color="0.35", alpha=0.85, scale=
     theta = np.cumsum(q)
     for j, prof in enumerate(profiles):
         if prof is None:
-            draw_capsules(ax, pts[j : j + 2], design.pad_radius * scale, color=color, alpha=alpha)
+            draw_capsules(
+                ax, pts[j : j + 2], design.pad_radius * scale, color=color, alpha=alpha, label=label if j == 0 else None
+            )
             continue
         ax_ = np.array([design.mirror * np.cos(theta[j]), np.sin(theta[j])])
         ay_ = np.array([-design.mirror * np.sin(theta[j]), np.cos(theta[j])])
