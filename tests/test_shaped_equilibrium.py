@@ -13,7 +13,7 @@ from finger_opt.model.design import design_vector
 from finger_opt.model.finger import finger_functions
 from finger_opt.model.finger_object import ObjectPoses, encode_objects
 from finger_opt.model.hand import Hand
-from finger_opt.model.shape import box, capsule, circle, gap, rounded_polygon
+from finger_opt.model.shape import Shape, box, capsule, circle, gap, phalanx_profile, rounded_polygon
 from finger_opt.statics.equilibrium import SolverOptions, solve_equilibria, solve_equilibrium
 from finger_opt.statics.residual import statics_function
 
@@ -83,9 +83,15 @@ def exact_gaps(eq, design, obj) -> np.ndarray:
     joints = np.asarray(finger_functions(design.n).joint_positions(eq.q, design_vector(design)))
     theta = np.cumsum(eq.q)
     out = []
+    profiles = design.profiles or (None,) * design.n
     for j in range(design.n):
         angle = theta[j] if design.mirror > 0 else np.pi - theta[j]
-        out.append(gap(obj, capsule(design.links[j], design.pad_radius).placed(joints[:, j], angle)))
+        if profiles[j] is None:
+            body = capsule(design.links[j], design.pad_radius)
+        else:  # a cw finger's phalanx frame is a reflection: the profile reflected, kept ccw
+            v = profiles[j].vertices if design.mirror > 0 else profiles[j].vertices[::-1] * [1, -1]
+            body = Shape(v, profiles[j].radius)
+        out.append(gap(obj, body.placed(joints[:, j], angle)))
     return np.array(out)
 
 
@@ -258,3 +264,24 @@ def test_merged_pairs_are_one_contact_and_would_make_the_kkt_matrix_singular():
         assert np.linalg.matrix_rank(A, tol=1e-9) == 1  # held together: rank-deficient KKT rows
         assert not b.pairs.active[k, [c for c in same if c != c0]].any()
     assert found
+
+
+def test_a_flat_distal_pad_profile_on_boxes_and_circles():
+    """A profiled distal phalanx (a flat pad: a rectangle core grown by 8 mm) on ccw and cw fingers
+    against boxes and a circle: every answer passes the independent checks (the exact gap of the
+    profile itself), and some touch with the profile."""
+    pad = phalanx_profile(np.array([[0, -2], [28, -2], [28, 2], [0, 2]]) * 1e-3, 8e-3, path="finger.profiles[2]")
+    touched = 0
+    for flexion in ("ccw", "cw"):
+        d = sri_design(flexion=flexion, profiles=(None, None, pad))
+        s = d.mirror
+        for obj in (
+            box([0.04, 0.04], 0.0, [s * 0.005, 0.09], 0.35),
+            box([0.06, 0.03], 0.003, [s * 0.06, 0.10], -0.2),
+            circle(0.02, [s * 0.0, 0.09]),
+        ):
+            for tendon in (5.0, 25.0):
+                eq = solve_equilibrium(d, obj, None, tendon)
+                check_answer(eq, d, obj)
+                touched += any(c.region.startswith("profile") for c in eq.contacts)
+    assert touched
