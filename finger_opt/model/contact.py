@@ -140,12 +140,22 @@ def gap_derivatives(q: ca.SX, d: ca.SX, obj: ca.SX, n: int, weights: ca.SX | Non
         cap = ca.if_else(s == ca.dot(dj, e), 0, weights[j] / dist)  # end cap: curved
         for k in range(j + 1):
             for i in range(k + 1):  # i ≤ k: min(i, k) = i
-                h = cap * nd[k] * nd[i] - weights[j] * nd[i]
-                hess[k, i] += h
-                if i != k:
-                    hess[i, k] += h
+                add_symmetric(hess, k, i, cap * nd[k] * nd[i] - weights[j] * nd[i])
+    return derivative_outputs(gaps, ts, rows, hess)
+
+
+def add_symmetric(hess: ca.SX, k: int, i: int, h: ca.SX) -> None:
+    """Add ``h`` to entries ``(k, i)`` and ``(i, k)`` of a symmetric Hessian (once on the diagonal)."""
+    hess[k, i] += h
+    if i != k:
+        hess[i, k] += h
+
+
+def derivative_outputs(gaps: list, ts: list, rows: list, hess: ca.SX | None) -> dict[str, ca.SX]:
+    """The dict of :func:`gap_derivatives` (and its shaped counterpart): ``gap``, ``t``, and where the
+    Hessian was built ``dgap`` (stacked ``rows``) and ``hess``."""
     out = {"gap": ca.vertcat(*gaps), "t": ca.vertcat(*ts)}
-    if weights is not None:
+    if hess is not None:
         out["dgap"] = ca.vertcat(*rows)
         out["hess"] = hess
     return out

@@ -48,6 +48,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from .contact import add_symmetric, derivative_outputs
 from .phalanx import absolute_angles, unpack
 from .shape import Shape, edges
 
@@ -264,15 +265,8 @@ def shaped_gap_derivatives(q, d, obj, layout: ContactLayout, weights=None) -> di
             for i in range(k + 1):  # i ≤ k: min(i, k) = i, max(i, k) = k
                 vv = ne[k] * ne[i] / dist + ne[k]
                 on_flat = -no[i] if pair.kind == "object" else ne[k]
-                h = wc * ca.if_else(flat, on_flat, vv)
-                hess[k, i] += h
-                if i != k:
-                    hess[i, k] += h
-    out = {"gap": ca.vertcat(*gaps), "t": ca.vertcat(*ts)}
-    if weights is not None:
-        out["dgap"] = ca.vertcat(*rows)
-        out["hess"] = hess
-    return out
+                add_symmetric(hess, k, i, wc * ca.if_else(flat, on_flat, vv))
+    return derivative_outputs(gaps, ts, rows, hess)
 
 
 def shaped_geometry(q, d, obj, layout: ContactLayout) -> dict[str, ca.SX]:
