@@ -100,3 +100,31 @@ def test_analyses_that_need_a_circle_refuse_a_box_in_one_line(tmp_path, capsys, 
     assert main([*command, str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "object.shape" in err[0]
+
+
+def test_a_box_rests_on_the_palm_at_its_palm_height_and_the_acquisition_says_orientation_held():
+    """The palm line of a turned box is the height of its centre when its lowest corner touches the
+    palm; the field's palm row is solved there and the acquisition slides along it, orientation held."""
+    from conftest import sri_design
+
+    from finger_opt.analyses.acquisition import acquisition_region
+    from finger_opt.analyses.field import force_field
+    from finger_opt.model.finger_object import palm_clearance, palm_height
+    from finger_opt.model.hand import Hand
+    from finger_opt.model.shape import box as make_box
+
+    b = make_box([0.05, 0.03], 0.002, [0.0, 0.0], np.radians(25))
+    h = palm_height(b)
+    lowest = b.placed([0.0, h], b.angle).world_vertices()[:, 1].min() - b.radius
+    assert abs(lowest) <= 1e-15
+    from finger_opt.model.finger_object import layout_of, object_vector
+
+    row = object_vector(b.placed([0.0, h], b.angle))[None]
+    assert abs(palm_clearance(row, layout_of(3, b))[0]) <= 1e-15
+    d = sri_design()
+    hand = Hand((d, d.mirrored()), (np.full(3, np.nan), np.full(3, np.nan)))
+    ff = force_field(hand, np.linspace(-0.05, 0.05, 7), np.linspace(0.0, 0.12, 7), b, 25.0, progress=False)
+    assert np.all(ff.palm.points[:, 1] == h) and ff.palm_height == h and np.isnan(ff.radius)
+    acq = acquisition_region(hand, ff, 0.005, 0.001, np.zeros(2))
+    assert acq.orientation_held
+    assert np.all(acq.trajectories.end[:, 1] >= h - 1e-12)
