@@ -87,7 +87,7 @@ def _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min):
     return step, ca.fmax(S_min, (gap + ca.mtimes(A, step)) < 0)
 
 
-def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1):
+def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1, settled=None):
     """Trust-region clipping of the model step and the Armijo test of the full step:
     ``full_q, full_ok, step``.
 
@@ -97,10 +97,14 @@ def _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, 
     passes ended on a contact set that does not settle (they can cycle between
     closing and opening a contact just off the object), their step need not
     descend, no step length would pass Armijo and the descent would stop with
-    a large gradient; it takes ``step1`` instead.
+    a large gradient; it takes ``step1`` instead.  ``settled`` given (shaped objects: the passes'
+    last contact set repeated itself), ``step1`` is also taken where the passes did not settle: with
+    tens of pairs a large step's linearised gaps can cycle through many sets, and the last one's
+    step, though it descends at first, can fail every step length of the line search.
     """
     step = finite_or_zero(step) * free
-    step = ca.if_else(ca.dot(G, step) < 0, step, finite_or_zero(step1) * free)
+    use = ca.dot(G, step) < 0 if settled is None else (ca.dot(G, step) < 0) * settled
+    step = ca.if_else(use, step, finite_or_zero(step1) * free)
     # the ε-binding joints move onto the stop they press on (0 for locked joints)
     step = step + (1 - free) * ca.if_else(G > 0, lo - x, hi - x)
     step = step * (1 - done)
@@ -128,10 +132,14 @@ def _newton_direction(fs, n, x, lo, hi, fixed, done, d, obj, f_t, kappa, grad_to
     )
     S = gap < 0
     step1, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
-    step = step1
+    step, settled = step1, None
     for _inner in range(gap.numel() + 1):  # (one more pass than contacts: n, or a shape's pairs)
-        step, S = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
-    full_q, full_ok, step = _direction_tail(fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1)
+        step, S_next = _semismooth_pass(n, S, A, gap, gV, Hbase, ff, bind, free, kappa, S_min)
+        settled = ca.mmin(S_next == S) if gap.numel() != n else None
+        S = S_next
+    full_q, full_ok, step = _direction_tail(
+        fs, x, step, free, done, trust, lo, hi, d, obj, f_t, kappa, val, G, step1, settled
+    )
     return done, full_q, full_ok, val, G, step, pg_max
 
 
@@ -278,7 +286,9 @@ def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = Tru
     def passes(same_m, step_m, S_m, *rest):
         for _inner in range(m + 1):  # one more than the contacts (m = n against a circle)
             step_m, S_m, same_m = pass_or_keep(same_m, step_m, S_m, *rest)
-        return step_m
+        return step_m, same_m
+
+    shaped = m != n  # (a shape's tail also hears whether the passes settled)
 
     tail_in = [
         q,
@@ -296,14 +306,17 @@ def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = Tru
         ca.SX.sym("G", n),
         ca.SX.sym("step1", n),
     ]
+    if shaped:
+        tail_in.append(ca.SX.sym("settled"))
     tail = ca.Function(f"descent_tail_{tn}{tag}", tail_in, list(_direction_tail(fs, *tail_in)))
 
     def direction(x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m, t_m):
         (dn2, v0, G0, gV0, gap0, A0, Hb0, ff0, bd0, fr0, pgm, s1, S1m, same_m, smin) = head(
             x, lo_m, hi_m, fx_m, dn, d_m, o_m, f_m, k_m, g_m
         )
-        st = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
-        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0, s1)
+        st, settled = passes(same_m, s1, S1m, A0, gap0, gV0, Hb0, ff0, bd0, fr0, k_m, smin)
+        extra = [settled] if shaped else []
+        fq, fok, st = tail(x, st, fr0, dn2, t_m, lo_m, hi_m, d_m, o_m, f_m, k_m, v0, G0, s1, *extra)
         return dn2, fq, fok, v0, G0, st, pgm
 
     bq, bfound = _backtrack(
