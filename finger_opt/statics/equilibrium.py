@@ -254,6 +254,10 @@ class _Closing:
         if not opt.contact_curvature:
             ev.safe[:] = True
             self._continuation(self.work)
+        elif ev.pair_phalanx is not None:
+            # On a shaped object the rerun rescued 1 of 27 stalled points of the 41² box field and
+            # cost 30 % of it: a stalled point goes on to the polish and the proof as it is.
+            self._continuation(self.work)
         else:
             stalled = self._continuation(self.work)
             if stalled.any():
