@@ -93,7 +93,8 @@ class SolverOptions:
         fewer descent iterations on wrapping fingers, and on the benchmark grids
         agrees with a ten-times finer continuation at every point, where the
         fallback alone differs from it at a few.  A point whose descent stalls
-        with it follows the whole closing path again with the fallback model;
+        with it follows the whole closing path again with the fallback model (not on a
+        shaped object, where that rarely helped: it goes on to the polish and the proof);
         ``False`` uses the fallback throughout.
     threads : int
         Threads over which large batches are evaluated (default: the
