@@ -20,13 +20,16 @@ where the quasi-static analyses say:
   the model as the numeric ``f{i}_brake_limit_Nm``; with
   ``brakes="frictionloss"`` a braked joint instead gets
   ``frictionloss = brake_limit_Nm`` (a brake that slips above its limit);
-* the object is a cylinder along z (its section is the planar model's
-  circle): welded in place (``fixed``), or free to slide in x and y
-  (``translate``), or to slide and turn about z (``free``, no rolling
-  resistance);
+* the object is a prism along z whose section is the planar model's shape
+  (a circle a cylinder, a box a ``box``, another polygon a ``mesh``; a
+  profiled phalanx likewise, see :mod:`.geoms`): welded in place (``fixed``),
+  or free to slide in x and y (``translate``), or to slide and turn about z
+  (``free``, no rolling resistance);
 * contacts are explicit ``pair`` elements, object–phalanx and object–palm, each
   with its own Coulomb coefficient from the ``friction:`` block (frictionless
-  without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`);
+  without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`), and
+  with the ``margin`` that grows the geoms' cores by the radii they do not
+  carry (:mod:`.geoms`; 0 for circles and capsules);
   phalanges do not collide with each other or with the palm (as in the
   quasi-static model).
 
@@ -46,6 +49,8 @@ from ..config.kinds import KINDS, exporting_kinds
 from ..errors import ConfigError
 from ..model.design import FingerDesign
 from ..model.scene import Scene
+from ..model.shape import Shape, circle
+from .geoms import MESH_SKIN, add_object_geoms, add_phalanx_geoms, is_mesh
 
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
@@ -72,7 +77,6 @@ PHALANX_MASS = 0.01  # kg; the quasi-static model has no inertia: small, arbitra
 OBJECT_MASS = 0.01  # kg
 ARMATURE = 1e-5  # kg·m² per joint (rotor-like inertia, keeps the chain well conditioned)
 QUASI_STATIC_DAMPING_RATIO = 2.0  # each joint's damping ≥ 2 × critical for its spring and inertia
-OBJECT_LENGTH = 0.1  # m, the cylinder's length along z
 OBJECT_MOTIONS = ("fixed", "translate", "free")
 
 
@@ -116,9 +120,11 @@ def hand_spec(
     Parameters
     ----------
     fingers : sequence of FingerDesign
-    object_center : array_like, shape (2,)
-        [m]
-    object_radius : float
+        A design's ``profiles`` (where it has them) become its phalanges' geoms.
+    object_center : array_like, shape (2,), or Shape
+        The circle's centre [m], or the placed object itself (then
+        ``object_radius`` is None).
+    object_radius : float or None
         [m]
     tendon : float
         Tendon tension of every finger, the keyframe's control [N].
@@ -174,25 +180,19 @@ def hand_spec(
         conaffinity=0,
     )
 
-    c = np.asarray(object_center, float)
-    R = float(object_radius)
+    shape = object_shape(object_center, object_radius)
+    c = shape.center
     obj = world.add_body(name="object", pos=[c[0], c[1], 0.0])
     if object_motion != "fixed":
         obj.add_joint(name="object_x", type=mj.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0])
         obj.add_joint(name="object_y", type=mj.mjtJoint.mjJNT_SLIDE, axis=[0.0, 1.0, 0.0])
     if object_motion == "free":
         obj.add_joint(name="object_rotation", type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-    obj.add_geom(
-        name="object",
-        type=mj.mjtGeom.mjGEOM_CAPSULE,
-        size=[R, OBJECT_LENGTH / 2, 0.0],
-        mass=OBJECT_MASS,
-        contype=0,
-        conaffinity=0,
-        rgba=[0.8, 0.6, 0.2, 1.0],
-    )
+    object_geoms = add_object_geoms(s, obj, shape, OBJECT_MASS)
+    skin = MESH_SKIN if is_mesh(shape) else 0.0
     palm_mu = 0.0 if friction is None else float(friction.palm_mu)
-    _pair(s, "palm", palm_mu)
+    for og in object_geoms:
+        _pair(s, "palm", palm_mu, og.name, og.margin)
 
     for fi, (d, lk, damp) in enumerate(zip(fingers, locked, damping)):
         if lk.shape != (d.n,) or damp.shape != (d.n,):
@@ -223,17 +223,9 @@ def hand_spec(
             jn.solimp_limit = list(LIMIT_SOLIMP)
             if brakes == "frictionloss" and d.brake_limit is not None and np.isfinite(lk[j]):
                 jn.frictionloss = float(d.brake_limit[j])
-            body.add_geom(
-                name=f"f{fi}_capsule{j + 1}",
-                type=mj.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[0.0, 0.0, 0.0, d.links[j], 0.0, 0.0],
-                size=[d.pad_radius, 0.0, 0.0],
-                mass=PHALANX_MASS,
-                contype=0,
-                conaffinity=0,
-                rgba=[0.4, 0.4, 0.45, 1.0],
-            )
-            _pair(s, f"f{fi}_capsule{j + 1}", float(mus[j]))
+            for pg in add_phalanx_geoms(s, body, fi, j, d, PHALANX_MASS, skin):
+                for og in object_geoms:
+                    _pair(s, pg.name, float(mus[j]), og.name, og.margin + pg.margin)
             tendon_el.wrap_joint(f"f{fi}_q{j + 1}", float(d.pulley_radii[j]))
             if brakes == "locked" and np.isfinite(lk[j]):
                 _lock(s, mj, f"f{fi}_brake{j + 1}", f"f{fi}_q{j + 1}", float(lk[j]), True)
@@ -252,17 +244,30 @@ def hand_spec(
     return s
 
 
-def _pair(s, geom: str, mu: float) -> None:
+def object_shape(object_center, object_radius) -> Shape:
+    """The placed object: ``object_center`` itself where it is a :class:`Shape` (``object_radius``
+    None), else the circle of ``object_radius`` about ``object_center`` [m]."""
+    if isinstance(object_center, Shape):
+        if object_radius is not None:
+            raise ValueError("give the object as a Shape or as a centre and a radius, not both")
+        return object_center
+    return circle(float(object_radius), np.asarray(object_center, float))
+
+
+def _pair(s, geom: str, mu: float, obj: str = "object", margin: float = 0.0) -> None:
+    """The contact pair of ``geom`` with the object's geom ``obj``; ``margin`` [m] grows their cores."""
     condim, fr = _friction_row(mu)
-    s.add_pair(
-        name=f"object_{geom}",
+    pair = s.add_pair(
+        name=f"object_{geom}" if obj == "object" else f"{obj}_{geom}",
         geomname1=geom,
-        geomname2="object",
+        geomname2=obj,
         condim=condim,
         friction=fr,
         solref=list(CONTACT_SOLREF),
         solimp=list(CONTACT_SOLIMP),
     )
+    if margin > 0:
+        pair.margin = float(margin)
 
 
 def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
@@ -381,6 +386,7 @@ __all__ = [
     "hand_mjcf",
     "hand_spec",
     "load_mujoco",
+    "object_shape",
     "problem_scene",
     "problem_spec",
     "quasi_static_damping",

@@ -28,12 +28,14 @@ import numpy as np
 from ..analyses.field import hand_forces
 from ..analyses.friction import frictional_pullout_for_problem
 from ..config.kinds import kind_named
-from ..export.mjcf import hand_spec, load_mujoco, problem_scene, quasi_static_damping
+from ..export.mjcf import hand_spec, load_mujoco, object_shape, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
+from ..model.shape import Shape
 from ..statics.equilibrium import solve_equilibria
 from ..units import M_TO_MM, RAD_TO_DEG
 from .branch import check_posture
 from .pull import pull
+from .reference import CAPSULE, layout, shape_equilibrium
 from .simulate import SettleSettings, Simulation
 from .verification import BRANCH, SNAP, Row, Tolerances, Verification
 
@@ -75,13 +77,35 @@ def _progress(total: int, desc: str, progress):
 
 @dataclass(frozen=True)
 class _Finger:
-    """One finger of a comparison: its design and the object it closes on (SI)."""
+    """One finger of a comparison: its design and the object it closes on (SI); ``shape`` where
+    finger-opt's answer is the IPOPT reference of :mod:`.reference` (shaped objects, profiles)."""
 
     design: object
     center: np.ndarray
     radius: float
     tendon: float
     locked: np.ndarray
+    shape: Shape | None = None
+
+
+def _another_branch(fg: _Finger, q, tol: Tolerances) -> str:
+    """Why MuJoCo's settled posture ``q`` [rad] is an equilibrium of finger-opt's model too, or ''."""
+    if fg.shape is not None:
+        ref = shape_equilibrium(fg.design, fg.shape, fg.tendon, fg.locked, start=q)
+        off = float(np.degrees(np.max(np.abs(ref.q[0] - q)))) if ref.converged[0] else np.inf
+        if off > tol.posture_deg:
+            return ""
+        return (
+            f"MuJoCo's posture is a minimum of finger-opt's model too (IPOPT started there stays within "
+            f"{off:.1g}°, eq. 25 residual {ref.residual[0]:.0e} N·m): another branch"
+        )
+    chk = check_posture(fg.design, fg.center, fg.radius, fg.tendon, q, fg.locked)
+    if not chk.is_equilibrium:
+        return ""
+    return (
+        f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
+        f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch"
+    )
 
 
 def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label="") -> list:
@@ -123,12 +147,8 @@ def _finger_rows(case, fg: _Finger, batch, k, st, finger, tol: Tolerances, label
             )
         )
     if st.settled and not all(r.agrees for r in rows):
-        chk = check_posture(fg.design, fg.center, fg.radius, fg.tendon, st.q[finger], fg.locked)
-        if chk.is_equilibrium:
-            why = (
-                f"MuJoCo's posture is an equilibrium of finger-opt's model too (eq. 25 residual "
-                f"{chk.residual:.0e} N·m, contact forces ≥ 0, stops pushing outwards): another branch"
-            )
+        why = _another_branch(fg, st.q[finger], tol)
+        if why:
             rows = [r if r.agrees else replace(r, diagnosis=why, cause=BRANCH) for r in rows]
     return rows
 
@@ -146,13 +166,18 @@ def verify_design(
 ) -> Verification:
     """One finger against a fixed object: finger-opt's equilibrium against the settled export.
 
+    On a shaped object (not a circle) or with profiled phalanges finger-opt's answer is the
+    IPOPT reference equilibrium of :mod:`.reference`.
+
     Parameters
     ----------
     design : FingerDesign
-    object_center : array_like, shape (2,)
+    object_center : array_like, shape (2,), or Shape
+        The circle's centre [m], or the placed object (then ``object_radius`` is None).
+    object_radius : float or None
         [m]
-    object_radius, tendon : float
-        [m], [N]
+    tendon : float
+        [N]
     locked : array_like, shape (n,), optional
         Locked angles [rad], NaN free.
     name : str
@@ -161,15 +186,25 @@ def verify_design(
     mj = load_mujoco()
     settings, tol = settings or SettleSettings(), tolerances or Tolerances()
     lk = np.full(design.n, np.nan) if locked is None else np.asarray(locked, float)
-    c = np.asarray(object_center, float)
-    batch = solve_equilibria(design, np.r_[c, object_radius][None], tendon, locked=lk)
+    obj = object_shape(object_center, object_radius)
+    c, notes = obj.world_vertices()[0], []
+    if obj.count > 1 or any(k != CAPSULE for k in layout(design)):
+        batch = shape_equilibrium(design, obj, tendon, lk)
+        fg = _Finger(design, obj.center, obj.radius, tendon, lk, shape=obj)
+        notes.append(
+            "finger-opt's answer: the reference equilibrium of a shaped object (IPOPT on the potential, "
+            f"every vertex–edge pair gap ≥ 0; {batch.iterations} iterations)"
+        )
+    else:
+        batch = solve_equilibria(design, np.r_[c, obj.radius][None], tendon, locked=lk)
+        fg = _Finger(design, c, obj.radius, tendon, lk)
     spec = hand_spec(
-        [design], c, object_radius, tendon, locked=[lk], damping=quasi_static_damping([design], settings.damping_ratio)
+        [design], obj, None, tendon, locked=[lk], damping=quasi_static_damping([design], settings.damping_ratio)
     )
     sim = Simulation(spec, settings)
     st = sim.state(sim.close())
-    rows = _finger_rows(name or "finger", _Finger(design, c, object_radius, tendon, lk), batch, 0, st, 0, tol)
-    return Verification(name, "finger", rows, _soft([st]), settings, tol, mj.__version__)
+    rows = _finger_rows(name or "finger", fg, batch, 0, st, 0, tol)
+    return Verification(name, "finger", rows, _soft([st]), settings, tol, mj.__version__, notes)
 
 
 def verify_finger(

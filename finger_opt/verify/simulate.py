@@ -20,6 +20,7 @@ import numpy as np
 from ..export.mjcf import QUASI_STATIC_DAMPING_RATIO, load_mujoco
 
 _LOCK_NAME = re.compile(r"f(\d+)_(?:brake|lock)(\d+)")
+_PHALANX_BODY = re.compile(r"f(\d+)_phalanx(\d+)")
 
 
 @dataclass(frozen=True)
@@ -156,15 +157,17 @@ class Simulation:
                 ids.append(jid)
                 j += 1
             self.joints.append(ids)
-        self.geom_finger = {}
-        for g in range(m.ngeom):
-            nm = name(mj.mjtObj.mjOBJ_GEOM, g)
-            if nm.startswith("f") and "_capsule" in nm:
-                fs, js = nm[1:].split("_capsule")
-                self.geom_finger[g] = (int(fs), int(js) - 1)
-        self.object_geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "object")
-        self.palm_geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "palm")
         self.object_body = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, "object")
+        self.geom_finger = {}  # geom id -> (finger, phalanx), by the body that carries it
+        self.object_geoms = set()  # a shape may be several geoms (a stadium)
+        for g in range(m.ngeom):
+            body = int(m.geom_bodyid[g])
+            hit = _PHALANX_BODY.fullmatch(name(mj.mjtObj.mjOBJ_BODY, body))
+            if hit:
+                self.geom_finger[g] = (int(hit.group(1)), int(hit.group(2)) - 1)
+            elif body == self.object_body:
+                self.object_geoms.add(g)
+        self.palm_geom = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "palm")
         self.object_dofs = [
             m.jnt_dofadr[j]
             for j in (mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, n) for n in ("object_x", "object_y", "object_rotation"))
@@ -316,14 +319,14 @@ class Simulation:
         f6 = np.zeros(6)
         for i in range(d.ncon):
             con = d.contact[i]
-            if self.object_geom not in (con.geom1, con.geom2):
+            if con.geom1 not in self.object_geoms and con.geom2 not in self.object_geoms:
                 continue
-            pen = max(pen, -float(con.dist))
+            pen = max(pen, float(con.includemargin) - float(con.dist))  # the grown shapes' overlap
             mj.mj_contactForce(m, d, i, f6)
             frame = np.asarray(con.frame).reshape(3, 3)
             f_world = frame.T @ f6[:3]  # on geom2, from geom1
-            on_obj = (f_world if con.geom2 == self.object_geom else -f_world)[:2]
-            other = con.geom2 if con.geom1 == self.object_geom else con.geom1
+            on_obj = (f_world if con.geom2 in self.object_geoms else -f_world)[:2]
+            other = con.geom2 if con.geom1 in self.object_geoms else con.geom1
             if other == self.palm_geom:
                 palm += on_obj
             elif other in self.geom_finger:
@@ -376,7 +379,7 @@ class Simulation:
         d = self.d
         for i in range(d.ncon):
             con = d.contact[i]
-            if self.object_geom in (con.geom1, con.geom2) and (
+            if (con.geom1 in self.object_geoms or con.geom2 in self.object_geoms) and (
                 con.geom1 in self.geom_finger or con.geom2 in self.geom_finger
             ):
                 return True
