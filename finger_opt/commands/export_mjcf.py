@@ -11,11 +11,14 @@ class ExportMjcfCommand(Command):
     help = "write the MuJoCo model of a finger or hand problem and its object"
     description = "Export a problem file (design, object, friction, locks) to MuJoCo MJCF."
     epilog = """Writes the MuJoCo model of a problem file (finger: or hand: files) and its object,
-built with MuJoCo's own model API: capsule phalanges, hinge joints with stiff
-limits, springs (stiffness, springref = preload) and the file's damping, a fixed
+built with MuJoCo's own model API: capsule phalanges (a phalanx profile as the
+mesh of its outline's core), hinge joints with stiff limits, springs
+(stiffness, springref = preload) and the file's damping, a fixed
 tendon with the pulley radii as coefficients driven by a tendon-force actuator,
 locked joints as stiff equality constraints, the brake limits, and per-phalanx
-and palm friction from the friction: block.  The object is fixed, or with
+and palm friction from the friction: block.  The object is a prism of its
+outline: a circle a cylinder, a box a MuJoCo box, another polygon a mesh,
+with the corner radii as the contact pairs' margin.  It is fixed, or with
 --free-object translates (and turns, unless friction.object_rotation is fixed).
 `finger-opt verify` checks that it settles where finger-opt says.  Needs the sim
 extra: pip install 'finger-opt[sim]'.
@@ -55,10 +58,10 @@ examples:
         from pathlib import Path
 
         from ..config.kinds import exporting_kinds, load_any
+        from ..export.geoms import describe
         from ..export.mjcf import load_mujoco, problem_scene, problem_spec
         from ..io import atomic_write_text
         from ..model.friction import FrictionModel
-        from ..units import M_TO_MM
 
         out = Path(args.output)
         if out.suffix.lower() != ".xml":
@@ -80,8 +83,5 @@ examples:
         spec.compile()  # a model MuJoCo cannot load is never written
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out, spec.to_xml())
-        print(
-            f"written {out}: {len(sc.fingers)} finger(s), object radius {sc.object_radius * M_TO_MM:g} mm, "
-            f"tendon {sc.tendon:g} N"
-        )
+        print(f"written {out}: {len(sc.fingers)} finger(s), {describe(sc.object)}, tendon {sc.tendon:g} N")
         return 0

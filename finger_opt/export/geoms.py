@@ -142,6 +142,22 @@ def add_object_geoms(spec, body, shape: Shape, mass: float) -> list[Geom]:
     return [Geom("object", r)]
 
 
+def describe(shape: Shape) -> str:
+    """The object in a few words, as the export writes it (mm, deg)."""
+    mm = 1e3
+    if shape.is_circle:
+        return f"object radius {shape.radius * mm:g} mm"
+    rect = rectangle(shape.vertices)
+    r = f", corner radius {shape.radius * mm:g} mm" if shape.radius > 0 else ", sharp"
+    turn = f", turned {math.degrees(shape.angle):g}°" if shape.angle else ""
+    if rect is not None:
+        w, h = (2 * rect[2] + 2 * shape.radius) * mm
+        return f"object box {w:g} × {h:g} mm{r}{turn} (a MuJoCo box)"
+    if shape.count == 2:
+        return f"object stadium of radius {shape.radius * mm:g} mm{turn} (a MuJoCo box and two cylinders)"
+    return f"object {shape.count}-vertex polygon{r}{turn} (a MuJoCo mesh)"
+
+
 def profile_in_body(profile: Shape, flexion: str) -> np.ndarray:
     """A phalanx profile's core (k, 2) in the exported phalanx body's frame [m].
 
@@ -170,8 +186,7 @@ def add_phalanx_geoms(spec, body, finger: int, j: int, design, mass: float, skin
 
     T = mj.mjtGeom
     common = {"mass": mass, "contype": 0, "conaffinity": 0, "rgba": PHALANX_RGBA}
-    profiles = getattr(design, "profiles", None)
-    prof = None if profiles is None else profiles[j]
+    prof = None if design.profiles is None else design.profiles[j]
     if prof is None:
         name, sk = f"f{finger}_capsule{j + 1}", min(skin, design.pad_radius / 2)
         body.add_geom(
@@ -202,6 +217,7 @@ __all__ = [
     "add_object_geoms",
     "add_phalanx_geoms",
     "add_prism_mesh",
+    "describe",
     "is_mesh",
     "profile_in_body",
     "rectangle",

@@ -352,8 +352,8 @@ def problem_spec(
     damping = quasi_static_damping(sc.fingers) if quasi_static else None
     return hand_spec(
         sc.fingers,
-        sc.object_center,
-        sc.object_radius,
+        sc.object,
+        None,
         sc.tendon,
         locked=sc.locked,
         friction=fr,

@@ -35,7 +35,7 @@ from ..statics.equilibrium import solve_equilibria
 from ..units import M_TO_MM, RAD_TO_DEG
 from .branch import check_posture
 from .pull import pull
-from .reference import CAPSULE, layout, shape_equilibrium
+from .reference import shape_equilibrium
 from .simulate import SettleSettings, Simulation
 from .verification import BRANCH, SNAP, Row, Tolerances, Verification
 
@@ -188,7 +188,7 @@ def verify_design(
     lk = np.full(design.n, np.nan) if locked is None else np.asarray(locked, float)
     obj = object_shape(object_center, object_radius)
     c, notes = obj.world_vertices()[0], []
-    if obj.count > 1 or any(k != CAPSULE for k in layout(design)):
+    if not obj.is_circle or design.profiled:
         batch = shape_equilibrium(design, obj, tendon, lk)
         fg = _Finger(design, obj.center, obj.radius, tendon, lk, shape=obj)
         notes.append(
@@ -213,8 +213,8 @@ def verify_finger(
     """:func:`verify_design` of a finger problem file (its design, object, tension, ``locked_deg``)."""
     return verify_design(
         problem.design,
-        problem.object_center,
-        problem.object_radius,
+        problem.object,
+        None,
         problem.tendon,
         problem.locked,
         problem.name,

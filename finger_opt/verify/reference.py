@@ -61,6 +61,7 @@ IPOPT_ACCEPTABLE_TOL = 1e-9
 MAX_ITER = 500
 AT_BOUND = 1e-7  # rad: a joint this close to a limit is at its stop
 PENETRATION_TOL = 1e-9  # m: the exact gap of an answer may be this negative
+START_PENETRATION = 1e-4  # m: a given start (a settled soft-contact state) may overlap this much
 RESIDUAL_TOL = 1e-7  # N·m: the stationarity an answer must meet, with non-negative forces
 CAPSULE = 0  # layout entry of a phalanx without a profile
 
@@ -125,7 +126,7 @@ class ReferenceEquilibrium:
 
 def layout(design: FingerDesign) -> tuple[int, ...]:
     """Per phalanx :data:`CAPSULE` or its profile's vertex count."""
-    profiles = getattr(design, "profiles", None) or (None,) * design.n
+    profiles = design.profiles or (None,) * design.n
     return tuple(CAPSULE if p is None else p.count for p in profiles)
 
 
@@ -233,7 +234,7 @@ def _exact_gap(design: FingerDesign, obj: Shape, lay, joints: np.ndarray, angles
 
 def step_size(design: FingerDesign, obj: Shape) -> float:
     """Half-width ``δ`` of a solve's box of joint angles [rad] (see the module's docstring)."""
-    profiles = getattr(design, "profiles", None) or (None,) * design.n
+    profiles = design.profiles or (None,) * design.n
     radii, reach = [], 0.0
     for j, prof in enumerate(profiles):
         if prof is None:
@@ -284,7 +285,8 @@ def shape_equilibrium(
     reason, iterations = "", 0
     p0 = _parameters(design, obj, 0.0 if start is None else tendon, lay)
     g0, _, _, _, j0, a0 = (np.asarray(x) for x in answer(q0, p0, np.zeros(m)))
-    if _exact_gap(design, obj, lay, j0, a0.ravel(), p0) < -PENETRATION_TOL:
+    allowed = PENETRATION_TOL if start is None else START_PENETRATION
+    if _exact_gap(design, obj, lay, j0, a0.ravel(), p0) < -allowed:
         reason = "the finger overlaps the object where it starts"
         return _failed(n, m, pairs, reason, valid=start is not None)
     q, lam_g, lam_x = q0, np.zeros(m), np.zeros(n)

@@ -1,0 +1,381 @@
+"""MuJoCo agreement on boxes, polygons and phalanx profiles (issue 19, design §5).
+
+finger-opt's answer on a shaped object is, until the shaped solver lands, the independent IPOPT
+reference of :mod:`finger_opt.verify.reference` (the potential's minimum subject to every
+vertex–edge pair gap ≥ 0).  Each named case below is what its name says (the test checks the active
+pairs and the stops), and the settled export agrees with it within 0.1° and 2 % of the force; a
+property test draws random designs, boxes, polygons and poses.  MuJoCo is part of the test extra.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from test_verify import STOPS, _case
+
+from finger_opt.cli import main
+from finger_opt.config.problem import load_problem
+from finger_opt.model.design import FingerDesign
+from finger_opt.model.shape import box, circle, phalanx_profile, rounded_polygon
+from finger_opt.statics.equilibrium import solve_equilibria
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
+from finger_opt.verify import verify_design
+from finger_opt.verify.reference import shape_equilibrium
+
+PINCH = ROOT / "problems" / "aukes2014_pinch.yaml"
+
+
+def design(links, pad, limits, radii, k, preload, base, flexion="ccw", profile=None) -> FingerDesign:
+    """A design in problem-file units (mm, deg); ``profile = (vertices_mm, radius_mm)`` of the distal phalanx."""
+    d = FingerDesign(
+        links=np.array(links) * MM_TO_M,
+        pad_radius=pad * MM_TO_M,
+        joint_limits=np.array(limits) * DEG_TO_RAD,
+        pulley_radii=np.array(radii) * MM_TO_M,
+        stiffness=k,
+        preload=np.array(preload) * DEG_TO_RAD,
+        base=np.array([base, 0.0]) * MM_TO_M,
+        flexion=flexion,
+    )
+    if profile is None:
+        return d
+    prof = phalanx_profile(np.array(profile[0]) * MM_TO_M, profile[1] * MM_TO_M, path="finger.profiles[-1]")
+    return d.with_(profiles=(None,) * (d.n - 1) + (prof,))
+
+
+def mm_box(size, r, center, angle):
+    return box(np.array(size) * MM_TO_M, r * MM_TO_M, np.array(center) * MM_TO_M, angle * DEG_TO_RAD)
+
+
+def mm_polygon(vertices, r, center, angle):
+    return rounded_polygon(np.array(vertices) * MM_TO_M, r * MM_TO_M, np.array(center) * MM_TO_M, angle * DEG_TO_RAD)
+
+
+def contact_kinds(ref, obj) -> set:
+    """What the reference's active pairs are: ``flat`` (two object vertices of one face on one pad, or
+    two phalanx vertices on one face), ``sharp corner`` / ``rounded corner`` (an object vertex on a pad),
+    ``phalanx end`` (a phalanx vertex on an object face), ``stop``."""
+    kinds, act = set(), ref.active()
+    for j in set(ref.pair_phalanx[act].tolist()):
+        pairs = [ref.pairs[i] for i in np.flatnonzero(act) if ref.pair_phalanx[i] == j]
+        corners = sorted(p.vertex for p in pairs if p.owner == "a")
+        faces = [p.edge for p in pairs if p.owner == "b"]
+        k = obj.count
+        if any((b - a) % k in (1, k - 1) for a in corners for b in corners if a < b) or len(faces) > len(set(faces)):
+            kinds.add("flat")
+        if corners:
+            kinds.add("sharp corner" if obj.radius == 0 else "rounded corner")
+        if faces:
+            kinds.add("phalanx end")
+    if (np.abs(ref.bound[0]) == 1).any():
+        kinds.add("stop")
+    return kinds
+
+
+# name: (design, object, tension [N], kinds the case must show)
+CASES = {
+    "pad flat on a sharp box face, 2 ccw": (
+        design([42.8, 41.4], 9.9, [[-3.6, 100.5], [-1.1, 103.0]], [11.55, 4.33], 0.0373, [-57.9, -16.9], 20.4),
+        mm_box([19.14, 19.36], 0.0, [22.64, 52.44], 99.7),
+        20.0,
+        {"flat", "sharp corner"},
+    ),
+    "pad flat on a rounded box face, 2 cw": (
+        design([46.4, 42.0], 10.1, [[-1.4, 114.9], [-3.6, 112.7]], [6.82, 6.1], 0.0576, [-41.2, -61.2], -21.0, "cw"),
+        mm_box([17.24, 26.36], 3.0, [-38.46, 45.93], 93.5),
+        25.0,
+        {"flat", "rounded corner"},
+    ),
+    "pad flat on a sharp polygon face, 3 ccw": (
+        design([36.6, 33.8, 31.3], 7.4, [[-0.3, 118.6]] * 3, [11.8, 8.01, 5.44], 0.0494, [-60.4, -11.8, -39.0], 3.5),
+        mm_polygon([[-10.43, -4.44], [10.43, -4.44], [6.26, 4.44], [-8.35, 4.44]], 0.0, [6.08, 60.38], 140.5),
+        15.0,
+        {"flat", "sharp corner"},
+    ),
+    "sharp box corner on a pad, 2 ccw": (
+        design([45.9, 36.7], 7.9, [[10.6, 107.0], [-10.1, 86.3]], [11.83, 5.66], 0.0529, [-13.3, -12.0], 33.1),
+        mm_box([28.58, 27.84], 0.0, [10.37, 68.15], 63.2),
+        22.6,
+        {"sharp corner"},
+    ),
+    "rounded box corner on a pad, 3 cw": (
+        design(
+            [56.7, 54.5, 52.4],
+            5.7,
+            [[1.3, 114.8], [-6.3, 107.2], [-6.3, 107.2]],
+            [9.35, 5.23, 2.92],
+            0.0314,
+            [-52.7, -23.2, -68.8],
+            -12.4,
+            "cw",
+        ),
+        mm_box([19.7, 15.98], 5.64, [-14.45, 93.87], 22.2),
+        35.6,
+        {"rounded corner"},
+    ),
+    "rounded box corner, distal and middle joints at their upper stops, 3 cw": (
+        design(
+            [42.0, 40.7, 39.5],
+            6.8,
+            [[11.8, 95.0], [-0.6, 82.7], [-0.6, 82.7]],
+            [12.23, 5.67, 2.63],
+            0.0516,
+            [-40.4, -12.1, -24.2],
+            -25.0,
+            "cw",
+        ),
+        mm_box([11.02, 16.58], 4.25, [32.76, 92.11], -81.4),
+        25.6,
+        {"rounded corner", "stop"},
+    ),
+    # with the capsules touching this vertex directly (no MESH_SKIN) MuJoCo 4.0.1 never comes to rest
+    "sharp polygon vertex on a pad, 3 cw": (
+        design(
+            [26.12, 24.11, 22.25],
+            10.51,
+            [[17.46, 119.03], [0.11, 101.68], [0.11, 101.68]],
+            [7.31, 3.03, 1.25],
+            0.0346,
+            [-12.13, -31.26, -13.19],
+            -30.21,
+            "cw",
+        ),
+        mm_polygon(
+            [[17.41, 6.38], [-13.96, 12.21], [-17.91, 4.83], [-17.22, -6.88], [9.69, -15.81], [18.14, -3.86]],
+            0.0,
+            [5.07, 52.32],
+            20.67,
+        ),
+        13.75,
+        {"sharp corner"},
+    ),
+    "rounded polygon: a corner on one pad, a fingertip on a face, a joint at its stop, 3 ccw": (
+        design(
+            [33.1, 31.0, 29.0],
+            7.7,
+            [[19.2, 120.9], [-1.2, 100.4], [-1.2, 100.4]],
+            [10.17, 5.95, 3.49],
+            0.0577,
+            [-13.5, -57.9, -10.7],
+            14.4,
+        ),
+        mm_polygon(
+            [[24.84, 2.64], [6.32, 24.17], [-8.24, 23.58], [-23.39, 8.79], [-0.28, -24.98], [20.66, -14.04]],
+            0.75,
+            [-5.45, 98.64],
+            -174.0,
+        ),
+        14.2,
+        {"rounded corner", "phalanx end", "stop"},
+    ),
+    "flat distal profile on a sharp box corner, distal joint at its stop, 3 ccw": (
+        design(
+            [59.3, 37.8, 24.2],
+            7.3,
+            [[6.5, 75.8], [-19.1, 50.2], [-19.1, 50.2]],
+            [12.39, 10.79, 9.39],
+            0.0746,
+            [-15.9, -24.7, -52.1],
+            13.6,
+            profile=([[0.0, -4.61], [24.16, -4.61], [24.16, 4.61], [0.0, 4.61]], 2.66),
+        ),
+        mm_box([11.38, 27.28], 0.0, [-0.83, 85.19], 88.1),
+        24.8,
+        {"sharp corner", "stop"},
+    ),
+    "flat distal profile on a rounded box, a joint at its stop, 2 cw": (
+        design(
+            [51.3, 36.7],
+            7.9,
+            [[-4.7, 105.6], [-1.9, 108.4]],
+            [12.23, 11.74],
+            0.0482,
+            [-27.9, -62.4],
+            -21.6,
+            "cw",
+            profile=([[0.0, -3.89], [36.71, -3.89], [36.71, 3.89], [0.0, 3.89]], 4.03),
+        ),
+        mm_box([15.7, 23.64], 3.02, [32.11, 40.82], -33.3),
+        39.0,
+        {"rounded corner", "stop"},
+    ),
+    "pointed distal profile (a mesh) on a sharp pentagon (a mesh), 2 cw": (
+        design(
+            [59.6, 58.7],
+            10.3,
+            [[17.4, 110.6], [9.6, 102.8]],
+            [7.16, 6.51],
+            0.0577,
+            [-51.2, -39.9],
+            -10.6,
+            "cw",
+            profile=([[0.0, -5.3], [46.93, -5.3], [58.66, 0.0], [46.93, 5.3], [0.0, 5.3]], 4.97),
+        ),
+        mm_polygon(
+            [[17.53, 0.77], [5.18, 16.77], [-17.1, 3.93], [1.12, -17.51], [4.34, -17.0]], 0.0, [-1.12, 26.45], 84.2
+        ),
+        20.5,
+        {"sharp corner"},
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_shaped_cases_settle_where_the_reference_says(name):
+    d, obj, f, kinds = CASES[name]
+    ref = shape_equilibrium(d, obj, f)
+    assert ref.converged[0], ref.reason
+    assert kinds <= contact_kinds(ref, obj)  # the case is what its name says
+    v = verify_design(d, obj, None, f, name=name)
+    assert v.agrees, [(r.quantity, r.finger_opt, r.mujoco, r.error, r.tolerance, r.note) for r in v.disagreeing()]
+    posture, force = v.rows[0], v.rows[1]
+    assert posture.error <= 0.1 and force.error <= 0.02 * np.linalg.norm(force.finger_opt) + 1e-3
+    stops = [r for r in v.rows if "torque" in r.quantity]
+    assert len(stops) == int(np.sum(ref.bound[0] != 0))  # every stop's torque compared
+    assert v.notes and "reference" in v.notes[0]
+
+
+def test_the_reference_is_the_equilibrium_solver_on_circles():
+    """On circles and capsules the IPOPT reference and finger-opt's solver are two independent answers
+    of one problem: the same posture, force and stop torques (designs at stops, ccw and cw)."""
+    for name in STOPS:
+        d, c, R, f, _ = _case(name)
+        b = solve_equilibria(d, np.r_[c, R][None], f)
+        ref = shape_equilibrium(d, circle(R, c), f)
+        assert ref.converged[0], (name, ref.reason)
+        np.testing.assert_allclose(ref.q[0], b.q[0], atol=1e-7, err_msg=name)
+        np.testing.assert_allclose(ref.force_on_object[0], b.force_on_object[0], atol=1e-6, err_msg=name)
+        np.testing.assert_array_equal(np.sign(ref.bound[0]), np.sign(b.bound[0]))
+        np.testing.assert_allclose(ref.hold[0], b.hold[0], atol=1e-7, err_msg=name)
+
+
+def test_a_finger_that_starts_inside_the_object_is_not_solved():
+    d, obj, f, _ = CASES["sharp box corner on a pad, 2 ccw"]
+    inside = obj.placed(d.base + np.array([0.0, 0.005]), 0.0)
+    ref = shape_equilibrium(d, inside, f)
+    assert not ref.converged[0] and not ref.valid[0] and "overlaps" in ref.reason[0]
+
+
+def test_the_reference_from_mujocos_posture_is_the_same_minimum():
+    """Started at MuJoCo's settled posture (how verify diagnoses another branch), IPOPT stays there."""
+    d, obj, f, _ = CASES["pad flat on a rounded box face, 2 cw"]
+    v = verify_design(d, obj, None, f)
+    q_mj = np.radians(v.rows[0].mujoco)
+    ref = shape_equilibrium(d, obj, f, start=q_mj)
+    assert ref.converged[0]
+    assert np.degrees(np.max(np.abs(ref.q[0] - q_mj))) < 0.01
+    np.testing.assert_allclose(ref.q[0], shape_equilibrium(d, obj, f).q[0], atol=1e-8)
+
+
+def test_a_box_finger_file_verifies_end_to_end(tmp_path, capsys):
+    """`finger-opt verify` and `export-mjcf` on a finger problem file with a box object."""
+    text = PINCH.read_text()
+    start = text.index("object:")
+    end = text.index("\n", text.index("center_mm", start))
+    box_text = text[:start] + (
+        "object:\n  shape: box\n  size_mm: [40, 30]\n  corner_radius_mm: 3\n  center_mm: [0, 90]\n  angle_deg: 20"
+    )
+    path = tmp_path / "pinch_box.yaml"
+    path.write_text(box_text + text[end:])
+    p = load_problem(path)
+    assert not p.object.is_circle
+    assert main(["verify", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["agrees"] and data["kind"] == "finger" and "reference" in data["notes"][0]
+    ref = shape_equilibrium(p.design, p.object, p.tendon)
+    assert data["rows"][0]["finger_opt"] == pytest.approx(np.degrees(ref.q[0]), abs=1e-9)
+    out = tmp_path / "box.xml"
+    assert main(["export-mjcf", str(path), "-o", str(out)]) == 0
+    msg = capsys.readouterr().out
+    assert "object box 40 × 30 mm, corner radius 3 mm, turned 20° (a MuJoCo box)" in msg
+    assert out.read_text().count('margin="0.003"') == 4  # the palm and the three phalanges
+
+
+# ---- property test ------------------------------------------------------------------------------
+shapes = st.fixed_dictionaries(
+    {
+        "n": st.sampled_from([2, 3]),
+        "flexion": st.sampled_from(["ccw", "cw"]),
+        "link": st.floats(25, 60),
+        "ratio": st.floats(0.6, 1.0),
+        "pad": st.floats(5, 12),
+        "lower1": st.floats(-10, 20),
+        "lower": st.floats(-20, 10),
+        "span": st.floats(60, 120),
+        "r1": st.floats(6, 14),
+        "beta": st.floats(0.4, 1.0),
+        "k": st.floats(0.03, 0.1),
+        "pre": st.lists(st.floats(-70, -10), min_size=3, max_size=3),
+        "base": st.floats(0, 40),
+        "kind": st.sampled_from(["box", "polygon"]),
+        "size": st.lists(st.floats(10, 40), min_size=2, max_size=2),
+        "corners": st.lists(st.floats(0, 2 * np.pi), min_size=3, max_size=6, unique=True),
+        "sharp": st.booleans(),
+        "rounding": st.floats(0.05, 0.4),
+        "angle": st.floats(-180, 180),
+        "cx": st.floats(-40, 30),
+        "cy": st.floats(5, 90),
+        "f": st.floats(5, 40),
+    }
+)
+
+
+@settings(
+    max_examples=max(4, settings.default.max_examples // 5),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+@given(p=shapes)
+def test_property_random_boxes_and_polygons(p):
+    """Random designs against random boxes and convex polygons, sharp or rounded, at random poses:
+    within 0.1° and 2 %, or MuJoCo's posture shown to be another minimum of the same model.  20
+    examples by default, 100 with ``--hypothesis-profile explore``."""
+    n, s = p["n"], 1.0 if p["flexion"] == "ccw" else -1.0
+    lower = np.r_[p["lower1"], np.full(n - 1, p["lower"])]
+    d = design(
+        [p["link"] * p["ratio"] ** i for i in range(n)],
+        p["pad"],
+        np.c_[lower, lower + p["span"]],
+        [p["r1"] * p["beta"] ** i for i in range(n)],
+        p["k"],
+        p["pre"][:n],
+        s * p["base"],
+        p["flexion"],
+    )
+    w, h = p["size"]
+    r = 0.0 if p["sharp"] else p["rounding"] * min(w, h) / 2
+    center = [s * p["cx"], p["cy"] + max(w, h) / 2]
+    if p["kind"] == "box":
+        obj = mm_box([w, h], r, center, p["angle"])
+    else:
+        a = np.sort(p["corners"])
+        assume(np.max(np.diff(np.r_[a, a[0] + 2 * np.pi])) < 0.9 * np.pi)  # the centre inside
+        assume(np.min(np.diff(np.r_[a, a[0] + 2 * np.pi])) > 0.1)
+        obj = mm_polygon(np.c_[np.cos(a), np.sin(a)] * w / 2, r, center, p["angle"])
+    ref = shape_equilibrium(d, obj, p["f"])
+    assume(ref.converged[0] and ref.active().any())
+    v = verify_design(d, obj, None, p["f"])
+    for row in v.disagreeing():
+        assert row.diagnosis.endswith("another branch"), (row.quantity, row.finger_opt, row.mujoco, row.note)
+    if v.agrees:
+        assert v.rows[0].error <= 0.1
+        assert v.rows[1].error <= 0.02 * np.linalg.norm(v.rows[1].finger_opt) + 1e-3
+
+
+def test_without_the_mesh_skin_a_sharp_mesh_vertex_never_settles(monkeypatch):
+    """Why the export keeps :data:`~finger_opt.export.geoms.MESH_SKIN` of a capsule's radius in the
+    pair margin against a mesh: touching a sharp mesh vertex directly, MuJoCo 4.0.1's multi-contact
+    search returns the normal of a face next to the vertex in some steps and not in others, and the
+    finger never comes to rest.  (If a MuJoCo release stops doing this, this test fails and the skin
+    can go.)"""
+    from finger_opt.export import mjcf
+
+    d, obj, f, _ = CASES["sharp polygon vertex on a pad, 3 cw"]
+    monkeypatch.setattr(mjcf, "MESH_SKIN", 0.0)
+    v = verify_design(d, obj, None, f)
+    assert not v.agrees and "did not come to rest" in v.rows[0].note
