@@ -379,3 +379,19 @@ def test_without_the_mesh_skin_a_sharp_mesh_vertex_never_settles(monkeypatch):
     monkeypatch.setattr(mjcf, "MESH_SKIN", 0.0)
     v = verify_design(d, obj, None, f)
     assert not v.agrees and "did not come to rest" in v.rows[0].note
+
+
+def test_a_hand_file_with_a_box_is_refused_on_one_line(tmp_path, capsys):
+    """A hand's field and pullout need the shaped solver: verify says so (exit 2), export works."""
+    text = (ROOT / "problems" / "aukes2014_pullout_44mm.yaml").read_text()
+    text = text.replace(
+        "  radius_mm: 22\n  center_mm: [0, 22]", "  shape: box\n  size_mm: [40, 30]\n  center_mm: [0, 40]"
+    )
+    path = tmp_path / "hand_box.yaml"
+    path.write_text(text)
+    for extra in ([], ["--pullout"]):
+        assert main(["verify", str(path), *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "object.shape: verify of a hand file" in err
+    assert main(["export-mjcf", str(path), "-o", str(tmp_path / "hand.xml")]) == 0
+    assert "object box 40 × 30 mm, sharp (a MuJoCo box)" in capsys.readouterr().out

@@ -18,8 +18,11 @@ finger-opt's answer beside MuJoCo's: for a finger file the posture, the force on
 the object and the torques of stops and locks; for a hand file a sample of force-
 field points (--points); with --pullout the pullout force per direction, free and
 with pullout.lock_joints locked, with the file's friction, the load ramped until
-the object escapes.  Exit 0 when every row agrees within its tolerance, 1 when
-some do not (they are listed).  Needs the sim extra: pip install 'finger-opt[sim]'.
+the object escapes.  On a box or polygon object, or with phalanx profiles, a
+finger file is compared with an IPOPT reference equilibrium (the potential's
+minimum with every vertex-edge pair gap >= 0).  Exit 0 when every row agrees
+within its tolerance, 1 when some do not (they are listed).  Needs the sim
+extra: pip install 'finger-opt[sim]'.
 
 examples:
   finger-opt verify problems/aukes2014_pinch.yaml

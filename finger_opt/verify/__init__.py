@@ -2,8 +2,9 @@
 
 :mod:`.simulate` settles an exported model in MuJoCo and :mod:`.pull` pulls its object
 out; :mod:`.branch` decides whether a posture is an equilibrium of finger-opt's own model;
-:mod:`.compare` puts the two answers side by side.  Needs the ``sim`` extra (MuJoCo, imported lazily); nothing
-in the package below this layer imports it.
+:mod:`.compare` puts the two answers side by side; on shaped objects and profiled phalanges
+finger-opt's answer is :mod:`.reference`'s IPOPT equilibrium.  Needs the ``sim`` extra (MuJoCo,
+imported lazily); nothing in the package below this layer imports it.
 """
 
 from .branch import PostureCheck, check_posture
@@ -17,12 +18,14 @@ from .compare import (
     verify_pullout,
 )
 from .pull import PullResult, pull
+from .reference import ReferenceEquilibrium, shape_equilibrium
 from .simulate import SettleSettings, SimState, Simulation
 from .verification import Row, Tolerances, Verification
 
 __all__ = [
     "PostureCheck",
     "PullResult",
+    "ReferenceEquilibrium",
     "Row",
     "SettleSettings",
     "SimState",
@@ -33,6 +36,7 @@ __all__ = [
     "field_sample",
     "pull",
     "pullout_simulation",
+    "shape_equilibrium",
     "verify_design",
     "verify_field",
     "verify_finger",

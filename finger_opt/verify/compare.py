@@ -28,6 +28,7 @@ import numpy as np
 from ..analyses.field import hand_forces
 from ..analyses.friction import frictional_pullout_for_problem
 from ..config.kinds import kind_named
+from ..errors import NeedsCircle
 from ..export.mjcf import hand_spec, load_mujoco, object_shape, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
 from ..model.shape import Shape
@@ -446,7 +447,9 @@ def verify_problem(
 ) -> Verification:
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
-    problem_scene(problem)  # a kind MuJoCo cannot simulate fails here, with its name
+    sc = problem_scene(problem)  # a kind MuJoCo cannot simulate fails here, with its name
+    if problem.kind != "finger" and not sc.object.is_circle:
+        raise NeedsCircle("verify of a hand file (its force field and pullout)", sc.object.count)
     if pullout and "pullout" not in kind_named(problem.kind).analyses:
         raise ValueError("a pullout needs a hand problem (hand: block)")
     if pullout:
