@@ -458,17 +458,8 @@ designs = st.fixed_dictionaries(
 )
 
 
-@settings(
-    max_examples=max(4, settings.default.max_examples // 5),
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
-@given(p=designs)
-def test_property_random_designs_with_joints_at_stops(p):
-    """Random designs with a joint at a stop: within 0.1° and 2 % — or, where the two closing
-    processes end on different branches, MuJoCo's state proven an equilibrium of finger-opt's
-    model (never a disagreement of the physics).  20 examples by default, 100 with
-    ``--hypothesis-profile explore``."""
+def drawn_design(p) -> tuple[FingerDesign, float]:
+    """The design of a draw of ``designs`` and its flexion's sign (+1 ``ccw``, −1 ``cw``)."""
     n, s = p["n"], 1.0 if p["flexion"] == "ccw" else -1.0
     lower = np.r_[p["lower1"], np.full(n - 1, p["lower"])]
     d = design(
@@ -481,6 +472,21 @@ def test_property_random_designs_with_joints_at_stops(p):
         s * p["base"],
         p["flexion"],
     )
+    return d, s
+
+
+@settings(
+    max_examples=max(4, settings.default.max_examples // 5),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+@given(p=designs)
+def test_property_random_designs_with_joints_at_stops(p):
+    """Random designs with a joint at a stop: within 0.1° and 2 % — or, where the two closing
+    processes end on different branches, MuJoCo's state proven an equilibrium of finger-opt's
+    model (never a disagreement of the physics).  20 examples by default, 100 with
+    ``--hypothesis-profile explore``."""
+    d, s = drawn_design(p)
     c, R = np.array([s * p["cx"], p["R"] + p["cy"]]) * MM_TO_M, p["R"] * MM_TO_M
     b = solve_equilibria(d, np.r_[c, R][None], p["f"])
     assume(b.valid[0] and b.converged[0] and b.active[0].any() and (b.bound[0] != 0).any())

@@ -16,7 +16,7 @@ import pytest
 from conftest import ROOT
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from test_verify import STOPS, _case
+from test_verify import STOPS, _case, designs, drawn_design
 
 from finger_opt.cli import main
 from finger_opt.config.problem import load_problem
@@ -299,28 +299,12 @@ def test_a_box_finger_file_verifies_end_to_end(tmp_path, capsys):
 # ---- property test ------------------------------------------------------------------------------
 shapes = st.fixed_dictionaries(
     {
-        "n": st.sampled_from([2, 3]),
-        "flexion": st.sampled_from(["ccw", "cw"]),
-        "link": st.floats(25, 60),
-        "ratio": st.floats(0.6, 1.0),
-        "pad": st.floats(5, 12),
-        "lower1": st.floats(-10, 20),
-        "lower": st.floats(-20, 10),
-        "span": st.floats(60, 120),
-        "r1": st.floats(6, 14),
-        "beta": st.floats(0.4, 1.0),
-        "k": st.floats(0.03, 0.1),
-        "pre": st.lists(st.floats(-70, -10), min_size=3, max_size=3),
-        "base": st.floats(0, 40),
         "kind": st.sampled_from(["box", "polygon"]),
         "size": st.lists(st.floats(10, 40), min_size=2, max_size=2),
         "corners": st.lists(st.floats(0, 2 * np.pi), min_size=3, max_size=6, unique=True),
         "sharp": st.booleans(),
         "rounding": st.floats(0.05, 0.4),
         "angle": st.floats(-180, 180),
-        "cx": st.floats(-40, 30),
-        "cy": st.floats(5, 90),
-        "f": st.floats(5, 40),
     }
 )
 
@@ -330,33 +314,22 @@ shapes = st.fixed_dictionaries(
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
-@given(p=shapes)
-def test_property_random_boxes_and_polygons(p):
-    """Random designs against random boxes and convex polygons, sharp or rounded, at random poses:
-    within 0.1° and 2 %, or MuJoCo's posture shown to be another minimum of the same model.  20
-    examples by default, 100 with ``--hypothesis-profile explore``."""
-    n, s = p["n"], 1.0 if p["flexion"] == "ccw" else -1.0
-    lower = np.r_[p["lower1"], np.full(n - 1, p["lower"])]
-    d = design(
-        [p["link"] * p["ratio"] ** i for i in range(n)],
-        p["pad"],
-        np.c_[lower, lower + p["span"]],
-        [p["r1"] * p["beta"] ** i for i in range(n)],
-        p["k"],
-        p["pre"][:n],
-        s * p["base"],
-        p["flexion"],
-    )
-    w, h = p["size"]
-    r = 0.0 if p["sharp"] else p["rounding"] * min(w, h) / 2
+@given(p=designs, o=shapes)
+def test_property_random_boxes_and_polygons(p, o):
+    """Random designs (``test_verify``'s draw) against random boxes and convex polygons, sharp or
+    rounded, at random poses: within 0.1° and 2 %, or MuJoCo's posture shown to be another minimum
+    of the same model.  20 examples by default, 100 with ``--hypothesis-profile explore``."""
+    d, s = drawn_design(p)
+    w, h = o["size"]
+    r = 0.0 if o["sharp"] else o["rounding"] * min(w, h) / 2
     center = [s * p["cx"], p["cy"] + max(w, h) / 2]
-    if p["kind"] == "box":
-        obj = mm_box([w, h], r, center, p["angle"])
+    if o["kind"] == "box":
+        obj = mm_box([w, h], r, center, o["angle"])
     else:
-        a = np.sort(p["corners"])
+        a = np.sort(o["corners"])
         assume(np.max(np.diff(np.r_[a, a[0] + 2 * np.pi])) < 0.9 * np.pi)  # the centre inside
         assume(np.min(np.diff(np.r_[a, a[0] + 2 * np.pi])) > 0.1)
-        obj = mm_polygon(np.c_[np.cos(a), np.sin(a)] * w / 2, r, center, p["angle"])
+        obj = mm_polygon(np.c_[np.cos(a), np.sin(a)] * w / 2, r, center, o["angle"])
     ref = shape_equilibrium(d, obj, p["f"])
     assume(ref.converged[0] and ref.active().any())
     v = verify_design(d, obj, None, p["f"])
