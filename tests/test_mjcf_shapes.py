@@ -50,7 +50,7 @@ def _mesh_world_xy(m, d, geom):
     return np.unique(np.round(w[:, :2], 12), axis=0), w[:, 2]
 
 
-def _same_points(a, b, tol=1e-9):
+def _same_points(a, b, tol=1e-7):  # MuJoCo keeps mesh vertices in single precision
     a, b = np.asarray(a), np.asarray(b)
     assert a.shape == b.shape, (a.shape, b.shape)
     for p in b:
@@ -147,7 +147,7 @@ def test_a_profiled_phalanx_is_the_mesh_of_its_core_where_the_kinematics_put_it(
     d = sri_design()
     if flexion == "cw":
         d = d.mirrored()
-    core = np.array([[0.0, -0.004], [0.022, -0.004], [0.028, 0.0], [0.022, 0.004], [0.0, 0.004]])
+    core = np.array([[0.0, -0.006], [0.014, -0.007], [0.028, -0.003], [0.028, 0.002], [0.0, 0.002]])  # asymmetric
     prof = phalanx_profile(core, 0.006, path="finger.profiles[2]")
     d = d.with_(profiles=(None, None, prof))
     obj = box([0.04, 0.03], 0.002, [0.0, 0.1], 0.0)

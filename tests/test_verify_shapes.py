@@ -77,6 +77,11 @@ def contact_kinds(ref, obj) -> set:
     return kinds
 
 
+def NAIL(length):  # noqa: N802 - a shape, named as the cases' constants are
+    """A distal outline with a flat palmar side at v = 2 mm and a dorsal bulge (its core) [mm]."""
+    return [[0.0, -6.0], [length / 2, -7.0], [length, -3.0], [length, 2.0], [0.0, 2.0]]
+
+
 # name: (design, object, tension [N], kinds the case must show)
 CASES = {
     "pad flat on a sharp box face, 2 ccw": (
@@ -221,6 +226,41 @@ CASES = {
         ),
         20.5,
         {"sharp corner"},
+    ),
+    # the profile is asymmetric (a flat palmar side, a dorsal bulge): a cw finger's is reflected
+    "asymmetric distal profile, its corner on a sharp box face, two joints at their stops, 3 cw": (
+        design(
+            [52.2, 36.5, 25.6],
+            9.8,
+            [[-2.8, 66.8], [3.8, 73.4], [3.8, 73.4]],
+            [13.07, 5.64, 2.43],
+            0.0449,
+            [-30.6, -48.4, -60.2],
+            -20.9,
+            "cw",
+            profile=(NAIL(25.56), 7.78),
+        ),
+        mm_box([27.86, 24.44], 0.0, [24.33, 55.58], 54.7),
+        36.6,
+        {"phalanx end", "stop"},
+    ),
+    "asymmetric distal profile on a rounded pentagon, 3 cw": (
+        design(
+            [31.4, 23.5, 17.6],
+            8.7,
+            [[17.1, 130.8], [-20.0, 93.7], [-20.0, 93.7]],
+            [6.45, 3.74, 2.17],
+            0.0302,
+            [-11.8, -12.3, -44.0],
+            -2.0,
+            "cw",
+            profile=(NAIL(17.59), 6.68),
+        ),
+        mm_polygon(
+            [[7.54, 8.52], [-11.36, -0.69], [-7.65, -8.42], [-6.04, -9.65], [-2.25, -11.16]], 0.58, [5.51, 56.8], -7.4
+        ),
+        27.7,
+        {"rounded corner"},
     ),
 }
 
@@ -368,3 +408,27 @@ def test_a_hand_file_with_a_box_is_refused_on_one_line(tmp_path, capsys):
         assert err.count("\n") == 1 and "object.shape: verify of a hand file" in err
     assert main(["export-mjcf", str(path), "-o", str(tmp_path / "hand.xml")]) == 0
     assert "object box 40 × 30 mm, sharp (a MuJoCo box)" in capsys.readouterr().out
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known (MuJoCo 4.0.1): a profile's corner resting on a face within about 3° of parallel to the "
+    "profile's next face never comes to rest (multi-contact search); verify says 'MuJoCo did not come to rest'",
+)
+def test_a_profile_corner_nearly_parallel_to_a_face_settles():
+    """The asymmetric profile's fingertip corner on a rounded box face, the profile's end face 2.8° off
+    the box face.  Without MuJoCo's multi-contact search it settles where the reference says, but flat
+    pads on mesh faces need that search (their two contacts): the export keeps it."""
+    d = design(
+        [59.96, 39.71, 26.29],
+        9.27,
+        [[15.12, 89.13], [0.46, 74.47], [0.46, 74.47]],
+        [9.36, 8.98, 8.62],
+        0.06642,
+        [-29.44, -51.48, -22.45],
+        31.47,
+        profile=(NAIL(26.29), 7.27),
+    )
+    obj = mm_box([13.1, 11.98], 2.85, [-15.81, 68.02], -151.55)
+    v = verify_design(d, obj, None, 14.09)
+    assert v.agrees, [(r.quantity, r.error, r.note) for r in v.rows]
