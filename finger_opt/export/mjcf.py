@@ -27,8 +27,10 @@ where the quasi-static analyses say:
 * contacts are explicit ``pair`` elements, object–phalanx and object–palm, each
   with its own Coulomb coefficient from the ``friction:`` block (frictionless
   without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`);
-  phalanges do not collide with each other or with the palm (as in the
-  quasi-static model).
+  phalanges do not collide with the palm, nor with each other (as superposition
+  has them) unless the hand is coupled: then every two phalanges of different
+  fingers get a frictionless (or the ``friction:`` block's) pair, as
+  :mod:`finger_opt.statics.coupled` has them.
 
 What MuJoCo cannot represent exactly — soft contacts, limits and locks, and
 regularised friction — is measured by :mod:`finger_opt.verify` and stated in
@@ -110,6 +112,7 @@ def hand_spec(
     damping=None,
     lockable: Sequence[int] = (),
     name: str = "finger_opt",
+    coupled: bool = False,
 ) -> mujoco.MjSpec:
     """The MuJoCo model of a hand (one or more fingers) and the object, as an ``MjSpec``.
 
@@ -137,6 +140,10 @@ def hand_spec(
         Joints (1-based) of every finger that get an *inactive* lock
         (``f{i}_lock{j}``), for a simulation that engages brakes later.
     name : str
+    coupled : bool
+        Phalanges of different fingers collide (:func:`_finger_finger_pairs`), as in the coupled
+        hand of :mod:`finger_opt.statics.coupled`; False (default): fingers pass through each
+        other, as superposition has them.
 
     Returns
     -------
@@ -245,6 +252,8 @@ def hand_spec(
         act.ctrlrange = [0.0, max(1000.0, 2 * tendon)]
         if d.brake_limit is not None:
             s.add_numeric(name=f"f{fi}_brake_limit_Nm", data=[float(v) for v in d.brake_limit])
+    if coupled:
+        _finger_finger_pairs(s, fingers, friction)
     qpos = [] if object_motion == "fixed" else [0.0] * (3 if object_motion == "free" else 2)
     for d, lk in zip(fingers, locked):
         qpos += list(np.where(np.isfinite(lk), lk, d.open_posture))
@@ -263,6 +272,27 @@ def _pair(s, geom: str, mu: float) -> None:
         solref=list(CONTACT_SOLREF),
         solimp=list(CONTACT_SOLIMP),
     )
+
+
+def _finger_finger_pairs(s, fingers: Sequence[FingerDesign], friction: FrictionModel | None) -> None:
+    """A contact ``pair`` between every phalanx of finger i and every phalanx of a later finger k:
+    ``f{i}_f{k}_capsule{j}_{l}``, as stiff as the object's, with the smaller of the two phalanges'
+    Coulomb coefficients (frictionless without a ``friction:`` block)."""
+    for i, di in enumerate(fingers):
+        for k in range(i + 1, len(fingers)):
+            for j in range(di.n):
+                for l in range(fingers[k].n):  # noqa: E741
+                    mu = 0.0 if friction is None else min(float(friction.mu[i][j]), float(friction.mu[k][l]))
+                    condim, fr = _friction_row(mu)
+                    s.add_pair(
+                        name=f"f{i}_f{k}_capsule{j + 1}_{l + 1}",
+                        geomname1=f"f{i}_capsule{j + 1}",
+                        geomname2=f"f{k}_capsule{l + 1}",
+                        condim=condim,
+                        friction=fr,
+                        solref=list(CONTACT_SOLREF),
+                        solimp=list(CONTACT_SOLIMP),
+                    )
 
 
 def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
@@ -356,6 +386,7 @@ def problem_spec(
         brakes=brakes,
         damping=damping,
         name=_model_name(sc.name),
+        coupled=getattr(problem, "coupled", None) is True,
     )
 
 
