@@ -63,8 +63,10 @@ __all__ = ["HandContact", "HandEquilibrium", "NotConverged", "solve_hand"]
 TOUCH_GAP = 1e-9
 # Free-closing steps before the closing is reported as not converging.
 MAX_FREE_STEPS = 100_000
-# Armijo constant of the descent's line search.
+# Armijo constant of the descent's line search, and its step lengths 1, 1/2, … (more than the
+# single finger's: two fingertips close on each other twice as fast as one on the object).
 ARMIJO = 1e-4
+LINE_SEARCH_STEPS = 30
 # Newton iterations of one KKT solve, and rounds of active-set corrections.
 KKT_ITERATIONS = 40
 # A joint within this of a limit [rad] is at it.
@@ -197,8 +199,10 @@ def _descend(sys: _System, z, f, tol):
         lam = sys.kappa * np.maximum(-g, 0.0)
         kd = sys.kkt(z, lam, f)
         neg = g < 0
-        Gn = kd["dgap"][neg]
-        grad = kd["grad_V"] + sys.kappa * (Gn.T @ g[neg])
+        grad = kd["grad_V"] + sys.kappa * (kd["dgap"][neg].T @ g[neg])
+        # the model closes the pairs near contact too: a step from just outside a contact
+        # would otherwise be sized by the springs alone and rejected by the line search
+        Gn = kd["dgap"][g < opt.active_gap]
         H = kd["hess_L"] + sys.kappa * (Gn.T @ Gn)
         held = sys.fixed | ((z <= sys.lo_eff + AT_LIMIT) & (grad > 0)) | ((z >= sys.hi_eff - AT_LIMIT) & (grad < 0))
         fr = ~held
@@ -219,7 +223,7 @@ def _descend(sys: _System, z, f, tol):
             big = np.max(np.abs(dz))
             if big > opt.trust_radius:
                 dz *= opt.trust_radius / big
-            for s in range(opt.line_search_steps):
+            for s in range(LINE_SEARCH_STEPS):
                 zt = np.clip(z + 0.5**s * dz, sys.lo_eff, sys.hi_eff)
                 phi_t, _ = sys.penalty(zt, f)
                 if phi_t <= phi + ARMIJO * float(grad @ (zt - z)):
@@ -387,6 +391,27 @@ def _polish(sys: _System, z_pen):
     raise NotConverged("no consistent active set")
 
 
+def _polished(sys: _System, z_pen):
+    """Stage 3 with its retries: where the polish finds no consistent active set near the
+    penalty solution, the penalty is stiffened tenfold (up to ``kappa_rounds`` times) and the
+    descent repeated from there, its step checked.  A soft penalty can hold two fingertips
+    pressed on each other, which a rigid contact lets slide apart (a saddle).
+    Returns the penalty solution polished and the polish's answer."""
+    opt = sys.opt
+    for rounds in range(opt.kappa_rounds + 1):
+        try:
+            return (z_pen, *_polish(sys, z_pen))
+        except NotConverged:
+            if rounds == opt.kappa_rounds:
+                raise
+        sys.kappa *= 10.0
+        zn, _ = _descend(sys, z_pen, sys.tendon, opt.grad_tol)
+        if not _segment_clear(sys, z_pen, zn)[0]:
+            raise NotConverged("closing path broke with a stiffer penalty")
+        z_pen = zn
+    raise AssertionError("unreachable")
+
+
 def solve_hand(hand: Hand, obj: Shape, tendon: float, options: SolverOptions | None = None) -> HandEquilibrium:
     """The equilibrium of ``hand`` closing on the fixed ``obj`` at tension ``tendon``, every finger
     and every contact between fingers at once.
@@ -418,8 +443,7 @@ def solve_hand(hand: Hand, obj: Shape, tendon: float, options: SolverOptions | N
         f_touch, z = _free_closing(sys)
         if f_touch < sys.tendon:
             z = _continuation(sys, z, f_touch)
-        z_pen = z
-        z, lam, active, held, tau = _polish(sys, z_pen)
+        z_pen, z, lam, active, held, tau = _polished(sys, z)
         if not _segment_clear(sys, z_pen, z)[0]:
             raise NotConverged("closing path broke in the exact solve")
     except NotConverged as exc:

@@ -1,0 +1,214 @@
+"""Coupled hands (finger–finger contact): the derivatives, the solver's guarantees, MuJoCo agreement."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import sri_design
+
+from finger_opt.model.hand import Hand, opposed_pair
+from finger_opt.model.shape import box, circle, gap, pair_gaps
+from finger_opt.statics.coupled import solve_hand
+from finger_opt.statics.coupled_model import (
+    body_pairs,
+    hand_functions,
+    merge_key,
+    phalanx_shapes,
+    stacked_designs,
+)
+from finger_opt.statics.equilibrium import solve_equilibrium
+from finger_opt.units import DEG_TO_RAD, MM_TO_M
+
+# The acceptance case (issue 19): opposed Table 3 fingers 2 × 33 mm apart close at 20 N on a
+# 12 mm object off the centre line; finger 2's distal phalanx comes to rest on finger 1's.
+SPACING, CENTER, RADIUS, TENDON = 0.033, (0.01, 0.08), 0.012, 20.0
+
+
+def _superposed(hand: Hand, obj, tendon):
+    eqs = [solve_equilibrium(d, obj.center, obj.radius, tendon, locked=lk) for d, lk in zip(hand.fingers, hand.locked)]
+    shapes = [phalanx_shapes(d, e.q) for d, e in zip(hand.fingers, eqs)]
+    ff = min(gap(a, b) for a in shapes[0] for b in shapes[1])
+    return eqs, ff
+
+
+@pytest.mark.parametrize("obj", [circle(0.012, (0.01, 0.06)), box((0.04, 0.03), 0.002, (0.005, 0.05), 0.3)])
+def test_hand_derivatives_match_automatic_differentiation(obj):
+    """Gaps equal model.shape's numpy pair gaps; their Jacobian and the weighted Hessian (the
+    pose-level closed forms composed with the phalanx poses) equal CasADi's derivatives."""
+    rng = np.random.default_rng(3)
+    hand = Hand((sri_design(), sri_design(links=np.array([50, 35, 30]) * MM_TO_M, base=[-0.02, 0.005]).mirrored()))
+    ns = (3, 3)
+    fn = hand_functions(ns, obj.count)
+    geo = (stacked_designs(hand.fingers), obj.vertices.T, obj.radius, obj.pose)
+    m = fn["hand_kkt"].size1_in(1)
+    z_s, l_s = ca.SX.sym("z", 6), ca.SX.sym("lam", m)
+    V, g_s = fn["hand_value"](z_s, *geo, 7.0)
+    ad = ca.Function("ad", [z_s, l_s], [ca.jacobian(g_s, z_s), ca.hessian(V - ca.dot(l_s, g_s), z_s)[0]])
+    for _ in range(6):
+        z = rng.uniform(-0.3, 1.6, 6)
+        lam = rng.uniform(0, 2, m)
+        out = fn["hand_kkt"](z, lam, *geo, 7.0)
+        J, H = ad(z, lam)
+        assert np.abs(np.array(out[3]) - np.array(J)).max() < 1e-12
+        assert np.abs(np.array(out[4]) - np.array(H)).max() < 1e-10
+        sh = [phalanx_shapes(d, z[3 * i : 3 * i + 3]) for i, d in enumerate(hand.fingers)]
+        ref = []
+        for bp in body_pairs(ns, obj.count):
+            a = obj if bp.a == "object" else sh[bp.a[0]][bp.a[1]]
+            ref += list(pair_gaps(a, sh[bp.b[0]][bp.b[1]]))
+        assert np.abs(np.array(out[2]).ravel() - ref).max() < 1e-15
+
+
+def test_phalanx_shapes_are_the_fingers_capsules():
+    """A cw finger's proper poses put its capsule where the mirrored kinematics put the link."""
+    from finger_opt.model.design import design_vector
+    from finger_opt.model.phalanx import build_kinematics
+
+    d = sri_design().mirrored()
+    q = np.array([0.4, 0.7, 0.2])
+    joints = np.array(build_kinematics(3)["joint_positions"](q, design_vector(d)))
+    for j, s in enumerate(phalanx_shapes(d, q)):
+        w = s.world_vertices()
+        assert np.allclose(w[0], joints[:, j], atol=1e-15) and np.allclose(w[1], joints[:, j + 1], atol=1e-15)
+
+
+def test_merge_keys_of_the_same_contact():
+    """Fingertip cap on fingertip cap: both vertex–edge pairs clipped at the tips are one contact;
+    a joint seen from the two phalanges it joins is one vertex; a flat is its own contact."""
+    bps = body_pairs((3, 3), 1)
+    tip = next(bp for bp in bps if bp.a == (0, 2) and bp.b == (1, 2))
+    a_tip = next(pr for pr in tip.pairs if pr.owner == "a" and pr.vertex == 1)
+    b_tip = next(pr for pr in tip.pairs if pr.owner == "b" and pr.vertex == 1)
+    assert merge_key(tip, a_tip, 1.0) == merge_key(tip, b_tip, 1.0)
+    assert merge_key(tip, a_tip, 0.5) != merge_key(tip, b_tip, 0.5)
+    o2, o3 = (next(bp for bp in bps if bp.a == "object" and bp.b == (0, j)) for j in (1, 2))
+    assert merge_key(o2, o2.pairs[0], 1.0) == merge_key(o3, o3.pairs[0], 0.0)
+
+
+def test_coupled_equals_superposition_where_fingers_stay_apart():
+    """Fingers that never meet: the coupled answer is the superposed one (to the solvers' tolerance)."""
+    hand = opposed_pair(sri_design(), 0.033)
+    obj = circle(0.035, (0.005, 0.055))
+    he = solve_hand(hand, obj, 12.0)
+    eqs, ff = _superposed(hand, obj, 12.0)
+    assert ff > 0 and he.converged and he.min_finger_gap > 0
+    assert all(len(e.contacts) > 0 for e in eqs)
+    for q, e in zip(he.q, eqs):
+        assert np.abs(q - e.q).max() < 1e-9
+    for f, e in zip(he.finger_force, eqs):
+        assert np.abs(f - e.force_on_object).max() < 1e-9
+
+
+def test_acceptance_case_has_a_finger_on_a_finger_and_superposition_passes_through():
+    """The proof's items hold, a finger–finger contact carries force, and superposition puts the
+    fingers through each other (negative finger–finger gap)."""
+    hand = opposed_pair(sri_design(), SPACING)
+    obj = circle(RADIUS, CENTER)
+    he = solve_hand(hand, obj, TENDON)
+    assert he.converged, he.reason
+    ff = [c for c in he.contacts if c.finger_finger]
+    assert ff and all(c.normal_force > 0.1 for c in ff)
+    assert he.min_finger_gap > -1e-9 and he.min_gap > -1e-9
+    assert np.all(he.residual <= he.residual_tol) and he.min_reduced_eig > 0
+    eqs, ff_gap = _superposed(hand, obj, TENDON)
+    assert all(e.converged for e in eqs)
+    assert ff_gap < -0.005  # the superposed fingertips pass 5 mm and more through each other
+    sup_force = sum(e.force_on_object for e in eqs)
+    assert np.linalg.norm(sup_force - he.force) > 0.5
+
+
+def test_symmetric_tips_pressed_together_are_a_saddle_not_an_answer():
+    """Two mirror-image fingertips pushing on each other are in equilibrium but not stable: the
+    proof rejects it (non-convergence is reported with its reason, never returned)."""
+    he = solve_hand(opposed_pair(sri_design(), 0.02), circle(0.006, (0.0, 0.08)), 20.0)
+    assert not he.converged and he.valid and "saddle" in he.reason
+    assert all(np.isnan(q).all() for q in he.q)
+
+
+def test_invalid_open_postures():
+    hand = opposed_pair(sri_design(), 0.033)
+    assert solve_hand(hand, circle(0.02, (0.0, 0.01)), 5.0).reason == "object overlaps the palm"
+    overlap = Hand((sri_design(base=[0.0, 0.0]), sri_design(base=[0.01, 0.0])))
+    he = solve_hand(overlap, circle(0.01, (0.0, 0.15)), 5.0)
+    assert not he.valid and he.reason == "the open fingers overlap"
+
+
+def test_box_with_a_finger_resting_on_the_other():
+    """A box object (vertex–edge pairs of model.shape_contact) with finger–finger contacts: proven."""
+    he = solve_hand(opposed_pair(sri_design(), 0.033), box((0.03, 0.03), 0.002, (0.01, 0.05), 0.2), 20.0)
+    assert he.converged, he.reason
+    assert any(c.finger_finger for c in he.contacts) and any(not c.finger_finger for c in he.contacts)
+    assert np.all(he.residual <= he.residual_tol)
+
+
+def test_locked_joints_and_stops():
+    """Locked joints are held (brake torque reported); a stop's torque has its sign."""
+    lk = np.array([np.nan, 40 * DEG_TO_RAD, np.nan])
+    hand = opposed_pair(sri_design(), SPACING, locked=lk)
+    he = solve_hand(hand, circle(RADIUS, CENTER), TENDON)
+    assert he.converged, he.reason
+    for q in he.q:
+        assert q[1] == pytest.approx(40 * DEG_TO_RAD, abs=1e-15)
+
+
+def _mujoco_state(hand, obj, tendon):
+    from finger_opt.export.mjcf import hand_spec, quasi_static_damping
+    from finger_opt.verify.simulate import Simulation
+
+    spec = hand_spec(
+        hand.fingers,
+        obj.center,
+        obj.radius,
+        tendon,
+        locked=hand.locked,
+        damping=quasi_static_damping(hand.fingers),
+        coupled=True,
+    )
+    sim = Simulation(spec)
+    st = sim.state(sim.close())
+    mj, m, d = sim.mj, sim.m, sim.d
+    f6, ff = np.zeros(6), np.zeros(2)
+    for i in range(d.ncon):
+        con = d.contact[i]
+        if con.geom1 in sim.geom_finger and con.geom2 in sim.geom_finger:
+            mj.mj_contactForce(m, d, i, f6)
+            on2 = np.asarray(con.frame).reshape(3, 3).T @ f6[:3]
+            ff += on2[:2] if sim.geom_finger[con.geom2][0] == 1 else -on2[:2]  # on finger 2
+    return st, ff
+
+
+def test_coupled_equilibrium_equals_mujoco_and_superposition_does_not():
+    """Issue 19's acceptance: the coupled hand settled in MuJoCo with finger–finger pairs agrees
+    with the coupled equilibrium within 0.1° and 2 % of the force; the superposed one does not."""
+    pytest.importorskip("mujoco")
+    hand = opposed_pair(sri_design(), SPACING)
+    obj = circle(RADIUS, CENTER)
+    he = solve_hand(hand, obj, TENDON)
+    st, ff_mj = _mujoco_state(hand, obj, TENDON)
+    assert st.settled
+    tol_deg = 0.1
+    for q_mj, q in zip(st.q, he.q):
+        assert np.abs(np.degrees(q_mj - q)).max() < tol_deg
+    scale = max(np.abs(he.finger_force).max(), 1e-3)
+    assert np.abs(st.finger_force - he.finger_force).max() <= 0.02 * scale
+    # the finger–finger force on finger 2 (the reaction of finger 1's)
+    ff = sum(-c.normal_force * c.normal for c in he.contacts if c.finger_finger)
+    assert np.linalg.norm(ff_mj - ff) <= 0.02 * np.linalg.norm(ff)
+    eqs, ff_gap = _superposed(hand, obj, TENDON)
+    assert ff_gap < 0
+    assert max(np.abs(np.degrees(q_mj - e.q)).max() for q_mj, e in zip(st.q, eqs)) > 10 * tol_deg
+    sup = np.array([e.force_on_object for e in eqs])
+    assert np.abs(st.finger_force - sup).max() > 10 * 0.02 * scale
+
+
+def test_uncoupled_export_has_no_finger_pairs():
+    pytest.importorskip("mujoco")
+    from finger_opt.export.mjcf import hand_spec
+
+    hand = opposed_pair(sri_design(), SPACING)
+    plain = hand_spec(hand.fingers, CENTER, RADIUS, TENDON).to_xml()
+    assert plain == hand_spec(hand.fingers, CENTER, RADIUS, TENDON, coupled=False).to_xml()
+    coupled = hand_spec(hand.fingers, CENTER, RADIUS, TENDON, coupled=True).to_xml()
+    assert "f0_f1_capsule" not in plain
+    assert coupled.count('name="f0_f1_capsule') == 9
