@@ -77,6 +77,10 @@ class NotConverged(Exception):
     """A stage of the solve failed; the message is the reason reported."""
 
 
+class _Dependent(NotConverged):
+    """The active contacts' gradients (with the held joints) are linearly dependent."""
+
+
 class _System:
     """The numeric hand: unknowns, limits, Functions and the exact gaps (see :mod:`.coupled_model`)."""
 
@@ -321,7 +325,7 @@ def _kkt_solve(sys: _System, z, lam, active, held):
         K[nf:, :nf] = G[:, fr]
         rhs = -np.r_[r[fr], kd["gap"][A]]
         if np.linalg.matrix_rank(K) < K.shape[0]:
-            raise NotConverged("singular KKT matrix: the active contacts are dependent")
+            raise _Dependent("singular KKT matrix: the active contacts are dependent")
         step = np.linalg.solve(K, rhs)
         z = z.copy()
         z[fr] += step[:nf]
@@ -354,7 +358,18 @@ def _polish(sys: _System, z_pen):
     z = z_pen.copy()
     for _ in range(4 * opt.max_polish):
         z = np.where(held, np.clip(z, sys.lo_eff, sys.hi_eff), z)
-        z, lam, kd = _kkt_solve(sys, z, lam, active, held)
+        try:
+            z, lam, kd = _kkt_solve(sys, z, lam, active, held)
+        except _Dependent:
+            # more contacts than the joints can tell apart (a fingertip in the crook of another
+            # finger): the one pressed least is not part of the answer; if it was, it
+            # penetrates and comes back below
+            A = np.flatnonzero(active)
+            if A.size == 0:
+                raise
+            c = A[np.argmin(lam[A])]
+            active[c], lam[c] = False, 0.0
+            continue
         if np.max(np.abs(z - z_pen)) > radius:
             raise NotConverged("the exact solve left the penalty solution's basin")
         A = np.flatnonzero(active)
