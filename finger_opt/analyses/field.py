@@ -51,7 +51,14 @@ class HandForces:
     reason : list of str
         Empty where ok.
     batches : list of BatchEquilibrium
-        Per finger, everything the solver returned.
+        Per finger, everything the solver returned (the superposed answers, also where a
+        point was re-solved coupled).
+    coupled : ndarray of bool, shape (M,)
+        True where the coupled hand (finger–finger contact, :mod:`.coupling`) answered the
+        point, False where superposition did.
+    superposition_force : ndarray, shape (M, 2)
+        The superposed resultant at every point [N]: ``force`` itself where ``coupled`` is
+        False, what superposition said where the coupled answer replaced it.
     """
 
     points: np.ndarray
@@ -62,6 +69,14 @@ class HandForces:
     ok: np.ndarray
     reason: list
     batches: list
+    coupled: np.ndarray | None = None
+    superposition_force: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.coupled is None:
+            self.coupled = np.zeros(self.points.shape[0], bool)
+        if self.superposition_force is None:
+            self.superposition_force = self.force.copy()
 
     def rows(self, rows) -> HandForces:
         """The positions ``rows`` (indices, shape (K,)), as forces of their own."""
@@ -75,11 +90,19 @@ class HandForces:
             self.ok[rows],
             [self.reason[k] for k in rows],
             [take(b, rows) for b in self.batches],
+            self.coupled[rows],
+            self.superposition_force[rows],
         )
 
 
 def hand_forces(
-    hand: Hand, points, radius: float, tendon, options: SolverOptions | None = None, progress=None
+    hand: Hand,
+    points,
+    radius: float,
+    tendon,
+    options: SolverOptions | None = None,
+    progress=None,
+    coupled: bool | None = False,
 ) -> HandForces:
     """Solve every finger of ``hand`` against the object at each of ``points``.
 
@@ -95,6 +118,10 @@ def hand_forces(
     options : SolverOptions, optional
     progress : callable, optional
         Called with the number of point-solves just finished (for a progress bar).
+    coupled : bool or None
+        False (default): superposition, each finger alone against the object.  None (``auto``)
+        or True: points that need finger–finger contact are re-solved with the hand as one
+        system (:func:`~.coupling.couple`).
     """
     pts = np.atleast_2d(np.asarray(points, float))
     M = pts.shape[0]
@@ -110,7 +137,12 @@ def hand_forces(
             if progress is not None:
                 progress(b - a)
         batches.append(concat(parts))
-    return combine(batches, pts)
+    hf = combine(batches, pts)
+    if coupled is False:
+        return hf
+    from .coupling import couple
+
+    return couple(hf, hand, radius, ften, coupled, options)
 
 
 def combine(batches: list[BatchEquilibrium], points) -> HandForces:
@@ -243,6 +275,10 @@ class ForceField:
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
             cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
             cols[f"finger{i + 1}_contacts"] = h.contacts[i]
+        if h.coupled.any():  # only then: a superposed field's table is today's
+            cols["method"] = np.where(h.coupled, "coupled", "superposition").astype(object)
+            cols["superposition_fx_N"] = h.superposition_force[:, 0]
+            cols["superposition_fy_N"] = h.superposition_force[:, 1]
         cols["reason"] = np.asarray(h.reason, dtype=object)
         return cols
 
@@ -255,7 +291,14 @@ class ForceField:
 
 
 def force_field(
-    hand: Hand, xs, ys, radius: float, tendon: float, options: SolverOptions | None = None, progress: bool | None = None
+    hand: Hand,
+    xs,
+    ys,
+    radius: float,
+    tendon: float,
+    options: SolverOptions | None = None,
+    progress: bool | None = None,
+    coupled: bool | None = False,
 ) -> ForceField:
     """The hand's force on the object at every point of the grid ``xs × ys``.
 
@@ -269,6 +312,8 @@ def force_field(
     options : SolverOptions, optional
     progress : bool, optional
         Show a progress bar with ETA (default: when the grid has over 2000 point-solves).
+    coupled : bool or None
+        As :func:`hand_forces`'s.
     """
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
@@ -286,7 +331,7 @@ def force_field(
         bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()
     try:
-        hf = hand_forces(hand, pts, radius, tendon, options, progress=bar.update if bar else None)
+        hf = hand_forces(hand, pts, radius, tendon, options, progress=bar.update if bar else None, coupled=coupled)
     finally:
         if bar is not None:
             bar.close()

@@ -16,10 +16,25 @@ from .acquisition import AcquisitionRegion, PullIn, acquisition_region, pull_in
 from .field import ForceField, HandForces, force_field, hand_forces
 
 
+def field_coupling(problem) -> bool:
+    """The ``coupled`` argument of :func:`~.field.hand_forces` for a problem's ``hand.coupled``.
+
+    ``true``: the hand as one system wherever its fingers can touch; ``false`` and ``auto``:
+    superposition.  ``auto``'s re-solve of the points where the superposed fingers pass through
+    each other (``hand_forces(..., coupled=None)``) costs about 0.3 s a point (a third of the
+    bundled Study II field's points), so the problem files' default keeps superposition and
+    ``finger-opt field`` counts those points (``superposed_crossing_points``)."""
+    return getattr(problem, "coupled", None) is True
+
+
 def hand_forces_for_problem(problem) -> HandForces:
     """The hand's equilibria with the object at ``object.center_mm`` (the pull-in position), one point."""
     return hand_forces(
-        problem.hand, np.asarray(problem.object_center, float)[None], problem.object_radius, problem.tendon
+        problem.hand,
+        np.asarray(problem.object_center, float)[None],
+        problem.object_radius,
+        problem.tendon,
+        coupled=field_coupling(problem),
     )
 
 
@@ -28,7 +43,15 @@ def force_field_for_problem(problem, progress: bool | None = None) -> ForceField
 
     ``progress``: a progress bar (default: on a terminal, for grids of over 2000 solves).
     """
-    return force_field(problem.hand, problem.xs, problem.ys, problem.object_radius, problem.tendon, progress=progress)
+    return force_field(
+        problem.hand,
+        problem.xs,
+        problem.ys,
+        problem.object_radius,
+        problem.tendon,
+        progress=progress,
+        coupled=field_coupling(problem),
+    )
 
 
 def acquisition_for_problem(
@@ -88,6 +111,7 @@ __all__ = [
     "FieldAnalysis",
     "acquisition_for_problem",
     "field_analysis_for_problem",
+    "field_coupling",
     "force_field_for_problem",
     "hand_forces_for_problem",
     "pull_in_for_problem",

@@ -47,11 +47,8 @@ examples:
         written = write_field_outputs(
             fa.field, fa.acquisition, fa.pull_in, hp.hand, out, hp.name, plots=not args.no_plots
         )
-        print(
-            field_text(
-                hp.name, field_summary(fa.field, fa.acquisition, fa.pull_in), len(hp.hand), fa.acquisition.goal_kind
-            )
-        )
+        summary = field_summary(fa.field, fa.acquisition, fa.pull_in, hp.hand)
+        print(field_text(hp.name, summary, len(hp.hand), fa.acquisition.goal_kind))
         for w in written:
             print(f"written {w}")
         return 0

@@ -15,9 +15,15 @@ from ..units import M2_TO_MM2, M_TO_MM
 from .draw import draw_finger
 
 
-def field_summary(ff, acq, pin) -> dict:
-    """``summary.json`` of ``finger-opt field`` (mm², N, s)."""
+def field_summary(ff, acq, pin, hand=None) -> dict:
+    """``summary.json`` of ``finger-opt field`` (mm², N, s); with the ``hand``, also how finger–finger
+    contact changed it (:func:`~finger_opt.analyses.coupling.coupling_counts`)."""
     h = ff.forces
+    coupling = {}
+    if hand is not None:
+        from ..analyses.coupling import coupling_counts
+
+        coupling = coupling_counts(h, hand)
     return {
         "n_points": int(h.points.shape[0]),
         "n_valid": int(h.valid.sum()),
@@ -44,6 +50,7 @@ def field_summary(ff, acq, pin) -> dict:
         "solve_seconds": ff.seconds,
         "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * M2_TO_MM2,
+        **coupling,
     }
 
 
@@ -73,6 +80,18 @@ def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
         + (f", {over * 100:+.0f} %" if over is not None else "")
         + ")"
     )
+    if summ.get("coupled_points"):
+        mx, mean = summ["coupled_max_change_N"], summ["coupled_mean_change_N"]
+        lines.append(
+            f"finger–finger contact: {summ['coupled_points']} points solved as one hand, "
+            f"{summ['coupled_changed_points']} changed from superposition"
+            + ("" if mx is None else f" by up to {mx:.3f} N (mean {mean:.3f} N)")
+        )
+    if summ.get("superposed_crossing_points"):
+        lines.append(
+            f"superposition: at {summ['superposed_crossing_points']} points the fingers pass through each "
+            "other (hand: {coupled: true} solves the hand as one system)"
+        )
     return "\n".join(lines)
 
 
@@ -220,7 +239,7 @@ def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = Tr
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "field.csv", out / "summary.json"]
     atomic_write_text(paths[0], field_csv(ff))
-    summary = {"name": name, **field_summary(ff, acq, pin)}
+    summary = {"name": name, **field_summary(ff, acq, pin, hand)}
     atomic_write_json(paths[1], summary)
     if plots:
         ref_q = [b.q[0] if b.converged[0] else None for b in pin.forces.batches]
