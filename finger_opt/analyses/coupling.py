@@ -20,6 +20,7 @@ superposed force (``superposition_force``).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -137,20 +138,16 @@ def couple(hf, hand: Hand, radius: float, tendon, coupled: bool | None, options:
     """``hf`` (superposed :class:`~.field.HandForces`) with the points that need finger–finger
     contact re-solved coupled (see the module docstring for ``coupled``).  Returns a new
     HandForces; its ``batches`` stay the superposed solver's per-finger answers."""
-    from .field import HandForces
-
     M = hf.points.shape[0]
-    out = HandForces(
-        hf.points,
-        hf.force.copy(),
-        hf.finger_force.copy(),
-        hf.contacts.copy(),
-        hf.valid,
-        hf.ok.copy(),
-        list(hf.reason),
-        hf.batches,
-        np.zeros(M, bool),
-        hf.force.copy(),
+    out = replace(
+        hf,
+        force=hf.force.copy(),
+        finger_force=hf.finger_force.copy(),
+        contacts=hf.contacts.copy(),
+        ok=hf.ok.copy(),
+        reason=list(hf.reason),
+        coupled=np.zeros(M, bool),
+        superposition_force=hf.force.copy(),
     )
     if coupled is False or len(hand) < 2 or not fingers_can_touch(hand):
         return out
