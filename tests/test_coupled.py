@@ -8,14 +8,16 @@ import pytest
 from conftest import sri_design
 
 from finger_opt.model.hand import Hand, opposed_pair
-from finger_opt.model.shape import box, circle, gap, pair_gaps
+from finger_opt.model.shape import box, circle, gap, pair_gaps, phalanx_profile
 from finger_opt.statics.coupled import solve_hand
 from finger_opt.statics.coupled_model import (
     body_pairs,
     hand_functions,
+    layout,
     merge_key,
     phalanx_shapes,
     stacked_designs,
+    stacked_outlines,
 )
 from finger_opt.statics.equilibrium import solve_equilibrium
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
@@ -32,15 +34,23 @@ def _superposed(hand: Hand, obj, tendon):
     return eqs, ff
 
 
+PAD = phalanx_profile([[0.0, -0.004], [0.026, -0.004], [0.026, 0.006], [0.004, 0.008]], 0.004, path="p")
+
+
+@pytest.mark.parametrize("profiled", [False, True])
 @pytest.mark.parametrize("obj", [circle(0.012, (0.01, 0.06)), box((0.04, 0.03), 0.002, (0.005, 0.05), 0.3)])
-def test_hand_derivatives_match_automatic_differentiation(obj):
+def test_hand_derivatives_match_automatic_differentiation(obj, profiled):
     """Gaps equal model.shape's numpy pair gaps; their Jacobian and the weighted Hessian (the
-    pose-level closed forms composed with the phalanx poses) equal CasADi's derivatives."""
+    pose-level closed forms composed with the phalanx poses) equal CasADi's derivatives; with
+    capsules and with a profiled distal phalanx on a ccw and a cw finger."""
     rng = np.random.default_rng(3)
-    hand = Hand((sri_design(), sri_design(links=np.array([50, 35, 30]) * MM_TO_M, base=[-0.02, 0.005]).mirrored()))
-    ns = (3, 3)
-    fn = hand_functions(ns, obj.count)
-    geo = (stacked_designs(hand.fingers), obj.vertices.T, obj.radius, obj.pose)
+    prof = (None, None, PAD) if profiled else None
+    other = sri_design(links=np.array([50, 35, 30]) * MM_TO_M, base=[-0.02, 0.005], profiles=prof)
+    hand = Hand((sri_design(profiles=prof), other.mirrored()))
+    layouts = tuple(layout(d) for d in hand.fingers)
+    assert layouts[0] == ((2, 2, 4) if profiled else (2, 2, 2))
+    fn = hand_functions(layouts, obj.count)
+    geo = (stacked_designs(hand.fingers), stacked_outlines(hand.fingers), obj.vertices.T, obj.radius, obj.pose)
     m = fn["hand_kkt"].size1_in(1)
     z_s, l_s = ca.SX.sym("z", 6), ca.SX.sym("lam", m)
     V, g_s = fn["hand_value"](z_s, *geo, 7.0)
@@ -54,10 +64,21 @@ def test_hand_derivatives_match_automatic_differentiation(obj):
         assert np.abs(np.array(out[4]) - np.array(H)).max() < 1e-10
         sh = [phalanx_shapes(d, z[3 * i : 3 * i + 3]) for i, d in enumerate(hand.fingers)]
         ref = []
-        for bp in body_pairs(ns, obj.count):
+        for bp in body_pairs(layouts, obj.count):
             a = obj if bp.a == "object" else sh[bp.a[0]][bp.a[1]]
             ref += list(pair_gaps(a, sh[bp.b[0]][bp.b[1]]))
         assert np.abs(np.array(out[2]).ravel() - ref).max() < 1e-15
+
+
+def test_cw_profile_is_the_mirror_image():
+    """A cw finger's profile, placed by its proper pose, is the ccw finger's mirrored in the palm's y axis."""
+    d = sri_design(profiles=(None, None, PAD))
+    q = np.array([0.5, 0.6, 0.3])
+    ccw, cw = phalanx_shapes(d, q)[2], phalanx_shapes(d.mirrored(), q)[2]
+    mirrored = ccw.world_vertices() * np.array([-1.0, 1.0])
+    dist = np.hypot(*(mirrored[:, None, :] - cw.world_vertices()[None, :, :]).transpose(2, 0, 1))
+    assert dist.min(axis=1).max() < 1e-15 and dist.min(axis=0).max() < 1e-15
+    assert cw.radius == ccw.radius
 
 
 def test_phalanx_shapes_are_the_fingers_capsules():
@@ -76,7 +97,7 @@ def test_phalanx_shapes_are_the_fingers_capsules():
 def test_merge_keys_of_the_same_contact():
     """Fingertip cap on fingertip cap: both vertex–edge pairs clipped at the tips are one contact;
     a joint seen from the two phalanges it joins is one vertex; a flat is its own contact."""
-    bps = body_pairs((3, 3), 1)
+    bps = body_pairs(((2, 2, 2), (2, 2, 2)), 1)
     tip = next(bp for bp in bps if bp.a == (0, 2) and bp.b == (1, 2))
     a_tip = next(pr for pr in tip.pairs if pr.owner == "a" and pr.vertex == 1)
     b_tip = next(pr for pr in tip.pairs if pr.owner == "b" and pr.vertex == 1)
@@ -212,3 +233,12 @@ def test_uncoupled_export_has_no_finger_pairs():
     coupled = hand_spec(hand.fingers, CENTER, RADIUS, TENDON, coupled=True).to_xml()
     assert "f0_f1_capsule" not in plain
     assert coupled.count('name="f0_f1_capsule') == 9
+
+
+def test_profiled_fingertips_rest_on_each_other():
+    """Flat distal pads (profiles) instead of capsules: the coupled hand is proven too."""
+    prof = (None, None, PAD)
+    hand = opposed_pair(sri_design(profiles=prof), SPACING)
+    he = solve_hand(hand, circle(RADIUS, CENTER), TENDON)
+    assert he.converged, he.reason
+    assert np.all(he.residual <= he.residual_tol) and he.min_gap > -1e-9

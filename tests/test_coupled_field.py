@@ -20,6 +20,7 @@ from finger_opt.analyses.field_analysis import force_field_for_problem
 from finger_opt.cli import main
 from finger_opt.config.hand import hand_problem_from_text, load_hand_problem
 from finger_opt.model.hand import opposed_pair
+from finger_opt.model.shape import phalanx_profile
 from finger_opt.statics.coupled_model import phalanx_shapes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,7 +77,8 @@ def test_fingers_far_apart_cannot_touch():
 
 def test_swept_boxes_hold_every_posture():
     rng = np.random.default_rng(5)
-    for d in (sri_design(), sri_design().mirrored()):
+    pad = phalanx_profile([[0.0, -0.004], [0.026, -0.004], [0.026, 0.006], [0.004, 0.008]], 0.004, path="p")
+    for d in (sri_design(), sri_design().mirrored(), sri_design(profiles=(None, None, pad)).mirrored()):
         boxes = swept_boxes(d)
         for _ in range(200):
             q = rng.uniform(d.lower, d.upper)

@@ -27,7 +27,7 @@ import numpy as np
 from ..model.hand import Hand
 from ..model.shape import circle, gap
 from ..statics.coupled import solve_hand
-from ..statics.coupled_model import phalanx_shapes
+from ..statics.coupled_model import phalanx_shapes, proper_outlines
 from ..statics.options import SolverOptions
 
 # Coupled re-solves (about 0.3 s each) above which a progress bar is shown.
@@ -56,13 +56,18 @@ def swept_boxes(design, locked=None) -> np.ndarray:
     th_lo, th_hi = np.cumsum(lo), np.cumsum(hi)
     m = design.mirror
     box = np.array([design.base[0], design.base[0], design.base[1], design.base[1]], float)
+    grow = np.array([-1.0, 1.0, -1.0, 1.0])
     out = []
-    for j in range(design.n):
+    for j, (v, r) in enumerate(proper_outlines(design)):
         (c0, c1), (s0, s1) = _unit_interval(th_lo[j], th_hi[j])
         cx = sorted((m * c0, m * c1))
         nxt = box + design.links[j] * np.array([cx[0], cx[1], s0, s1])
-        hull = np.array([min(box[0], nxt[0]), max(box[1], nxt[1]), min(box[2], nxt[2]), max(box[3], nxt[3])])
-        out.append(hull + design.pad_radius * np.array([-1.0, 1.0, -1.0, 1.0]))
+        if design.profiles is not None and design.profiles[j] is not None:
+            # a profile lies within its farthest vertex (and radius) of its inboard joint
+            out.append(box + (np.hypot(*v.T).max() + r) * grow)
+        else:
+            hull = np.array([min(box[0], nxt[0]), max(box[1], nxt[1]), min(box[2], nxt[2]), max(box[3], nxt[3])])
+            out.append(hull + design.pad_radius * grow)
         box = nxt
     return np.array(out)
 
@@ -111,9 +116,17 @@ def _segment_distance(p0, p1, q0, q1) -> np.ndarray:
 
 def superposed_finger_gaps(hand: Hand, q: list) -> np.ndarray:
     """The smallest gap between phalanges of different fingers at the postures ``q`` (one (M, n_f)
-    array per finger) [m], (M,); NaN where a posture is NaN.  Crossing capsule cores count as
-    ``−(ρ_f + ρ_h)`` (their exact depth is deeper still: the sign is what matters here)."""
+    array per finger) [m], (M,); NaN where a posture is NaN.  Capsules vectorised: crossing
+    cores count as ``−(ρ_f + ρ_h)`` (their exact depth is deeper still: the sign is what
+    matters here); profiled phalanges by the exact :func:`finger_gap_after`."""
     M = q[0].shape[0]
+    if any(d.profiles is not None for d in hand.fingers):  # profiles: the exact gap, point by point
+        out = np.full(M, np.nan)
+        for k in range(M):
+            qk = [qf[k] for qf in q]
+            if not any(np.isnan(v).any() for v in qk):
+                out[k] = finger_gap_after(hand, qk)
+        return out
     joints = []
     for d, qf in zip(hand.fingers, q):
         th = np.cumsum(qf, axis=1)

@@ -52,7 +52,16 @@ import numpy as np
 
 from ..model.hand import Hand
 from ..model.shape import Shape, gap
-from .coupled_model import body_pairs, hand_functions, merge_key, phalanx_shapes, stacked_designs
+from .coupled_model import (
+    body_pairs,
+    hand_functions,
+    layout,
+    merge_key,
+    phalanx_shapes,
+    proper_outlines,
+    stacked_designs,
+    stacked_outlines,
+)
 from .coupled_proof import HandContact, HandEquilibrium, prove_hand
 from .options import SolverOptions
 from .path import SNAP_DEPTH
@@ -87,10 +96,17 @@ class _System:
     def __init__(self, hand: Hand, obj: Shape, tendon: float, opt: SolverOptions):
         self.hand, self.obj, self.tendon, self.opt = hand, obj, float(tendon), opt
         self.ns = tuple(d.n for d in hand.fingers)
-        self.fn = hand_functions(self.ns, obj.count)
-        self.bps = body_pairs(self.ns, obj.count)
+        self.layouts = tuple(layout(d) for d in hand.fingers)
+        self.fn = hand_functions(self.layouts, obj.count)
+        self.bps = body_pairs(self.layouts, obj.count)
         self.m = self.bps[-1].offset + len(self.bps[-1].pairs)
-        self.geo = (stacked_designs(hand.fingers), obj.vertices.T, obj.radius, obj.pose)
+        self.geo = (
+            stacked_designs(hand.fingers),
+            stacked_outlines(hand.fingers),
+            obj.vertices.T,
+            obj.radius,
+            obj.pose,
+        )
         cat = lambda get: np.concatenate([np.asarray(get(d), float) for d in hand.fingers])  # noqa: E731
         self.lo, self.hi = cat(lambda d: d.lower), cat(lambda d: d.upper)
         self.k, self.p, self.r = cat(lambda d: d.stiffness), cat(lambda d: d.preload), cat(lambda d: d.pulley_radii)
@@ -102,13 +118,14 @@ class _System:
         self.hi_eff = np.where(self.fixed, lk, self.hi)
         self.offsets = np.r_[0, np.cumsum(self.ns)]
         # reach of each joint: how far a point outboard of it can be from it
-        self.reach = np.concatenate([np.cumsum(d.links[::-1])[::-1] + d.pad_radius for d in hand.fingers])
-        self.radii = np.array(
-            [
-                (obj.radius if bp.a == "object" else self.design(bp.a[0]).pad_radius) + self.design(bp.b[0]).pad_radius
-                for bp in self.bps
-            ]
-        )
+        outlines = [proper_outlines(d) for d in hand.fingers]
+        self.reach = np.concatenate([_reach(d, o) for d, o in zip(hand.fingers, outlines)])
+        radius = lambda b: obj.radius if b == "object" else outlines[b[0]][b[1]][1]  # noqa: E731
+        self.radii = np.array([radius(bp.a) + radius(bp.b) for bp in self.bps])
+        self.counts = [
+            (obj.count if bp.a == "object" else self.layouts[bp.a[0]][bp.a[1]], self.layouts[bp.b[0]][bp.b[1]])
+            for bp in self.bps
+        ]
         self.kappa = opt.kappa
         self.iterations = 0
 
@@ -157,6 +174,15 @@ class _System:
         V, g = self.value(z, f)
         pen = np.minimum(g, 0.0)
         return V + 0.5 * self.kappa * float(pen @ pen), g
+
+
+def _reach(design, outlines) -> np.ndarray:
+    """How far a point outboard of each joint can be from it (n,) [m]: for joint ``i`` the largest,
+    over the phalanges ``j ≥ i``, of the links between plus phalanx ``j``'s farthest vertex and its
+    radius (``Σ_{k≥i} ℓ_k + ρ`` for capsules)."""
+    far = np.array([np.hypot(*v.T).max() + r for v, r in outlines])
+    n = design.n
+    return np.array([max(design.links[i:j].sum() + far[j] for j in range(i, n)) for i in range(n)])
 
 
 def _open(sys: _System):
@@ -301,7 +327,11 @@ def _merged(active, keys) -> np.ndarray:
 
 
 def _keys(sys: _System, t) -> list:
-    return [merge_key(bp, pr, float(t[bp.offset + i])) for bp in sys.bps for i, pr in enumerate(bp.pairs)]
+    return [
+        merge_key(bp, pr, float(t[bp.offset + i]), cnt)
+        for bp, cnt in zip(sys.bps, sys.counts)
+        for i, pr in enumerate(bp.pairs)
+    ]
 
 
 def _kkt_solve(sys: _System, z, lam, active, held):
@@ -434,7 +464,7 @@ def solve_hand(hand: Hand, obj: Shape, tendon: float, options: SolverOptions | N
     Parameters
     ----------
     hand : Hand
-        Capsule phalanges (profiles are not yet coupled).
+        Phalanges as capsules or as their profiles (``FingerDesign.profiles``).
     obj : Shape
         The placed object (a circle, a box, a rounded polygon) [m].
     tendon : float

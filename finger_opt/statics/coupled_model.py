@@ -11,10 +11,13 @@ of
 * every phalanx of finger ``f`` (``A``) against every phalanx of a later finger
   ``h > f`` (``B``): capsule against capsule, four pairs each.
 
-Each phalanx enters as its capsule at its *proper* pose (``docs/design/shapes.md`` §0):
-the link segment ``(0, 0)–(ℓ, 0)`` grown by the pad radius, placed at its inboard joint
-``J_{j−1}`` and turned by ``θ_j`` (``ccw``) or ``π − θ_j`` (``cw``); a capsule is
-symmetric across its axis, so the mirror image needs no reflected outline.
+Each phalanx enters at its *proper* pose (``docs/design/shapes.md`` §0), placed at its
+inboard joint ``J_{j−1}`` and turned by ``θ_j`` (``ccw``) or ``π − θ_j`` (``cw``), as its
+capsule (the link segment ``(0, 0)–(ℓ, 0)`` grown by the pad radius) or its profile
+(``FingerDesign.profiles``).  A ``cw`` finger's phalanx frame is a reflection, so its
+profile enters reflected, ``(u, v) → (u, −v)`` with the vertex order reversed; the capsule
+is its own mirror image.  The outlines are inputs (``outlines``, :func:`stacked_outlines`),
+keyed by the *layout*: the vertex count of each phalanx, 2 for a capsule.
 
 Derivatives with respect to ``z`` are the pose-level closed forms of
 :mod:`finger_opt.model.shape_contact` composed with the phalanx poses: with ``P = ∂x/∂z``
@@ -67,46 +70,52 @@ class BodyPair:
         return slice(self.offset, self.offset + len(self.pairs))
 
 
-def body_pairs(ns: tuple[int, ...], object_count: int) -> list[BodyPair]:
+def body_pairs(layouts: tuple[tuple[int, ...], ...], object_count: int) -> list[BodyPair]:
     """The hand's body pairs in order: the object against each finger's phalanges, then every
-    phalanx of finger f against every phalanx of each later finger."""
+    phalanx of finger f against every phalanx of each later finger.  ``layouts``: per finger,
+    the core vertex count of each phalanx (:func:`layout`)."""
     out, off = [], 0
+    ns = [len(lay) for lay in layouts]
     for f, n in enumerate(ns):
         for j in range(n):
-            prs = tuple(candidate_pairs(object_count, CAPSULE_VERTICES))
+            prs = tuple(candidate_pairs(object_count, layouts[f][j]))
             out.append(BodyPair("object", (f, j), prs, off))
             off += len(prs)
     for f in range(len(ns)):
         for h in range(f + 1, len(ns)):
             for i in range(ns[f]):
                 for j in range(ns[h]):
-                    prs = tuple(candidate_pairs(CAPSULE_VERTICES, CAPSULE_VERTICES))
+                    prs = tuple(candidate_pairs(layouts[f][i], layouts[h][j]))
                     out.append(BodyPair((f, i), (h, j), prs, off))
                     off += len(prs)
     return out
 
 
-def _vertex_id(body, vertex: int):
-    """One physical vertex: an object vertex, or a finger's joint point (a capsule's inboard
-    vertex is joint ``j``, its outboard one joint ``j + 1``; phalanges j and j+1 share one)."""
+def _vertex_id(body, vertex: int, count: int):
+    """One physical vertex: an object vertex, a profile's vertex, or a finger's joint point (a
+    capsule's inboard vertex is joint ``j``, its outboard one joint ``j + 1``; two capsule
+    phalanges j and j+1 share one)."""
     if body == "object":
         return ("object", vertex)
     f, j = body
+    if count != CAPSULE_VERTICES:
+        return ("profile", f, j, vertex)
     return ("joint", f, j + vertex)
 
 
-def merge_key(bp: BodyPair, pr: Pair, t: float):
+def merge_key(bp: BodyPair, pr: Pair, t: float, counts=(CAPSULE_VERTICES, CAPSULE_VERTICES)):
     """Pairs with equal keys are the same function near a contact (``docs/design/shapes.md`` §3.2).
 
     Vertex against vertex (``t`` clipped to an end of the edge, or two points): the unordered
-    pair of the two vertices.  Vertex on the flat of an edge: the vertex and that edge."""
-    own, other = (bp.a, bp.b) if pr.owner == "a" else (bp.b, bp.a)
-    v = _vertex_id(own, pr.vertex)
+    pair of the two vertices.  Vertex on the flat of an edge: the vertex and that edge.
+    ``counts``: the core vertex counts of ``bp.a`` and ``bp.b``."""
+    (own, k_own), (other, k_other) = ((bp.a, counts[0]), (bp.b, counts[1]))[:: 1 if pr.owner == "a" else -1]
+    v = _vertex_id(own, pr.vertex, k_own)
     s, e = pr.edge
     if s == e or t <= 0.0:
-        return frozenset((v, _vertex_id(other, s)))
+        return frozenset((v, _vertex_id(other, s, k_other)))
     if t >= 1.0:
-        return frozenset((v, _vertex_id(other, e)))
+        return frozenset((v, _vertex_id(other, e, k_other)))
     return ("flat", v, other, pr.edge)
 
 
@@ -118,17 +127,41 @@ def _phalanx_poses(q: ca.SX, d: ca.SX, n: int) -> list[ca.SX]:
     return [ca.vertcat(joints[j], (1 - m) / 2 * math.pi + m * th) for j, th in enumerate(absolute_angles(q))]
 
 
+def layout(design: FingerDesign) -> tuple[int, ...]:
+    """Core vertex count of each phalanx: 2 for a capsule, the profile's otherwise."""
+    prof = design.profiles or (None,) * design.n
+    return tuple(CAPSULE_VERTICES if p is None else p.count for p in prof)
+
+
+def proper_outlines(design: FingerDesign) -> list[tuple[np.ndarray, float]]:
+    """Each phalanx's core vertices (k, 2) in its proper pose's frame [m] and radius [m]: the capsule,
+    or the profile (reflected across the link for a ``cw`` finger, order reversed)."""
+    prof = design.profiles or (None,) * design.n
+    out = []
+    for j, p in enumerate(prof):
+        if p is None:
+            out.append((np.array([[0.0, 0.0], [design.links[j], 0.0]]), design.pad_radius))
+        elif design.mirror > 0:
+            out.append((p.vertices.copy(), p.radius))
+        else:
+            out.append(((p.vertices * np.array([1.0, -1.0]))[::-1].copy(), p.radius))
+    return out
+
+
+def stacked_outlines(designs) -> np.ndarray:
+    """The ``outlines`` input: every phalanx's proper vertices (column-major, (2, k)) then its radius."""
+    return np.concatenate([np.r_[v.T.ravel(order="F"), r] for d in designs for v, r in proper_outlines(d)])
+
+
 def phalanx_shapes(design: FingerDesign, q) -> list[Shape]:
-    """The capsules of a finger at posture ``q`` (n,) [rad], placed in the palm frame (numpy)."""
+    """The phalanges (capsules or profiles) of a finger at posture ``q`` (n,) [rad], placed in the
+    palm frame (numpy)."""
     th = np.cumsum(np.asarray(q, float))
     x = design.mirror * np.cos(th)
     y = np.sin(th)
     joints = design.base + np.r_[np.zeros((1, 2)), np.cumsum(design.links[:, None] * np.c_[x, y], axis=0)]
     ang = (1 - design.mirror) / 2 * math.pi + design.mirror * th
-    return [
-        Shape(np.array([[0.0, 0.0], [design.links[j], 0.0]]), design.pad_radius, joints[j], float(ang[j]))
-        for j in range(design.n)
-    ]
+    return [Shape(v, r, joints[j], float(ang[j])) for j, (v, r) in enumerate(proper_outlines(design))]
 
 
 def _split(z: ca.SX, D: ca.SX, ns):
@@ -141,45 +174,50 @@ def _split(z: ca.SX, D: ca.SX, ns):
 
 
 @lru_cache(maxsize=None)
-def hand_functions(ns: tuple[int, ...], object_count: int) -> dict[str, ca.Function]:
-    """Named Functions of a hand of fingers with ``ns`` phalanges around an object of
-    ``object_count`` core vertices.
+def hand_functions(layouts: tuple[tuple[int, ...], ...], object_count: int) -> dict[str, ca.Function]:
+    """Named Functions of a hand of fingers with phalanges of ``layouts`` (per finger, each
+    phalanx's core vertex count, :func:`layout`) around an object of ``object_count`` core vertices.
 
     Inputs: ``z`` (Σn,) [rad]; ``designs`` the fingers' design vectors stacked
-    (:func:`stacked_designs`); ``object_vertices`` (2, k) [m] in the object's frame,
+    (:func:`stacked_designs`); ``outlines`` the phalanges' proper outlines
+    (:func:`stacked_outlines`); ``object_vertices`` (2, k) [m] in the object's frame,
     ``object_radius`` [m], ``object_pose`` (3,) [m, m, rad]; ``f_tendon`` [N]; ``lam`` (m,)
     one multiplier per candidate pair [N].
 
-    ``hand_value(z, designs, object_vertices, object_radius, object_pose, f_tendon) -> V, gap``
+    ``hand_value(z, designs, outlines, object_vertices, object_radius, object_pose, f_tendon) -> V, gap``
         The potential [J] and every pair's gap (m,) [m].
-    ``hand_kkt(z, lam, designs, object_vertices, object_radius, object_pose, f_tendon)
+    ``hand_kkt(z, lam, designs, outlines, object_vertices, object_radius, object_pose, f_tendon)
     -> V, grad_V, gap, dgap, hess_L, t, normal, point_a, point_b``
         ``dgap`` (m, Σn); ``hess_L = ∇²V − Σ_c lam_c ∇²g_c`` (Σn, Σn); per pair its edge
         parameter ``t`` (m,), unit ``normal`` (2, m) from B to A and the contact points on A
         and B (2, m) [m].
     """
+    ns = tuple(len(lay) for lay in layouts)
     nz = sum(ns)
     z = ca.SX.sym("z", nz)
     D = ca.SX.sym("designs", sum(design_size(n) for n in ns))
+    outl = ca.SX.sym("outlines", sum(2 * k + 1 for lay in layouts for k in lay))
     ov = ca.SX.sym("object_vertices", 2, object_count)
     orad = ca.SX.sym("object_radius")
     opose = ca.SX.sym("object_pose", POSE_SIZE)
     f_t = ca.SX.sym("f_tendon")
-    bps = body_pairs(ns, object_count)
+    bps = body_pairs(layouts, object_count)
     m = bps[-1].offset + len(bps[-1].pairs)
     lam = ca.SX.sym("lam", m)
     qs, ds = _split(z, D, ns)
     poses = [_phalanx_poses(q, d, n) for q, d, n in zip(qs, ds, ns)]
-    caps = [
-        (unpack(d, n), [ca.horzcat(ca.SX.zeros(2, 1), ca.vertcat(unpack(d, n)["links"][j], 0)) for j in range(n)])
-        for d, n in zip(ds, ns)
-    ]
+    shapes, at = [], 0
+    for lay in layouts:
+        shapes.append([])
+        for k in lay:
+            shapes[-1].append((ca.reshape(outl[at : at + 2 * k], 2, k), outl[at + 2 * k]))
+            at += 2 * k + 1
 
     def body(b):
         if b == "object":
             return ov, orad, opose
         f, j = b
-        return caps[f][1][j], caps[f][0]["pad_radius"], poses[f][j]
+        return (*shapes[f][j], poses[f][j])
 
     V = sum((potential(q, d, f_t, n) for q, d, n in zip(qs, ds, ns)), ca.SX(0))
     out = {k: [] for k in ("gap", "t", "normal", "point_a", "point_b", "dgap")}
@@ -206,14 +244,14 @@ def hand_functions(ns: tuple[int, ...], object_count: int) -> dict[str, ca.Funct
     dgap = ca.vertcat(*out["dgap"])
     hess_L = ca.hessian(V, z)[0] - whess
     opts = {"cse": True}
-    geo = ["designs", "object_vertices", "object_radius", "object_pose", "f_tendon"]
+    geo = ["designs", "outlines", "object_vertices", "object_radius", "object_pose", "f_tendon"]
     return {
         "hand_value": ca.Function(
-            "hand_value", [z, D, ov, orad, opose, f_t], [V, gap], ["z", *geo], ["V", "gap"], opts
+            "hand_value", [z, D, outl, ov, orad, opose, f_t], [V, gap], ["z", *geo], ["V", "gap"], opts
         ),
         "hand_kkt": ca.Function(
             "hand_kkt",
-            [z, lam, D, ov, orad, opose, f_t],
+            [z, lam, D, outl, ov, orad, opose, f_t],
             [V, ca.gradient(V, z), gap, dgap, hess_L, t, normal, pt_a, pt_b],
             ["z", "lam", *geo],
             ["V", "grad_V", "gap", "dgap", "hess_L", "t", "normal", "point_a", "point_b"],
