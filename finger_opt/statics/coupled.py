@@ -78,8 +78,10 @@ ARMIJO = 1e-4
 LINE_SEARCH_STEPS = 30
 # Newton iterations of one KKT solve, and rounds of active-set corrections.
 KKT_ITERATIONS = 40
-# A joint within this of a limit [rad] is at it.
+# A joint within this of a limit [rad] is at it; the polish starts with the joints within
+# NEAR_LIMIT of a stop held at it.
 AT_LIMIT = 1e-12
+NEAR_LIMIT = 1e-6
 
 
 class NotConverged(Exception):
@@ -234,16 +236,20 @@ def _descend(sys: _System, z, f, tol):
         # would otherwise be sized by the springs alone and rejected by the line search
         Gn = kd["dgap"][g < opt.active_gap]
         H = kd["hess_L"] + sys.kappa * (Gn.T @ Gn)
-        held = sys.fixed | ((z <= sys.lo_eff + AT_LIMIT) & (grad > 0)) | ((z >= sys.hi_eff - AT_LIMIT) & (grad < 0))
+        # ε-active bounds (projected Newton): a joint near its stop and pushed onto it is held, so
+        # that the clipped Newton step stays a descent direction
+        held = sys.fixed | ((z <= sys.lo_eff + NEAR_LIMIT) & (grad > 0)) | ((z >= sys.hi_eff - NEAR_LIMIT) & (grad < 0))
         fr = ~held
         if not fr.any() or np.max(np.abs(grad[fr])) <= tol:
             return z, True
         sys.iterations += 1
         accepted = False
-        for model in ("exact", "springs"):
+        for model in ("exact", "springs", "gradient"):
             Hf = H[np.ix_(fr, fr)]
             if model == "springs":
                 Hf = np.diag(np.maximum(sys.k[fr], 1e-12)) + sys.kappa * (Gn[:, fr].T @ Gn[:, fr])
+            elif model == "gradient":  # scaled steepest descent: a descent direction always
+                Hf = np.diag(np.maximum(np.abs(np.diag(H)[fr]), 1e-12))
             try:
                 Lc = np.linalg.cholesky(Hf)
             except np.linalg.LinAlgError:
@@ -382,12 +388,15 @@ def _polish(sys: _System, z_pen):
     kd = sys.kkt(z_pen, sys.kappa * np.maximum(-g, 0.0), f)
     active = _merged(g < thr, _keys(sys, kd["t"]))
     lam = sys.kappa * np.maximum(-g, 0.0)
-    held = sys.fixed | (z_pen <= sys.lo_eff + AT_LIMIT) | (z_pen >= sys.hi_eff - AT_LIMIT)
+    # a joint the descent left within NEAR_LIMIT of a stop is held there (the polish frees it
+    # again if the stop's torque has the wrong sign)
+    held = sys.fixed | (z_pen <= sys.lo_eff + NEAR_LIMIT) | (z_pen >= sys.hi_eff - NEAR_LIMIT)
     shortest = min(float(d.links.min()) for d in sys.hand.fingers)
     radius = max(opt.polish_radius, 5.0 * depth / shortest)
     z = z_pen.copy()
     for _ in range(4 * opt.max_polish):
-        z = np.where(held, np.clip(z, sys.lo_eff, sys.hi_eff), z)
+        near_hi = z - sys.lo_eff > sys.hi_eff - z
+        z = np.where(held, np.where(near_hi, sys.hi_eff, sys.lo_eff), z)
         try:
             z, lam, kd = _kkt_solve(sys, z, lam, active, held)
         except _Dependent:
