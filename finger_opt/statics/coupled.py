@@ -163,6 +163,12 @@ class _System:
         get = lambda b: self.obj if b == "object" else sh[b[0]][b[1]]  # noqa: E731
         return np.array([gap(get(bp.a), get(bp.b)) for bp in self.bps])
 
+    def pair_body_gaps(self, z) -> np.ndarray:
+        """The smallest candidate-pair gap of every body pair [m]: the exact gap where the two
+        bodies' cores are apart (see :mod:`finger_opt.model.shape`)."""
+        g = self.value(z, self.tendon)[1]
+        return np.minimum.reduceat(g, [bp.offset for bp in self.bps])
+
     def body_motion(self, dz) -> np.ndarray:
         """Bound on each body pair's relative motion for a joint change ``dz`` [m]."""
         per = []
@@ -211,7 +217,9 @@ def _free_closing(sys: _System):
     f = 0.0
     for _ in range(MAX_FREE_STEPS):
         z = sys.free_posture(f)
-        g = sys.body_gaps(z)
+        # exact at the open posture (_open); every later posture is a certified step from one
+        # with all gaps ≥ 0, so the cores stay apart and the pairs' smallest gap is exact
+        g = sys.pair_body_gaps(z)
         if g.min() <= TOUCH_GAP:
             return f, z
         if f >= f_end:
@@ -279,8 +287,12 @@ def _segment_clear(sys: _System, za, zb) -> tuple[bool, float]:
     spacing = cut / 8
     samples = int(np.ceil(np.max(sys.body_motion(dz) / spacing))) + 1
     worst = np.inf
-    for s in np.linspace(0.0, 1.0, samples + 1):
-        g = sys.body_gaps(za + s * dz)
+    for i, s in enumerate(np.linspace(0.0, 1.0, samples + 1)):
+        # The exact gap at the first sample; after it the candidate pairs' smallest gap, which
+        # is the exact one while the cores stay apart: a sample that passes keeps the cores
+        # more than (1 − SNAP_DEPTH)(r_A + r_B) + spacing / 2 apart, farther than the bodies
+        # move before the next sample.
+        g = sys.body_gaps(za + s * dz) if i == 0 else sys.pair_body_gaps(za + s * dz)
         worst = min(worst, float(g.min()))
         if np.any(g < -cut + spacing / 2):
             return False, worst
