@@ -72,6 +72,8 @@ __all__ = ["HandContact", "HandEquilibrium", "NotConverged", "solve_hand"]
 TOUCH_GAP = 1e-9
 # Free-closing steps before the closing is reported as not converging.
 MAX_FREE_STEPS = 100_000
+# Refined steps a continuation level may take before the path is reported broken.
+MAX_LEVEL_STEPS = 64
 # Armijo constant of the descent's line search, and its step lengths 1, 1/2, … (more than the
 # single finger's: two fingertips close on each other twice as fast as one on the object).
 ARMIJO = 1e-4
@@ -307,7 +309,7 @@ def _continuation(sys: _System, z, f_touch):
     f_acc = f_touch
     for target in levels:
         f_try, halvings = target, 0
-        while True:
+        for _ in range(MAX_LEVEL_STEPS):
             last = f_try == sys.tendon
             zn, _ = _descend(sys, z, f_try, opt.grad_tol if last else opt.level_grad_tol)
             clean = _segment_clear(sys, z, zn)[0]
@@ -318,9 +320,10 @@ def _continuation(sys: _System, z, f_touch):
                 f_try, halvings = target, 0
                 continue
             if halvings >= opt.path_refinements:
-                why = "the descent stalled" if clean else "a capsule would pass through another body"
-                raise NotConverged(f"closing path broke at {f_try:.6g} N: {why}")
+                raise NotConverged(f"closing path broke at {f_try:.6g} N: a phalanx would pass through another body")
             f_try, halvings = 0.5 * (f_acc + f_try), halvings + 1
+        else:
+            raise NotConverged(f"closing path broke: {MAX_LEVEL_STEPS} refined steps did not reach {target:.6g} N")
     shortest = min(float(d.links.min()) for d in sys.hand.fingers)
     for _ in range(opt.kappa_rounds):
         _, g = sys.value(z, sys.tendon)
