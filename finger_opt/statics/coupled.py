@@ -329,12 +329,18 @@ def _continuation(sys: _System, z, f_touch):
         _, g = sys.value(z, sys.tendon)
         if -g.min() <= opt.max_penalty_penetration * shortest:
             break
-        sys.kappa *= 10.0
-        zn, _ = _descend(sys, z, sys.tendon, opt.grad_tol)
-        if not _segment_clear(sys, z, zn)[0]:
-            raise NotConverged("closing path broke with a stiffer penalty")
-        z = zn
+        z = _stiffer(sys, z)
     return z
+
+
+def _stiffer(sys: _System, z):
+    """The descent at the final tension repeated from ``z`` with a tenfold stiffer penalty, its
+    step checked."""
+    sys.kappa *= 10.0
+    zn, _ = _descend(sys, z, sys.tendon, sys.opt.grad_tol)
+    if not _segment_clear(sys, z, zn)[0]:
+        raise NotConverged("closing path broke with a stiffer penalty")
+    return zn
 
 
 def _merged(active, keys) -> np.ndarray:
@@ -473,11 +479,7 @@ def _polished(sys: _System, z_pen):
         except NotConverged:
             if rounds == opt.kappa_rounds:
                 raise
-        sys.kappa *= 10.0
-        zn, _ = _descend(sys, z_pen, sys.tendon, opt.grad_tol)
-        if not _segment_clear(sys, z_pen, zn)[0]:
-            raise NotConverged("closing path broke with a stiffer penalty")
-        z_pen = zn
+        z_pen = _stiffer(sys, z_pen)
     raise AssertionError("unreachable")
 
 
