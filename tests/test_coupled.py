@@ -242,3 +242,48 @@ def test_profiled_fingertips_rest_on_each_other():
     he = solve_hand(hand, circle(RADIUS, CENTER), TENDON)
     assert he.converged, he.reason
     assert np.all(he.residual <= he.residual_tol) and he.min_gap > -1e-9
+
+
+def test_random_hands_converge_or_say_why():
+    """Random opposed designs, spacings, tensions and objects: every valid answer is proven (its
+    residuals, gaps and forces checked here again) or reported with its reason; where the
+    superposed fingers stay apart it is superposition's answer."""
+    from conftest import random_design
+
+    from finger_opt.analyses.coupling import superposed_finger_gaps
+
+    rng = np.random.default_rng(2)
+    solved = valid = 0
+    for _ in range(12):
+        p = dict(
+            n=int(rng.choice([2, 3, 4])),
+            link=rng.uniform(20, 70),
+            ratio=rng.uniform(0.5, 1),
+            pad=rng.uniform(4, 12),
+            r1=rng.uniform(4, 15),
+            beta=rng.uniform(0.3, 1),
+            k=rng.uniform(0.02, 0.2),
+            pre=rng.uniform(-70, -5),
+            R=rng.uniform(5, 40),
+            cx=0.0,
+            cy=0.0,
+        )
+        d, o = random_design(p)
+        hand = opposed_pair(d, rng.uniform(0.005, 0.04))
+        tendon = rng.uniform(1, 40)
+        obj = circle(o[2], (rng.uniform(-0.03, 0.03), o[2] + rng.uniform(0.0, 0.1)))
+        he = solve_hand(hand, obj, tendon)
+        if not he.valid:
+            continue
+        valid += 1
+        assert he.converged or he.reason
+        if not he.converged:
+            continue
+        solved += 1
+        assert np.all(he.residual <= he.residual_tol) and he.min_gap >= -1e-9
+        assert all(c.normal_force >= -1e-9 for c in he.contacts)
+        eqs = [solve_equilibrium(f, obj.center, obj.radius, tendon) for f in hand.fingers]
+        if all(e.converged for e in eqs) and superposed_finger_gaps(hand, [e.q[None] for e in eqs])[0] > 0:
+            if not any(c.finger_finger for c in he.contacts):
+                assert max(np.abs(q - e.q).max() for q, e in zip(he.q, eqs)) < 1e-9
+    assert valid >= 8 and solved >= valid - 2

@@ -232,8 +232,10 @@ def _free_closing(sys: _System):
     raise NotConverged("the free closing did not reach a contact")
 
 
-def _descend(sys: _System, z, f, tol):
-    """Projected Newton on the penalised potential at tension ``f`` from ``z``: (z, ok)."""
+def _descend(sys: _System, z, f, tol, iterates: list | None = None):
+    """Projected Newton on the penalised potential at tension ``f`` from ``z``: (z, ok).  With
+    ``iterates``, every accepted iterate is appended to it (each at most ``trust_radius`` from
+    the one before)."""
     opt = sys.opt
     kd = None
     for _ in range(opt.max_newton):
@@ -274,6 +276,8 @@ def _descend(sys: _System, z, f, tol):
                 phi_t, _ = sys.penalty(zt, f)
                 if phi_t <= phi + ARMIJO * float(grad @ (zt - z)):
                     z, accepted = zt, True
+                    if iterates is not None:
+                        iterates.append(z)
                     break
             if accepted:
                 break
@@ -311,8 +315,13 @@ def _continuation(sys: _System, z, f_touch):
         f_try, halvings = target, 0
         for _ in range(MAX_LEVEL_STEPS):
             last = f_try == sys.tendon
-            zn, _ = _descend(sys, z, f_try, opt.grad_tol if last else opt.level_grad_tol)
+            tol = opt.grad_tol if last else opt.level_grad_tol
+            zn, _ = _descend(sys, z, f_try, tol)
             clean = _segment_clear(sys, z, zn)[0]
+            if not clean:  # a snap: the path the descent itself takes (it is deterministic)
+                path = [z]
+                _descend(sys, z, f_try, tol, path)
+                clean = all(_segment_clear(sys, a, b)[0] for a, b in zip(path[:-1], path[1:]))
             if clean:
                 z, f_acc = zn, f_try
                 if f_try == target:
