@@ -22,9 +22,17 @@ from finger_opt.statics.coupled_model import (
 from finger_opt.statics.equilibrium import solve_equilibrium
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
 
-# The acceptance case (issue 19): opposed Table 3 fingers 2 × 33 mm apart close at 20 N on a
-# 12 mm object off the centre line; finger 2's distal phalanx comes to rest on finger 1's.
-SPACING, CENTER, RADIUS, TENDON = 0.033, (0.01, 0.08), 0.012, 20.0
+# The acceptance case (issue 19): opposed Table 3 fingers, their bases 33 mm right and 25 mm left
+# of the centre line, close at 20 N on a 12 mm object; both touch it, and finger 2's distal phalanx
+# comes to rest on finger 1's.  (Mirror-image fingers meet head-on where the object does not
+# separate them, and which one slides over the other is then not determined: see
+# test_mirror_image_tips_meeting_head_on_are_a_bifurcation.)
+CENTER, RADIUS, TENDON = (0.02, 0.08), 0.012, 20.0
+
+
+def _tips_hand(locked=None) -> Hand:
+    lk = () if locked is None else (locked, locked)
+    return Hand((sri_design(base=[0.033, 0.0]), sri_design(base=[0.025, 0.0]).mirrored()), lk)
 
 
 def _superposed(hand: Hand, obj, tendon):
@@ -124,7 +132,7 @@ def test_coupled_equals_superposition_where_fingers_stay_apart():
 def test_acceptance_case_has_a_finger_on_a_finger_and_superposition_passes_through():
     """The proof's items hold, a finger–finger contact carries force, and superposition puts the
     fingers through each other (negative finger–finger gap)."""
-    hand = opposed_pair(sri_design(), SPACING)
+    hand = _tips_hand()
     obj = circle(RADIUS, CENTER)
     he = solve_hand(hand, obj, TENDON)
     assert he.converged, he.reason
@@ -139,10 +147,23 @@ def test_acceptance_case_has_a_finger_on_a_finger_and_superposition_passes_throu
     assert np.linalg.norm(sup_force - he.force) > 0.5
 
 
-def test_symmetric_tips_pressed_together_are_a_saddle_not_an_answer():
-    """Two mirror-image fingertips pushing on each other are in equilibrium but not stable: the
-    proof rejects it (non-convergence is reported with its reason, never returned)."""
-    he = solve_hand(opposed_pair(sri_design(), 0.02), circle(0.006, (0.0, 0.08)), 20.0)
+def test_mirror_image_tips_meeting_head_on_are_a_bifurcation():
+    """Mirror-image fingers that meet head-on before either touches the object close symmetrically
+    until one slides over the other, and which one is not determined (rounding would pick it):
+    reported, never returned.  Where the object is touched first it leans the hand, and the
+    answer is determined (the bundled Study II hand, a 12 mm object 10 mm off the centre line)."""
+    he = solve_hand(opposed_pair(sri_design(), 0.033), circle(0.01, (0.0, 0.2)), TENDON)
+    assert not he.converged and he.valid and "not determined" in he.reason
+    assert all(np.isnan(q).all() for q in he.q)
+    leaned = solve_hand(opposed_pair(sri_design(), 0.033), circle(RADIUS, (0.01, 0.08)), TENDON)
+    assert leaned.converged and any(c.finger_finger for c in leaned.contacts)
+
+
+def test_tips_pressed_together_are_a_saddle_not_an_answer():
+    """Fingertips pushing on each other head-on are in equilibrium but not stable: the proof rejects
+    it (non-convergence is reported with its reason, never returned)."""
+    hand = Hand((sri_design(base=[0.033, 0.0]), sri_design(base=[0.025, 0.0]).mirrored()))
+    he = solve_hand(hand, circle(0.006, (0.0, 0.04)), 20.0)
     assert not he.converged and he.valid and "saddle" in he.reason
     assert all(np.isnan(q).all() for q in he.q)
 
@@ -166,7 +187,7 @@ def test_box_with_a_finger_resting_on_the_other():
 def test_locked_joints_and_stops():
     """Locked joints are held (brake torque reported); a stop's torque has its sign."""
     lk = np.array([np.nan, 40 * DEG_TO_RAD, np.nan])
-    hand = opposed_pair(sri_design(), SPACING, locked=lk)
+    hand = _tips_hand(lk)
     he = solve_hand(hand, circle(RADIUS, CENTER), TENDON)
     assert he.converged, he.reason
     for q in he.q:
@@ -203,7 +224,7 @@ def test_coupled_equilibrium_equals_mujoco_and_superposition_does_not():
     """Issue 19's acceptance: the coupled hand settled in MuJoCo with finger–finger pairs agrees
     with the coupled equilibrium within 0.1° and 2 % of the force; the superposed one does not."""
     pytest.importorskip("mujoco")
-    hand = opposed_pair(sri_design(), SPACING)
+    hand = _tips_hand()
     obj = circle(RADIUS, CENTER)
     he = solve_hand(hand, obj, TENDON)
     st, ff_mj = _mujoco_state(hand, obj, TENDON)
@@ -227,7 +248,7 @@ def test_uncoupled_export_has_no_finger_pairs():
     pytest.importorskip("mujoco")
     from finger_opt.export.mjcf import hand_spec
 
-    hand = opposed_pair(sri_design(), SPACING)
+    hand = _tips_hand()
     plain = hand_spec(hand.fingers, CENTER, RADIUS, TENDON).to_xml()
     assert plain == hand_spec(hand.fingers, CENTER, RADIUS, TENDON, coupled=False).to_xml()
     coupled = hand_spec(hand.fingers, CENTER, RADIUS, TENDON, coupled=True).to_xml()
@@ -238,7 +259,7 @@ def test_uncoupled_export_has_no_finger_pairs():
 def test_profiled_fingertips_rest_on_each_other():
     """Flat distal pads (profiles) instead of capsules: the coupled hand is proven too."""
     prof = (None, None, PAD)
-    hand = opposed_pair(sri_design(profiles=prof), SPACING)
+    hand = Hand((sri_design(base=[0.033, 0.0], profiles=prof), sri_design(base=[0.025, 0.0], profiles=prof).mirrored()))
     he = solve_hand(hand, circle(RADIUS, CENTER), TENDON)
     assert he.converged, he.reason
     assert np.all(he.residual <= he.residual_tol) and he.min_gap > -1e-9

@@ -50,6 +50,7 @@ import math
 
 import numpy as np
 
+from ..model.design import design_vector
 from ..model.hand import Hand
 from ..model.shape import Shape, gap
 from .coupled_model import (
@@ -72,6 +73,10 @@ __all__ = ["HandContact", "HandEquilibrium", "NotConverged", "solve_hand"]
 TOUCH_GAP = 1e-9
 # Free-closing steps before the closing is reported as not converging.
 MAX_FREE_STEPS = 100_000
+# A mirror-symmetric hand's posture is symmetric within SYMMETRIC [rad]; a step that leaves it
+# by more than BROKEN_SYMMETRY chose a branch (see _check_bifurcation).
+SYMMETRIC = 1e-12
+BROKEN_SYMMETRY = 1e-6
 # Refined steps a continuation level may take before the path is reported broken.
 MAX_LEVEL_STEPS = 64
 # Armijo constant of the descent's line search, and its step lengths 1, 1/2, … (more than the
@@ -130,6 +135,7 @@ class _System:
             (obj.count if bp.a == "object" else self.layouts[bp.a[0]][bp.a[1]], self.layouts[bp.b[0]][bp.b[1]])
             for bp in self.bps
         ]
+        self.mirrored = _mirror_images(hand)
         self.kappa = opt.kappa
         self.iterations = 0
 
@@ -184,6 +190,39 @@ class _System:
         V, g = self.value(z, f)
         pen = np.minimum(g, 0.0)
         return V + 0.5 * self.kappa * float(pen @ pen), g
+
+
+def _mirror_images(hand: Hand) -> bool:
+    """Two fingers, each the other's mirror image in the palm's y axis, with the same locks."""
+    if len(hand) != 2:
+        return False
+    a, b = hand.fingers
+    la, lb = (np.asarray(v, float) for v in hand.locked)
+    same = np.array_equal(design_vector(a), design_vector(b.mirrored())) and a.profiles == b.profiles
+    return bool(
+        same and np.array_equal(np.isnan(la), np.isnan(lb)) and np.array_equal(la[~np.isnan(la)], lb[~np.isnan(lb)])
+    )
+
+
+def _check_bifurcation(sys: _System, za, zb, f) -> None:
+    """A mirror-symmetric hand whose fingers touch each other, but not the object, stays symmetric
+    on the quasi-static path (only the object can make it lean): the head-on contact either
+    holds (a saddle the proof rejects) or gives way to one finger sliding over the other, and
+    which one is not determined (rounding picks it).  Such a step is reported, never followed."""
+    if not sys.mirrored:
+        return
+    qa, qb = sys.split(za), sys.split(zb)
+    if np.max(np.abs(qa[0] - qa[1])) > SYMMETRIC or np.max(np.abs(qb[0] - qb[1])) <= BROKEN_SYMMETRY:
+        return
+    ga, gb = sys.value(za, f)[1], sys.value(zb, f)[1]
+    on_object = any(ga[bp.slice].min() <= 0 for bp in sys.bps if bp.a == "object")
+    ff = [bp for bp in sys.bps if bp.finger_finger]
+    pressed = any(ga[bp.slice].min() <= sys.opt.active_gap or gb[bp.slice].min() < 0 for bp in ff)
+    if pressed and not on_object:
+        raise NotConverged(
+            f"at {f:.6g} N the mirror-image fingertips meet head-on: which finger slides over the other "
+            "is not determined (a bifurcation of the closing path)"
+        )
 
 
 def _reach(design, outlines) -> np.ndarray:
@@ -323,6 +362,7 @@ def _continuation(sys: _System, z, f_touch):
                 _descend(sys, z, f_try, tol, path)
                 clean = all(_segment_clear(sys, a, b)[0] for a, b in zip(path[:-1], path[1:]))
             if clean:
+                _check_bifurcation(sys, z, zn, f_try)
                 z, f_acc = zn, f_try
                 if f_try == target:
                     break
