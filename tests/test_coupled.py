@@ -220,12 +220,13 @@ def _mujoco_state(hand, obj, tendon):
     return st, ff
 
 
-def test_coupled_equilibrium_equals_mujoco_and_superposition_does_not():
+@pytest.mark.parametrize("center, radius", [(CENTER, RADIUS), ((-0.02, 0.04), 0.006)])
+def test_coupled_equilibrium_equals_mujoco_and_superposition_does_not(center, radius):
     """Issue 19's acceptance: the coupled hand settled in MuJoCo with finger–finger pairs agrees
     with the coupled equilibrium within 0.1° and 2 % of the force; the superposed one does not."""
     pytest.importorskip("mujoco")
     hand = _tips_hand()
-    obj = circle(RADIUS, CENTER)
+    obj = circle(radius, center)
     he = solve_hand(hand, obj, TENDON)
     st, ff_mj = _mujoco_state(hand, obj, TENDON)
     assert st.settled

@@ -3,8 +3,9 @@
 Every grid point is an exact equilibrium of every finger — the solver's own
 answer, with its tolerances and its branch choice (the finger closing from its
 open posture as the tension rises) — and the hand's force is the sum of its
-fingers' (superposition; finger-to-finger contact is out of scope, see
-:mod:`finger_opt.model.hand`).  A point where the object overlaps the palm or
+fingers' (superposition, :mod:`finger_opt.model.hand`) or, with ``coupled``, the
+whole hand's equilibrium with finger–finger contact where the fingers meet
+(:mod:`.coupling`).  A point where the object overlaps the palm or
 any open finger is invalid and not solved; a point where some finger's solve
 fails is recorded as failed, with the reason, and carries no force.
 """

@@ -2,10 +2,12 @@
 
 With the object held fixed, each finger's equilibrium depends only on the
 object's position, so the hand's force on the object is the sum of its
-fingers' (IJRR 2014 §4.5, superposition).  Finger-to-finger contact is not
-modelled: fingers pass through each other.  This is exact as long as the
-fingers do not touch, which holds for opposed fingers on objects larger than
-the gap between their fingertips, and is the paper's assumption.
+fingers' (IJRR 2014 §4.5, superposition), with the fingers passing through
+each other.  This is exact as long as the fingers do not touch, which holds
+for opposed fingers on objects larger than the gap between their fingertips,
+and is the paper's assumption.  Where they touch, the hand is solved as one
+system with finger–finger contact (:mod:`finger_opt.statics.coupled`,
+``hand: {coupled: ...}``).
 """
 
 from __future__ import annotations

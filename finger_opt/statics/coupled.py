@@ -40,6 +40,12 @@ answer carries the same guarantees as :mod:`.equilibrium`'s, by the same path:
    finger and reaction on the other — below its :func:`~.options.residual_tolerance`.
    Anything else is reported with its reason, never returned as an answer.
 
+A mirror-image pair of fingers (the bundled opposed hands) closes symmetrically until the
+object leans it.  Where their fingertips meet head-on first, away from the object, the
+contact either holds (a saddle, which the proof rejects) or gives way to one finger sliding
+over the other, and which one the quasi-static path does not determine: rounding would.
+Such a step is reported as a bifurcation of the closing path, never followed.
+
 It solves one hand problem at a time, in numpy around compiled-once CasADi Functions:
 the field calls it only where superposition puts fingers through each other.
 """
