@@ -56,20 +56,11 @@ import math
 
 import numpy as np
 
-from ..model.design import design_vector
 from ..model.hand import Hand
-from ..model.shape import Shape, gap
-from .coupled_model import (
-    body_pairs,
-    hand_functions,
-    layout,
-    merge_key,
-    phalanx_shapes,
-    proper_outlines,
-    stacked_designs,
-    stacked_outlines,
-)
+from ..model.shape import Shape
+from .coupled_polish import polish
 from .coupled_proof import HandContact, HandEquilibrium, prove_hand
+from .coupled_system import NEAR_LIMIT, HandSystem, NotConverged
 from .options import SolverOptions
 from .path import SNAP_DEPTH
 
@@ -89,128 +80,9 @@ MAX_LEVEL_STEPS = 64
 # single finger's: two fingertips close on each other twice as fast as one on the object).
 ARMIJO = 1e-4
 LINE_SEARCH_STEPS = 30
-# Newton iterations of one KKT solve, and rounds of active-set corrections.
-KKT_ITERATIONS = 40
-# A joint within this of a limit [rad] is at it; the polish starts with the joints within
-# NEAR_LIMIT of a stop held at it.
-AT_LIMIT = 1e-12
-NEAR_LIMIT = 1e-6
 
 
-class NotConverged(Exception):
-    """A stage of the solve failed; the message is the reason reported."""
-
-
-class _Dependent(NotConverged):
-    """The active contacts' gradients (with the held joints) are linearly dependent."""
-
-
-class _System:
-    """The numeric hand: unknowns, limits, Functions and the exact gaps (see :mod:`.coupled_model`)."""
-
-    def __init__(self, hand: Hand, obj: Shape, tendon: float, opt: SolverOptions):
-        self.hand, self.obj, self.tendon, self.opt = hand, obj, float(tendon), opt
-        self.ns = tuple(d.n for d in hand.fingers)
-        self.layouts = tuple(layout(d) for d in hand.fingers)
-        self.fn = hand_functions(self.layouts, obj.count)
-        self.bps = body_pairs(self.layouts, obj.count)
-        self.m = self.bps[-1].offset + len(self.bps[-1].pairs)
-        self.geo = (
-            stacked_designs(hand.fingers),
-            stacked_outlines(hand.fingers),
-            obj.vertices.T,
-            obj.radius,
-            obj.pose,
-        )
-        cat = lambda get: np.concatenate([np.asarray(get(d), float) for d in hand.fingers])  # noqa: E731
-        self.lo, self.hi = cat(lambda d: d.lower), cat(lambda d: d.upper)
-        self.k, self.p, self.r = cat(lambda d: d.stiffness), cat(lambda d: d.preload), cat(lambda d: d.pulley_radii)
-        lk = np.concatenate([np.asarray(v, float) for v in hand.locked])
-        lk = np.where(np.isnan(lk) & (self.lo >= self.hi), self.lo, lk)
-        self.fixed = ~np.isnan(lk)
-        self.locked = lk
-        self.lo_eff = np.where(self.fixed, lk, self.lo)
-        self.hi_eff = np.where(self.fixed, lk, self.hi)
-        self.offsets = np.r_[0, np.cumsum(self.ns)]
-        # reach of each joint: how far a point outboard of it can be from it
-        outlines = [proper_outlines(d) for d in hand.fingers]
-        self.reach = np.concatenate([_reach(d, o) for d, o in zip(hand.fingers, outlines)])
-        radius = lambda b: obj.radius if b == "object" else outlines[b[0]][b[1]][1]  # noqa: E731
-        self.radii = np.array([radius(bp.a) + radius(bp.b) for bp in self.bps])
-        self.counts = [
-            (obj.count if bp.a == "object" else self.layouts[bp.a[0]][bp.a[1]], self.layouts[bp.b[0]][bp.b[1]])
-            for bp in self.bps
-        ]
-        self.mirrored = _mirror_images(hand)
-        self.kappa = opt.kappa
-        self.iterations = 0
-
-    def design(self, f: int):
-        return self.hand.fingers[f]
-
-    def split(self, z) -> list:
-        return [np.asarray(z[a:b], float) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
-
-    def free_posture(self, f: float) -> np.ndarray:
-        q = np.clip(self.p + f * self.r / self.k, self.lo_eff, self.hi_eff)
-        return np.where(self.fixed, self.locked, q)
-
-    def value(self, z, f):
-        V, g = self.fn["hand_value"](z, *self.geo, f)
-        return float(np.asarray(V).item()), np.asarray(g).ravel()
-
-    def kkt(self, z, lam, f) -> dict:
-        out = self.fn["hand_kkt"](z, lam, *self.geo, f)
-        names = ("V", "grad_V", "gap", "dgap", "hess_L", "t", "normal", "point_a", "point_b")
-        d = {k: np.asarray(v) for k, v in zip(names, out)}
-        for k in ("grad_V", "gap", "t"):
-            d[k] = d[k].ravel()
-        d["V"] = float(d["V"].item())
-        return d
-
-    def shapes(self, z):
-        return [phalanx_shapes(d, q) for d, q in zip(self.hand.fingers, self.split(z))]
-
-    def body_gaps(self, z) -> np.ndarray:
-        """The exact gap of every body pair (:func:`~finger_opt.model.shape.gap`) [m]."""
-        sh = self.shapes(z)
-        get = lambda b: self.obj if b == "object" else sh[b[0]][b[1]]  # noqa: E731
-        return np.array([gap(get(bp.a), get(bp.b)) for bp in self.bps])
-
-    def pair_body_gaps(self, z) -> np.ndarray:
-        """The smallest candidate-pair gap of every body pair [m]: the exact gap where the two
-        bodies' cores are apart (see :mod:`finger_opt.model.shape`)."""
-        g = self.value(z, self.tendon)[1]
-        return np.minimum.reduceat(g, [bp.offset for bp in self.bps])
-
-    def body_motion(self, dz) -> np.ndarray:
-        """Bound on each body pair's relative motion for a joint change ``dz`` [m]."""
-        per = []
-        for f, dq in enumerate(self.split(np.abs(dz))):
-            a = self.offsets[f]
-            per.append(np.cumsum(self.reach[a : a + len(dq)] * dq))
-        move = lambda b: 0.0 if b == "object" else per[b[0]][b[1]]  # noqa: E731
-        return np.array([move(bp.a) + move(bp.b) for bp in self.bps])
-
-    def penalty(self, z, f):
-        V, g = self.value(z, f)
-        pen = np.minimum(g, 0.0)
-        return V + 0.5 * self.kappa * float(pen @ pen), g
-
-
-def _mirror_images(hand: Hand) -> bool:
-    """Two fingers, each the other's mirror image in the palm's y axis, with the same locks."""
-    if len(hand) != 2:
-        return False
-    a, b = hand.fingers
-    la, lb = (np.asarray(v, float) for v in hand.locked)
-    same = np.array_equal(design_vector(a), design_vector(b.mirrored())) and a.profiles == b.profiles
-    return bool(
-        same and np.array_equal(np.isnan(la), np.isnan(lb)) and np.array_equal(la[~np.isnan(la)], lb[~np.isnan(lb)])
-    )
-
-
-def _check_bifurcation(sys: _System, za, zb, f) -> None:
+def _check_bifurcation(sys: HandSystem, za, zb, f) -> None:
     """A mirror-symmetric hand whose fingers touch each other, but not the object, stays symmetric
     on the quasi-static path (only the object can make it lean): the head-on contact either
     holds (a saddle the proof rejects) or gives way to one finger sliding over the other, and
@@ -231,16 +103,7 @@ def _check_bifurcation(sys: _System, za, zb, f) -> None:
         )
 
 
-def _reach(design, outlines) -> np.ndarray:
-    """How far a point outboard of each joint can be from it (n,) [m]: for joint ``i`` the largest,
-    over the phalanges ``j ≥ i``, of the links between plus phalanx ``j``'s farthest vertex and its
-    radius (``Σ_{k≥i} ℓ_k + ρ`` for capsules)."""
-    far = np.array([np.hypot(*v.T).max() + r for v, r in outlines])
-    n = design.n
-    return np.array([max(design.links[i:j].sum() + far[j] for j in range(i, n)) for i in range(n)])
-
-
-def _open(sys: _System):
+def _open(sys: HandSystem):
     """The open posture, or why the problem is not solved (the object in the palm or an open
     finger, fingers overlapping when open)."""
     obj = sys.obj
@@ -254,7 +117,7 @@ def _open(sys: _System):
     return z0, ""
 
 
-def _free_closing(sys: _System):
+def _free_closing(sys: HandSystem):
     """Stage 1: the first-contact tension and posture (the final ones where no pair touches)."""
     free = ~sys.fixed
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -277,7 +140,7 @@ def _free_closing(sys: _System):
     raise NotConverged("the free closing did not reach a contact")
 
 
-def _descend(sys: _System, z, f, tol, iterates: list | None = None):
+def _descend(sys: HandSystem, z, f, tol, iterates: list | None = None):
     """Projected Newton on the penalised potential at tension ``f`` from ``z``: (z, ok).  With
     ``iterates``, every accepted iterate is appended to it (each at most ``trust_radius`` from
     the one before)."""
@@ -331,7 +194,7 @@ def _descend(sys: _System, z, f, tol, iterates: list | None = None):
     return z, False
 
 
-def _segment_clear(sys: _System, za, zb) -> tuple[bool, float]:
+def _segment_clear(sys: HandSystem, za, zb) -> tuple[bool, float]:
     """The straight-segment rule of the module's docstring: (clean, deepest sampled gap)."""
     dz = zb - za
     cut = SNAP_DEPTH * sys.radii
@@ -350,7 +213,7 @@ def _segment_clear(sys: _System, za, zb) -> tuple[bool, float]:
     return True, worst
 
 
-def _continuation(sys: _System, z, f_touch):
+def _continuation(sys: HandSystem, z, f_touch):
     """Stage 2: the checked continuation from the first contact to the final tension."""
     opt = sys.opt
     S = opt.continuation_steps
@@ -388,7 +251,7 @@ def _continuation(sys: _System, z, f_touch):
     return z
 
 
-def _stiffer(sys: _System, z):
+def _stiffer(sys: HandSystem, z):
     """The descent at the final tension repeated from ``z`` with a tenfold stiffer penalty, its
     step checked."""
     sys.kappa *= 10.0
@@ -398,130 +261,7 @@ def _stiffer(sys: _System, z):
     return zn
 
 
-def _merged(active, keys) -> np.ndarray:
-    """Active pairs with one kept per merge key (the lowest index)."""
-    out, seen = active.copy(), set()
-    for c in np.flatnonzero(active):
-        if keys[c] in seen:
-            out[c] = False
-        seen.add(keys[c])
-    return out
-
-
-def _keys(sys: _System, t) -> list:
-    return [
-        merge_key(bp, pr, float(t[bp.offset + i]), cnt)
-        for bp, cnt in zip(sys.bps, sys.counts)
-        for i, pr in enumerate(bp.pairs)
-    ]
-
-
-def _kkt_solve(sys: _System, z, lam, active, held):
-    """Newton on the KKT equations with ``active`` pairs as equalities and ``held`` joints fixed."""
-    f = sys.tendon
-    fr = ~held
-    A = np.flatnonzero(active)
-    for _ in range(KKT_ITERATIONS):
-        kd = sys.kkt(z, np.where(active, lam, 0.0), f)
-        G = kd["dgap"][A]
-        r = kd["grad_V"] - G.T @ lam[A]
-        scale = max(1.0, float(np.max(np.abs(sys.r * f))))
-        res_r, res_g = np.max(np.abs(r[fr]), initial=0.0), np.max(np.abs(kd["gap"][A]), initial=0.0)
-        sys.iterations += 1
-        if res_r <= 1e-14 * scale and res_g <= 1e-15:
-            return z, lam, kd
-        nf = int(fr.sum())
-        K = np.zeros((nf + A.size, nf + A.size))
-        K[:nf, :nf] = kd["hess_L"][np.ix_(fr, fr)]
-        K[:nf, nf:] = -G[:, fr].T
-        K[nf:, :nf] = G[:, fr]
-        rhs = -np.r_[r[fr], kd["gap"][A]]
-        if np.linalg.matrix_rank(K) < K.shape[0]:
-            raise _Dependent("singular KKT matrix: the active contacts are dependent")
-        step = np.linalg.solve(K, rhs)
-        z = z.copy()
-        z[fr] += step[:nf]
-        lam = lam.copy()
-        lam[A] += step[nf:]
-    # the last iterate: accept where the residual is at rounding level
-    kd = sys.kkt(z, np.where(active, lam, 0.0), f)
-    r = kd["grad_V"] - kd["dgap"][A].T @ lam[A]
-    if (
-        np.max(np.abs(r[fr]), initial=0.0) <= 1e-11 * max(1.0, sys.tendon)
-        and np.max(np.abs(kd["gap"][A]), initial=0.0) <= 1e-13
-    ):
-        return z, lam, kd
-    raise NotConverged("the exact KKT solve did not converge")
-
-
-def _polish(sys: _System, z_pen):
-    """Stage 3: the exact equilibrium and its active set from the penalty solution."""
-    opt = sys.opt
-    f = sys.tendon
-    _, g = sys.value(z_pen, f)
-    depth = max(0.0, -float(g.min()))
-    thr = min(opt.active_gap, max(3.0 * depth, opt.penetration_tol))
-    kd = sys.kkt(z_pen, sys.kappa * np.maximum(-g, 0.0), f)
-    active = _merged(g < thr, _keys(sys, kd["t"]))
-    lam = sys.kappa * np.maximum(-g, 0.0)
-    # a joint the descent left within NEAR_LIMIT of a stop is held there (the polish frees it
-    # again if the stop's torque has the wrong sign)
-    held = sys.fixed | (z_pen <= sys.lo_eff + NEAR_LIMIT) | (z_pen >= sys.hi_eff - NEAR_LIMIT)
-    shortest = min(float(d.links.min()) for d in sys.hand.fingers)
-    radius = max(opt.polish_radius, 5.0 * depth / shortest)
-    z = z_pen.copy()
-    for _ in range(4 * opt.max_polish):
-        near_hi = z - sys.lo_eff > sys.hi_eff - z
-        z = np.where(held, np.where(near_hi, sys.hi_eff, sys.lo_eff), z)
-        try:
-            z, lam, kd = _kkt_solve(sys, z, lam, active, held)
-        except _Dependent:
-            # more contacts than the joints can tell apart (a fingertip in the crook of another
-            # finger): the one pressed least is not part of the answer; if it was, it
-            # penetrates and comes back below
-            A = np.flatnonzero(active)
-            if A.size == 0:
-                raise
-            c = A[np.argmin(lam[A])]
-            active[c], lam[c] = False, 0.0
-            continue
-        if np.max(np.abs(z - z_pen)) > radius:
-            raise NotConverged("the exact solve left the penalty solution's basin")
-        A = np.flatnonzero(active)
-        tau = -(kd["grad_V"] - kd["dgap"][A].T @ lam[A])
-        keys = _keys(sys, kd["t"])
-        # keep one pair per key (a pair may have slid onto another's end)
-        merged = _merged(active, keys)
-        if (merged != active).any():
-            lam = np.where(merged, lam + 0.0, 0.0)
-            active = merged
-            continue
-        if A.size and lam[A].min() < -opt.force_tol:
-            c = A[np.argmin(lam[A])]
-            active[c], lam[c] = False, 0.0
-            continue
-        akeys = {keys[c] for c in A}
-        pen = np.flatnonzero(~active & (kd["gap"] < -opt.penetration_tol))
-        pen = [c for c in pen if keys[c] not in akeys]
-        if pen:
-            c = min(pen, key=lambda c: kd["gap"][c])
-            active[c], lam[c] = True, 0.0
-            continue
-        out = ~held & ((z < sys.lo_eff) | (z > sys.hi_eff))
-        if out.any():
-            held |= out
-            continue
-        at_hi = held & ~sys.fixed & (z >= sys.hi_eff - AT_LIMIT)
-        at_lo = held & ~sys.fixed & ~at_hi
-        wrong = np.where(at_hi, -tau, 0.0) + np.where(at_lo, tau, 0.0)
-        if wrong.max(initial=0.0) > opt.force_tol:
-            held[int(np.argmax(wrong))] = False
-            continue
-        return z, np.where(active, lam, 0.0), active, held, tau
-    raise NotConverged("no consistent active set")
-
-
-def _polished(sys: _System, z_pen):
+def _polished(sys: HandSystem, z_pen):
     """Stage 3 with its retries: where the polish finds no consistent active set near the
     penalty solution, the penalty is stiffened tenfold (up to ``kappa_rounds`` times) and the
     descent repeated from there, its step checked.  A soft penalty can hold two fingertips
@@ -530,7 +270,7 @@ def _polished(sys: _System, z_pen):
     opt = sys.opt
     for rounds in range(opt.kappa_rounds + 1):
         try:
-            return (z_pen, *_polish(sys, z_pen))
+            return (z_pen, *polish(sys, z_pen))
         except NotConverged:
             if rounds == opt.kappa_rounds:
                 raise
@@ -559,7 +299,7 @@ def solve_hand(hand: Hand, obj: Shape, tendon: float, options: SolverOptions | N
         ``reason`` says which stage failed.
     """
     opt = options or SolverOptions()
-    sys = _System(hand, obj, tendon, opt)
+    sys = HandSystem(hand, obj, tendon, opt)
     nan_q = [np.full(n, np.nan) for n in sys.ns]
     z0, why = _open(sys)
     if why:

@@ -1,0 +1,147 @@
+"""The numeric hand of the coupled solver (:mod:`.coupled`): unknowns, limits, the hand's Functions
+(:mod:`.coupled_model`), the exact gaps and the motion bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.design import design_vector
+from ..model.hand import Hand
+from ..model.shape import Shape, gap
+from .coupled_model import (
+    body_pairs,
+    hand_functions,
+    layout,
+    phalanx_shapes,
+    proper_outlines,
+    stacked_designs,
+    stacked_outlines,
+)
+from .options import SolverOptions
+
+# A joint within this of a limit [rad] is at it; the polish starts with the joints within
+# NEAR_LIMIT of a stop held at it.
+AT_LIMIT = 1e-12
+NEAR_LIMIT = 1e-6
+
+
+class NotConverged(Exception):
+    """A stage of the solve failed; the message is the reason reported."""
+
+
+class Dependent(NotConverged):
+    """The active contacts' gradients (with the held joints) are linearly dependent."""
+
+
+class HandSystem:
+    """The numeric hand: unknowns, limits, Functions and the exact gaps (see :mod:`.coupled_model`)."""
+
+    def __init__(self, hand: Hand, obj: Shape, tendon: float, opt: SolverOptions):
+        self.hand, self.obj, self.tendon, self.opt = hand, obj, float(tendon), opt
+        self.ns = tuple(d.n for d in hand.fingers)
+        self.layouts = tuple(layout(d) for d in hand.fingers)
+        self.fn = hand_functions(self.layouts, obj.count)
+        self.bps = body_pairs(self.layouts, obj.count)
+        self.m = self.bps[-1].offset + len(self.bps[-1].pairs)
+        self.geo = (
+            stacked_designs(hand.fingers),
+            stacked_outlines(hand.fingers),
+            obj.vertices.T,
+            obj.radius,
+            obj.pose,
+        )
+        cat = lambda get: np.concatenate([np.asarray(get(d), float) for d in hand.fingers])  # noqa: E731
+        self.lo, self.hi = cat(lambda d: d.lower), cat(lambda d: d.upper)
+        self.k, self.p, self.r = cat(lambda d: d.stiffness), cat(lambda d: d.preload), cat(lambda d: d.pulley_radii)
+        lk = np.concatenate([np.asarray(v, float) for v in hand.locked])
+        lk = np.where(np.isnan(lk) & (self.lo >= self.hi), self.lo, lk)
+        self.fixed = ~np.isnan(lk)
+        self.locked = lk
+        self.lo_eff = np.where(self.fixed, lk, self.lo)
+        self.hi_eff = np.where(self.fixed, lk, self.hi)
+        self.offsets = np.r_[0, np.cumsum(self.ns)]
+        # reach of each joint: how far a point outboard of it can be from it
+        outlines = [proper_outlines(d) for d in hand.fingers]
+        self.reach = np.concatenate([reach(d, o) for d, o in zip(hand.fingers, outlines)])
+        radius = lambda b: obj.radius if b == "object" else outlines[b[0]][b[1]][1]  # noqa: E731
+        self.radii = np.array([radius(bp.a) + radius(bp.b) for bp in self.bps])
+        self.counts = [
+            (obj.count if bp.a == "object" else self.layouts[bp.a[0]][bp.a[1]], self.layouts[bp.b[0]][bp.b[1]])
+            for bp in self.bps
+        ]
+        self.mirrored = mirror_images(hand)
+        self.kappa = opt.kappa
+        self.iterations = 0
+
+    def design(self, f: int):
+        return self.hand.fingers[f]
+
+    def split(self, z) -> list:
+        return [np.asarray(z[a:b], float) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+
+    def free_posture(self, f: float) -> np.ndarray:
+        q = np.clip(self.p + f * self.r / self.k, self.lo_eff, self.hi_eff)
+        return np.where(self.fixed, self.locked, q)
+
+    def value(self, z, f):
+        V, g = self.fn["hand_value"](z, *self.geo, f)
+        return float(np.asarray(V).item()), np.asarray(g).ravel()
+
+    def kkt(self, z, lam, f) -> dict:
+        out = self.fn["hand_kkt"](z, lam, *self.geo, f)
+        names = ("V", "grad_V", "gap", "dgap", "hess_L", "t", "normal", "point_a", "point_b")
+        d = {k: np.asarray(v) for k, v in zip(names, out)}
+        for k in ("grad_V", "gap", "t"):
+            d[k] = d[k].ravel()
+        d["V"] = float(d["V"].item())
+        return d
+
+    def shapes(self, z):
+        return [phalanx_shapes(d, q) for d, q in zip(self.hand.fingers, self.split(z))]
+
+    def body_gaps(self, z) -> np.ndarray:
+        """The exact gap of every body pair (:func:`~finger_opt.model.shape.gap`) [m]."""
+        sh = self.shapes(z)
+        get = lambda b: self.obj if b == "object" else sh[b[0]][b[1]]  # noqa: E731
+        return np.array([gap(get(bp.a), get(bp.b)) for bp in self.bps])
+
+    def pair_body_gaps(self, z) -> np.ndarray:
+        """The smallest candidate-pair gap of every body pair [m]: the exact gap where the two
+        bodies' cores are apart (see :mod:`finger_opt.model.shape`)."""
+        g = self.value(z, self.tendon)[1]
+        return np.minimum.reduceat(g, [bp.offset for bp in self.bps])
+
+    def body_motion(self, dz) -> np.ndarray:
+        """Bound on each body pair's relative motion for a joint change ``dz`` [m]."""
+        per = []
+        for f, dq in enumerate(self.split(np.abs(dz))):
+            a = self.offsets[f]
+            per.append(np.cumsum(self.reach[a : a + len(dq)] * dq))
+        move = lambda b: 0.0 if b == "object" else per[b[0]][b[1]]  # noqa: E731
+        return np.array([move(bp.a) + move(bp.b) for bp in self.bps])
+
+    def penalty(self, z, f):
+        V, g = self.value(z, f)
+        pen = np.minimum(g, 0.0)
+        return V + 0.5 * self.kappa * float(pen @ pen), g
+
+
+def mirror_images(hand: Hand) -> bool:
+    """Two fingers, each the other's mirror image in the palm's y axis, with the same locks."""
+    if len(hand) != 2:
+        return False
+    a, b = hand.fingers
+    la, lb = (np.asarray(v, float) for v in hand.locked)
+    same = np.array_equal(design_vector(a), design_vector(b.mirrored())) and a.profiles == b.profiles
+    return bool(
+        same and np.array_equal(np.isnan(la), np.isnan(lb)) and np.array_equal(la[~np.isnan(la)], lb[~np.isnan(lb)])
+    )
+
+
+def reach(design, outlines) -> np.ndarray:
+    """How far a point outboard of each joint can be from it (n,) [m]: for joint ``i`` the largest,
+    over the phalanges ``j ≥ i``, of the links between plus phalanx ``j``'s farthest vertex and its
+    radius (``Σ_{k≥i} ℓ_k + ρ`` for capsules)."""
+    far = np.array([np.hypot(*v.T).max() + r for v, r in outlines])
+    n = design.n
+    return np.array([max(design.links[i:j].sum() + far[j] for j in range(i, n)) for i in range(n)])
