@@ -226,3 +226,20 @@ def test_mujoco_honours_mesh_pair_margins(kind):
     assert dist0 and dist1, "nothing touched"
     assert y1 - y0 == pytest.approx(0.004, abs=2e-6), f"MuJoCo {mujoco.__version__} ignores a {kind} pair margin"
     assert np.mean(dist1) - np.mean(dist0) == pytest.approx(0.004, abs=2e-6)  # the same soft overlap, 4 mm out
+
+
+def test_a_coupled_hands_finger_pairs_add_the_radii_their_geoms_leave_out():
+    """Finger–finger pairs of a coupled hand are between the phalanges' own geoms (a profile's mesh)
+    with the margins those leave out: a profile's radius, the capsules' skin against a mesh object."""
+    core = np.array([[0.0, -0.006], [0.014, -0.007], [0.028, -0.003], [0.028, 0.002], [0.0, 0.002]])
+    a = sri_design().with_(profiles=(None, None, phalanx_profile(core, 0.006, path="finger.profiles[2]")))
+    b = sri_design().mirrored()
+    polygon = rounded_polygon([[0.02, 0.0], [-0.01, 0.02], [-0.01, -0.02]], 0.0, [0.0, 0.1], 0.3)  # a mesh
+    m = hand_spec([a, b], polygon, None, 20.0, coupled=True).compile()
+    skin = geoms.MESH_SKIN
+    assert _pair_margin(m, "f0_f1_capsule1_1") == pytest.approx(2 * skin)  # capsule–capsule
+    assert _pair_margin(m, "f0_f1_capsule3_2") == pytest.approx(0.006 + skin)  # profile–capsule
+    pid = _id(m, mujoco.mjtObj.mjOBJ_PAIR, "f0_f1_capsule3_2")
+    assert m.pair_geom1[pid] == _id(m, mujoco.mjtObj.mjOBJ_GEOM, "f0_profile3")
+    circle_hand = hand_spec([sri_design(), b], circle(0.02, [0.0, 0.1]), None, 20.0, coupled=True).compile()
+    assert not np.any(circle_hand.pair_margin)  # circles and capsules: no margins anywhere

@@ -30,8 +30,10 @@ where the quasi-static analyses say:
   without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`), and
   with the ``margin`` that grows the geoms' cores by the radii they do not
   carry (:mod:`.geoms`; 0 for circles and capsules);
-  phalanges do not collide with each other or with the palm (as in the
-  quasi-static model).
+  phalanges do not collide with the palm, nor with each other (as superposition
+  has them) unless the hand is coupled: then every two phalanges of different
+  fingers get a frictionless (or the ``friction:`` block's) pair, as
+  :mod:`finger_opt.statics.coupled` has them.
 
 What MuJoCo cannot represent exactly — soft contacts, limits and locks, and
 regularised friction — is measured by :mod:`finger_opt.verify` and stated in
@@ -114,6 +116,7 @@ def hand_spec(
     damping=None,
     lockable: Sequence[int] = (),
     name: str = "finger_opt",
+    coupled: bool = False,
 ) -> mujoco.MjSpec:
     """The MuJoCo model of a hand (one or more fingers) and the object, as an ``MjSpec``.
 
@@ -143,6 +146,10 @@ def hand_spec(
         Joints (1-based) of every finger that get an *inactive* lock
         (``f{i}_lock{j}``), for a simulation that engages brakes later.
     name : str
+    coupled : bool
+        Phalanges of different fingers collide (:func:`_finger_finger_pairs`), as in the coupled
+        hand of :mod:`finger_opt.statics.coupled`; False (default): fingers pass through each
+        other, as superposition has them.
 
     Returns
     -------
@@ -194,6 +201,7 @@ def hand_spec(
     for og in object_geoms:
         _pair(s, "palm", palm_mu, og.name, og.margin)
 
+    phalanx_geoms = [[] for _ in fingers]  # per finger and phalanx: its geoms (export.geoms.Geom)
     for fi, (d, lk, damp) in enumerate(zip(fingers, locked, damping)):
         if lk.shape != (d.n,) or damp.shape != (d.n,):
             raise ValueError(f"finger {fi + 1}: locked and damping need {d.n} values")
@@ -223,7 +231,8 @@ def hand_spec(
             jn.solimp_limit = list(LIMIT_SOLIMP)
             if brakes == "frictionloss" and d.brake_limit is not None and np.isfinite(lk[j]):
                 jn.frictionloss = float(d.brake_limit[j])
-            for pg in add_phalanx_geoms(s, body, fi, j, d, PHALANX_MASS, skin):
+            phalanx_geoms[fi].append(add_phalanx_geoms(s, body, fi, j, d, PHALANX_MASS, skin))
+            for pg in phalanx_geoms[fi][j]:
                 for og in object_geoms:
                     _pair(s, pg.name, float(mus[j]), og.name, og.margin + pg.margin)
             tendon_el.wrap_joint(f"f{fi}_q{j + 1}", float(d.pulley_radii[j]))
@@ -237,6 +246,8 @@ def hand_spec(
         act.ctrlrange = [0.0, max(1000.0, 2 * tendon)]
         if d.brake_limit is not None:
             s.add_numeric(name=f"f{fi}_brake_limit_Nm", data=[float(v) for v in d.brake_limit])
+    if coupled:
+        _finger_finger_pairs(s, fingers, friction, phalanx_geoms)
     qpos = [] if object_motion == "fixed" else [0.0] * (3 if object_motion == "free" else 2)
     for d, lk in zip(fingers, locked):
         qpos += list(np.where(np.isfinite(lk), lk, d.open_posture))
@@ -268,6 +279,32 @@ def _pair(s, geom: str, mu: float, obj: str = "object", margin: float = 0.0) -> 
     )
     if margin > 0:
         pair.margin = float(margin)
+
+
+def _finger_finger_pairs(s, fingers: Sequence[FingerDesign], friction: FrictionModel | None, geoms) -> None:
+    """A contact ``pair`` between every phalanx of finger i and every phalanx of a later finger k:
+    ``f{i}_f{k}_capsule{j}_{l}``, as stiff as the object's, with the smaller of the two phalanges'
+    Coulomb coefficients (frictionless without a ``friction:`` block), between their geoms
+    (``geoms[i][j]``, :class:`~.geoms.Geom`) with the margin of the radii the geoms do not carry."""
+    for i, di in enumerate(fingers):
+        for k in range(i + 1, len(fingers)):
+            for j in range(di.n):
+                for l in range(fingers[k].n):  # noqa: E741
+                    mu = 0.0 if friction is None else min(float(friction.mu[i][j]), float(friction.mu[k][l]))
+                    condim, fr = _friction_row(mu)
+                    for ga in geoms[i][j]:
+                        for gb in geoms[k][l]:
+                            pair = s.add_pair(
+                                name=f"f{i}_f{k}_capsule{j + 1}_{l + 1}",
+                                geomname1=ga.name,
+                                geomname2=gb.name,
+                                condim=condim,
+                                friction=fr,
+                                solref=list(CONTACT_SOLREF),
+                                solimp=list(CONTACT_SOLIMP),
+                            )
+                            if ga.margin + gb.margin > 0:
+                                pair.margin = float(ga.margin + gb.margin)
 
 
 def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
@@ -361,6 +398,7 @@ def problem_spec(
         brakes=brakes,
         damping=damping,
         name=_model_name(sc.name),
+        coupled=getattr(problem, "coupled", None) is True,
     )
 
 
