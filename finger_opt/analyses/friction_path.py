@@ -88,7 +88,7 @@ class FrictionalPull(StepSolver):
             ref = self.reference(cur.z)
             P = self.params(load_vec, ref)
             z, lam, zeta, nu = self.ipopt(cur, P, self.mu * lam_bar, locked, lockval)
-            if not (lam[:-1] > self.opt.force_tol).any():
+            if not (lam[self.finger_contact] > self.opt.force_tol).any():
                 return None, "the object leaves the fingers"
             # the equilibrium is sought relative to the state before this move
             st = self.exact_from_guess(z, lam, zeta, nu, P, ref, locked, lockval, load_vec, s, cur.z)
@@ -114,11 +114,12 @@ class FrictionalPull(StepSolver):
         return None, f"the object still moves after {max_moves} moves of up to {self.opt.trust * M_TO_MM:g} mm"
 
     # -- the start and the pull --------------------------------------------------------------------
-    def start(self, x0, q_fingers, locked, lockval):
+    def start(self, x0, q_fingers, locked, lockval, angle: float = 0.0):
         """The exact equilibrium at zero load from the settled frictionless grasp.
 
-        ``x0`` (2,) [m] and each finger's posture (n_i,) [rad]; StepState or None."""
-        z0 = np.r_[np.concatenate(q_fingers), x0, 0.0]
+        ``x0`` (2,) [m], each finger's posture (n_i,) [rad] and the object's angle [rad];
+        StepState or None."""
+        z0 = np.r_[np.concatenate(q_fingers), x0, angle]
         ref = self.reference(z0)
         g = self.geometry(z0, ref)
         active = (g["gap"] <= 1e-7).astype(float)

@@ -17,7 +17,9 @@ import numpy as np
 from ..model.design import design_vector
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
+from ..model.shape import Shape, circle
 from ..statics.residual import statics_function
+from .friction_shaped import object_params, shaped_check, shaped_friction_system
 from .friction_system import friction_system
 from .friction_wedge import wedged_forces
 
@@ -120,14 +122,27 @@ class StepSolver:
     state it returns passed :meth:`verify`.
     """
 
-    def __init__(self, hand: Hand, radius: float, tendon: float, friction: FrictionModel, options: FrictionOptions):
-        self.hand, self.R, self.ft, self.fr, self.opt = hand, float(radius), float(tendon), friction, options
+    def __init__(
+        self, hand: Hand, obj, tendon: float, friction: FrictionModel, options: FrictionOptions, pairs: bool = False
+    ):
+        self.hand, self.ft, self.fr, self.opt = hand, float(tendon), friction, options
         self.ns = tuple(d.n for d in hand.fingers)
         if len(friction.mu) != len(self.ns) or any(m.size != n for m, n in zip(friction.mu, self.ns)):
             raise ValueError("friction.mu needs one coefficient per phalanx of every finger")
-        self.sys = friction_system(self.ns)
+        # a circle (a radius, or a one-vertex Shape) keeps the circle's model unless ``pairs`` (the
+        # candidate-pair model, checked against it); other shapes get pairs
+        self.R = float(obj.radius if isinstance(obj, Shape) else obj)
+        if pairs and not isinstance(obj, Shape):
+            obj = circle(self.R)
+        self.shape = obj if isinstance(obj, Shape) and (obj.count > 1 or pairs) else None
+        if self.shape is None:
+            self.sys, self.obj_params = friction_system(self.ns), np.r_[self.R]
+        else:
+            self.sys, self.obj_params = shaped_friction_system(self.ns, obj.count), object_params(obj)
         self.D = np.concatenate([design_vector(d) for d in hand.fingers])
-        self.mu = friction.contact_mu()
+        cp = self.sys.contact_phalanx
+        self.finger_contact = cp >= 0
+        self.mu = np.where(self.finger_contact, np.concatenate(friction.mu)[np.maximum(cp, 0)], friction.palm_mu)
         S = self.sys
         self.lo = np.r_[np.concatenate([d.lower for d in hand.fingers]), -np.inf, -np.inf, -np.inf]
         self.hi = np.r_[np.concatenate([d.upper for d in hand.fingers]), np.inf, np.inf, np.inf]
@@ -142,40 +157,35 @@ class StepSolver:
             np.inf,
             np.inf,
         ]
-        self.fix_phi = friction.rotation == "fixed" or friction.frictionless
+        # without friction a circle's rotation is immaterial; a shape's is set by its contacts' moments
+        self.fix_phi = friction.rotation == "fixed" or (friction.frictionless and self.shape is None)
         self.finger_of = np.concatenate([np.full(n, f) for f, n in enumerate(self.ns)])
         self.n_solves = {"predictor": 0, "ipopt": 0, "failed": 0, "snap": 0}
         self.Nz, self.C = S.Nz, S.C
 
     # -- parameter vector and geometry ---------------------------------------------------------
     def params(self, load_vec, ref):
-        """Parameter vector P: designs, tendon [N], R [m], load (2,) [N], reference ``ref``."""
+        """Parameter vector P: designs, tendon [N], the object (R, or a shape's core and radius)
+        [m], load (2,) [N], reference ``ref``."""
         sf_prev, al_prev, phi_prev = ref
-        return np.r_[self.D, self.ft, self.R, load_vec, sf_prev, al_prev, phi_prev]
+        return np.r_[self.D, self.ft, self.obj_params, load_vec, sf_prev, al_prev, phi_prev]
 
     def geometry(self, z, ref=None):
-        """Per contact (C,): gap [m], slip δ since ``ref`` [m], arc coordinates s_f [m] and α [rad];
-        normal and point (2, C); per phalanx u, v [m], phi [rad] (Σn,) at ``z`` (Nz,)."""
+        """Per contact (C,): gap [m], slip δ since ``ref`` [m], arc coordinates s_f [m] and α [rad]
+        (a circle) or s_o [m] (a shape); normal and point (2, C); u, v [m], phi [rad] per phalanx
+        (Σn,) of a circle, per contact of a shape, at ``z`` (Nz,)."""
         if ref is None:
             ref = (np.zeros(self.C), np.zeros(self.C), 0.0)
         out = self.sys.call(self.sys.geometry, z, self.params(np.zeros(2), ref))
-        gap, delta, s_f, alpha, normal, point, u, v, phi = out
         return {
-            "gap": gap.ravel(),
-            "delta": delta.ravel(),
-            "s_f": s_f.ravel(),
-            "alpha": alpha.ravel(),
-            "normal": normal[0],
-            "point": point[0],
-            "u": u.ravel(),
-            "v": v.ravel(),
-            "phi": phi.ravel(),
+            name: (val[0] if name in ("normal", "point") else val.ravel())
+            for name, val in zip(self.sys.geometry_names, out)
         }
 
     def reference(self, z):
-        """``(s_f (C,), α (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
+        """``(s_f (C,), α or s_o (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
         g = self.geometry(z)
-        return (g["s_f"], g["alpha"], float(z[-1]))
+        return (g["s_f"], g[self.sys.geometry_names[3]], float(z[-1]))
 
     # -- the exact step on an active set ---------------------------------------------------------
     def newton(self, y0, P, masks):
@@ -292,7 +302,9 @@ class StepSolver:
         ftan = -zeta  # friction force on the object along t
         lam_c = np.where(active, lam, 0.0)
         res = 0.0
-        for f, (d, n) in enumerate(zip(self.hand.fingers, self.ns)):
+        if self.shape is not None:
+            res = shaped_check(self, z, g, lam_c, ftan, nu, load_vec)
+        for f, (d, n) in enumerate(zip(self.hand.fingers, self.ns) if self.shape is None else ()):
             a, b = self.sys.offsets[f], self.sys.offsets[f + 1]
             q = z[a:b]
             fc = np.zeros(2 * n)
@@ -305,12 +317,13 @@ class StepSolver:
                 )
             ).ravel()
             res = max(res, float(np.max(np.abs(r))))
-        n_ = g["normal"]
-        t_ = np.stack([n_[1], -n_[0]])
-        force = n_ @ lam_c + t_ @ ftan + load_vec
-        res = max(res, float(np.max(np.abs(force))))
-        if not self.fix_phi:
-            res = max(res, abs(float(self.R * np.sum(ftan))))
+        if self.shape is None:
+            n_ = g["normal"]
+            t_ = np.stack([n_[1], -n_[0]])
+            force = n_ @ lam_c + t_ @ ftan + load_vec
+            res = max(res, float(np.max(np.abs(force))))
+            if not self.fix_phi:
+                res = max(res, abs(float(self.R * np.sum(ftan))))
         cone = float(np.max(np.abs(ftan) - self.mu * lam_c))
         state = np.where(~active, 0, np.where(stick, 1, 2))
         # a slipping contact that did not move is at the limit of sticking: call it stuck
@@ -333,7 +346,7 @@ class StepSolver:
             return None, "check"
         if np.max(np.abs(z[-3:-1] - z_prev[-3:-1])) > o.trust:
             return None, "jump"
-        if not (lam_c[:-1] > o.force_tol).any():
+        if not (lam_c[self.finger_contact] > o.force_tol).any():
             return None, "lost"
         nu = y[self.Nz + 2 * self.C :]
         bmask, bval = masks[3], masks[4]
@@ -362,7 +375,6 @@ class StepSolver:
     def solve_active(self, y0, P, masks, ref, locked, load_vec, s, z_prev):
         """Newton on ``masks`` from ``y0``, then corrections of the active set (at most
         ``active_set_rounds``, stopping when they cycle).  Returns a checked StepState or None."""
-        """Newton + active-set corrections from ``masks``; returns a StepState or None."""
         seen = set()
         for _ in range(self.opt.active_set_rounds):
             key = b"".join(np.asarray(m, float).tobytes() for m in masks[:4])

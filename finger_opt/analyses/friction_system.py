@@ -47,7 +47,6 @@ class FrictionSystem:
         load = ca.SX.sym("load", 2)
         sf_prev, al_prev, phi_prev = ca.SX.sym("sf_prev", C), ca.SX.sym("al_prev", C), ca.SX.sym("phi_prev")
         P = ca.vertcat(*D, ft, R, load, sf_prev, al_prev, phi_prev)
-        self.P_size = int(P.numel())
         pos, phi = z[Nq : Nq + 2], z[Nq + 2]
         obj = ca.vertcat(pos, R)
         V = 0
@@ -83,24 +82,26 @@ class FrictionSystem:
         alpha = ca.vertcat(*als)
         delta = (s_f - sf_prev) - R * (wrap_angle(alpha - al_prev) - (phi - phi_prev))
         Pi = V - ca.dot(load, pos)
+        self.contact_phalanx = np.r_[np.arange(Nq), -1]
+        self.geometry_names = ("gap", "delta", "s_f", "alpha", "normal", "point", "u", "v", "phi")
+        self.build_step(
+            "_".join(map(str, ns)),
+            z,
+            P,
+            Pi,
+            gap,
+            delta,
+            [s_f, alpha, ca.horzcat(*normals), ca.horzcat(*points)] + [ca.vertcat(*x) for x in (us, vs, phis)],
+        )
+
+    def build_step(self, name: str, z, P, Pi, gap, delta, rest: list) -> None:
+        """The named Functions of a model: its geometry (``gap``, ``delta`` and ``rest``, named
+        :attr:`geometry_names`), the exact step's equations on an active set with their Jacobian,
+        and the maximum-dissipation problem; ``Pi`` is the potential with the load's work."""
+        Nz, C = self.Nz, self.C
+        self.P_size = int(P.numel())
         self.geometry = Packed(
-            ca.Function(
-                "fr_geometry_" + "_".join(map(str, ns)),
-                [z, P],
-                [
-                    gap,
-                    delta,
-                    s_f,
-                    alpha,
-                    ca.horzcat(*normals),
-                    ca.horzcat(*points),
-                    ca.vertcat(*us),
-                    ca.vertcat(*vs),
-                    ca.vertcat(*phis),
-                ],
-                ["z", "P"],
-                ["gap", "delta", "s_f", "alpha", "normal", "point", "u", "v", "phi"],
-            ),
+            ca.Function("fr_geometry_" + name, [z, P], [gap, delta, *rest], ["z", "P"], list(self.geometry_names)),
             matrices=("normal", "point"),
         )
         # ---- exact step on an active set -------------------------------------------------
@@ -117,7 +118,7 @@ class FrictionSystem:
         self.Ny = int(y.numel())
         self.kkt = Packed(
             ca.Function(
-                "fr_kkt_" + "_".join(map(str, ns)),
+                "fr_kkt_" + name,
                 [y, P, mu, active, stick, sgn, bmask, bval],
                 [E, ca.jacobian(E, y)],
                 ["y", "P", "mu", "active", "stick", "sgn", "bmask", "bval"],
