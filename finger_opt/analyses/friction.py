@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import FingerOptError
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
+from ..model.shape import Shape, circle
 from .friction_path import FrictionalPath, FrictionalPull
 from .friction_step import FrictionOptions, StepState
 from .settle import SettledGrasp, settled_grasp
@@ -49,7 +50,9 @@ class FrictionalPulloutResult:
     seconds : float
     hand : Hand
     radius, tendon : float
-        Object radius [m] and tendon tension [N].
+        Object radius (a shape's corner radius) [m] and tendon tension [N].
+    object : Shape
+        The object as it settled (at ``start``, turned to its settled angle).
     outcome : list of str
         How each pull ended: the path's (:data:`~.friction_path.ENDED`, :data:`~.friction_path.HELD`,
         :data:`~.friction_path.STOPPED`), or :data:`UNSETTLED` (no grasp to pull: force 0) or
@@ -69,6 +72,7 @@ class FrictionalPulloutResult:
     radius: float = 0.0
     tendon: float = 0.0
     outcome: list = field(default_factory=list)
+    object: Shape = None
 
     @property
     def start_failed(self) -> np.ndarray:
@@ -78,7 +82,7 @@ class FrictionalPulloutResult:
 
 def frictional_pullout(
     hand: Hand,
-    radius: float,
+    obj: float | Shape,
     tendon: float,
     start,
     angles,
@@ -96,8 +100,11 @@ def frictional_pullout(
     Parameters
     ----------
     hand : Hand
-    radius : float
-        Object radius [m].
+    obj : float or Shape
+        Object radius [m], or its shape (turned to its ``angle``; its ``center`` is ignored).
+        A circle is solved as one contact per phalanx, any other shape by its candidate pairs
+        (:mod:`.friction_shaped`), its angle a degree of freedom unless the friction model's
+        ``rotation`` is ``fixed``.
     tendon : float
         Tendon tension of every finger [N].
     start : array_like, shape (2,)
@@ -132,8 +139,10 @@ def frictional_pullout(
     fr = friction if isinstance(friction, FrictionModel) else FrictionModel.uniform(hand, float(friction))
     angles = np.atleast_1d(np.asarray(angles, float))
     A = angles.size
-    grasp = settled if settled is not None else settled_grasp(hand, radius, tendon, start)
+    grasp = settled if settled is not None else settled_grasp(hand, obj, tendon, start)
     x0, qs, held = grasp.position, [np.asarray(q, float) for q in grasp.postures], grasp.held
+    radius = float(obj.radius if isinstance(obj, Shape) else obj)
+    shape = obj.placed(x0, grasp.angle) if isinstance(obj, Shape) else circle(radius, x0)
     locked_angles = [np.asarray(lk, float).copy() for lk in hand.locked]
     if held:
         for f, q in enumerate(qs):
@@ -158,14 +167,15 @@ def frictional_pullout(
             float(radius),
             float(tendon),
             [outcome] * A,
+            shape,
         )
 
     if not held or any(not np.all(np.isfinite(q)) for q in qs):
         return no_pull(f"the object did not settle in a grasp (settling: {grasp.outcome})", UNSETTLED)
-    solver = FrictionalPull(h, radius, tendon, fr, opt)
+    solver = FrictionalPull(h, obj, tendon, fr, opt)
     lockval = np.r_[np.concatenate([np.nan_to_num(lk) for lk in locked_angles]), 0, 0, 0]
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
-    st0 = solver.start(x0, qs, locked, lockval)
+    st0 = solver.start(x0, qs, locked, lockval, grasp.angle)
     if st0 is None:
         return no_pull(START_FAILED, NO_START)
     bar = None
@@ -202,6 +212,7 @@ def frictional_pullout(
         float(radius),
         float(tendon),
         [p.outcome for p in paths],
+        shape,
     )
 
 
@@ -209,9 +220,19 @@ class FrictionalPulloutError(FingerOptError):
     """The frictional pullout could not be computed (no exact equilibrium at the start)."""
 
 
+def problem_object(problem) -> tuple:
+    """``(object, start)`` of a problem: its :class:`Shape` (a circle: its radius [m]) and where it
+    is put [m]."""
+    obj = getattr(problem, "object", None)
+    if isinstance(obj, Shape) and obj.count > 1:
+        return obj, obj.center
+    return problem.object_radius, problem.object_center
+
+
 def settled_grasp_for_problem(problem) -> SettledGrasp:
     """Where the problem's object settles in its hand from ``object.center_mm`` (frictionless)."""
-    return settled_grasp(problem.hand, problem.object_radius, problem.tendon, problem.object_center)
+    obj, start = problem_object(problem)
+    return settled_grasp(problem.hand, obj, problem.tendon, start)
 
 
 def friction_for_problem(problem, mu: float | None = None) -> FrictionModel | None:
@@ -253,11 +274,12 @@ def frictional_pullout_for_problem(
     fr = friction if friction is not None else problem.friction
     if fr is None:
         raise ValueError("the problem has no friction: block; pass friction=")
+    obj, start = problem_object(problem)
     return frictional_pullout(
         problem.hand,
-        problem.object_radius,
+        obj,
         problem.tendon,
-        problem.object_center,
+        start,
         problem.angles if angles is None else angles,
         friction=fr,
         lock_joints=problem.lock_joints if lock_joints is None else lock_joints,

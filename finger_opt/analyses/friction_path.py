@@ -62,6 +62,11 @@ class FrictionalPath:
         return np.array([s.z[-3:-1] for s in self.steps])
 
     @property
+    def rotations(self) -> np.ndarray:
+        """Object angle per step [rad], shape (K,)."""
+        return np.array([s.z[-1] for s in self.steps])
+
+    @property
     def loads(self) -> np.ndarray:
         return np.array([s.load for s in self.steps])
 

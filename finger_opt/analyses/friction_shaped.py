@@ -132,6 +132,8 @@ class ShapedFrictionSystem(FrictionSystem):
                 ca.vertcat(*cols["v"]),
                 ca.vertcat(*cols["phi"]),
             ],
+            # compiling the pairs' Jacobian takes minutes, the virtual machine's step a millisecond
+            compile=False,
         )
 
     @staticmethod

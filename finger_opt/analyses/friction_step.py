@@ -10,8 +10,6 @@ The method and its tolerances are in the README ("Frictional pullout"); the mode
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..model.design import design_vector
@@ -20,97 +18,9 @@ from ..model.hand import Hand
 from ..model.shape import Shape, circle
 from ..statics.residual import statics_function
 from .friction_shaped import object_params, shaped_check, shaped_friction_system
+from .friction_state import STATES, FrictionOptions, StepState
 from .friction_system import friction_system
 from .friction_wedge import wedged_forces
-
-STATES = ("separated", "stick", "slip")
-"""Contact states, by their code in :attr:`StepState.state`."""
-
-
-@dataclass(frozen=True)
-class FrictionOptions:
-    """Tolerances (SI) of the incremental solver.
-
-    Attributes
-    ----------
-    residual_tol : float
-        Largest accepted equilibrium residual: eq. 25 per joint [N·m], object
-        force [N] and moment [N·m].
-    gap_tol : float
-        Largest accepted penetration [m]; a contact with a smaller gap and
-        positive force is closed.
-    force_tol : float
-        Largest accepted cone violation ``|f_t| − μλ``, negative normal force or
-        wrong-sign stop torque [N, N·m].
-    slip_tol : float
-        A contact slipped in a step when ``|δ| > slip_tol`` [m]; a stuck contact has
-        ``|δ| ≤ slip_tol``.
-    trust : float
-        Largest object displacement in one step [m]; an equilibrium further away
-        counts as none (the object is pulled out or snaps).
-    newton_iterations, active_set_rounds, fixed_point_iterations : int
-        Newton steps per active set, active-set corrections, and re-solves with
-        updated normal forces.
-
-    IPOPT, which only guesses the active set, runs at
-    :data:`~finger_opt.analyses.friction_system.IPOPT_TOL`.
-    """
-
-    residual_tol: float = 1e-9
-    gap_tol: float = 1e-10
-    force_tol: float = 1e-9
-    slip_tol: float = 1e-9
-    trust: float = 0.01
-    newton_iterations: int = 30
-    active_set_rounds: int = 12
-    fixed_point_iterations: int = 4
-
-
-@dataclass
-class StepState:
-    """One equilibrium of the path (all SI).
-
-    Attributes
-    ----------
-    load : float
-        External force magnitude s [N].
-    z : ndarray, shape (Nz,)
-        Joint angles of every finger [rad], then object x, y [m] and rotation φ [rad].
-    normal : ndarray, shape (C,)
-        Normal force per contact (finger phalanges in order, then the palm) [N].
-    tangential : ndarray, shape (C,)
-        Friction force on the object along t = n turned −90° [N].
-    slip : ndarray, shape (C,)
-        Slip δ of the step that reached this state [m] (object relative to finger, along t).
-    state : ndarray of int, shape (C,)
-        0 separated, 1 stick, 2 slip.
-    hold : ndarray, shape (Nz,)
-        Holding torque of stops and brakes in eq. 25's sense (positive resisting
-        flexion) [N·m]; 0 on free joints and object coordinates.
-    bound : ndarray of int, shape (Nz,)
-        2 locked, ±1 at the upper/lower stop, 0 free.
-    residual : float
-        Largest equilibrium residual of the independent check [N or N·m].
-    cone : float
-        Largest ``|f_t| − μλ`` [N] (≤ force_tol).
-    gap : ndarray, shape (C,)
-        [m]
-    """
-
-    load: float
-    z: np.ndarray
-    normal: np.ndarray
-    tangential: np.ndarray
-    slip: np.ndarray
-    state: np.ndarray
-    hold: np.ndarray
-    bound: np.ndarray
-    residual: float
-    cone: float
-    gap: np.ndarray
-    # solver internals carried to the next step
-    y: np.ndarray = field(repr=False, default=None)
-    masks: tuple = field(repr=False, default=None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -215,7 +125,7 @@ class StepSolver:
                 if res > 1e3 * last:
                     return y, False
             last = res
-            dy = np.linalg.lstsq(J, -E, rcond=1e-13)[0]
+            dy = self.newton_step(y, E, J, masks)
             # damp huge object/joint steps (Newton from a poor guess)
             zstep = np.max(np.abs(dy[: self.Nz]))
             if zstep > 0.2:
@@ -225,6 +135,20 @@ class StepSolver:
         # accept what the independent check will accept
         E, _ = self.sys.call(self.sys.kkt, y, P, self.mu, active, stick, sgn, bmask, bval)
         return y, bool(np.max(np.abs(E)) <= 0.1 * self.opt.residual_tol)
+
+    def newton_step(self, y, E, J, masks):
+        """The least-squares Newton step ``J dy = −E``.  On a shape, whose candidate pairs are many
+        and mostly open, the multipliers the active set holds at zero (open contacts' λ, τ where not
+        stuck, ν of free coordinates: rows that read ``y_i = 0``) step to zero exactly and the rest
+        is solved on the remaining rows, the same step where ``J`` is regular."""
+        if self.shape is None:
+            return np.linalg.lstsq(J, -E, rcond=1e-13)[0]
+        active, stick, bmask = masks[0], masks[1], masks[3]
+        keep = np.r_[np.ones(self.Nz, bool), active > 0.5, stick > 0.5, bmask > 0.5]
+        dy = -y.copy()
+        rhs = -E[keep] - J[np.ix_(keep, ~keep)] @ dy[~keep]
+        dy[keep] = np.linalg.lstsq(J[np.ix_(keep, keep)], rhs, rcond=1e-13)[0]
+        return dy
 
     def unpack_y(self, y):
         """``z (Nz), λ (C), τ (C), ν (Nz)`` of a step vector."""
@@ -476,6 +400,7 @@ class StepSolver:
         masks[3] = np.where(locked, 1.0, masks[3])
         masks[4] = np.where(locked, lockval, masks[4])
         released = (prev.bound == 2) & ~locked
+        released[-1] &= not self.fix_phi  # a held rotation is no brake: it never releases
         masks[3] = np.where(released, 0.0, masks[3])
         masks = tuple(masks)
         st = self.solve_active(prev.y, P, masks, ref, locked, load_vec, s, prev.z)
@@ -496,3 +421,6 @@ class StepSolver:
             lam_bar = np.maximum(lam, 0.0)
         self.n_solves["failed"] += 1
         return None
+
+
+__all__ = ["STATES", "FrictionOptions", "StepSolver", "StepState"]

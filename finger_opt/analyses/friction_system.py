@@ -94,15 +94,17 @@ class FrictionSystem:
             [s_f, alpha, ca.horzcat(*normals), ca.horzcat(*points)] + [ca.vertcat(*x) for x in (us, vs, phis)],
         )
 
-    def build_step(self, name: str, z, P, Pi, gap, delta, rest: list) -> None:
+    def build_step(self, name: str, z, P, Pi, gap, delta, rest: list, compile: bool = True) -> None:
         """The named Functions of a model: its geometry (``gap``, ``delta`` and ``rest``, named
         :attr:`geometry_names`), the exact step's equations on an active set with their Jacobian,
-        and the maximum-dissipation problem; ``Pi`` is the potential with the load's work."""
+        and the maximum-dissipation problem; ``Pi`` is the potential with the load's work.
+        ``compile``: as C kernels (else CasADi's virtual machine)."""
         Nz, C = self.Nz, self.C
         self.P_size = int(P.numel())
         self.geometry = Packed(
             ca.Function("fr_geometry_" + name, [z, P], [gap, delta, *rest], ["z", "P"], list(self.geometry_names)),
             matrices=("normal", "point"),
+            compile=compile,
         )
         # ---- exact step on an active set -------------------------------------------------
         lam, tau, nu = ca.SX.sym("lam", C), ca.SX.sym("tau", C), ca.SX.sym("nu", Nz)
@@ -125,6 +127,7 @@ class FrictionSystem:
                 ["E", "J"],
             ),
             matrices=("J",),
+            compile=compile,
         )
         # ---- maximum-dissipation (Tresca) problem for IPOPT ------------------------------
         pp, mm = ca.SX.sym("pp", C), ca.SX.sym("mm", C)
