@@ -53,6 +53,9 @@ class FrictionalPulloutResult:
         Object radius (a shape's corner radius) [m] and tendon tension [N].
     object : Shape
         The object as it settled (at ``start``, turned to its settled angle).
+    contact_phalanx : ndarray of int, shape (C,)
+        The phalanx (index over every finger's phalanges in order; −1 the palm) of each contact
+        of the steps: one per phalanx for a circle, one per candidate pair for a shape.
     outcome : list of str
         How each pull ended: the path's (:data:`~.friction_path.ENDED`, :data:`~.friction_path.HELD`,
         :data:`~.friction_path.STOPPED`), or :data:`UNSETTLED` (no grasp to pull: force 0) or
@@ -73,6 +76,24 @@ class FrictionalPulloutResult:
     tendon: float = 0.0
     outcome: list = field(default_factory=list)
     object: Shape = None
+    contact_phalanx: np.ndarray = None
+
+    def by_phalanx(self, step) -> dict:
+        """A step's contacts gathered per phalanx, then the palm (Σn + 1,): ``normal`` and
+        ``tangential`` summed [N], ``contacts`` (how many are closed), and the ``state`` and
+        ``slip`` [m] of the one with the largest normal force (a circle's contacts as they are)."""
+        nq = sum(d.n for d in self.hand.fingers)
+        cp = self.contact_phalanx if self.contact_phalanx is not None else np.r_[np.arange(nq), -1]
+        out = {key: [] for key in ("normal", "tangential", "contacts", "state", "slip")}
+        for j in [*range(nq), -1]:
+            g = np.flatnonzero(cp == j)
+            k = g[int(np.argmax(step.normal[g]))]
+            out["normal"].append(step.normal[g].sum())
+            out["tangential"].append(step.tangential[g].sum())
+            out["contacts"].append(int(np.count_nonzero(step.state[g])))
+            out["state"].append(int(step.state[k]))
+            out["slip"].append(step.slip[k])
+        return {key: np.array(v) for key, v in out.items()}
 
     @property
     def start_failed(self) -> np.ndarray:
@@ -176,6 +197,7 @@ def frictional_pullout(
     lockval = np.r_[np.concatenate([np.nan_to_num(lk) for lk in locked_angles]), 0, 0, 0]
     locked = np.r_[np.concatenate([np.isfinite(lk) for lk in locked_angles]), False, False, False]
     st0 = solver.start(x0, qs, locked, lockval, grasp.angle)
+    cp = solver.sys.contact_phalanx
     if st0 is None:
         return no_pull(START_FAILED, NO_START)
     bar = None
@@ -213,6 +235,7 @@ def frictional_pullout(
         float(tendon),
         [p.outcome for p in paths],
         shape,
+        cp,
     )
 
 
@@ -223,10 +246,8 @@ class FrictionalPulloutError(FingerOptError):
 def problem_object(problem) -> tuple:
     """``(object, start)`` of a problem: its :class:`Shape` (a circle: its radius [m]) and where it
     is put [m]."""
-    obj = getattr(problem, "object", None)
-    if isinstance(obj, Shape) and obj.count > 1:
-        return obj, obj.center
-    return problem.object_radius, problem.object_center
+    obj = problem.object
+    return (obj.radius if obj.is_circle else obj), obj.center
 
 
 def settled_grasp_for_problem(problem) -> SettledGrasp:

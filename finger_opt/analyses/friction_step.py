@@ -44,7 +44,7 @@ class StepSolver:
         self.R = float(obj.radius if isinstance(obj, Shape) else obj)
         if pairs and not isinstance(obj, Shape):
             obj = circle(self.R)
-        self.shape = obj if isinstance(obj, Shape) and (obj.count > 1 or pairs) else None
+        self.shape = obj if isinstance(obj, Shape) and (not obj.is_circle or pairs) else None
         if self.shape is None:
             self.sys, self.obj_params = friction_system(self.ns), np.r_[self.R]
         else:

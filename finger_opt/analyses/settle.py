@@ -68,7 +68,7 @@ def settled_grasp(hand: Hand, obj, tendon: float, start, options: SolverOptions 
     movements of the frictional pullout's model) until the equilibrium solver takes shapes.
     """
     if isinstance(obj, Shape):
-        if obj.count > 1:
+        if not obj.is_circle:
             from .friction_settle import settle_shape
 
             return settle_shape(hand, obj.placed(start, obj.angle), tendon)

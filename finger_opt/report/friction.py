@@ -23,6 +23,8 @@ def run_label(r) -> str:
 def frictional_pullout_to_dict(results) -> dict:
     """Summary of several runs (free/locked × with/without friction) from one settled grasp [mm, N, s]."""
     out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
+    if results[0].object is not None:
+        out["object"] = object_summary(results[0].object)
     for r in results:
         fm = r.friction
         out["runs"].append(
@@ -46,9 +48,45 @@ def frictional_pullout_to_dict(results) -> dict:
     return out
 
 
+def object_summary(obj) -> dict:
+    """The settled object: ``shape`` (``circle`` or ``rounded_polygon``), core ``vertices_mm`` in its
+    frame, ``radius_mm``, ``center_mm`` and ``angle_deg`` in the palm frame."""
+    return {
+        "shape": "circle" if obj.is_circle else "rounded_polygon",
+        "vertices_mm": (obj.vertices * M_TO_MM).tolist(),
+        "radius_mm": float(obj.radius * M_TO_MM),
+        "center_mm": (obj.center * M_TO_MM).tolist(),
+        "angle_deg": float(np.degrees(obj.angle)),
+    }
+
+
+def outline(obj, center, angle, arc_points: int = 12) -> np.ndarray:
+    """Points (m, 2) [m] round a shape's boundary at the pose ``(center, angle)``: each core
+    vertex's corner arc in turn (a sharp corner is its vertex)."""
+    from ..model.shape import rotation
+
+    v = obj.vertices
+    k = len(v)
+    if k == 1:
+        ang = np.linspace(0, 2 * np.pi, 4 * arc_points)
+        pts = obj.radius * np.c_[np.cos(ang), np.sin(ang)]
+    else:
+        e = np.roll(v, -1, axis=0) - v if k > 2 else np.array([v[1] - v[0], v[0] - v[1]])
+        normal = np.arctan2(-e[:, 0], e[:, 1])  # outward normal of each edge (e turned −90°)
+        pts = []
+        for i in range(k):
+            a0 = normal[i - 1]
+            a1 = a0 + (normal[i] - a0) % (2 * np.pi)
+            ang = np.linspace(a0, a1, arc_points)
+            pts.append(v[i] + obj.radius * np.c_[np.cos(ang), np.sin(ang)])
+        pts = np.vstack(pts + [pts[0][:1]])
+    return np.asarray(center) + pts @ rotation(angle).T
+
+
 def frictional_pullout_frame(r) -> pd.DataFrame:
     """One run (a ``FrictionalPulloutResult``) as a table, one row per direction:
-    ``angle_deg, pullout_N, mu, locked, brake_releases, steps, reason``."""
+    ``angle_deg, pullout_N, mu, locked, brake_releases, steps, rotation_deg`` (the object's turn
+    from the settled grasp to the last equilibrium), ``reason``."""
     mu = float(np.max(r.friction.contact_mu())) if len(r.friction.mu) else 0.0
     return pd.DataFrame(
         {
@@ -58,6 +96,7 @@ def frictional_pullout_frame(r) -> pd.DataFrame:
             "locked": ",".join(map(str, r.lock_joints)),
             "brake_releases": [len(p.releases) for p in r.paths],
             "steps": [len(p.steps) for p in r.paths],
+            "rotation_deg": [float(np.degrees(p.rotations[-1] - p.rotations[0])) for p in r.paths],
             "reason": r.reason,
         }
     )
@@ -76,9 +115,13 @@ def frictional_trajectories_frame(r) -> pd.DataFrame:
     contact ``f{i}p{j}`` (finger i, phalanx j) and ``palm``: ``_state`` (separated,
     stick, slip), ``_normal_N``, ``_tangential_N``, ``_slip_mm``; per joint
     ``q{i}_{j}_deg`` and the stop/brake torque ``hold{i}_{j}_Nm``; ``residual``.
+    A shaped object's phalanx or palm can touch at several candidate pairs (a pad flat on a
+    face, at its two ends): its forces are their sums, its state and slip the most loaded
+    one's, and ``_contacts`` says how many are closed.
     """
     names = contact_names(r.hand)
     mu = float(np.max(r.friction.contact_mu()))
+    shaped = r.object is not None and not r.object.is_circle
     rows = []
     for p in r.paths:
         for k, s in enumerate(p.steps):
@@ -92,11 +135,14 @@ def frictional_trajectories_frame(r) -> pd.DataFrame:
                 "y_mm": s.z[-2] * M_TO_MM,
                 "rotation_deg": float(np.degrees(s.z[-1])),
             }
+            per = r.by_phalanx(s)
             for c, nm in enumerate(names):
-                row[f"{nm}_state"] = STATES[int(s.state[c])]
-                row[f"{nm}_normal_N"] = s.normal[c]
-                row[f"{nm}_tangential_N"] = s.tangential[c]
-                row[f"{nm}_slip_mm"] = s.slip[c] * M_TO_MM
+                row[f"{nm}_state"] = STATES[int(per["state"][c])]
+                row[f"{nm}_normal_N"] = per["normal"][c]
+                row[f"{nm}_tangential_N"] = per["tangential"][c]
+                row[f"{nm}_slip_mm"] = per["slip"][c] * M_TO_MM
+                if shaped:
+                    row[f"{nm}_contacts"] = per["contacts"][c]
             off = 0
             for f, d in enumerate(r.hand.fingers):
                 for j in range(d.n):
@@ -190,6 +236,7 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
                 zorder=1,
             )
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    shaped = r0.object is not None and not r0.object.is_circle
     for k, r in enumerate(results):
         for p in r.paths:
             ang = float(np.degrees(p.angle))
@@ -207,7 +254,14 @@ def plot_trajectories(results, field, path, angles_deg=None, title="") -> None:
                 zorder=3,
             )
             ax.plot(xy[-1, 0], xy[-1, 1], "x", color=colors[k % len(colors)], zorder=4)
-    ax.add_patch(Circle(r0.start * M_TO_MM, r0.radius * M_TO_MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
+            if shaped:  # the object at its last equilibrium, turned
+                ol = outline(r.object, p.positions[-1], p.rotations[-1]) * M_TO_MM
+                ax.plot(ol[:, 0], ol[:, 1], style, color=colors[k % len(colors)], lw=0.8, zorder=2)
+    if shaped:
+        ol = outline(r0.object, r0.start, r0.object.angle) * M_TO_MM
+        ax.plot(ol[:, 0], ol[:, 1], color="k", lw=1, ls=":", zorder=2)
+    else:
+        ax.add_patch(Circle(r0.start * M_TO_MM, r0.radius * M_TO_MM, fc="none", ec="k", lw=1, ls=":", zorder=2))
     allxy = np.concatenate([p.positions for r in results for p in r.paths] or [np.zeros((1, 2))]) * M_TO_MM
     ax.set_xlim(min(-60, allxy[:, 0].min() - 15), max(60, allxy[:, 0].max() + 15))
     ax.set_ylim(-5, max(110, allxy[:, 1].max() + 30))
@@ -224,6 +278,8 @@ def frictional_summary(pa, name: str) -> dict:
     """``pullout.json`` (and ``--json``) of the frictional runs of a :class:`PulloutAnalysis`."""
     data = frictional_pullout_to_dict(pa.runs)
     data.update(problem=name, object_radius_mm=pa.runs[0].radius * M_TO_MM, tendon_N=pa.runs[0].tendon)
+    if pa.runs[0].object is not None and not pa.runs[0].object.is_circle:
+        del data["object_radius_mm"]  # a shape's is in ``object``
     return data
 
 
@@ -260,14 +316,29 @@ def frictional_text(pa, name: str, data: dict) -> str:
     that slipped, time and the largest residual (``data``: :func:`frictional_summary`)."""
     results = pa.runs
     x0 = pa.start
+    obj = results[0].object
+    shaped = obj is not None and not obj.is_circle
+    what = (
+        f"object ({obj.count}-vertex outline, corner radius {obj.radius * M_TO_MM:g} mm) settled at "
+        f"({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm turned {np.degrees(obj.angle):.1f}°"
+        if shaped
+        else f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm"
+    )
     lines = [
         f"{name}: frictional pullout (incremental, Coulomb; object rotation {pa.friction.rotation}), "
-        f"object settled at ({x0[0] * M_TO_MM:.1f}, {x0[1] * M_TO_MM:.1f}) mm, tendon {results[0].tendon:g} N"
+        f"{what}, tendon {results[0].tendon:g} N"
     ]
     labels = [run_label(r) for r in results]
     lines.append(f"{'angle [deg]':>11} " + " ".join(f"{lb:>24}" for lb in labels))
     for a in range(len(results[0].angles)):
         lines.append(f"{np.degrees(results[0].angles[a]):>11.1f} " + " ".join(f"{r.force[a]:>24.3f}" for r in results))
+    if shaped:
+        lines.append("the object's turn from the settled grasp to the last equilibrium [deg]:")
+        for a in range(len(results[0].angles)):
+            turns = [
+                np.degrees(r.paths[a].rotations[-1] - r.paths[a].rotations[0]) if r.paths else np.nan for r in results
+            ]
+            lines.append(f"{np.degrees(results[0].angles[a]):>11.1f} " + " ".join(f"{t:>24.1f}" for t in turns))
     for r in results:
         for p in r.paths:
             for ev in p.releases:
