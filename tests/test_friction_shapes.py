@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from finger_opt.analyses.friction import frictional_pullout
+from finger_opt.analyses.friction import frictional_pullout, settled_grasp_of
 from finger_opt.analyses.friction_path import FrictionalPull
 from finger_opt.analyses.friction_shaped import shaped_friction_system
 from finger_opt.analyses.friction_step import FrictionOptions
@@ -40,7 +40,7 @@ def hp():
 @pytest.fixture(scope="module")
 def grasp(hp):
     """The box settled in the 44 mm problem's hand, by the shaped model at zero load."""
-    g = settled_grasp(hp.hand, BOX, hp.tendon, BOX.center)
+    g = settled_grasp_of(hp.hand, BOX, hp.tendon, BOX.center)
     assert g.held and g.outcome == "rest"
     return g
 

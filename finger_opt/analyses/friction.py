@@ -19,6 +19,7 @@ from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.shape import Shape, circle
 from .friction_path import FrictionalPath, FrictionalPull
+from .friction_settle import settle_shape
 from .friction_step import FrictionOptions, StepState
 from .settle import SettledGrasp, settled_grasp
 
@@ -160,7 +161,7 @@ def frictional_pullout(
     fr = friction if isinstance(friction, FrictionModel) else FrictionModel.uniform(hand, float(friction))
     angles = np.atleast_1d(np.asarray(angles, float))
     A = angles.size
-    grasp = settled if settled is not None else settled_grasp(hand, obj, tendon, start)
+    grasp = settled if settled is not None else settled_grasp_of(hand, obj, tendon, start)
     x0, qs, held = grasp.position, [np.asarray(q, float) for q in grasp.postures], grasp.held
     radius = float(obj.radius if isinstance(obj, Shape) else obj)
     shape = obj.placed(x0, grasp.angle) if isinstance(obj, Shape) else circle(radius, x0)
@@ -243,6 +244,16 @@ class FrictionalPulloutError(FingerOptError):
     """The frictional pullout could not be computed (no exact equilibrium at the start)."""
 
 
+def settled_grasp_of(hand: Hand, obj, tendon: float, start) -> SettledGrasp:
+    """Where the object (a radius [m] or a :class:`Shape` at its ``angle``) settles from ``start``
+    [m] without friction: a circle by eq. 33 (:func:`~.settle.settled_grasp`), another shape by
+    minimising movements of this pullout's own model (:func:`~.friction_settle.settle_shape`) until
+    the equilibrium solver, and with it eq. 33, takes shapes."""
+    if isinstance(obj, Shape) and not obj.is_circle:
+        return settle_shape(hand, obj.placed(start, obj.angle), tendon)
+    return settled_grasp(hand, float(obj.radius if isinstance(obj, Shape) else obj), tendon, start)
+
+
 def problem_object(problem) -> tuple:
     """``(object, start)`` of a problem: its :class:`Shape` (a circle: its radius [m]) and where it
     is put [m]."""
@@ -253,7 +264,7 @@ def problem_object(problem) -> tuple:
 def settled_grasp_for_problem(problem) -> SettledGrasp:
     """Where the problem's object settles in its hand from ``object.center_mm`` (frictionless)."""
     obj, start = problem_object(problem)
-    return settled_grasp(problem.hand, obj, problem.tendon, start)
+    return settled_grasp_of(problem.hand, obj, problem.tendon, start)
 
 
 def friction_for_problem(problem, mu: float | None = None) -> FrictionModel | None:
@@ -357,4 +368,5 @@ __all__ = [
     "frictional_pullout_problem",
     "frictional_runs_for_problem",
     "settled_grasp_for_problem",
+    "settled_grasp_of",
 ]

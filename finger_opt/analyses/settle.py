@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.hand import Hand
-from ..model.shape import Shape
 from ..statics.equilibrium import SolverOptions
 from .acquisition import ExactVelocity, integrate
 from .field import hand_forces
@@ -59,21 +58,10 @@ class SettledGrasp:
     angle: float = 0.0
 
 
-def settled_grasp(hand: Hand, obj, tendon: float, start, options: SolverOptions | None = None) -> SettledGrasp:
-    """:func:`settle` from ``start``, and the fingers' postures where the object rests.
-
-    ``obj`` is the object's radius [m] or its :class:`~finger_opt.model.shape.Shape` (put at
-    ``start`` at its ``angle``).  A shape other than a circle settles by
-    :func:`~finger_opt.analyses.friction_settle.settle_shape` (frictionless minimising
-    movements of the frictional pullout's model) until the equilibrium solver takes shapes.
-    """
-    if isinstance(obj, Shape):
-        if not obj.is_circle:
-            from .friction_settle import settle_shape
-
-            return settle_shape(hand, obj.placed(start, obj.angle), tendon)
-        obj = obj.radius
-    radius = float(obj)
+def settled_grasp(
+    hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None
+) -> SettledGrasp:
+    """:func:`settle` from ``start``, and the fingers' postures where the object rests."""
     x0, outcome = settle(hand, radius, tendon, start, options)
     hf = hand_forces(hand, x0[None], radius, tendon, options)
     held = bool(hf.ok[0]) and bool(hf.contacts[:, 0].sum() > 0)
