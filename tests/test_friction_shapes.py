@@ -23,7 +23,7 @@ from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.friction import FrictionModel
 from finger_opt.model.hand import Hand
 from finger_opt.model.phalanx import build_kinematics
-from finger_opt.model.shape import box
+from finger_opt.model.shape import box, capsule, phalanx_profile
 from finger_opt.statics.residual import joint_load_function
 from finger_opt.units import DEG_TO_RAD
 
@@ -266,6 +266,29 @@ def test_box_stick_and_slip_against_each_steps_slip(hp, free30):
     assert {1, 2} <= states
 
 
+@pytest.mark.slow
+def test_profiles_as_capsules_are_the_capsules(hp, grasp, free30):
+    """Phalanx profiles drawn as the capsules themselves (the link segment grown by the pad
+    radius, the cw finger's reflected into its proper frame, the joints' shared vertices kept once)
+    give the capsules' pull; a flat distal pad, a different outline, is pulled with every step
+    passing the independent check."""
+    prof = [tuple(capsule(L, d.pad_radius) for L in d.links) for d in hp.hand.fingers]
+    hand = Hand(tuple(d.with_(profiles=p) for d, p in zip(hp.hand.fingers, prof)), hp.hand.locked)
+    fm = FrictionModel.uniform(hp.hand, 0.5)
+    r = frictional_pullout(
+        hand, BOX, hp.tendon, BOX.center, [30 * DEG_TO_RAD], friction=fm, settled=grasp, progress=False
+    )
+    assert r.force[0] == free30.force[0] and len(r.paths[0].steps) == len(free30.paths[0].steps)
+    for a, b in zip(r.paths[0].steps, free30.paths[0].steps):
+        np.testing.assert_allclose(a.z, b.z, atol=1e-9)
+    L, t = hp.hand.fingers[0].links[2], 0.004
+    pad = phalanx_profile([[0, -t], [L, -t], [L, t], [0, t]], 0.006, path="finger.profiles[2]")
+    hand = Hand(tuple(d.with_(profiles=(None, None, pad)) for d in hp.hand.fingers), hp.hand.locked)
+    flat = frictional_pullout(hand, BOX, hp.tendon, BOX.center, [0.0], friction=fm, settled=grasp, progress=False)
+    assert flat.force[0] > 0.5 and all(st.residual <= 1e-9 for st in flat.paths[0].steps)
+    assert flat.force[0] != free30.force[0]
+
+
 # ---- a box turns on one fingertip ---------------------------------------------------------------
 def test_box_pressed_by_one_fingertip_tips_about_its_corner():
     """A sharp box on the palm (μ = 1) pressed by one fingertip right of its centre (μ = 0) and
@@ -323,6 +346,7 @@ def test_box_pressed_by_one_fingertip_tips_about_its_corner():
 
 
 # ---- finger-opt pullout on a box ----------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_pullout_on_a_box(tmp_path, capsys):
     text = (
         P44.read_text()

@@ -36,22 +36,61 @@ from .friction_system import FrictionSystem
 CAPSULE = 2  # core vertices of a capsule phalanx
 
 
-def finger_pairs(k: int, n: int) -> list[tuple[int, int, object]]:
-    """The contacts of an ``n``-phalanx capsule finger with a ``k``-vertex object:
-    ``(phalanx, index into candidate_pairs(k, 2), Pair)``, phalanx by phalanx; a joint's pairs
-    (capsule vertex 0 of phalanx ``j ≥ 2``) are left to phalanx ``j − 1``, whose vertex 1 it is."""
+JOINT_TOL = 1e-12  # [m] an outline vertex this close to a joint is the joint
+
+
+def finger_pairs(k: int, layout: tuple) -> list[tuple[int, int, object]]:
+    """The contacts of a finger with a ``k``-vertex object: ``(phalanx, index into
+    candidate_pairs(k, k_j), Pair)``, phalanx by phalanx.  ``layout`` has one ``(k_j, shared)``
+    per phalanx (:func:`profile_layout`): ``k_j`` 0 for the capsule (2 vertices), else its
+    profile's vertex count; ``shared`` the vertex that is the joint with the phalanx before (as a
+    capsule's vertex 0 is), whose pairs are left to that phalanx, or −1."""
     out = []
-    for j in range(n):
-        for m, pr in enumerate(candidate_pairs(k, CAPSULE)):
-            if j > 0 and pr.owner == "b" and pr.vertex == 0:
+    for j, (kj, shared) in enumerate(layout):
+        for m, pr in enumerate(candidate_pairs(k, kj or CAPSULE)):
+            if pr.owner == "b" and pr.vertex == shared:
                 continue
             out.append((j, m, pr))
     return out
 
 
-def object_params(obj: Shape) -> np.ndarray:
-    """The object's block of the model's parameters: core vertices (column-major (2, k)), radius [m]."""
-    return np.r_[obj.vertices.T.ravel(order="F"), obj.radius]
+def proper_core(design, j: int) -> np.ndarray:
+    """Phalanx ``j``'s core (k, 2) [m] in its proper frame: the capsule's link segment, or the
+    profile (a cw finger's reflected, ``(u, v) → (u, −v)``, its order reversed to stay
+    counter-clockwise)."""
+    prof = design.profiles[j] if design.profiles is not None else None
+    if prof is None:
+        return np.array([[0.0, 0.0], [design.links[j], 0.0]])
+    return prof.vertices if design.mirror > 0 else (prof.vertices * [1.0, -1.0])[::-1]
+
+
+def profile_layout(design) -> tuple:
+    """A finger's layout for :func:`finger_pairs`: per phalanx its profile's vertex count (0: the
+    capsule) and the vertex at its inboard joint where the phalanx before has one at that joint."""
+    out = []
+    for j in range(design.n):
+        kj = 0 if design.profiles is None or design.profiles[j] is None else design.profiles[j].count
+        shared = -1
+        if j > 0:
+            prev, core = proper_core(design, j - 1), proper_core(design, j)
+            at_joint = np.linalg.norm(core, axis=1) <= JOINT_TOL
+            if at_joint.any() and (np.linalg.norm(prev - [design.links[j - 1], 0.0], axis=1) <= JOINT_TOL).any():
+                shared = int(np.argmax(at_joint))
+        out.append((kj, shared))
+    return tuple(out)
+
+
+def object_params(obj: Shape, designs=()) -> np.ndarray:
+    """The shapes' block of the model's parameters: the object's core vertices (column-major
+    (2, k)) and radius [m], then each profile's core in its phalanx's proper frame (a cw finger's
+    profile reflected, ``(u, v) → (u, −v)``, its order reversed to stay counter-clockwise) and
+    radius, finger by finger."""
+    blocks = [obj.vertices.ravel(), [obj.radius]]
+    for d in designs:
+        for j, prof in enumerate(d.profiles or ()):
+            if prof is not None:
+                blocks += [proper_core(d, j).ravel(), [prof.radius]]
+    return np.concatenate(blocks)
 
 
 class ShapedFrictionSystem(FrictionSystem):
@@ -65,13 +104,14 @@ class ShapedFrictionSystem(FrictionSystem):
     object (counter-clockwise).  ``φ_prev`` is kept for the circle model's layout.
     """
 
-    def __init__(self, ns: tuple, k: int):
+    def __init__(self, ns: tuple, k: int, layouts: tuple):
         self.ns, self.k = ns, k
+        self.layouts = layouts
         self.F = len(ns)
         Nq = self.Nq = int(sum(ns))
         Nz = self.Nz = Nq + 3
         self.offsets = np.r_[0, np.cumsum(ns)].astype(int)
-        pairs = [finger_pairs(k, n) for n in ns]
+        pairs = [finger_pairs(k, lay) for lay in layouts]
         phal = [self.offsets[f] + j for f, pf in enumerate(pairs) for j, _, _ in pf]
         C = self.C = len(phal) + k
         self.contact_phalanx = np.r_[np.array(phal, int), np.full(k, -1)]
@@ -80,9 +120,17 @@ class ShapedFrictionSystem(FrictionSystem):
         D = [ca.SX.sym(f"design{f}", design_size(n)) for f, n in enumerate(ns)]
         ft = ca.SX.sym("tendon")
         verts, r_o = ca.SX.sym("object_vertices", 2, k), ca.SX.sym("object_radius")
+        profiles = [
+            [
+                None if kj == 0 else (ca.SX.sym(f"profile{f}_{j}", 2, kj), ca.SX.sym(f"profile_radius{f}_{j}"))
+                for j, (kj, _) in enumerate(lay)
+            ]
+            for f, lay in enumerate(layouts)
+        ]
+        shapes = [x for pf in profiles for p in pf if p is not None for x in (ca.vec(p[0]), p[1])]
         load = ca.SX.sym("load", 2)
         sf_prev, so_prev, phi_prev = ca.SX.sym("sf_prev", C), ca.SX.sym("so_prev", C), ca.SX.sym("phi_prev")
-        P = ca.vertcat(*D, ft, ca.vec(verts), r_o, load, sf_prev, so_prev, phi_prev)
+        P = ca.vertcat(*D, ft, ca.vec(verts), r_o, *shapes, load, sf_prev, so_prev, phi_prev)
         pos, phi = z[Nq : Nq + 2], z[Nq + 2]
         pose_o = ca.vertcat(pos, phi)
         bd_o = boundary(verts, r_o)
@@ -91,7 +139,7 @@ class ShapedFrictionSystem(FrictionSystem):
         for f, n in enumerate(ns):
             q = z[self.offsets[f] : self.offsets[f + 1]]
             V = V + potential(q, D[f], ft, n)
-            self._finger(cols, q, D[f], n, pairs[f], verts, r_o, pose_o, bd_o)
+            self._finger(cols, q, D[f], n, pairs[f], profiles[f], verts, r_o, pose_o, bd_o)
         # palm: the half-plane y <= 0 against every object vertex, normal +y, tangent +x
         rot = ca.vertcat(ca.horzcat(ca.cos(phi), -ca.sin(phi)), ca.horzcat(ca.sin(phi), ca.cos(phi)))
         for i in range(k):
@@ -117,7 +165,7 @@ class ShapedFrictionSystem(FrictionSystem):
         Pi = V - ca.dot(load, pos)
         self.geometry_names = ("gap", "delta", "s_f", "s_o", "normal", "point", "u", "v", "phi")
         self.build_step(
-            f"shape{k}_" + "_".join(map(str, ns)),
+            f"shape{k}_" + "_".join("".join(f"{kj}{sh + 1}" for kj, sh in lay) for lay in layouts),
             z,
             P,
             Pi,
@@ -137,9 +185,10 @@ class ShapedFrictionSystem(FrictionSystem):
         )
 
     @staticmethod
-    def _finger(cols, q, d, n, pairs, verts, r_o, pose_o, bd_o) -> None:
+    def _finger(cols, q, d, n, pairs, profiles, verts, r_o, pose_o, bd_o) -> None:
         """Append one finger's pairs to ``cols``: gap, arc coordinates, normal, contact point and
-        the point in the phalanx frame (u, v, phi) for the independent check."""
+        the point in the phalanx frame (u, v, phi) for the independent check.  ``profiles``: per
+        phalanx None (the capsule) or its core (in the proper frame) and radius."""
         p = unpack(d, n)
         joints = joint_positions(q, d, n)
         rho = p["pad_radius"]
@@ -149,8 +198,12 @@ class ShapedFrictionSystem(FrictionSystem):
             ax, ay = phalanx_axes(angles[j], p["mirror"])
             # the capsule's proper pose: a cw finger's frame is a reflection, its segment is not
             pose_b = ca.vertcat(joints[j], ca.atan2(ax[1], ax[0]))
-            core = ca.horzcat(ca.vertcat(0, 0), ca.vertcat(p["links"][j], 0))
-            by_phalanx[j] = (shape_contacts(verts, r_o, pose_o, core, rho, pose_b), boundary(core, rho), ax, ay, pose_b)
+            if profiles[j] is None:
+                core, r_b = ca.horzcat(ca.vertcat(0, 0), ca.vertcat(p["links"][j], 0)), rho
+            else:
+                core, r_b = profiles[j]
+            sc = shape_contacts(verts, r_o, pose_o, core, r_b, pose_b)
+            by_phalanx[j] = (sc, boundary(core, r_b), ax, ay, pose_b)
         for j, m, pr in pairs:
             sc, bd_f, ax, ay, pose_b = by_phalanx[j]
             nrm, t = sc["normal"][:, m], sc["t"][m]
@@ -174,10 +227,15 @@ class ShapedFrictionSystem(FrictionSystem):
             cols["phi"].append(ca.atan2(ca.dot(nrm, ay), ca.dot(nrm, ax)))
 
 
+def shaped_friction_system(ns: tuple, k: int, layouts: tuple | None = None) -> ShapedFrictionSystem:
+    """The model of a hand with fingers ``ns`` (their phalanges' ``layouts``, :func:`profile_layout`;
+    None: capsules) round an object of ``k`` core vertices, built once per structure."""
+    return _shaped_friction_system(ns, k, layouts or tuple(((0, -1),) + ((0, 0),) * (n - 1) for n in ns))
+
+
 @lru_cache(maxsize=8)
-def shaped_friction_system(ns: tuple, k: int) -> ShapedFrictionSystem:
-    """The model of a hand with fingers ``ns`` round an object of ``k`` core vertices, built once."""
-    return ShapedFrictionSystem(ns, k)
+def _shaped_friction_system(ns: tuple, k: int, layouts: tuple) -> ShapedFrictionSystem:
+    return ShapedFrictionSystem(ns, k, layouts)
 
 
 def shaped_check(solver, z, g, lam_c, ftan, nu, load_vec) -> float:

@@ -17,7 +17,7 @@ from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.shape import Shape, circle
 from ..statics.residual import statics_function
-from .friction_shaped import object_params, shaped_check, shaped_friction_system
+from .friction_shaped import object_params, profile_layout, shaped_check, shaped_friction_system
 from .friction_state import STATES, FrictionOptions, StepState
 from .friction_system import friction_system
 from .friction_wedge import wedged_forces
@@ -42,13 +42,15 @@ class StepSolver:
         # a circle (a radius, or a one-vertex Shape) keeps the circle's model unless ``pairs`` (the
         # candidate-pair model, checked against it); other shapes get pairs
         self.R = float(obj.radius if isinstance(obj, Shape) else obj)
-        if pairs and not isinstance(obj, Shape):
-            obj = circle(self.R)
-        self.shape = obj if isinstance(obj, Shape) and (not obj.is_circle or pairs) else None
+        obj = obj if isinstance(obj, Shape) else circle(self.R)
+        pairs = pairs or not obj.is_circle or any(d.profiled for d in hand.fingers)
+        self.shape = obj if pairs else None
         if self.shape is None:
             self.sys, self.obj_params = friction_system(self.ns), np.r_[self.R]
         else:
-            self.sys, self.obj_params = shaped_friction_system(self.ns, obj.count), object_params(obj)
+            layouts = tuple(profile_layout(d) for d in hand.fingers)
+            self.sys = shaped_friction_system(self.ns, obj.count, layouts)
+            self.obj_params = object_params(obj, hand.fingers)
         self.D = np.concatenate([design_vector(d) for d in hand.fingers])
         cp = self.sys.contact_phalanx
         self.finger_contact = cp >= 0
