@@ -64,7 +64,9 @@ class StepState:
     z : ndarray, shape (Nz,)
         Joint angles of every finger [rad], then object x, y [m] and rotation φ [rad].
     normal : ndarray, shape (C,)
-        Normal force per contact (finger phalanges in order, then the palm) [N].
+        Normal force per contact [N]: for a circle one per phalanx (fingers in order), then the
+        palm; for a shape its candidate pairs, then the palm under each object vertex (the
+        result's ``contact_phalanx`` says whose each is).
     tangential : ndarray, shape (C,)
         Friction force on the object along t = n turned −90° [N].
     slip : ndarray, shape (C,)

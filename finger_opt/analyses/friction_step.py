@@ -70,7 +70,7 @@ class StepSolver:
             np.inf,
         ]
         # without friction a circle's rotation is immaterial; a shape's is set by its contacts' moments
-        self.fix_phi = friction.rotation == "fixed" or (friction.frictionless and self.shape is None)
+        self.fix_phi = friction.rotation == "fixed" or (friction.frictionless and obj.is_circle)
         self.finger_of = np.concatenate([np.full(n, f) for f, n in enumerate(self.ns)])
         self.n_solves = {"predictor": 0, "ipopt": 0, "failed": 0, "snap": 0}
         self.Nz, self.C = S.Nz, S.C
