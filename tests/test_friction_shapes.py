@@ -219,6 +219,25 @@ def test_fixed_and_free_box_differ(hp, grasp, free30):
     assert abs(fixed.force[0] - free30.force[0]) > 0.1, (fixed.force, free30.force)
 
 
+def _cap_on_face_slip(d, j, pr, frames, corners):
+    """The slip of a link end's rounded cap on a box face between two postures, or None off the
+    face's flat: the turn of the normal on the cap (times the pad radius, clockwise along t) minus
+    the contact's travel along the face (counter-clockwise round the box).  ``frames``: the
+    phalanges at both postures (:func:`_phalanges`), ``corners`` the box's corners."""
+    s0, s1 = pr.edge
+    end = j + pr.vertex  # the joint the cap is round
+    along, turn = [], []
+    for cw, (jt, ax, ay) in zip(corners, frames):
+        e = cw[s1] - cw[s0]
+        foot = cw[s0] + ((jt[end] - cw[s0]) @ e) / (e @ e) * e
+        along.append((foot - cw[s0]) @ e / np.linalg.norm(e))
+        nrm = (foot - jt[end]) / np.linalg.norm(foot - jt[end])
+        turn.append(np.arctan2(nrm @ ay[j], nrm @ ax[j]))
+    if not 0 < along[1] < np.linalg.norm(corners[1][s1] - corners[1][s0]):
+        return None
+    return -d.mirror * d.pad_radius * (turn[1] - turn[0]) - (along[1] - along[0])
+
+
 def test_box_stick_and_slip_against_each_steps_slip(hp, free30):
     """Each contact's state agrees with its slip; the slip of a sharp corner on a pad is the
     corner's travel along the pad and on the palm its travel along the palm (a sharp corner has no
@@ -248,20 +267,21 @@ def test_box_stick_and_slip_against_each_steps_slip(hp, free30):
                 checked += 1
                 continue
             pr = pairs[c]
-            if pr.owner != "a":
-                continue
             off, f = 0, 0
             while off + r.hand.fingers[f].n <= cp[c]:
                 off += r.hand.fingers[f].n
                 f += 1
             d, j = r.hand.fingers[f], cp[c] - off
-            travel = []
-            for x, cw in zip((prev, st), corners):
-                joints, ax, _ = _phalanges(d, x.z[off : off + d.n])
-                travel.append((cw[pr.vertex] - joints[j]) @ ax[j])
-            if 0 < travel[1] < d.links[j]:  # on the pad: t runs distally (ccw) or proximally (cw)
-                assert abs(st.slip[c] - d.mirror * (travel[1] - travel[0])) <= 1e-9
-                checked += 1
+            frames = [_phalanges(d, x.z[off : off + d.n]) for x in (prev, st)]
+            if pr.owner == "a":  # a box corner on the link's pad: its travel along the pad
+                travel = [(cw[pr.vertex] - jt[j]) @ ax[j] for cw, (jt, ax, _) in zip(corners, frames)]
+                if 0 < travel[1] < d.links[j]:  # t runs distally (ccw) or proximally (cw)
+                    assert abs(st.slip[c] - d.mirror * (travel[1] - travel[0])) <= 1e-9
+                    checked += 1
+                continue
+            expected = _cap_on_face_slip(d, j, pr, frames, corners)
+            if expected is not None:
+                assert abs(st.slip[c] - expected) <= 1e-9, (st.slip[c], expected)
     assert checked > 5
     assert {1, 2} <= states
 
@@ -325,6 +345,19 @@ def test_box_pressed_by_one_fingertip_tips_about_its_corner():
     assert tipped and min(st.load for st in tipped) >= N0 * (1 - 2 * a / w) - 1e-9
     assert np.degrees(max(abs(st.z[-1]) for st in tipped)) > 3
     palm = np.flatnonzero(r.contact_phalanx < 0)
+    sys = shaped_friction_system((2,), 4)
+    tipc = int(np.flatnonzero(p.steps[0].state[: len(sys.pairs)])[0])
+    assert sys.pairs[tipc].owner == "b" and sys.pairs[tipc].vertex == 1  # the fingertip's cap
+    slid = 0
+    for prev, st in zip(p.steps, p.steps[1:]):
+        if st.load in p.snaps:
+            continue
+        frames = [_phalanges(d, x.z[:2]) for x in (prev, st)]
+        corners = [obj.placed(x.z[-3:-1], x.z[-1]).world_vertices() for x in (prev, st)]
+        expected = _cap_on_face_slip(d, 1, sys.pairs[tipc], frames, corners)
+        assert abs(st.slip[tipc] - expected) <= 1e-9
+        slid += abs(expected) > 1e-5
+    assert slid >= 3  # the fingertip slides on the turning face (μ = 0 there)
     for st in tipped:
         cw = obj.placed(st.z[-3:-1], st.z[-1]).world_vertices()
         np.testing.assert_allclose(cw[1], [w / 2, 0.0], atol=1e-9)  # the pivot: bottom right corner
