@@ -47,12 +47,15 @@ class SettledGrasp:
         How settling ended (``rest``, ``left``, ``max_steps``).
     held : bool
         Every finger's solve converged there and some finger touches the object.
+    angle : float
+        The object's angle at rest in the palm frame [rad] (a circle's is immaterial: 0).
     """
 
     position: np.ndarray
     postures: list
     outcome: str
     held: bool
+    angle: float = 0.0
 
 
 def settled_grasp(
