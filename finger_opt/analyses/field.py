@@ -3,8 +3,9 @@
 Every grid point is an exact equilibrium of every finger — the solver's own
 answer, with its tolerances and its branch choice (the finger closing from its
 open posture as the tension rises) — and the hand's force is the sum of its
-fingers' (superposition; finger-to-finger contact is out of scope, see
-:mod:`finger_opt.model.hand`).  A point where the object overlaps the palm or
+fingers' (superposition, :mod:`finger_opt.model.hand`) or, with ``coupled``, the
+whole hand's equilibrium with finger–finger contact where the fingers meet
+(:mod:`.coupling`).  A point where the object overlaps the palm or
 any open finger is invalid and not solved; a point where some finger's solve
 fails is recorded as failed, with the reason, and carries no force.
 """
@@ -53,11 +54,18 @@ class HandForces:
     reason : list of str
         Empty where ok.
     batches : list of BatchEquilibrium
-        Per finger, everything the solver returned.
+        Per finger, everything the solver returned (the superposed answers, also where a
+        point was re-solved coupled).
+    coupled : ndarray of bool, shape (M,)
+        True where the coupled hand (finger–finger contact, :mod:`.coupling`) answered the
+        point, False where superposition did.
+    superposition_force : ndarray, shape (M, 2)
+        The superposed resultant at every point [N]: ``force`` itself where ``coupled`` is
+        False, what superposition said where the coupled answer replaced it.
     moment : ndarray, shape (M,) or None
         The hand's moment on the object about its centre [N·m], ``Σ_c (p_c − c) × λ_c n_c`` over
-        every active contact (0 where not ok).  Exactly 0 on a circle, whose normals all pass
-        through the centre (it is then not computed).
+        every active contact (0 where not ok, NaN where the coupled hand answered).  Exactly 0 on a
+        circle, whose normals all pass through the centre (it is then not computed).
     """
 
     points: np.ndarray
@@ -68,7 +76,15 @@ class HandForces:
     ok: np.ndarray
     reason: list
     batches: list
+    coupled: np.ndarray | None = None
+    superposition_force: np.ndarray | None = None
     moment: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.coupled is None:
+            self.coupled = np.zeros(self.points.shape[0], bool)
+        if self.superposition_force is None:
+            self.superposition_force = self.force.copy()
 
     def rows(self, rows) -> HandForces:
         """The positions ``rows`` (indices, shape (K,)), as forces of their own."""
@@ -82,12 +98,20 @@ class HandForces:
             self.ok[rows],
             [self.reason[k] for k in rows],
             [take(b, rows) for b in self.batches],
-            self.moment[rows],
+            self.coupled[rows],
+            self.superposition_force[rows],
+            None if self.moment is None else self.moment[rows],
         )
 
 
 def hand_forces(
-    hand: Hand, points, radius: float | Shape, tendon, options: SolverOptions | None = None, progress=None
+    hand: Hand,
+    points,
+    radius: float | Shape,
+    tendon,
+    options: SolverOptions | None = None,
+    progress=None,
+    coupled: bool | None = False,
 ) -> HandForces:
     """Solve every finger of ``hand`` against the object at each of ``points``.
 
@@ -104,6 +128,10 @@ def hand_forces(
     options : SolverOptions, optional
     progress : callable, optional
         Called with the number of point-solves just finished (for a progress bar).
+    coupled : bool or None
+        False (default): superposition, each finger alone against the object.  None (``auto``)
+        or True: points that need finger–finger contact are re-solved with the hand as one
+        system (:func:`~.coupling.couple`).
     """
     pts = np.atleast_2d(np.asarray(points, float))
     M = pts.shape[0]
@@ -123,7 +151,12 @@ def hand_forces(
             if progress is not None:
                 progress(b - a)
         batches.append(concat(parts))
-    return combine(batches, pts)
+    hf = combine(batches, pts)
+    if coupled is False:
+        return hf
+    from .coupling import couple
+
+    return couple(hf, hand, radius, ften, coupled, options)
 
 
 def combine(batches: list[BatchEquilibrium], points) -> HandForces:
@@ -165,7 +198,7 @@ def combine(batches: list[BatchEquilibrium], points) -> HandForces:
             f = pr.lam[:, None, :] * pr.normal
             moment += np.where(batch.converged, (arm[:, 0] * f[:, 1] - arm[:, 1] * f[:, 0]).sum(axis=1), 0.0)
     moment = np.where(ok, moment, 0.0)
-    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches), moment)
+    return HandForces(pts, force, finger_force, contacts, valid, ok, reason, list(batches), moment=moment)
 
 
 def take(batch: BatchEquilibrium, rows) -> BatchEquilibrium:
@@ -285,6 +318,10 @@ class ForceField:
             cols[f"finger{i + 1}_fx_N"] = h.finger_force[i, :, 0]
             cols[f"finger{i + 1}_fy_N"] = h.finger_force[i, :, 1]
             cols[f"finger{i + 1}_contacts"] = h.contacts[i]
+        if h.coupled.any():  # only then: a superposed field's table is today's
+            cols["method"] = np.where(h.coupled, "coupled", "superposition").astype(object)
+            cols["superposition_fx_N"] = h.superposition_force[:, 0]
+            cols["superposition_fy_N"] = h.superposition_force[:, 1]
         cols["reason"] = np.asarray(h.reason, dtype=object)
         return cols
 
@@ -305,6 +342,7 @@ def force_field(
     tendon: float,
     options: SolverOptions | None = None,
     progress: bool | None = None,
+    coupled: bool | None = False,
 ) -> ForceField:
     """The hand's force on the object at every point of the grid ``xs × ys``.
 
@@ -321,6 +359,8 @@ def force_field(
     options : SolverOptions, optional
     progress : bool, optional
         Show a progress bar with ETA (default: when the grid has over 2000 point-solves).
+    coupled : bool or None
+        As :func:`hand_forces`'s.
     """
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
@@ -342,7 +382,9 @@ def force_field(
         bar = tqdm(total=total, unit="solve", desc="force field", leave=False, disable=None)
     t0 = time.perf_counter()
     try:
-        hf = hand_forces(hand, pts, shape or radius, tendon, options, progress=bar.update if bar else None)
+        hf = hand_forces(
+            hand, pts, shape or radius, tendon, options, progress=bar.update if bar else None, coupled=coupled
+        )
     finally:
         if bar is not None:
             bar.close()

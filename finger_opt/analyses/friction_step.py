@@ -10,105 +10,17 @@ The method and its tolerances are in the README ("Frictional pullout"); the mode
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..model.design import design_vector
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
+from ..model.shape import Shape, circle
 from ..statics.residual import statics_function
+from .friction_shaped import object_params, profile_layout, shaped_check, shaped_friction_system
+from .friction_state import STATES, FrictionOptions, StepState
 from .friction_system import friction_system
 from .friction_wedge import wedged_forces
-
-STATES = ("separated", "stick", "slip")
-"""Contact states, by their code in :attr:`StepState.state`."""
-
-
-@dataclass(frozen=True)
-class FrictionOptions:
-    """Tolerances (SI) of the incremental solver.
-
-    Attributes
-    ----------
-    residual_tol : float
-        Largest accepted equilibrium residual: eq. 25 per joint [N·m], object
-        force [N] and moment [N·m].
-    gap_tol : float
-        Largest accepted penetration [m]; a contact with a smaller gap and
-        positive force is closed.
-    force_tol : float
-        Largest accepted cone violation ``|f_t| − μλ``, negative normal force or
-        wrong-sign stop torque [N, N·m].
-    slip_tol : float
-        A contact slipped in a step when ``|δ| > slip_tol`` [m]; a stuck contact has
-        ``|δ| ≤ slip_tol``.
-    trust : float
-        Largest object displacement in one step [m]; an equilibrium further away
-        counts as none (the object is pulled out or snaps).
-    newton_iterations, active_set_rounds, fixed_point_iterations : int
-        Newton steps per active set, active-set corrections, and re-solves with
-        updated normal forces.
-
-    IPOPT, which only guesses the active set, runs at
-    :data:`~finger_opt.analyses.friction_system.IPOPT_TOL`.
-    """
-
-    residual_tol: float = 1e-9
-    gap_tol: float = 1e-10
-    force_tol: float = 1e-9
-    slip_tol: float = 1e-9
-    trust: float = 0.01
-    newton_iterations: int = 30
-    active_set_rounds: int = 12
-    fixed_point_iterations: int = 4
-
-
-@dataclass
-class StepState:
-    """One equilibrium of the path (all SI).
-
-    Attributes
-    ----------
-    load : float
-        External force magnitude s [N].
-    z : ndarray, shape (Nz,)
-        Joint angles of every finger [rad], then object x, y [m] and rotation φ [rad].
-    normal : ndarray, shape (C,)
-        Normal force per contact (finger phalanges in order, then the palm) [N].
-    tangential : ndarray, shape (C,)
-        Friction force on the object along t = n turned −90° [N].
-    slip : ndarray, shape (C,)
-        Slip δ of the step that reached this state [m] (object relative to finger, along t).
-    state : ndarray of int, shape (C,)
-        0 separated, 1 stick, 2 slip.
-    hold : ndarray, shape (Nz,)
-        Holding torque of stops and brakes in eq. 25's sense (positive resisting
-        flexion) [N·m]; 0 on free joints and object coordinates.
-    bound : ndarray of int, shape (Nz,)
-        2 locked, ±1 at the upper/lower stop, 0 free.
-    residual : float
-        Largest equilibrium residual of the independent check [N or N·m].
-    cone : float
-        Largest ``|f_t| − μλ`` [N] (≤ force_tol).
-    gap : ndarray, shape (C,)
-        [m]
-    """
-
-    load: float
-    z: np.ndarray
-    normal: np.ndarray
-    tangential: np.ndarray
-    slip: np.ndarray
-    state: np.ndarray
-    hold: np.ndarray
-    bound: np.ndarray
-    residual: float
-    cone: float
-    gap: np.ndarray
-    # solver internals carried to the next step
-    y: np.ndarray = field(repr=False, default=None)
-    masks: tuple = field(repr=False, default=None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,14 +32,29 @@ class StepSolver:
     state it returns passed :meth:`verify`.
     """
 
-    def __init__(self, hand: Hand, radius: float, tendon: float, friction: FrictionModel, options: FrictionOptions):
-        self.hand, self.R, self.ft, self.fr, self.opt = hand, float(radius), float(tendon), friction, options
+    def __init__(
+        self, hand: Hand, obj, tendon: float, friction: FrictionModel, options: FrictionOptions, pairs: bool = False
+    ):
+        self.hand, self.ft, self.fr, self.opt = hand, float(tendon), friction, options
         self.ns = tuple(d.n for d in hand.fingers)
         if len(friction.mu) != len(self.ns) or any(m.size != n for m, n in zip(friction.mu, self.ns)):
             raise ValueError("friction.mu needs one coefficient per phalanx of every finger")
-        self.sys = friction_system(self.ns)
+        # a circle (a radius, or a one-vertex Shape) keeps the circle's model unless ``pairs`` (the
+        # candidate-pair model, checked against it); other shapes get pairs
+        self.R = float(obj.radius if isinstance(obj, Shape) else obj)
+        obj = obj if isinstance(obj, Shape) else circle(self.R)
+        pairs = pairs or not obj.is_circle or any(d.profiled for d in hand.fingers)
+        self.shape = obj if pairs else None
+        if self.shape is None:
+            self.sys, self.obj_params = friction_system(self.ns), np.r_[self.R]
+        else:
+            layouts = tuple(profile_layout(d) for d in hand.fingers)
+            self.sys = shaped_friction_system(self.ns, obj.count, layouts)
+            self.obj_params = object_params(obj, hand.fingers)
         self.D = np.concatenate([design_vector(d) for d in hand.fingers])
-        self.mu = friction.contact_mu()
+        cp = self.sys.contact_phalanx
+        self.finger_contact = cp >= 0
+        self.mu = np.where(self.finger_contact, np.concatenate(friction.mu)[np.maximum(cp, 0)], friction.palm_mu)
         S = self.sys
         self.lo = np.r_[np.concatenate([d.lower for d in hand.fingers]), -np.inf, -np.inf, -np.inf]
         self.hi = np.r_[np.concatenate([d.upper for d in hand.fingers]), np.inf, np.inf, np.inf]
@@ -142,40 +69,35 @@ class StepSolver:
             np.inf,
             np.inf,
         ]
-        self.fix_phi = friction.rotation == "fixed" or friction.frictionless
+        # without friction a circle's rotation is immaterial; a shape's is set by its contacts' moments
+        self.fix_phi = friction.rotation == "fixed" or (friction.frictionless and obj.is_circle)
         self.finger_of = np.concatenate([np.full(n, f) for f, n in enumerate(self.ns)])
         self.n_solves = {"predictor": 0, "ipopt": 0, "failed": 0, "snap": 0}
         self.Nz, self.C = S.Nz, S.C
 
     # -- parameter vector and geometry ---------------------------------------------------------
     def params(self, load_vec, ref):
-        """Parameter vector P: designs, tendon [N], R [m], load (2,) [N], reference ``ref``."""
+        """Parameter vector P: designs, tendon [N], the object (R, or a shape's core and radius)
+        [m], load (2,) [N], reference ``ref``."""
         sf_prev, al_prev, phi_prev = ref
-        return np.r_[self.D, self.ft, self.R, load_vec, sf_prev, al_prev, phi_prev]
+        return np.r_[self.D, self.ft, self.obj_params, load_vec, sf_prev, al_prev, phi_prev]
 
     def geometry(self, z, ref=None):
-        """Per contact (C,): gap [m], slip δ since ``ref`` [m], arc coordinates s_f [m] and α [rad];
-        normal and point (2, C); per phalanx u, v [m], phi [rad] (Σn,) at ``z`` (Nz,)."""
+        """Per contact (C,): gap [m], slip δ since ``ref`` [m], arc coordinates s_f [m] and α [rad]
+        (a circle) or s_o [m] (a shape); normal and point (2, C); u, v [m], phi [rad] per phalanx
+        (Σn,) of a circle, per contact of a shape, at ``z`` (Nz,)."""
         if ref is None:
             ref = (np.zeros(self.C), np.zeros(self.C), 0.0)
         out = self.sys.call(self.sys.geometry, z, self.params(np.zeros(2), ref))
-        gap, delta, s_f, alpha, normal, point, u, v, phi = out
         return {
-            "gap": gap.ravel(),
-            "delta": delta.ravel(),
-            "s_f": s_f.ravel(),
-            "alpha": alpha.ravel(),
-            "normal": normal[0],
-            "point": point[0],
-            "u": u.ravel(),
-            "v": v.ravel(),
-            "phi": phi.ravel(),
+            name: (val[0] if name in ("normal", "point") else val.ravel())
+            for name, val in zip(self.sys.geometry_names, out)
         }
 
     def reference(self, z):
-        """``(s_f (C,), α (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
+        """``(s_f (C,), α or s_o (C,), φ)`` at ``z``: where the slip of the next step is measured from."""
         g = self.geometry(z)
-        return (g["s_f"], g["alpha"], float(z[-1]))
+        return (g["s_f"], g[self.sys.geometry_names[3]], float(z[-1]))
 
     # -- the exact step on an active set ---------------------------------------------------------
     def newton(self, y0, P, masks):
@@ -205,7 +127,7 @@ class StepSolver:
                 if res > 1e3 * last:
                     return y, False
             last = res
-            dy = np.linalg.lstsq(J, -E, rcond=1e-13)[0]
+            dy = self.newton_step(y, E, J, masks)
             # damp huge object/joint steps (Newton from a poor guess)
             zstep = np.max(np.abs(dy[: self.Nz]))
             if zstep > 0.2:
@@ -215,6 +137,20 @@ class StepSolver:
         # accept what the independent check will accept
         E, _ = self.sys.call(self.sys.kkt, y, P, self.mu, active, stick, sgn, bmask, bval)
         return y, bool(np.max(np.abs(E)) <= 0.1 * self.opt.residual_tol)
+
+    def newton_step(self, y, E, J, masks):
+        """The least-squares Newton step ``J dy = −E``.  On a shape, whose candidate pairs are many
+        and mostly open, the multipliers the active set holds at zero (open contacts' λ, τ where not
+        stuck, ν of free coordinates: rows that read ``y_i = 0``) step to zero exactly and the rest
+        is solved on the remaining rows, the same step where ``J`` is regular."""
+        if self.shape is None:
+            return np.linalg.lstsq(J, -E, rcond=1e-13)[0]
+        active, stick, bmask = masks[0], masks[1], masks[3]
+        keep = np.r_[np.ones(self.Nz, bool), active > 0.5, stick > 0.5, bmask > 0.5]
+        dy = -y.copy()
+        rhs = -E[keep] - J[np.ix_(keep, ~keep)] @ dy[~keep]
+        dy[keep] = np.linalg.lstsq(J[np.ix_(keep, keep)], rhs, rcond=1e-13)[0]
+        return dy
 
     def unpack_y(self, y):
         """``z (Nz), λ (C), τ (C), ν (Nz)`` of a step vector."""
@@ -292,7 +228,9 @@ class StepSolver:
         ftan = -zeta  # friction force on the object along t
         lam_c = np.where(active, lam, 0.0)
         res = 0.0
-        for f, (d, n) in enumerate(zip(self.hand.fingers, self.ns)):
+        if self.shape is not None:
+            res = shaped_check(self, z, g, lam_c, ftan, nu, load_vec)
+        for f, (d, n) in enumerate(zip(self.hand.fingers, self.ns) if self.shape is None else ()):
             a, b = self.sys.offsets[f], self.sys.offsets[f + 1]
             q = z[a:b]
             fc = np.zeros(2 * n)
@@ -305,12 +243,13 @@ class StepSolver:
                 )
             ).ravel()
             res = max(res, float(np.max(np.abs(r))))
-        n_ = g["normal"]
-        t_ = np.stack([n_[1], -n_[0]])
-        force = n_ @ lam_c + t_ @ ftan + load_vec
-        res = max(res, float(np.max(np.abs(force))))
-        if not self.fix_phi:
-            res = max(res, abs(float(self.R * np.sum(ftan))))
+        if self.shape is None:
+            n_ = g["normal"]
+            t_ = np.stack([n_[1], -n_[0]])
+            force = n_ @ lam_c + t_ @ ftan + load_vec
+            res = max(res, float(np.max(np.abs(force))))
+            if not self.fix_phi:
+                res = max(res, abs(float(self.R * np.sum(ftan))))
         cone = float(np.max(np.abs(ftan) - self.mu * lam_c))
         state = np.where(~active, 0, np.where(stick, 1, 2))
         # a slipping contact that did not move is at the limit of sticking: call it stuck
@@ -333,7 +272,7 @@ class StepSolver:
             return None, "check"
         if np.max(np.abs(z[-3:-1] - z_prev[-3:-1])) > o.trust:
             return None, "jump"
-        if not (lam_c[:-1] > o.force_tol).any():
+        if not (lam_c[self.finger_contact] > o.force_tol).any():
             return None, "lost"
         nu = y[self.Nz + 2 * self.C :]
         bmask, bval = masks[3], masks[4]
@@ -362,7 +301,6 @@ class StepSolver:
     def solve_active(self, y0, P, masks, ref, locked, load_vec, s, z_prev):
         """Newton on ``masks`` from ``y0``, then corrections of the active set (at most
         ``active_set_rounds``, stopping when they cycle).  Returns a checked StepState or None."""
-        """Newton + active-set corrections from ``masks``; returns a StepState or None."""
         seen = set()
         for _ in range(self.opt.active_set_rounds):
             key = b"".join(np.asarray(m, float).tobytes() for m in masks[:4])
@@ -464,6 +402,7 @@ class StepSolver:
         masks[3] = np.where(locked, 1.0, masks[3])
         masks[4] = np.where(locked, lockval, masks[4])
         released = (prev.bound == 2) & ~locked
+        released[-1] &= not self.fix_phi  # a held rotation is no brake: it never releases
         masks[3] = np.where(released, 0.0, masks[3])
         masks = tuple(masks)
         st = self.solve_active(prev.y, P, masks, ref, locked, load_vec, s, prev.z)
@@ -484,3 +423,6 @@ class StepSolver:
             lam_bar = np.maximum(lam, 0.0)
         self.n_solves["failed"] += 1
         return None
+
+
+__all__ = ["STATES", "FrictionOptions", "StepSolver", "StepState"]
