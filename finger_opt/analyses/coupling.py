@@ -25,7 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..model.hand import Hand
-from ..model.shape import circle, gap
+from ..model.shape import Shape, circle, gap
 from ..statics.coupled import solve_hand
 from ..statics.coupled_model import phalanx_shapes, proper_outlines
 from ..statics.options import SolverOptions
@@ -154,6 +154,7 @@ def couple(hf, hand: Hand, radius: float, tendon, coupled: bool | None, options:
     M = hf.points.shape[0]
     out = replace(
         hf,
+        moment=None if hf.moment is None else hf.moment.copy(),
         force=hf.force.copy(),
         finger_force=hf.finger_force.copy(),
         contacts=hf.contacts.copy(),
@@ -179,8 +180,12 @@ def couple(hf, hand: Hand, radius: float, tendon, coupled: bool | None, options:
     for k in todo:
         if bar is not None:
             bar.update(1)
-        he = solve_hand(hand, circle(radius, hf.points[k]), float(ften[k]), options)
+        # the object at the point: a circle's radius, or a shape held at its angle
+        obj = radius.placed(hf.points[k], radius.angle) if isinstance(radius, Shape) else circle(radius, hf.points[k])
+        he = solve_hand(hand, obj, float(ften[k]), options)
         out.coupled[k] = True
+        if out.moment is not None:  # (the coupled answer's moment on the object is not computed)
+            out.moment[k] = np.nan
         out.ok[k] = he.converged
         out.reason[k] = "" if he.converged else f"coupled: {he.reason}"
         out.finger_force[:, k] = he.finger_force if he.converged else 0.0

@@ -32,7 +32,7 @@ def hand_forces_for_problem(problem) -> HandForces:
     return hand_forces(
         problem.hand,
         np.asarray(problem.object_center, float)[None],
-        problem.object_radius,
+        problem.object,
         problem.tendon,
         coupled=field_coupling(problem),
     )
@@ -47,7 +47,7 @@ def force_field_for_problem(problem, progress: bool | None = None) -> ForceField
         problem.hand,
         problem.xs,
         problem.ys,
-        problem.object_radius,
+        problem.object,
         problem.tendon,
         progress=progress,
         coupled=field_coupling(problem),
