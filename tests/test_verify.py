@@ -372,6 +372,21 @@ def test_pullout_file_free_and_locked_within_3_percent(capsys):
 
 
 @pytest.mark.slow
+def test_a_tube_held_from_turning_agrees(tmp_path, capsys):
+    """The bundled file with the tube held from turning, free and with joint 2 locked, at 60°: finger-opt's
+    fixed-rotation pullout agrees with MuJoCo's (it did not while the first predictor step released the
+    held rotation, which made the locked pull end in a snap)."""
+    fixed = tmp_path / "fixed.yaml"
+    text = PULLOUT.read_text()
+    assert text.count("object_rotation: free") == 1
+    fixed.write_text(text.replace("object_rotation: free", "object_rotation: fixed"))
+    assert main(["verify", str(fixed), "--pullout", "--angles-deg", "60", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    forces = [r for r in data["rows"] if r["quantity"] == "pullout force"]
+    assert len(forces) == 2 and all(r["agrees"] for r in data["rows"]), data["rows"]
+
+
+@pytest.mark.slow
 def test_a_tube_that_cannot_turn_is_not_the_file():
     """The old export's object only slid: against finger-opt's freely turning tube it holds
     20 % more at 30°.  With the rotation the file asks for it agrees; and a tube held from
