@@ -31,7 +31,7 @@ from ..errors import ConfigError
 from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.scene import Scene
-from ..model.shape import Shape, circle_radius
+from ..model.shape import HoldsObject, Shape
 from ..units import MM_TO_M
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerDesignSpec, finger_design, locked_angles
@@ -130,7 +130,7 @@ class HandProblemSpec(BaseModel):
 
 
 @dataclass(frozen=True)
-class HandProblem:
+class HandProblem(HoldsObject):
     """A validated hand problem in SI units.
 
     Attributes
@@ -202,16 +202,6 @@ class HandProblem:
     increment: float = 0.1
     coupled: bool | None = None
     kind: ClassVar[str] = "hand"
-
-    @property
-    def object_center(self) -> np.ndarray:
-        """The object's centre (2,) [m]: the pull-in position and pullout start."""
-        return self.object.center
-
-    @property
-    def object_radius(self) -> float:
-        """A circular object's radius [m] (``TypeError`` for another shape)."""
-        return circle_radius(self.object)
 
     @property
     def designs(self) -> list:

@@ -19,7 +19,7 @@ from pydantic import BaseModel, Field, model_validator
 from ..model.design import FingerDesign
 from ..model.hand import Hand
 from ..model.scene import Scene
-from ..model.shape import Shape, circle_radius
+from ..model.shape import HoldsObject, Shape
 from .brakes import BrakeSettings, BrakesSpec, brake_settings
 from .finger import FingerSpec, finger_design, locked_angles
 from .objects import ObjectSpec, object_shape
@@ -45,7 +45,7 @@ class ProblemSpec(BaseModel):
 
 
 @dataclass(frozen=True)
-class FingerProblem:
+class FingerProblem(HoldsObject):
     """A validated finger problem in SI units (a ``finger:`` file).
 
     Attributes
@@ -75,16 +75,6 @@ class FingerProblem:
     source: str = ""
     brakes: Optional[BrakeSettings] = None
     kind: ClassVar[str] = "finger"
-
-    @property
-    def object_center(self) -> np.ndarray:
-        """The object's centre (2,) [m]."""
-        return self.object.center
-
-    @property
-    def object_radius(self) -> float:
-        """A circular object's radius [m] (``TypeError`` for another shape)."""
-        return circle_radius(self.object)
 
     @property
     def designs(self) -> list[FingerDesign]:

@@ -8,15 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from .friction import FrictionModel
 from .hand import Hand
-from .shape import Shape, circle_radius
+from .shape import HoldsObject, Shape
 
 
 @dataclass(frozen=True)
-class Scene:
+class Scene(HoldsObject):
     """A hand around an object (SI).
 
     Attributes
@@ -37,16 +35,6 @@ class Scene:
     tendon: float
     friction: FrictionModel | None = None
     name: str = ""
-
-    @property
-    def object_center(self) -> np.ndarray:
-        """The object's centre (2,) [m]."""
-        return self.object.center
-
-    @property
-    def object_radius(self) -> float:
-        """A circular object's radius [m] (``TypeError`` for another shape)."""
-        return circle_radius(self.object)
 
     @property
     def fingers(self) -> list:

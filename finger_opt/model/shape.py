@@ -119,6 +119,22 @@ def circle_radius(shape: Shape, what: str = "this analysis") -> float:
     return shape.radius
 
 
+class HoldsObject:
+    """A problem or scene whose object is its ``object`` attribute (a placed :class:`Shape`)."""
+
+    object: Shape
+
+    @property
+    def object_center(self) -> np.ndarray:
+        """The object's centre (2,) [m]."""
+        return self.object.center
+
+    @property
+    def object_radius(self) -> float:
+        """A circular object's radius [m] (:class:`~finger_opt.errors.NeedsCircle` for another shape)."""
+        return circle_radius(self.object)
+
+
 def rotation(angle: float) -> np.ndarray:
     """``R(θ)`` (2, 2): turns a vector counter-clockwise by ``θ`` [rad]."""
     c, s = math.cos(angle), math.sin(angle)
