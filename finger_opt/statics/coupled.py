@@ -80,6 +80,8 @@ MAX_LEVEL_STEPS = 64
 # single finger's: two fingertips close on each other twice as fast as one on the object).
 ARMIJO = 1e-4
 LINE_SEARCH_STEPS = 30
+# Samples of a checked segment evaluated by one kernel call.
+SAMPLE_BLOCK = 64
 
 
 def _check_bifurcation(sys: HandSystem, za, zb, f) -> None:
@@ -195,21 +197,28 @@ def _descend(sys: HandSystem, z, f, tol, iterates: list | None = None):
 
 
 def _segment_clear(sys: HandSystem, za, zb) -> tuple[bool, float]:
-    """The straight-segment rule of the module's docstring: (clean, deepest sampled gap)."""
+    """The straight-segment rule of the module's docstring: (clean, deepest sampled gap, up to the
+    first failing sample).  The samples are evaluated in blocks of ``SAMPLE_BLOCK``, one kernel
+    call each, and read in order: the answer is the sample-by-sample one."""
     dz = zb - za
     cut = SNAP_DEPTH * sys.radii
     spacing = cut / 8
     samples = int(np.ceil(np.max(sys.body_motion(dz) / spacing))) + 1
-    worst = np.inf
-    for i, s in enumerate(np.linspace(0.0, 1.0, samples + 1)):
-        # The exact gap at the first sample; after it the candidate pairs' smallest gap, which
-        # is the exact one while the cores stay apart: a sample that passes keeps the cores
-        # more than (1 − SNAP_DEPTH)(r_A + r_B) + spacing / 2 apart, farther than the bodies
-        # move before the next sample.
-        g = sys.body_gaps(za + s * dz) if i == 0 else sys.pair_body_gaps(za + s * dz)
-        worst = min(worst, float(g.min()))
-        if np.any(g < -cut + spacing / 2):
-            return False, worst
+    s = np.linspace(0.0, 1.0, samples + 1)
+    # The exact gap at the first sample; after it the candidate pairs' smallest gap, which
+    # is the exact one while the cores stay apart: a sample that passes keeps the cores
+    # more than (1 − SNAP_DEPTH)(r_A + r_B) + spacing / 2 apart, farther than the bodies
+    # move before the next sample.
+    g0 = sys.body_gaps(za)
+    worst = float(g0.min())
+    if np.any(g0 < -cut + spacing / 2):
+        return False, worst
+    for a in range(1, s.size, SAMPLE_BLOCK):
+        G = sys.pair_body_gaps(za + s[a : a + SAMPLE_BLOCK, None] * dz)
+        bad = np.flatnonzero(np.any(G < -cut + spacing / 2, axis=1))
+        if bad.size:
+            return False, min(worst, float(G[: bad[0] + 1].min()))
+        worst = min(worst, float(G.min()))
     return True, worst
 
 

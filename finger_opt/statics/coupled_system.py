@@ -1,7 +1,16 @@
 """The numeric hand of the coupled solver (:mod:`.coupled`): unknowns, limits, the hand's Functions
-(:mod:`.coupled_model`), the exact gaps and the motion bounds."""
+(:mod:`.coupled_model`) as compiled kernels, the exact gaps and the motion bounds.
+
+The hand's Functions are evaluated as :class:`~.packed.Packed` kernels kept across processes
+(:func:`~.packed.stored`): one stacked input row per evaluation, no ``DM`` conversion, and a C
+loop over rows, so that a segment's samples or a line search's trials cost one call.  CasADi's
+virtual machine spent 0.2 ms a ``hand_value`` call on the bundled hands, most of the coupled
+solve's time.  Without a compiler the same Functions run in the virtual machine (same answers).
+"""
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
@@ -18,11 +27,34 @@ from .coupled_model import (
     stacked_outlines,
 )
 from .options import SolverOptions
+from .packed import Packed, stored
 
 # A joint within this of a limit [rad] is at it; the polish starts with the joints within
 # NEAR_LIMIT of a stop held at it.
 AT_LIMIT = 1e-12
 NEAR_LIMIT = 1e-6
+
+
+@lru_cache(maxsize=None)
+@stored
+def hand_value_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int, compile: bool = True) -> Packed:
+    """Packed ``hand_value`` (:func:`~.coupled_model.hand_functions`): ``V`` and every pair's gap."""
+    return Packed(hand_functions(layouts, object_count)["hand_value"], scalars=("V",), compile=compile)
+
+
+@lru_cache(maxsize=None)
+@stored
+def hand_kkt_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int, compile: bool = True) -> Packed:
+    """Packed ``hand_kkt`` (:func:`~.coupled_model.hand_functions`), its matrices as matrices."""
+    matrices = ("dgap", "hess_L", "normal", "point_a", "point_b")
+    return Packed(hand_functions(layouts, object_count)["hand_kkt"], scalars=("V",), matrices=matrices, compile=compile)
+
+
+def _evaluate(kernel: Packed, rows: np.ndarray) -> list[np.ndarray]:
+    """``kernel`` at each row of ``rows`` (m, inputs stacked): its outputs split, first axis m."""
+    if kernel.batch is not None:
+        return kernel.split(kernel.batch(rows).T)
+    return kernel.split(np.asarray(kernel.fn.map(rows.shape[0])(rows.T)))
 
 
 class NotConverged(Exception):
@@ -40,15 +72,19 @@ class HandSystem:
         self.hand, self.obj, self.tendon, self.opt = hand, obj, float(tendon), opt
         self.ns = tuple(d.n for d in hand.fingers)
         self.layouts = tuple(layout(d) for d in hand.fingers)
-        self.fn = hand_functions(self.layouts, obj.count)
+        self.value_kernel = hand_value_kernel(self.layouts, obj.count)
+        self.kkt_kernel = hand_kkt_kernel(self.layouts, obj.count)
         self.bps = body_pairs(self.layouts, obj.count)
         self.m = self.bps[-1].offset + len(self.bps[-1].pairs)
-        self.geo = (
-            stacked_designs(hand.fingers),
-            stacked_outlines(hand.fingers),
-            obj.vertices.T,
-            obj.radius,
-            obj.pose,
+        # the kernels' inputs after z (and lam), stacked as Packed stacks them (column-major)
+        self.geo = np.concatenate(
+            [
+                stacked_designs(hand.fingers),
+                stacked_outlines(hand.fingers),
+                np.asarray(obj.vertices, float).ravel(),
+                [obj.radius],
+                np.asarray(obj.pose, float),
+            ]
         )
         cat = lambda get: np.concatenate([np.asarray(get(d), float) for d in hand.fingers])  # noqa: E731
         self.lo, self.hi = cat(lambda d: d.lower), cat(lambda d: d.upper)
@@ -83,17 +119,23 @@ class HandSystem:
         q = np.clip(self.p + f * self.r / self.k, self.lo_eff, self.hi_eff)
         return np.where(self.fixed, self.locked, q)
 
+    def values(self, Z, f) -> tuple[np.ndarray, np.ndarray]:
+        """The potential (m,) [J] and every pair's gap (m, pairs) [m] at each row of ``Z`` (m, Σn)."""
+        Z = np.atleast_2d(np.asarray(Z, float))
+        rows = np.hstack([Z, np.broadcast_to(np.r_[self.geo, f], (Z.shape[0], self.geo.size + 1))])
+        V, g = _evaluate(self.value_kernel, rows)
+        return V, g
+
     def value(self, z, f):
-        V, g = self.fn["hand_value"](z, *self.geo, f)
-        return float(np.asarray(V).item()), np.asarray(g).ravel()
+        V, g = self.values(z, f)
+        return float(V[0]), g[0]
 
     def kkt(self, z, lam, f) -> dict:
-        out = self.fn["hand_kkt"](z, lam, *self.geo, f)
+        row = np.concatenate([np.asarray(z, float), np.asarray(lam, float), self.geo, [f]])[None]
+        out = _evaluate(self.kkt_kernel, row)
         names = ("V", "grad_V", "gap", "dgap", "hess_L", "t", "normal", "point_a", "point_b")
-        d = {k: np.asarray(v) for k, v in zip(names, out)}
-        for k in ("grad_V", "gap", "t"):
-            d[k] = d[k].ravel()
-        d["V"] = float(d["V"].item())
+        d = {k: v[0] for k, v in zip(names, out)}
+        d["V"] = float(d["V"])
         return d
 
     def shapes(self, z):
@@ -107,9 +149,11 @@ class HandSystem:
 
     def pair_body_gaps(self, z) -> np.ndarray:
         """The smallest candidate-pair gap of every body pair [m]: the exact gap where the two
-        bodies' cores are apart (see :mod:`finger_opt.model.shape`)."""
-        g = self.value(z, self.tendon)[1]
-        return np.minimum.reduceat(g, [bp.offset for bp in self.bps])
+        bodies' cores are apart (see :mod:`finger_opt.model.shape`).  ``z`` (Σn,) gives
+        (body pairs,); postures in rows (m, Σn) give (m, body pairs)."""
+        g = self.values(z, self.tendon)[1]
+        g = np.minimum.reduceat(g, [bp.offset for bp in self.bps], axis=1)
+        return g if np.ndim(z) == 2 else g[0]
 
     def body_motion(self, dz) -> np.ndarray:
         """Bound on each body pair's relative motion for a joint change ``dz`` [m]."""
