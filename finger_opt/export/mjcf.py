@@ -20,13 +20,16 @@ where the quasi-static analyses say:
   the model as the numeric ``f{i}_brake_limit_Nm``; with
   ``brakes="frictionloss"`` a braked joint instead gets
   ``frictionloss = brake_limit_Nm`` (a brake that slips above its limit);
-* the object is a cylinder along z (its section is the planar model's
-  circle): welded in place (``fixed``), or free to slide in x and y
-  (``translate``), or to slide and turn about z (``free``, no rolling
-  resistance);
+* the object is a prism along z whose section is the planar model's shape
+  (a circle a cylinder, a box a ``box``, another polygon a ``mesh``; a
+  profiled phalanx likewise, see :mod:`.geoms`): welded in place (``fixed``),
+  or free to slide in x and y (``translate``), or to slide and turn about z
+  (``free``, no rolling resistance);
 * contacts are explicit ``pair`` elements, object–phalanx and object–palm, each
   with its own Coulomb coefficient from the ``friction:`` block (frictionless
-  without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`);
+  without one), stiff (:data:`CONTACT_SOLREF`, :data:`CONTACT_SOLIMP`), and
+  with the ``margin`` that grows the geoms' cores by the radii they do not
+  carry (:mod:`.geoms`; 0 for circles and capsules);
   phalanges do not collide with the palm, nor with each other (as superposition
   has them) unless the hand is coupled: then every two phalanges of different
   fingers get a frictionless (or the ``friction:`` block's) pair, as
@@ -48,6 +51,8 @@ from ..config.kinds import KINDS, exporting_kinds
 from ..errors import ConfigError
 from ..model.design import FingerDesign
 from ..model.scene import Scene
+from ..model.shape import Shape, circle
+from .geoms import MESH_SKIN, add_object_geoms, add_phalanx_geoms, is_mesh
 
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
@@ -74,7 +79,6 @@ PHALANX_MASS = 0.01  # kg; the quasi-static model has no inertia: small, arbitra
 OBJECT_MASS = 0.01  # kg
 ARMATURE = 1e-5  # kg·m² per joint (rotor-like inertia, keeps the chain well conditioned)
 QUASI_STATIC_DAMPING_RATIO = 2.0  # each joint's damping ≥ 2 × critical for its spring and inertia
-OBJECT_LENGTH = 0.1  # m, the cylinder's length along z
 OBJECT_MOTIONS = ("fixed", "translate", "free")
 
 
@@ -119,9 +123,11 @@ def hand_spec(
     Parameters
     ----------
     fingers : sequence of FingerDesign
-    object_center : array_like, shape (2,)
-        [m]
-    object_radius : float
+        A design's ``profiles`` (where it has them) become its phalanges' geoms.
+    object_center : array_like, shape (2,), or Shape
+        The circle's centre [m], or the placed object itself (then
+        ``object_radius`` is None).
+    object_radius : float or None
         [m]
     tendon : float
         Tendon tension of every finger, the keyframe's control [N].
@@ -181,26 +187,21 @@ def hand_spec(
         conaffinity=0,
     )
 
-    c = np.asarray(object_center, float)
-    R = float(object_radius)
+    shape = object_shape(object_center, object_radius)
+    c = shape.center
     obj = world.add_body(name="object", pos=[c[0], c[1], 0.0])
     if object_motion != "fixed":
         obj.add_joint(name="object_x", type=mj.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0])
         obj.add_joint(name="object_y", type=mj.mjtJoint.mjJNT_SLIDE, axis=[0.0, 1.0, 0.0])
     if object_motion == "free":
         obj.add_joint(name="object_rotation", type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-    obj.add_geom(
-        name="object",
-        type=mj.mjtGeom.mjGEOM_CAPSULE,
-        size=[R, OBJECT_LENGTH / 2, 0.0],
-        mass=OBJECT_MASS,
-        contype=0,
-        conaffinity=0,
-        rgba=[0.8, 0.6, 0.2, 1.0],
-    )
+    object_geoms = add_object_geoms(s, obj, shape, OBJECT_MASS)
+    skin = MESH_SKIN if is_mesh(shape) else 0.0
     palm_mu = 0.0 if friction is None else float(friction.palm_mu)
-    _pair(s, "palm", palm_mu)
+    for og in object_geoms:
+        _pair(s, "palm", palm_mu, og.name, og.margin)
 
+    phalanx_geoms = [[] for _ in fingers]  # per finger and phalanx: its geoms (export.geoms.Geom)
     for fi, (d, lk, damp) in enumerate(zip(fingers, locked, damping)):
         if lk.shape != (d.n,) or damp.shape != (d.n,):
             raise ValueError(f"finger {fi + 1}: locked and damping need {d.n} values")
@@ -230,17 +231,10 @@ def hand_spec(
             jn.solimp_limit = list(LIMIT_SOLIMP)
             if brakes == "frictionloss" and d.brake_limit is not None and np.isfinite(lk[j]):
                 jn.frictionloss = float(d.brake_limit[j])
-            body.add_geom(
-                name=f"f{fi}_capsule{j + 1}",
-                type=mj.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[0.0, 0.0, 0.0, d.links[j], 0.0, 0.0],
-                size=[d.pad_radius, 0.0, 0.0],
-                mass=PHALANX_MASS,
-                contype=0,
-                conaffinity=0,
-                rgba=[0.4, 0.4, 0.45, 1.0],
-            )
-            _pair(s, f"f{fi}_capsule{j + 1}", float(mus[j]))
+            phalanx_geoms[fi].append(add_phalanx_geoms(s, body, fi, j, d, PHALANX_MASS, skin))
+            for pg in phalanx_geoms[fi][j]:
+                for og in object_geoms:
+                    _pair(s, pg.name, float(mus[j]), og.name, og.margin + pg.margin)
             tendon_el.wrap_joint(f"f{fi}_q{j + 1}", float(d.pulley_radii[j]))
             if brakes == "locked" and np.isfinite(lk[j]):
                 _lock(s, mj, f"f{fi}_brake{j + 1}", f"f{fi}_q{j + 1}", float(lk[j]), True)
@@ -253,7 +247,7 @@ def hand_spec(
         if d.brake_limit is not None:
             s.add_numeric(name=f"f{fi}_brake_limit_Nm", data=[float(v) for v in d.brake_limit])
     if coupled:
-        _finger_finger_pairs(s, fingers, friction)
+        _finger_finger_pairs(s, fingers, friction, phalanx_geoms)
     qpos = [] if object_motion == "fixed" else [0.0] * (3 if object_motion == "free" else 2)
     for d, lk in zip(fingers, locked):
         qpos += list(np.where(np.isfinite(lk), lk, d.open_posture))
@@ -261,38 +255,56 @@ def hand_spec(
     return s
 
 
-def _pair(s, geom: str, mu: float) -> None:
+def object_shape(object_center, object_radius) -> Shape:
+    """The placed object: ``object_center`` itself where it is a :class:`Shape` (``object_radius``
+    None), else the circle of ``object_radius`` about ``object_center`` [m]."""
+    if isinstance(object_center, Shape):
+        if object_radius is not None:
+            raise ValueError("give the object as a Shape or as a centre and a radius, not both")
+        return object_center
+    return circle(float(object_radius), np.asarray(object_center, float))
+
+
+def _pair(s, geom: str, mu: float, obj: str = "object", margin: float = 0.0) -> None:
+    """The contact pair of ``geom`` with the object's geom ``obj``; ``margin`` [m] grows their cores."""
     condim, fr = _friction_row(mu)
-    s.add_pair(
-        name=f"object_{geom}",
+    pair = s.add_pair(
+        name=f"object_{geom}" if obj == "object" else f"{obj}_{geom}",
         geomname1=geom,
-        geomname2="object",
+        geomname2=obj,
         condim=condim,
         friction=fr,
         solref=list(CONTACT_SOLREF),
         solimp=list(CONTACT_SOLIMP),
     )
+    if margin > 0:
+        pair.margin = float(margin)
 
 
-def _finger_finger_pairs(s, fingers: Sequence[FingerDesign], friction: FrictionModel | None) -> None:
+def _finger_finger_pairs(s, fingers: Sequence[FingerDesign], friction: FrictionModel | None, geoms) -> None:
     """A contact ``pair`` between every phalanx of finger i and every phalanx of a later finger k:
     ``f{i}_f{k}_capsule{j}_{l}``, as stiff as the object's, with the smaller of the two phalanges'
-    Coulomb coefficients (frictionless without a ``friction:`` block)."""
+    Coulomb coefficients (frictionless without a ``friction:`` block), between their geoms
+    (``geoms[i][j]``, :class:`~.geoms.Geom`) with the margin of the radii the geoms do not carry."""
     for i, di in enumerate(fingers):
         for k in range(i + 1, len(fingers)):
             for j in range(di.n):
                 for l in range(fingers[k].n):  # noqa: E741
                     mu = 0.0 if friction is None else min(float(friction.mu[i][j]), float(friction.mu[k][l]))
                     condim, fr = _friction_row(mu)
-                    s.add_pair(
-                        name=f"f{i}_f{k}_capsule{j + 1}_{l + 1}",
-                        geomname1=f"f{i}_capsule{j + 1}",
-                        geomname2=f"f{k}_capsule{l + 1}",
-                        condim=condim,
-                        friction=fr,
-                        solref=list(CONTACT_SOLREF),
-                        solimp=list(CONTACT_SOLIMP),
-                    )
+                    for ga in geoms[i][j]:
+                        for gb in geoms[k][l]:
+                            pair = s.add_pair(
+                                name=f"f{i}_f{k}_capsule{j + 1}_{l + 1}",
+                                geomname1=ga.name,
+                                geomname2=gb.name,
+                                condim=condim,
+                                friction=fr,
+                                solref=list(CONTACT_SOLREF),
+                                solimp=list(CONTACT_SOLIMP),
+                            )
+                            if ga.margin + gb.margin > 0:
+                                pair.margin = float(ga.margin + gb.margin)
 
 
 def _lock(s, mj, name: str, joint: str, angle: float, active: bool) -> None:
@@ -377,8 +389,8 @@ def problem_spec(
     damping = quasi_static_damping(sc.fingers) if quasi_static else None
     return hand_spec(
         sc.fingers,
-        sc.object_center,
-        sc.object_radius,
+        sc.object,
+        None,
         sc.tendon,
         locked=sc.locked,
         friction=fr,
@@ -412,6 +424,7 @@ __all__ = [
     "hand_mjcf",
     "hand_spec",
     "load_mujoco",
+    "object_shape",
     "problem_scene",
     "problem_spec",
     "quasi_static_damping",
