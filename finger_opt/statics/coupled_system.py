@@ -1,11 +1,12 @@
 """The numeric hand of the coupled solver (:mod:`.coupled`): unknowns, limits, the hand's Functions
-(:mod:`.coupled_model`) as compiled kernels, the exact gaps and the motion bounds.
+(:mod:`.coupled_model`) as packed kernels, the exact gaps and the motion bounds.
 
-The hand's Functions are evaluated as :class:`~.packed.Packed` kernels kept across processes
-(:func:`~.packed.stored`): one stacked input row per evaluation, no ``DM`` conversion, and a C
-loop over rows, so that a segment's samples or a line search's trials cost one call.  CasADi's
-virtual machine spent 0.2 ms a ``hand_value`` call on the bundled hands, most of the coupled
-solve's time.  Without a compiler the same Functions run in the virtual machine (same answers).
+The hand's Functions are evaluated as :class:`~.packed.Packed` kernels: one stacked input row
+per evaluation instead of nine arguments converted to ``DM`` and back (most of a call's cost in
+CasADi's virtual machine).  ``hand_value``, called 200–400 times a solve, is compiled (0.4 s per
+hand layout, kept across processes by :func:`~.packed.stored`) with a C loop over rows, so that
+a segment's samples cost one call.  Without a compiler it runs in the virtual machine (same
+answers).
 """
 
 from __future__ import annotations
@@ -43,18 +44,21 @@ def hand_value_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int, c
 
 
 @lru_cache(maxsize=None)
-@stored
-def hand_kkt_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int, compile: bool = True) -> Packed:
-    """Packed ``hand_kkt`` (:func:`~.coupled_model.hand_functions`), its matrices as matrices."""
+def hand_kkt_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int) -> Packed:
+    """Packed ``hand_kkt`` (:func:`~.coupled_model.hand_functions`), its matrices as matrices, in
+    CasADi's virtual machine: compiling it costs 6–17 s per hand layout and, once its call
+    converts one stacked column instead of nine arguments, gains nothing measurable (it is
+    called about 70 times a solve, ``hand_value`` 200–400 times)."""
     matrices = ("dgap", "hess_L", "normal", "point_a", "point_b")
-    return Packed(hand_functions(layouts, object_count)["hand_kkt"], scalars=("V",), matrices=matrices, compile=compile)
+    return Packed(hand_functions(layouts, object_count)["hand_kkt"], scalars=("V",), matrices=matrices, compile=False)
 
 
 def _evaluate(kernel: Packed, rows: np.ndarray) -> list[np.ndarray]:
     """``kernel`` at each row of ``rows`` (m, inputs stacked): its outputs split, first axis m."""
     if kernel.batch is not None:
         return kernel.split(kernel.batch(rows).T)
-    return kernel.split(np.asarray(kernel.fn.map(rows.shape[0])(rows.T)))
+    fn = kernel.fn if rows.shape[0] == 1 else kernel.fn.map(rows.shape[0])
+    return kernel.split(np.asarray(fn(rows.T)))
 
 
 class NotConverged(Exception):
