@@ -9,7 +9,12 @@ the joint limits as bounds) from the open posture.  IPOPT finds *a* local minimu
 necessarily the one the hand closes into; the table counts where it agrees with the coupled
 answer.  Prints ms per point and the ratios.
 
-    python benchmarks/bench_coupled.py [--grid 15]
+First, the whole field of the problem file as ``finger-opt field`` computes it, timed twice side by
+side: superposed (``coupled=False``) and ``auto`` (``coupled=None``: superposition, then the points
+where superposed fingers cross re-solved as one hand), with the ratio of their wall times (the
+issue's target for ``auto``: at most 10).
+
+    python benchmarks/bench_coupled.py [--grid 15] [--no-field]
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from finger_opt.analyses.coupling import superposed_finger_gaps
-from finger_opt.analyses.field import hand_forces
+from finger_opt.analyses.field import force_field, hand_forces
 from finger_opt.config.hand import load_hand_problem
 from finger_opt.statics.coupled import solve_hand
 from finger_opt.statics.coupled_model import hand_functions, layout, stacked_designs, stacked_outlines
@@ -42,11 +47,40 @@ def ipopt_hand(hand, obj) -> tuple[ca.Function, list]:
     return ca.nlpsol("hand", "ipopt", {"x": z, "p": p, "f": V, "g": g}, opts), int(g.numel())
 
 
+def field_rows(prob) -> None:
+    """The file's field superposed and auto, side by side (each once after a warm-up of both)."""
+    hand = prob.hand
+
+    def run(coupled):
+        t0 = time.perf_counter()
+        ff = force_field(hand, prob.xs, prob.ys, prob.object_radius, prob.tendon, progress=False, coupled=coupled)
+        return time.perf_counter() - t0, ff
+
+    # warm-up: the kernels of both methods built (and compiled, once per machine)
+    hand_forces(hand, np.array([[0.0, 0.1]]), prob.object_radius, prob.tendon, coupled=True)
+    t_sup, sup = run(False)
+    t_auto, auto = run(None)
+    h = auto.forces
+    changed = int(h.coupled.sum())
+    diff = np.linalg.norm(h.force - h.superposition_force, axis=1)[h.coupled & h.ok]
+    print(
+        f"field of {prob.xs.size}×{prob.ys.size} points ({int(sup.forces.ok.sum())} valid): "
+        f"auto re-solved {changed} coupled, largest change {diff.max(initial=0.0):.3g} N"
+    )
+    print(f"{'field':>34} {'wall s':>9} {'ratio to superposed':>20}")
+    print(f"{'superposed (coupled: false)':>34} {t_sup:9.2f} {1.0:20.1f}")
+    print(f"{'auto (coupled: auto)':>34} {t_auto:9.2f} {t_auto / t_sup:20.1f}")
+    print(f"{'auto, per re-solved point':>34} {(t_auto - t_sup) / max(changed, 1) * 1e3:8.1f}ms")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--grid", type=int, default=15, help="grid points per axis over the file's field")
+    ap.add_argument("--no-field", action="store_true", help="skip the whole-field rows")
     args = ap.parse_args()
     prob = load_hand_problem(ROOT / "problems" / "aukes2014_spacing_33.yaml")
+    if not args.no_field:
+        field_rows(prob)
     hand = prob.hand
     X, Y = np.meshgrid(np.linspace(prob.xs[0], prob.xs[-1], args.grid), np.linspace(prob.ys[0], prob.ys[-1], args.grid))
     grid = np.c_[X.ravel(), Y.ravel()]
