@@ -30,7 +30,7 @@ from ..statics.coupled import solve_hand
 from ..statics.coupled_model import phalanx_shapes, proper_outlines
 from ..statics.options import SolverOptions
 
-# Coupled re-solves (about 0.3 s each) above which a progress bar is shown.
+# Coupled re-solves (about 50 ms each) above which a progress bar is shown.
 PROGRESS_POINTS = 20
 
 
