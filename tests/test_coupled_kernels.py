@@ -127,3 +127,34 @@ def test_study2_coupled_answers_are_pinned(study2, index):
     assert he.converged, he.reason
     for q, ref in zip(he.q, PINNED[index]):
         np.testing.assert_allclose(q, ref, rtol=0, atol=1e-12)
+
+
+def test_coupled_spacing_sweep_solves_every_design_as_one_hand():
+    """sweeps/base_spacing_coupled.yaml is base_spacing.yaml's sweep with every design coupled (the
+    superposed sweep's are auto); at its smallest spacing the coupled field answers where the
+    superposed fingers cross, differently from superposition."""
+    from finger_opt.analyses.coupling import superposed_finger_gaps
+    from finger_opt.analyses.field import hand_forces
+    from finger_opt.analyses.field_analysis import field_coupling
+    from finger_opt.config.kinds import KINDS
+    from finger_opt.studies.spec import load_study
+
+    def problems(name):
+        s = load_study(ROOT / "sweeps" / f"{name}.yaml")
+        return s, [KINDS[s.kind].parse(s.point_problem(v), s.source) for _, v in s.points()]
+
+    cs, coupled = problems("base_spacing_coupled")
+    ss, superposed = problems("base_spacing")
+    assert cs.grids[0].tolist() == ss.grids[0].tolist() and len(coupled) == 12
+    assert all(field_coupling(p) for p in coupled) and not any(field_coupling(p) for p in superposed)
+    p = coupled[0]
+    assert p.hand.fingers[0].base[0] == pytest.approx(0.020)  # the sweep's smallest spacing
+    X, Y = np.meshgrid(np.linspace(-0.06, 0.06, 5), np.linspace(0.09, 0.15, 3))
+    pts = np.c_[X.ravel(), Y.ravel()]
+    h = hand_forces(p.hand, pts, p.object_radius, p.tendon, coupled=field_coupling(p))
+    sup = hand_forces(p.hand, pts, p.object_radius, p.tendon, coupled=False)
+    q = [np.where(b.converged[:, None], b.q, np.nan) for b in sup.batches]
+    with np.errstate(invalid="ignore"):
+        crossing = sup.ok & h.ok & (superposed_finger_gaps(p.hand, q) < 0)
+    assert crossing.any() and h.coupled[crossing].all()
+    assert np.abs(h.force[crossing] - sup.force[crossing]).max() > 1e-3
