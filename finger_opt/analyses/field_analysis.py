@@ -22,8 +22,9 @@ def field_coupling(problem) -> bool:
     ``true``: the hand as one system wherever its fingers can touch; ``false`` and ``auto``:
     superposition.  ``auto``'s re-solve of the points where the superposed fingers pass through
     each other (``hand_forces(..., coupled=None)``) costs about 50 ms a point (a third of the
-    bundled Study II field's points: 17 s against 0.1 s superposed, ``benchmarks/bench_coupled.py``), so the problem files' default keeps superposition and
-    ``finger-opt field`` counts those points (``superposed_crossing_points``)."""
+    bundled Study II field's points: 17 s against 0.1 s superposed, ``benchmarks/bench_coupled.py``),
+    so the problem files' default keeps superposition and ``finger-opt field`` counts those points
+    (``superposed_crossing_points``)."""
     return getattr(problem, "coupled", None) is True
 
 
