@@ -95,6 +95,12 @@ def test_batched_segment_check_is_the_sample_by_sample_one(study2, monkeypatch, 
             got, ref = _segment_clear(sys, za, zb), _segment_clear_one_by_one(sys, za, zb)
             assert got == ref
             verdicts.add(got[0])
+            if got[0]:  # zb ended a clean segment: the next one starts without the exact gap
+                assert zb.tobytes() in sys.apart
+                zc = zb + rng.uniform(-0.3, 0.3, zb.size)
+                got, ref = _segment_clear(sys, zb, zc), _segment_clear_one_by_one(sys, zb, zc)
+                # the first sample's gap is the compiled pairs' instead of numpy's: equal to rounding
+                assert got[0] == ref[0] and got[1] == pytest.approx(ref[1], rel=0, abs=1e-15)
     assert verdicts == {True, False}
 
 

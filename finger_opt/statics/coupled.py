@@ -208,8 +208,9 @@ def _segment_clear(sys: HandSystem, za, zb) -> tuple[bool, float]:
     # The exact gap at the first sample; after it the candidate pairs' smallest gap, which
     # is the exact one while the cores stay apart: a sample that passes keeps the cores
     # more than (1 − SNAP_DEPTH)(r_A + r_B) + spacing / 2 apart, farther than the bodies
-    # move before the next sample.
-    g0 = sys.body_gaps(za)
+    # move before the next sample.  The end of a clean segment is such a sample (to
+    # rounding, far inside that margin), so a segment starting there needs no exact gap.
+    g0 = sys.pair_body_gaps(za) if za.tobytes() in sys.apart else sys.body_gaps(za)
     worst = float(g0.min())
     if np.any(g0 < -cut + spacing / 2):
         return False, worst
@@ -219,6 +220,7 @@ def _segment_clear(sys: HandSystem, za, zb) -> tuple[bool, float]:
         if bad.size:
             return False, min(worst, float(G[: bad[0] + 1].min()))
         worst = min(worst, float(G.min()))
+    sys.apart.add(np.asarray(zb, float).tobytes())
     return True, worst
 
 

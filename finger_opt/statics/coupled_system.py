@@ -111,6 +111,8 @@ class HandSystem:
         ]
         self.mirrored = mirror_images(hand)
         self.kappa = opt.kappa
+        # postures (z.tobytes()) that ended a clean checked segment: their cores are apart
+        self.apart: set[bytes] = set()
         self.iterations = 0
 
     def design(self, f: int):
