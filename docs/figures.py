@@ -272,6 +272,7 @@ def run_figures(names: list[str], write: bool, readme_path: Path = README, workd
 def main(argv=None) -> int:
     import readme_figures  # noqa: F401  (registers the figures)
     import readme_figures_analyses  # noqa: F401  (the analyses sections: brakes, pullout, focus)
+    import readme_figures_coupled  # noqa: F401  (finger–finger contact: Study II coupled)
     import readme_figures_speed  # noqa: F401  (the timing figures)
 
     ap = argparse.ArgumentParser(description="Generate (--write) or check (--check) the README's figures.")
