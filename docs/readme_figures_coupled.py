@@ -4,7 +4,7 @@ side by side."""
 
 from __future__ import annotations
 
-from figures import figure
+from figures import ROOT, figure
 from readme_figures import STUDY2, _image, _study
 
 STUDY2_COUPLED = "finger-opt sweep sweeps/base_spacing_coupled.yaml"
@@ -16,6 +16,39 @@ ACQUISITION_CHANGE = 1.0
 
 def _spacings(values) -> str:
     return ", ".join(f"{s:g}" for s in values) + " mm" if values else "no spacing"
+
+
+def _where_fingers_meet(ctx) -> str:
+    """Where the 33 mm hand's superposed fingers pass through each other, and its pull-in there
+    (said where neither metric changed)."""
+    import numpy as np
+
+    from finger_opt.analyses.coupling import superposed_finger_gaps
+    from finger_opt.analyses.field import force_field
+    from finger_opt.config.hand import load_hand_problem
+
+    n = ctx.n
+    p = load_hand_problem(ROOT / "problems" / "aukes2014_spacing_33.yaml")
+    h = force_field(p.hand, p.xs, p.ys, p.object_radius, p.tendon, progress=False, coupled=False).forces
+    q = [np.where(b.converged[:, None], b.q, np.nan) for b in h.batches]
+    with np.errstate(invalid="ignore"):
+        cross = h.ok & (superposed_finger_gaps(p.hand, q) < 0)
+    if not cross.any():
+        return "In the 33 mm hand's field the superposed fingers never pass through each other."
+    pin = -h.force[:, 1]
+    low = float(h.points[cross, 1].min()) * 1e3
+    most = float(pin[cross].max()) + 0.0  # no contact there: −0.0 printed as 0
+    sign = "the hand pushes the object out or holds it" if most <= 0 else "the hand still pulls the object in"
+    at = float(h.points[h.ok][np.argmax(pin[h.ok]), 1]) * 1e3
+    return (
+        f"Why: in the field of `problems/aukes2014_spacing_33.yaml` the superposed fingers pass through each other at "
+        f"{int(cross.sum())} of {int(h.ok.sum())} valid points, all with the object's centre at least "
+        f"{n(low, '.1f')} mm above the palm, where the fingers close over the object and {sign} "
+        f"(largest pull-in there {n(most, '.2f')} N); the largest pull-in ({n(pin[h.ok].max(), '.2f')} N, with the "
+        f"centre {n(at, '.1f')} mm above the palm) lies nearer the palm, where the fingers do not meet. "
+        "Finger–finger contact changes the forces up there (the field's `method` column), not the pull-in or the "
+        "acquisition a designer compares."
+    )
 
 
 @figure("study2-coupled", commands=[STUDY2, STUDY2_COUPLED])
@@ -65,8 +98,10 @@ def study2_coupled(ctx) -> str:
         )
     else:
         text.append(
-            "For a designer: over this sweep superposition gives the hand's numbers; the coupled solve only confirms them."
+            "For a designer: over this sweep superposition gives the hand's pull-in and acquisition; the coupled "
+            "solve confirms them."
         )
+        text.append(_where_fingers_meet(ctx))
     return (
         "\n".join(text)
         + "\n\n![Study II with finger–finger contact: metrics over the base spacing](docs/studies/base_spacing_coupled_metrics.png)\n"
