@@ -105,7 +105,7 @@ from .follow import (
     check_segments,
     descent_path,
     follow_allowance,
-    motion_bound,
+    pair_motion_bound,
     pushed_path,
 )
 
@@ -169,7 +169,7 @@ def check_steps(
     rest = np.arange(m)
     if g_a is not None and g_b is not None:
         allowed = np.where(np.minimum(g_a, g_b) <= deep, deep, tol)
-        bound = (g_a + g_b - motion_bound(ev.D_rows[idx][:, design_slices(n)["links"]], q_b - q_a)) / 2
+        bound = (g_a + g_b - pair_motion_bound(ev, idx, q_b - q_a)) / 2
         lower = np.minimum(bound, np.minimum(g_a, g_b))
         proven = (lower >= -allowed).all(axis=1)
         # (a step proven clean by the strict allowance needs no followed path either)
@@ -185,7 +185,7 @@ def check_steps(
         worst = np.argmax(excess, axis=1)
         rows = np.arange(rest.size)
         out.clean[rest] = ~broken
-        out.phalanx[rest] = np.where(broken, worst + 1, 0)
+        out.phalanx[rest] = np.where(broken, ev.phalanx_of(worst) + 1, 0)
         out.depth[rest] = np.where(broken, np.maximum(-sampled[rows, worst], -lower[rows, worst]), 0.0)
         out.s[rest] = np.where(broken, s_min[rows, worst], 0.0)
         if box is not None:
@@ -239,6 +239,26 @@ def record_step(path: list, tension: float, followed, q, snap: bool = False) -> 
     path.append((float(tension), q.copy(), 2 if snap else 0))
 
 
+def _follow_broken(ev, idx, q, q_new, lo, hi, fixed, tol, opt, chk, halvings):
+    """On a shaped object, a step whose straight segment breaks the rule after its tension increment
+    was halved ``path_refinements`` times is accepted where the descent's own path is a followed
+    path (:func:`descent_path`: its iterates pushed out of the object, every sub-step checked).  A
+    fingertip rolling round a box's corner snaps; the segment between its postures before and after
+    cuts the corner deeper than ``SNAP_DEPTH (r_A + r_B)`` (the pad radius alone on a sharp corner),
+    although the finger's own path stays outside.  (Circles keep today's rule.)"""
+    bad = np.flatnonzero(~chk.clean & (halvings[idx] >= opt.path_refinements))
+    if bad.size == 0:
+        return
+    rows = idx[bad]
+    fol, smp = descent_path(ev, rows, q[rows], q_new[rows], lo, hi, fixed, tol[rows], opt)
+    for j, k in enumerate(bad):
+        if fol[j]:
+            chk.clean[k] = True
+            chk.snap[k] = False
+            if chk.followed is not None:
+                chk.followed[k] = smp[j]
+
+
 def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, progress=None, record=None):
     """Raise the tension from ``f_start`` to ``f_final`` on the points ``todo``, checking each step.
 
@@ -279,7 +299,7 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
     links_min = ev.D_np[design_slices(n)["links"]].min(axis=0)
     kappa_max = opt.kappa * KAPPA_MAX_FACTOR
     active = todo.copy()
-    g_acc = np.zeros((N, n))  # gaps at the last accepted posture
+    g_acc = np.zeros((N, ev.m))  # gaps at the last accepted posture
     first = np.flatnonzero(todo)
     if first.size:
         g_acc[first] = ev.gaps_many(q[first], ev.D_np[:, first], ev.O_np[:, first])
@@ -309,6 +329,8 @@ def follow_path(ev, descend, q, f_start, f_final, lo, hi, fixed, todo, opt, prog
             chk.snap[sn[fol]] = False
             for j in np.flatnonzero(fol):
                 chk.followed[sn[j]] = smp[j]
+        if ev.pair_phalanx is not None:
+            _follow_broken(ev, idx, q, q_new, lo, hi, fixed, tol, opt, chk, halvings)
         depth = -g_new.min(axis=1)
         deep = (depth > opt.max_penalty_penetration * links_min[idx]) & (ev.kappa[idx] < kappa_max)
         # at an intermediate level a deep penalty solution matters only where it breaks the path
