@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from finger_opt.config.problem import load_problem
 from finger_opt.model.design import FingerDesign, design_vector
 from finger_opt.model.finger import finger_functions
+from finger_opt.model.shape import Shape, box, capsule, gap, rounded_polygon
 from finger_opt.statics.equilibrium import (
     SolverOptions,
     solve_equilibria,
@@ -40,6 +41,8 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
 
     fns = finger_functions(d.n)
     dv = design_vector(d)
+    if isinstance(obj, Shape):  # exact gaps of the shapes; ρ the object's and the thinnest phalanx's
+        fns = _ExactGaps(d, obj)
     lk = np.full(d.n, np.nan) if locked is None else np.asarray(locked, float)
     fixed = ~np.isnan(lk)
     lo, hi = np.where(fixed, lk, d.lower), np.where(fixed, lk, d.upper)
@@ -55,7 +58,7 @@ def assert_path_clean(d: FingerDesign, obj, eq, locked=None):
     assert not followed[0] and not followed[-1] and not path.snap[0]
     if followed.any():
         assert _gaps(fns, path.q[followed], dv, obj).min() >= -TOL
-    rho = obj[2] + d.pad_radius
+    rho = fns.rho if isinstance(obj, Shape) else obj[2] + d.pad_radius
     ends = np.flatnonzero(~followed)
     for a, b in zip(ends[:-1], ends[1:]):
         g_ends = _gaps(fns, path.q[[a, b]], dv, obj)
@@ -82,8 +85,35 @@ def _segment_gaps(fns, u, v, dv, obj):
 
 
 def _gaps(fns, Q, dv, obj):
-    """Gaps (M, n) at postures Q (M, n), from the model's own CasADi Function."""
+    """Gaps (M, n) at postures Q (M, n), from the model's own CasADi Function (or, on a shape, the
+    exact gap of :func:`~finger_opt.model.shape.gap`)."""
+    if isinstance(fns, _ExactGaps):
+        return fns(Q)
     return np.asarray(fns.phalanx_gaps.map(Q.shape[0])(Q.T, dv, obj)[0]).T
+
+
+class _ExactGaps:
+    """Each phalanx's exact gap to a shaped object at postures Q (M, n) [m]: its capsule placed by the
+    kinematics, :func:`~finger_opt.model.shape.gap` (which also sees overlapping cores, as no pair
+    does); ``rho`` = ``r_A + r_B`` of the path's allowances (the object's and the thinnest phalanx's
+    radius)."""
+
+    def __init__(self, d: FingerDesign, obj: Shape):
+        self.d, self.obj, self.dv = d, obj, design_vector(d)
+        self.joints = finger_functions(d.n).joint_positions
+        self.rho = obj.radius + d.pad_radius
+
+    def __call__(self, Q):
+        d = self.d
+        J = np.asarray(self.joints.map(Q.shape[0])(Q.T, self.dv)).reshape(2, -1, d.n + 1)  # (2, M, n + 1)
+        theta = np.cumsum(Q, axis=1)
+        out = np.empty(Q.shape)
+        for j in range(d.n):
+            body = capsule(d.links[j], d.pad_radius)
+            for k in range(Q.shape[0]):
+                angle = theta[k, j] if d.mirror > 0 else np.pi - theta[k, j]
+                out[k, j] = gap(self.obj, body.placed(J[:, k, j], angle))
+        return out
 
 
 design_st = design_strategy(f=None, log_f=st.floats(math.log10(0.5), math.log10(5000.0)))
@@ -92,6 +122,7 @@ design_st = design_strategy(f=None, log_f=st.floats(math.log10(0.5), math.log10(
 # 40 examples, or the profile's where it asks for more (`--hypothesis-profile explore`: 500; an
 # explicit max_examples would override the profile's)
 EXAMPLES = max(40, settings.default.max_examples) if settings.default.max_examples >= 500 else 40
+SHAPED_EXAMPLES = max(40, settings.default.max_examples) if settings.default.max_examples >= 500 else 20
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -104,6 +135,45 @@ def test_every_accepted_step_is_free_of_penetration(p):
     (see assert_path_clean)."""
     d, obj = random_design(p)
     eq = solve_equilibrium(d, obj[:2], obj[2], 10 ** p["log_f"], options=SolverOptions(record_path=True))
+    assume(eq.valid)
+    if not eq.converged:
+        assert eq.reason and np.all(np.isnan(eq.q))
+        return
+    assert_path_clean(d, obj, eq)
+
+
+PENTAGON = np.array([[-12, -6], [10, -9], [16, 3], [2, 13], [-11, 7]]) * 1e-3
+
+
+@settings(max_examples=SHAPED_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    p=design_st,
+    kind=st.sampled_from(["box", "rounded box", "pentagon"]),
+    w=st.floats(10, 50),
+    h=st.floats(10, 50),
+    closure=st.floats(0.3, 1.0),
+    joint=st.integers(1, 4),
+    angle=st.floats(-np.pi, np.pi),
+    flexion=st.sampled_from(["ccw", "cw"]),
+)
+def test_every_accepted_step_on_a_box_or_polygon_is_free_of_penetration(p, kind, w, h, closure, joint, angle, flexion):
+    """As above on sharp and rounded boxes and a rounded pentagon at random poses, ccw and cw
+    fingers, checked with each phalanx's exact gap (:func:`~finger_opt.model.shape.gap`, which
+    also sees overlapping cores) and the allowances of ``r_A + r_B`` (design §3.4): the rule
+    holds per pair in the solver, so per phalanx in the exact gap.  The object is centred on a
+    joint (or the fingertip) of the finger closed by a random fraction of its range, so that the
+    closing finger meets it."""
+    d, _ = random_design(p)
+    if flexion == "cw":
+        d = d.mirrored()
+    f = 10 ** p["log_f"]  # the free closing posture at a fraction of the tension: on the finger's way
+    q = np.clip(d.preload + closure * f * d.pulley_radii / d.stiffness, d.lower, d.upper)
+    c = np.asarray(finger_functions(d.n).joint_positions(q, design_vector(d)))[:, min(joint, d.n)]
+    if kind == "pentagon":
+        obj = rounded_polygon(PENTAGON * w / 25, 2e-3, c, angle)
+    else:
+        obj = box([w * MM, h * MM], 0.0 if kind == "box" else min(w, h) * 0.2 * MM, c, angle)
+    eq = solve_equilibrium(d, obj, None, f, options=SolverOptions(record_path=True))
     assume(eq.valid)
     if not eq.converged:
         assert eq.reason and np.all(np.isnan(eq.q))
