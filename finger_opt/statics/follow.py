@@ -251,9 +251,13 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     m, n = q_a.shape
     ok, samples = np.zeros(m, bool), [None] * m
     x, done = q_a.copy(), np.zeros(m, bool)
+    gt = np.broadcast_to(np.asarray(grad_tol, float), (m,))
     its = []
     for _ in range(opt.max_newton):
-        x, done_new = ev.descent_step(rows, x, lo[rows], hi[rows], fixed[rows], done, grad_tol)
+        # (a converged row keeps its state in the kernel: only the others are evaluated)
+        w = np.flatnonzero(~done)
+        x, done_new = x.copy(), done.copy()
+        x[w], done_new[w] = ev.descent_step(rows[w], x[w], lo[rows[w]], hi[rows[w]], fixed[rows[w]], done[w], gt[w])
         its.append(np.where(done[:, None], np.nan, x))
         done = done_new
         if done.all():
@@ -274,9 +278,15 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     who = np.repeat(cand, T)  # the step of each sample
     pos = np.arange(who.size) - np.repeat(np.cumsum(T) - T, T)  # its place in the step
     S = X[who, pos]
-    P, G = _evaluate(
-        ev, ev.push_kernel(), rows[who], S, S, lo[rows[who]], hi[rows[who]], (~fixed[rows[who]]).astype(float)
-    )
+    # a sample the object leaves free (every gap ≥ PUSH_MARGIN) is its own push-out (the kernel's
+    # Gauss–Newton step from it is zero), so only the others are pushed
+    P, G = S.copy(), ev.gaps_many(S, ev.D_np[:, rows[who]], ev.O_np[:, rows[who]])
+    inside = np.flatnonzero((G < PUSH_MARGIN).any(axis=1))
+    if inside.size:
+        r = rows[who[inside]]
+        P[inside], G[inside] = _evaluate(
+            ev, ev.push_kernel(), r, S[inside], S[inside], lo[r], hi[r], (~fixed[r]).astype(float)
+        )
     pushed = np.ones(m, bool)
     np.logical_and.at(pushed, who, (G >= -opt.penetration_tol).all(axis=1))
     # sub-steps: q_a → P_0, P_k → P_k+1, P_last → q_b; those the end gaps and the motion bound
