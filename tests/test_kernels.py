@@ -181,6 +181,35 @@ def test_descent_loop_equals_unrolled_block(n):
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("shape", ["circle", "box"])
+def test_descent_trace_is_the_one_iteration_loop_to_the_bit(sri, shape):
+    """The followed paths' descent trace (every iterate in one call) gives, to the bit, the iterates
+    and done flags of calling the one-iteration loop again and again on its own output."""
+    from finger_opt.model.finger_object import encode_objects
+    from finger_opt.model.shape import box, circle
+
+    n = sri.n
+    rng = np.random.default_rng(7)
+    centres = np.c_[rng.uniform(-0.02, 0.06, 24), rng.uniform(0.04, 0.11, 24)]
+    objs = [circle(0.02, c) if shape == "circle" else box([0.04, 0.03], 0.0, c, rng.uniform(-1, 1)) for c in centres]
+    key, obj_rows = encode_objects(objs, n, [None])
+    q0 = np.clip(sri.open_posture + rng.uniform(0, 1.2, (24, n)), sri.lower, sri.upper)
+    tail = np.r_[design_vector(sri)]
+    params = [np.r_[sri.lower, sri.upper, np.zeros(n)], tail]
+    z = np.array([np.r_[q, params[0], 0.0, params[1], o, 25.0, 3e4, 1e-9, 0.1] for q, o in zip(q0, obj_rows)])
+    steps = 12
+    trace, one = kernels.descent_trace(key, steps, 12), kernels.descent_loop(key, 1, 12)
+    y = np.asarray(mapped_eval(trace, z))
+    x = z.copy()
+    moved = 0
+    for k in range(steps):
+        out = np.asarray(mapped_eval(one, x))
+        np.testing.assert_array_equal(y[:, k * (n + 1) : (k + 1) * (n + 1)], out[:, : n + 1])
+        moved += int((out[:, :n] != x[:, :n]).any(axis=1).sum())
+        x[:, :n], x[:, 4 * n] = out[:, :n], out[:, n]
+    assert moved > 24  # the points really descend (several iterations each)
+
+
 def mapped_eval(packed, z):
     if packed.batch is not None:
         return packed.batch(z)

@@ -240,6 +240,46 @@ def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = Tru
     actually needs.  (A ``mapaccum`` over the iterations, the earlier form,
     copies the parameters once per iteration and cost 3-4 µs more per call.)
     """
+    fn = _descent_loop_function(n, max_iterations, line_search, penalised)
+    n, _m, object_size, _tn = contact_dims(n)
+    return Packed.stacked(fn, _loop_inputs(n, object_size), [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True])
+
+
+@lru_cache(maxsize=None)
+@stored
+def descent_trace(n, steps: int, line_search: int, penalised: bool = True) -> Packed:
+    """``steps`` single iterations of :func:`descent_loop` (``max_iterations`` 1) in one compiled
+    call, with every iterate: the descent's own path, which :func:`.follow.descent_path` needs.
+
+    Same inputs as :func:`descent_loop`; outputs ``q_1, done_1, …, q_steps, done_steps`` (n,)
+    [rad] and 0/1, the state after each iteration (a converged point keeps its state).  Each
+    iteration is the one-iteration loop's Function itself, fed its own output as a Python loop of
+    :func:`descent_loop` calls would feed it, so the iterates are that loop's to the bit, without
+    a Python round trip per iteration.
+    """
+    one = _descent_loop_function(n, 1, line_search, penalised)
+    n, _m, object_size, tn = contact_dims(n)
+    z = ca.MX.sym("z", one.size1_in(0))
+    zk, outs = z, []
+    for _ in range(steps):
+        y = one(zk)
+        outs += [y[0:n], y[n]]
+        # the next call's input: this iterate and its done flag, the parameters unchanged
+        zk = ca.vertcat(y[0:n], zk[n : 4 * n], y[n], zk[4 * n + 1 :])
+    fn = ca.Function(
+        f"descent_trace_{tn}{'' if penalised else '_c'}_s{steps}_l{line_search}", [z], [ca.vertcat(*outs)], ["z"], ["y"]
+    )
+    return Packed.stacked(fn, _loop_inputs(n, object_size), [(n, 1), (1, 1)] * steps, [False, True] * steps)
+
+
+def _loop_inputs(n: int, object_size: int) -> list[int]:
+    """Rows of the stacked input of :func:`descent_loop` and :func:`descent_trace`: ``q, lo, hi, fixed,
+    done, design, object, f_tendon, kappa, grad_tol, trust``."""
+    return [n, n, n, n, 1, design_size(n), object_size, 1, 1, 1, 1]
+
+
+def _descent_loop_function(n, max_iterations: int, line_search: int, penalised: bool = True) -> ca.Function:
+    """The MX Function of :func:`descent_loop`, ``z -> y`` (inputs and outputs stacked)."""
     fs = solver_functions(n)
     syms = _descent_symbols(n)
     # n: the joints; m gaps (n for a circle against capsules); tn names the kernels
@@ -385,7 +425,4 @@ def descent_loop(n, max_iterations: int, line_search: int, penalised: bool = Tru
     for size in blocks:
         state = switch[size](state[n], state, P0)
     out = state
-    fn = ca.Function(f"descent_loop_{tn}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])
-    return Packed.stacked(
-        fn, [n, n, n, n, 1, nd, object_size, 1, 1, 1, 1], [(n, 1), (1, 1), (1, 1), (1, 1)], [False, True, True, True]
-    )
+    return ca.Function(f"descent_loop_{tn}{tag}_i{max_iterations}_l{line_search}", [zin], [out], ["z"], ["y"])

@@ -72,7 +72,7 @@ class Evaluator:
         self.kappa = np.full(self.N, opt.kappa)
         self._path = None
         self._push = None
-        self._step1 = {}
+        self._trace = {}
         self.set_tendon(tendon)
 
     def set_tendon(self, tendon: np.ndarray):
@@ -126,18 +126,19 @@ class Evaluator:
         qn, dn, st, it = self.call(kernel, idx, cols)
         return qn, dn > 0.5, st > 0.5, it.astype(int)
 
-    def descent_step(self, idx, q, lo, hi, fixed, done, grad_tol):
-        """One projected-Newton iteration on problems ``idx`` (as :meth:`descent`, each with its
-        own Newton model; ``grad_tol`` (len(idx),)): the descent's iterates one at a time,
-        ``q_out, done``."""
+    def descent_iterates(self, idx, q, lo, hi, fixed, grad_tol):
+        """The descent's iterates from postures ``q`` on problems ``idx`` (as :meth:`descent`, each
+        with its own Newton model; ``grad_tol`` (len(idx),)), one iteration at a time in one compiled
+        call (:func:`kernels.descent_trace`): ``X`` (len(idx), max_newton, n) [rad], iterate k + 1 in
+        ``X[:, k]``, NaN once the problem had converged."""
         o = self.opt
-        q_out, done_out = q.copy(), done.copy()
+        X = np.full((q.shape[0], o.max_newton, self.n), np.nan)
         for safe in (False, True):
             sel = np.flatnonzero(self.safe[idx] == safe)
             if sel.size == 0:
                 continue
-            if safe not in self._step1:
-                self._step1[safe] = kernels.descent_loop(self.key, 1, o.line_search_steps, penalised=not safe)
+            if safe not in self._trace:
+                self._trace[safe] = kernels.descent_trace(self.key, o.max_newton, o.line_search_steps, not safe)
             rows = idx[sel]
             gt = np.broadcast_to(np.asarray(grad_tol, float), idx.shape)[sel].reshape(1, -1)
             cols = [
@@ -145,7 +146,7 @@ class Evaluator:
                 lo[sel].T,
                 hi[sel].T,
                 fixed[sel].T.astype(float),
-                done[sel].reshape(1, -1).astype(float),
+                np.zeros((1, sel.size)),
                 self.D_rows[rows].T,
                 self.O_rows[rows].T,
                 self.F[:, rows],
@@ -153,9 +154,11 @@ class Evaluator:
                 gt,
                 np.full((1, sel.size), o.trust_radius),
             ]
-            qn, dn, _, _ = self.call(self._step1[safe], rows, cols)
-            q_out[sel], done_out[sel] = qn, dn > 0.5
-        return q_out, done_out
+            out = self.call(self._trace[safe], rows, cols)
+            qs, done = np.stack(out[0::2], axis=1), np.stack(out[1::2], axis=1) > 0.5
+            before = np.concatenate([np.zeros((sel.size, 1), bool), done[:, :-1]], axis=1)
+            X[sel] = np.where(before[:, :, None], np.nan, qs)
+        return X
 
     def _kkt_columns(self, idx, q, lam, active, bound, bound_q) -> list:
         # the KKT kernels' inputs, one column per problem

@@ -250,19 +250,7 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     samples of each step that has one."""
     m, n = q_a.shape
     ok, samples = np.zeros(m, bool), [None] * m
-    x, done = q_a.copy(), np.zeros(m, bool)
-    gt = np.broadcast_to(np.asarray(grad_tol, float), (m,))
-    its = []
-    for _ in range(opt.max_newton):
-        # (a converged row keeps its state in the kernel: only the others are evaluated)
-        w = np.flatnonzero(~done)
-        x, done_new = x.copy(), done.copy()
-        x[w], done_new[w] = ev.descent_step(rows[w], x[w], lo[rows[w]], hi[rows[w]], fixed[rows[w]], done[w], gt[w])
-        its.append(np.where(done[:, None], np.nan, x))
-        done = done_new
-        if done.all():
-            break
-    X = np.stack(its, axis=1)  # (m, T, n), NaN once done
+    X = ev.descent_iterates(rows, q_a, lo[rows], hi[rows], fixed[rows], grad_tol)  # (m, T, n), NaN once done
     last = np.where(np.isnan(X).all(axis=2), -1, np.arange(X.shape[1])).max(axis=1)
     ends_at = np.abs(X[np.arange(m), np.maximum(last, 0)] - q_b).max(axis=1) <= 1e-12
     eps = follow_allowance(ev, rows)

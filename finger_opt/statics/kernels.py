@@ -12,7 +12,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 from ..model.finger_object import ContactLayout, shaped_geometry
-from .descent import ARMIJO, BIND_EPS_MAX, BOUND_EPS, descent_block, descent_loop
+from .descent import ARMIJO, BIND_EPS_MAX, BOUND_EPS, descent_block, descent_loop, descent_trace
 from .first_contact import first_contact_dense, first_contact_kernel, free_posture
 from .kkt import kkt_kernel, polish_block, polish_loop
 from .ldl import finite_or_zero, ldl, ldl_pivots_ok, spd_solve
@@ -26,6 +26,7 @@ __all__ = [
     "Packed",
     "descent_block",
     "descent_loop",
+    "descent_trace",
     "finite_or_zero",
     "first_contact_dense",
     "first_contact_kernel",
