@@ -31,7 +31,8 @@ of each object in turn, ``--repeats`` rounds, the median reported): the Table 3 
 grid (x −60…60 mm, y 0…150 mm, tendon 25 N) against a circle of radius 20 mm, a sharp
 40 × 40 mm box (the circle is its inscribed circle), and the box with 5 mm corners at 0° and at
 30°.  It prints µs per point, the points that converged, and the box/circle ratio (issue 19's
-target: at most 3×).
+target: at most 3×), and the process's CPU time per field with its ratio: on a shared machine the
+wall time also counts the time the process waited for a core, the CPU time only its own work.
 
 ``--ipopt-max`` caps the points IPOPT solves per case (a random subset; its
 cost per point is then extrapolated, which is fair: IPOPT's per-point cost
@@ -193,28 +194,34 @@ def shapes_rows(grid: int, repeats: int, tendon: float, opt: SolverOptions) -> N
     for _, obj in objects:  # untimed warm-up: build, compile and import once
         force_field(hand, xs[::4], ys[::4], obj, tendon, options=opt, progress=False)
     runs = {name: [] for name, _ in objects}
+    cpu = {name: [] for name, _ in objects}
     fields = {}
     for _ in range(repeats):
         for name, obj in objects:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fields[name] = force_field(hand, xs, ys, obj, tendon, options=opt, progress=False)
             runs[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
     print(
         f"force field of the Table 3 finger on a {grid}² grid (x -60..60 mm, y 0..150 mm), tendon {tendon:g} N, "
         f"{opt.threads} thread(s); median of {repeats} interleaved runs"
     )
-    print(f"{'object':<28} {'points':>7} {'valid':>6} {'converged':>10} {'field [s]':>10} {'µs/pt':>8} {'/ circle':>9}")
-    base = None
+    print(
+        f"{'object':<28} {'points':>7} {'valid':>6} {'converged':>10} {'field [s]':>10} {'µs/pt':>8} {'/ circle':>9} "
+        f"{'CPU [s]':>8} {'/ circle':>9}"
+    )
+    base = base_cpu = None
     for name, _ in objects:
         ff = fields[name]
         b = ff.forces.batches[0]
         M = ff.forces.points.shape[0] + (0 if ff.palm is None else ff.palm.points.shape[0])
         t = float(np.median(runs[name]))
         us = t / M * 1e6
-        base = base or us
+        c = float(np.median(cpu[name]))
+        base, base_cpu = base or us, base_cpu or c
         print(
             f"{name:<28} {M:>7} {int(b.valid.sum()):>6} {int(b.converged.sum()):>10} {t:>10.3f} {us:>8.1f} "
-            f"{us / base:>8.2f}×"
+            f"{us / base:>8.2f}× {c:>8.3f} {c / base_cpu:>8.2f}×"
         )
 
 
