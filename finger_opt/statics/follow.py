@@ -250,15 +250,7 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     samples of each step that has one."""
     m, n = q_a.shape
     ok, samples = np.zeros(m, bool), [None] * m
-    x, done = q_a.copy(), np.zeros(m, bool)
-    its = []
-    for _ in range(opt.max_newton):
-        x, done_new = ev.descent_step(rows, x, lo[rows], hi[rows], fixed[rows], done, grad_tol)
-        its.append(np.where(done[:, None], np.nan, x))
-        done = done_new
-        if done.all():
-            break
-    X = np.stack(its, axis=1)  # (m, T, n), NaN once done
+    X = ev.descent_iterates(rows, q_a, lo[rows], hi[rows], fixed[rows], grad_tol)  # (m, T, n), NaN once done
     last = np.where(np.isnan(X).all(axis=2), -1, np.arange(X.shape[1])).max(axis=1)
     ends_at = np.abs(X[np.arange(m), np.maximum(last, 0)] - q_b).max(axis=1) <= 1e-12
     eps = follow_allowance(ev, rows)
@@ -274,9 +266,15 @@ def descent_path(ev, rows, q_a, q_b, lo, hi, fixed, grad_tol, opt):
     who = np.repeat(cand, T)  # the step of each sample
     pos = np.arange(who.size) - np.repeat(np.cumsum(T) - T, T)  # its place in the step
     S = X[who, pos]
-    P, G = _evaluate(
-        ev, ev.push_kernel(), rows[who], S, S, lo[rows[who]], hi[rows[who]], (~fixed[rows[who]]).astype(float)
-    )
+    # a sample the object leaves free (every gap ≥ PUSH_MARGIN) is its own push-out (the kernel's
+    # Gauss–Newton step from it is zero), so only the others are pushed
+    P, G = S.copy(), ev.gaps_many(S, ev.D_np[:, rows[who]], ev.O_np[:, rows[who]])
+    inside = np.flatnonzero((G < PUSH_MARGIN).any(axis=1))
+    if inside.size:
+        r = rows[who[inside]]
+        P[inside], G[inside] = _evaluate(
+            ev, ev.push_kernel(), r, S[inside], S[inside], lo[r], hi[r], (~fixed[r]).astype(float)
+        )
     pushed = np.ones(m, bool)
     np.logical_and.at(pushed, who, (G >= -opt.penetration_tol).all(axis=1))
     # sub-steps: q_a → P_0, P_k → P_k+1, P_last → q_b; those the end gaps and the motion bound
