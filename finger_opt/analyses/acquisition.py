@@ -23,12 +23,10 @@ sliding boundary needs.  ``exact=True`` solves the equilibria at every step
 instead (all trajectories in one batch per step), for a check of the
 interpolation error.
 
-On an object that is not a circle (a box, a rounded polygon) the trajectories are integrated with
-the object's orientation **held** at its ``angle_deg``: the field is over ``(x, y)`` at that angle
-and the palm line is the height at which the object rests on the palm at that angle,
-``y = r − min_i (R(θ) ξ_i)_y`` (:attr:`ForceField.palm_height`).  The hand's moment on the object
-(``HandForces.moment``) is not integrated: a free object would turn (design §4), which this does
-not model yet.  ``AcquisitionRegion.orientation_held`` says so, and so does the command's output.
+A shaped object's ``orientation`` is ``held`` (its ``angle_deg``: the field over ``(x, y)`` at that
+angle, the palm line its resting height there, ``y = r − min_i (R(θ) ξ_i)_y``, the hand's moment
+not integrated) or ``free`` (it turns: eq. 33 on its pose ``(x, y, θ)``, exact equilibria at every
+step, :mod:`.free_object`).  ``AcquisitionRegion.orientation_held`` and the output say which.
 """
 
 from __future__ import annotations
@@ -38,9 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.finger_object import ObjectPoses
 from ..model.hand import Hand
 from ..statics.equilibrium import SolverOptions
 from .field import ForceField, HandForces, hand_forces
+from .free_object import end_heights, free_trajectories
 from .trajectories import Trajectories
 
 
@@ -94,7 +94,12 @@ class AcquisitionRegion:
     @property
     def orientation_held(self) -> bool:
         """The object is not a circle and its trajectories kept its angle (see the module docstring)."""
-        return self.field.object is not None
+        return self.field.object is not None and not self.trajectories.turned
+
+    @property
+    def orientation_free(self) -> bool:
+        """The object is not a circle and it turned along its trajectories (:mod:`.free_object`)."""
+        return self.trajectories.turned
 
 
 class FieldVelocity:
@@ -315,6 +320,7 @@ def acquisition_region(
     options: SolverOptions | None = None,
     goal: str = "palm",
     method: str = "basin",
+    orientation: str = "held",
 ) -> AcquisitionRegion:
     """Integrate from every valid grid point and measure where the object is acquired.
 
@@ -344,12 +350,19 @@ def acquisition_region(
         compiled code, sharing outcomes between them (:mod:`.basin`; the same
         acquired cells); ``integrate`` every trajectory to its end in numpy (the
         reference it is tested against; also the fallback without a C compiler).
+    orientation : {'held', 'free'}
+        A shaped object's: kept at its angle, or turning under the hand's moment (exact equilibria
+        at every step, :func:`~.free_object.free_trajectories`; ``method`` and ``exact`` do not
+        apply).  A circle never turns: it ignores this.
     """
     t0 = time.perf_counter()
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
     if method not in ("basin", "integrate"):
         raise ValueError(f"method must be 'basin' or 'integrate', not {method!r}")
+    if orientation not in ("held", "free"):
+        raise ValueError(f"orientation must be 'held' or 'free', not {orientation!r}")
+    free = orientation == "free" and ff.object is not None
     R = ff.palm_height  # the palm line: the circle's radius, a shape's resting height at its angle
     dx = float(np.diff(ff.xs).min()) if ff.xs.size > 1 else 1e-3
     dy = float(np.diff(ff.ys).min()) if ff.ys.size > 1 else 1e-3
@@ -366,10 +379,20 @@ def acquisition_region(
         # one exact solve per distinct end point (trajectories that took a cell's outcome
         # share the end of the one they took it from)
         uniq, inv = np.unique(end, axis=0, return_inverse=True)
-        hf = hand_forces(hand, uniq, ff.solve_object, ff.tendon, options)
+        hf = hand_forces(hand, uniq[:, :2], poses(uniq), ff.tendon, options)
         return (hf.ok & (hf.contacts.sum(axis=0) > 0))[np.ravel(inv)]
 
+    def poses(z):  # a turned object's end poses (x, y, θ), else the object at its own angle
+        return ObjectPoses(ff.object, z) if z.shape[1] == 3 else ff.solve_object
+
+    def in_goal(tr):  # a turned object's palm line at each end's own angle
+        z, at = (tr.end, R) if not tr.turned else (np.c_[tr.end, tr.end_angle], end_heights(ff.object, tr))
+        return _in_goal(z, tr.outcome, at, goal_half_width, goal_gap, goal, contact)
+
     def trajectories(points, keep):
+        if free:
+            args = (hand, ff.object, ff.tendon, options, points, bounds, step, external_force, max_steps, scale)
+            return free_trajectories(*args, keep)
         if not exact and method == "basin":
             from .basin import basin_trajectories
 
@@ -381,7 +404,7 @@ def acquisition_region(
         return integrate(vel, points, R, bounds, step, external_force, max_steps, force_scale=scale, keep_paths=keep)
 
     tr = trajectories(np.c_[starts[:, 0], np.maximum(starts[:, 1], R)], drawn(starts.shape[0]))
-    tr.acquired = _in_goal(tr.end, tr.outcome, R, goal_half_width, goal_gap, goal, contact)
+    tr.acquired = in_goal(tr)
     acquired = np.zeros(pts.shape[0], bool)
     acquired[ok] = tr.acquired
     grid_area = float(acquired.sum()) * dx * dy
@@ -408,7 +431,7 @@ def acquisition_region(
         kids = kids[inside]
         if kids.size:
             sub = trajectories(kids[:, :2], ())
-            kids[:, 4] = _in_goal(sub.end, sub.outcome, R, goal_half_width, goal_gap, goal, contact)
+            kids[:, 4] = in_goal(sub)
         cells = np.concatenate([cells[~edge], kids])
     area = float(np.sum(cells[:, 2] * cells[:, 3] * cells[:, 4]))
     acq_pts = starts[tr.acquired]

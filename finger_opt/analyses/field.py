@@ -120,9 +120,11 @@ def hand_forces(
     hand : Hand
     points : array_like, shape (M, 2)
         Object centres [m].
-    radius : float or Shape
+    radius : float, Shape or ObjectPoses
         Object radius [m] (a circle); or the object's :class:`~finger_opt.model.shape.Shape`, moved to
-        each point at its own angle (the orientation is held).
+        each point at its own angle (the orientation is held); or a shape at one pose per point
+        (:class:`~finger_opt.model.finger_object.ObjectPoses`, whose centres are ``points``: a free
+        object that turns).
     tendon : float or array_like, shape (M,)
         Tendon tension of every finger [N].
     options : SolverOptions, optional
@@ -137,8 +139,11 @@ def hand_forces(
     M = pts.shape[0]
     if isinstance(radius, Shape) and radius.is_circle:
         radius = radius.radius
-    shaped = isinstance(radius, Shape)
-    obj = ObjectPoses.at(radius, pts) if shaped else np.c_[pts, np.full(M, radius)]
+    shaped = isinstance(radius, (Shape, ObjectPoses))
+    if isinstance(radius, ObjectPoses):
+        obj = radius
+    else:
+        obj = ObjectPoses.at(radius, pts) if shaped else np.c_[pts, np.full(M, radius)]
     ften = np.broadcast_to(np.asarray(tendon, float), (M,))
     batches = []
     for design, lk in zip(hand.fingers, hand.locked):

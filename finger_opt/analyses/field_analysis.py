@@ -73,6 +73,7 @@ def acquisition_for_problem(
         step=problem.step,
         max_steps=problem.max_steps,
         goal=goal or problem.goal,
+        orientation=getattr(problem, "orientation", "held"),
     )
 
 

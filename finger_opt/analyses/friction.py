@@ -19,7 +19,6 @@ from ..model.friction import FrictionModel
 from ..model.hand import Hand
 from ..model.shape import Shape, circle
 from .friction_path import FrictionalPath, FrictionalPull
-from .friction_settle import settle_shape
 from .friction_step import FrictionOptions, StepState
 from .settle import SettledGrasp, settled_grasp
 
@@ -246,11 +245,10 @@ class FrictionalPulloutError(FingerOptError):
 
 def settled_grasp_of(hand: Hand, obj, tendon: float, start) -> SettledGrasp:
     """Where the object (a radius [m] or a :class:`Shape` at its ``angle``) settles from ``start``
-    [m] without friction: a circle by eq. 33 (:func:`~.settle.settled_grasp`), another shape by
-    minimising movements of this pullout's own model (:func:`~.friction_settle.settle_shape`) until
-    the equilibrium solver, and with it eq. 33, takes shapes."""
+    [m] without friction, by eq. 33 with exact equilibria (:func:`~.settle.settled_grasp`): a shape
+    that is not a circle free, turning under the hand's moment from its ``angle``."""
     if isinstance(obj, Shape) and not obj.is_circle:
-        return settle_shape(hand, obj.placed(start, obj.angle), tendon)
+        return settled_grasp(hand, obj.placed(start, obj.angle), tendon, start)
     return settled_grasp(hand, float(obj.radius if isinstance(obj, Shape) else obj), tendon, start)
 
 

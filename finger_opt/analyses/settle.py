@@ -2,7 +2,9 @@
 
 From where it is put, the object follows eq. 33 with exact equilibria at every step (the hand's
 force, no friction — the paper shakes the object before each test so that it starts from the same
-equilibrium) until it rests.  Joints to lock are locked there.
+equilibrium) until it rests.  Joints to lock are locked there.  A shaped object is free: it turns
+under the hand's moment as it settles (eq. 33 on its pose, :mod:`.free_object`), from its own
+angle.
 """
 
 from __future__ import annotations
@@ -11,10 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.finger_object import ObjectPoses
 from ..model.hand import Hand
+from ..model.shape import Shape
 from ..statics.equilibrium import SolverOptions
 from .acquisition import ExactVelocity, integrate
 from .field import hand_forces
+from .free_object import PoseVelocity, integrate_pose
 
 
 def settle(
@@ -58,11 +63,41 @@ class SettledGrasp:
     angle: float = 0.0
 
 
+def settle_pose(
+    hand: Hand,
+    shape: Shape,
+    tendon: float,
+    start,
+    options: SolverOptions | None = None,
+    step: float = 2.5e-4,
+    max_steps: int = 4000,
+) -> tuple[np.ndarray, str]:
+    """Where a free shaped object comes to rest from ``start`` (``[x, y]`` at its own angle, or
+    ``[x, y, θ]``), turning as it goes, and the outcome: its pose ``[x, y, θ]`` [m, m, rad]."""
+    z0 = np.asarray(start, float)
+    z0 = np.r_[z0, shape.angle] if z0.size == 2 else z0
+    vel = PoseVelocity(hand, shape, tendon, options)
+    big = 10.0
+    tr = integrate_pose(vel, z0[None], shape, (-big, big, big), step, max_steps=max_steps)
+    return np.r_[tr.end[0], tr.end_angle[0]], str(tr.outcome[0])
+
+
 def settled_grasp(
-    hand: Hand, radius: float, tendon: float, start, options: SolverOptions | None = None
+    hand: Hand, radius: float | Shape, tendon: float, start, options: SolverOptions | None = None
 ) -> SettledGrasp:
-    """:func:`settle` from ``start``, and the fingers' postures where the object rests."""
-    x0, outcome = settle(hand, radius, tendon, start, options)
-    hf = hand_forces(hand, x0[None], radius, tendon, options)
+    """:func:`settle` from ``start``, and the fingers' postures where the object rests.
+
+    ``radius``: a circle's [m]; or a shaped object, which settles free (:func:`settle_pose`, from
+    its own angle) and whose settled angle the grasp carries."""
+    if isinstance(radius, Shape) and radius.is_circle:
+        radius = radius.radius
+    if isinstance(radius, Shape):
+        z, outcome = settle_pose(hand, radius, tendon, start, options)
+        hf = hand_forces(hand, z[None, :2], ObjectPoses(radius, z[None]), tendon, options)
+        x0, angle = z[:2], float(z[2])
+    else:
+        x0, outcome = settle(hand, radius, tendon, start, options)
+        hf = hand_forces(hand, x0[None], radius, tendon, options)
+        angle = 0.0
     held = bool(hf.ok[0]) and bool(hf.contacts[:, 0].sum() > 0)
-    return SettledGrasp(x0, [b.q[0] for b in hf.batches], outcome, held)
+    return SettledGrasp(x0, [b.q[0] for b in hf.batches], outcome, held, angle)

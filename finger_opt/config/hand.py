@@ -86,6 +86,7 @@ class AcquisitionSpec(BaseModel):
     exact: bool = False
     step_mm: Optional[float] = Field(default=None, gt=0)
     max_steps: int = Field(default=4000, ge=10)
+    orientation: Literal["held", "free"] = "held"
 
 
 class PulloutSpec(BaseModel):
@@ -167,6 +168,9 @@ class HandProblem:
         The ``friction:`` block (coefficients per finger and phalanx, palm, object rotation).
     increment : float
         Load increment of the frictional pullout [N].
+    orientation : {'held', 'free'}
+        ``acquisition.orientation``: a shaped object's trajectories keep its ``angle_deg``, or it turns
+        under the hand's moment (:mod:`finger_opt.analyses.free_object`).  A circle ignores it.
     coupled : bool or None
         ``hand.coupled``: solve the fingers as one system with finger–finger contact (True), each finger
         alone against the object (False, superposition), or None (``auto``): coupled where fingers reach
@@ -201,6 +205,7 @@ class HandProblem:
     friction: Any = None
     increment: float = 0.1
     coupled: bool | None = None
+    orientation: str = "held"
     kind: ClassVar[str] = "hand"
 
     @property
@@ -337,6 +342,7 @@ def parse_hand_problem(data: Any, source: str = "") -> HandProblem:
         brakes=None if spec.brakes is None else brake_settings(spec.brakes, nmin),
         friction=_friction(spec.friction, fingers),
         increment=spec.pullout.increment_N,
+        orientation=acq.orientation,
     )
 
 

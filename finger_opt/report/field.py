@@ -51,22 +51,30 @@ def field_summary(ff, acq, pin, hand=None) -> dict:
         "acquisition_seconds": acq.seconds,
         "us_per_point_per_finger": ff.seconds / max(1, h.points.shape[0] * h.finger_force.shape[0]) * M2_TO_MM2,
         **coupling,
-    } | _object_summary(ff)
+    } | _object_summary(ff, acq)
 
 
-def _object_summary(ff) -> dict:
-    """A shaped object's outline and the held orientation (nothing for a circle: today's summary)."""
+def _object_summary(ff, acq) -> dict:
+    """A shaped object's outline and whether its orientation was held or free, with how far it
+    turned (nothing for a circle: today's summary)."""
     if ff.object is None:
         return {}
     o = ff.object
     moment = ff.forces.moment
-    return {
+    out = {
         "object_core_mm": (o.vertices * M_TO_MM).tolist(),
         "object_corner_radius_mm": o.radius * M_TO_MM,
         "object_angle_deg": math.degrees(o.angle),
-        "orientation_held": True,
+        "orientation_held": bool(acq.orientation_held),
+        "orientation": "free" if acq.orientation_free else "held",
         "max_abs_moment_Nm": float(np.nanmax(np.abs(moment))) if moment is not None and moment.size else None,
     }
+    if acq.orientation_free:
+        turn = np.degrees(np.abs(acq.trajectories.end_angle - o.angle))
+        out["max_turn_deg"] = float(turn.max(initial=0.0))
+        acquired = turn[acq.trajectories.acquired]
+        out["max_turn_acquired_deg"] = float(acquired.max()) if acquired.size else None
+    return out
 
 
 def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
@@ -107,10 +115,18 @@ def field_text(name: str, summ: dict, fingers: int, goal_kind: str) -> str:
             f"superposition: at {summ['superposed_crossing_points']} points the fingers pass through each "
             "other (hand: {coupled: true} solves the hand as one system)"
         )
-    if summ.get("orientation_held"):
+    if summ.get("orientation") == "free":
+        acquired = summ["max_turn_acquired_deg"]
+        lines.append(
+            f"object: {len(summ['object_core_mm'])}-vertex outline from {summ['object_angle_deg']:.1f}°, orientation "
+            f"free (it turns under the hand's moment, eq. 33 on (x, y, θ) with exact equilibria): turned by up to "
+            f"{summ['max_turn_deg']:.1f}°" + ("" if acquired is None else f" ({acquired:.1f}° on the acquired paths)")
+        )
+    elif summ.get("orientation_held"):
         lines.append(
             f"object: {len(summ['object_core_mm'])}-vertex outline at {summ['object_angle_deg']:.1f}°, orientation "
-            f"held (the hand's moment on it, up to {summ['max_abs_moment_Nm']:.4f} N·m, is not integrated)"
+            f"held (the hand's moment on it, up to {summ['max_abs_moment_Nm']:.4f} N·m, is not integrated; "
+            "acquisition.orientation: free turns it)"
         )
     return "\n".join(lines)
 
@@ -127,6 +143,22 @@ def field_csv(ff) -> str:
     w.writerow(cols)
     for row in zip(*(c.tolist() for c in cols.values())):
         w.writerow(row)
+    return buf.getvalue()
+
+
+def acquisition_csv(acq) -> str:
+    """``acquisition.csv`` of a free shaped object: per start point its end, end angle, turn,
+    outcome and whether it was acquired (mm, deg)."""
+    import csv
+    import io
+
+    tr = acq.trajectories
+    a0 = acq.field.object.angle
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["x_mm", "y_mm", "end_x_mm", "end_y_mm", "end_angle_deg", "turn_deg", "outcome", "acquired"])
+    for s0, e, th, oc, ok in zip(tr.starts, tr.end, tr.end_angle, tr.outcome, tr.acquired):
+        w.writerow([*(s0 * M_TO_MM), *(e * M_TO_MM), math.degrees(th), math.degrees(th - a0), oc, bool(ok)])
     return buf.getvalue()
 
 
@@ -247,6 +279,12 @@ def plot_acquisition(acq, hand, path, title="") -> None:
                 label="goal: object centre against the palm",
             )
         )
+    if tr.turned:  # a free shaped object: its outline where some of the paths end, turned
+        ends = pick[:: max(1, len(pick) // 12)]
+        for k, i in enumerate(ends):
+            o = ff.object.placed(tr.end[i], tr.end_angle[i])
+            label = "object at rest (turned)" if k == 0 else None
+            draw_object(ax, o, fc="none", ec="tab:purple", lw=0.7, alpha=0.8, label=label)
     ax.plot([], [], "-", color="tab:red", label="acquired trajectory")
     ax.plot([], [], "-", color="0.55", label="other trajectory")
     ax.add_patch(Rectangle((0, 0), 0, 0, fc="gold", alpha=0.55, label=f"acquired: {acq.area * M2_TO_MM2:.0f} mm²"))
@@ -264,6 +302,9 @@ def write_field_outputs(ff, acq, pin, hand, out_dir, name: str, plots: bool = Tr
     atomic_write_text(paths[0], field_csv(ff))
     summary = {"name": name, **field_summary(ff, acq, pin, hand)}
     atomic_write_json(paths[1], summary)
+    if acq.orientation_free:  # where each path of the turning object ended, and how far it turned
+        paths.append(out / "acquisition.csv")
+        atomic_write_text(paths[-1], acquisition_csv(acq))
     if plots:
         ref_q = [b.q[0] if b.converged[0] else None for b in pin.forces.batches]
         plot_field(
