@@ -473,7 +473,7 @@ def pullout_analysis_for_problem(
         fm = friction_for_problem(problem, friction)
         grasp, runs = frictional_runs_for_problem(problem, angles, lock, fm, increment)
         ff = None
-        if field and problem.object.is_circle:  # the field of a shaped object comes with its solver
+        if field:
             from .field_analysis import force_field_for_problem
 
             ff = force_field_for_problem(problem)
