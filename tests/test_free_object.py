@@ -160,17 +160,20 @@ def test_a_box_pressed_by_one_fingertip_turns_until_its_face_rests_on_the_palm_w
 
 
 def test_a_face_comes_flat_instead_of_rocking_across_it():
-    """Rolling on the palm, a step that would turn a face past flat stops where it is flat: with a
-    constant push that turns the box (moment) and presses it down, it ends on its face exactly."""
+    """A step that would turn a face past flat on the palm, or carry a corner into it, stops where
+    it touches: with a constant push that turns the box (moment) and presses it down, it lifts its
+    corner, lands on the other, and ends on its face exactly, never inside the palm."""
     b = box([0.04, 0.02], 0.0)
 
     def push(z):
         return np.tile([0.0, -1.0, -0.01], (len(z), 1))
 
     tr = integrate_pose(push, [[0.0, 0.0, np.radians(7)]], b, (-1, 1, 1), 1e-3)
-    assert tr.outcome[0] == "rest" and tr.end_angle[0] == 0.0 and abs(tr.end[0, 1] - 0.01) <= 1e-15
+    assert tr.outcome[0] == "rest" and abs(tr.end_angle[0]) <= 1e-15 and abs(tr.end[0, 1] - 0.01) <= 1e-15
     turns = np.diff(tr.path_angles[0])
-    assert np.all(turns <= 0)  # never past the face and back
+    assert np.count_nonzero(np.diff(np.sign(turns[turns != 0]))) <= 1  # it settles, it does not rock
+    heights = palm_support(b, tr.path_angles[0])[0]
+    assert np.all(tr.paths[0][:, 1] >= heights - 1e-15)  # never into the palm
 
 
 # ---- acquisition, settle --------------------------------------------------------------------------
@@ -214,17 +217,24 @@ def test_a_circle_ignores_the_orientation():
 
 
 def test_the_settled_box_grasp_is_a_proved_equilibrium_and_agrees_with_the_minimising_movements():
-    """The 44 mm problem's hand settles a 40 mm box put on the palm, and a turned one put above it:
-    each a converged (proved) equilibrium of every finger at the settled pose, the object at rest
-    (the hand's force and moment balanced by the palm's reactions at its bottom corners, each ≥ 0;
-    nothing left to slide along the palm).  The box put flat on the palm settles where engineer F's
-    minimising movements of the frictional model (:func:`settle_shape`) do, to 1e-9."""
+    """The 44 mm problem's hand settles a 40 mm box put on the palm: a converged (proved) equilibrium
+    of every finger at the settled pose, the object's wrench balanced exactly (polished by Newton
+    where eq. 33 came to rest) by the palm's reactions at the corners resting on it, each ≥ 0, nothing
+    left to slide along the palm; where engineer F's minimising movements of the frictional model
+    (:func:`settle_shape`) settle it, to 1e-9.  A box put turned 20° above it rolls back towards its
+    face (held, proved finger equilibria) and rests on its corner at 3°, where the hand's solve
+    fails a little further on: eq. 33's rest there is not a balance (Newton finds the corner
+    balance beside it unstable), which the settle reports by leaving the pose unpolished."""
     hp = load_hand_problem(P44)
     flat = box([0.04, 0.04], 0.0, [0.0, 0.02])
     turned = box([0.04, 0.04], 0.0, [0.0, 0.03], np.radians(20))
     for obj in (flat, turned):
         g = settled_grasp_of(hp.hand, obj, hp.tendon, obj.center)
         assert g.held and g.outcome == "rest"
+        if obj is turned:  # it rolls back towards its face, then rests where a finger's solve fails
+            # beyond (eq. 33's rest, not a polished balance)
+            assert 0.0 < g.angle < obj.angle
+            continue
         pose = np.r_[g.position, g.angle][None]
         hf = hand_forces(hp.hand, g.position[None], ObjectPoses(obj, pose), hp.tendon)
         assert hf.ok[0] and all(b.converged[0] for b in hf.batches)
@@ -233,11 +243,13 @@ def test_the_settled_box_grasp_is_a_proved_equilibrium_and_agrees_with_the_minim
         corners = obj.placed(g.position, g.angle).world_vertices()
         on = np.flatnonzero(corners[:, 1] <= 1e-9)
         f, m = hf.force[0], hf.moment[0]
-        scale = max(1.0, np.abs(f).max())
-        assert abs(f[0]) <= 2e-3 * scale  # the palm takes no sideways force
-        if on.size == 2:
-            P = np.linalg.solve([[1.0, 1.0], corners[on, 0] - g.position[0]], [-f[1], -m])
-            assert np.all(P >= -1e-9)
+        assert abs(f[0]) <= 1e-7  # the palm takes no sideways force
+        if on.size:  # the palm's reactions at the corners on it balance the rest, pushing
+            M = np.array([np.ones(on.size), corners[on, 0] - g.position[0]])
+            P = np.linalg.lstsq(M, [-f[1], -m], rcond=None)[0]
+            assert np.all(P >= -1e-9) and np.abs(M @ P + [f[1], m]).max() <= 1e-7
+        else:
+            assert np.abs(f).max() <= 1e-7 and abs(m) <= 1e-8
     ref = settle_shape(hp.hand, flat, hp.tendon)
     g = settled_grasp_of(hp.hand, flat, hp.tendon, flat.center)
     np.testing.assert_allclose(g.position, ref.position, atol=1e-9)
@@ -289,3 +301,69 @@ def test_field_command_on_a_box_with_the_orientation_free(tmp_path, capsys):
     for r in rows:
         assert math.isclose(float(r["end_angle_deg"]) - 15.0, float(r["turn_deg"]), abs_tol=1e-9)
     assert (out / "acquisition.png").stat().st_size > 0
+
+
+def test_a_push_away_from_the_palm_lifts_the_object_off_it():
+    """On the palm a push out of it is not the palm's to take: the object leaves it a step at a time."""
+    b = box([0.04, 0.02], 0.0)
+
+    def up(z):
+        return np.tile([0.0, 1.0, 0.0], (len(z), 1))
+
+    tr = integrate_pose(up, [[0.0, 0.01, 0.0]], b, (-1, 1, 0.0105), 1e-4, max_steps=20)
+    np.testing.assert_allclose(np.diff(tr.paths[0][:, 1]), 1e-4, rtol=1e-9)
+    assert tr.outcome[0] == "left"
+
+
+# ---- the frictionless pullout of a free box -------------------------------------------------------
+@pytest.mark.slow
+def test_frictionless_pullout_of_a_free_box_starts_balanced_and_turns_when_pulled_aside():
+    """The 44 mm problem's hand on a flat 40 mm box: the pulls start from the settled box, whose
+    wrench ``(f, m)`` the palm's reactions at its two bottom corners balance exactly and pushing
+    (recomputed here from the exact hand force and moment); pulled straight out the symmetric box
+    never turns, pulled at 30° it turns; both branches end at a positive load."""
+    from finger_opt.analyses.pullout import pullout
+    from finger_opt.analyses.pullout_free import PoseForces
+
+    hp = load_hand_problem(P44)
+    flat = box([0.04, 0.04], 0.0, [0.0, 0.02])
+    r = pullout(hp.hand, flat, hp.tendon, flat.center, np.radians([0.0, 30.0]), max_force=5.0, tolerance=0.05)
+    assert r.outcome == ["ended", "ended"] and np.all(r.force > 0.2)
+    assert len(r.start) == 3 and r.start[2] == 0.0
+    assert np.all(np.abs(r.paths[0][:, 3]) <= 1e-9)  # straight out: no turn
+    assert np.abs(r.paths[1][1:, 3]).max() > np.radians(0.5)  # aside: it turns
+    W, touch = PoseForces(hp.hand, flat, hp.tendon, None)(r.start[None])
+    f, m = W[0, :2], W[0, 2]
+    corners = flat.placed(r.start[:2], r.start[2]).world_vertices()
+    on = np.flatnonzero(corners[:, 1] <= 1e-9)
+    assert touch[0] and on.size == 2 and abs(f[0]) <= 1e-9
+    lam = np.linalg.solve([np.ones(2), corners[on, 0] - r.start[0]], [-f[1], -m])
+    assert np.all(lam > 0)
+
+
+@pytest.mark.slow
+def test_cli_frictionless_pullout_on_a_box(tmp_path, capsys):
+    """``finger-opt pullout --frictionless`` on a box: the table with the box's turn, pullout.csv's
+    ``turn_deg``, pullout.json's settled angle, the polar plot."""
+    text = (
+        P44.read_text()
+        .replace(
+            "object:\n  radius_mm: 22\n  center_mm: [0, 22]\n",
+            "object:\n  shape: box\n  size_mm: [40, 40]\n  center_mm: [0, 20]\n",
+        )
+        .replace("lock_joints: [2]", "lock_joints: []")
+    )
+    assert "shape: box" in text
+    prob = tmp_path / "box.yaml"
+    prob.write_text(text)
+    out = tmp_path / "out"
+    assert main(["pullout", str(prob), "--frictionless", "--angles-deg", "30", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "free to turn" in printed and "turn free [deg]" in printed
+    data = json.loads((out / "pullout.json").read_text())
+    assert data["start_angle_deg"] == 0.0 and data["runs"][0]["pullout_N"][0] > 0
+    assert abs(data["runs"][0]["turn_deg"][0]) > 0.5
+    import pandas as pd
+
+    table = pd.read_csv(out / "pullout.csv")
+    assert "turn_deg" in table and (out / "pullout.png").stat().st_size > 0

@@ -158,6 +158,28 @@ def _until_flat(shape: Shape, angles, turns, lowest) -> np.ndarray:
     return frac
 
 
+def _until_landing(shape: Shape, z, dz, iterations: int = 40) -> np.ndarray:
+    """The fraction (N,) of each step ``dz`` from ``z`` (N, 3) before the object first touches the
+    palm (1 where it does not reach it): bisection on the palm clearance along the step."""
+
+    def clearance(t):
+        p = z + t[:, None] * dz
+        return p[:, 1] - palm_support(shape, p[:, 2])[0]
+
+    one = np.ones(len(z))
+    lands = clearance(one) < 0
+    lo, hi = np.zeros(len(z)), one.copy()
+    lo[~lands] = 1.0
+    for _ in range(iterations):
+        if not lands.any():
+            break
+        mid = 0.5 * (lo + hi)
+        below = clearance(mid) < 0
+        hi = np.where(lands & below, mid, hi)
+        lo = np.where(lands & ~below, mid, lo)
+    return np.where(lands, lo, 1.0)
+
+
 def integrate_pose(
     velocity,
     starts,
@@ -227,8 +249,9 @@ def integrate_pose(
         held = lift <= PALM_TOL * step
         pressed = np.zeros(idx.size, bool)  # the palm pushes back: the step keeps the contact
         for r in np.flatnonzero(on_palm & np.isfinite(v).all(axis=1)):
-            w = _palm_projection(v[r], arm[r, held[r]] / rho)
-            pressed[r] = w is not v
+            vr = v[r].copy()
+            w = _palm_projection(vr, arm[r, held[r]] / rho)
+            pressed[r] = w is not vr
             v[r] = w
         bad = ~np.isfinite(v).all(axis=1)
         outcome[idx[bad]] = "left"
@@ -244,6 +267,8 @@ def integrate_pose(
         lowest = np.argmin(lift[move], axis=1)
         rolls = on_palm[move]  # rolling on the palm: stop where a face comes flat on it
         dz[rolls] *= _until_flat(shape, z[i2[rolls], 2], dz[rolls, 2], lowest[rolls])[:, None]
+        free = ~pressed[move]  # off the palm, or leaving it: stop where it lands on the palm
+        dz[free] *= _until_landing(shape, z[i2[free]], dz[free])[:, None]
         z[i2] += dz
         height = palm_support(shape, z[i2, 2])[0]
         z[i2, 1] = np.where(pressed[move], height, np.maximum(z[i2, 1], height))

@@ -27,11 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.finger_object import ObjectPoses
 from ..model.hand import Hand
+from ..model.shape import Shape
 from ..statics.equilibrium import SolverOptions
 from .acquisition import integrate
 from .field import hand_forces
-from .settle import settle
+from .pullout_free import PoseForces, free_equilibria
+from .settle import settle, settle_pose
 
 FD_STEP = 2e-5  # m: central differences of f_hand (its curvature scale is millimetres)
 NEWTON_TOL = 1e-7  # N: equilibrium residual accepted
@@ -60,12 +63,13 @@ class PulloutResult:
     force : ndarray, shape (A,)
         Pullout force [N] (the largest load with an equilibrium; ``max_force``
         if the branch never ended, flagged in ``reason``).
-    start : ndarray, shape (2,)
-        The settled object position the pulls start from [m].
+    start : ndarray, shape (2,) or (3,)
+        The settled object position the pulls start from [m] (a free shaped object's pose
+        ``[x, y, θ]`` [m, m, rad]).
     locked : list of ndarray, shape (n_i,)
         Locked angles per finger [rad] (NaN free).
-    paths : list of ndarray, shape (K_a, 3)
-        Equilibria along each pull: ``[s, x, y]`` [N, m, m].
+    paths : list of ndarray, shape (K_a, 3) or (K_a, 4)
+        Equilibria along each pull: ``[s, x, y]`` [N, m, m] (a shaped object's ``[s, x, y, θ]``).
     reason : list of str
         Why each branch ended.
     evaluations : int
@@ -274,7 +278,7 @@ def holding_capacity(hand: Hand, radius: float, tendon: float, x, angles, max_fo
 
 def pullout(
     hand: Hand,
-    radius: float,
+    radius,
     tendon: float,
     start,
     angles,
@@ -290,8 +294,12 @@ def pullout(
     Parameters
     ----------
     hand : Hand
-    radius, tendon : float
-        [m], [N]
+    radius : float or Shape
+        A circle's radius [m]; or a shaped object, free to turn (from its ``angle``; the wrench
+        balance of :mod:`.pullout_free`; no holding capacity of a wedged grasp, which is the
+        circle's LP).
+    tendon : float
+        [N]
     start : array_like, shape (2,)
         Where the object is put in the hand; it settles from there first [m].
     angles : array_like
@@ -308,11 +316,14 @@ def pullout(
         ``increment`` until no equilibrium remains (accuracy = the increment).
     """
     angles = np.atleast_1d(np.asarray(angles, float))
-    x0, outcome = settle(hand, radius, tendon, start, options)
+    radius = radius.radius if isinstance(radius, Shape) and radius.is_circle else radius
+    shaped = isinstance(radius, Shape)
+    x0, outcome = (settle_pose if shaped else settle)(hand, radius, tendon, start, options)
+    at = ObjectPoses(radius, x0[None]) if shaped else radius  # the object where it settled
     locked = [np.asarray(lk, float).copy() for lk in hand.locked]
     h = hand
     if lock_joints:
-        hf = hand_forces(hand, x0[None], radius, tendon, options)
+        hf = hand_forces(hand, x0[None, :2], at, tendon, options)
         new = []
         for b, lk in zip(hf.batches, hand.locked):
             q = b.q[0]
@@ -323,10 +334,11 @@ def pullout(
             new.append(lk2)
         h = hand.with_locked(new)
         locked = new
-    forces = _Forces(h, radius, tendon, options)
+    forces = (PoseForces if shaped else _Forces)(h, radius, tendon, options)
+    equilibria = free_equilibria if shaped else _equilibria
     A = angles.size
     wedged = False
-    if lock_joints:
+    if lock_joints and not shaped:
         hfl = hand_forces(h, x0[None], radius, tendon, options)
         for b, lk in zip(hfl.batches, h.locked):
             free = int(np.sum(~np.isfinite(lk) & (b.bound[0] == 0)))
@@ -349,7 +361,7 @@ def pullout(
     paths = [[np.r_[0.0, x0]] for _ in range(A)]
     reason = [""] * A
     outcome = [""] * A
-    x, ok0 = _equilibria(forces, x.copy(), np.zeros(A), u, radius)
+    x, ok0 = equilibria(forces, x.copy(), np.zeros(A), u, radius)
     x_ok = x.copy()
     if not ok0.any():
         why = f"the object did not settle in a stable grasp (settling: {outcome})"
@@ -370,7 +382,7 @@ def pullout(
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 break
-            xn, okn = _equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
+            xn, okn = equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
             for k, a in enumerate(idx):
                 if okn[k]:
                     s_ok[a], x_ok[a] = s_try[a], xn[k]
@@ -386,7 +398,7 @@ def pullout(
             bracketed = np.isfinite(s_fail)
             s_try = np.where(bracketed, 0.5 * (s_ok + s_fail), np.minimum(s_ok + ds, max_force))
             idx = np.flatnonzero(active)
-            xn, okn = _equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
+            xn, okn = equilibria(forces, x_ok[idx].copy(), s_try[idx], u[idx], radius)
             for k, a in enumerate(idx):
                 if okn[k]:
                     s_ok[a], x_ok[a] = s_try[a], xn[k]
@@ -411,7 +423,7 @@ def pullout_for_problem(problem, angles=None, lock_joints=None, method: str = "b
     """
     return pullout(
         problem.hand,
-        problem.object_radius,
+        problem.object_radius if problem.object.is_circle else problem.object,
         problem.tendon,
         problem.object_center,
         problem.angles if angles is None else angles,

@@ -20,6 +20,7 @@ from ..statics.equilibrium import SolverOptions
 from .acquisition import ExactVelocity, integrate
 from .field import hand_forces
 from .free_object import PoseVelocity, integrate_pose
+from .pullout_free import polished_rest
 
 
 def settle(
@@ -73,13 +74,19 @@ def settle_pose(
     max_steps: int = 4000,
 ) -> tuple[np.ndarray, str]:
     """Where a free shaped object comes to rest from ``start`` (``[x, y]`` at its own angle, or
-    ``[x, y, θ]``), turning as it goes, and the outcome: its pose ``[x, y, θ]`` [m, m, rad]."""
+    ``[x, y, θ]``), turning as it goes, and the outcome: its pose ``[x, y, θ]`` [m, m, rad].
+
+    At rest the pose is polished to the exact wrench balance with the palm
+    (:func:`~.pullout_free.polished_rest`) where Newton converges to a stable one nearby."""
     z0 = np.asarray(start, float)
     z0 = np.r_[z0, shape.angle] if z0.size == 2 else z0
     vel = PoseVelocity(hand, shape, tendon, options)
     big = 10.0
     tr = integrate_pose(vel, z0[None], shape, (-big, big, big), step, max_steps=max_steps)
-    return np.r_[tr.end[0], tr.end_angle[0]], str(tr.outcome[0])
+    z = np.r_[tr.end[0], tr.end_angle[0]]
+    if tr.outcome[0] == "rest":  # the exact balance where eq. 33 came to rest (within its rest force)
+        z = polished_rest(hand, shape, tendon, z, options)[0]
+    return z, str(tr.outcome[0])
 
 
 def settled_grasp(

@@ -15,7 +15,9 @@ if TYPE_CHECKING:  # pandas is imported where a table is made
 
 def pullout_to_dict(results, lock_joints=()) -> dict:
     """``finger-opt pullout --json``: per run (free, then locked) the force per angle."""
-    out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start], "runs": []}
+    out = {"start_mm": [float(v * M_TO_MM) for v in results[0].start[:2]], "runs": []}
+    if _turns(results[0]) is not None:  # a free shaped object: its settled angle
+        out["start_angle_deg"] = float(np.degrees(results[0].start[2]))
     for k, r in enumerate(results):
         out["runs"].append(
             {
@@ -26,7 +28,17 @@ def pullout_to_dict(results, lock_joints=()) -> dict:
                 "evaluations": int(r.evaluations),
             }
         )
+        if _turns(r) is not None:
+            out["runs"][-1]["turn_deg"] = [float(v) for v in _turns(r)]
     return out
+
+
+def _turns(r):
+    """A free shaped object's turn from its settled angle at the last equilibrium of each pull [deg]
+    (None for a circle, whose paths are ``[s, x, y]``)."""
+    if len(r.start) != 3:
+        return None
+    return np.array([np.degrees(p[-1, 3] - r.start[2]) if len(p) else np.nan for p in r.paths])
 
 
 def pullout_frame(results) -> pd.DataFrame:
@@ -43,6 +55,7 @@ def pullout_frame(results) -> pd.DataFrame:
                     "locked": any(bool(np.isfinite(v).any()) for v in r.locked),
                     "reason": r.reason,
                 }
+                | ({} if _turns(r) is None else {"turn_deg": _turns(r)})
             )
             for r in results
         ]
@@ -96,19 +109,23 @@ def pullout_text(results, lock_joints, name: str) -> str:
     from ..analyses.pullout import WEDGED
 
     lock = list(lock_joints)
+    turned = _turns(results[0]) is not None
     lines = [
         f"{name}: frictionless pullout, object settled at "
         f"({results[0].start[0] * M_TO_MM:.1f}, {results[0].start[1] * M_TO_MM:.1f}) mm"
+        + (f" turned {np.degrees(results[0].start[2]):.1f}° (free to turn)" if turned else "")
     ]
     head = f"{'angle [deg]':>11} {'free [N]':>10}" + (
         f" {'locked ' + ','.join(map(str, lock)) + ' [N]':>16}" if lock else ""
     )
     if lock and WEDGED in results[1].outcome:
         lines.append("(locked: the wedged grasp's holding capacity before the object moves, a lower bound)")
-    lines.append(head)
+    lines.append(head + (f" {'turn free [deg]':>16}" if turned else ""))
     for a in range(len(results[0].angles)):
         row = f"{np.degrees(results[0].angles[a]):>11.1f} {results[0].force[a]:>10.3f}"
         if lock:
             row += f" {results[1].force[a]:>16.3f}"
+        if turned:  # how far the object turned from its settled angle by the branch's end
+            row += f" {_turns(results[0])[a]:>16.2f}"
         lines.append(row)
     return "\n".join(lines)
