@@ -106,6 +106,7 @@ def readme_check(tmp_path_factory):
     import figures
     import readme_figures  # noqa: F401  (registers the figures)
     import readme_figures_analyses  # noqa: F401
+    import readme_figures_shapes  # noqa: F401
 
     work = tmp_path_factory.mktemp("readme")
     buf = io.StringIO()
