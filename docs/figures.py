@@ -272,8 +272,8 @@ def run_figures(names: list[str], write: bool, readme_path: Path = README, workd
 def main(argv=None) -> int:
     import readme_figures  # noqa: F401  (registers the figures)
     import readme_figures_analyses  # noqa: F401  (the analyses sections: brakes, pullout, focus)
-    import readme_figures_speed  # noqa: F401  (the timing figures)
     import readme_figures_shapes  # noqa: F401  (objects of real shapes)
+    import readme_figures_speed  # noqa: F401  (the timing figures)
 
     ap = argparse.ArgumentParser(description="Generate (--write) or check (--check) the README's figures.")
     g = ap.add_mutually_exclusive_group(required=True)
