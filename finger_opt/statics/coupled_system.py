@@ -1,7 +1,17 @@
 """The numeric hand of the coupled solver (:mod:`.coupled`): unknowns, limits, the hand's Functions
-(:mod:`.coupled_model`), the exact gaps and the motion bounds."""
+(:mod:`.coupled_model`) as packed kernels, the exact gaps and the motion bounds.
+
+The hand's Functions are evaluated as :class:`~.packed.Packed` kernels: one stacked input row
+per evaluation instead of nine arguments converted to ``DM`` and back (most of a call's cost in
+CasADi's virtual machine).  ``hand_value``, called 200–400 times a solve, is compiled (0.4 s per
+hand layout, kept across processes by :func:`~.packed.stored`) with a C loop over rows, so that
+a segment's samples cost one call.  Without a compiler it runs in the virtual machine (same
+answers).
+"""
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
@@ -18,11 +28,37 @@ from .coupled_model import (
     stacked_outlines,
 )
 from .options import SolverOptions
+from .packed import Packed, stored
 
 # A joint within this of a limit [rad] is at it; the polish starts with the joints within
 # NEAR_LIMIT of a stop held at it.
 AT_LIMIT = 1e-12
 NEAR_LIMIT = 1e-6
+
+
+@lru_cache(maxsize=None)
+@stored
+def hand_value_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int, compile: bool = True) -> Packed:
+    """Packed ``hand_value`` (:func:`~.coupled_model.hand_functions`): ``V`` and every pair's gap."""
+    return Packed(hand_functions(layouts, object_count)["hand_value"], scalars=("V",), compile=compile)
+
+
+@lru_cache(maxsize=None)
+def hand_kkt_kernel(layouts: tuple[tuple[int, ...], ...], object_count: int) -> Packed:
+    """Packed ``hand_kkt`` (:func:`~.coupled_model.hand_functions`), its matrices as matrices, in
+    CasADi's virtual machine: compiling it costs 6–17 s per hand layout and, once its call
+    converts one stacked column instead of nine arguments, gains nothing measurable (it is
+    called about 70 times a solve, ``hand_value`` 200–400 times)."""
+    matrices = ("dgap", "hess_L", "normal", "point_a", "point_b")
+    return Packed(hand_functions(layouts, object_count)["hand_kkt"], scalars=("V",), matrices=matrices, compile=False)
+
+
+def _evaluate(kernel: Packed, rows: np.ndarray) -> list[np.ndarray]:
+    """``kernel`` at each row of ``rows`` (m, inputs stacked): its outputs split, first axis m."""
+    if kernel.batch is not None:
+        return kernel.split(kernel.batch(rows).T)
+    fn = kernel.fn if rows.shape[0] == 1 else kernel.fn.map(rows.shape[0])
+    return kernel.split(np.asarray(fn(rows.T)))
 
 
 class NotConverged(Exception):
@@ -40,15 +76,19 @@ class HandSystem:
         self.hand, self.obj, self.tendon, self.opt = hand, obj, float(tendon), opt
         self.ns = tuple(d.n for d in hand.fingers)
         self.layouts = tuple(layout(d) for d in hand.fingers)
-        self.fn = hand_functions(self.layouts, obj.count)
+        self.value_kernel = hand_value_kernel(self.layouts, obj.count)
+        self.kkt_kernel = hand_kkt_kernel(self.layouts, obj.count)
         self.bps = body_pairs(self.layouts, obj.count)
         self.m = self.bps[-1].offset + len(self.bps[-1].pairs)
-        self.geo = (
-            stacked_designs(hand.fingers),
-            stacked_outlines(hand.fingers),
-            obj.vertices.T,
-            obj.radius,
-            obj.pose,
+        # the kernels' inputs after z (and lam), stacked as Packed stacks them (column-major)
+        self.geo = np.concatenate(
+            [
+                stacked_designs(hand.fingers),
+                stacked_outlines(hand.fingers),
+                np.asarray(obj.vertices, float).ravel(),
+                [obj.radius],
+                np.asarray(obj.pose, float),
+            ]
         )
         cat = lambda get: np.concatenate([np.asarray(get(d), float) for d in hand.fingers])  # noqa: E731
         self.lo, self.hi = cat(lambda d: d.lower), cat(lambda d: d.upper)
@@ -71,6 +111,8 @@ class HandSystem:
         ]
         self.mirrored = mirror_images(hand)
         self.kappa = opt.kappa
+        # postures (z.tobytes()) that ended a clean checked segment: their cores are apart
+        self.apart: set[bytes] = set()
         self.iterations = 0
 
     def design(self, f: int):
@@ -83,17 +125,23 @@ class HandSystem:
         q = np.clip(self.p + f * self.r / self.k, self.lo_eff, self.hi_eff)
         return np.where(self.fixed, self.locked, q)
 
+    def values(self, Z, f) -> tuple[np.ndarray, np.ndarray]:
+        """The potential (m,) [J] and every pair's gap (m, pairs) [m] at each row of ``Z`` (m, Σn)."""
+        Z = np.atleast_2d(np.asarray(Z, float))
+        rows = np.hstack([Z, np.broadcast_to(np.r_[self.geo, f], (Z.shape[0], self.geo.size + 1))])
+        V, g = _evaluate(self.value_kernel, rows)
+        return V, g
+
     def value(self, z, f):
-        V, g = self.fn["hand_value"](z, *self.geo, f)
-        return float(np.asarray(V).item()), np.asarray(g).ravel()
+        V, g = self.values(z, f)
+        return float(V[0]), g[0]
 
     def kkt(self, z, lam, f) -> dict:
-        out = self.fn["hand_kkt"](z, lam, *self.geo, f)
+        row = np.concatenate([np.asarray(z, float), np.asarray(lam, float), self.geo, [f]])[None]
+        out = _evaluate(self.kkt_kernel, row)
         names = ("V", "grad_V", "gap", "dgap", "hess_L", "t", "normal", "point_a", "point_b")
-        d = {k: np.asarray(v) for k, v in zip(names, out)}
-        for k in ("grad_V", "gap", "t"):
-            d[k] = d[k].ravel()
-        d["V"] = float(d["V"].item())
+        d = {k: v[0] for k, v in zip(names, out)}
+        d["V"] = float(d["V"])
         return d
 
     def shapes(self, z):
@@ -107,9 +155,11 @@ class HandSystem:
 
     def pair_body_gaps(self, z) -> np.ndarray:
         """The smallest candidate-pair gap of every body pair [m]: the exact gap where the two
-        bodies' cores are apart (see :mod:`finger_opt.model.shape`)."""
-        g = self.value(z, self.tendon)[1]
-        return np.minimum.reduceat(g, [bp.offset for bp in self.bps])
+        bodies' cores are apart (see :mod:`finger_opt.model.shape`).  ``z`` (Σn,) gives
+        (body pairs,); postures in rows (m, Σn) give (m, body pairs)."""
+        g = self.values(z, self.tendon)[1]
+        g = np.minimum.reduceat(g, [bp.offset for bp in self.bps], axis=1)
+        return g if np.ndim(z) == 2 else g[0]
 
     def body_motion(self, dz) -> np.ndarray:
         """Bound on each body pair's relative motion for a joint change ``dz`` [m]."""
