@@ -92,7 +92,7 @@ def test_field_command_on_a_box(tmp_path, capsys):
     assert (out_dir / "field.png").exists() and (out_dir / "acquisition.png").exists()
 
 
-@pytest.mark.parametrize("command", [["pullout"], ["brakes"]])
+@pytest.mark.parametrize("command", [["pullout"]])
 def test_analyses_that_need_a_circle_refuse_a_box_in_one_line(tmp_path, capsys, command):
     """An analysis not yet extended to shapes refuses a box: exit status 2 and one line at
     ``object.shape``, never a box treated as a circle."""

@@ -15,6 +15,19 @@ def _r(x, nd=9):
     return float(round(float(x), nd))
 
 
+def contact_labels(coef) -> list[str]:
+    """A label per contact of the coefficients: its phalanx (``3``), with a letter where the phalanx
+    carries several (a flat pad on a box face: ``3a``, ``3b``, in the equilibrium's order)."""
+    phs = [int(p) for p in coef.phalanges]
+    out = []
+    for k, p in enumerate(phs):
+        if phs.count(p) == 1:
+            out.append(str(p))
+        else:
+            out.append(f"{p}{'abcdefghijklmnopqrstuvwxyz'[phs[:k].count(p)]}")
+    return out
+
+
 def brakes_to_dict(res: BrakeRequirements) -> dict:
     """The ``finger-opt brakes --json`` object (mm, deg, N, N·m)."""
     coef = res.coefficients
@@ -120,7 +133,7 @@ def brakes_table(res: BrakeRequirements, title: str = "") -> str:
         L.append("contacts: none — the brakes hold only the tendon–spring imbalance")
     L.append("")
     L.append("coefficients  tau_i = -gamma * sum_k (a_n,ik + lambda_k a_t,ik) + b_i   [N·m]")
-    head = f"{'joint':>5} {'b_i':>9}" + "".join(f" {'a_n,' + str(p):>9} {'a_t,' + str(p):>9}" for p in coef.phalanges)
+    head = f"{'joint':>5} {'b_i':>9}" + "".join(f" {'a_n,' + p:>9} {'a_t,' + p:>9}" for p in contact_labels(coef))
     L.append(head)
     for i in range(n):
         row = f"{i + 1:>5} {coef.constant[i]:>9.4f}"
@@ -175,7 +188,7 @@ def brakes_frame(res: BrakeRequirements) -> pd.DataFrame:
     rows = []
     for i in range(coef.n):
         row = {"joint": i + 1, "locked_q_deg": coef.q[i] * RAD_TO_DEG, "constant_Nm": coef.constant[i]}
-        for k, ph in enumerate(coef.phalanges):
+        for k, ph in enumerate(contact_labels(coef)):
             row[f"normal_Nm_phalanx{ph}"] = coef.normal[i, k]
             row[f"tangential_Nm_phalanx{ph}"] = coef.tangential[i, k]
             row[f"worst_lambda_phalanx{ph}"] = res.worst_lambda[i, k]

@@ -62,8 +62,8 @@ def statics_function(n: int, per: int = 1) -> ca.Function:
 
 
 @lru_cache(maxsize=None)
-def joint_load_function(n: int) -> ca.Function:
-    """``joint_load(q, design, u, v, phi, f_tendon) -> hold_free (n), JR (n, 2n)``.
+def joint_load_function(n: int, per: int = 1) -> ca.Function:
+    """``joint_load(q, design, u, v, phi, f_tendon) -> hold_free (n), JR (n, 2·per·n)``.
 
     Eq. 25 solved for the total holding torque of brakes and stops,
 
@@ -74,14 +74,21 @@ def joint_load_function(n: int) -> ca.Function:
     the map ``JR = J_contactᵀ ᴬRᶜ`` from contact-frame forces on the object
     (normal, tangential per phalanx, as in :func:`statics_function`) to joint
     torques.  The brake-sizing analysis builds the paper's eqs. 30–32 from
-    these two pieces.
+    these two pieces.  With ``per`` contacts per phalanx, ``u, v, phi`` are (per·n,) and
+    contact ``s·n + i`` is the ``s``-th on phalanx ``i`` (columns ``2(s·n + i)``, ``+1``), as in
+    :func:`statics_function`; ``per = 1`` is the one-contact Function, unchanged.
     """
     q = ca.SX.sym("q", n)
     d = ca.SX.sym("design", design_size(n))
-    u, v, phi = ca.SX.sym("u", n), ca.SX.sym("v", n), ca.SX.sym("phi", n)
+    u, v, phi = ca.SX.sym("u", per * n), ca.SX.sym("v", per * n), ca.SX.sym("phi", per * n)
     f_t = ca.SX.sym("f_tendon")
-    J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
-    R = contact_rotation(q, d, phi, n)
+    if per == 1:
+        J = ca.jacobian(ca.vertcat(*material_points(q, d, u, v, n)), q)
+        R = contact_rotation(q, d, phi, n)
+    else:
+        slots = [slice(s * n, (s + 1) * n) for s in range(per)]
+        J = ca.jacobian(ca.vertcat(*[p for sl in slots for p in material_points(q, d, u[sl], v[sl], n)]), q)
+        R = ca.diagcat(*[contact_rotation(q, d, phi[sl], n) for sl in slots])
     J_tr = ca.jacobian(tendon_length(q, d, n), q)
     hold_free = J_tr.T * f_t - spring_torque(q, d, n)
     return ca.Function(
