@@ -48,6 +48,17 @@ class NeedsCircle(ConfigError, TypeError):
         )
 
 
+class NeedsCapsules(ConfigError, TypeError):
+    """An analysis that so far works with capsule phalanges only was given a finger with profiles.
+
+    A :class:`ConfigError` at the finger's ``profiles`` (one line, exit status 2).
+    """
+
+    def __init__(self, what: str, phalanges, path: str = "finger.profiles"):
+        listed = ", ".join(str(int(j)) for j in phalanges)
+        super().__init__(path, f"{what} works with capsule phalanges only (no profiles); phalanx {listed} has one")
+
+
 class AnalysisError(FingerOptError):
     """An analysis ran but found no valid answer (a solve that did not converge); exit status 1."""
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import NeedsCircle
 from ..model.design import design_size, design_slices
 
 
@@ -74,6 +75,11 @@ def finger_state(design, locked) -> np.ndarray:
 def problem_state(problem, kind: str) -> ProblemState:
     """The state of a validated finger, hand or focus problem."""
     if hasattr(problem, "locks"):  # a finger or a hand: its fingers against one object
+        if not problem.object.is_circle:  # the state holds a circle's centre and radius
+            raise NeedsCircle(
+                "the state of exact derivatives and Monte Carlo samples (sensitivity, tolerance, refine)",
+                problem.object.count,
+            )
         fingers = [finger_state(d, lk) for d, lk in zip(problem.designs, problem.locks)]
         center, radius, tendon = problem.object_center, problem.object_radius, problem.tendon
     else:  # a grasp-focus hand: its tendon fingers, no object position

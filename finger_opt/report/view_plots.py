@@ -22,14 +22,28 @@ def _draw_hand_view(fig, ax, view, c, R, draw_capsules, Circle):
         draw_capsules(ax, op, rho, color="0.6", alpha=0.3)
         if rf is not None:
             draw_capsules(ax, rf, rho, color="tab:blue", alpha=0.5)
-    ax.add_patch(Circle(c, R, fc="none", ec="tab:blue", ls="--", label="object at the pull-in position"))
+    _object(ax, view, c, R, Circle, fc="none", ec="tab:blue", ls="--", label="object at the pull-in position")
     ax.set_xlim(P[:, 0].min() - 10, P[:, 0].max() + 10)
     ax.set_ylim(-15, P[:, 1].max() + 10)
     return 0.83
 
 
+def _object(ax, view, c, R, Circle, **style):
+    """The object: a circle, or a shaped object's stored outline (``outline_object_mm``)."""
+    ring = getattr(view, "outline_object_mm", None)
+    if ring is None:
+        ax.add_patch(Circle(c, R, **style))
+        return np.vstack([c + R, c - R])
+    from matplotlib.patches import Polygon
+
+    ax.add_patch(Polygon(np.asarray(ring), closed=True, **style))
+    return np.asarray(ring)
+
+
 def _draw_finger_view(fig, ax, view, c, R, draw_capsules, Circle):
-    ax.add_patch(Circle(c, R, fc="tab:orange", ec="k", alpha=0.35, label="object"))
+    span_obj = _object(ax, view, c, R, Circle, fc="tab:orange", ec="k", alpha=0.35, label="object")
+    if not np.isfinite(R):  # a shaped object: arrows scaled to its size
+        R = 0.5 * float(np.ptp(span_obj, axis=0).max())
     draw_capsules(
         ax, view.outline_mm, view.pad_radius_mm, label="finger" if view.converged else "finger (open: no equilibrium)"
     )
@@ -39,7 +53,7 @@ def _draw_finger_view(fig, ax, view, c, R, draw_capsules, Circle):
             tip = p + f / fmax * 0.5 * R
             ax.annotate("", xy=tip, xytext=p, arrowprops=dict(arrowstyle="->", color="tab:red", lw=2))
             ax.text(*tip, f" {n:.2f} N", color="tab:red", fontsize=8)
-    span = np.vstack([view.outline_mm, c + R, c - R])
+    span = np.vstack([view.outline_mm, span_obj])
     ax.set_xlim(min(span[:, 0].min() - 20, -10), span[:, 0].max() + 20)
     ax.set_ylim(-12, span[:, 1].max() + 20)
     return 0.97

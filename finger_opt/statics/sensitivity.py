@@ -45,6 +45,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from ..errors import NeedsCapsules
 from ..model.contact import OBJECT_SIZE, phalanx_gaps
 from ..model.design import FingerDesign, design_size, design_vector
 from ..model.finger import finger_functions
@@ -310,7 +311,14 @@ def equilibrium_sensitivity(
     ------
     ValueError
         If ``eq`` did not converge.
+    NeedsCapsules
+        If a phalanx has a profile (the derivatives are the capsule's against a circle).
     """
+    if design.profiles is not None and any(p is not None for p in design.profiles):
+        # the active-set derivatives below are the capsule–circle gap's (model.contact)
+        raise NeedsCapsules(
+            "the exact derivative of an equilibrium", [j + 1 for j, p in enumerate(design.profiles) if p is not None]
+        )
     if not eq.converged:
         raise ValueError(f"no sensitivity of an equilibrium that did not converge: {eq.reason}")
     n = design.n

@@ -20,6 +20,14 @@ the way the IJRR 2014 studies do:
     α = l_{i+1} / l_i (Table 3: 0.7), at constant total finger length.
 ``finger_length_mm``
     Σ l_i; with no ratio given, the links scale alike.
+``finger.distal_pad_flat_mm``
+    The distal phalanx's pad as a flat of half-thickness ``t`` [mm] instead of the capsule's
+    round: its profile (``profiles[n-1]``) is the rectangle core ``[[0, −t], [L, −t], [L, t],
+    [0, t]]`` (``L`` its link) grown by ``ρ − t`` (``ρ = pad_radius_mm``).  The pad keeps the
+    capsule's thickness ``2ρ`` (its faces at ``v = ±ρ``) and its joint centres, and ``2t`` of its
+    round becomes flat across the link; its ends are rounded by ``ρ − t``, so it is ``2t``
+    shorter than the capsule.  ``t = 0`` is the capsule itself, written as no profile (today's
+    kernels, to the bit); ``0 ≤ t < ρ``.  Every finger of a hand gets the same pad.
 
 Direct parameters are applied first, then lengths, then pulleys, so the
 derived ones see the direct values (e.g. swept joint limits change s_t's
@@ -50,6 +58,8 @@ from ..model.pulley import tendon_travel
 BETA = re.compile(r"beta([1-9][0-9]*)$")
 DERIVED_LENGTH = ("phalanx_ratio", "finger_length_mm")
 DERIVED_PULLEY = ("tendon_travel_mm",)
+DISTAL_PAD = "finger.distal_pad_flat_mm"
+DERIVED_PROFILE = (DISTAL_PAD,)
 
 
 def problem_kind(data: Any) -> str:
@@ -63,7 +73,7 @@ def schema(kind: str) -> type[BaseModel]:
 
 
 def is_derived(path: str) -> bool:
-    return bool(BETA.match(path)) or path in DERIVED_LENGTH or path in DERIVED_PULLEY
+    return bool(BETA.match(path)) or path in DERIVED_LENGTH or path in DERIVED_PULLEY or path in DERIVED_PROFILE
 
 
 def _unwrap(ann):
@@ -232,6 +242,12 @@ def check_derived(path: str, base: dict, kind: str, where: str, direct: list[str
         )
     f0 = get_path(base, fps[0])
     n = len(f0.get("links_mm", []))
+    if path in DERIVED_PROFILE:
+        for d in direct:
+            if ".profiles" in d or d.startswith("profiles"):
+                raise ConfigError(where, f"{path!r} conflicts with the direct parameter {d!r}: both set profiles")
+        values = [distal_pad_flat_mm(get_path(base, fp), where) for fp in fps]
+        return Parameter(path, "float", values[0])
     m = BETA.match(path)
     if m and not 1 <= int(m.group(1)) <= n - 1:
         raise ConfigError(
@@ -250,6 +266,52 @@ def check_derived(path: str, base: dict, kind: str, where: str, direct: list[str
     else:
         value = derived_values(f0)[path]
     return Parameter(path, "float", float(value))
+
+
+def distal_pad_flat_mm(f: dict, where: str) -> float:
+    """The distal pad's flat half-thickness ``t`` [mm] of a finger mapping: 0 for the capsule, else
+    read back from a profile of :func:`distal_pad_profile`'s form (any other profile is refused)."""
+    profiles = f.get("profiles") or []
+    n = len(f.get("links_mm", []))
+    p = profiles[n - 1] if len(profiles) == n else None
+    if p is None:
+        return 0.0
+    v = [[float(a) for a in row] for row in p.get("vertices_mm", [])]
+    t = v[2][1] if len(v) == 4 else float("nan")
+    try:
+        same = distal_pad_profile(f, t)
+    except ConfigError:
+        same = None
+    if same is None or same != {"vertices_mm": v, "radius_mm": float(p.get("radius_mm", float("nan")))}:
+        raise ConfigError(
+            where,
+            f"{DISTAL_PAD!r} rewrites the distal profile, but the base problem's profiles[{n - 1}] is "
+            "another outline than a flat pad; remove it from the base problem",
+        )
+    return t
+
+
+def distal_pad_profile(f: dict, t: float) -> dict | None:
+    """The distal profile block of a flat pad of half-thickness ``t`` [mm] (None: the capsule, t = 0)."""
+    rho = float(f["pad_radius_mm"])
+    if not 0.0 <= t < rho:
+        raise ConfigError(
+            DISTAL_PAD, f"must be >= 0 and < the pad radius {rho:g} mm (the flat's half-thickness), got {t:g}"
+        )
+    if t == 0.0:
+        return None
+    L = float(f["links_mm"][-1])
+    return {"vertices_mm": [[0.0, -t], [L, -t], [L, t], [0.0, t]], "radius_mm": rho - t}
+
+
+def _apply_profile(f: dict, t: float) -> None:
+    n = len(f["links_mm"])
+    profiles = list(f.get("profiles") or [None] * n)
+    profiles[n - 1] = distal_pad_profile(f, float(t))
+    if any(p is not None for p in profiles):
+        f["profiles"] = profiles
+    else:
+        f.pop("profiles", None)
 
 
 def _deltas(f: dict) -> list[float]:
@@ -355,6 +417,8 @@ def apply(base: dict, kind: str, values: dict, base_travel: list[float] | None =
             f = get_path(data, fp)
             travel = base_travel[i] if base_travel is not None else tendon_travel_mm(get_path(base, fp))
             _apply_lengths(f, derived)
+            if DISTAL_PAD in derived:
+                _apply_profile(f, derived[DISTAL_PAD])
             if any(BETA.match(k) for k in derived) or "tendon_travel_mm" in derived:
                 _apply_pulleys(f, derived, travel)
     return data
@@ -373,6 +437,7 @@ __all__ = [
     "check_derived",
     "config_hash",
     "derived_values",
+    "distal_pad_profile",
     "finger_paths",
     "geometric_links",
     "get_path",

@@ -122,7 +122,7 @@ def output_quantity(label: str) -> str:
 def differentiable(path: str, data: dict, kind: str) -> bool:
     """Whether ``path`` names a number the smooth metrics depend on (a design quantity)."""
     if P.is_derived(path):
-        return True
+        return path not in P.DERIVED_PROFILE
     for fp in P.finger_paths(data, kind):
         prefix = _fmt(fp) + "."
         if path.startswith(prefix):
@@ -136,6 +136,12 @@ def _fmt(parts) -> str:
 
 def check_parameter(path: str, data: dict, kind: str, where: str) -> str:
     """Validate a sensitivity parameter: a path of the file (or a derived one) that is a design quantity."""
+    if path in P.DERIVED_PROFILE:
+        raise ConfigError(
+            where,
+            f"{path!r} is a phalanx profile, which the metrics are not differentiated in "
+            "(profiles are outlines, not design-vector entries): sweep it instead",
+        )
     if P.is_derived(path):
         P.check_derived(path, data, kind, where, [])
         return path

@@ -48,6 +48,7 @@ class HandView:
     reference_mm: list  # per finger (n+1, 2) at the pull-in position, or None (no solution)
     caption: str = ""
     kind: str = "hand"
+    outline_object_mm: np.ndarray | None = None  # (K, 2) a shaped object's outline there (radius_mm NaN)
 
 
 @dataclass
@@ -66,6 +67,7 @@ class FingerView:
     reason: str = ""
     caption: str = ""
     kind: str = "finger"
+    outline_object_mm: np.ndarray | None = None  # (K, 2) a shaped object's outline (radius_mm NaN)
 
 
 @dataclass
@@ -116,17 +118,32 @@ def _outline(design, q) -> np.ndarray:
     )
 
 
+def _object_outline(obj):
+    """``(radius [m], outline [mm] or None)``: a circle's radius, or NaN and a shape's drawn outline
+    (:func:`~finger_opt.model.finger_object.boundary` of the placed shape)."""
+    if obj.is_circle:
+        return obj.radius, None
+    from ..model.finger_object import boundary
+
+    return float("nan"), boundary(obj.world_vertices(), obj.radius, per_turn=128) * M_TO_MM
+
+
 def _hand_view(ev) -> HandView:
     from ..analyses.field import force_field
+    from ..model.finger_object import palm_height
 
     hp = ev.problem
     fingers = hp.hand.fingers
     # a window around the whole hand (the problem's own field may be a small one near the palm)
     reach = max(float(np.abs(d.base[0])) + float(d.links.sum()) * 0.8 for d in fingers)
-    R = hp.object_radius
+    obj = hp.object
+    R, ring = _object_outline(obj)
+    # the lowest row rests the object on the palm (a shape at its angle: its palm height)
+    size = R if ring is None else float(np.max(np.hypot(*obj.vertices.T))) + obj.radius  # circumradius
+    low = R if ring is None else palm_height(obj)
     xs = np.linspace(-reach, reach, FIELD_POINTS)
-    ys = np.linspace(R, max(float(d.links.sum()) for d in fingers) + 1.5 * R, FIELD_POINTS)
-    ff = force_field(hp.hand, xs, ys, R, hp.tendon, progress=False)
+    ys = np.linspace(low, max(float(d.links.sum()) for d in fingers) + 1.5 * size, FIELD_POINTS)
+    ff = force_field(hp.hand, xs, ys, R if ring is None else obj, hp.tendon, progress=False)
     ref = ev.reference_equilibria
     qs = [b.q[0] if b.converged[0] else None for b in ref.batches]
     h = ff.forces
@@ -142,7 +159,9 @@ def _hand_view(ev) -> HandView:
         [_outline(d, d.open_posture) for d in fingers],
         [None if q is None or not np.all(np.isfinite(q)) else _outline(d, q) for d, q in zip(fingers, qs)],
         caption=f"force field ({FIELD_POINTS} × {FIELD_POINTS} grid around the hand) and "
-        "the fingers at the pull-in position",
+        "the fingers at the pull-in position"
+        + ("" if ring is None else f" (the object held at {np.degrees(obj.angle):g}°)"),
+        outline_object_mm=ring,
     )
 
 
@@ -151,11 +170,12 @@ def _finger_view(ev) -> FingerView:
     d = pb.design
     eq = ev.equilibrium_result
     cs = eq.contacts if eq.converged else []
+    R, ring = _object_outline(pb.object)
     return FingerView(
         _outline(d, eq.q if eq.converged else d.open_posture),
         d.pad_radius * M_TO_MM,
         np.asarray(pb.object_center) * M_TO_MM,
-        pb.object_radius * M_TO_MM,
+        R * M_TO_MM,
         np.array([c.point * M_TO_MM for c in cs]).reshape(-1, 2),
         np.array([c.force_on_object for c in cs]).reshape(-1, 2),
         np.array([c.normal_force for c in cs]),
@@ -163,6 +183,7 @@ def _finger_view(ev) -> FingerView:
         bool(eq.converged),
         "" if eq.converged else str(eq.reason),
         caption="the finger at equilibrium with its contact forces",
+        outline_object_mm=ring,
     )
 
 
