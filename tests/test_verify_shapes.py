@@ -1,10 +1,12 @@
 """MuJoCo agreement on boxes, polygons and phalanx profiles (issue 19, design §5).
 
-finger-opt's answer on a shaped object is, until the shaped solver lands, the independent IPOPT
-reference of :mod:`finger_opt.verify.reference` (the potential's minimum subject to every
-vertex–edge pair gap ≥ 0).  Each named case below is what its name says (the test checks the active
-pairs and the stops), and the settled export agrees with it within 0.1° and 2 % of the force; a
-property test draws random designs, boxes, polygons and poses.  MuJoCo is part of the test extra.
+finger-opt's answer on a shaped object is the equilibrium solver's on the vertex–edge pairs; the
+independent IPOPT reference of :mod:`finger_opt.verify.reference` (the potential's minimum subject to
+every vertex–edge pair gap ≥ 0) cross-checks it and diagnoses MuJoCo's other branches.  Each named
+case below is what its name says (the test checks the reference's active pairs and the stops), the
+solver gives the reference's answer, and the settled export agrees with it within 0.1° and 2 % of
+the force; property tests draw random designs, boxes, polygons and poses.  MuJoCo is part of the
+test extra.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ from test_verify import STOPS, _case, designs, drawn_design
 
 from finger_opt.cli import main
 from finger_opt.config.problem import load_problem
-from finger_opt.model.design import FingerDesign
-from finger_opt.model.shape import box, circle, phalanx_profile, rounded_polygon
+from finger_opt.model.design import FingerDesign, design_vector
+from finger_opt.model.finger import finger_functions
+from finger_opt.model.shape import box, capsule, circle, gap, phalanx_profile, rounded_polygon
 from finger_opt.statics.equilibrium import solve_equilibria
 from finger_opt.units import DEG_TO_RAD, MM_TO_M
 from finger_opt.verify import verify_design
@@ -265,19 +268,39 @@ CASES = {
 }
 
 
+def same_answer(b, ref, what="") -> None:
+    """finger-opt's solver (``b``) and the IPOPT reference give one equilibrium: posture, force on
+    the object, which joints are held and their torques."""
+    assert b.converged[0] and ref.converged[0], (what, b.reason[0], ref.reason[0])
+    np.testing.assert_allclose(b.q[0], ref.q[0], atol=1e-7, err_msg=what)
+    held = int(np.sum(b.bound[0] != 0))
+    contacts = int(b.pairs.active[0].sum()) if b.pairs is not None else int(b.active[0].sum())
+    if contacts + held > b.q.shape[1]:
+        # more active constraints than joints (a flat pad on a face beside a stop): the forces are
+        # not unique, and each answer is one distribution of them (both proved by eq. 25)
+        np.testing.assert_array_equal(np.sign(b.bound[0]), np.sign(ref.bound[0]), err_msg=what)
+        return
+    np.testing.assert_allclose(b.force_on_object[0], ref.force_on_object[0], atol=1e-6, err_msg=what)
+    np.testing.assert_array_equal(np.sign(b.bound[0]), np.sign(ref.bound[0]), err_msg=what)
+    np.testing.assert_allclose(b.hold[0], ref.hold[0], atol=1e-7, err_msg=what)
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_shaped_cases_settle_where_the_reference_says(name):
     d, obj, f, kinds = CASES[name]
     ref = shape_equilibrium(d, obj, f)
     assert ref.converged[0], ref.reason
     assert kinds <= contact_kinds(ref, obj)  # the case is what its name says
+    b = solve_equilibria(d, obj, f)
+    same_answer(b, ref, name)
     v = verify_design(d, obj, None, f, name=name)
+    assert v.rows[0].finger_opt == tuple(np.degrees(b.q[0]).tolist())  # verify's answer is the solver's
     assert v.agrees, [(r.quantity, r.finger_opt, r.mujoco, r.error, r.tolerance, r.note) for r in v.disagreeing()]
     posture, force = v.rows[0], v.rows[1]
     assert posture.error <= 0.1 and force.error <= 0.02 * np.linalg.norm(force.finger_opt) + 1e-3
     stops = [r for r in v.rows if "torque" in r.quantity]
     assert len(stops) == int(np.sum(ref.bound[0] != 0))  # every stop's torque compared
-    assert v.notes and "reference" in v.notes[0]
+    assert v.notes and "equilibrium solver" in v.notes[0]
 
 
 def test_the_reference_is_the_equilibrium_solver_on_circles():
@@ -326,9 +349,10 @@ def test_a_box_finger_file_verifies_end_to_end(tmp_path, capsys):
     assert not p.object.is_circle
     assert main(["verify", str(path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["agrees"] and data["kind"] == "finger" and "reference" in data["notes"][0]
-    ref = shape_equilibrium(p.design, p.object, p.tendon)
-    assert data["rows"][0]["finger_opt"] == pytest.approx(np.degrees(ref.q[0]), abs=1e-9)
+    assert data["agrees"] and data["kind"] == "finger" and "equilibrium solver" in data["notes"][0]
+    b = solve_equilibria(p.design, p.object, p.tendon)
+    assert data["rows"][0]["finger_opt"] == pytest.approx(np.degrees(b.q[0]), abs=1e-9)
+    same_answer(b, shape_equilibrium(p.design, p.object, p.tendon))
     out = tmp_path / "box.xml"
     assert main(["export-mjcf", str(path), "-o", str(out)]) == 0
     msg = capsys.readouterr().out
@@ -349,6 +373,19 @@ shapes = st.fixed_dictionaries(
 )
 
 
+def drawn_object(p, o, s):
+    """The box or convex polygon of a draw, above the finger's drawn object position (mm → SI)."""
+    w, h = o["size"]
+    r = 0.0 if o["sharp"] else o["rounding"] * min(w, h) / 2
+    center = [s * p["cx"], p["cy"] + max(w, h) / 2]
+    if o["kind"] == "box":
+        return mm_box([w, h], r, center, o["angle"])
+    a = np.sort(o["corners"])
+    assume(np.max(np.diff(np.r_[a, a[0] + 2 * np.pi])) < 0.9 * np.pi)  # the centre inside
+    assume(np.min(np.diff(np.r_[a, a[0] + 2 * np.pi])) > 0.1)
+    return mm_polygon(np.c_[np.cos(a), np.sin(a)] * w / 2, r, center, o["angle"])
+
+
 @settings(
     max_examples=max(4, settings.default.max_examples // 5),
     deadline=None,
@@ -357,27 +394,54 @@ shapes = st.fixed_dictionaries(
 @given(p=designs, o=shapes)
 def test_property_random_boxes_and_polygons(p, o):
     """Random designs (``test_verify``'s draw) against random boxes and convex polygons, sharp or
-    rounded, at random poses: within 0.1° and 2 %, or MuJoCo's posture shown to be another minimum
-    of the same model.  20 examples by default, 100 with ``--hypothesis-profile explore``."""
+    rounded, at random poses: finger-opt's solver within 0.1° and 2 % of MuJoCo, or MuJoCo's posture
+    shown to be another minimum of the same model.  20 examples by default, 100 with
+    ``--hypothesis-profile explore``."""
     d, s = drawn_design(p)
-    w, h = o["size"]
-    r = 0.0 if o["sharp"] else o["rounding"] * min(w, h) / 2
-    center = [s * p["cx"], p["cy"] + max(w, h) / 2]
-    if o["kind"] == "box":
-        obj = mm_box([w, h], r, center, o["angle"])
-    else:
-        a = np.sort(o["corners"])
-        assume(np.max(np.diff(np.r_[a, a[0] + 2 * np.pi])) < 0.9 * np.pi)  # the centre inside
-        assume(np.min(np.diff(np.r_[a, a[0] + 2 * np.pi])) > 0.1)
-        obj = mm_polygon(np.c_[np.cos(a), np.sin(a)] * w / 2, r, center, o["angle"])
-    ref = shape_equilibrium(d, obj, p["f"])
-    assume(ref.converged[0] and ref.active().any())
+    obj = drawn_object(p, o, s)
+    b = solve_equilibria(d, obj, p["f"])
+    assume(b.converged[0] and b.active[0].any())
     v = verify_design(d, obj, None, p["f"])
     for row in v.disagreeing():
         assert row.diagnosis.endswith("another branch"), (row.quantity, row.finger_opt, row.mujoco, row.note)
     if v.agrees:
         assert v.rows[0].error <= 0.1
         assert v.rows[1].error <= 0.02 * np.linalg.norm(v.rows[1].finger_opt) + 1e-3
+
+
+@settings(
+    max_examples=max(10, settings.default.max_examples // 2),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+@given(p=designs, o=shapes)
+def test_property_the_solver_is_the_ipopt_reference_on_boxes_and_polygons(p, o):
+    """finger-opt's equilibrium solver (the closing path, the pair kernels, the proof) and the IPOPT
+    reference (the potential's minimum with every pair gap ≥ 0, from the open posture) are two
+    independent answers of one problem.  On random designs, boxes and polygons they agree on which
+    placements are valid; where both converge on one branch they give the same posture, force on the
+    object and stop torques; where the closing path ends on another minimum than IPOPT's descent,
+    the reference started at the solver's posture stays there (a minimum of the same model); a solve
+    that fails says why (never an answer)."""
+    d, s = drawn_design(p)
+    obj = drawn_object(p, o, s)
+    q0 = d.open_posture
+    joints = np.asarray(finger_functions(d.n).joint_positions(q0, design_vector(d)))
+    theta = np.cumsum(q0) if d.mirror > 0 else np.pi - np.cumsum(q0)
+    open_gap = min(gap(obj, capsule(d.links[j], d.pad_radius).placed(joints[:, j], theta[j])) for j in range(d.n))
+    assume(abs(open_gap) > 1e-9)  # an object exactly touching the open finger is valid or not by rounding
+    ref = shape_equilibrium(d, obj, p["f"])
+    b = solve_equilibria(d, obj, p["f"])
+    assert bool(b.valid[0]) == bool(ref.valid[0]), (b.reason[0], ref.reason[0])
+    assume(ref.converged[0])
+    if not b.converged[0]:
+        assert b.reason[0] and np.isnan(b.point_result(0).q).all()
+        return
+    if np.max(np.abs(b.q[0] - ref.q[0])) <= 1e-6:
+        same_answer(b, ref)
+        return
+    again = shape_equilibrium(d, obj, p["f"], start=b.q[0])
+    assert again.converged[0] and np.max(np.abs(again.q[0] - b.q[0])) <= 1e-6, (b.q[0], ref.q[0], again.q[0])
 
 
 def test_without_the_mesh_skin_a_sharp_mesh_vertex_never_settles(monkeypatch):
@@ -394,20 +458,35 @@ def test_without_the_mesh_skin_a_sharp_mesh_vertex_never_settles(monkeypatch):
     assert not v.agrees and "did not come to rest" in v.rows[0].note
 
 
-def test_a_hand_file_with_a_box_is_refused_on_one_line(tmp_path, capsys):
-    """A hand's field and pullout need the shaped solver: verify says so (exit 2), export works."""
+def test_a_hand_file_with_a_box_verifies_its_field_and_refuses_the_pullout_on_one_line(tmp_path, capsys):
+    """A hand file with a box: ``verify`` compares field points (the box held at its angle at each,
+    finger-opt's shaped solver against the settled export) and they agree; ``--pullout`` (MuJoCo's
+    pull of the free box) is refused in one line at ``object.shape`` (exit 2); the export works."""
     text = (ROOT / "problems" / "aukes2014_pullout_44mm.yaml").read_text()
     text = text.replace(
-        "  radius_mm: 22\n  center_mm: [0, 22]", "  shape: box\n  size_mm: [40, 30]\n  center_mm: [0, 40]"
+        "  radius_mm: 22\n  center_mm: [0, 22]",
+        "  shape: box\n  size_mm: [40, 30]\n  corner_radius_mm: 2\n  center_mm: [0, 40]\n  angle_deg: 10",
     )
     path = tmp_path / "hand_box.yaml"
     path.write_text(text)
-    for extra in ([], ["--pullout"]):
-        assert main(["verify", str(path), *extra]) == 2
-        err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "object.shape: verify of a hand file" in err
+    assert main(["verify", str(path), "--points", "3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["kind"] == "field" and data["agrees"], data["rows"]
+    cases = {r["case"] for r in data["rows"]}
+    assert len(cases) == 3 and any(r["quantity"] == "hand force on the object" for r in data["rows"])
+    from finger_opt.config.hand import load_hand_problem
+    from finger_opt.verify.compare import field_sample
+
+    p = load_hand_problem(path)
+    pts = field_sample(p, 3)
+    b = solve_equilibria(p.hand.fingers[0], p.object.placed(pts[0], p.object.angle), p.tendon)
+    first = next(r for r in data["rows"] if r["quantity"] == "finger 1 posture")
+    assert first["finger_opt"] == pytest.approx(np.degrees(b.q[0]), abs=1e-9)
+    assert main(["verify", str(path), "--pullout"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "object.shape: verify --pullout of a hand file" in err
     assert main(["export-mjcf", str(path), "-o", str(tmp_path / "hand.xml")]) == 0
-    assert "object box 40 × 30 mm, sharp (a MuJoCo box)" in capsys.readouterr().out
+    assert "object box 40 × 30 mm, corner radius 2 mm, turned 10° (a MuJoCo box)" in capsys.readouterr().out
 
 
 @pytest.mark.xfail(

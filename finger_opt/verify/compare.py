@@ -31,7 +31,7 @@ from ..config.kinds import kind_named
 from ..errors import NeedsCircle
 from ..export.mjcf import hand_spec, load_mujoco, object_shape, problem_scene, quasi_static_damping
 from ..model.friction import FrictionModel
-from ..model.shape import Shape
+from ..model.shape import Shape, circle
 from ..statics.equilibrium import solve_equilibria
 from ..units import M_TO_MM, RAD_TO_DEG
 from .branch import check_posture
@@ -78,8 +78,9 @@ def _progress(total: int, desc: str, progress):
 
 @dataclass(frozen=True)
 class _Finger:
-    """One finger of a comparison: its design and the object it closes on (SI); ``shape`` where
-    finger-opt's answer is the IPOPT reference of :mod:`.reference` (shaped objects, profiles)."""
+    """One finger of a comparison: its design and the object it closes on (SI); ``shape`` on a shaped
+    object or with profiles, where another branch is diagnosed by the IPOPT reference of
+    :mod:`.reference` started at MuJoCo's posture."""
 
     design: object
     center: np.ndarray
@@ -168,7 +169,8 @@ def verify_design(
     """One finger against a fixed object: finger-opt's equilibrium against the settled export.
 
     On a shaped object (not a circle) or with profiled phalanges finger-opt's answer is the
-    IPOPT reference equilibrium of :mod:`.reference`.
+    equilibrium solver's on the vertex–edge pairs (:mod:`finger_opt.model.finger_object`); the
+    IPOPT reference of :mod:`.reference` diagnoses another branch where they disagree.
 
     Parameters
     ----------
@@ -190,11 +192,11 @@ def verify_design(
     obj = object_shape(object_center, object_radius)
     c, notes = obj.world_vertices()[0], []
     if not obj.is_circle or design.profiled:
-        batch = shape_equilibrium(design, obj, tendon, lk)
+        batch = solve_equilibria(design, obj, tendon, locked=lk)
         fg = _Finger(design, obj.center, obj.radius, tendon, lk, shape=obj)
         notes.append(
-            "finger-opt's answer: the reference equilibrium of a shaped object (IPOPT on the potential, "
-            f"every vertex–edge pair gap ≥ 0; {batch.iterations} iterations)"
+            "finger-opt's answer: the equilibrium solver on the shape's vertex–edge pairs "
+            f"({int(batch.iterations[0])} iterations)"
         )
     else:
         batch = solve_equilibria(design, np.r_[c, obj.radius][None], tendon, locked=lk)
@@ -225,12 +227,17 @@ def verify_finger(
 
 
 # ---- hand field ----------------------------------------------------------------------------------
+def _field_object(obj: Shape):
+    """What :func:`hand_forces` takes: a circle's radius (today's kernels), or the shape itself."""
+    return obj.radius if obj.is_circle else obj
+
+
 def field_sample(problem, points: int, seed: int = 0) -> np.ndarray:
     """``points`` object positions of the file's field grid where every finger's solve is valid
     and the hand touches the object (fewer if the grid has fewer), drawn with ``seed`` [m], (P, 2)."""
     X, Y = np.meshgrid(problem.xs, problem.ys, indexing="xy")
     grid = np.c_[X.ravel(), Y.ravel()]
-    hf = hand_forces(problem.hand, grid, problem.object_radius, problem.tendon)
+    hf = hand_forces(problem.hand, grid, _field_object(problem.object), problem.tendon)
     pool = np.flatnonzero(hf.ok & (hf.contacts.sum(axis=0) > 0))
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(pool, size=min(points, pool.size), replace=False)) if pool.size else pool
@@ -247,6 +254,8 @@ def verify_field(
 ) -> Verification:
     """A hand problem: its force field at a sample of points against the settled exported hand.
 
+    A shaped object is held at its angle at every point (the field's rule), in MuJoCo as in finger-opt.
+
     Parameters
     ----------
     problem : HandProblem
@@ -260,18 +269,24 @@ def verify_field(
     settings, tol = settings or SettleSettings(), tolerances or Tolerances()
     sc = problem_scene(problem)
     pts = field_sample(problem, points, seed)
-    hf = hand_forces(problem.hand, pts, problem.object_radius, problem.tendon)
+    hf = hand_forces(problem.hand, pts, _field_object(problem.object), problem.tendon)
     damping = quasi_static_damping(sc.fingers, settings.damping_ratio)
     rows, states = [], []
     bar = _progress(len(pts), "verify field", progress)
+    shaped = not sc.object.is_circle
     for k, x in enumerate(pts):
-        spec = hand_spec(sc.fingers, x, sc.object_radius, sc.tendon, locked=sc.locked, damping=damping)
+        placed = sc.object.placed(x, sc.object.angle) if shaped else None
+        where = (placed, None) if shaped else (x, sc.object_radius)
+        spec = hand_spec(sc.fingers, *where, sc.tendon, locked=sc.locked, damping=damping)
         sim = Simulation(spec, settings)
         st = sim.state(sim.close())
         states.append(st)
         case = f"({x[0] * M_TO_MM + 0.0:.1f}, {x[1] * M_TO_MM + 0.0:.1f}) mm".replace("-", "−")
         for f, batch in enumerate(hf.batches):
-            fg = _Finger(sc.fingers[f], x, sc.object_radius, sc.tendon, sc.locked[f])
+            radius = sc.object.radius if shaped else sc.object_radius
+            # a profiled finger's other branch is diagnosed on its profile, also against a circle
+            on = placed if shaped or not sc.fingers[f].profiled else circle(radius, x)
+            fg = _Finger(sc.fingers[f], x, radius, sc.tendon, sc.locked[f], shape=on)
             rows += _finger_rows(case, fg, batch, k, st, f, tol, label=f"finger {f + 1} ")
         rows.append(
             _force_row(
@@ -448,8 +463,8 @@ def verify_problem(
     """The comparison a problem file calls for: a finger file its equilibrium; a hand file a
     sample of its force field, or with ``pullout`` its pullout forces."""
     sc = problem_scene(problem)  # a kind MuJoCo cannot simulate fails here, with its name
-    if problem.kind != "finger" and not sc.object.is_circle:
-        raise NeedsCircle("verify of a hand file (its force field and pullout)", sc.object.count)
+    if pullout and not sc.object.is_circle:
+        raise NeedsCircle("verify --pullout of a hand file (MuJoCo's pull of a free object)", sc.object.count)
     if pullout and "pullout" not in kind_named(problem.kind).analyses:
         raise ValueError("a pullout needs a hand problem (hand: block)")
     if pullout:
