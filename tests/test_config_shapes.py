@@ -204,8 +204,8 @@ def test_an_analysis_for_circles_refuses_a_box_in_one_line(tmp_path):
     )
     assert r.returncode == 2, r.stderr[-2000:]
     assert r.stderr.strip().splitlines() == [
-        "finger-opt: object.shape: this analysis works on circular objects only (shape: circle); "
-        "this object is a 4-vertex outline"
+        "finger-opt: object.shape: the state of exact derivatives and Monte Carlo samples (sensitivity, "
+        "tolerance, refine) works on circular objects only (shape: circle); this object is a 4-vertex outline"
     ]
 
 
