@@ -92,11 +92,11 @@ def test_field_command_on_a_box(tmp_path, capsys):
     assert (out_dir / "field.png").exists() and (out_dir / "acquisition.png").exists()
 
 
-@pytest.mark.parametrize("command", [["brakes"]])
+@pytest.mark.parametrize("command", [["sensitivity"]])
 def test_analyses_that_need_a_circle_refuse_a_box_in_one_line(tmp_path, capsys, command):
     """An analysis not yet extended to shapes refuses a box: exit status 2 and one line at
     ``object.shape``, never a box treated as a circle."""
-    path = _hand_problem(tmp_path) if command == ["pullout"] else _finger_problem(tmp_path)
+    path = _finger_problem(tmp_path)
     assert main([*command, str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "object.shape" in err[0]
